@@ -842,10 +842,12 @@ static void sigterm_and_sigint_leave_no_partial_file(void **state)
         pid_t pid = fork();
         assert_true(pid >= 0);
         if (pid == 0) {
-            int devnull = open("/dev/null", O_WRONLY);
-            if (devnull >= 0) {
-                dup2(devnull, 1);
-                dup2(devnull, 2);
+            /* The child's messages go to a log beside the inputs, never
+             * into the output folder whose contents are counted. */
+            int log = open(in_path("child.log"), O_WRONLY | O_CREAT | O_APPEND, 0644);
+            if (log >= 0) {
+                dup2(log, 1);
+                dup2(log, 2);
             }
             execl(td_test_bin("diagnose"), "diagnose", "--resolution", "0.1", "--json", jp,
                   "--spectrum", sp, rec, (char *)NULL);

@@ -451,7 +451,7 @@ static void long_recording_streams_in_bounded_memory(void **state)
         assert_int_equal(td_wavout_write(w, block, n, &err), TD_OK);
     }
     assert_int_equal(td_wavout_commit(w, &err), TD_OK);
-    snprintf(cmd, sizeof cmd, "%s --json /dev/null %s", td_test_bin("diagnose"), path);
+    snprintf(cmd, sizeof cmd, "%s --json - %s", td_test_bin("diagnose"), path);
     struct rusage before, after;
     getrusage(RUSAGE_CHILDREN, &before);
     int rc = td_test_run(cmd, NULL, NULL);

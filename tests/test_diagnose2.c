@@ -262,7 +262,7 @@ static void table1_and_common_mode(void **state)
         const char *dir = td_test_tmpdir();
         char html[4200], args[8600];
         snprintf(html, sizeof html, "%s/positions.html", dir);
-        snprintf(args, sizeof args, "positions --report %s --json /dev/null fixtures/table1_positions.csv",
+        snprintf(args, sizeof args, "positions --report %s --json - fixtures/table1_positions.csv",
                  html);
         json_t *none = diagnose(args);
         json_decref(none);

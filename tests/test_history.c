@@ -397,8 +397,8 @@ static void command_line_history_and_trend(void **state)
         free(x);
         for (int rep = 0; rep < (k == 0 ? 2 : 1); rep++) {
             snprintf(cmd, sizeof cmd,
-                     "%s --history %s --sensor B2 --machine-name K-60 --recorded-at %s --json "
-                     "/dev/null %s",
+                     "%s --history %s --sensor B2 --machine-name K-60 --recorded-at %s --json - "
+                     "%s",
                      td_test_bin("diagnose"), db, when[k], recs[k]);
             assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
         }

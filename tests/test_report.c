@@ -135,7 +135,7 @@ static void names_are_escaped(void **state)
     snprintf(odd, sizeof odd, "%s/a<script>&\"b.wav", dir);
     write_case(odd, 0);
     snprintf(html, sizeof html, "%s/odd.html", dir);
-    snprintf(cmd, sizeof cmd, "%s --report %s --json /dev/null '%s'", td_test_bin("diagnose"),
+    snprintf(cmd, sizeof cmd, "%s --report %s --json - '%s'", td_test_bin("diagnose"),
              html, odd);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     char *page = td_test_slurp(html, NULL);
@@ -153,7 +153,7 @@ static void error_paths(void **state)
     (void)state;
     char cmd[16000], *errs = NULL, bad[4300];
     snprintf(bad, sizeof bad, "%s/no/such/dir/r.html", dir);
-    snprintf(cmd, sizeof cmd, "%s --report %s --json /dev/null %s", td_test_bin("diagnose"), bad,
+    snprintf(cmd, sizeof cmd, "%s --report %s --json - %s", td_test_bin("diagnose"), bad,
              p_fret);
     assert_int_equal(td_test_run(cmd, NULL, &errs), 3);
     assert_non_null(strstr(errs, "r.html"));

@@ -35,7 +35,7 @@ static int have_browser(void)
 {
     const char *b = getenv("TD_CHROMIUM");
     char cmd[4200];
-    snprintf(cmd, sizeof cmd, "command -v '%s' >/dev/null 2>&1", b != NULL ? b : "chromium");
+    snprintf(cmd, sizeof cmd, "command -v '%s'", b != NULL ? b : "chromium");
     if (td_test_run(cmd, NULL, NULL) == 0)
         return 1;
     const char *skip = getenv("TD_SKIP_BROWSER");
@@ -91,7 +91,7 @@ static void synthetic_fretting_report(void **state)
     snprintf(html, sizeof html, "%s/fretting.html", dir);
     write_case(h, 0);
     write_case(f, 1);
-    snprintf(cmd, sizeof cmd, "%s --baseline %s --report %s --json /dev/null %s",
+    snprintf(cmd, sizeof cmd, "%s --baseline %s --report %s --json - %s",
              td_test_bin("diagnose"), h, html, f);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     char *dom = render(html, 2); /* 0-Nyquist and 3-7 kHz spectra */
@@ -123,7 +123,7 @@ static void brito_misalignment_report(void **state)
     snprintf(html, sizeof html, "%s/brito.html", dir);
     snprintf(cmd, sizeof cmd,
              "%s --speed-rpm 1238 --baseline %s/data/brito-rotating-faults/"
-             "brito_test17_healthy_s1.wav --report %s --json /dev/null "
+             "brito_test17_healthy_s1.wav --report %s --json - "
              "%s/data/brito-rotating-faults/brito_test16_misalignment_s1.wav",
              td_test_bin("diagnose"), sh, html, sh);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
@@ -150,7 +150,7 @@ static void trend_report(void **state)
         snprintf(rec, sizeof rec, "%s/t%d.wav", dir, k);
         write_case(rec, k > 0);
         snprintf(cmd, sizeof cmd,
-                 "%s --history %s --sensor B2 --recorded-at 2026-0%d-01 --json /dev/null %s",
+                 "%s --history %s --sensor B2 --recorded-at 2026-0%d-01 --json - %s",
                  td_test_bin("diagnose"), db, k + 1, rec);
         assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
         unlink(rec);
@@ -268,7 +268,7 @@ static void simulated_fixture_report(void **state)
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     snprintf(html, sizeof html, "%s/sim.html", dir);
     snprintf(cmd, sizeof cmd,
-             "%s --resolution 8 --baseline %s/B2-vertical.wav --report %s --json /dev/null "
+             "%s --resolution 8 --baseline %s/B2-vertical.wav --report %s --json - "
              "%s/B2-vertical.wav",
              td_test_bin("diagnose"), hd, html, fd);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);

@@ -234,10 +234,12 @@ static void sigterm_leaves_nothing(void **state)
     char dir[4200];
     snprintf(dir, sizeof dir, "%s/out", tmp0);
     assert_int_equal(mkdir(dir, 0777), 0);
+    char log[4300];
+    snprintf(log, sizeof log, "%s/simulate.log", tmp0);
     pid_t pid = fork();
     assert_true(pid >= 0);
     if (pid == 0) {
-        if (freopen("/dev/null", "w", stderr) == NULL)
+        if (freopen(log, "w", stderr) == NULL)
             _exit(126);
         execl(td_test_bin("simulate"), "simulate", "--duration-s", "60", "-o", dir,
               "fixtures/k60.ini", (char *)NULL);
@@ -252,6 +254,7 @@ static void sigterm_leaves_nothing(void **state)
     assert_true(WIFEXITED(status));
     assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
     assert_int_equal(td_test_count_files(dir), 0);
+    unlink(log);
     rmdir(dir);
     rmdir(tmp0);
 }

@@ -19,6 +19,6 @@ set -- --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
     --disable-dev-shm-usage --host-resolver-rules="MAP * ~NOTFOUND" \
     --user-data-dir="$profile" --virtual-time-budget=10000 --window-size=1200,2400
 if [ -n "$shot" ]; then
-    timeout 120 "$browser" "$@" --screenshot="$shot" "$url" >/dev/null 2>&1
+    timeout 120 "$browser" "$@" --screenshot="$shot" "$url" >"$profile/shot.log" 2>&1
 fi
-timeout 120 "$browser" "$@" --dump-dom "$url" 2>/dev/null
+timeout 120 "$browser" "$@" --dump-dom "$url" 2>"$profile/dom.log"

@@ -89,10 +89,16 @@ int td_test_run(const char *cmd, char **out, char **err)
 {
     char dir[4096];
     snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
-    char full[16384], outp[4200], errp[4200];
+    char full[16384], outp[4200], errp[4200], inp[4200];
     snprintf(outp, sizeof outp, "%s/out", dir);
     snprintf(errp, sizeof errp, "%s/err", dir);
-    snprintf(full, sizeof full, "%s >'%s' 2>'%s' </dev/null", cmd, outp, errp);
+    /* Standard input is an empty file of the test's own, so that a program
+     * that reads it sees end of file at once, as it would from a closed pipe. */
+    snprintf(inp, sizeof inp, "%s/in", dir);
+    FILE *in = fopen(inp, "w");
+    if (in != NULL)
+        fclose(in);
+    snprintf(full, sizeof full, "%s >'%s' 2>'%s' <'%s'", cmd, outp, errp, inp);
     int st = system(full);
     if (out != NULL)
         *out = td_test_slurp(outp, NULL);
@@ -100,6 +106,7 @@ int td_test_run(const char *cmd, char **out, char **err)
         *err = td_test_slurp(errp, NULL);
     unlink(outp);
     unlink(errp);
+    unlink(inp);
     rmdir(dir);
     if (st == -1 || !WIFEXITED(st))
         return -1;
