@@ -14,6 +14,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "common.h"
 #include "outputs.h" /* --report, --text, --history (issue 6) */
@@ -360,6 +361,18 @@ int diag_cmd_analyze(int argc, char **argv)
     cal.scale_to_si = cal.scale * (strcmp(cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
     cfg.scale = cal.scale_to_si;
 
+    {
+        const td_ofile_role outputs[] = {{json_path, "--json"},
+                                         {spectrum_path, "--spectrum"},
+                                         {outs.report_path, "--report"},
+                                         {outs.text_path, "--text"},
+                                         {outs.history_path, "--history"}};
+        const td_ofile_role inputs[] = {{path, "recording"}, {baseline_path, "--baseline"}};
+        int rc = diag_check_paths(outputs, 5, inputs, 2);
+        if (rc != 0)
+            return rc;
+    }
+
     td_error err;
     td_error_clear(&err);
     if (td_rules_config_check(&rules_cfg, &err) != TD_OK ||
@@ -411,8 +424,13 @@ int diag_cmd_analyze(int argc, char **argv)
         st = td_report_write_json(&rep, json_path, &err);
     if (st == TD_OK) /* --report, --text, --history (issue 6) */
         st = diag_outputs_write(&outs, &rep, &err);
-    if (st != TD_OK && spectrum_path != NULL && json_path != NULL)
-        remove(spectrum_path); /* no partial set of outputs either */
+    if (st != TD_OK && spectrum_path != NULL && json_path != NULL) {
+        /* No partial set of outputs either; but only a regular file is
+         * removed: a device or FIFO was written in place and is not ours. */
+        struct stat sp;
+        if (lstat(spectrum_path, &sp) == 0 && S_ISREG(sp.st_mode))
+            remove(spectrum_path);
+    }
     sigprocmask(SIG_SETMASK, &old, NULL);
     td_analysis_result_free(&res);
     td_analysis_result_free(&base);

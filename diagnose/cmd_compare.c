@@ -156,6 +156,17 @@ int diag_cmd_compare(int argc, char **argv)
     }
     if (argc - optind != 2)
         return diag_usage_error("compare takes two recordings: SIMULATED MEASURED");
+    {
+        const td_ofile_role outputs[] = {{json_path, "--json"},
+                                         {outs.report_path, "--report"},
+                                         {outs.text_path, "--text"},
+                                         {outs.history_path, "--history"}};
+        const td_ofile_role inputs[] = {{argv[optind], "simulated recording"},
+                                        {argv[optind + 1], "measured recording"}};
+        int rc = diag_check_paths(outputs, 4, inputs, 2);
+        if (rc != 0)
+            return rc;
+    }
     td_error err;
     td_error_clear(&err);
     if (td_compare_config_check(&ccfg, &err) != TD_OK)

@@ -113,6 +113,13 @@ int diag_cmd_trend(int argc, char **argv)
         return diag_usage_error("trend needs --history FILE.db");
     if (optind != argc)
         return diag_usage_error("trend takes no recordings (got \"%s\")", argv[optind]);
+    {
+        const td_ofile_role outputs[] = {{json, "--json"}, {report, "--report"}, {text, "--text"}};
+        const td_ofile_role inputs[] = {{db, "--history"}};
+        int rc = diag_check_paths(outputs, 3, inputs, 1);
+        if (rc != 0)
+            return rc;
+    }
     td_error err;
     td_error_clear(&err);
     /* Reading must not create an empty database where none was. */
@@ -144,13 +151,12 @@ int diag_cmd_trend(int argc, char **argv)
             write_table(stdout, t, orders);
             fflush(stdout);
         } else {
-            FILE *f = fopen(text, "w");
-            if (f == NULL) {
-                st = td_error_set(&err, TD_EIO, "%s: cannot write", text);
+            td_ofile *of = td_ofile_open(text, &err);
+            if (of == NULL) {
+                st = err.code;
             } else {
-                write_table(f, t, orders);
-                if (fclose(f) != 0)
-                    st = td_error_set(&err, TD_EIO, "%s: write failed", text);
+                write_table(td_ofile_stream(of), t, orders);
+                st = td_ofile_commit(of, &err);
             }
         }
     }

@@ -37,6 +37,16 @@ int diag_fail(const td_error *err)
     return td_status_exit_code(err->code);
 }
 
+int diag_check_paths(const td_ofile_role outputs[], size_t n_out, const td_ofile_role inputs[],
+                     size_t n_in)
+{
+    td_error err;
+    td_error_clear(&err);
+    if (td_ofile_check_roles(outputs, n_out, inputs, n_in, &err) != TD_OK)
+        return diag_fail(&err);
+    return 0;
+}
+
 void diag_hold_signals(sigset_t *old)
 {
     sigset_t set;

@@ -4,6 +4,7 @@
 
 #include <signal.h>
 #include "turbodiag/error.h"
+#include "turbodiag/ofile.h"
 
 /* Print "diagnose: <message>" and a hint, return the usage exit status. */
 #if defined(__GNUC__)
@@ -13,6 +14,12 @@ int diag_usage_error(const char *fmt, ...);
 
 /* Parse an option's number within [lo, hi]; prints and returns -1 if not. */
 int diag_opt_number(const char *opt, const char *text, double lo, double hi, double *out);
+
+/* Refuse, before anything is read, an output that is the same file as an
+ * input or another output (td_ofile_check_roles); prints the message and
+ * returns its exit status, or returns 0 when every output is distinct. */
+int diag_check_paths(const td_ofile_role outputs[], size_t n_out, const td_ofile_role inputs[],
+                     size_t n_in);
 
 /* Print the error and return its exit status. */
 int diag_fail(const td_error *err);

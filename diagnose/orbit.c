@@ -185,6 +185,14 @@ int diag_cmd_orbit(int argc, char **argv)
     }
     if (optind != argc - 1)
         return diag_usage_error("orbit: give exactly one FILE");
+    {
+        const td_ofile_role outputs[] = {
+            {json_path, "--json"}, {report_path, "--report"}, {text_path, "--text"}};
+        const td_ofile_role inputs[] = {{argv[optind], "recording"}};
+        int rc = diag_check_paths(outputs, 3, inputs, 1);
+        if (rc != 0)
+            return rc;
+    }
     td_error err;
     td_error_clear(&err);
     if (td_severity_config_check(&sev, &err) != TD_OK)

@@ -146,6 +146,15 @@ int diag_cmd_positions(int argc, char **argv)
     }
     if (optind != argc - 1)
         return diag_usage_error("positions: give exactly one FILE.csv");
+    {
+        const td_ofile_role outputs[] = {
+            {json_path, "--json"}, {report_path, "--report"}, {text_path, "--text"}};
+        const td_ofile_role inputs[] = {{argv[optind], "positions file"},
+                                        {machine, "--machine"}};
+        int rc = diag_check_paths(outputs, 3, inputs, 2);
+        if (rc != 0)
+            return rc;
+    }
     /* The machine description first; command-line values override it. */
     if (machine != NULL) {
         int rc = from_machine(machine, &cfg);

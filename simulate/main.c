@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "turbodiag/error.h"
+#include "turbodiag/ofile.h"
 #include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/simulate.h"
@@ -169,6 +170,15 @@ int main(int argc, char **argv)
         return usage_error(optind >= argc ? "give one MACHINE.ini" : "give exactly one MACHINE.ini");
     if (modal + campbell + (out_dir != NULL) != 1)
         return usage_error("choose one job: -o DIR (time response), --modal or --campbell");
+    {
+        /* An output must never be the machine description it is made from. */
+        const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
+        const td_ofile_role inputs[] = {{argv[optind], "machine description"}};
+        td_error perr;
+        td_error_clear(&perr);
+        if (td_ofile_check_roles(outputs, 2, inputs, 1, &perr) != TD_OK)
+            return fail(&perr);
+    }
 
     if (out_dir != NULL) {
         /* From here on a signal asks the time run to stop and clean up,

@@ -1,19 +1,40 @@
 /*
- * Output files that appear whole or not at all.
+ * Output files that appear whole or not at all, and that never replace
+ * what they should not.
  *
- * td_ofile_open() creates "<path>.tmp.XXXXXX" beside the final path (same
- * directory, so that rename() is atomic); the caller writes through the
- * FILE* it returns, then td_ofile_commit() flushes, fsyncs and renames,
- * or td_ofile_abort() removes the temporary.  The caller owns the td_ofile
- * and must end it with exactly one of commit or abort; both free it.
- * td_ofile_abort(NULL) is a no-op.
+ * td_ofile_open() looks at what the path names and chooses how to write it:
+ *   - a new path or a regular file: a temporary "<target>.tmp.XXXXXX" is
+ *     made beside the target (same directory, so that rename() is atomic),
+ *     with the permissions (and, where allowed, the owner) of the file it
+ *     replaces; td_ofile_commit() flushes, fsyncs and renames it over the
+ *     target.  A regular file without any write bit is refused, even for
+ *     root, because its owner marked it as not to be replaced;
+ *   - a symbolic link: followed (link after link), and its final target is
+ *     written as above, so that the link stays a link;
+ *   - a character device or a FIFO (/dev/stdout, /dev/null, a pipe): written
+ *     in place, never renamed over;
+ *   - "-": standard output, written in place;
+ *   - a directory, a block device or a socket: refused.
+ * Every write is checked and the first failure's reason kept, so that a full
+ * device (/dev/full, a full disk) fails the commit with "No space left on
+ * device" rather than with a lost errno.
+ *
+ * The caller owns the td_ofile and must end it with exactly one of commit or
+ * abort; both free it.  td_ofile_abort(NULL) is a no-op.
  *
  * Front ends that catch SIGINT/SIGTERM can call td_ofile_tmp_path() to learn
- * which temporary to unlink from their handler.
+ * which temporary to unlink from their handler (NULL for in-place outputs,
+ * which have none).
+ *
+ * td_ofile_check_roles() is called by a program before it reads anything:
+ * it refuses an output that is the same file as one of the run's inputs
+ * (same device and inode, links followed, so symlinks and hard links are
+ * caught) or as another output.
  */
 #ifndef TURBODIAG_OFILE_H
 #define TURBODIAG_OFILE_H
 
+#include <stddef.h>
 #include <stdio.h>
 #include "turbodiag/error.h"
 
@@ -23,22 +44,48 @@ extern "C" {
 
 typedef struct td_ofile td_ofile;
 
-/* Open a temporary beside path for writing.  NULL on failure (err set). */
+/* Open path for writing as described above ("-" is standard output).
+ * NULL on failure (err set: TD_EIO naming the path and the reason). */
 td_ofile *td_ofile_open(const char *path, td_error *err);
 
-/* The stream to write to (owned by the td_ofile). */
+/* The stream to write to (owned by the td_ofile; do not fclose it). */
 FILE *td_ofile_stream(td_ofile *of);
 
-/* Temporary and final paths (owned by the td_ofile). */
+/* The temporary (NULL when written in place) and the path as given (both
+ * owned by the td_ofile). */
 const char *td_ofile_tmp_path(const td_ofile *of);
 const char *td_ofile_final_path(const td_ofile *of);
 
-/* Flush, fsync, close and rename onto the final path; frees of.
- * On any failure the temporary is removed and the final path untouched. */
+/* 1 when the output is written in place (device, FIFO, standard output). */
+int td_ofile_in_place(const td_ofile *of);
+
+/* Flush and check every write; for a regular target fsync, rename onto it
+ * and fsync its directory.  Frees of.  On any failure the temporary is
+ * removed, the target untouched, and err names the path and the reason. */
 td_status td_ofile_commit(td_ofile *of, td_error *err);
 
-/* Close and remove the temporary; frees of.  NULL-safe. */
+/* Close and remove the temporary; frees of.  NULL-safe.  (An in-place
+ * output has already received what was written.) */
 void td_ofile_abort(td_ofile *of);
+
+/* A file a run reads or writes, with the name of its role in messages
+ * ("recording", "--baseline", "--json").  Entries whose path is NULL are
+ * skipped; "-" (standard input or output) is never compared. */
+typedef struct td_ofile_role {
+    const char *path;
+    const char *role;
+} td_ofile_role;
+
+/* TD_OK when no output is the same file as an input or as another output;
+ * otherwise TD_EINVAL with a message naming both, e.g.
+ *   "v.wav: the --json output is the recording (v.wav); refusing to
+ *    overwrite an input".
+ * Identity is (device, inode) after following links; an output that does
+ * not exist yet is compared with the other outputs by its resolved path.
+ * Character devices are exempt: writing /dev/stdout while reading
+ * /dev/stdin is not a clash.  outputs[n_out], inputs[n_in]. */
+td_status td_ofile_check_roles(const td_ofile_role outputs[], size_t n_out,
+                               const td_ofile_role inputs[], size_t n_in, td_error *err);
 
 #ifdef __cplusplus
 }
