@@ -21,16 +21,7 @@
 
 #include "turbodiag/ofile.h"
 
-static char dir[4096];
-
-static const char *at(const char *name)
-{
-    static char p[16][4300];
-    static int k;
-    k = (k + 1) % 16;
-    snprintf(p[k], sizeof p[k], "%s/%s", dir, name);
-    return p[k];
-}
+#define at td_test_scratch_path
 
 static void write_text(const char *path, const char *text)
 {
@@ -47,27 +38,6 @@ static td_status put(const char *path, const char *text, td_error *err)
         return err->code;
     fputs(text, td_ofile_stream(of));
     return td_ofile_commit(of, err);
-}
-
-static void clean_dir(void)
-{
-    char cmd[4400];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-    assert_int_equal(system(cmd), 0);
-}
-
-static int setup(void **state)
-{
-    (void)state;
-    snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    (void)state;
-    clean_dir();
-    return 0;
 }
 
 /* A replaced file keeps its permission bits (0600 stays 0600, 0640 stays
@@ -115,7 +85,7 @@ static void read_only_file_is_refused(void **state)
     char *text = td_test_slurp(p, NULL);
     assert_string_equal(text, "keep me\n");
     free(text);
-    assert_int_equal(td_test_count_files(dir), 1);
+    assert_int_equal(td_test_count_files(td_test_scratch_dir()), 1);
     chmod(p, 0644);
     unlink(p);
 }
@@ -179,7 +149,7 @@ static void device_node_stays_a_device(void **state)
     assert_true(S_ISCHR(st.st_mode));
     assert_int_equal(major(st.st_rdev), 1);
     assert_int_equal(minor(st.st_rdev), 3);
-    assert_int_equal(td_test_count_files(dir), 1); /* no temporary beside it */
+    assert_int_equal(td_test_count_files(td_test_scratch_dir()), 1); /* no temporary beside it */
     unlink(node);
 }
 
@@ -286,7 +256,7 @@ static void other_kinds_are_refused(void **state)
     }
     close(s);
     assert_int_equal(put("", "x", &err), TD_EINVAL);
-    assert_int_equal(td_test_count_files(dir), 0);
+    assert_int_equal(td_test_count_files(td_test_scratch_dir()), 0);
 }
 
 /* A write error in the middle of a regular file (here: a file-size limit,
@@ -319,7 +289,7 @@ static void failed_write_keeps_the_old_file(void **state)
     assert_int_equal(waitpid(pid, &status, 0), pid);
     assert_true(WIFEXITED(status));
     assert_int_equal(WEXITSTATUS(status), 0);
-    assert_int_equal(td_test_count_files(dir), 1); /* no temporary left */
+    assert_int_equal(td_test_count_files(td_test_scratch_dir()), 1); /* no temporary left */
     char *text = td_test_slurp(p, NULL);
     assert_string_equal(text, "old\n");
     free(text);
@@ -360,16 +330,16 @@ static void outputs_that_are_inputs_are_refused(void **state)
 }
 
 static const struct CMUnitTest tests[] = {
-    cmocka_unit_test_setup_teardown(replaced_file_keeps_its_mode, setup, teardown),
-    cmocka_unit_test_setup_teardown(read_only_file_is_refused, setup, teardown),
-    cmocka_unit_test_setup_teardown(symlink_target_is_replaced, setup, teardown),
-    cmocka_unit_test_setup_teardown(device_node_stays_a_device, setup, teardown),
-    cmocka_unit_test_setup_teardown(fifo_is_written_in_place, setup, teardown),
-    cmocka_unit_test_setup_teardown(full_device_reports_no_space, setup, teardown),
-    cmocka_unit_test_setup_teardown(dash_is_standard_output, setup, teardown),
-    cmocka_unit_test_setup_teardown(other_kinds_are_refused, setup, teardown),
-    cmocka_unit_test_setup_teardown(failed_write_keeps_the_old_file, setup, teardown),
-    cmocka_unit_test_setup_teardown(outputs_that_are_inputs_are_refused, setup, teardown),
+    cmocka_unit_test_setup_teardown(replaced_file_keeps_its_mode, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(read_only_file_is_refused, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(symlink_target_is_replaced, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(device_node_stays_a_device, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(fifo_is_written_in_place, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(full_device_reports_no_space, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(dash_is_standard_output, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(other_kinds_are_refused, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(failed_write_keeps_the_old_file, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(outputs_that_are_inputs_are_refused, td_test_scratch_setup, td_test_scratch_teardown),
 };
 
 TD_TEST_MAIN("ofile", tests)

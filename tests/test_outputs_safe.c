@@ -16,31 +16,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-static char dir[4096];
-
-static const char *at(const char *name)
-{
-    static char p[16][4300];
-    static int k;
-    k = (k + 1) % 16;
-    snprintf(p[k], sizeof p[k], "%s/%s", dir, name);
-    return p[k];
-}
-
-static int setup(void **state)
-{
-    (void)state;
-    snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
-    return 0;
-}
-
-static int teardown(void **state)
-{
-    (void)state;
-    char cmd[4400];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
-    return system(cmd) == 0 ? 0 : -1;
-}
+#define at td_test_scratch_path
 
 static void copy_file(const char *from, const char *to)
 {
@@ -110,7 +86,7 @@ static void device_or_fifo_outputs_stay_what_they_are(void **state)
         assert_int_equal(minor(st.st_rdev), 3);
     }
     /* Nothing else appeared beside them: no temporary, no renamed file. */
-    assert_int_equal(td_test_count_files(dir), root ? 3 : 5);
+    assert_int_equal(td_test_count_files(td_test_scratch_dir()), root ? 3 : 5);
 }
 
 static void full_device_fails_with_its_reason(void **state)
@@ -257,11 +233,11 @@ static void output_naming_an_input_is_refused(void **state)
 }
 
 static const struct CMUnitTest tests[] = {
-    cmocka_unit_test_setup_teardown(device_or_fifo_outputs_stay_what_they_are, setup, teardown),
-    cmocka_unit_test_setup_teardown(full_device_fails_with_its_reason, setup, teardown),
-    cmocka_unit_test_setup_teardown(symlinked_output_replaces_its_target, setup, teardown),
-    cmocka_unit_test_setup_teardown(replaced_output_keeps_its_mode, setup, teardown),
-    cmocka_unit_test_setup_teardown(output_naming_an_input_is_refused, setup, teardown),
+    cmocka_unit_test_setup_teardown(device_or_fifo_outputs_stay_what_they_are, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(full_device_fails_with_its_reason, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(symlinked_output_replaces_its_target, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(replaced_output_keeps_its_mode, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(output_naming_an_input_is_refused, td_test_scratch_setup, td_test_scratch_teardown),
 };
 
 TD_TEST_MAIN("outputs_safe", tests)

@@ -1,9 +1,10 @@
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700
 #include "tdtest.h"
 
 #include "turbodiag/io.h"
 
 #include <dirent.h>
+#include <ftw.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -45,6 +46,45 @@ const char *td_test_tmpdir(void)
         abort();
     }
     return path;
+}
+
+static char scratch_dir[4096];
+
+int td_test_scratch_setup(void **state)
+{
+    (void)state;
+    snprintf(scratch_dir, sizeof scratch_dir, "%s", td_test_tmpdir());
+    return 0;
+}
+
+static int remove_entry(const char *path, const struct stat *sb, int flag, struct FTW *ftw)
+{
+    (void)sb;
+    (void)flag;
+    (void)ftw;
+    return remove(path);
+}
+
+int td_test_scratch_teardown(void **state)
+{
+    (void)state;
+    if (scratch_dir[0] == '\0')
+        return 0;
+    /* Depth first, links removed as links (never followed). */
+    int rc = nftw(scratch_dir, remove_entry, 16, FTW_DEPTH | FTW_PHYS);
+    scratch_dir[0] = '\0';
+    return rc == 0 ? 0 : -1;
+}
+
+const char *td_test_scratch_dir(void) { return scratch_dir; }
+
+const char *td_test_scratch_path(const char *name)
+{
+    static char p[16][4300];
+    static int k;
+    k = (k + 1) % 16;
+    snprintf(p[k], sizeof p[k], "%s/%s", scratch_dir, name);
+    return p[k];
 }
 
 const char *td_test_shared_dir(void)

@@ -31,6 +31,16 @@ void td_assert_rel_impl(double got, double want, double rel, const char *expr,
  * returned path is static storage, valid until the next call. */
 const char *td_test_tmpdir(void);
 
+/* A scratch folder per test, for cmocka_unit_test_setup_teardown(test,
+ * td_test_scratch_setup, td_test_scratch_teardown): setup makes a fresh
+ * folder, td_test_scratch_path(name) names a file in it (static storage,
+ * 16 names valid at a time), teardown removes the folder and everything in
+ * it (without following links). */
+int td_test_scratch_setup(void **state);
+int td_test_scratch_teardown(void **state);
+const char *td_test_scratch_dir(void);
+const char *td_test_scratch_path(const char *name);
+
 /* Path of the shared data folder: $TD_SHARED_DIR, else ../shared. */
 const char *td_test_shared_dir(void);
 
