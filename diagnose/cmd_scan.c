@@ -8,9 +8,16 @@
  * not take the others with it; each child reports through a pipe.  The
  * lines come out in the order of the recordings (sorted within folders),
  * whatever the order the children finish in.
+ *
+ * The search itself (links, loops, special files) is the library's
+ * (turbodiag/walk.h).  Signals: SIGINT, SIGTERM and SIGHUP end the scan
+ * from the handler itself, whatever the parent is doing (the baseline's
+ * analysis, the search, waiting for children): it forwards the signal to
+ * the children, waits for them, removes the temporary of --jsonl and exits
+ * 8.  The table the handler reads (children, temporary) is only changed
+ * with those signals held, so it never sees half a change.
  */
 #define _POSIX_C_SOURCE 200809L
-#include <dirent.h>
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -19,8 +26,6 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <strings.h>
-#include <sys/stat.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -32,33 +37,36 @@
 #include "turbodiag/report.h"
 #include "turbodiag/rules.h"
 #include "turbodiag/severity.h"
+#include "turbodiag/walk.h"
 
 /* Exit statuses of scan beyond the common table (README "diagnose scan"). */
 #define SCAN_EXIT_FAILED 9     /* one or more recordings not analysed       */
 #define SCAN_EXIT_FAIL_ON 10   /* a verdict reached --fail-on               */
 #define SCAN_EXIT_BOTH 11      /* both of the above                         */
-/* Folder depth limit: far deeper than any archive, it stops symlink loops. */
-#define SCAN_MAX_DEPTH 32
 
 static const char usage_text[] =
     "usage: diagnose scan [options] PATH...\n"
     "Analyses every recording under the files and folders given (folders are\n"
     "searched recursively for .wav .flac .rf64 .w64 .csv .aif .aiff .caf; files\n"
-    "named on the command line are always taken).  Writes one JSON line per\n"
-    "recording and a summary table of verdicts; a recording that fails is\n"
-    "reported and the rest go on.\n"
+    "named on the command line are always taken; each file once).  Writes one\n"
+    "JSON line per recording and a summary table of verdicts; a recording that\n"
+    "fails is reported and the rest go on.  FIFOs, sockets and devices are\n"
+    "skipped with a warning, never opened.\n"
     "\n"
     "  -j N                 analyse N recordings at once (0: one per CPU; default 1)\n"
     "  --baseline REC       healthy recording of the same sensor for every recording\n"
     "  --fail-on watch|alert  exit 10 when any fault verdict is at least this\n"
     "  --jsonl FILE         JSON Lines there instead of standard output\n"
     "  --summary FILE|-     summary table there (default standard error; - stdout)\n"
+    "  --follow-links       follow symbolic links inside the folders (default: not\n"
+    "                       followed, the search stays in the folders given)\n"
     "  --history FILE.db    append every analysed recording to the history\n"
     "  --machine-name NAME  --sensor NAME   stored with each recording\n"
     "exit status: 0 all analysed; 9 some failed; 10 --fail-on reached; 11 both;\n"
-    "1 usage.\n";
+    "1 usage; 8 interrupted (SIGINT, SIGTERM, SIGHUP: the analyses are stopped\n"
+    "and the --jsonl temporary removed).\n";
 
-enum { OPT_BASELINE = 800, OPT_FAIL_ON, OPT_JSONL, OPT_SUMMARY };
+enum { OPT_BASELINE = 800, OPT_FAIL_ON, OPT_JSONL, OPT_SUMMARY, OPT_FOLLOW_LINKS };
 
 typedef struct scan_job {
     char *path;
@@ -102,77 +110,6 @@ static int list_add(scan_list *l, const char *path)
         return -1;
     l->n++;
     return 0;
-}
-
-static bool is_recording_name(const char *name)
-{
-    static const char *const ext[] = {".wav", ".flac", ".rf64", ".w64", ".csv",
-                                      ".aif", ".aiff", ".caf"};
-    size_t n = strlen(name);
-    for (size_t i = 0; i < sizeof ext / sizeof ext[0]; i++) {
-        size_t e = strlen(ext[i]);
-        if (n > e && strcasecmp(name + n - e, ext[i]) == 0)
-            return true;
-    }
-    return false;
-}
-
-static int name_cmp(const void *a, const void *b)
-{
-    return strcmp(*(char *const *)a, *(char *const *)b);
-}
-
-/* Recordings under dir, sorted by name at each level. */
-static int walk(scan_list *l, const char *dir, int depth)
-{
-    if (depth > SCAN_MAX_DEPTH)
-        return 0;
-    DIR *d = opendir(dir);
-    if (d == NULL)
-        return list_add(l, dir); /* reported as a failed recording */
-    char **names = NULL;
-    size_t n = 0, cap = 0;
-    struct dirent *de;
-    int rc = 0;
-    while ((de = readdir(d)) != NULL) {
-        if (de->d_name[0] == '.')
-            continue; /* ., .. and hidden files (temporaries, .git) */
-        if (n == cap) {
-            cap = cap ? 2 * cap : 64;
-            char **g = realloc(names, cap * sizeof *g);
-            if (g == NULL) {
-                rc = -1;
-                break;
-            }
-            names = g;
-        }
-        if ((names[n] = strdup(de->d_name)) == NULL) {
-            rc = -1;
-            break;
-        }
-        n++;
-    }
-    closedir(d);
-    qsort(names, n, sizeof *names, name_cmp);
-    for (size_t i = 0; i < n && rc == 0; i++) {
-        size_t len = strlen(dir) + strlen(names[i]) + 2;
-        char *p = malloc(len);
-        if (p == NULL) {
-            rc = -1;
-            break;
-        }
-        snprintf(p, len, "%s%s%s", dir, dir[strlen(dir) - 1] == '/' ? "" : "/", names[i]);
-        struct stat sb;
-        if (stat(p, &sb) == 0 && S_ISDIR(sb.st_mode))
-            rc = walk(l, p, depth + 1);
-        else if (is_recording_name(names[i]))
-            rc = list_add(l, p);
-        free(p);
-    }
-    for (size_t i = 0; i < n; i++)
-        free(names[i]);
-    free(names);
-    return rc;
 }
 
 typedef struct scan_opts {
@@ -281,6 +218,66 @@ typedef struct running {
     size_t len, cap;
 } running;
 
+/* What the signal handler reads.  Changed only with SIGINT, SIGTERM and
+ * SIGHUP held (diag_hold_signals), so the handler sees each change whole:
+ * a child is in run[] from the moment it exists until it is reaped (never
+ * a pid that could already belong to another process), and tmp names the
+ * --jsonl temporary until it is committed. */
+static struct {
+    running *run;       /* nrun slots, pid 0 when free                      */
+    size_t nrun;
+    td_ofile *of;       /* --jsonl being written                            */
+    const char *tmp;    /* its temporary (NULL if it writes in place)       */
+    bool caught[3];     /* which of scan_signals[] the handler took over    */
+} scan_sig;
+
+static const int scan_signals[3] = {SIGINT, SIGTERM, SIGHUP};
+
+/* Only async-signal-safe calls (kill, waitpid, unlink, write, _exit). */
+static void scan_on_signal(int sig)
+{
+    int saved = errno;
+    for (size_t i = 0; i < scan_sig.nrun; i++)
+        if (scan_sig.run[i].pid > 0)
+            kill(scan_sig.run[i].pid, sig);
+    for (size_t i = 0; i < scan_sig.nrun; i++)
+        if (scan_sig.run[i].pid > 0)
+            while (waitpid(scan_sig.run[i].pid, NULL, 0) < 0 && errno == EINTR)
+                ;
+    static const char msg[] = "diagnose: scan: interrupted by a signal: the analyses were "
+                              "stopped\n";
+    static const char msg_tmp[] = "diagnose: scan: interrupted by a signal: the analyses were "
+                                  "stopped and the --jsonl file not written\n";
+    ssize_t w;
+    if (scan_sig.tmp != NULL) {
+        unlink(scan_sig.tmp);
+        w = write(STDERR_FILENO, msg_tmp, sizeof msg_tmp - 1);
+    } else {
+        w = write(STDERR_FILENO, msg, sizeof msg - 1);
+    }
+    (void)w;
+    errno = saved;
+    _exit(8); /* TD_EINTERRUPT's exit status (error.h), a constant here */
+}
+
+/* The handler for the three signals, except one the caller ignores (nohup
+ * ignores SIGHUP: it stays ignored).  Each blocks the others while it runs. */
+static void scan_catch_signals(void)
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = scan_on_signal;
+    sigemptyset(&sa.sa_mask);
+    for (int i = 0; i < 3; i++)
+        sigaddset(&sa.sa_mask, scan_signals[i]);
+    for (int i = 0; i < 3; i++) {
+        struct sigaction old;
+        if (sigaction(scan_signals[i], NULL, &old) == 0 && old.sa_handler == SIG_IGN)
+            continue;
+        scan_sig.caught[i] = sigaction(scan_signals[i], &sa, NULL) == 0;
+    }
+}
+
 /* Turn a finished child's bytes and wait status into the job's result. */
 static void finish_job(scan_job *j, running *r, int wstatus)
 {
@@ -330,25 +327,71 @@ static void finish_job(scan_job *j, running *r, int wstatus)
     r->len = r->cap = 0;
 }
 
+/* In a new child, before anything else: the parent's handler must never
+ * run here (it would stop the other children and remove the parent's
+ * temporary), so the signals get their default action, which ends the
+ * child at once; and the descriptors only the parent uses are closed (the
+ * other children's pipes, the --jsonl temporary). */
+static void child_detach(void)
+{
+    for (int i = 0; i < 3; i++)
+        if (scan_sig.caught[i])
+            signal(scan_signals[i], SIG_DFL);
+    for (size_t i = 0; i < scan_sig.nrun; i++)
+        if (scan_sig.run[i].pid > 0)
+            close(scan_sig.run[i].fd);
+    if (scan_sig.of != NULL) {
+        int fd = fileno(td_ofile_stream(scan_sig.of));
+        if (fd > STDERR_FILENO)
+            close(fd);
+    }
+}
+
 static int start_job(const scan_opts *o, scan_list *l, size_t job, running *r)
 {
     int p[2];
     if (pipe(p) != 0)
         return -1;
     fflush(NULL); /* nothing buffered is written twice */
+    /* Held from before the fork until the child is in run[]: a signal in
+     * between would miss it, and in the child until its handlers are reset. */
+    sigset_t old;
+    diag_hold_signals(&old);
     pid_t pid = fork();
-    if (pid < 0) {
-        close(p[0]);
-        close(p[1]);
-        return -1;
-    }
     if (pid == 0) {
+        child_detach();
+        sigprocmask(SIG_SETMASK, &old, NULL);
         close(p[0]);
         child_run(o, l->jobs[job].path, p[1]);
     }
+    int saved = errno;
     close(p[1]);
-    *r = (running){.pid = pid, .fd = p[0], .job = job};
-    return 0;
+    if (pid < 0)
+        close(p[0]);
+    else
+        *r = (running){.pid = pid, .fd = p[0], .job = job};
+    sigprocmask(SIG_SETMASK, &old, NULL);
+    errno = saved;
+    return pid < 0 ? -1 : 0;
+}
+
+/* Wait for a child that closed its pipe and free its slot.  waitid with
+ * WNOWAIT first, signals free: the child stays a zombie, so its pid cannot
+ * be reused while it is still in run[]; then the reaping and the freeing
+ * of the slot happen together with the signals held. */
+static int reap_job(running *r)
+{
+    siginfo_t si;
+    while (waitid(P_PID, r->pid, &si, WEXITED | WNOWAIT) < 0 && errno == EINTR)
+        ;
+    sigset_t old;
+    diag_hold_signals(&old);
+    int ws = 0;
+    while (waitpid(r->pid, &ws, 0) < 0 && errno == EINTR)
+        ;
+    r->pid = 0;
+    sigprocmask(SIG_SETMASK, &old, NULL);
+    return ws;
 }
 
 /* Read what is there; returns 1 on end of file. */
@@ -375,10 +418,47 @@ static int drain(running *r)
     return 0;
 }
 
+/* A job that ends without a child (a path the search could not take, no
+ * process for it): failed, with its message and JSON error line. */
+static void fail_job(scan_job *j, td_status code, const char *message)
+{
+    j->done = true;
+    j->ok = false;
+    j->exit_code = td_status_exit_code(code);
+    j->message = strdup(message);
+    td_error e;
+    td_error_set(&e, code, "%s", message);
+    char *line = NULL;
+    size_t len = 0;
+    FILE *mem = open_memstream(&line, &len);
+    if (mem != NULL) {
+        td_report_write_json_error_line(j->path, &e, mem, NULL);
+        fclose(mem);
+    }
+    j->line = line;
+}
+
+/* Text from a name for the terminal: control characters escaped
+ * (td_report_escape_text); malloc'ed, NULL when out of memory. */
+static char *escaped(const char *text)
+{
+    size_t n = td_report_escape_text(NULL, 0, text) + 1;
+    char *e = malloc(n);
+    if (e != NULL)
+        td_report_escape_text(e, n, text);
+    return e;
+}
+
+/* The last width bytes of p, starting on a whole UTF-8 character. */
 static const char *short_path(const char *p, size_t width)
 {
     size_t n = strlen(p);
-    return n > width ? p + (n - width) : p;
+    if (n <= width)
+        return p;
+    p += n - width;
+    while ((*(const unsigned char *)p & 0xC0) == 0x80)
+        p++;
+    return p;
 }
 
 static void write_summary(FILE *f, const scan_list *l)
@@ -388,18 +468,23 @@ static void write_summary(FILE *f, const scan_list *l)
             "unbalance", "looseness", "zone", "verdict");
     for (size_t i = 0; i < l->n; i++) {
         const scan_job *j = &l->jobs[i];
+        /* A name with a newline or an escape sequence would break the table. */
+        char *path = escaped(j->path);
+        const char *shown = short_path(path != NULL ? path : "(out of memory)", 44);
         if (j->ok) {
             ok++;
-            fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", short_path(j->path, 44),
+            fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", shown,
                     j->levels[0], j->levels[1], j->levels[2], j->levels[3], j->zone, j->verdict);
             for (int k = 0; k < 3; k++)
                 if (strcmp(j->verdict, td_rules_level_name((td_rules_level)k)) == 0)
                     counts[k]++;
         } else {
             failed++;
-            fprintf(f, "%-44s FAILED: %s\n", short_path(j->path, 44),
-                    j->message != NULL ? j->message : "");
+            char *msg = escaped(j->message != NULL ? j->message : "");
+            fprintf(f, "%-44s FAILED: %s\n", shown, msg != NULL ? msg : "");
+            free(msg);
         }
+        free(path);
     }
     fprintf(f, "%zu recordings: %zu analysed (ok %zu, watch %zu, alert %zu), %zu failed\n", l->n,
             ok, counts[0], counts[1], counts[2], failed);
@@ -413,6 +498,7 @@ int diag_cmd_scan(int argc, char **argv)
                                          {"fail-on", required_argument, NULL, OPT_FAIL_ON},
                                          {"jsonl", required_argument, NULL, OPT_JSONL},
                                          {"summary", required_argument, NULL, OPT_SUMMARY},
+                                         {"follow-links", no_argument, NULL, OPT_FOLLOW_LINKS},
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
     scan_opts o;
@@ -422,6 +508,7 @@ int diag_cmd_scan(int argc, char **argv)
     td_severity_config_default(&o.sev);
     const char *baseline_path = NULL, *jsonl_path = NULL, *summary_path = NULL;
     int fail_on = -1; /* td_rules_level, -1: never */
+    td_walk_options walk_opt = {.follow_links = false};
     long jobs_max = 1;
     int c, r;
     double v;
@@ -463,6 +550,9 @@ int diag_cmd_scan(int argc, char **argv)
         case OPT_SUMMARY:
             summary_path = optarg;
             break;
+        case OPT_FOLLOW_LINKS:
+            walk_opt.follow_links = true;
+            break;
         case 'h':
             fputs(usage_text, stdout);
             fputs(diag_input_usage, stdout);
@@ -488,6 +578,9 @@ int diag_cmd_scan(int argc, char **argv)
         jobs_max = n > 0 ? n : 1;
     }
 
+    /* From here a signal ends the scan at once, in every phase. */
+    scan_catch_signals();
+
     td_error err;
     td_error_clear(&err);
     td_analysis_result base;
@@ -508,44 +601,86 @@ int diag_cmd_scan(int argc, char **argv)
         td_history_close(h);
     }
 
+    /* The recordings: found first, so that every warning about the tree
+     * comes before the analyses and a path that cannot be taken is a
+     * failed recording in its place in the order. */
     scan_list l = {0};
     int rc = 0;
-    for (int i = optind; i < argc && rc == 0; i++) {
-        struct stat sb;
-        if (stat(argv[i], &sb) == 0 && S_ISDIR(sb.st_mode))
-            rc = walk(&l, argv[i], 0);
-        else
-            rc = list_add(&l, argv[i]);
+    td_walk *w = td_walk_alloc(&walk_opt, &err);
+    for (int i = optind; i < argc && w != NULL && rc == 0; i++)
+        rc = td_walk_add(w, argv[i], &err) != TD_OK;
+    size_t nent = 0;
+    const td_walk_entry *ent = w != NULL && rc == 0 ? td_walk_entries(w, &nent) : NULL;
+    for (size_t i = 0; i < nent && rc == 0; i++) {
+        if (ent[i].kind == TD_WALK_SKIPPED) {
+            char *msg = escaped(ent[i].message);
+            fprintf(stderr, "diagnose: scan: warning: %s\n", msg != NULL ? msg : ent[i].path);
+            free(msg);
+        } else if ((rc = list_add(&l, ent[i].path)) == 0 && ent[i].kind == TD_WALK_FAILED) {
+            fail_job(&l.jobs[l.n - 1], ent[i].code, ent[i].message);
+        }
     }
-    if (rc != 0) {
+    if (w != NULL && rc == 0) {
+        td_walk_counts wc = td_walk_get_counts(w);
+        if (wc.links_not_followed > 0)
+            fprintf(stderr, "diagnose: scan: %zu symbolic link%s inside the folders not "
+                    "followed (--follow-links follows them)\n", wc.links_not_followed,
+                    wc.links_not_followed == 1 ? "" : "s");
+        if (wc.repeats > 0)
+            fprintf(stderr, "diagnose: scan: %zu file%s or folder%s reached a second time "
+                    "(a link, a hard link or a path given twice) taken once\n", wc.repeats,
+                    wc.repeats == 1 ? "" : "s", wc.repeats == 1 ? "" : "s");
+    }
+    td_walk_free(w);
+    running *run = NULL;
+    if (w == NULL || rc != 0 || (run = calloc((size_t)jobs_max, sizeof *run)) == NULL) {
+        for (size_t i = 0; i < l.n; i++) {
+            free(l.jobs[i].path);
+            free(l.jobs[i].line);
+            free(l.jobs[i].message);
+        }
+        free(l.jobs);
         td_analysis_result_free(&base);
         td_error_set(&err, TD_ENOMEM, "out of memory listing the recordings");
         return diag_fail(&err);
     }
+    scan_sig.run = run;
+    scan_sig.nrun = (size_t)jobs_max;
 
     FILE *out = stdout;
     td_ofile *of = NULL;
     if (jsonl_path != NULL && strcmp(jsonl_path, "-") != 0) {
-        if ((of = td_ofile_open(jsonl_path, &err)) == NULL) {
+        /* Held until the handler knows the temporary, which it removes. */
+        sigset_t held;
+        diag_hold_signals(&held);
+        if ((of = td_ofile_open(jsonl_path, &err)) != NULL) {
+            scan_sig.of = of;
+            scan_sig.tmp = td_ofile_tmp_path(of);
+        }
+        sigprocmask(SIG_SETMASK, &held, NULL);
+        if (of == NULL) {
             td_analysis_result_free(&base);
             return diag_fail(&err);
         }
         out = td_ofile_stream(of);
     }
 
-    running *run = calloc((size_t)jobs_max, sizeof *run);
     size_t next = 0, emitted = 0, active = 0;
     int status = 0;
-    while ((next < l.n || active > 0) && run != NULL) {
+    while (next < l.n || active > 0) {
         while (active < (size_t)jobs_max && next < l.n) {
+            if (l.jobs[next].done) {
+                next++; /* failed before any analysis */
+                continue;
+            }
             size_t slot = 0;
             while (run[slot].pid != 0)
                 slot++;
             if (start_job(&o, &l, next, &run[slot]) != 0) {
                 /* No process for it: reported as failed, the rest go on. */
-                l.jobs[next].done = true;
-                l.jobs[next].exit_code = td_status_exit_code(TD_EINTERNAL);
-                l.jobs[next].message = strdup(strerror(errno));
+                char m[160];
+                snprintf(m, sizeof m, "no analysis process: %s", strerror(errno));
+                fail_job(&l.jobs[next], TD_EINTERNAL, m);
             } else {
                 active++;
             }
@@ -565,12 +700,9 @@ int diag_cmd_scan(int argc, char **argv)
                 continue;
             running *rr = &run[map[k]];
             if (drain(rr)) {
-                int ws = 0;
                 close(rr->fd);
-                while (waitpid(rr->pid, &ws, 0) < 0 && errno == EINTR)
-                    ;
+                int ws = reap_job(rr);
                 finish_job(&l.jobs[rr->job], rr, ws);
-                rr->pid = 0;
                 active--;
             }
         }
@@ -582,7 +714,6 @@ int diag_cmd_scan(int argc, char **argv)
         }
         fflush(out);
     }
-    free(run);
 
     bool any_failed = false, any_fail_on = false;
     for (size_t i = 0; i < l.n; i++) {
@@ -595,6 +726,12 @@ int diag_cmd_scan(int argc, char **argv)
     }
     sigset_t old;
     diag_hold_signals(&old);
+    /* From the commit on the temporary is the ofile's business again. */
+    scan_sig.of = NULL;
+    scan_sig.tmp = NULL;
+    scan_sig.run = NULL;
+    scan_sig.nrun = 0;
+    free(run);
     if (of != NULL && td_ofile_commit(of, &err) != TD_OK)
         status = diag_fail(&err);
     sigprocmask(SIG_SETMASK, &old, NULL);
@@ -611,9 +748,11 @@ int diag_cmd_scan(int argc, char **argv)
     if (sf != stderr && sf != stdout)
         fclose(sf);
     for (size_t i = 0; i < l.n; i++) {
-        if (!l.jobs[i].ok)
-            fprintf(stderr, "diagnose: scan: %s\n",
-                    l.jobs[i].message != NULL ? l.jobs[i].message : l.jobs[i].path);
+        if (!l.jobs[i].ok) {
+            char *msg = escaped(l.jobs[i].message != NULL ? l.jobs[i].message : l.jobs[i].path);
+            fprintf(stderr, "diagnose: scan: %s\n", msg != NULL ? msg : "(out of memory)");
+            free(msg);
+        }
         free(l.jobs[i].path);
         free(l.jobs[i].line);
         free(l.jobs[i].message);

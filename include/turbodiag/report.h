@@ -76,6 +76,18 @@ td_status td_report_write_html(const td_report *rep, const char *path, td_error 
  * (src/report/text.c); path NULL or "-": standard output. */
 td_status td_report_write_text(const td_report *rep, const char *path, td_error *err);
 
+/* Text from outside (file, machine and sensor names, messages that quote
+ * them) made safe to print on a terminal or in a table (src/report/text.c):
+ * a backslash becomes \\, newline, carriage return and tab become \n \r
+ * \t, every other C0 control, DEL, an encoded C1 control (U+0080-U+009F)
+ * and any byte that is not part of valid UTF-8 become \xHH; valid UTF-8
+ * is kept.  Like snprintf: writes at most cap bytes into dst, always
+ * NUL-terminated when cap > 0, never cutting an escape or a character, and
+ * returns the length the whole escaped text needs (without the NUL), so a
+ * result >= cap means it was cut; td_report_escape_text(NULL, 0, s) + 1
+ * is the size to allocate. */
+size_t td_report_escape_text(char *dst, size_t cap, const char *src);
+
 /* JSON Lines for diagnose scan (src/report/json.c): one compact line per
  * recording to out.  An analysed recording gives the document of
  * td_report_write_json() with "status": "ok" and "verdict" (the worst

@@ -6,6 +6,7 @@
 #include "turbodiag/report.h"
 
 #include <math.h>
+#include <stdbool.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -277,4 +278,80 @@ td_status td_report_write_text(const td_report *rep, const char *path, td_error 
         return td_error_set(err, TD_EIO, "%s: write failed", path);
     }
     return td_ofile_commit(of, err);
+}
+
+/* Length of the valid UTF-8 character at s (2 to 4 bytes), or 0 when the
+ * bytes there are not one (a stray continuation byte, an overlong form, a
+ * surrogate, beyond U+10FFFF, or cut short). */
+static size_t utf8_char_len(const unsigned char *s)
+{
+    unsigned char c = s[0];
+    size_t n;
+    unsigned char lo = 0x80, hi = 0xBF; /* allowed range of the second byte */
+    if (c >= 0xC2 && c <= 0xDF)
+        n = 2;
+    else if (c >= 0xE0 && c <= 0xEF) {
+        n = 3;
+        if (c == 0xE0)
+            lo = 0xA0; /* overlong */
+        else if (c == 0xED)
+            hi = 0x9F; /* UTF-16 surrogates */
+    } else if (c >= 0xF0 && c <= 0xF4) {
+        n = 4;
+        if (c == 0xF0)
+            lo = 0x90; /* overlong */
+        else if (c == 0xF4)
+            hi = 0x8F; /* beyond U+10FFFF */
+    } else
+        return 0;
+    if (s[1] < lo || s[1] > hi)
+        return 0;
+    for (size_t i = 2; i < n; i++)
+        if (s[i] < 0x80 || s[i] > 0xBF)
+            return 0;
+    return n;
+}
+
+size_t td_report_escape_text(char *dst, size_t cap, const char *src)
+{
+    static const char hex[] = "0123456789abcdef";
+    const unsigned char *s = (const unsigned char *)src;
+    size_t need = 0, written = 0;
+    bool full = false; /* once a unit did not fit, nothing more is written */
+    while (*s != '\0') {
+        char unit[16];
+        size_t len, used;
+        size_t u8 = *s >= 0x80 ? utf8_char_len(s) : 0;
+        /* U+0080-U+009F (C2 80 - C2 9F) are controls (CSI is U+009B). */
+        bool c1 = u8 == 2 && s[0] == 0xC2 && s[1] <= 0x9F;
+        if (*s == '\\' || *s == '\n' || *s == '\r' || *s == '\t') {
+            unit[0] = '\\';
+            unit[1] = *s == '\\' ? '\\' : *s == '\n' ? 'n' : *s == '\r' ? 'r' : 't';
+            len = 2;
+            used = 1;
+        } else if (*s < 0x20 || *s == 0x7F || (*s >= 0x80 && (u8 == 0 || c1))) {
+            used = c1 ? 2 : 1;
+            len = 0;
+            for (size_t i = 0; i < used; i++) {
+                unit[len++] = '\\';
+                unit[len++] = 'x';
+                unit[len++] = hex[s[i] >> 4];
+                unit[len++] = hex[s[i] & 0xF];
+            }
+        } else {
+            used = len = u8 > 0 ? u8 : 1;
+            memcpy(unit, s, len);
+        }
+        if (!full && written + len < cap) {
+            memcpy(dst + written, unit, len);
+            written += len;
+        } else {
+            full = true;
+        }
+        need += len;
+        s += used;
+    }
+    if (cap > 0)
+        dst[written] = '\0';
+    return need;
 }
