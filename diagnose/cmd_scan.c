@@ -26,6 +26,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/types.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -139,6 +140,11 @@ static void child_run(const scan_opts *o, const char *path, int fd)
     td_rules_result rules;
     td_severity_result vz;
     td_status st = mem != NULL ? TD_OK : td_error_set(&err, TD_ENOMEM, "out of memory");
+    /* The search found a regular file; one replaced by a FIFO since would
+     * block the open for ever. */
+    struct stat sb;
+    if (st == TD_OK && stat(path, &sb) == 0 && !S_ISREG(sb.st_mode))
+        st = td_error_set(&err, TD_EIO, "%s: no longer a regular file: not read", path);
     if (st == TD_OK)
         st = td_analysis_run(path, &o->in.cfg, &res, &err);
     bool have_res = st == TD_OK;
@@ -244,24 +250,26 @@ static void scan_on_signal(int sig)
         if (scan_sig.run[i].pid > 0)
             while (waitpid(scan_sig.run[i].pid, NULL, 0) < 0 && errno == EINTR)
                 ;
-    static const char msg[] = "diagnose: scan: interrupted by a signal: the analyses were "
-                              "stopped\n";
-    static const char msg_tmp[] = "diagnose: scan: interrupted by a signal: the analyses were "
-                                  "stopped and the --jsonl file not written\n";
-    ssize_t w;
-    if (scan_sig.tmp != NULL) {
+    if (scan_sig.tmp != NULL)
         unlink(scan_sig.tmp);
-        w = write(STDERR_FILENO, msg_tmp, sizeof msg_tmp - 1);
-    } else {
-        w = write(STDERR_FILENO, msg, sizeof msg - 1);
+    const char *parts[3] = {"diagnose: scan: interrupted by a signal (",
+                            sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "SIGHUP",
+                            scan_sig.tmp != NULL
+                                ? "): the analyses were stopped and the --jsonl file not written\n"
+                                : "): the analyses were stopped\n"};
+    for (int i = 0; i < 3; i++) {
+        ssize_t w = write(STDERR_FILENO, parts[i], strlen(parts[i])); /* strlen: safe */
+        (void)w;
     }
-    (void)w;
     errno = saved;
     _exit(8); /* TD_EINTERRUPT's exit status (error.h), a constant here */
 }
 
-/* The handler for the three signals, except one the caller ignores (nohup
- * ignores SIGHUP: it stays ignored).  Each blocks the others while it runs. */
+/* The handler for the three signals; SIGHUP stays ignored when the caller
+ * ignores it (nohup).  SIGINT is caught even when ignored on entry, as a
+ * shell starts background commands: a script's kill -INT must stop the
+ * scan like SIGTERM does (simulate does the same).  Each blocks the others
+ * while it runs. */
 static void scan_catch_signals(void)
 {
     struct sigaction sa;
@@ -272,7 +280,8 @@ static void scan_catch_signals(void)
         sigaddset(&sa.sa_mask, scan_signals[i]);
     for (int i = 0; i < 3; i++) {
         struct sigaction old;
-        if (sigaction(scan_signals[i], NULL, &old) == 0 && old.sa_handler == SIG_IGN)
+        if (scan_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
+            old.sa_handler == SIG_IGN)
             continue;
         scan_sig.caught[i] = sigaction(scan_signals[i], &sa, NULL) == 0;
     }

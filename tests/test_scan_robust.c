@@ -135,8 +135,11 @@ static double now_s(void)
 
 /* Start bin/diagnose with args (NULL-terminated), stdout and stderr into
  * files of the test's folder, stdin an empty file there, and the three
- * signals at their default action whatever this test inherited (a shell
- * running it in the background ignores SIGINT). */
+ * signals at their default action whatever this test inherited, except
+ * SIGINT ignored when spawn_ignore_sigint is set, as a shell starts a
+ * background command. */
+static bool spawn_ignore_sigint;
+
 static pid_t spawn_diagnose(const char *const *args)
 {
     char *argv[32];
@@ -160,7 +163,7 @@ static pid_t spawn_diagnose(const char *const *args)
         dup2(in, 0);
         dup2(out, 1);
         dup2(er, 2);
-        signal(SIGINT, SIG_DFL);
+        signal(SIGINT, spawn_ignore_sigint ? SIG_IGN : SIG_DFL);
         signal(SIGTERM, SIG_DFL);
         signal(SIGHUP, SIG_DFL);
         sigset_t none;
@@ -245,7 +248,8 @@ static void signal_scan(const char *const *args, int sig, size_t want_children, 
     path_in(errp, sizeof errp, "run.err");
     char *errs = td_test_slurp(errp, NULL);
     assert_non_null(errs);
-    assert_non_null(strstr(errs, "interrupted by a signal"));
+    assert_non_null(strstr(errs, sig == SIGINT ? "interrupted by a signal (SIGINT)"
+                                               : "interrupted by a signal (SIGTERM)"));
     free(errs);
     char outj[4300];
     path_in(outj, sizeof outj, "L/o.jsonl");
@@ -273,11 +277,15 @@ static void sigterm_to_scan_j2_ends_it_within_half_a_second(void **state)
     signal_scan(args, SIGTERM, 2, 0.0);
 }
 
+/* Even started with SIGINT ignored, as `diagnose scan ... &` from a script
+ * is: a later kill -INT stops it. */
 static void sigint_to_scan_j2_ends_it_within_half_a_second(void **state)
 {
     (void)state;
     const char *args[] = {"scan", "-j", "2", "--jsonl", jsonl_arg(), long_dir(), NULL};
+    spawn_ignore_sigint = true;
     signal_scan(args, SIGINT, 2, 0.0);
+    spawn_ignore_sigint = false;
 }
 
 /* Before any child: the parent busy with a long baseline. */
