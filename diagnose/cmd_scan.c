@@ -113,6 +113,16 @@ static int list_add(scan_list *l, const char *path)
     return 0;
 }
 
+static void list_free(scan_list *l)
+{
+    for (size_t i = 0; i < l->n; i++) {
+        free(l->jobs[i].path);
+        free(l->jobs[i].line);
+        free(l->jobs[i].message);
+    }
+    free(l->jobs);
+}
+
 typedef struct scan_opts {
     diag_input in;
     diag_outputs outs;
@@ -643,12 +653,7 @@ int diag_cmd_scan(int argc, char **argv)
     td_walk_free(w);
     running *run = NULL;
     if (w == NULL || rc != 0 || (run = calloc((size_t)jobs_max, sizeof *run)) == NULL) {
-        for (size_t i = 0; i < l.n; i++) {
-            free(l.jobs[i].path);
-            free(l.jobs[i].line);
-            free(l.jobs[i].message);
-        }
-        free(l.jobs);
+        list_free(&l);
         td_analysis_result_free(&base);
         td_error_set(&err, TD_ENOMEM, "out of memory listing the recordings");
         return diag_fail(&err);
@@ -668,6 +673,10 @@ int diag_cmd_scan(int argc, char **argv)
         }
         sigprocmask(SIG_SETMASK, &held, NULL);
         if (of == NULL) {
+            scan_sig.run = NULL;
+            scan_sig.nrun = 0;
+            free(run);
+            list_free(&l);
             td_analysis_result_free(&base);
             return diag_fail(&err);
         }
