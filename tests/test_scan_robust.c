@@ -30,6 +30,7 @@
 #include <unistd.h>
 
 #include "turbodiag/report.h"
+#include "turbodiag/walk.h"
 
 static char dir[4096];
 
@@ -448,6 +449,72 @@ static void special_files_named_wav_are_skipped_unopened(void **state)
     close(so);
 }
 
+/* The library's search directly: entries and counts for the loop tree in
+ * w/ (both modes), every recording a distinct file, a recording 40 folders
+ * down found (no depth limit drops it), a missing path a failed entry. */
+static void walk_lists_each_file_once(void **state)
+{
+    (void)state;
+    char p[4300], q[4300];
+    make_dir("w");
+    make_dir("w/x");
+    write_small("w/a.wav", 8);
+    write_small("w/x/b.WAV", 9); /* the extension in any case */
+    write_junk("w/x/notes.txt");
+    write_junk("w/.hidden.wav");
+    path_in(q, sizeof q, "w/x/up");
+    assert_int_equal(symlink("..", q), 0);
+    path_in(p, sizeof p, "w");
+    path_in(q, sizeof q, "w/x/root");
+    assert_int_equal(symlink(p, q), 0);
+    char rel[4096] = "w/deep";
+    for (int level = 0; level < 40; level++) {
+        make_dir(rel);
+        strcat(rel, "/d");
+    }
+    rel[strlen(rel) - 2] = '\0';
+    strcat(rel, "/bottom.wav");
+    write_small(rel, 10);
+    for (int follow = 0; follow <= 1; follow++) {
+        td_walk_options opt = {.follow_links = follow == 1};
+        td_error err;
+        td_walk *w = td_walk_alloc(&opt, &err);
+        assert_non_null(w);
+        path_in(p, sizeof p, "w");
+        assert_int_equal(td_walk_add(w, p, &err), TD_OK);
+        path_in(q, sizeof q, "w/absent.wav");
+        assert_int_equal(td_walk_add(w, q, &err), TD_OK);
+        size_t n = 0;
+        const td_walk_entry *e = td_walk_entries(w, &n);
+        assert_int_equal(n, 4);
+        static const char *const want[] = {"w/a.wav", NULL, "w/x/b.WAV", "w/absent.wav"};
+        for (size_t i = 0; i < n; i++) {
+            char full[4300];
+            path_in(full, sizeof full, i == 1 ? rel : want[i]);
+            assert_string_equal(e[i].path, full);
+            assert_int_equal(e[i].kind, i == 3 ? TD_WALK_FAILED : TD_WALK_RECORDING);
+        }
+        assert_int_equal(e[3].code, TD_EIO);
+        assert_non_null(strstr(e[3].message, "absent.wav: cannot open: No such file"));
+        td_walk_counts c = td_walk_get_counts(w);
+        assert_int_equal(c.links_not_followed, follow ? 0 : 2);
+        assert_int_equal(c.repeats, follow ? 2 : 0); /* up/ and root/ are w/ again */
+        /* Distinct files, by device and inode. */
+        for (size_t i = 0; i < 3; i++)
+            for (size_t k = i + 1; k < 3; k++) {
+                struct stat si, sk;
+                assert_int_equal(stat(e[i].path, &si), 0);
+                assert_int_equal(stat(e[k].path, &sk), 0);
+                assert_false(si.st_dev == sk.st_dev && si.st_ino == sk.st_ino);
+            }
+        td_walk_free(w);
+    }
+    td_walk_free(NULL);
+    assert_true(td_walk_is_recording_name("x.FlAc"));
+    assert_false(td_walk_is_recording_name(".wav"));
+    assert_false(td_walk_is_recording_name("x.wav.tmp.ab12cd"));
+}
+
 /* ---- control characters ---------------------------------------------------- */
 
 /* Undo td_report_escape_text; returns the length, -1 on a malformed escape. */
@@ -665,6 +732,7 @@ int main(void)
         cmocka_unit_test(sigterm_during_the_baseline_ends_scan),
         cmocka_unit_test(symlink_loops_finish_each_recording_once),
         cmocka_unit_test(special_files_named_wav_are_skipped_unopened),
+        cmocka_unit_test(walk_lists_each_file_once),
         cmocka_unit_test(escape_text_cases),
         cmocka_unit_test(escape_text_round_trips_random_bytes),
         cmocka_unit_test(control_characters_are_escaped_in_the_table),
