@@ -597,6 +597,24 @@ int diag_cmd_scan(int argc, char **argv)
         jobs_max = n > 0 ? n : 1;
     }
 
+    /* The outputs against the inputs named on the command line, before
+     * anything is read; the recordings the search finds are checked once
+     * they are known. */
+    const td_ofile_role outputs[] = {{jsonl_path, "--jsonl"},
+                                     {summary_path, "--summary"},
+                                     {o.outs.history_path, "--history"}};
+    const size_t n_outputs = sizeof outputs / sizeof outputs[0];
+    {
+        td_ofile_role named[2] = {{baseline_path, "--baseline"}, {NULL, "recording"}};
+        int prc = diag_check_paths(outputs, n_outputs, named, 1);
+        for (int i = optind; i < argc && prc == 0; i++) {
+            named[1].path = argv[i];
+            prc = diag_check_paths(outputs, n_outputs, named + 1, 1);
+        }
+        if (prc != 0)
+            return prc;
+    }
+
     /* From here a signal ends the scan at once, in every phase. */
     scan_catch_signals();
 
@@ -608,16 +626,6 @@ int diag_cmd_scan(int argc, char **argv)
         if (td_analysis_run(baseline_path, &o.in.cfg, &base, &err) != TD_OK)
             return diag_fail(&err);
         o.baseline = &base;
-    }
-    /* Open (and create) the history once here, so that a bad path fails
-     * the scan at once rather than every recording. */
-    if (o.outs.history_path != NULL) {
-        td_history *h = td_history_open(o.outs.history_path, &err);
-        if (h == NULL) {
-            td_analysis_result_free(&base);
-            return diag_fail(&err);
-        }
-        td_history_close(h);
     }
 
     /* The recordings: found first, so that every warning about the tree
@@ -650,7 +658,32 @@ int diag_cmd_scan(int argc, char **argv)
                     "(a link, a hard link or a path given twice) taken once\n", wc.repeats,
                     wc.repeats == 1 ? "" : "s", wc.repeats == 1 ? "" : "s");
     }
+    /* A recording found in a folder may be an output too (--jsonl x.wav
+     * inside the folder scanned). */
+    for (size_t i = 0; i < nent && rc == 0; i++) {
+        if (ent[i].kind != TD_WALK_RECORDING)
+            continue;
+        const td_ofile_role found = {ent[i].path, "recording found by the search"};
+        int prc = diag_check_paths(outputs, n_outputs, &found, 1);
+        if (prc != 0) {
+            td_walk_free(w);
+            list_free(&l);
+            td_analysis_result_free(&base);
+            return prc;
+        }
+    }
     td_walk_free(w);
+    /* Open (and create) the history once here, so that a bad path fails
+     * the scan at once rather than every recording. */
+    if (o.outs.history_path != NULL && rc == 0) {
+        td_history *h = td_history_open(o.outs.history_path, &err);
+        if (h == NULL) {
+            list_free(&l);
+            td_analysis_result_free(&base);
+            return diag_fail(&err);
+        }
+        td_history_close(h);
+    }
     running *run = NULL;
     if (w == NULL || rc != 0 || (run = calloc((size_t)jobs_max, sizeof *run)) == NULL) {
         list_free(&l);
@@ -754,17 +787,23 @@ int diag_cmd_scan(int argc, char **argv)
         status = diag_fail(&err);
     sigprocmask(SIG_SETMASK, &old, NULL);
 
-    FILE *sf = stderr;
-    if (summary_path != NULL && strcmp(summary_path, "-") == 0)
-        sf = stdout;
-    else if (summary_path != NULL && (sf = fopen(summary_path, "w")) == NULL) {
-        fprintf(stderr, "diagnose: %s: cannot write the summary: %s\n", summary_path,
-                strerror(errno));
-        sf = stderr;
+    /* The summary goes to standard error unless --summary names a file (or
+     * "-"), which is written like every other output: whole or not at all,
+     * in place for a device or a pipe. */
+    if (summary_path == NULL) {
+        write_summary(stderr, &l);
+    } else {
+        diag_hold_signals(&old);
+        td_ofile *sof = td_ofile_open(summary_path, &err);
+        if (sof != NULL) {
+            write_summary(td_ofile_stream(sof), &l);
+            if (td_ofile_commit(sof, &err) != TD_OK)
+                sof = NULL;
+        }
+        sigprocmask(SIG_SETMASK, &old, NULL);
+        if (sof == NULL && status == 0)
+            status = diag_fail(&err);
     }
-    write_summary(sf, &l);
-    if (sf != stderr && sf != stdout)
-        fclose(sf);
     for (size_t i = 0; i < l.n; i++) {
         if (!l.jobs[i].ok) {
             char *msg = escaped(l.jobs[i].message != NULL ? l.jobs[i].message : l.jobs[i].path);

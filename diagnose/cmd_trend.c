@@ -51,9 +51,12 @@ static void write_table(FILE *f, const td_history_trend *t, int orders)
         const td_history_series *s = &t->series[i];
         if (s->is_order && !orders)
             continue;
-        fprintf(f, "\n%s%s%s %s (%s): %zu points, change ", s->machine, s->machine[0] ? "/" : "",
-                s->sensor[0] ? s->sensor : "(no sensor)", s->name, s->is_order ? "order" : "band",
-                s->n);
+        /* Names come from the command lines that filled the history. */
+        char em[1024], es[1024];
+        td_report_escape_text(em, sizeof em, s->machine);
+        td_report_escape_text(es, sizeof es, s->sensor[0] ? s->sensor : "(no sensor)");
+        fprintf(f, "\n%s%s%s %s (%s): %zu points, change ", em, s->machine[0] ? "/" : "", es,
+                s->name, s->is_order ? "order" : "band", s->n);
         if (isfinite(s->change_db))
             fprintf(f, "%+.2f dB", s->change_db);
         else

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "turbodiag/parse.h"
+#include "turbodiag/report.h"
 
 int diag_usage_error(const char *fmt, ...)
 {
@@ -33,7 +34,11 @@ int diag_opt_number(const char *opt, const char *text, double lo, double hi, dou
 
 int diag_fail(const td_error *err)
 {
-    fprintf(stderr, "diagnose: %s\n", err->msg[0] ? err->msg : td_status_str(err->code));
+    /* A message quotes file names and values from outside: its control
+     * characters are escaped so that one message stays one line. */
+    char msg[4 * TD_ERROR_MSG_MAX + 1];
+    td_report_escape_text(msg, sizeof msg, err->msg[0] ? err->msg : td_status_str(err->code));
+    fprintf(stderr, "diagnose: %s\n", msg);
     return td_status_exit_code(err->code);
 }
 

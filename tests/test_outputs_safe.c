@@ -232,12 +232,89 @@ static void output_naming_an_input_is_refused(void **state)
     refused_and_intact(cmd, 2, ini, inikeep, "machine description");
 }
 
+
+/* scan: --jsonl, --summary and --history against the baseline, a recording
+ * named on the command line and one found by the search; --summary written
+ * whole (a FIFO or device in place) and its write errors reported. */
+static void scan_outputs_are_checked(void **state)
+{
+    (void)state;
+    char folder[4300], rec[4300], keep[4300], base[4300], keepb[4300];
+    snprintf(folder, sizeof folder, "%s", at("recs"));
+    assert_int_equal(mkdir(folder, 0700), 0);
+    snprintf(rec, sizeof rec, "%s/a.wav", folder);
+    snprintf(keep, sizeof keep, "%s", at("a.copy"));
+    snprintf(base, sizeof base, "%s", at("base.wav"));
+    snprintf(keepb, sizeof keepb, "%s", at("base.copy"));
+    td_test_write_mesh_case(rec, 0, 9);
+    td_test_write_mesh_case(base, 0, 10);
+    copy_file(rec, keep);
+    copy_file(base, keepb);
+    const char *d = td_test_bin("diagnose");
+    char cmd[16000];
+    static const char *const opts[] = {"--jsonl", "--summary", "--history"};
+    for (size_t i = 0; i < 3; i++) {
+        snprintf(cmd, sizeof cmd, "%s scan %s '%s' '%s'", d, opts[i], rec, rec);
+        refused_and_intact(cmd, 2, rec, keep, "refusing to overwrite an input");
+        snprintf(cmd, sizeof cmd, "%s scan %s '%s' '%s'", d, opts[i], rec, folder);
+        refused_and_intact(cmd, 2, rec, keep, "recording found by the search");
+        snprintf(cmd, sizeof cmd, "%s scan --baseline '%s' %s '%s' '%s'", d, base, opts[i], base,
+                 folder);
+        refused_and_intact(cmd, 2, base, keepb, "--baseline");
+    }
+    /* The summary to a file: whole, with the table; to /dev/full: exit 3. */
+    snprintf(cmd, sizeof cmd, "%s scan --summary '%s' '%s'", d, at("summary.txt"), folder);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    char *text = td_test_slurp(at("summary.txt"), NULL);
+    assert_non_null(text);
+    assert_non_null(strstr(text, "a.wav"));
+    free(text);
+    struct stat st;
+    if (stat("/dev/full", &st) == 0 && S_ISCHR(st.st_mode)) {
+        char *errs = NULL;
+        snprintf(cmd, sizeof cmd, "%s scan --summary /dev/full '%s'", d, folder);
+        assert_int_equal(td_test_run(cmd, NULL, &errs), 3);
+        assert_non_null(strstr(errs, "No space left on device"));
+        free(errs);
+    }
+}
+
+/* Control characters in names reach neither the text report nor an error
+ * message raw: a newline and an escape sequence are shown escaped. */
+static void control_characters_are_escaped_in_text(void **state)
+{
+    (void)state;
+    const char *rec = at("rec.wav");
+    td_test_write_mesh_case(rec, 0, 11);
+    char cmd[16000], *out = NULL, *errs = NULL;
+    snprintf(cmd, sizeof cmd,
+             "%s --machine-name \"$(printf 'K-60\\033[2J')\" --sensor \"$(printf 'B2\\nfake: ok')\" "
+             "--text - '%s'",
+             td_test_bin("diagnose"), rec);
+    assert_int_equal(td_test_run(cmd, &out, NULL), 0);
+    assert_non_null(out);
+    assert_null(strchr(out, '\033'));
+    assert_non_null(strstr(out, "machine:    K-60\\x1b[2J"));
+    assert_non_null(strstr(out, "sensor:     B2\\nfake: ok"));
+    assert_null(strstr(out, "\nfake: ok"));
+    free(out);
+    /* A missing file whose name holds a newline: one line of message. */
+    snprintf(cmd, sizeof cmd, "%s \"$(printf '%s/no\\nsuch.wav')\"", td_test_bin("diagnose"),
+             td_test_scratch_dir());
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 3);
+    assert_non_null(strstr(errs, "no\\nsuch.wav"));
+    assert_int_equal(strchr(errs, '\n'), errs + strlen(errs) - 1);
+    free(errs);
+}
+
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test_setup_teardown(device_or_fifo_outputs_stay_what_they_are, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(full_device_fails_with_its_reason, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(symlinked_output_replaces_its_target, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(replaced_output_keeps_its_mode, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(output_naming_an_input_is_refused, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(scan_outputs_are_checked, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(control_characters_are_escaped_in_text, td_test_scratch_setup, td_test_scratch_teardown),
 };
 
 TD_TEST_MAIN("outputs_safe", tests)

@@ -30,16 +30,28 @@ static double db20(double v)
             fprintf((f), "%*s", (width), "-");                               \
     } while (0)
 
+/* Names and paths come from outside (file names, --machine-name, machine
+ * descriptions): control characters are escaped so that a name cannot
+ * break the layout or reach the terminal as a control sequence.  A name
+ * longer than the buffer is cut between whole characters. */
+#define TEXT_NAME_MAX 8192
+static const char *esc(char buf[TEXT_NAME_MAX], const char *s)
+{
+    td_report_escape_text(buf, TEXT_NAME_MAX, s != NULL ? s : "");
+    return buf;
+}
+
 static void header(FILE *f, const td_report *rep)
 {
+    char e1[TEXT_NAME_MAX];
     fputs("turbodiag condition report\n", f);
     if (rep->machine_name != NULL && rep->machine_name[0])
-        fprintf(f, "machine:    %s\n", rep->machine_name);
+        fprintf(f, "machine:    %s\n", esc(e1, rep->machine_name));
     if (rep->sensor_name != NULL && rep->sensor_name[0])
-        fprintf(f, "sensor:     %s\n", rep->sensor_name);
+        fprintf(f, "sensor:     %s\n", esc(e1, rep->sensor_name));
     const td_analysis_result *r = rep->current;
     if (r != NULL) {
-        fprintf(f, "recording:  %s (%s, channel %d of %d)\n", r->path, r->format, r->channel,
+        fprintf(f, "recording:  %s (%s, channel %d of %d)\n", esc(e1, r->path), r->format, r->channel,
                 r->channels);
         fprintf(f, "sampling:   %.6g Hz, %zu samples, %.6g s\n", r->sample_rate_hz, r->samples,
                 r->duration_s);
@@ -53,10 +65,10 @@ static void header(FILE *f, const td_report *rep)
             fprintf(f, "velocity:   %.4g mm/s r.m.s. (10-1000 Hz)\n", 1e3 * r->velocity_rms_m_s);
     }
     if (rep->baseline != NULL)
-        fprintf(f, "baseline:   %s\n", rep->baseline->path);
+        fprintf(f, "baseline:   %s\n", esc(e1, rep->baseline->path));
     if (r != NULL)
         for (size_t i = 0; i < r->nwarnings; i++)
-            fprintf(f, "warning:    %s\n", r->warnings[i]);
+            fprintf(f, "warning:    %s\n", esc(e1, r->warnings[i]));
 }
 
 static void verdicts(FILE *f, const td_report *rep)
@@ -154,9 +166,10 @@ static void bands(FILE *f, const td_report *rep)
 static void compare(FILE *f, const td_report *rep)
 {
     const td_compare_result *c = rep->compare;
+    char e1[TEXT_NAME_MAX], e2[TEXT_NAME_MAX];
     fprintf(f, "\nCOMPARISON (b - a; a = %s, b = %s)\n",
-            rep->baseline != NULL ? rep->baseline->path : "a",
-            rep->current != NULL ? rep->current->path : "b");
+            esc(e1, rep->baseline != NULL ? rep->baseline->path : "a"),
+            esc(e2, rep->current != NULL ? rep->current->path : "b"));
     fprintf(f, "  common grid %.6g Hz to %.6g Hz\n", c->df_hz, (double)(c->bins - 1) * c->df_hz);
     fprintf(f, "  log-spectral distance %.6g-%.6g Hz: ", c->lsd_lo_hz, c->lsd_hi_hz);
     if (isfinite(c->lsd_db))
@@ -210,7 +223,8 @@ static void orbits(FILE *f, const td_report *rep)
     fputs("\nORBITS\n", f);
     for (size_t i = 0; i < rep->norbits; i++) {
         const td_report_orbit *o = &rep->orbits[i];
-        fprintf(f, "  %zu %s: S_max %.1f um, S_p-p %.1f um\n", i + 1, o->source_path,
+        char e1[TEXT_NAME_MAX];
+        fprintf(f, "  %zu %s: S_max %.1f um, S_p-p %.1f um\n", i + 1, esc(e1, o->source_path),
                 o->res->s_max_m * TEXT_UM_PER_M, o->res->s_pp_m * TEXT_UM_PER_M);
         if (o->zone != NULL)
             zone_line(f, "  S_p-p", o->zone, TEXT_UM_PER_M, "um");
@@ -223,9 +237,12 @@ static void trend(FILE *f, const td_report *rep)
     if (t == NULL)
         return;
     fprintf(f, "\nCONDITION HISTORY (%zu recordings)\n", t->nrecords);
-    for (size_t i = 0; i < t->nrecords; i++)
+    for (size_t i = 0; i < t->nrecords; i++) {
+        char e1[TEXT_NAME_MAX], e2[TEXT_NAME_MAX], e3[TEXT_NAME_MAX];
         fprintf(f, "  %.0f %-6s %s/%s %s\n", t->records[i].recorded_t_s, t->records[i].verdict,
-                t->records[i].machine, t->records[i].sensor, t->records[i].path);
+                esc(e1, t->records[i].machine), esc(e2, t->records[i].sensor),
+                esc(e3, t->records[i].path));
+    }
     fprintf(f, "  %-24s %-8s %6s %9s %9s %9s %11s\n", "machine/sensor", "line", "points",
             "first dB", "last dB", "change dB", "dB/month");
     for (size_t i = 0; i < t->nseries; i++) {
