@@ -370,6 +370,10 @@ int diag_cmd_analyze(int argc, char **argv)
      * its baseline with the same settings. */
     td_analysis_result res, base;
     memset(&base, 0, sizeof base);
+    /* Another program's database given as --history is refused before any
+     * output is written. */
+    if (outs.history_path != NULL && td_history_probe(outs.history_path, &err) != TD_OK)
+        return diag_fail(&err);
     if (td_analysis_run(path, &cfg, &res, &err) != TD_OK)
         return diag_fail(&err);
     for (size_t i = 0; i < res.nwarnings; i++)

@@ -173,6 +173,10 @@ int diag_cmd_compare(int argc, char **argv)
 
     td_analysis_result res[2];
     memset(res, 0, sizeof res);
+    /* Another program's database given as --history is refused before any
+     * output is written. */
+    if (outs.history_path != NULL && td_history_probe(outs.history_path, &err) != TD_OK)
+        return diag_fail(&err);
     for (int side = 0; side < 2; side++) {
         const char *path = argv[optind + side];
         if (td_analysis_run(path, &in[side].cfg, &res[side], &err) != TD_OK) {

@@ -115,14 +115,8 @@ int diag_cmd_trend(int argc, char **argv)
         return diag_usage_error("trend takes no recordings (got \"%s\")", argv[optind]);
     td_error err;
     td_error_clear(&err);
-    /* Reading must not create an empty database where none was. */
-    FILE *probe = fopen(db, "rb");
-    if (probe == NULL) {
-        td_error_set(&err, TD_EIO, "%s: no such history", db);
-        return diag_fail(&err);
-    }
-    fclose(probe);
-    td_history *h = td_history_open(db, &err);
+    /* A reader: read-only, never creating a file or tables. */
+    td_history *h = td_history_open_readonly(db, &err);
     if (h == NULL)
         return diag_fail(&err);
     td_history_trend *t = NULL;

@@ -52,7 +52,14 @@ int diag_outputs_option(diag_outputs *o, int c, const char *arg)
         return 1;
     case DIAG_OPT_RECORDED_AT: {
         bool is_date;
-        if (td_positions_parse_time(arg, strlen(arg), &o->recorded_t_s, &is_date) != 0) {
+        int rc = td_positions_parse_time(arg, strlen(arg), &o->recorded_t_s, &is_date);
+        if (rc == -2) {
+            diag_usage_error("--recorded-at: \"%s\" Unix seconds is not finite or beyond "
+                             "+-%.0f s (the year 9999)",
+                             arg, TD_POSITIONS_MAX_TIME_S);
+            return -1;
+        }
+        if (rc != 0) {
             diag_usage_error("--recorded-at takes an ISO 8601 date/time or Unix seconds "
                              "(got \"%s\")",
                              arg);

@@ -42,6 +42,13 @@ extern "C" {
 
 /* Schema version stored in the database's meta table. */
 #define TD_HISTORY_SCHEMA_VERSION 1
+/* PRAGMA application_id of a history: the ASCII bytes "TDHI" (turbodiag
+ * history) as a big-endian 32-bit integer, as SQLite's file format asks of
+ * applications that use it as their file format.  It is set when the
+ * history is created; a database that carries another id, or id 0 with
+ * tables that are not exactly the history's, belongs to another program
+ * and is refused unchanged. */
+#define TD_HISTORY_APPLICATION_ID 0x54444849
 /* How long an append waits for another process's write: a scan of many
  * long recordings holds the lock for milliseconds per entry, so a minute
  * is far beyond any wait that is not a stuck process. */
@@ -54,9 +61,31 @@ extern "C" {
 
 typedef struct td_history td_history;
 
-/* Open or create the database and its tables.  TD_EIO if it cannot be
- * opened, TD_EFORMAT if it is not a turbodiag history (wrong schema). */
+/* Open a history for writing: a missing or empty (0-byte) file, or an
+ * SQLite database without tables, becomes a new history (application id
+ * and tables written in one transaction); a history opens as it is.
+ * Anything else is refused before it is written to: TD_EFORMAT for a file
+ * that is no SQLite database (the message says what it looks like), for
+ * another program's SQLite database (its application id and tables named)
+ * and for another schema version; TD_EIO if the file cannot be opened.
+ * A history written by turbodiag before the application id existed (id 0,
+ * exactly the history's tables) is recognised and gets the id. */
 td_history *td_history_open(const char *path, td_error *err);
+
+/* Would td_history_open() accept path?  TD_OK for a missing or empty file
+ * and for a history; the same refusals otherwise.  Nothing is created or
+ * written, so a program can refuse a wrong --history before it analyses
+ * anything or writes any other output. */
+td_status td_history_probe(const char *path, td_error *err);
+
+/* Open a history for reading only (SQLITE_OPEN_READONLY): nothing is ever
+ * created or changed.  TD_EIO for a missing file ("no such history") and
+ * for a database with an interrupted write (a read-only connection may not
+ * roll it back; the next writer does), TD_EFORMAT for an empty file or
+ * database and for anything td_history_open() refuses.  Only
+ * td_history_trend_query(), td_history_count() and td_history_check() may
+ * be used on the handle. */
+td_history *td_history_open_readonly(const char *path, td_error *err);
 void td_history_close(td_history *h);
 
 /* The content id of a file (see above).  TD_EIO if unreadable. */

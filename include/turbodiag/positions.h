@@ -67,9 +67,25 @@ void td_positions_free(td_positions *p);
 td_status td_positions_add(td_positions *p, double t_s, const char *name, size_t name_len,
                            double x_m, double y_m, size_t line, td_error *err);
 
+/* Largest |time| in seconds accepted as a plain number: 9999-12-31T23:59:59Z
+ * in Unix seconds, the last instant a 4-digit ISO 8601 year can name.  A
+ * larger number is not a time of a measurement (a misplaced digit, or
+ * milli- or microseconds given as seconds). */
+#define TD_POSITIONS_MAX_TIME_S 253402300799.0
+
+/* Largest |x| or |y| a shaft-position reading may have: 0.1 m (100000 um).
+ * Proximity probes read within their linear range, about 2 mm for the
+ * common radial eddy-current probes and some 50 mm for the longest-range
+ * ones (differential expansion), and a journal cannot leave its bearing,
+ * whose bore radius is of the order of 0.1 m in a 60 MW turbine.  A larger
+ * value is a unit mistake (nm or mm written as um) or a damaged file. */
+#define TD_POSITIONS_MAX_ABS_M 0.1
+
 /* Parse a time: an ISO 8601 date (2005-01-10), datetime
  * (2005-01-10T08:30, 2005-01-10 08:30:15.5, ...Z, ...+02:00) or a plain
- * number of seconds.  Returns 0 and sets *t_s and *is_date, or -1. */
+ * decimal number of seconds.  Returns 0 and sets *t_s and *is_date, -1 if
+ * it is no time, -2 if it is a number of seconds that is not finite or
+ * beyond TD_POSITIONS_MAX_TIME_S. */
 int td_positions_parse_time(const char *s, size_t len, double *t_s, bool *is_date);
 
 /* Read a shaft-position CSV (see docs in src/io/positions_csv.c):

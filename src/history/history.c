@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
 
 struct td_history {
@@ -22,8 +23,8 @@ struct td_history {
 };
 
 static const char schema_sql[] =
-    "CREATE TABLE IF NOT EXISTS meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-    "CREATE TABLE IF NOT EXISTS recordings("
+    "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+    "CREATE TABLE recordings("
     "  id INTEGER PRIMARY KEY,"
     "  path TEXT NOT NULL,"
     "  content_id TEXT NOT NULL,"
@@ -35,16 +36,16 @@ static const char schema_sql[] =
     "  overall_rms_m_s2 REAL, velocity_rms_m_s REAL, velocity_zone TEXT,"
     "  verdict TEXT NOT NULL,"
     "  UNIQUE(content_id, path));"
-    "CREATE INDEX IF NOT EXISTS recordings_by_time ON recordings(machine, sensor, recorded_at_s);"
-    "CREATE TABLE IF NOT EXISTS band_levels("
+    "CREATE INDEX recordings_by_time ON recordings(machine, sensor, recorded_at_s);"
+    "CREATE TABLE band_levels("
     "  recording_id INTEGER NOT NULL REFERENCES recordings(id) ON DELETE CASCADE,"
     "  idx INTEGER NOT NULL, name TEXT NOT NULL, lo_hz REAL, hi_hz REAL,"
     "  rms_m_s2 REAL, change_db REAL, PRIMARY KEY(recording_id, name));"
-    "CREATE TABLE IF NOT EXISTS order_levels("
+    "CREATE TABLE order_levels("
     "  recording_id INTEGER NOT NULL REFERENCES recordings(id) ON DELETE CASCADE,"
     "  idx INTEGER NOT NULL, name TEXT NOT NULL, freq_hz REAL, rms_m_s2 REAL,"
     "  PRIMARY KEY(recording_id, name));"
-    "CREATE TABLE IF NOT EXISTS verdicts("
+    "CREATE TABLE verdicts("
     "  recording_id INTEGER NOT NULL REFERENCES recordings(id) ON DELETE CASCADE,"
     "  fault TEXT NOT NULL, level TEXT NOT NULL, evaluated INTEGER NOT NULL,"
     "  explanation TEXT NOT NULL, PRIMARY KEY(recording_id, fault));";
@@ -58,14 +59,187 @@ static td_status db_error(td_history *h, td_error *err, const char *what)
     return td_error_set(err, st, "%s: %s: %s", h->path, what, sqlite3_errmsg(h->db));
 }
 
-static td_status exec(td_history *h, const char *sql, td_error *err)
+/* Run SQL; a failure names what was being done (never the SQL text). */
+static td_status exec(td_history *h, const char *sql, const char *what, td_error *err)
 {
     if (sqlite3_exec(h->db, sql, NULL, NULL, NULL) != SQLITE_OK)
-        return db_error(h, err, sql);
+        return db_error(h, err, what);
     return TD_OK;
 }
 
-td_history *td_history_open(const char *path, td_error *err)
+/* ---- whose database is it? ---------------------------------------------- */
+
+/* The tables (and index) of schema version 1, which is all a history
+ * holds.  A database made by turbodiag before the application id was set
+ * is recognised by holding exactly these. */
+static const char *const own_objects[] = {"meta",         "recordings", "recordings_by_time",
+                                          "band_levels", "order_levels", "verdicts"};
+#define N_OWN_OBJECTS (sizeof own_objects / sizeof own_objects[0])
+
+/* The first bytes of every SQLite 3 database file (file format, "The
+ * database header"). */
+static const char sqlite_magic[16] = "SQLite format 3";
+
+/* What a file that is no SQLite database looks like, for the message: the
+ * files a user might pass by mistake are recordings, reports and tables. */
+static const char *looks_like(const unsigned char *b, size_t n)
+{
+    if (n >= 12 && memcmp(b, "RIFF", 4) == 0 && memcmp(b + 8, "WAVE", 4) == 0)
+        return "a WAV recording";
+    if (n >= 4 && memcmp(b, "fLaC", 4) == 0)
+        return "a FLAC recording";
+    if (n >= 2 && b[0] == 0x1f && b[1] == 0x8b)
+        return "gzip-compressed data";
+    if (n >= 4 && memcmp(b, "PK\x03\x04", 4) == 0)
+        return "a ZIP archive";
+    if (n >= 5 && memcmp(b, "%PDF-", 5) == 0)
+        return "a PDF document";
+    size_t i = 0;
+    while (i < n && (b[i] == ' ' || b[i] == '\t' || b[i] == '\r' || b[i] == '\n'))
+        i++;
+    if (i < n && (b[i] == '{' || b[i] == '['))
+        return "JSON text";
+    if (i < n && b[i] == '<')
+        return "HTML or XML text";
+    for (size_t k = 0; k < n; k++)
+        if (b[k] < 0x20 && b[k] != '\t' && b[k] != '\r' && b[k] != '\n')
+            return "binary data";
+    return "text";
+}
+
+/* Check the file before SQLite opens it: a missing file (*exists = false),
+ * an empty one (*size = 0), or an SQLite database; anything else refused
+ * with what it looks like. */
+static td_status probe_file(const char *path, bool *exists, long long *size, uint32_t *app_id,
+                            td_error *err)
+{
+    struct stat sb;
+    *exists = false;
+    *size = 0;
+    *app_id = 0;
+    if (stat(path, &sb) != 0) {
+        if (errno == ENOENT)
+            return TD_OK;
+        return td_error_set(err, TD_EIO, "%s: cannot open the history: %s", path,
+                            strerror(errno));
+    }
+    if (!S_ISREG(sb.st_mode))
+        return td_error_set(err, TD_EIO,
+                            "%s: is %s, not a history file", path,
+                            S_ISDIR(sb.st_mode) ? "a directory" : "not a regular file");
+    *exists = true;
+    *size = (long long)sb.st_size;
+    if (sb.st_size == 0)
+        return TD_OK;
+    FILE *f = fopen(path, "rb");
+    if (f == NULL)
+        return td_error_set(err, TD_EIO, "%s: cannot open the history: %s", path,
+                            strerror(errno));
+    unsigned char head[512];
+    size_t n = fread(head, 1, sizeof head, f);
+    int bad = ferror(f);
+    fclose(f);
+    if (bad)
+        return td_error_set(err, TD_EIO, "%s: cannot read the history", path);
+    if (n < 100 || memcmp(head, sqlite_magic, sizeof sqlite_magic) != 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: is not an SQLite database (it looks like %s), so not a "
+                            "turbodiag history; left unchanged",
+                            path, looks_like(head, n));
+    /* The application id: a big-endian 32-bit integer at offset 68 of the
+     * header (file format, section 1.3.15). */
+    *app_id = (uint32_t)head[68] << 24 | (uint32_t)head[69] << 16 | (uint32_t)head[70] << 8 |
+              (uint32_t)head[71];
+    return TD_OK;
+}
+
+typedef enum owner { OWNER_EMPTY, OWNER_OURS, OWNER_OURS_LEGACY, OWNER_OTHER } owner;
+
+/* Who made the open database: nobody yet (no tables, application id 0),
+ * turbodiag (our application id, or id 0 with exactly our tables), or
+ * another program.  For another program the message names the id and the
+ * tables. */
+static td_status whose(td_history *h, owner *who, td_error *err)
+{
+    sqlite3_stmt *st = NULL;
+    if (sqlite3_prepare_v2(h->db, "PRAGMA application_id", -1, &st, NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the database header");
+    int rc = sqlite3_step(st);
+    uint32_t app = rc == SQLITE_ROW ? (uint32_t)sqlite3_column_int64(st, 0) : 0;
+    sqlite3_finalize(st);
+    if (rc != SQLITE_ROW)
+        return db_error(h, err, "cannot read the database header");
+    if (sqlite3_prepare_v2(h->db,
+                           "SELECT name FROM sqlite_master WHERE name NOT LIKE 'sqlite_%' "
+                           "ORDER BY type DESC, name",
+                           -1, &st, NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot list the tables");
+    char names[400] = "";
+    size_t used = 0, nobj = 0, nown = 0, nother = 0;
+    while ((rc = sqlite3_step(st)) == SQLITE_ROW) {
+        const char *name = (const char *)sqlite3_column_text(st, 0);
+        if (name == NULL)
+            name = "";
+        nobj++;
+        bool own = false;
+        for (size_t k = 0; k < N_OWN_OBJECTS; k++)
+            own = own || strcmp(name, own_objects[k]) == 0;
+        if (own)
+            nown++;
+        else
+            nother++;
+        if (used + 8 < sizeof names) {
+            int w = snprintf(names + used, sizeof names - used, "%s%s", used ? ", " : "", name);
+            used = w < 0 ? used : used + (size_t)w;
+            if (used >= sizeof names) {
+                used = sizeof names - 1;
+                memcpy(names + sizeof names - 4, "...", 4);
+            }
+        }
+    }
+    sqlite3_finalize(st);
+    if (rc != SQLITE_DONE)
+        return db_error(h, err, "cannot list the tables");
+    if (app == TD_HISTORY_APPLICATION_ID) {
+        *who = OWNER_OURS;
+        return TD_OK;
+    }
+    if (app == 0 && nobj == 0) {
+        *who = OWNER_EMPTY;
+        return TD_OK;
+    }
+    if (app == 0 && nother == 0 && nown == N_OWN_OBJECTS) {
+        *who = OWNER_OURS_LEGACY;
+        return TD_OK;
+    }
+    *who = OWNER_OTHER;
+    return td_error_set(err, TD_EFORMAT,
+                        "%s: is an SQLite database of another program (application_id "
+                        "0x%08" PRIx32 ", tables: %s), not a turbodiag history; left unchanged",
+                        h->path, app, nobj ? names : "none");
+}
+
+/* Our schema version, from the meta table. */
+static td_status check_version(td_history *h, td_error *err)
+{
+    sqlite3_stmt *st = NULL;
+    char version[32] = "";
+    if (sqlite3_prepare_v2(h->db, "SELECT value FROM meta WHERE key='schema_version'", -1, &st,
+                           NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the schema version");
+    if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_text(st, 0) != NULL)
+        snprintf(version, sizeof version, "%s", (const char *)sqlite3_column_text(st, 0));
+    sqlite3_finalize(st);
+    char want[32];
+    snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
+    if (strcmp(version, want) != 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: history schema version %s, this turbodiag reads version %s",
+                            h->path, version[0] ? version : "(none)", want);
+    return TD_OK;
+}
+
+static td_history *open_handle(const char *path, int flags, td_error *err)
 {
     td_history *h = calloc(1, sizeof *h);
     if (h == NULL) {
@@ -73,52 +247,160 @@ td_history *td_history_open(const char *path, td_error *err)
         return NULL;
     }
     snprintf(h->path, sizeof h->path, "%s", path);
-    if (sqlite3_open_v2(path, &h->db, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, NULL) !=
-        SQLITE_OK) {
-        td_error_set(err, TD_EIO, "%s: cannot open the history database: %s", path,
+    if (sqlite3_open_v2(path, &h->db, flags, NULL) != SQLITE_OK) {
+        td_error_set(err, TD_EIO, "%s: cannot open the history: %s", path,
                      h->db != NULL ? sqlite3_errmsg(h->db) : "out of memory");
         td_history_close(h);
         return NULL;
     }
     sqlite3_busy_timeout(h->db, TD_HISTORY_BUSY_TIMEOUT_MS);
-    /* Rollback journal with full syncs: each committed entry survives a
-     * crash, and the journal also works where WAL's shared memory does not. */
-    if (exec(h, "PRAGMA foreign_keys=ON; PRAGMA synchronous=FULL;", err) != TD_OK ||
-        exec(h, "BEGIN IMMEDIATE", err) != TD_OK) {
-        td_history_close(h);
+    return h;
+}
+
+/* Read-only connection and the owner check, shared by the reader and the
+ * first look of the writer: nothing in the file changes, whoever made it. */
+static td_history *open_checked_readonly(const char *path, owner *who, bool *interrupted,
+                                        td_error *err)
+{
+    *interrupted = false;
+    td_history *h = open_handle(path, SQLITE_OPEN_READONLY, err);
+    if (h == NULL)
         return NULL;
+    td_status s = whose(h, who, err);
+    if (s != TD_OK && sqlite3_extended_errcode(h->db) == SQLITE_READONLY_ROLLBACK) {
+        /* A hot journal: a read-only connection may not roll it back. */
+        *interrupted = true;
+        td_error_set(err, TD_EIO,
+                     "%s: a write to this database was interrupted (a process was killed "
+                     "while writing); the next run that writes to it (diagnose --history) "
+                     "rolls the unfinished entry back",
+                     path);
     }
-    if (exec(h, schema_sql, err) != TD_OK) {
-        td_history_close(h);
-        return NULL;
-    }
-    /* A database of another program, or of a later schema, is refused
-     * rather than altered. */
-    sqlite3_stmt *st = NULL;
-    char version[32] = "";
-    if (sqlite3_prepare_v2(h->db, "SELECT value FROM meta WHERE key='schema_version'", -1, &st,
-                           NULL) == SQLITE_OK &&
-        sqlite3_step(st) == SQLITE_ROW)
-        snprintf(version, sizeof version, "%s", (const char *)sqlite3_column_text(st, 0));
-    sqlite3_finalize(st);
-    char want[32];
-    snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
-    td_status s = TD_OK;
-    if (version[0] == '\0') {
-        char sql[128];
-        snprintf(sql, sizeof sql, "INSERT INTO meta(key, value) VALUES('schema_version', '%s')",
-                 want);
-        s = exec(h, sql, err);
-    } else if (strcmp(version, want) != 0) {
-        s = td_error_set(err, TD_EFORMAT, "%s: history schema version %s, expected %s", path,
-                         version, want);
-    }
-    if (s == TD_OK)
-        s = exec(h, "COMMIT", err);
+    if (s == TD_OK && (*who == OWNER_OURS || *who == OWNER_OURS_LEGACY))
+        s = check_version(h, err);
     if (s != TD_OK) {
         td_history_close(h);
         return NULL;
     }
+    return h;
+}
+
+td_history *td_history_open_readonly(const char *path, td_error *err)
+{
+    bool exists, interrupted;
+    long long size;
+    uint32_t app_id;
+    if (probe_file(path, &exists, &size, &app_id, err) != TD_OK)
+        return NULL;
+    if (!exists) {
+        td_error_set(err, TD_EIO, "%s: no such history (nothing has been written to it yet)",
+                     path);
+        return NULL;
+    }
+    if (size == 0) {
+        td_error_set(err, TD_EFORMAT,
+                     "%s: is empty, not a history (nothing has been written to it yet)", path);
+        return NULL;
+    }
+    owner who;
+    td_history *h = open_checked_readonly(path, &who, &interrupted, err);
+    if (h != NULL && who == OWNER_EMPTY) {
+        td_error_set(err, TD_EFORMAT,
+                     "%s: is an empty SQLite database, not a history (nothing has been "
+                     "written to it yet)",
+                     path);
+        td_history_close(h);
+        return NULL;
+    }
+    return h;
+}
+
+td_status td_history_probe(const char *path, td_error *err)
+{
+    bool exists, interrupted;
+    long long size;
+    uint32_t app_id;
+    td_status s = probe_file(path, &exists, &size, &app_id, err);
+    if (s != TD_OK || !exists || size == 0)
+        return s;
+    owner who;
+    td_history *h = open_checked_readonly(path, &who, &interrupted, err);
+    if (h == NULL && !(interrupted && app_id == TD_HISTORY_APPLICATION_ID))
+        return err != NULL && err->code != TD_OK ? err->code : TD_EFORMAT;
+    td_history_close(h);
+    td_error_clear(err);
+    return TD_OK;
+}
+
+td_history *td_history_open(const char *path, td_error *err)
+{
+    bool exists, interrupted;
+    long long size;
+    uint32_t app_id;
+    if (probe_file(path, &exists, &size, &app_id, err) != TD_OK)
+        return NULL;
+    /* A database with content is looked at read-only first, so that the
+     * database of another program is refused before a read-write
+     * connection (and, for WAL databases, its -wal and -shm files) ever
+     * touches it. */
+    if (exists && size > 0) {
+        owner who;
+        td_history *ro = open_checked_readonly(path, &who, &interrupted, err);
+        /* An interrupted write to a database that carries our application
+         * id is rolled back by the read-write connection below, as SQLite
+         * does on any open; the journal of another program's database is
+         * left for that program. */
+        if (ro == NULL && !(interrupted && app_id == TD_HISTORY_APPLICATION_ID))
+            return NULL;
+        td_history_close(ro);
+    }
+    td_history *h =
+        open_handle(path, SQLITE_OPEN_READWRITE | (exists ? 0 : SQLITE_OPEN_CREATE), err);
+    if (h == NULL)
+        return NULL;
+    /* Rollback journal with full syncs: each committed entry survives a
+     * crash, and the journal also works where WAL's shared memory does not. */
+    if (exec(h, "PRAGMA foreign_keys=ON; PRAGMA synchronous=FULL;", "cannot set up the history",
+             err) != TD_OK ||
+        exec(h, "BEGIN IMMEDIATE", "cannot lock the history", err) != TD_OK) {
+        td_history_close(h);
+        return NULL;
+    }
+    h->in_tx = true;
+    /* Again under the write lock: another process may have created the
+     * database, or replaced the file, since the first look. */
+    owner who;
+    td_status s = whose(h, &who, err);
+    if (s == TD_OK && who == OWNER_EMPTY) {
+        char sql[64];
+        snprintf(sql, sizeof sql, "PRAGMA application_id=%ld;",
+                 (long)TD_HISTORY_APPLICATION_ID);
+        s = exec(h, sql, "cannot mark the database as a history", err);
+        if (s == TD_OK)
+            s = exec(h, schema_sql, "cannot create the history tables", err);
+        if (s == TD_OK) {
+            snprintf(sql, sizeof sql,
+                     "INSERT INTO meta(key, value) VALUES('schema_version', '%d')",
+                     TD_HISTORY_SCHEMA_VERSION);
+            s = exec(h, sql, "cannot create the history tables", err);
+        }
+    } else if (s == TD_OK) {
+        s = check_version(h, err);
+        /* A history of an earlier turbodiag gets its application id. */
+        if (s == TD_OK && who == OWNER_OURS_LEGACY) {
+            char sql[64];
+            snprintf(sql, sizeof sql, "PRAGMA application_id=%ld;",
+                     (long)TD_HISTORY_APPLICATION_ID);
+            s = exec(h, sql, "cannot mark the database as a history", err);
+        }
+    }
+    if (s == TD_OK)
+        s = exec(h, "COMMIT", "cannot write the history", err);
+    if (s != TD_OK) {
+        td_history_close(h);
+        return NULL;
+    }
+    h->in_tx = false;
     return h;
 }
 
@@ -172,7 +454,7 @@ td_status td_history_begin(td_history *h, td_error *err)
         return td_error_set(err, TD_EINTERNAL, "%s: transaction already open", h->path);
     /* IMMEDIATE takes the write lock now, so two appending processes wait
      * for each other here instead of deadlocking on a lock upgrade. */
-    td_status st = exec(h, "BEGIN IMMEDIATE", err);
+    td_status st = exec(h, "BEGIN IMMEDIATE", "cannot lock the history", err);
     if (st == TD_OK)
         h->in_tx = true;
     return st;
@@ -182,7 +464,7 @@ td_status td_history_commit(td_history *h, td_error *err)
 {
     if (!h->in_tx)
         return td_error_set(err, TD_EINTERNAL, "%s: no transaction to commit", h->path);
-    td_status st = exec(h, "COMMIT", err);
+    td_status st = exec(h, "COMMIT", "cannot write the history", err);
     if (st != TD_OK)
         td_history_rollback(h);
     h->in_tx = false;
@@ -377,12 +659,12 @@ static td_status query_count(td_history *h, const char *sql, sqlite3_int64 *n, t
 {
     sqlite3_stmt *s = NULL;
     if (sqlite3_prepare_v2(h->db, sql, -1, &s, NULL) != SQLITE_OK)
-        return db_error(h, err, sql);
+        return db_error(h, err, "cannot read the history");
     td_status st = TD_OK;
     if (sqlite3_step(s) == SQLITE_ROW)
         *n = sqlite3_column_int64(s, 0);
     else
-        st = db_error(h, err, sql);
+        st = db_error(h, err, "cannot read the history");
     sqlite3_finalize(s);
     return st;
 }
@@ -598,7 +880,7 @@ td_status td_history_trend_query(td_history *h, const char *machine, const char 
     td_status st = TD_OK;
     /* One read transaction, so that the records and levels are of the same
      * state of a database that another process may be appending to. */
-    if ((st = exec(h, "BEGIN", err)) != TD_OK) {
+    if ((st = exec(h, "BEGIN", "cannot read the history", err)) != TD_OK) {
         free(t);
         return st;
     }

@@ -172,12 +172,13 @@ static td_status parse_field(const char *path, const td_csvtab_row *row, int col
         return TD_OK;
     char label[256];
     column_label(col, name, label, sizeof label);
-    if (rc == -2)
-        return td_error_set(err, TD_ERANGE, "%s:%zu: %s: value \"%.*s\" is NaN or infinite (sample %lld)",
+    if (rc == TD_PARSE_RANGE)
+        return td_error_set(err, TD_ERANGE,
+                            "%s:%zu: %s: value \"%.*s\" is NaN or infinite (sample %lld)",
                             path, row->line, label, MSG_FIELD_CHARS, row->field[col],
                             (long long)sample);
-    return td_error_set(err, TD_EFORMAT, "%s:%zu: %s: \"%.*s\" is not a number", path, row->line,
-                        label, MSG_FIELD_CHARS, row->field[col]);
+    return td_error_set(err, TD_EFORMAT, "%s:%zu: %s: \"%.*s\" %s", path, row->line, label,
+                        MSG_FIELD_CHARS, row->field[col], td_parse_problem(rc));
 }
 
 /* Check one time step t_prev -> t against the nominal step dt. */

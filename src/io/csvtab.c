@@ -336,8 +336,19 @@ int td_csvtab_next(td_csvtab *t, td_csvtab_row *row, td_error *err)
     void *tmp;
     if (!GROW(tmp, t->fptr, t->fptr_cap, r->count ? r->count : 1))
         return td_error_set(err, TD_ENOMEM, "%s:%zu: out of memory", t->path, r->line), -1;
-    for (size_t i = 0; i < r->count; i++)
+    for (size_t i = 0; i < r->count; i++) {
         t->fptr[i] = t->arena + t->foff[r->first + i];
+        /* A NUL byte is no character of a text table: every reader would
+         * see the field cut at it (a number "1.5<NUL>7" read as 1.5, a
+         * column name shortened), so the file is refused here, for all. */
+        const char *nul = memchr(t->fptr[i], '\0', t->flen[r->first + i]);
+        if (nul != NULL)
+            return td_error_set(err, TD_EFORMAT,
+                                "%s:%zu: column %zu contains a NUL byte (at byte %zu of the "
+                                "field): not a text CSV file, or a damaged one",
+                                t->path, r->line, i + 1, (size_t)(nul - t->fptr[i]) + 1),
+                   -1;
+    }
     row->line = r->line;
     row->nfields = r->count;
     row->field = t->fptr;

@@ -11,6 +11,8 @@
  * Handled here, so that no reader has to: a UTF-8 byte-order mark, CRLF and
  * LF line ends, quoted fields, blank lines (skipped, but counted in line
  * numbers), lines longer than TD_CSVTAB_MAX_LINE (an error naming the line),
+ * NUL bytes inside a field (an error naming the line and the column: a text
+ * table has none, and C strings would cut the field at it),
  * and delimiter detection (',', ';' or tab, from the first non-blank line:
  * the one that occurs most often outside quotes; ',' when none does).
  */

@@ -17,6 +17,7 @@
  * file:line and the column.
  */
 #include <ctype.h>
+#include <math.h>
 #include <stdio.h>
 #include <string.h>
 #include <strings.h>
@@ -161,9 +162,15 @@ static td_status number_um(const char *path, const td_csvtab_row *row, size_t c,
     double v;
     int rc = td_parse_double(row->field[c], row->len[c], &v);
     if (rc != 0)
-        return td_error_set(err, rc == -2 ? TD_ERANGE : TD_EFORMAT,
-                            "%s:%zu: column %s: expected a position in um, got '%.40s'", path,
-                            row->line, column, row->field[c]);
+        return td_error_set(err, rc == TD_PARSE_RANGE ? TD_ERANGE : TD_EFORMAT,
+                            "%s:%zu: column %s: expected a position in um, got '%.40s' (it %s)",
+                            path, row->line, column, row->field[c], td_parse_problem(rc));
+    if (!(fabs(v * M_PER_UM) <= TD_POSITIONS_MAX_ABS_M))
+        return td_error_set(err, TD_ERANGE,
+                            "%s:%zu: column %s: position %g um is beyond +-%.0f um (0.1 m): "
+                            "no proximity probe reads that far and no journal moves that much "
+                            "in its bearing; is the column in um?",
+                            path, row->line, column, v, TD_POSITIONS_MAX_ABS_M / M_PER_UM);
     *m = v * M_PER_UM;
     return TD_OK;
 }
@@ -215,8 +222,16 @@ td_positions *td_io_positions_read_csv(const char *path, td_error *err)
         }
         double tv;
         bool is_date;
-        if (td_positions_parse_time(row.field[L.time_col], row.len[L.time_col], &tv,
-                                    &is_date) != 0) {
+        int trc = td_positions_parse_time(row.field[L.time_col], row.len[L.time_col], &tv,
+                                          &is_date);
+        if (trc == -2) {
+            s = td_error_set(err, TD_ERANGE,
+                             "%s:%zu: column time: '%.40s' seconds is not finite or beyond "
+                             "+-%.0f s (the year 9999 in Unix seconds)",
+                             path, row.line, row.field[L.time_col], TD_POSITIONS_MAX_TIME_S);
+            break;
+        }
+        if (trc != 0) {
             s = td_error_set(err, TD_EFORMAT,
                              "%s:%zu: column time: expected an ISO 8601 date (2005-01-10), "
                              "datetime (2005-01-10T08:30:00) or seconds, got '%.40s'",

@@ -75,6 +75,11 @@ td_status td_positions_add(td_positions *p, double t_s, const char *name, size_t
     if (!isfinite(t_s) || !isfinite(x_m) || !isfinite(y_m))
         return td_error_set(err, TD_ERANGE, "%s: time and position must be finite",
                             where(line, at));
+    if (fabs(x_m) > TD_POSITIONS_MAX_ABS_M || fabs(y_m) > TD_POSITIONS_MAX_ABS_M)
+        return td_error_set(err, TD_ERANGE,
+                            "%s: position (%g, %g) m is beyond +-%g m, the reach of any "
+                            "proximity probe and of a journal in its bearing",
+                            where(line, at), x_m, y_m, TD_POSITIONS_MAX_ABS_M);
     size_t b = 0;
     while (b < p->nbearings &&
            !(strlen(p->names[b]) == name_len && memcmp(p->names[b], name, name_len) == 0))
@@ -202,8 +207,15 @@ int td_positions_parse_time(const char *s, size_t len, double *t_s, bool *is_dat
         *is_date = true;
         return 0;
     }
-    if (td_parse_double(s, len, t_s) != 0)
+    double v;
+    int rc = td_parse_double(s, len, &v);
+    if (rc == TD_PARSE_RANGE)
+        return -2;
+    if (rc != 0)
         return -1;
+    if (fabs(v) > TD_POSITIONS_MAX_TIME_S)
+        return -2;
+    *t_s = v;
     *is_date = false;
     return 0;
 }
@@ -367,9 +379,23 @@ static td_status bearing_trend(const td_positions_config *cfg, const td_position
     return TD_OK;
 }
 
+/* Thresholds are inclusive ("watch from 20 %"), and a movement that is
+ * exactly at one in the file's micrometres must read so: 70 um of a 350 um
+ * clearance is 0.19999999999999998 after the conversions to metres, the
+ * differences and hypot().  The round-off of those few operations is a few
+ * units in 1e-16; readings are printed to well under 10 significant
+ * digits, so a relative margin of 1e-9 only absorbs the arithmetic and
+ * never moves a threshold by anything a probe can resolve. */
+#define THRESHOLD_REL_TOL 1e-9
+
+static bool at_least(double v, double threshold)
+{
+    return v >= threshold * (1.0 - THRESHOLD_REL_TOL);
+}
+
 static td_rules_level level_of(double v, double watch, double alert)
 {
-    return v >= alert ? TD_RULES_ALERT : v >= watch ? TD_RULES_WATCH : TD_RULES_OK;
+    return at_least(v, alert) ? TD_RULES_ALERT : at_least(v, watch) ? TD_RULES_WATCH : TD_RULES_OK;
 }
 
 static void coupling_flag(const td_positions_config *cfg, td_positions_result *out,
@@ -472,7 +498,7 @@ td_status td_positions_analyze(const td_positions_config *cfg, const td_position
     coupling_flag(cfg, out, &out->flags[out->nflags++]);
 
     double common_fraction = out->common_m / cfg->clearance_m;
-    if (common_fraction >= cfg->common_watch_fraction) {
+    if (at_least(common_fraction, cfg->common_watch_fraction)) {
         td_positions_flag *f = &out->flags[out->nflags++];
         snprintf(f->what, sizeof f->what, "%s", "common movement");
         f->level = TD_RULES_WATCH;
