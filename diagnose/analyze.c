@@ -204,6 +204,7 @@ int diag_cmd_analyze(int argc, char **argv)
     td_severity_config sev_cfg;
     td_severity_config_default(&sev_cfg);
     double v;
+    long whole;
     int c;
 
     /* The machine description first, so that every command-line value
@@ -229,9 +230,9 @@ int diag_cmd_analyze(int argc, char **argv)
         case OPT_MACHINE:
             break; /* applied above */
         case OPT_CHANNEL:
-            if (diag_opt_number("channel", optarg, 1, 1024, &v) != 0 || v != floor(v))
-                return diag_usage_error("--channel needs a whole number >= 1 (got \"%s\")", optarg);
-            cfg.channel = (int)v;
+            if (diag_opt_whole("channel", optarg, 1, 1024, &whole) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            cfg.channel = (int)whole;
             break;
         case OPT_COLUMN:
             cfg.column = optarg;
@@ -282,9 +283,9 @@ int diag_cmd_analyze(int argc, char **argv)
             cfg.speed_hz = td_rpm_to_hz(v);
             break;
         case OPT_PACKETS:
-            if (diag_opt_number("packets", optarg, 2, 10000, &v) != 0 || v != floor(v))
-                return diag_usage_error("--packets needs a whole number >= 2 (got \"%s\")", optarg);
-            cfg.packets = (unsigned)v;
+            if (diag_opt_whole("packets", optarg, 2, 10000, &whole) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            cfg.packets = (unsigned)whole;
             break;
         case OPT_BAND: {
             char name[TD_ANALYSIS_NAME_MAX];
@@ -303,9 +304,9 @@ int diag_cmd_analyze(int argc, char **argv)
             break;
         }
         case OPT_PEAKS:
-            if (diag_opt_number("peaks", optarg, 0, TD_ANALYSIS_MAX_PEAKS, &v) != 0 || v != floor(v))
-                return diag_usage_error("--peaks needs a whole number (got \"%s\")", optarg);
-            cfg.max_peaks = (size_t)v;
+            if (diag_opt_whole("peaks", optarg, 0, TD_ANALYSIS_MAX_PEAKS, &whole) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            cfg.max_peaks = (size_t)whole;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -322,8 +323,8 @@ int diag_cmd_analyze(int argc, char **argv)
             break;
         case OPT_VZONES: {
             double z[3];
-            if (sscanf(optarg, "%lf,%lf,%lf", &z[0], &z[1], &z[2]) != 3)
-                return diag_usage_error("--velocity-zones takes AB,BC,CD in mm/s (got \"%s\")", optarg);
+            if (diag_opt_numbers("velocity-zones", optarg, ',', 3, "AB,BC,CD in mm/s", z) != 0)
+                return td_status_exit_code(TD_EUSAGE);
             sev_cfg.velocity_ab_m_s = 1e-3 * z[0];
             sev_cfg.velocity_bc_m_s = 1e-3 * z[1];
             sev_cfg.velocity_cd_m_s = 1e-3 * z[2];

@@ -424,7 +424,7 @@ int diag_cmd_scan(int argc, char **argv)
     int fail_on = -1; /* td_rules_level, -1: never */
     long jobs_max = 1;
     int c, r;
-    double v;
+    long whole;
 
     optind = 0;
     opterr = 0;
@@ -441,10 +441,9 @@ int diag_cmd_scan(int argc, char **argv)
         }
         switch (c) {
         case 'j':
-            if (diag_opt_number("j", optarg, 0, 4096, &v) != 0 || v != floor(v))
-                return diag_usage_error("-j needs a whole number of processes (got \"%s\")",
-                                        optarg);
-            jobs_max = (long)v;
+            if (diag_opt_whole("j", optarg, 0, 4096, &whole) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            jobs_max = (long)whole;
             break;
         case OPT_BASELINE:
             baseline_path = optarg;

@@ -19,15 +19,67 @@ int diag_usage_error(const char *fmt, ...)
     return td_status_exit_code(TD_EUSAGE);
 }
 
+/* "-j" or "--speed-rpm": the spelling the user typed. */
+static const char *dashes(const char *opt) { return opt[0] != '\0' && opt[1] == '\0' ? "-" : "--"; }
+
 int diag_opt_number(const char *opt, const char *text, double lo, double hi, double *out)
 {
     double v;
-    if (td_parse_double(text, strlen(text), &v) != 0 || v < lo || v > hi) {
-        fprintf(stderr, "diagnose: --%s needs a number in [%g, %g] (got \"%s\")\n", opt, lo, hi,
-                text);
+    int rc = td_parse_double(text, strlen(text), &v);
+    if (rc != 0) {
+        diag_usage_error("%s%s needs a number in [%g, %g]: \"%s\" %s", dashes(opt), opt, lo, hi,
+                         text, td_parse_problem(rc));
+        return -1;
+    }
+    if (v < lo || v > hi) {
+        diag_usage_error("%s%s needs a number in [%g, %g] (got \"%s\")", dashes(opt), opt, lo, hi,
+                         text);
         return -1;
     }
     *out = v;
+    return 0;
+}
+
+int diag_opt_whole(const char *opt, const char *text, long lo, long hi, long *out)
+{
+    long v;
+    int rc = td_parse_long(text, strlen(text), lo, hi, &v);
+    if (rc == TD_PARSE_RANGE) {
+        diag_usage_error("%s%s needs a whole number from %ld to %ld (got \"%s\")", dashes(opt), opt,
+                         lo, hi, text);
+        return -1;
+    }
+    if (rc != 0) {
+        diag_usage_error("%s%s needs a whole number from %ld to %ld: \"%s\" %s", dashes(opt),
+                         opt, lo, hi, text,
+                         rc == TD_PARSE_NOT_NUMBER ? "is not a whole number"
+                                                   : td_parse_problem(rc));
+        return -1;
+    }
+    *out = v;
+    return 0;
+}
+
+int diag_opt_numbers(const char *opt, const char *text, char sep, size_t n, const char *form,
+                     double *out)
+{
+    const char *p = text;
+    for (size_t i = 0; i < n; i++) {
+        const char *q = strchr(p, sep);
+        if ((i + 1 < n) != (q != NULL)) {
+            diag_usage_error("%s%s takes %s: %zu numbers separated by '%c' (got \"%s\")",
+                             dashes(opt), opt, form, n, sep, text);
+            return -1;
+        }
+        size_t len = q != NULL ? (size_t)(q - p) : strlen(p);
+        int rc = td_parse_double(p, len, &out[i]);
+        if (rc != 0) {
+            diag_usage_error("%s%s takes %s: number %zu of \"%s\" %s", dashes(opt), opt, form,
+                             i + 1, text, td_parse_problem(rc));
+            return -1;
+        }
+        p = q != NULL ? q + 1 : p + len;
+    }
     return 0;
 }
 

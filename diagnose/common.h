@@ -11,8 +11,19 @@ __attribute__((format(printf, 1, 2)))
 #endif
 int diag_usage_error(const char *fmt, ...);
 
-/* Parse an option's number within [lo, hi]; prints and returns -1 if not. */
+/* Parse an option's decimal number within [lo, hi]; prints one message
+ * (why the text is no number, or the range) and returns -1 if not.  opt is
+ * the option's name without dashes ("speed-rpm", "j"). */
 int diag_opt_number(const char *opt, const char *text, double lo, double hi, double *out);
+
+/* The same for a whole number in [lo, hi]. */
+int diag_opt_whole(const char *opt, const char *text, long lo, long hi, long *out);
+
+/* Exactly n decimal numbers separated by sep ("1.8,4.5,11.2"); form names
+ * them for the message ("AB,BC,CD in mm/s").  Prints and returns -1 if
+ * the text is anything else. */
+int diag_opt_numbers(const char *opt, const char *text, char sep, size_t n, const char *form,
+                     double *out);
 
 /* Print the error and return its exit status. */
 int diag_fail(const td_error *err);

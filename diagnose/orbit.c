@@ -13,6 +13,7 @@
 #include "outputs.h"
 #include "turbodiag/io.h"
 #include "turbodiag/orbit.h"
+#include "turbodiag/parse.h"
 #include "turbodiag/report.h"
 #include "turbodiag/severity.h"
 #include "turbodiag/units.h"
@@ -72,9 +73,8 @@ static td_status read_probe(const char *path, const char *sel, int channel, doub
     /* A selector that is a whole number is a channel (of an audio file, or
      * the n-th data column of a CSV); anything else a CSV column name. */
     if (sel != NULL) {
-        char *end = NULL;
-        long ch = strtol(sel, &end, 10);
-        if (end != sel && *end == '\0' && ch >= 1 && ch <= 1024)
+        long ch;
+        if (td_parse_long(sel, strlen(sel), 1, 1024, &ch) == 0)
             opts.channel = (int)ch;
         else {
             opts.column = sel;
@@ -140,11 +140,15 @@ int diag_cmd_orbit(int argc, char **argv)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_ANGLES: {
-            double a, b;
-            if (sscanf(optarg, "%lf,%lf", &a, &b) != 2 || !isfinite(a) || !isfinite(b))
-                return diag_usage_error("--probe-angles takes A,B in degrees (got \"%s\")", optarg);
-            cfg.probe_x_angle_rad = a / TD_DEG_PER_RAD;
-            cfg.probe_y_angle_rad = b / TD_DEG_PER_RAD;
+            double ab[2];
+            if (diag_opt_numbers("probe-angles", optarg, ',', 2, "A,B in degrees", ab) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            if (!(fabs(ab[0]) <= 360.0 && fabs(ab[1]) <= 360.0))
+                return diag_usage_error("--probe-angles: a probe's angle is within +-360 "
+                                        "degrees (got \"%s\")",
+                                        optarg);
+            cfg.probe_x_angle_rad = ab[0] / TD_DEG_PER_RAD;
+            cfg.probe_y_angle_rad = ab[1] / TD_DEG_PER_RAD;
             break;
         }
         case OPT_CCW:
@@ -160,8 +164,8 @@ int diag_cmd_orbit(int argc, char **argv)
             break;
         case OPT_ZONES: {
             double z[3];
-            if (sscanf(optarg, "%lf,%lf,%lf", &z[0], &z[1], &z[2]) != 3)
-                return diag_usage_error("--zones takes AB,BC,CD (got \"%s\")", optarg);
+            if (diag_opt_numbers("zones", optarg, ',', 3, "AB,BC,CD", z) != 0)
+                return td_status_exit_code(TD_EUSAGE);
             sev.shaft_ab_m_sqrt_rpm = z[0] / TD_UM_PER_M;
             sev.shaft_bc_m_sqrt_rpm = z[1] / TD_UM_PER_M;
             sev.shaft_cd_m_sqrt_rpm = z[2] / TD_UM_PER_M;

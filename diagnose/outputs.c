@@ -128,12 +128,13 @@ void diag_input_init(diag_input *in)
 int diag_input_option(diag_input *in, int c, const char *arg)
 {
     double v;
+    long whole;
     td_error err;
     switch (c) {
     case DIAG_OPT_IN_CHANNEL:
-        if (diag_opt_number("channel", arg, 1, 1024, &v) != 0 || v != floor(v))
-            return diag_usage_error("--channel needs a whole number >= 1 (got \"%s\")", arg), -1;
-        in->cfg.channel = (int)v;
+        if (diag_opt_whole("channel", arg, 1, 1024, &whole) != 0)
+            return -1;
+        in->cfg.channel = (int)whole;
         return 1;
     case DIAG_OPT_IN_COLUMN:
         in->cfg.column = arg;
@@ -171,9 +172,9 @@ int diag_input_option(diag_input *in, int c, const char *arg)
         in->cfg.speed_hz = td_rpm_to_hz(v);
         return 1;
     case DIAG_OPT_IN_PACKETS:
-        if (diag_opt_number("packets", arg, 2, 10000, &v) != 0 || v != floor(v))
-            return diag_usage_error("--packets needs a whole number >= 2 (got \"%s\")", arg), -1;
-        in->cfg.packets = (unsigned)v;
+        if (diag_opt_whole("packets", arg, 2, 10000, &whole) != 0)
+            return -1;
+        in->cfg.packets = (unsigned)whole;
         return 1;
     case DIAG_OPT_IN_BAND: {
         char name[TD_ANALYSIS_NAME_MAX];
@@ -191,9 +192,9 @@ int diag_input_option(diag_input *in, int c, const char *arg)
         return 1;
     }
     case DIAG_OPT_IN_PEAKS:
-        if (diag_opt_number("peaks", arg, 0, TD_ANALYSIS_MAX_PEAKS, &v) != 0 || v != floor(v))
-            return diag_usage_error("--peaks needs a whole number (got \"%s\")", arg), -1;
-        in->cfg.max_peaks = (size_t)v;
+        if (diag_opt_whole("peaks", arg, 0, TD_ANALYSIS_MAX_PEAKS, &whole) != 0)
+            return -1;
+        in->cfg.max_peaks = (size_t)whole;
         return 1;
     default:
         return 0;

@@ -83,6 +83,36 @@ static int fail(const td_error *err)
     return td_status_exit_code(err->code);
 }
 
+/* Fastest speed a Campbell diagram may reach, as the machine file's
+ * speed_rpm bound: no rotating machine runs faster. */
+#define CAMPBELL_RPM_MAX 1e6
+#define CAMPBELL_STEPS_MAX 100000
+
+/* --campbell LO:HI:STEPS, decimal numbers only (sscanf would take hex
+ * floats, inf, nan and trailing text). 0 or -1 after one message. */
+static int parse_campbell(const char *text, double *lo, double *hi, size_t *steps)
+{
+    const char *c1 = strchr(text, ':');
+    const char *c2 = c1 != NULL ? strchr(c1 + 1, ':') : NULL;
+    long n = 0;
+    int rc = -1;
+    if (c1 != NULL && c2 != NULL && strchr(c2 + 1, ':') == NULL) {
+        int r1 = td_parse_double(text, (size_t)(c1 - text), lo);
+        int r2 = r1 == 0 ? td_parse_double(c1 + 1, (size_t)(c2 - c1 - 1), hi) : r1;
+        int r3 = r2 == 0 ? td_parse_long(c2 + 1, strlen(c2 + 1), 2, CAMPBELL_STEPS_MAX, &n) : r2;
+        if (r3 != 0 && r3 != TD_PARSE_NOT_NUMBER && r3 != TD_PARSE_RANGE)
+            return usage_error("--campbell: \"%s\" %s", text, td_parse_problem(r3)), -1;
+        rc = r3;
+    }
+    if (rc != 0 || !(*lo >= 0 && *lo < *hi && *hi <= CAMPBELL_RPM_MAX))
+        return usage_error("--campbell takes RPM_LO:RPM_HI:STEPS with 0 <= LO < HI <= %g rpm "
+                           "and a whole number of STEPS from 2 to %d (got \"%s\")",
+                           CAMPBELL_RPM_MAX, CAMPBELL_STEPS_MAX, text),
+               -1;
+    *steps = (size_t)n;
+    return 0;
+}
+
 /* Set by SIGINT/SIGTERM/SIGHUP; the run polls it and removes its
  * temporaries before exiting. */
 static volatile sig_atomic_t interrupted;
@@ -105,7 +135,8 @@ int main(int argc, char **argv)
     size_t novr = 0;
     const char *out_dir = NULL, *json_path = NULL, *csv_path = NULL;
     int modal = 0, campbell = 0;
-    double c_lo = 0, c_hi = 0, c_steps = 0;
+    double c_lo = 0, c_hi = 0;
+    size_t c_steps = 0;
     int c;
 
     opterr = 0;
@@ -119,11 +150,8 @@ int main(int argc, char **argv)
             modal = 1;
             break;
         case OPT_CAMPBELL:
-            if (sscanf(optarg, "%lf:%lf:%lf", &c_lo, &c_hi, &c_steps) != 3 || c_lo < 0 ||
-                c_hi <= c_lo || c_steps < 2 || c_steps > 100000)
-                return usage_error("--campbell takes RPM_LO:RPM_HI:STEPS with 0 <= LO < HI and "
-                                   "STEPS >= 2 (got \"%s\")",
-                                   optarg);
+            if (parse_campbell(optarg, &c_lo, &c_hi, &c_steps) != 0)
+                return td_status_exit_code(TD_EUSAGE);
             campbell = 1;
             break;
         case OPT_JSON:
@@ -195,7 +223,7 @@ int main(int argc, char **argv)
         st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
     } else if (campbell) {
         st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                  (size_t)c_steps, csv_path, &err);
+                                  c_steps, csv_path, &err);
     } else {
         int made = 0;
         if (mkdir(out_dir, 0777) == 0) {

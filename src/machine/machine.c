@@ -210,12 +210,59 @@ static td_status parse_num(const loader *ld, const td_machine_raw_entry *e, cons
                            const char *text, size_t len, double *out)
 {
     int rc = td_parse_double(text, len, out);
-    if (rc == -1)
+    if (rc == TD_PARSE_NOT_NUMBER)
         return FAIL_E(ld, e, TD_EFORMAT, "%s %s: expected a number (got '%.*s')", what, e->key,
+                      (int)len, text);
+    if (rc == TD_PARSE_HEX)
+        return FAIL_E(ld, e, TD_EFORMAT,
+                      "%s %s: expected a decimal number, '%.*s' is hexadecimal", what, e->key,
                       (int)len, text);
     if (rc != 0)
         return FAIL_E(ld, e, TD_ERANGE, "%s %s: number is not finite (got '%.*s')", what, e->key,
                       (int)len, text);
+    return TD_OK;
+}
+
+/* Physical bounds by the unit in a key's name, on the value in SI: a value
+ * beyond one is no machine's and only a typing or unit mistake (1e300,
+ * or mm written as m), which would otherwise end in a diverged or endless
+ * simulation.  The first entry whose suffix ends the SI key applies; 0
+ * means no bound (stiffness and damping keys end in _m but are no
+ * lengths). */
+static const struct {
+    const char *suffix;
+    double max_si;
+    const char *unit;
+    const char *why;
+} quantity_limits[] = {
+    {"_n_s_m", 0, "", ""},
+    {"_n_m", 0, "", ""},
+    {"_kg_m3", 23000.0, "kg/m3", "denser than osmium (22590 kg/m3), the densest element"},
+    {"_pa", 1.2e12, "Pa", "stiffer than diamond (about 1.1e12 Pa), the stiffest material"},
+    {"_rpm", 1e6, "rpm",
+     "faster than any rotating machine (the fastest spindles and turbomolecular pumps stay "
+     "below 500000 rpm)"},
+    {"_kg", 1e6, "kg", "heavier than any rotor (the largest turbine-generator rotors weigh some "
+                       "300 t)"},
+    {"_w", 2e9, "W", "more than any turbine-generator set delivers (the largest about 1.8 GW)"},
+    {"_m", 100.0, "m", "longer than any rotor train (the longest turbine-generator trains "
+                       "measure some 50 to 70 m)"},
+};
+
+static td_status check_quantity(const loader *ld, const td_machine_raw_entry *e, const char *what,
+                                const char *si_key, double v_si)
+{
+    size_t kl = strlen(si_key);
+    for (size_t i = 0; i < sizeof quantity_limits / sizeof quantity_limits[0]; i++) {
+        size_t sl = strlen(quantity_limits[i].suffix);
+        if (kl <= sl || strcmp(si_key + kl - sl, quantity_limits[i].suffix) != 0)
+            continue;
+        if (quantity_limits[i].max_si > 0 && fabs(v_si) > quantity_limits[i].max_si)
+            return FAIL_E(ld, e, TD_ERANGE, "%s %s = %s is beyond %g %s: %s", what, e->key,
+                          e->value, quantity_limits[i].max_si, quantity_limits[i].unit,
+                          quantity_limits[i].why);
+        return TD_OK;
+    }
     return TD_OK;
 }
 
@@ -256,6 +303,8 @@ static td_status get_num_alt(loader *ld, td_machine_raw_section *s, const char *
     st = parse_num(ld, e, what, e->value, strlen(e->value), &v);
     if (st == TD_OK)
         st = check_rule(ld, e, what, v, r);
+    if (st == TD_OK)
+        st = check_quantity(ld, e, what, key, v * scale);
     if (st == TD_OK)
         *out = v * scale;
     return st;

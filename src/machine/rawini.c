@@ -225,7 +225,11 @@ static char *reader(char *str, int num, void *stream)
     c->lineno++;
     size_t len = (size_t)n;
     if (memchr(c->buf, '\0', len) != NULL) {
-        reader_fail(c, TD_EFORMAT, "line holds a NUL byte, this is not a text file", "");
+        c->status = td_error_set(c->err, TD_EFORMAT,
+                                 "%s:%d: line holds a NUL byte (at byte %zu): not a text file, "
+                                 "or a damaged one",
+                                 c->path, c->lineno,
+                                 (size_t)((const char *)memchr(c->buf, '\0', len) - c->buf) + 1);
         return NULL;
     }
     while (len > 0 && (c->buf[len - 1] == '\n' || c->buf[len - 1] == '\r'))
