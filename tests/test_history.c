@@ -6,6 +6,7 @@
 #include "tdtest.h"
 
 #include <jansson.h>
+#include <sqlite3.h>
 #include <math.h>
 #include <signal.h>
 #include <stdio.h>
@@ -266,6 +267,12 @@ static void killed_inside_a_transaction_leaves_it_whole(void **state)
     waitpid(pid, &ws, 0);
     assert_true(WIFSIGNALED(ws));
 
+    /* SQLite wrote no page of the database itself before the commit, so
+     * the journal is not hot: a reader opens the history as it was. */
+    h = td_history_open_readonly(db, &err);
+    assert_non_null(h);
+    td_history_close(h);
+
     h = td_history_open(db, &err);
     assert_non_null(h);
     assert_int_equal(td_history_check(h, &err), TD_OK);
@@ -456,6 +463,395 @@ static void command_line_history_and_trend(void **state)
         unlink(recs[k]);
 }
 
+/* ---- the history touches only databases it created ------------------- */
+
+/* An SQLite database of another program, made with the SQLite API: a table
+ * of its own with a row, and its own application id (0: none). */
+static void make_foreign_db(const char *path, unsigned app_id)
+{
+    sqlite3 *db = NULL;
+    assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
+    char sql[256];
+    snprintf(sql, sizeof sql,
+             "PRAGMA application_id=%u; CREATE TABLE users(id INTEGER PRIMARY KEY, name TEXT);"
+             "INSERT INTO users(name) VALUES('ada');",
+             app_id);
+    assert_int_equal(sqlite3_exec(db, sql, NULL, NULL, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_close(db), SQLITE_OK);
+}
+
+/* The bytes of a file (NULL if it does not exist), with its length. */
+static char *bytes_of(const char *path, size_t *n)
+{
+    return td_test_slurp(path, n);
+}
+
+static void assert_same_bytes(const char *path, const char *before, size_t nbefore)
+{
+    size_t n = 0;
+    char *now = bytes_of(path, &n);
+    assert_non_null(now);
+    assert_int_equal(n, nbefore);
+    assert_memory_equal(now, before, n);
+    free(now);
+}
+
+/* No SQL statement text in a message meant for a user. */
+static void assert_no_sql(const char *msg)
+{
+    static const char *const words[] = {"SELECT", "CREATE", "INSERT", "PRAGMA", "BEGIN"};
+    for (size_t i = 0; i < sizeof words / sizeof words[0]; i++)
+        assert_null(strstr(msg, words[i]));
+}
+
+/* No journal, WAL or shared-memory file beside path. */
+static void assert_no_side_files(const char *path)
+{
+    static const char *const sfx[] = {"-journal", "-wal", "-shm"};
+    for (size_t i = 0; i < 3; i++) {
+        char p[4400];
+        snprintf(p, sizeof p, "%s%s", path, sfx[i]);
+        assert_int_not_equal(access(p, F_OK), 0);
+    }
+}
+
+/* A mono test WAV with a 4 kHz tone (one second at 25.6 kHz). */
+static void write_tone_wav(const char *path)
+{
+    size_t n = 25600;
+    double *x = malloc(n * sizeof *x);
+    assert_non_null(x);
+    for (size_t i = 0; i < n; i++)
+        x[i] = 0.1 * sin(2 * M_PI * 4000.0 * (double)i / 25600.0);
+    td_error err;
+    assert_int_equal(
+        td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n, &err), TD_OK);
+    free(x);
+}
+
+/* Another program's database, with and without an application id, given
+ * to the writer, the reader and the probe: refused naming the file, the id
+ * and the tables; the file is byte for byte what it was, with no journal
+ * beside it. */
+static void foreign_database_refused_unchanged(void **state)
+{
+    (void)state;
+    static const unsigned ids[2] = {0u, 0x12345678u};
+    static const char *const want_id[2] = {"application_id 0x00000000",
+                                           "application_id 0x12345678"};
+    for (int k = 0; k < 2; k++) {
+        char db[4200];
+        path_in(db, sizeof db, k == 0 ? "app.db" : "app2.db");
+        make_foreign_db(db, ids[k]);
+        size_t n0 = 0;
+        char *before = bytes_of(db, &n0);
+        assert_non_null(before);
+        td_error err;
+        assert_null(td_history_open(db, &err));
+        assert_int_equal(err.code, TD_EFORMAT);
+        assert_non_null(strstr(err.msg, db));
+        assert_non_null(strstr(err.msg, "is an SQLite database of another program"));
+        assert_non_null(strstr(err.msg, want_id[k]));
+        assert_non_null(strstr(err.msg, "tables: users"));
+        assert_no_sql(err.msg);
+        assert_same_bytes(db, before, n0);
+        assert_null(td_history_open_readonly(db, &err));
+        assert_int_equal(err.code, TD_EFORMAT);
+        assert_non_null(strstr(err.msg, "another program"));
+        assert_same_bytes(db, before, n0);
+        assert_int_equal(td_history_probe(db, &err), TD_EFORMAT);
+        assert_same_bytes(db, before, n0);
+        assert_no_side_files(db);
+        free(before);
+        unlink(db);
+    }
+}
+
+/* The same through the programs: diagnose --history and diagnose trend
+ * exit 4 with one message, the database is unchanged, and diagnose writes
+ * none of its other outputs either. */
+static void foreign_database_refused_by_the_programs(void **state)
+{
+    (void)state;
+    char db[4200], rec[4200], json[4200], cmd[16000], *errs = NULL;
+    path_in(db, sizeof db, "other.db");
+    path_in(rec, sizeof rec, "tone.wav");
+    path_in(json, sizeof json, "tone.json");
+    make_foreign_db(db, 0);
+    write_tone_wav(rec);
+    size_t n0 = 0;
+    char *before = bytes_of(db, &n0);
+    assert_non_null(before);
+    snprintf(cmd, sizeof cmd, "%s --history %s --json %s %s", td_test_bin("diagnose"), db, json,
+             rec);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 4);
+    assert_non_null(strstr(errs, "other.db: is an SQLite database of another program"));
+    assert_null(strstr(errs, "diagnose: diagnose:"));
+    assert_no_sql(errs);
+    free(errs);
+    assert_int_not_equal(access(json, F_OK), 0);
+    assert_same_bytes(db, before, n0);
+    snprintf(cmd, sizeof cmd, "%s trend --history %s", td_test_bin("diagnose"), db);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 4);
+    assert_non_null(strstr(errs, "other.db: is an SQLite database of another program"));
+    free(errs);
+    assert_same_bytes(db, before, n0);
+    snprintf(cmd, sizeof cmd, "%s scan --history %s --json - %s", td_test_bin("diagnose"), db,
+             rec);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 4);
+    assert_non_null(strstr(errs, "another program"));
+    free(errs);
+    assert_same_bytes(db, before, n0);
+    assert_no_side_files(db);
+    free(before);
+    unlink(db);
+    unlink(rec);
+}
+
+/* A file that is no SQLite database is refused saying what it looks like,
+ * unchanged; no SQL in the message. */
+static void non_sqlite_file_refused_saying_what_it_is(void **state)
+{
+    (void)state;
+    char rec[4200], txt[4200], js[4200];
+    path_in(rec, sizeof rec, "rec.wav");
+    path_in(txt, sizeof txt, "notes.db");
+    path_in(js, sizeof js, "report.db");
+    write_tone_wav(rec);
+    write_bytes(txt, "machine K-60, bearing 2: looked fine on Monday, nothing to report.\n"
+                     "a second line of plain text, so that the file is over 100 bytes long.\n");
+    write_bytes(js, "{\"tool\": \"turbodiag diagnose\", \"verdicts\": [1, 2, 3, 4, 5, 6, 7, 8, 9, "
+                    "10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21]}\n");
+    const char *paths[3] = {rec, txt, js};
+    const char *looks[3] = {"it looks like a WAV recording", "it looks like text",
+                            "it looks like JSON text"};
+    for (int k = 0; k < 3; k++) {
+        size_t n0 = 0;
+        char *before = bytes_of(paths[k], &n0);
+        td_error err;
+        assert_null(td_history_open(paths[k], &err));
+        assert_int_equal(err.code, TD_EFORMAT);
+        assert_non_null(strstr(err.msg, paths[k]));
+        assert_non_null(strstr(err.msg, "is not an SQLite database"));
+        assert_non_null(strstr(err.msg, looks[k]));
+        assert_no_sql(err.msg);
+        assert_null(td_history_open_readonly(paths[k], &err));
+        assert_non_null(strstr(err.msg, looks[k]));
+        assert_same_bytes(paths[k], before, n0);
+        free(before);
+        unlink(paths[k]);
+    }
+}
+
+/* trend (a reader) on a missing file says "no such history" and creates
+ * nothing; on a 0-byte file it says the file is empty and leaves it 0
+ * bytes. */
+static void trend_never_creates_a_file(void **state)
+{
+    (void)state;
+    char db[4200], cmd[16000], *errs = NULL;
+    path_in(db, sizeof db, "absent.db");
+    snprintf(cmd, sizeof cmd, "%s trend --history %s", td_test_bin("diagnose"), db);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 3);
+    assert_non_null(strstr(errs, "absent.db: no such history"));
+    free(errs);
+    assert_int_not_equal(access(db, F_OK), 0);
+    td_error err;
+    assert_null(td_history_open_readonly(db, &err));
+    assert_int_equal(err.code, TD_EIO);
+    assert_int_not_equal(access(db, F_OK), 0);
+    assert_no_side_files(db);
+
+    path_in(db, sizeof db, "zero.db");
+    write_bytes(db, "");
+    snprintf(cmd, sizeof cmd, "%s trend --history %s", td_test_bin("diagnose"), db);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 4);
+    assert_non_null(strstr(errs, "zero.db: is empty, not a history"));
+    free(errs);
+    size_t n = 99;
+    char *b = bytes_of(db, &n);
+    assert_int_equal(n, 0);
+    free(b);
+    unlink(db);
+}
+
+/* A writer makes a new or 0-byte file a history carrying the application
+ * id "TDHI" at offset 68 of the header (big-endian); a reader then opens it
+ * without changing a byte. */
+static void new_history_carries_the_application_id(void **state)
+{
+    (void)state;
+    for (int k = 0; k < 2; k++) {
+        char db[4200];
+        path_in(db, sizeof db, k == 0 ? "fresh.db" : "empty.db");
+        if (k == 1)
+            write_bytes(db, "");
+        td_error err;
+        td_history *h = td_history_open(db, &err);
+        assert_non_null(h);
+        td_history_close(h);
+        size_t n = 0;
+        char *b = bytes_of(db, &n);
+        assert_true(n >= 100);
+        assert_memory_equal(b, "SQLite format 3", 16);
+        assert_memory_equal(b + 68, "TDHI", 4);
+        assert_int_equal(TD_HISTORY_APPLICATION_ID, 0x54444849);
+        h = td_history_open_readonly(db, &err);
+        assert_non_null(h);
+        size_t count = 99;
+        assert_int_equal(td_history_count(h, &count, &err), TD_OK);
+        assert_int_equal(count, 0);
+        td_history_trend *t = NULL;
+        assert_int_equal(td_history_trend_query(h, NULL, NULL, &t, &err), TD_OK);
+        assert_int_equal(t->nrecords, 0);
+        td_history_trend_free(t);
+        td_history_close(h);
+        assert_same_bytes(db, b, n);
+        assert_no_side_files(db);
+        free(b);
+        unlink(db);
+    }
+}
+
+/* A history written before the application id existed (id 0, exactly the
+ * history's tables and version 1) is recognised: the reader reads it as it
+ * is, the writer marks it with the id and keeps its entries. */
+static void history_without_the_id_is_recognised(void **state)
+{
+    (void)state;
+    char db[4200];
+    path_in(db, sizeof db, "old.db");
+    sqlite3 *s = NULL;
+    assert_int_equal(sqlite3_open(db, &s), SQLITE_OK);
+    const char *schema =
+        "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+        "CREATE TABLE recordings(id INTEGER PRIMARY KEY, path TEXT NOT NULL,"
+        " content_id TEXT NOT NULL, machine TEXT NOT NULL, sensor TEXT NOT NULL,"
+        " recorded_at_s REAL NOT NULL, analysed_at_s REAL NOT NULL, sample_rate_hz REAL,"
+        " duration_s REAL, shaft_hz REAL, overall_rms_m_s2 REAL, velocity_rms_m_s REAL,"
+        " velocity_zone TEXT, verdict TEXT NOT NULL, UNIQUE(content_id, path));"
+        "CREATE INDEX recordings_by_time ON recordings(machine, sensor, recorded_at_s);"
+        "CREATE TABLE band_levels(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
+        " ON DELETE CASCADE, idx INTEGER NOT NULL, name TEXT NOT NULL, lo_hz REAL, hi_hz REAL,"
+        " rms_m_s2 REAL, change_db REAL, PRIMARY KEY(recording_id, name));"
+        "CREATE TABLE order_levels(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
+        " ON DELETE CASCADE, idx INTEGER NOT NULL, name TEXT NOT NULL, freq_hz REAL,"
+        " rms_m_s2 REAL, PRIMARY KEY(recording_id, name));"
+        "CREATE TABLE verdicts(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
+        " ON DELETE CASCADE, fault TEXT NOT NULL, level TEXT NOT NULL,"
+        " evaluated INTEGER NOT NULL, explanation TEXT NOT NULL,"
+        " PRIMARY KEY(recording_id, fault));"
+        "INSERT INTO meta VALUES('schema_version', '1');"
+        "INSERT INTO recordings(path, content_id, machine, sensor, recorded_at_s,"
+        " analysed_at_s, verdict) VALUES('/r.wav', 'fnv1a64:0:1', 'K-60', 'B2', 5, 6, 'ok');";
+    assert_int_equal(sqlite3_exec(s, schema, NULL, NULL, NULL), SQLITE_OK);
+    assert_int_equal(sqlite3_close(s), SQLITE_OK);
+    size_t n0 = 0;
+    char *before = bytes_of(db, &n0);
+    td_error err;
+    td_history *h = td_history_open_readonly(db, &err);
+    assert_non_null(h);
+    size_t count = 0;
+    assert_int_equal(td_history_count(h, &count, &err), TD_OK);
+    assert_int_equal(count, 1);
+    td_history_close(h);
+    assert_same_bytes(db, before, n0);
+    h = td_history_open(db, &err);
+    assert_non_null(h);
+    assert_int_equal(td_history_count(h, &count, &err), TD_OK);
+    assert_int_equal(count, 1);
+    td_history_close(h);
+    size_t n = 0;
+    char *after = bytes_of(db, &n);
+    assert_memory_equal(after + 68, "TDHI", 4);
+    free(after);
+    free(before);
+    /* One more table of someone else's and it is not ours any more. */
+    assert_int_equal(sqlite3_open(db, &s), SQLITE_OK);
+    assert_int_equal(sqlite3_exec(s, "PRAGMA application_id=0; CREATE TABLE notes(t TEXT);",
+                                  NULL, NULL, NULL),
+                     SQLITE_OK);
+    assert_int_equal(sqlite3_close(s), SQLITE_OK);
+    assert_null(td_history_open(db, &err));
+    assert_non_null(strstr(err.msg, "another program"));
+    assert_non_null(strstr(err.msg, "notes"));
+    unlink(db);
+}
+
+/* A process killed after SQLite wrote pages of an open transaction into
+ * the database (a small page cache spills them) leaves a hot journal.  The
+ * reader, read-only, may not roll it back: it says so and changes nothing;
+ * the next writer rolls it back and finds the committed entries only. */
+static void interrupted_write_reader_refuses_writer_rolls_back(void **state)
+{
+    (void)state;
+    char db[4200], rec[4200], journal[4300];
+    path_in(db, sizeof db, "hot.db");
+    path_in(rec, sizeof rec, "hot.wav");
+    snprintf(journal, sizeof journal, "%s-journal", db);
+    write_bytes(rec, "h");
+    td_error err;
+    td_history *h = td_history_open(db, &err);
+    assert_non_null(h);
+    td_analysis_result r;
+    fake_result(&r, rec, 0.2, 0.01);
+    td_history_entry e = {.path = rec, .sensor = "s", .recorded_t_s = 1.0, .result = &r};
+    assert_int_equal(td_history_append(h, &e, NULL, &err), TD_OK);
+    td_history_close(h);
+    int p[2];
+    assert_int_equal(pipe(p), 0);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        close(p[0]);
+        sqlite3 *s = NULL;
+        if (sqlite3_open(db, &s) != SQLITE_OK ||
+            sqlite3_exec(s, "PRAGMA cache_size=2; BEGIN IMMEDIATE", NULL, NULL, NULL) != SQLITE_OK)
+            _exit(2);
+        for (int i = 0; i < 3000; i++) {
+            char sql[256];
+            snprintf(sql, sizeof sql,
+                     "INSERT INTO recordings(path, content_id, machine, sensor, recorded_at_s, "
+                     "analysed_at_s, verdict) VALUES('/x%d.wav', 'fake:%d', 'm', 's', 1, 1, 'ok')",
+                     i, i);
+            if (sqlite3_exec(s, sql, NULL, NULL, NULL) != SQLITE_OK)
+                _exit(3);
+        }
+        if (write(p[1], "x", 1) != 1)
+            _exit(4);
+        for (;;)
+            pause();
+    }
+    close(p[1]);
+    char c;
+    assert_int_equal(read(p[0], &c, 1), 1);
+    close(p[0]);
+    kill(pid, SIGKILL);
+    int ws;
+    waitpid(pid, &ws, 0);
+    assert_true(WIFSIGNALED(ws));
+    assert_int_equal(access(journal, F_OK), 0);
+    size_t nj = 0, nd = 0;
+    char *j0 = td_test_slurp(journal, &nj), *d0 = td_test_slurp(db, &nd);
+    assert_null(td_history_open_readonly(db, &err));
+    assert_int_equal(err.code, TD_EIO);
+    assert_non_null(strstr(err.msg, "hot.db: a write to this database was interrupted"));
+    assert_same_bytes(journal, j0, nj);
+    assert_same_bytes(db, d0, nd);
+    free(j0);
+    free(d0);
+    h = td_history_open(db, &err);
+    assert_non_null(h);
+    assert_int_not_equal(access(journal, F_OK), 0);
+    assert_int_equal(td_history_check(h, &err), TD_OK);
+    size_t n = 0;
+    assert_int_equal(td_history_count(h, &n, &err), TD_OK);
+    assert_int_equal(n, 1);
+    td_history_close(h);
+    unlink(db);
+    unlink(rec);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -465,6 +861,13 @@ int main(void)
         cmocka_unit_test(killed_appender_leaves_whole_entries),
         cmocka_unit_test(open_errors),
         cmocka_unit_test(command_line_history_and_trend),
+        cmocka_unit_test(foreign_database_refused_unchanged),
+        cmocka_unit_test(foreign_database_refused_by_the_programs),
+        cmocka_unit_test(non_sqlite_file_refused_saying_what_it_is),
+        cmocka_unit_test(trend_never_creates_a_file),
+        cmocka_unit_test(new_history_carries_the_application_id),
+        cmocka_unit_test(history_without_the_id_is_recognised),
+        cmocka_unit_test(interrupted_write_reader_refuses_writer_rolls_back),
     };
     snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
     int rc = td_test_main("history", tests, sizeof tests / sizeof tests[0]);
