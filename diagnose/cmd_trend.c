@@ -4,6 +4,7 @@
  * least-squares drift (src/history); as a table, JSON or an HTML report.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -140,11 +141,15 @@ int diag_cmd_trend(int argc, char **argv)
         } else {
             FILE *f = fopen(text, "w");
             if (f == NULL) {
-                st = td_error_set(&err, TD_EIO, "%s: cannot write", text);
+                st = td_error_set(&err, TD_EIO, "%s: cannot write: %s", text, strerror(errno));
             } else {
                 write_table(f, t, orders);
-                if (fclose(f) != 0)
-                    st = td_error_set(&err, TD_EIO, "%s: write failed", text);
+                int bad = ferror(f);
+                errno = 0;
+                if (fclose(f) != 0 || bad)
+                    st = td_error_set(&err, TD_EIO, "%s: write failed: %s", text,
+                                      errno != 0 ? strerror(errno)
+                                                 : "the stream reported an error");
             }
         }
     }
