@@ -467,15 +467,15 @@ static void command_line_history_and_trend(void **state)
 
 /* An SQLite database of another program, made with the SQLite API: a table
  * of its own with a row, and its own application id (0: none). */
-static void make_foreign_db(const char *path, unsigned app_id)
+static void make_foreign_db(const char *path, unsigned app_id, int wal)
 {
     sqlite3 *db = NULL;
     assert_int_equal(sqlite3_open(path, &db), SQLITE_OK);
     char sql[256];
     snprintf(sql, sizeof sql,
-             "PRAGMA application_id=%u; CREATE TABLE users(id INTEGER PRIMARY KEY, name TEXT);"
+             "%sPRAGMA application_id=%u; CREATE TABLE users(id INTEGER PRIMARY KEY, name TEXT);"
              "INSERT INTO users(name) VALUES('ada');",
-             app_id);
+             wal ? "PRAGMA journal_mode=WAL; " : "", app_id);
     assert_int_equal(sqlite3_exec(db, sql, NULL, NULL, NULL), SQLITE_OK);
     assert_int_equal(sqlite3_close(db), SQLITE_OK);
 }
@@ -529,20 +529,22 @@ static void write_tone_wav(const char *path)
     free(x);
 }
 
-/* Another program's database, with and without an application id, given
- * to the writer, the reader and the probe: refused naming the file, the id
- * and the tables; the file is byte for byte what it was, with no journal
- * beside it. */
+/* Another program's database, with and without an application id, and in
+ * WAL mode, given to the writer, the reader and the probe: refused naming
+ * the file, the id and the tables; the file is byte for byte what it was,
+ * with no journal, -wal or -shm file beside it. */
 static void foreign_database_refused_unchanged(void **state)
 {
     (void)state;
-    static const unsigned ids[2] = {0u, 0x12345678u};
-    static const char *const want_id[2] = {"application_id 0x00000000",
-                                           "application_id 0x12345678"};
-    for (int k = 0; k < 2; k++) {
+    static const unsigned ids[3] = {0u, 0x12345678u, 0u};
+    static const char *const want_id[3] = {
+        "application_id 0x00000000", "application_id 0x12345678", "application_id 0x00000000"};
+    static const char *const names[3] = {"app.db", "app2.db", "appwal.db"};
+    for (int k = 0; k < 3; k++) {
         char db[4200];
-        path_in(db, sizeof db, k == 0 ? "app.db" : "app2.db");
-        make_foreign_db(db, ids[k]);
+        path_in(db, sizeof db, names[k]);
+        make_foreign_db(db, ids[k], k == 2);
+        assert_no_side_files(db);
         size_t n0 = 0;
         char *before = bytes_of(db, &n0);
         assert_non_null(before);
@@ -577,7 +579,7 @@ static void foreign_database_refused_by_the_programs(void **state)
     path_in(db, sizeof db, "other.db");
     path_in(rec, sizeof rec, "tone.wav");
     path_in(json, sizeof json, "tone.json");
-    make_foreign_db(db, 0);
+    make_foreign_db(db, 0, 0);
     write_tone_wav(rec);
     size_t n0 = 0;
     char *before = bytes_of(db, &n0);

@@ -110,13 +110,20 @@ static const char *looks_like(const unsigned char *b, size_t n)
 /* Check the file before SQLite opens it: a missing file (*exists = false),
  * an empty one (*size = 0), or an SQLite database; anything else refused
  * with what it looks like. */
-static td_status probe_file(const char *path, bool *exists, long long *size, uint32_t *app_id,
-                            td_error *err)
+typedef struct file_info {
+    bool exists;
+    long long size;
+    uint32_t app_id; /* from the header, 0 if none or not SQLite */
+    bool wal;        /* the header's read/write versions say WAL mode */
+} file_info;
+
+static td_status probe_file(const char *path, file_info *fi, td_error *err)
 {
     struct stat sb;
-    *exists = false;
-    *size = 0;
-    *app_id = 0;
+    memset(fi, 0, sizeof *fi);
+    bool *exists = &fi->exists;
+    long long *size = &fi->size;
+    uint32_t *app_id = &fi->app_id;
     if (stat(path, &sb) != 0) {
         if (errno == ENOENT)
             return TD_OK;
@@ -150,6 +157,8 @@ static td_status probe_file(const char *path, bool *exists, long long *size, uin
      * header (file format, section 1.3.15). */
     *app_id = (uint32_t)head[68] << 24 | (uint32_t)head[69] << 16 | (uint32_t)head[70] << 8 |
               (uint32_t)head[71];
+    /* File format write and read versions (offsets 18, 19): 2 is WAL. */
+    fi->wal = head[18] == 2 || head[19] == 2;
     return TD_OK;
 }
 
@@ -239,7 +248,9 @@ static td_status check_version(td_history *h, td_error *err)
     return TD_OK;
 }
 
-static td_history *open_handle(const char *path, int flags, td_error *err)
+/* A handle named path (for messages) on the database file name (path, or
+ * a URI for it). */
+static td_history *open_named(const char *path, const char *name, int flags, td_error *err)
 {
     td_history *h = calloc(1, sizeof *h);
     if (h == NULL) {
@@ -247,7 +258,7 @@ static td_history *open_handle(const char *path, int flags, td_error *err)
         return NULL;
     }
     snprintf(h->path, sizeof h->path, "%s", path);
-    if (sqlite3_open_v2(path, &h->db, flags, NULL) != SQLITE_OK) {
+    if (sqlite3_open_v2(name, &h->db, flags, NULL) != SQLITE_OK) {
         td_error_set(err, TD_EIO, "%s: cannot open the history: %s", path,
                      h->db != NULL ? sqlite3_errmsg(h->db) : "out of memory");
         td_history_close(h);
@@ -257,12 +268,69 @@ static td_history *open_handle(const char *path, int flags, td_error *err)
     return h;
 }
 
+static td_history *open_handle(const char *path, int flags, td_error *err)
+{
+    return open_named(path, path, flags, err);
+}
+
 /* Read-only connection and the owner check, shared by the reader and the
  * first look of the writer: nothing in the file changes, whoever made it. */
-static td_history *open_checked_readonly(const char *path, owner *who, bool *interrupted,
-                                        td_error *err)
+/* A URI for path with immutable=1 (URI syntax: '%', '?' and '#' and
+ * anything outside the unreserved set percent-encoded). */
+static int immutable_uri(const char *path, char *uri, size_t n)
+{
+    static const char hex[] = "0123456789ABCDEF";
+    size_t k = 0;
+    const char *pre = path[0] == '/' ? "file:" : "file:./";
+    for (const char *p = pre; *p != '\0' && k + 1 < n; p++)
+        uri[k++] = *p;
+    for (const unsigned char *p = (const unsigned char *)path; *p != '\0'; p++) {
+        bool plain = (*p >= 'a' && *p <= 'z') || (*p >= 'A' && *p <= 'Z') ||
+                     (*p >= '0' && *p <= '9') || strchr("/-._~", *p) != NULL;
+        if (k + 4 >= n)
+            return -1;
+        if (plain) {
+            uri[k++] = (char)*p;
+        } else {
+            uri[k++] = '%';
+            uri[k++] = hex[*p >> 4];
+            uri[k++] = hex[*p & 15];
+        }
+    }
+    static const char tail[] = "?immutable=1";
+    if (k + sizeof tail > n)
+        return -1;
+    memcpy(uri + k, tail, sizeof tail);
+    return 0;
+}
+
+/* Another program's database in WAL mode: a read-only connection would
+ * create its -wal and -shm files beside it and leave them there.  It is
+ * looked at as an immutable file instead (no locks, no side files; its
+ * last WAL frames unseen, which only the list of tables in the message
+ * could miss).  TD_OK if it could be ours after all (then opened as usual),
+ * the refusal otherwise. */
+static td_status refuse_foreign_wal(const char *path, td_error *err)
+{
+    char uri[4096 * 3 + 32];
+    if (immutable_uri(path, uri, sizeof uri) != 0)
+        return td_error_set(err, TD_EIO, "%s: path too long", path);
+    td_history *h = open_named(path, uri, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, err);
+    if (h == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    owner who;
+    td_status st = whose(h, &who, err);
+    td_history_close(h);
+    return st;
+}
+
+static td_history *open_checked_readonly(const char *path, const file_info *fi, owner *who,
+                                        bool *interrupted, td_error *err)
 {
     *interrupted = false;
+    if (fi->wal && fi->app_id != TD_HISTORY_APPLICATION_ID &&
+        refuse_foreign_wal(path, err) != TD_OK)
+        return NULL;
     td_history *h = open_handle(path, SQLITE_OPEN_READONLY, err);
     if (h == NULL)
         return NULL;
@@ -270,11 +338,19 @@ static td_history *open_checked_readonly(const char *path, owner *who, bool *int
     if (s != TD_OK && sqlite3_extended_errcode(h->db) == SQLITE_READONLY_ROLLBACK) {
         /* A hot journal: a read-only connection may not roll it back. */
         *interrupted = true;
-        td_error_set(err, TD_EIO,
-                     "%s: a write to this database was interrupted (a process was killed "
-                     "while writing); the next run that writes to it (diagnose --history) "
-                     "rolls the unfinished entry back",
-                     path);
+        if (fi->app_id == TD_HISTORY_APPLICATION_ID)
+            td_error_set(err, TD_EIO,
+                         "%s: a write to this database was interrupted (a process was killed "
+                         "while writing); the next run that writes to it (diagnose --history) "
+                         "rolls the unfinished entry back",
+                         path);
+        else
+            td_error_set(err, TD_EIO,
+                         "%s: a write to this database was interrupted, and it carries no "
+                         "history application id, so it is left to the program that made it "
+                         "(opening it once with that program or the sqlite3 shell rolls the "
+                         "write back)",
+                         path);
     }
     if (s == TD_OK && (*who == OWNER_OURS || *who == OWNER_OURS_LEGACY))
         s = check_version(h, err);
@@ -287,23 +363,22 @@ static td_history *open_checked_readonly(const char *path, owner *who, bool *int
 
 td_history *td_history_open_readonly(const char *path, td_error *err)
 {
-    bool exists, interrupted;
-    long long size;
-    uint32_t app_id;
-    if (probe_file(path, &exists, &size, &app_id, err) != TD_OK)
+    bool interrupted;
+    file_info fi;
+    if (probe_file(path, &fi, err) != TD_OK)
         return NULL;
-    if (!exists) {
+    if (!fi.exists) {
         td_error_set(err, TD_EIO, "%s: no such history (nothing has been written to it yet)",
                      path);
         return NULL;
     }
-    if (size == 0) {
+    if (fi.size == 0) {
         td_error_set(err, TD_EFORMAT,
                      "%s: is empty, not a history (nothing has been written to it yet)", path);
         return NULL;
     }
     owner who;
-    td_history *h = open_checked_readonly(path, &who, &interrupted, err);
+    td_history *h = open_checked_readonly(path, &fi, &who, &interrupted, err);
     if (h != NULL && who == OWNER_EMPTY) {
         td_error_set(err, TD_EFORMAT,
                      "%s: is an empty SQLite database, not a history (nothing has been "
@@ -317,15 +392,14 @@ td_history *td_history_open_readonly(const char *path, td_error *err)
 
 td_status td_history_probe(const char *path, td_error *err)
 {
-    bool exists, interrupted;
-    long long size;
-    uint32_t app_id;
-    td_status s = probe_file(path, &exists, &size, &app_id, err);
-    if (s != TD_OK || !exists || size == 0)
+    bool interrupted;
+    file_info fi;
+    td_status s = probe_file(path, &fi, err);
+    if (s != TD_OK || !fi.exists || fi.size == 0)
         return s;
     owner who;
-    td_history *h = open_checked_readonly(path, &who, &interrupted, err);
-    if (h == NULL && !(interrupted && app_id == TD_HISTORY_APPLICATION_ID))
+    td_history *h = open_checked_readonly(path, &fi, &who, &interrupted, err);
+    if (h == NULL && !(interrupted && fi.app_id == TD_HISTORY_APPLICATION_ID))
         return err != NULL && err->code != TD_OK ? err->code : TD_EFORMAT;
     td_history_close(h);
     td_error_clear(err);
@@ -334,28 +408,27 @@ td_status td_history_probe(const char *path, td_error *err)
 
 td_history *td_history_open(const char *path, td_error *err)
 {
-    bool exists, interrupted;
-    long long size;
-    uint32_t app_id;
-    if (probe_file(path, &exists, &size, &app_id, err) != TD_OK)
+    bool interrupted;
+    file_info fi;
+    if (probe_file(path, &fi, err) != TD_OK)
         return NULL;
     /* A database with content is looked at read-only first, so that the
      * database of another program is refused before a read-write
      * connection (and, for WAL databases, its -wal and -shm files) ever
      * touches it. */
-    if (exists && size > 0) {
+    if (fi.exists && fi.size > 0) {
         owner who;
-        td_history *ro = open_checked_readonly(path, &who, &interrupted, err);
+        td_history *ro = open_checked_readonly(path, &fi, &who, &interrupted, err);
         /* An interrupted write to a database that carries our application
          * id is rolled back by the read-write connection below, as SQLite
          * does on any open; the journal of another program's database is
          * left for that program. */
-        if (ro == NULL && !(interrupted && app_id == TD_HISTORY_APPLICATION_ID))
+        if (ro == NULL && !(interrupted && fi.app_id == TD_HISTORY_APPLICATION_ID))
             return NULL;
         td_history_close(ro);
     }
     td_history *h =
-        open_handle(path, SQLITE_OPEN_READWRITE | (exists ? 0 : SQLITE_OPEN_CREATE), err);
+        open_handle(path, SQLITE_OPEN_READWRITE | (fi.exists ? 0 : SQLITE_OPEN_CREATE), err);
     if (h == NULL)
         return NULL;
     /* Rollback journal with full syncs: each committed entry survives a
