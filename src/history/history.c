@@ -445,7 +445,7 @@ td_history *td_history_open(const char *path, td_error *err)
     owner who;
     td_status s = whose(h, &who, err);
     if (s == TD_OK && who == OWNER_EMPTY) {
-        char sql[64];
+        char sql[128];
         snprintf(sql, sizeof sql, "PRAGMA application_id=%ld;",
                  (long)TD_HISTORY_APPLICATION_ID);
         s = exec(h, sql, "cannot mark the database as a history", err);
