@@ -147,7 +147,7 @@ static int set_rule(td_rules_config *rc, const char *text)
             return 0;
         }
     }
-    return diag_usage_error("--rule: unknown key \"%.*s\" (see diagnose --help)", (int)klen, text);
+    return diag_usage_error("--rule: unknown key \"%.*s\"", (int)klen, text);
 }
 
 /* Settings from a machine description: the running speed, the coupling's
@@ -210,7 +210,7 @@ int diag_cmd_analyze(int argc, char **argv)
     /* The machine description first, so that every command-line value
      * given overrides it whatever the order of the options. */
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", long_opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", long_opts, NULL)) != -1) {
         if (c == OPT_MACHINE) {
             int rc = apply_machine(optarg, &cfg, &rules_cfg, &sev_cfg);
             if (rc != 0)
@@ -219,7 +219,7 @@ int diag_cmd_analyze(int argc, char **argv)
     }
     optind = 0; /* GNU getopt: 0 re-initialises the scan */
     diag_outputs outs = {0};
-    while ((c = getopt_long(argc, argv, "h", long_opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", long_opts, NULL)) != -1) {
         /* Report outputs (issue 6), handled in outputs.c. */
         int out_opt = diag_outputs_option(&outs, c, optarg);
         if (out_opt < 0)

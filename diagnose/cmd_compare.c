@@ -102,7 +102,7 @@ int diag_cmd_compare(int argc, char **argv)
 
     optind = 0;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         if ((r = diag_input_option(&common, c, optarg)) != 0) {
             if (r < 0)
                 return td_status_exit_code(TD_EUSAGE);

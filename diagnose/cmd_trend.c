@@ -92,7 +92,7 @@ int diag_cmd_trend(int argc, char **argv)
     int orders = 0, c;
     optind = 0;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         switch (c) {
         case OPT_HISTORY: db = optarg; break;
         case OPT_SENSOR: sensor = optarg; break;

@@ -12,7 +12,8 @@
  *   - machine keys beyond the physics of their unit are refused;
  *   - position thresholds are inclusive: exactly 20 % of the clearance
  *     reads watch, exactly 40 % alert, just below 20 % ok;
- *   - options: decimal only and one message per mistake.
+ *   - options: decimal only and one message per mistake (a missing value
+ *     named as such).
  *
  * Every file is written inside td_test_tmpdir(); outputs go to a folder of
  * their own, which must stay empty when a run is refused.
@@ -92,6 +93,7 @@ static void expect_refused(const char *prog, const char *args, int want_rc, cons
     char name[64];
     snprintf(name, sizeof name, "%s: ", prog);
     assert_int_equal(count_of(err, name), 1);
+    assert_true(count_of(err, "(see ") <= 1); /* the hint once, if at all */
     free(err);
     assert_int_equal(td_test_count_files(out_dir), 0);
 }
@@ -452,6 +454,12 @@ static void options_decimal_and_one_message(void **state)
     snprintf(args, sizeof args, "orbit --json '%s/o.json' --probe-angles nan,45 '%s'", out_dir,
              rec);
     expect_refused("diagnose", args, EXIT_USAGE, "--probe-angles", "not finite");
+    diag_refused(rec, "--rule nosuch_db=3", EXIT_USAGE, "--rule: unknown key \"nosuch_db\"",
+                 NULL);
+    /* A missing value is named as such, not as an unknown option. */
+    expect_refused("diagnose", "trend --history", EXIT_USAGE, "option --history needs a value",
+                   NULL);
+    expect_refused("simulate", "fixtures/k60.ini -o", EXIT_USAGE, "option -o needs a value", NULL);
     snprintf(args, sizeof args, "--campbell 0:inf:5 --csv '%s/c.csv' fixtures/k60.ini", out_dir);
     expect_refused("simulate", args, EXIT_USAGE, "--campbell takes RPM_LO:RPM_HI:STEPS", NULL);
     snprintf(args, sizeof args, "--campbell 0:3000:2.5 --csv '%s/c.csv' fixtures/k60.ini",
