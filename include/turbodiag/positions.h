@@ -63,7 +63,9 @@ td_positions *td_positions_alloc(td_error *err);
 void td_positions_free(td_positions *p);
 
 /* Add one reading; the bearing is found by name or added (at most
- * TD_POSITIONS_MAX_BEARINGS).  name_len bytes of name are used. */
+ * TD_POSITIONS_MAX_BEARINGS).  name_len bytes of name are used.  TD_ERANGE
+ * for a time or position that is not finite and for |x_m| or |y_m| beyond
+ * TD_POSITIONS_MAX_ABS_M. */
 td_status td_positions_add(td_positions *p, double t_s, const char *name, size_t name_len,
                            double x_m, double y_m, size_t line, td_error *err);
 
@@ -119,7 +121,10 @@ td_positions *td_io_positions_read_csv(const char *path, td_error *err);
  *    eccentricity_alert = 0.9 of the clearance (a journal running at 90 %
  *    of the clearance has little oil film left).
  *  use_since / since_t_s: baseline at the first reading at or after this
- *    time instead of the first reading. */
+ *    time instead of the first reading.
+ * Every level is reached at its threshold ("watch from 0.2"), with a
+ * relative allowance of 1e-9 for the round-off of the unit conversion and
+ * the differences (70 um / 350 um computes as 0.19999999999999998). */
 typedef struct td_positions_config {
     double clearance_m;
     char coupling_a[TD_POSITIONS_NAME_MAX];
