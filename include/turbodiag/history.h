@@ -22,6 +22,13 @@
  * up to TD_HISTORY_BUSY_TIMEOUT_MS).  The database must be on a local file
  * system (SQLite's locking is unreliable over NFS).
  *
+ * Whose file: the history only ever writes to a database it created,
+ * marked with TD_HISTORY_APPLICATION_ID; another program's SQLite database
+ * and a file that is no SQLite database are refused unchanged, looked at
+ * through a read-only (for WAL databases, immutable) connection first.
+ * Readers use td_history_open_readonly() and never create or change a
+ * file.  Messages name the file and never quote SQL.
+ *
  * Ownership: td_history_open() returns a handle closed by
  * td_history_close() (NULL-safe).  td_history_trend_query() allocates a
  * td_history_trend freed by td_history_trend_free() (NULL-safe).
