@@ -312,6 +312,14 @@ static void ini_values_beyond_their_quantity(void **state)
         snprintf(args, sizeof args, "--modal --json '%s/m.json' '%s'", out_dir, p);
         expect_refused("simulate", args, EXIT_DATA, want, cases[i].bound);
     }
+    /* A field of a list entry, bounded by its name: a diameter in mm
+     * written as m. */
+    int line = 0;
+    const char *p = machine_with("mm.ini", "section", "0.15 250 0 1", &line);
+    char want[128], args[12000];
+    snprintf(want, sizeof want, "mm.ini:%d: rotor outer_diameter_m = 250 is beyond 100 m", line);
+    snprintf(args, sizeof args, "--modal --json '%s/m.json' '%s'", out_dir, p);
+    expect_refused("simulate", args, EXIT_DATA, want, NULL);
     /* Lengths: the bound is on the value in metres. */
     td_error err;
     td_machine_override o = {.assignment = "bearing B1.diameter_m=1e300"};

@@ -223,11 +223,12 @@ static td_status parse_num(const loader *ld, const td_machine_raw_entry *e, cons
     return TD_OK;
 }
 
-/* Physical bounds by the unit in a key's name, on the value in SI: a value
- * beyond one is no machine's and only a typing or unit mistake (1e300,
- * or mm written as m), which would otherwise end in a diverged or endless
- * simulation.  The first entry whose suffix ends the SI key applies; 0
- * means no bound (stiffness and damping keys end in _m but are no
+/* Physical bounds by the unit in the name of a key (or of a field of a
+ * list entry such as "section = length_m ..."), on the value in SI: a
+ * value beyond one is no machine's and only a typing or unit mistake
+ * (1e300, or mm written as m), which would otherwise end in a diverged or
+ * endless simulation.  The first entry whose suffix ends the name applies;
+ * 0 means no bound (stiffness, damping and unbalance end in _m but are no
  * lengths). */
 static const struct {
     const char *suffix;
@@ -237,6 +238,7 @@ static const struct {
 } quantity_limits[] = {
     {"_n_s_m", 0, "", ""},
     {"_n_m", 0, "", ""},
+    {"kg_m", 0, "", ""}, /* unbalance, kg m */
     {"_kg_m3", 23000.0, "kg/m3", "denser than osmium (22590 kg/m3), the densest element"},
     {"_pa", 1.2e12, "Pa", "stiffer than diamond (about 1.1e12 Pa), the stiffest material"},
     {"_rpm", 1e6, "rpm",
@@ -245,17 +247,38 @@ static const struct {
     {"_kg", 1e6, "kg", "heavier than any rotor (the largest turbine-generator rotors weigh some "
                        "300 t)"},
     {"_w", 2e9, "W", "more than any turbine-generator set delivers (the largest about 1.8 GW)"},
-    {"_m", 100.0, "m", "longer than any rotor train (the longest turbine-generator trains "
-                       "measure some 50 to 70 m)"},
+    {"_m", 100.0, "m", "larger than any dimension of a rotor train (the longest "
+                       "turbine-generator trains measure some 50 to 70 m)"},
 };
+
+/* The bound for a value named name (a key, or a field of a list entry)
+ * given as text, v_si in SI. */
+static td_status check_quantity_of(const loader *ld, const td_machine_raw_entry *e,
+                                   const char *what, const char *name, size_t name_len,
+                                   const char *text, size_t text_len, double v_si)
+{
+    for (size_t i = 0; i < sizeof quantity_limits / sizeof quantity_limits[0]; i++) {
+        size_t sl = strlen(quantity_limits[i].suffix);
+        if (name_len < sl || strncmp(name + name_len - sl, quantity_limits[i].suffix, sl) != 0)
+            continue;
+        if (quantity_limits[i].max_si > 0 && fabs(v_si) > quantity_limits[i].max_si)
+            return FAIL_E(ld, e, TD_ERANGE, "%s %.*s = %.*s is beyond %g %s: %s", what,
+                          (int)name_len, name, (int)text_len, text, quantity_limits[i].max_si,
+                          quantity_limits[i].unit, quantity_limits[i].why);
+        return TD_OK;
+    }
+    return TD_OK;
+}
 
 static td_status check_quantity(const loader *ld, const td_machine_raw_entry *e, const char *what,
                                 const char *si_key, double v_si)
 {
+    /* The bound is chosen by the SI key; the message names the key the
+     * file used (offset_y_um, power_mw). */
     size_t kl = strlen(si_key);
     for (size_t i = 0; i < sizeof quantity_limits / sizeof quantity_limits[0]; i++) {
         size_t sl = strlen(quantity_limits[i].suffix);
-        if (kl <= sl || strcmp(si_key + kl - sl, quantity_limits[i].suffix) != 0)
+        if (kl < sl || strcmp(si_key + kl - sl, quantity_limits[i].suffix) != 0)
             continue;
         if (quantity_limits[i].max_si > 0 && fabs(v_si) > quantity_limits[i].max_si)
             return FAIL_E(ld, e, TD_ERANGE, "%s %s = %s is beyond %g %s: %s", what, e->key,
@@ -382,10 +405,18 @@ static td_status list_nums(const loader *ld, const td_machine_raw_entry *e, cons
     if (got != n)
         return FAIL_E(ld, e, TD_EFORMAT, "%s %s needs %zu fields '%s' (got %zu: '%s')", what,
                       e->key, n, fields, got, e->value);
+    const char *f = fields;
     for (size_t i = 0; i < n; i++) {
         td_status st = parse_num(ld, e, what, w[i], wl[i], &v[i]);
+        /* The field's name carries its unit, so it is bounded as a key. */
+        while (*f == ' ')
+            f++;
+        size_t fl = strcspn(f, " ");
+        if (st == TD_OK)
+            st = check_quantity_of(ld, e, what, f, fl, w[i], wl[i], v[i]);
         if (st != TD_OK)
             return st;
+        f += fl;
     }
     return TD_OK;
 }
