@@ -102,7 +102,7 @@ int diag_cmd_compare(int argc, char **argv)
 
     optind = 0;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         if ((r = diag_input_option(&common, c, optarg)) != 0) {
             if (r < 0)
                 return td_status_exit_code(TD_EUSAGE);
@@ -184,6 +184,10 @@ int diag_cmd_compare(int argc, char **argv)
 
     td_analysis_result res[2];
     memset(res, 0, sizeof res);
+    /* Another program's database given as --history is refused before any
+     * output is written. */
+    if (outs.history_path != NULL && td_history_probe(outs.history_path, &err) != TD_OK)
+        return diag_fail(&err);
     for (int side = 0; side < 2; side++) {
         const char *path = argv[optind + side];
         if (td_analysis_run(path, &in[side].cfg, &res[side], &err) != TD_OK) {

@@ -4,6 +4,7 @@
  * least-squares drift (src/history); as a table, JSON or an HTML report.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <getopt.h>
 #include <math.h>
 #include <signal.h>
@@ -94,7 +95,7 @@ int diag_cmd_trend(int argc, char **argv)
     int orders = 0, c;
     optind = 0;
     opterr = 0;
-    while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+    while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         switch (c) {
         case OPT_HISTORY: db = optarg; break;
         case OPT_SENSOR: sensor = optarg; break;
@@ -125,14 +126,8 @@ int diag_cmd_trend(int argc, char **argv)
     }
     td_error err;
     td_error_clear(&err);
-    /* Reading must not create an empty database where none was. */
-    FILE *probe = fopen(db, "rb");
-    if (probe == NULL) {
-        td_error_set(&err, TD_EIO, "%s: no such history", db);
-        return diag_fail(&err);
-    }
-    fclose(probe);
-    td_history *h = td_history_open(db, &err);
+    /* A reader: read-only, never creating a file or tables. */
+    td_history *h = td_history_open_readonly(db, &err);
     if (h == NULL)
         return diag_fail(&err);
     td_history_trend *t = NULL;

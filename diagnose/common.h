@@ -12,7 +12,9 @@ __attribute__((format(printf, 1, 2)))
 #endif
 int diag_usage_error(const char *fmt, ...);
 
-/* Parse an option's number within [lo, hi]; prints and returns -1 if not. */
+/* Parse an option's decimal number within [lo, hi]; prints one message
+ * (why the text is no number, or the range) and returns -1 if not.  opt is
+ * the option's name without dashes ("speed-rpm", "j"). */
 int diag_opt_number(const char *opt, const char *text, double lo, double hi, double *out);
 
 /* Refuse, before anything is read, an output that is the same file as an
@@ -20,6 +22,15 @@ int diag_opt_number(const char *opt, const char *text, double lo, double hi, dou
  * returns its exit status, or returns 0 when every output is distinct. */
 int diag_check_paths(const td_ofile_role outputs[], size_t n_out, const td_ofile_role inputs[],
                      size_t n_in);
+
+/* The same for a whole number in [lo, hi]. */
+int diag_opt_whole(const char *opt, const char *text, long lo, long hi, long *out);
+
+/* Exactly n decimal numbers separated by sep ("1.8,4.5,11.2"); form names
+ * them for the message ("AB,BC,CD in mm/s").  Prints and returns -1 if
+ * the text is anything else. */
+int diag_opt_numbers(const char *opt, const char *text, char sep, size_t n, const char *form,
+                     double *out);
 
 /* Print the error and return its exit status. */
 int diag_fail(const td_error *err);

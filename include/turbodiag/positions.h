@@ -63,13 +63,31 @@ td_positions *td_positions_alloc(td_error *err);
 void td_positions_free(td_positions *p);
 
 /* Add one reading; the bearing is found by name or added (at most
- * TD_POSITIONS_MAX_BEARINGS).  name_len bytes of name are used. */
+ * TD_POSITIONS_MAX_BEARINGS).  name_len bytes of name are used.  TD_ERANGE
+ * for a time or position that is not finite and for |x_m| or |y_m| beyond
+ * TD_POSITIONS_MAX_ABS_M. */
 td_status td_positions_add(td_positions *p, double t_s, const char *name, size_t name_len,
                            double x_m, double y_m, size_t line, td_error *err);
 
+/* Largest |time| in seconds accepted as a plain number: 9999-12-31T23:59:59Z
+ * in Unix seconds, the last instant a 4-digit ISO 8601 year can name.  A
+ * larger number is not a time of a measurement (a misplaced digit, or
+ * milli- or microseconds given as seconds). */
+#define TD_POSITIONS_MAX_TIME_S 253402300799.0
+
+/* Largest |x| or |y| a shaft-position reading may have: 0.1 m (100000 um).
+ * Proximity probes read within their linear range, about 2 mm for the
+ * common radial eddy-current probes and some 50 mm for the longest-range
+ * ones (differential expansion), and a journal cannot leave its bearing,
+ * whose bore radius is of the order of 0.1 m in a 60 MW turbine.  A larger
+ * value is a unit mistake (nm or mm written as um) or a damaged file. */
+#define TD_POSITIONS_MAX_ABS_M 0.1
+
 /* Parse a time: an ISO 8601 date (2005-01-10), datetime
  * (2005-01-10T08:30, 2005-01-10 08:30:15.5, ...Z, ...+02:00) or a plain
- * number of seconds.  Returns 0 and sets *t_s and *is_date, or -1. */
+ * decimal number of seconds.  Returns 0 and sets *t_s and *is_date, -1 if
+ * it is no time, -2 if it is a number of seconds that is not finite or
+ * beyond TD_POSITIONS_MAX_TIME_S. */
 int td_positions_parse_time(const char *s, size_t len, double *t_s, bool *is_date);
 
 /* Read a shaft-position CSV (see docs in src/io/positions_csv.c):
@@ -103,7 +121,10 @@ td_positions *td_io_positions_read_csv(const char *path, td_error *err);
  *    eccentricity_alert = 0.9 of the clearance (a journal running at 90 %
  *    of the clearance has little oil film left).
  *  use_since / since_t_s: baseline at the first reading at or after this
- *    time instead of the first reading. */
+ *    time instead of the first reading.
+ * Every level is reached at its threshold ("watch from 0.2"), with a
+ * relative allowance of 1e-9 for the round-off of the unit conversion and
+ * the differences (70 um / 350 um computes as 0.19999999999999998). */
 typedef struct td_positions_config {
     double clearance_m;
     char coupling_a[TD_POSITIONS_NAME_MAX];
