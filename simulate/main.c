@@ -19,6 +19,7 @@
 #include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/simulate.h"
+#include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 
 static const char usage_text[] =
@@ -31,6 +32,12 @@ static const char usage_text[] =
     "  --modal                    damped modes at the running speed, JSON\n"
     "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds and the\n"
     "                             1X critical speeds, CSV\n"
+    "  --unbalance-response LO:HI:STEPS\n"
+    "                             steady 1X response to the [rotor] unbalance at\n"
+    "                             every displacement [sensor] over LO..HI rpm in\n"
+    "                             STEPS speeds, its peaks, amplification factors\n"
+    "                             and API 684 separation margins; JSON (--json),\n"
+    "                             CSV (--csv) or both\n"
     "  --json FILE / --csv FILE   where --modal / --campbell write (default stdout)\n"
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
@@ -46,13 +53,15 @@ enum {
     OPT_DURATION,
     OPT_DT,
     OPT_WARMUP,
-    OPT_SET
+    OPT_SET,
+    OPT_UNBALANCE
 };
 
 static const struct option long_opts[] = {
     {"output", required_argument, NULL, 'o'},
     {"modal", no_argument, NULL, OPT_MODAL},
     {"campbell", required_argument, NULL, OPT_CAMPBELL},
+    {"unbalance-response", required_argument, NULL, OPT_UNBALANCE},
     {"json", required_argument, NULL, OPT_JSON},
     {"csv", required_argument, NULL, OPT_CSV},
     {"speed-rpm", required_argument, NULL, OPT_SPEED},
@@ -105,7 +114,7 @@ int main(int argc, char **argv)
     char ovr_text[MAX_OVERRIDES][OVERRIDE_TEXT];
     size_t novr = 0;
     const char *out_dir = NULL, *json_path = NULL, *csv_path = NULL;
-    int modal = 0, campbell = 0;
+    int modal = 0, campbell = 0, unbalance = 0;
     double c_lo = 0, c_hi = 0, c_steps = 0;
     int c;
 
@@ -126,6 +135,14 @@ int main(int argc, char **argv)
                                    "STEPS >= 2 (got \"%s\")",
                                    optarg);
             campbell = 1;
+            break;
+        case OPT_UNBALANCE:
+            if (sscanf(optarg, "%lf:%lf:%lf", &c_lo, &c_hi, &c_steps) != 3 || c_lo < 0 ||
+                c_hi <= c_lo || c_steps < 2 || c_steps > 100000 || c_steps != (long)c_steps)
+                return usage_error("--unbalance-response takes RPM_LO:RPM_HI:STEPS with 0 <= "
+                                   "LO < HI and an integer 2 <= STEPS <= 100000 (got \"%s\")",
+                                   optarg);
+            unbalance = 1;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -168,8 +185,9 @@ int main(int argc, char **argv)
     }
     if (optind != argc - 1)
         return usage_error(optind >= argc ? "give one MACHINE.ini" : "give exactly one MACHINE.ini");
-    if (modal + campbell + (out_dir != NULL) != 1)
-        return usage_error("choose one job: -o DIR (time response), --modal or --campbell");
+    if (modal + campbell + unbalance + (out_dir != NULL) != 1)
+        return usage_error("choose one job: -o DIR (time response), --modal, --campbell or "
+                           "--unbalance-response");
     {
         /* An output must never be the machine description it is made from. */
         const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
@@ -203,6 +221,9 @@ int main(int argc, char **argv)
     td_status st;
     if (modal) {
         st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
+    } else if (unbalance) {
+        st = td_simulate_unbalance(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                   (size_t)c_steps, json_path, csv_path, &err);
     } else if (campbell) {
         st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
                                   (size_t)c_steps, csv_path, &err);

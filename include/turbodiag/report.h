@@ -19,6 +19,7 @@
 #include "turbodiag/error.h"
 #include "turbodiag/rules.h"
 #include "turbodiag/severity.h"
+#include "turbodiag/unbalance.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -206,6 +207,28 @@ typedef struct td_report_orbit {
 } td_report_orbit;
 
 td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path, td_error *err);
+
+/* ---- simulate --unbalance-response ---------------------------------------- */
+
+/* The unbalance response (turbodiag/unbalance.h) as JSON: machine, running
+ * speed, unbalance lines, and per probe its response at every speed
+ * (speed_rpm; y and z {amplitude_m, phase_deg}; major/minor_semi_axis_m,
+ * major_angle_deg, whirl) and its peaks (speed_rpm, amplitude_m,
+ * phase_deg, half_power_low/high_rpm, amplification_factor,
+ * separation_margin_pct, required_margin_pct, meets_api, side).  Keys are
+ * listed in README.md ("Unbalance response").  path NULL or "-": stdout. */
+td_status td_report_write_unbalance_json(const td_unbalance_result *r, const char *path,
+                                         td_error *err);
+
+/* The same as CSV: one line per probe and speed
+ * (probe,speed_rpm,y_amplitude_m,y_phase_deg,z_amplitude_m,z_phase_deg,
+ * major_semi_axis_m,minor_semi_axis_m,major_angle_deg,whirl), a blank line,
+ * then one line per peak (probe,speed_rpm,amplitude_m,phase_deg,
+ * half_power_low_rpm,half_power_high_rpm,amplification_factor,
+ * separation_margin_pct,required_margin_pct,meets_api,side).  Values not
+ * available are empty fields. */
+td_status td_report_write_unbalance_csv(const td_unbalance_result *r, const char *path,
+                                        td_error *err);
 
 #ifdef __cplusplus
 }

@@ -341,6 +341,120 @@ td_status td_report_write_modes_json(const char *machine_name, double speed_rpm,
     return st;
 }
 
+/* ---- simulate --unbalance-response ---------------------------------------- */
+
+static const char *whirl_word(int w)
+{
+    return w > 0 ? "forward" : w < 0 ? "backward" : "straight";
+}
+
+static const char *api_side_word(td_api684_side s)
+{
+    switch (s) {
+    case TD_API684_BELOW: return "below_operating_speed";
+    case TD_API684_ABOVE: return "above_operating_speed";
+    case TD_API684_INSIDE: return "within_operating_speed";
+    case TD_API684_NO_SPEED: return "no_operating_speed";
+    }
+    return "within_operating_speed";
+}
+
+static json_t *unb_direction_json(const td_unbalance_point *p, int d)
+{
+    return json_pack("{s:o, s:o}", "amplitude_m", real_or_null(td_unbalance_amplitude_m(p, d)),
+                     "phase_deg", real_or_null(TD_DEG_PER_RAD * td_unbalance_phase_lag_rad(p, d)));
+}
+
+static json_t *unb_point_json(const td_unbalance_point *p)
+{
+    td_unbalance_ellipse e;
+    td_unbalance_ellipse_of(p, &e);
+    return json_pack("{s:o, s:o, s:o, s:o, s:o, s:o, s:s}", "speed_rpm",
+                     real_or_null(td_rad_s_to_rpm(p->speed_rad_s)), "y", unb_direction_json(p, 0),
+                     "z", unb_direction_json(p, 1), "major_semi_axis_m", real_or_null(e.major_m),
+                     "minor_semi_axis_m", real_or_null(e.minor_m), "major_angle_deg",
+                     real_or_null(TD_DEG_PER_RAD * e.major_angle_rad), "whirl",
+                     whirl_word(e.whirl));
+}
+
+static json_t *unb_peak_json(const td_unbalance_peak *k)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(k->speed_rad_s)));
+    json_object_set_new(o, "amplitude_m", real_or_null(k->amplitude_m));
+    json_object_set_new(o, "phase_deg", real_or_null(TD_DEG_PER_RAD * k->phase_lag_rad));
+    json_object_set_new(o, "half_power_low_rpm",
+                        real_or_null(td_rad_s_to_rpm(k->half_power_lo_rad_s)));
+    json_object_set_new(o, "half_power_high_rpm",
+                        real_or_null(td_rad_s_to_rpm(k->half_power_hi_rad_s)));
+    json_object_set_new(o, "amplification_factor", real_or_null(k->amplification_factor));
+    json_object_set_new(o, "separation_margin_pct",
+                        real_or_null(k->margin.separation_margin_pct));
+    json_object_set_new(o, "required_margin_pct", real_or_null(k->margin.required_margin_pct));
+    json_object_set_new(o, "meets_api", k->margin.meets < 0 ? json_null()
+                                                           : json_boolean(k->margin.meets));
+    json_object_set_new(o, "side", json_string(api_side_word(k->margin.side)));
+    json_object_set_new(o, "ellipse", unb_point_json(&k->at));
+    return o;
+}
+
+td_status td_report_write_unbalance_json(const td_unbalance_result *r, const char *path,
+                                         td_error *err)
+{
+    json_t *lines = json_array();
+    for (size_t i = 0; i < r->nlines; i++)
+        json_array_append_new(
+            lines, json_pack("{s:o, s:o, s:o, s:o}", "rotor", string_lossy(r->lines[i].rotor),
+                             "position_m", real_or_null(r->lines[i].position_m), "kg_m",
+                             real_or_null(r->lines[i].magnitude_kg_m), "phase_deg",
+                             real_or_null(TD_DEG_PER_RAD * r->lines[i].phase_rad)));
+    json_t *probes = json_array();
+    for (size_t p = 0; p < r->nprobes; p++) {
+        const td_unbalance_probe_result *pr = &r->probes[p];
+        json_t *resp = json_array();
+        for (size_t s = 0; s < r->nspeeds; s++)
+            json_array_append_new(resp, unb_point_json(&pr->points[s]));
+        json_t *peaks = json_array();
+        for (size_t k = 0; k < pr->npeaks; k++)
+            json_array_append_new(peaks, unb_peak_json(&pr->peaks[k]));
+        json_array_append_new(
+            probes, json_pack("{s:o, s:o, s:s, s:s, s:o, s:o}", "name", string_lossy(pr->name),
+                              "at", string_lossy(pr->at), "site", pr->site, "direction",
+                              pr->direction == 0 ? "y" : "z", "response", resp, "peaks",
+                              peaks));
+    }
+    json_t *doc = json_object();
+    json_object_set_new(doc, "tool", json_string("turbodiag simulate --unbalance-response"));
+    json_object_set_new(doc, "machine", string_lossy(r->machine_name));
+    json_object_set_new(doc, "machine_path", string_lossy(r->machine_path));
+    json_object_set_new(doc, "running_speed_rpm", real_or_null(td_rad_s_to_rpm(r->running_rad_s)));
+    json_object_set_new(doc, "min_operating_speed_rpm",
+                        real_or_null(td_rad_s_to_rpm(r->min_operating_rad_s)));
+    json_object_set_new(doc, "max_continuous_speed_rpm",
+                        real_or_null(td_rad_s_to_rpm(r->max_operating_rad_s)));
+    json_object_set_new(doc, "speeds",
+                        json_integer((json_int_t)r->nspeeds));
+    json_object_set_new(doc, "n_dof", json_integer((json_int_t)r->n_dof));
+    json_object_set_new(doc, "solves", json_integer((json_int_t)r->solves));
+    json_object_set_new(doc, "bearings_relinearised_per_speed",
+                        json_boolean(r->per_speed_model));
+    json_object_set_new(doc, "amplitude", json_string("zero to peak"));
+    json_object_set_new(doc, "phase",
+                        json_string("lag in degrees of rotation from the rotor's angle "
+                                    "reference (unbalance phase 0, on +y at t = 0) to the "
+                                    "positive peak of the reading, 0..360"));
+    json_object_set_new(doc, "margins",
+                        json_string("API 617 7th ed. ch. 1 2.6.2.10 / API 684: AF by the "
+                                    "half-power method; SM required 0 for AF < 2.5, else "
+                                    "min(16, 17 (1 - 1/(AF - 1.5))) below and min(26, 10 + "
+                                    "17 (1 - 1/(AF - 1.5))) above the operating speed"));
+    json_object_set_new(doc, "unbalance", lines);
+    json_object_set_new(doc, "probes", probes);
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}
+
 /* ---- diagnose positions / orbit ------------------------------------------ */
 
 #define UM_PER_M TD_UM_PER_M
