@@ -5,6 +5,7 @@
 #include "turbodiag/unbalance.h"
 
 #include <complex.h>
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,9 +19,10 @@
  * (1.5e-8) relative; 1e-7 is just above that. */
 #define UNB_DEFAULT_RTOL 1e-7
 
-/* Iteration limits: golden-section search shrinks the bracket by 0.618 per
- * step (60 steps: 3e-13), the Illinois root finder converges
- * superlinearly; both stop far earlier on their tolerance. */
+/* Iteration limits: Brent's search shrinks the bracket at least as fast as
+ * golden sections (0.618 per step; 60 steps: 3e-13) and the Illinois root
+ * finder converges superlinearly; both stop far earlier on their
+ * tolerance. */
 #define UNB_GOLDEN_MAX 200
 #define UNB_ROOT_MAX 200
 
@@ -279,48 +281,84 @@ static td_status amp_at(const unb_eval *ev, double speed, td_unbalance_point *pt
     return st;
 }
 
-/* Largest amplitude on [a, b] by golden-section search, seeded with the
- * grid sample (s0, a0) inside it; *best gets the best point evaluated. */
-static td_status golden_max(const unb_eval *ev, double a, double b, double rtol,
-                            const td_unbalance_point *seed, td_unbalance_point *best,
-                            double *best_amp, td_error *err)
+/* Largest amplitude on [a, b] by Brent's method (R. P. Brent, Algorithms
+ * for Minimization without Derivatives, 1973, ch. 5): parabolic steps
+ * through the three best points where they behave, golden-section steps
+ * where they do not.  Seeded with the grid sample inside [a, b], the best
+ * point so far; *best gets the best point evaluated. */
+static td_status brent_max(const unb_eval *ev, double a, double b, double rtol,
+                           const td_unbalance_point *seed, td_unbalance_point *best,
+                           double *best_amp, td_error *err)
 {
-    const double g = 0.61803398874989484820; /* (sqrt 5 - 1) / 2 */
+    const double cgold = 0.38196601125010515180; /* (3 - sqrt 5) / 2 */
     *best = *seed;
-    *best_amp = td_unbalance_amplitude_m(seed, ev->dir);
-    td_unbalance_point p1, p2;
-    double x1 = b - g * (b - a), x2 = a + g * (b - a), f1, f2;
-    td_status st = amp_at(ev, x1, &p1, &f1, err);
-    if (st == TD_OK)
-        st = amp_at(ev, x2, &p2, &f2, err);
-    for (int it = 0; st == TD_OK && it < UNB_GOLDEN_MAX; it++) {
-        if (f1 > *best_amp) {
-            *best = p1;
-            *best_amp = f1;
-        }
-        if (f2 > *best_amp) {
-            *best = p2;
-            *best_amp = f2;
-        }
-        if (b - a <= rtol * 0.5 * (a + b))
+    double x = seed->speed_rad_s, w = x, v = x;
+    double fx = -td_unbalance_amplitude_m(seed, ev->dir), fw = fx, fv = fx;
+    double d = 0.0, e = 0.0;
+    for (int it = 0; it < UNB_GOLDEN_MAX; it++) {
+        double xm = 0.5 * (a + b);
+        double tol1 = rtol * fabs(x) + DBL_MIN, tol2 = 2.0 * tol1;
+        if (fabs(x - xm) <= tol2 - 0.5 * (b - a))
             break;
-        if (f1 >= f2) {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            p2 = p1;
-            x1 = b - g * (b - a);
-            st = amp_at(ev, x1, &p1, &f1, err);
+        int golden = 1;
+        if (fabs(e) > tol1) {
+            double r = (x - w) * (fx - fv), q = (x - v) * (fx - fw);
+            double p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if (q > 0.0)
+                p = -p;
+            q = fabs(q);
+            double etemp = e;
+            e = d;
+            if (!(fabs(p) >= fabs(0.5 * q * etemp) || p <= q * (a - x) || p >= q * (b - x))) {
+                d = p / q;
+                double u = x + d;
+                if (u - a < tol2 || b - u < tol2)
+                    d = xm - x >= 0.0 ? tol1 : -tol1;
+                golden = 0;
+            }
+        }
+        if (golden) {
+            e = x >= xm ? a - x : b - x;
+            d = cgold * e;
+        }
+        double u = fabs(d) >= tol1 ? x + d : x + (d >= 0.0 ? tol1 : -tol1);
+        td_unbalance_point pu;
+        double au;
+        td_status st = amp_at(ev, u, &pu, &au, err);
+        if (st != TD_OK)
+            return st;
+        double fu = -au;
+        if (fu <= fx) {
+            if (u >= x)
+                a = x;
+            else
+                b = x;
+            v = w;
+            fv = fw;
+            w = x;
+            fw = fx;
+            x = u;
+            fx = fu;
+            *best = pu;
         } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            p1 = p2;
-            x2 = a + g * (b - a);
-            st = amp_at(ev, x2, &p2, &f2, err);
+            if (u < x)
+                a = u;
+            else
+                b = u;
+            if (fu <= fw || w == x) {
+                v = w;
+                fv = fw;
+                w = u;
+                fw = fu;
+            } else if (fu <= fv || v == x || v == w) {
+                v = u;
+                fv = fu;
+            }
         }
     }
-    return st;
+    *best_amp = -fx;
+    return TD_OK;
 }
 
 /* Speed in [lo, hi] where the amplitude crosses target (f(lo) and f(hi)
@@ -433,7 +471,7 @@ td_status td_unbalance_find_peaks(td_unbalance_work *u, const td_unbalance_confi
         td_unbalance_peak *pk = &peaks[*npeaks];
         memset(pk, 0, sizeof *pk);
         double amp;
-        td_status st = golden_max(&ev, speeds_rad_s[i - 1], speeds_rad_s[i + 1], rtol,
+        td_status st = brent_max(&ev, speeds_rad_s[i - 1], speeds_rad_s[i + 1], rtol,
                                   &grid[i * stride + p], &pk->at, &amp, err);
         if (st != TD_OK)
             return st;
