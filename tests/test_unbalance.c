@@ -439,6 +439,179 @@ static void error_film_from_standstill(void **state)
     assert_non_null(strstr(err.msg, "above 0 rpm"));
 }
 
+/* ---- a synthetic model through the solve callback ---------------------- */
+
+/* Two modal contributions in y (SDOF modes at w1, w2 with damping ratio
+ * zeta and weights a1, a2: X = W^2 sum a / (w^2 - W^2 + 2 i zeta w W)) and a
+ * rounding-size wiggle in z. */
+typedef struct synth {
+    double w[2], a[2], zeta;
+    double wiggle_m;
+} synth;
+
+static double complex_abs_y(const synth *m, double W, double *re, double *im)
+{
+    double xr = 0.0, xi = 0.0;
+    for (int j = 0; j < 2; j++) {
+        double dr = m->w[j] * m->w[j] - W * W, di = 2.0 * m->zeta * m->w[j] * W;
+        double d2 = dr * dr + di * di;
+        xr += m->a[j] * W * W * dr / d2;
+        xi += -m->a[j] * W * W * di / d2;
+    }
+    if (re != NULL)
+        *re = xr;
+    if (im != NULL)
+        *im = xi;
+    return hypot(xr, xi);
+}
+
+static td_status synth_solve(void *user, double W, double *x_re, double *x_im, td_error *err)
+{
+    (void)err;
+    const synth *m = user;
+    complex_abs_y(m, W, &x_re[0], &x_im[0]);
+    x_re[1] = m->wiggle_m * (1.0 + 0.5 * sin(W / 3.0));
+    x_im[1] = 0.0;
+    return TD_OK;
+}
+
+/* Brute-force maximum of |X_y| on [a, b] (for the reference). */
+static double synth_argmax(const synth *m, double a, double b)
+{
+    double best = a, fb = 0.0;
+    for (int it = 0; it < 4; it++) {
+        double h = (b - a) / 2000.0;
+        for (int i = 0; i <= 2000; i++) {
+            double w = a + h * i, f = complex_abs_y(m, w, NULL, NULL);
+            if (f > fb) {
+                fb = f;
+                best = w;
+            }
+        }
+        a = best - h;
+        b = best + h;
+    }
+    return best;
+}
+
+static void callback_two_modes_and_floor(void **state)
+{
+    (void)state;
+    synth m = {.w = {100.0, 300.0}, .a = {1e-3, 2e-3}, .zeta = 0.03, .wiggle_m = 1e-22};
+    const td_unbalance_probe probes[] = {{.dof = {0, 1}, .ref_dof = {-1, -1}, .direction = 0},
+                                         {.dof = {0, 1}, .ref_dof = {-1, -1}, .direction = 1}};
+    td_error err;
+    td_error_clear(&err);
+    td_unbalance_work *u = td_unbalance_alloc(2, probes, 2, synth_solve, &m, &err);
+    assert_non_null(u);
+    enum { N = 60 };
+    double speeds[N];
+    for (int i = 0; i < N; i++)
+        speeds[i] = 20.0 + 400.0 * i / (N - 1);
+    td_unbalance_point grid[N * 2];
+    assert_int_equal(td_unbalance_sweep(u, speeds, N, grid, &err), TD_OK);
+    assert_int_equal(td_unbalance_solves(u), N);
+    td_unbalance_config cfg;
+    td_unbalance_config_init(&cfg, 250.0);
+    td_unbalance_peak pk[8];
+    size_t n = 0;
+    assert_int_equal(td_unbalance_find_peaks(u, &cfg, speeds, N, grid, 0, pk, 8, &n, &err),
+                     TD_OK);
+    assert_int_equal(n, 2);
+    td_assert_rel(pk[0].speed_rad_s, synth_argmax(&m, 80.0, 120.0), 1e-6);
+    td_assert_rel(pk[1].speed_rad_s, synth_argmax(&m, 250.0, 350.0), 1e-6);
+    /* Well separated light modes: AF close to 1/(2 zeta). */
+    td_assert_rel(pk[0].amplification_factor, 1.0 / (2.0 * m.zeta), 0.05);
+    td_assert_rel(pk[1].amplification_factor, 1.0 / (2.0 * m.zeta), 0.05);
+    assert_int_equal(pk[0].margin.side, TD_API684_BELOW);
+    assert_int_equal(pk[1].margin.side, TD_API684_ABOVE);
+    /* The z reading is rounding noise: wiggles are grid maxima, but below
+     * the floor they are not peaks. */
+    assert_int_equal(td_unbalance_find_peaks(u, &cfg, speeds, N, grid, 1, pk, 8, &n, &err),
+                     TD_OK);
+    assert_true(n > 0);
+    cfg.floor_m = TD_UNBALANCE_FLOOR_REL * td_unbalance_amplitude_m(&grid[0], 0);
+    assert_int_equal(td_unbalance_find_peaks(u, &cfg, speeds, N, grid, 1, pk, 8, &n, &err),
+                     TD_OK);
+    assert_int_equal(n, 0);
+    td_unbalance_free(u);
+}
+
+/* Two close modes, the second much stronger: between them the response
+ * never falls to the first peak's half-power level, so its upper
+ * half-power speed (and AF) is unknown, not a guess. */
+static void callback_merged_peaks(void **state)
+{
+    (void)state;
+    synth m = {.w = {100.0, 112.0}, .a = {1e-3, 4e-3}, .zeta = 0.03, .wiggle_m = 0.0};
+    const td_unbalance_probe probe0 = {.dof = {0, 1}, .ref_dof = {-1, -1}, .direction = 0};
+    td_error err;
+    td_error_clear(&err);
+    td_unbalance_work *u = td_unbalance_alloc(2, &probe0, 1, synth_solve, &m, &err);
+    assert_non_null(u);
+    enum { N = 121 };
+    double speeds[N];
+    for (int i = 0; i < N; i++)
+        speeds[i] = 60.0 + 100.0 * i / (N - 1);
+    td_unbalance_point grid[N];
+    assert_int_equal(td_unbalance_sweep(u, speeds, N, grid, &err), TD_OK);
+    td_unbalance_config cfg;
+    td_unbalance_config_init(&cfg, 300.0);
+    td_unbalance_peak pk[4];
+    size_t n = 0;
+    assert_int_equal(td_unbalance_find_peaks(u, &cfg, speeds, N, grid, 0, pk, 4, &n, &err),
+                     TD_OK);
+    assert_int_equal(n, 2);
+    /* The set-up: the valley between stays above peak 1 / sqrt 2. */
+    double valley = INFINITY;
+    for (double w = pk[0].speed_rad_s; w < pk[1].speed_rad_s; w += 0.01)
+        valley = fmin(valley, complex_abs_y(&m, w, NULL, NULL));
+    assert_true(valley > pk[0].amplitude_m / sqrt(2.0));
+    assert_true(isfinite(pk[0].half_power_lo_rad_s));
+    assert_true(isnan(pk[0].half_power_hi_rad_s));
+    assert_true(isnan(pk[0].amplification_factor));
+    assert_int_equal(pk[0].margin.meets, -1);
+    assert_true(isfinite(pk[1].amplification_factor));
+    td_unbalance_free(u);
+}
+
+static void callback_bad_arguments(void **state)
+{
+    (void)state;
+    synth m = {.w = {100.0, 300.0}, .a = {1e-3, 0.0}, .zeta = 0.03};
+    td_error err;
+    const td_unbalance_probe bad = {.dof = {0, 5}, .ref_dof = {-1, -1}, .direction = 0};
+    td_error_clear(&err);
+    assert_null(td_unbalance_alloc(2, &bad, 1, synth_solve, &m, &err));
+    assert_int_equal(err.code, TD_EINVAL);
+    assert_non_null(strstr(err.msg, "outside the model"));
+    const td_unbalance_probe ok = {.dof = {0, 1}, .ref_dof = {-1, -1}, .direction = 0};
+    td_error_clear(&err);
+    assert_null(td_unbalance_alloc(2, &ok, 1, NULL, &m, &err));
+    assert_int_equal(err.code, TD_EUSAGE);
+    td_unbalance_work *u = td_unbalance_alloc(2, &ok, 1, synth_solve, &m, &err);
+    assert_non_null(u);
+    const double speeds[] = {10.0, -1.0};
+    td_unbalance_point pts[2];
+    td_error_clear(&err);
+    assert_int_equal(td_unbalance_sweep(u, speeds, 2, pts, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "speed 1"));
+    const double unsorted[] = {10.0, 30.0, 20.0};
+    td_unbalance_point g3[3];
+    assert_int_equal(td_unbalance_sweep(u, unsorted, 3, g3, &err), TD_OK);
+    td_unbalance_config cfg;
+    td_unbalance_config_init(&cfg, 100.0);
+    td_unbalance_peak pk[2];
+    size_t n = 9;
+    td_error_clear(&err);
+    assert_int_equal(td_unbalance_find_peaks(u, &cfg, unsorted, 3, g3, 0, pk, 2, &n, &err),
+                     TD_EINVAL);
+    assert_non_null(strstr(err.msg, "increase"));
+    assert_int_equal(n, 0);
+    td_unbalance_free(u);
+    td_unbalance_free(NULL);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -449,6 +622,9 @@ int main(void)
         cmocka_unit_test(half_power_outside_range),
         cmocka_unit_test(separation_margin_table),
         cmocka_unit_test(ellipse_shapes),
+        cmocka_unit_test(callback_two_modes_and_floor),
+        cmocka_unit_test(callback_merged_peaks),
+        cmocka_unit_test(callback_bad_arguments),
         cmocka_unit_test_setup_teardown(error_no_unbalance, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(error_no_probe, td_test_scratch_setup,

@@ -100,7 +100,7 @@ typedef struct td_api684_margin {
 /* Separation margin of a peak at crit_rad_s with amplification factor af
  * from the operating range [min_rad_s, max_rad_s] (a constant-speed
  * machine gives its running speed twice), API 617 7th ed. ch. 1 2.6.2.10
- * as API 684 explains it:
+ * as API 684 explains it (README.md, "Unbalance response"):
  *   actual  below: SM = 100 (N_min - N_c) / N_min
  *           above: SM = 100 (N_c - N_mcs) / N_mcs
  *   required   AF < 2.5: 0 (critically damped, no margin)
@@ -131,7 +131,18 @@ typedef struct td_unbalance_config {
     double speed_rtol;
     /* Operating range for the separation margins (rad/s). */
     double min_operating_rad_s, max_operating_rad_s;
+    /* Maxima of the grid amplitude below this (m) are not peaks: the
+     * numerical floor of the solve (td_unbalance_machine sets it to
+     * TD_UNBALANCE_FLOOR_REL times the largest amplitude of the sweep).
+     * Default 0. */
+    double floor_m;
 } td_unbalance_config;
+
+/* Relative accuracy of a dense LU solve of the dynamic stiffness is about
+ * cond(Z) times the machine epsilon (2.2e-16); with condition numbers up to
+ * 1e6 (stiff bearings on a soft shaft) responses below 1e-9 of the largest
+ * one are rounding, not vibration, and their wiggles are not peaks. */
+#define TD_UNBALANCE_FLOOR_REL 1e-9
 
 void td_unbalance_config_init(td_unbalance_config *c, double running_rad_s);
 

@@ -122,8 +122,10 @@ void td_api684_separation(double crit_rad_s, double af, double min_rad_s, double
         out->meets = 1;
         return;
     }
-    /* API 617 7th ed. ch. 1, 2.6.2.10 (eqs. 2 and 3), with the caps of
-     * 16 % and 26 % that API 684 gives for very sharp peaks. */
+    /* API 617 7th ed. ch. 1, 2.6.2.10 (eqs. 2 and 3): "16 or
+     * 17 (1 - 1/(AF - 1.5)), whichever is less" below the minimum speed,
+     * "26 or 10 + 17 (1 - 1/(AF - 1.5)), whichever is less" above the
+     * maximum continuous speed. */
     double base = 17.0 * (1.0 - 1.0 / (af - 1.5));
     double below = fmin(16.0, base);
     double above = fmin(26.0, 10.0 + base);
@@ -150,6 +152,7 @@ void td_unbalance_config_init(td_unbalance_config *c, double running_rad_s)
     c->speed_rtol = UNB_DEFAULT_RTOL;
     c->min_operating_rad_s = running_rad_s;
     c->max_operating_rad_s = running_rad_s;
+    c->floor_m = 0.0;
 }
 
 td_unbalance_work *td_unbalance_alloc(size_t n_dof, const td_unbalance_probe *probes, size_t nprobes,
@@ -466,7 +469,7 @@ td_status td_unbalance_find_peaks(td_unbalance_work *u, const td_unbalance_confi
         double a0 = td_unbalance_amplitude_m(&grid[(i - 1) * stride + p], ev.dir);
         double a1 = td_unbalance_amplitude_m(&grid[i * stride + p], ev.dir);
         double a2 = td_unbalance_amplitude_m(&grid[(i + 1) * stride + p], ev.dir);
-        if (!(a1 > a0 && a1 >= a2))
+        if (!(a1 > a0 && a1 >= a2) || !(a1 > cfg->floor_m))
             continue;
         td_unbalance_peak *pk = &peaks[*npeaks];
         memset(pk, 0, sizeof *pk);

@@ -246,6 +246,11 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
         goto done;
     td_unbalance_config cfg;
     td_unbalance_config_init(&cfg, m->speed_rad_s);
+    double largest = 0.0;
+    for (size_t i = 0; i < nspeeds * nprobes; i++)
+        for (int d = 0; d < 2; d++)
+            largest = fmax(largest, td_unbalance_amplitude_m(&grid[i], d));
+    cfg.floor_m = TD_UNBALANCE_FLOOR_REL * largest;
     for (size_t p = 0; p < nprobes; p++) {
         td_unbalance_probe_result *o = &res->probes[p];
         for (size_t s = 0; s < nspeeds; s++)
