@@ -171,6 +171,12 @@ static void usage_errors(void **state)
     snprintf(cmd, sizeof cmd, "%s --unbalance-response 1000:3000:11 --modal %s",
              td_test_bin("simulate"), JK);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 1);
+    char *err = NULL;
+    snprintf(cmd, sizeof cmd, "%s --unbalance-response 1000:3000:11 --json - --csv - %s",
+             td_test_bin("simulate"), JK);
+    assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+    assert_non_null(strstr(err, "standard output"));
+    free(err);
 }
 
 /* A machine without unbalance: exit 2, the file named, nothing written. */

@@ -277,6 +277,12 @@ td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_
                                 size_t nspeeds, const char *json_path, const char *csv_path,
                                 td_error *err)
 {
+    /* Both documents on standard output would be one unreadable stream. */
+    if (json_path != NULL && csv_path != NULL && strcmp(json_path, "-") == 0 &&
+        strcmp(csv_path, "-") == 0)
+        return td_error_set(err, TD_EUSAGE,
+                            "--json - and --csv - cannot both write to standard output; give "
+                            "one of them a file");
     td_unbalance_result *res = NULL;
     td_status st = td_unbalance_machine(m, lo_rad_s, hi_rad_s, nspeeds, &res, err);
     if (st != TD_OK)
