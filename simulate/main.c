@@ -38,6 +38,8 @@ static const char usage_text[] =
     "                             STEPS speeds, its peaks, amplification factors\n"
     "                             and API 684 separation margins; JSON (--json),\n"
     "                             CSV (--csv) or both\n"
+    "  --operating-rpm MIN:MAX    operating range for the separation margins of\n"
+    "                             --unbalance-response (default: speed_rpm)\n"
     "  --json FILE / --csv FILE   where --modal / --campbell write (default stdout)\n"
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
@@ -54,7 +56,8 @@ enum {
     OPT_DT,
     OPT_WARMUP,
     OPT_SET,
-    OPT_UNBALANCE
+    OPT_UNBALANCE,
+    OPT_OPERATING
 };
 
 static const struct option long_opts[] = {
@@ -62,6 +65,7 @@ static const struct option long_opts[] = {
     {"modal", no_argument, NULL, OPT_MODAL},
     {"campbell", required_argument, NULL, OPT_CAMPBELL},
     {"unbalance-response", required_argument, NULL, OPT_UNBALANCE},
+    {"operating-rpm", required_argument, NULL, OPT_OPERATING},
     {"json", required_argument, NULL, OPT_JSON},
     {"csv", required_argument, NULL, OPT_CSV},
     {"speed-rpm", required_argument, NULL, OPT_SPEED},
@@ -114,7 +118,8 @@ int main(int argc, char **argv)
     char ovr_text[MAX_OVERRIDES][OVERRIDE_TEXT];
     size_t novr = 0;
     const char *out_dir = NULL, *json_path = NULL, *csv_path = NULL;
-    int modal = 0, campbell = 0, unbalance = 0;
+    int modal = 0, campbell = 0, unbalance = 0, operating = 0;
+    double op_lo = 0, op_hi = 0;
     double c_lo = 0, c_hi = 0, c_steps = 0;
     int c;
 
@@ -143,6 +148,14 @@ int main(int argc, char **argv)
                                    "LO < HI and an integer 2 <= STEPS <= 100000 (got \"%s\")",
                                    optarg);
             unbalance = 1;
+            break;
+        case OPT_OPERATING:
+            if (sscanf(optarg, "%lf:%lf", &op_lo, &op_hi) != 2 || !(op_lo > 0) ||
+                !(op_hi >= op_lo) || op_hi > 1e6)
+                return usage_error("--operating-rpm takes MIN:MAX with 0 < MIN <= MAX rpm "
+                                   "(got \"%s\")",
+                                   optarg);
+            operating = 1;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -185,6 +198,8 @@ int main(int argc, char **argv)
     }
     if (optind != argc - 1)
         return usage_error(optind >= argc ? "give one MACHINE.ini" : "give exactly one MACHINE.ini");
+    if (operating && !unbalance)
+        return usage_error("--operating-rpm goes with --unbalance-response");
     if (modal + campbell + unbalance + (out_dir != NULL) != 1)
         return usage_error("choose one job: -o DIR (time response), --modal, --campbell or "
                            "--unbalance-response");
@@ -222,8 +237,11 @@ int main(int argc, char **argv)
     if (modal) {
         st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
     } else if (unbalance) {
-        st = td_simulate_unbalance(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                   (size_t)c_steps, json_path, csv_path, &err);
+        double op_min = operating ? td_rpm_to_rad_s(op_lo) : m->speed_rad_s;
+        double op_max = operating ? td_rpm_to_rad_s(op_hi) : m->speed_rad_s;
+        st = td_simulate_unbalance_range(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                         (size_t)c_steps, op_min, op_max, json_path, csv_path,
+                                         &err);
     } else if (campbell) {
         st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
                                   (size_t)c_steps, csv_path, &err);

@@ -412,6 +412,16 @@ static void error_bad_range(void **state)
     assert_int_equal(run_path(JK_FIXTURE, NULL, 0, 3000, 1000, 11, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "low < high"));
     assert_int_equal(run_path(JK_FIXTURE, NULL, 0, 1000, 3000, 1, &err), TD_EINVAL);
+    /* An operating range must be 0 < min <= max. */
+    td_error_clear(&err);
+    td_machine *m = td_machine_load(JK_FIXTURE, NULL, 0, &err);
+    assert_non_null(m);
+    td_unbalance_result *r = NULL;
+    assert_int_equal(td_unbalance_machine_range(m, 100.0, 300.0, 11, 300.0, 200.0, &r, &err),
+                     TD_EINVAL);
+    assert_null(r);
+    assert_non_null(strstr(err.msg, "operating range"));
+    td_machine_free(m);
 }
 
 /* A film bearing needs the toothed train's linearisation. */

@@ -206,6 +206,45 @@ static void no_unbalance_writes_nothing(void **state)
     free(err);
 }
 
+/* --operating-rpm: the margins from the range's nearer end (2200 rpm is
+ * 13.2 % above the 1910.5 rpm peak, short of the 16 % its AF needs). */
+static void operating_range(void **state)
+{
+    (void)state;
+    char cmd[4096], *out = NULL;
+    snprintf(cmd, sizeof cmd,
+             "%s --unbalance-response 1000:3000:41 --operating-rpm 2200:3600 --json - %s",
+             td_test_bin("simulate"), JK);
+    assert_int_equal(td_test_run(cmd, &out, NULL), 0);
+    json_error_t jerr;
+    json_t *doc = json_loads(out, 0, &jerr);
+    assert_non_null(doc);
+    td_assert_near(num(doc, "min_operating_speed_rpm"), 2200.0, 1e-9);
+    td_assert_near(num(doc, "max_continuous_speed_rpm"), 3600.0, 1e-9);
+    json_t *k = json_array_get(obj(json_array_get(obj(doc, "probes"), 0), "peaks"), 0);
+    double nc = num(k, "speed_rpm");
+    td_assert_near(num(k, "separation_margin_pct"), 100.0 * (2200.0 - nc) / 2200.0, 1e-6);
+    td_assert_near(num(k, "required_margin_pct"), 16.0, 1e-9);
+    assert_true(json_is_false(obj(k, "meets_api")));
+    json_decref(doc);
+    free(out);
+    static const char *const bad[] = {"0:3000", "3000:2000", "3000"};
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        char *err = NULL;
+        snprintf(cmd, sizeof cmd, "%s --unbalance-response 1000:3000:11 --operating-rpm %s %s",
+                 td_test_bin("simulate"), bad[i], JK);
+        assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+        assert_non_null(strstr(err, "--operating-rpm takes"));
+        free(err);
+    }
+    char *err = NULL;
+    snprintf(cmd, sizeof cmd, "%s --modal --operating-rpm 2000:3000 %s", td_test_bin("simulate"),
+             JK);
+    assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+    assert_non_null(strstr(err, "goes with --unbalance-response"));
+    free(err);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -213,6 +252,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(csv_and_json_files, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test(usage_errors),
+        cmocka_unit_test(operating_range),
         cmocka_unit_test_setup_teardown(no_unbalance_writes_nothing, td_test_scratch_setup,
                                         td_test_scratch_teardown),
     };

@@ -224,6 +224,15 @@ typedef struct td_unbalance_result {
  * naming the file) without unbalance or without a displacement sensor. */
 td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err);
+
+/* The same with the margins taken from an operating range
+ * [min_operating_rad_s, max_operating_rad_s] instead of the running speed
+ * (a variable-speed machine: N_min and N_mcs of API 617); TD_EINVAL unless
+ * 0 < min <= max. */
+td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                     size_t nspeeds, double min_operating_rad_s,
+                                     double max_operating_rad_s, td_unbalance_result **out,
+                                     td_error *err);
 void td_unbalance_result_free(td_unbalance_result *r);
 
 /* simulate --unbalance-response: td_unbalance_machine written as JSON to
@@ -233,6 +242,13 @@ void td_unbalance_result_free(td_unbalance_result *r);
 td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                 size_t nspeeds, const char *json_path, const char *csv_path,
                                 td_error *err);
+
+/* The same with an operating range for the margins (as
+ * td_unbalance_machine_range). */
+td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                      size_t nspeeds, double min_operating_rad_s,
+                                      double max_operating_rad_s, const char *json_path,
+                                      const char *csv_path, td_error *err);
 
 #ifdef __cplusplus
 }

@@ -120,9 +120,30 @@ static void describe_site(const td_machine *m, const td_sensor *s, char *buf, si
 td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err)
 {
+    if (m == NULL)
+        return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
+    return td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
+                                      m->speed_rad_s, out, err);
+}
+
+td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                     size_t nspeeds, double min_operating_rad_s,
+                                     double max_operating_rad_s, td_unbalance_result **out,
+                                     td_error *err)
+{
     if (out == NULL || m == NULL)
         return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine or output");
     *out = NULL;
+    /* The machine's own speed may be 0 (described at standstill): then
+     * there is no margin to give, which td_api684_separation reports. */
+    const int own = min_operating_rad_s == m->speed_rad_s && max_operating_rad_s == m->speed_rad_s;
+    if (!own && !(min_operating_rad_s > 0.0 && max_operating_rad_s >= min_operating_rad_s &&
+                  isfinite(max_operating_rad_s)))
+        return td_error_set(err, TD_EINVAL,
+                            "unbalance response: the operating range needs 0 < minimum <= "
+                            "maximum speed (got %g to %g rpm)",
+                            td_rad_s_to_rpm(min_operating_rad_s),
+                            td_rad_s_to_rpm(max_operating_rad_s));
     if (nspeeds < 2 || !(lo_rad_s >= 0.0) || !(hi_rad_s > lo_rad_s) || !isfinite(hi_rad_s))
         return td_error_set(err, TD_EINVAL,
                             "unbalance response: need 0 <= low < high speed and >= 2 steps "
@@ -175,8 +196,8 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
     snprintf(res->machine_name, sizeof res->machine_name, "%s", m->name);
     snprintf(res->machine_path, sizeof res->machine_path, "%s", m->path);
     res->running_rad_s = m->speed_rad_s;
-    res->min_operating_rad_s = m->speed_rad_s;
-    res->max_operating_rad_s = m->speed_rad_s;
+    res->min_operating_rad_s = min_operating_rad_s;
+    res->max_operating_rad_s = max_operating_rad_s;
     res->nspeeds = nspeeds;
     res->nprobes = nprobes;
     res->per_speed_model = per_speed;
@@ -246,6 +267,8 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
         goto done;
     td_unbalance_config cfg;
     td_unbalance_config_init(&cfg, m->speed_rad_s);
+    cfg.min_operating_rad_s = min_operating_rad_s;
+    cfg.max_operating_rad_s = max_operating_rad_s;
     double largest = 0.0;
     for (size_t i = 0; i < nspeeds * nprobes; i++)
         for (int d = 0; d < 2; d++)
@@ -277,6 +300,17 @@ td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_
                                 size_t nspeeds, const char *json_path, const char *csv_path,
                                 td_error *err)
 {
+    if (m == NULL)
+        return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
+    return td_simulate_unbalance_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
+                                       m->speed_rad_s, json_path, csv_path, err);
+}
+
+td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                      size_t nspeeds, double min_operating_rad_s,
+                                      double max_operating_rad_s, const char *json_path,
+                                      const char *csv_path, td_error *err)
+{
     /* Both documents on standard output would be one unreadable stream. */
     if (json_path != NULL && csv_path != NULL && strcmp(json_path, "-") == 0 &&
         strcmp(csv_path, "-") == 0)
@@ -284,7 +318,8 @@ td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_
                             "--json - and --csv - cannot both write to standard output; give "
                             "one of them a file");
     td_unbalance_result *res = NULL;
-    td_status st = td_unbalance_machine(m, lo_rad_s, hi_rad_s, nspeeds, &res, err);
+    td_status st = td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, min_operating_rad_s,
+                                              max_operating_rad_s, &res, err);
     if (st != TD_OK)
         return st;
     if (json_path != NULL || csv_path == NULL)
