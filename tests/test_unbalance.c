@@ -327,6 +327,13 @@ static void ellipse_shapes(void **state)
     assert_int_equal(e.whirl, -1);
     td_assert_rel(e.major_m, 2e-6, 1e-12);
     td_assert_rel(e.minor_m, 2e-6, 1e-12);
+    assert_true(isnan(e.major_angle_rad)); /* a circle has no major axis */
+    /* No motion: no orbit. */
+    td_unbalance_point zero = {.speed_rad_s = 1.0};
+    td_unbalance_ellipse_of(&zero, &e);
+    assert_int_equal(e.whirl, 0);
+    assert_true(isnan(e.major_angle_rad));
+    td_assert_near(e.major_m, 0.0, 0.0);
     /* y = 3 cos, z = 3 cos: a line at 45 degrees, 3 sqrt 2 long. */
     td_unbalance_point l = {.speed_rad_s = 1.0, .y_re_m = 3e-6, .z_re_m = 3e-6};
     td_unbalance_ellipse_of(&l, &e);

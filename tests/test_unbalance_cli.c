@@ -70,7 +70,8 @@ static void json_keys_and_values(void **state)
     (void)num(obj(first, "z"), "phase_deg");
     td_assert_rel(num(first, "major_semi_axis_m"), num(obj(first, "y"), "amplitude_m"), 1e-6);
     (void)num(first, "minor_semi_axis_m");
-    (void)num(first, "major_angle_deg");
+    /* A circular orbit has no major axis. */
+    assert_true(json_is_null(obj(first, "major_angle_deg")));
     assert_string_equal(json_string_value(obj(first, "whirl")), "forward");
     json_t *peaks = obj(p, "peaks");
     assert_int_equal(json_array_size(peaks), 1);

@@ -64,8 +64,9 @@ typedef struct td_unbalance_point {
 } td_unbalance_point;
 
 /* The 1X orbit (an ellipse) of a point: semi-axes, angle of the major axis
- * from +y toward +z in [0, pi), and the whirl (+1 forward with the spin,
- * -1 backward, 0 a straight line). */
+ * from +y toward +z in [0, pi) (NAN for a circle or no motion), and the
+ * whirl (+1 forward with the spin, -1 backward, 0 a straight line or no
+ * motion). */
 typedef struct td_unbalance_ellipse {
     double major_m, minor_m;
     double major_angle_rad;

@@ -75,18 +75,18 @@ void td_unbalance_ellipse_of(const td_unbalance_point *p, td_unbalance_ellipse *
     double rf = cabs(cf), rb = cabs(cb);
     e->major_m = rf + rb;
     e->minor_m = fabs(rf - rb);
-    double ang = 0.0;
-    if (rf > 0.0 && rb > 0.0)
-        ang = 0.5 * (carg(cf) + carg(cb));
-    else if (rf > 0.0 || rb > 0.0)
-        ang = 0.0; /* a circle: every axis is a major axis */
-    const double half = 0.5 * TD_TWO_PI;
-    ang = fmod(ang, half);
-    if (ang < 0.0)
-        ang += half;
-    e->major_angle_rad = ang;
-    /* Radii equal to rounding: a straight-line orbit. */
+    /* A circle (one component at rounding level) has no major axis, and
+     * no motion has no orbit: the angle is then not a number. */
     double scale = rf + rb;
+    double ang = NAN;
+    if (fmin(rf, rb) > 1e-12 * scale) {
+        const double half = 0.5 * TD_TWO_PI;
+        ang = fmod(0.5 * (carg(cf) + carg(cb)), half);
+        if (ang < 0.0)
+            ang += half;
+    }
+    e->major_angle_rad = ang;
+    /* Radii equal to rounding: a straight-line orbit (or none). */
     if (fabs(rf - rb) <= 1e-12 * scale)
         e->whirl = 0;
     else

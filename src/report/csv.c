@@ -108,7 +108,10 @@ td_status td_report_write_unbalance_csv(const td_unbalance_result *r, const char
                 bad = csv_real(f, e.major_m) < 0 || csv_real(f, e.minor_m) < 0 ||
                       csv_real(f, TD_DEG_PER_RAD * e.major_angle_rad) < 0 ||
                       fprintf(f, ",%s\n",
-                              e.whirl > 0 ? "forward" : e.whirl < 0 ? "backward" : "straight") < 0;
+                              !(e.major_m > 0.0) ? "none"
+                              : e.whirl > 0      ? "forward"
+                              : e.whirl < 0      ? "backward"
+                                                 : "straight") < 0;
         }
     if (!bad)
         bad = fprintf(f, "\nprobe,speed_rpm,amplitude_m,phase_deg,half_power_low_rpm,"

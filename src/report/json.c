@@ -343,9 +343,11 @@ td_status td_report_write_modes_json(const char *machine_name, double speed_rpm,
 
 /* ---- simulate --unbalance-response ---------------------------------------- */
 
-static const char *whirl_word(int w)
+static const char *whirl_word(const td_unbalance_ellipse *e)
 {
-    return w > 0 ? "forward" : w < 0 ? "backward" : "straight";
+    if (!(e->major_m > 0.0))
+        return "none";
+    return e->whirl > 0 ? "forward" : e->whirl < 0 ? "backward" : "straight";
 }
 
 static const char *api_side_word(td_api684_side s)
@@ -374,7 +376,7 @@ static json_t *unb_point_json(const td_unbalance_point *p)
                      "z", unb_direction_json(p, 1), "major_semi_axis_m", real_or_null(e.major_m),
                      "minor_semi_axis_m", real_or_null(e.minor_m), "major_angle_deg",
                      real_or_null(TD_DEG_PER_RAD * e.major_angle_rad), "whirl",
-                     whirl_word(e.whirl));
+                     whirl_word(&e));
 }
 
 static json_t *unb_peak_json(const td_unbalance_peak *k)
