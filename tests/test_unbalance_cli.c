@@ -59,6 +59,18 @@ static void json_keys_and_values(void **state)
     assert_string_equal(json_string_value(obj(p, "site")), "node");
     assert_string_equal(json_string_value(obj(p, "direction")), "y");
     assert_string_equal(json_string_value(obj(json_array_get(probes, 2), "at")), "journal left");
+    /* In service at 3000 rpm (r = 1.571): |x| = (m e / M) r^2 / sqrt((1 - r^2)^2
+     * + (2 zeta r)^2), well above the critical, lagging by nearly 180. */
+    json_t *run = obj(p, "at_running_speed");
+    td_assert_near(num(run, "speed_rpm"), 3000.0, 1e-9);
+    {
+        double r = 3000.0 / 1909.8593, zeta = 0.02;
+        double x = 1e-3 / 100.00785 * r * r /
+                   sqrt((1 - r * r) * (1 - r * r) + (2 * zeta * r) * (2 * zeta * r));
+        td_assert_rel(num(obj(run, "y"), "amplitude_m"), x, 1e-3);
+        td_assert_near(num(obj(run, "y"), "phase_deg"),
+                       180.0 - 57.29577951 * atan2(2 * zeta * r, r * r - 1), 0.05);
+    }
     json_t *resp = obj(p, "response");
     assert_int_equal(json_array_size(resp), 41);
     json_t *first = json_array_get(resp, 0);

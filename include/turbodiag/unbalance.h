@@ -190,6 +190,10 @@ typedef struct td_unbalance_probe_result {
     td_unbalance_point *points;     /* size nspeeds (owned by the result)    */
     td_unbalance_peak *peaks;       /* size npeaks (owned by the result)     */
     size_t npeaks;
+    /* The response at the machine's running speed (what the probe reads in
+     * service); valid when has_running (speed_rpm > 0). */
+    td_unbalance_point at_running;
+    int has_running;
 } td_unbalance_probe_result;
 
 /* One [rotor] unbalance line, for the record. */

@@ -420,10 +420,12 @@ td_status td_report_write_unbalance_json(const td_unbalance_result *r, const cha
         for (size_t k = 0; k < pr->npeaks; k++)
             json_array_append_new(peaks, unb_peak_json(&pr->peaks[k]));
         json_array_append_new(
-            probes, json_pack("{s:o, s:o, s:s, s:s, s:o, s:o}", "name", string_lossy(pr->name),
-                              "at", string_lossy(pr->at), "site", pr->site, "direction",
-                              pr->direction == 0 ? "y" : "z", "response", resp, "peaks",
-                              peaks));
+            probes,
+            json_pack("{s:o, s:o, s:s, s:s, s:o, s:o, s:o}", "name", string_lossy(pr->name), "at",
+                      string_lossy(pr->at), "site", pr->site, "direction",
+                      pr->direction == 0 ? "y" : "z", "at_running_speed",
+                      pr->has_running ? unb_point_json(&pr->at_running) : json_null(),
+                      "response", resp, "peaks", peaks));
     }
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag simulate --unbalance-response"));

@@ -283,6 +283,16 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
         if (st != TD_OK)
             goto done;
     }
+    if (m->speed_rad_s > 0.0) {
+        /* One more solve: the reading in service. */
+        st = td_unbalance_sweep(u, &m->speed_rad_s, 1, grid, err);
+        if (st != TD_OK)
+            goto done;
+        for (size_t p = 0; p < nprobes; p++) {
+            res->probes[p].at_running = grid[p];
+            res->probes[p].has_running = 1;
+        }
+    }
     res->solves = td_unbalance_solves(u);
 done:
     td_unbalance_free(u);
