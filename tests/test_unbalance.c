@@ -149,6 +149,17 @@ static void jeffcott_peak_af_phase(void **state)
                    100.0 * (3000.0 - td_rad_s_to_rpm(k->speed_rad_s)) / 3000.0, 1e-9);
     td_assert_near(k->margin.required_margin_pct, 16.0, 1e-12); /* min(16, 17 (1 - 1/23.5)) */
     assert_int_equal(k->margin.meets, 1);
+    /* The deflected shape at the peak: the rigid shaft translates, every
+     * node as far as the disk. */
+    assert_int_equal(r->nnodes, 3);
+    assert_non_null(p->shapes);
+    for (size_t j = 0; j < r->nnodes; j++) {
+        td_unbalance_ellipse e;
+        td_unbalance_ellipse_of(&p->shapes[j], &e);
+        td_assert_rel(e.major_m, k->amplitude_m, 1e-5);
+    }
+    td_assert_near(r->nodes[1].x_m, 0.5, 1e-12);
+    assert_string_equal(r->nodes[1].rotor, "shaft");
     td_unbalance_result_free(r);
 }
 

@@ -101,6 +101,12 @@ static void json_keys_and_values(void **state)
     assert_true(num(k, "half_power_high_rpm") > num(k, "speed_rpm"));
     (void)num(k, "amplitude_m");
     (void)obj(k, "ellipse");
+    json_t *shape = obj(k, "deflected_shape");
+    assert_int_equal(json_array_size(shape), 3);
+    td_assert_near(num(json_array_get(shape, 2), "x_m"), 1.0, 1e-12);
+    td_assert_rel(num(json_array_get(shape, 2), "major_semi_axis_m"), num(k, "amplitude_m"), 1e-5);
+    td_assert_rel(num(obj(k, "largest_deflection"), "major_semi_axis_m"), num(k, "amplitude_m"),
+                  1e-5);
     json_decref(doc);
     free(out);
     free(err);

@@ -190,6 +190,10 @@ typedef struct td_unbalance_probe_result {
     td_unbalance_point *points;     /* size nspeeds (owned by the result)    */
     td_unbalance_peak *peaks;       /* size npeaks (owned by the result)     */
     size_t npeaks;
+    /* The deflected shape of the train at each peak's speed: the response
+     * of every rotor node (absolute), shapes[k * nnodes + j] for peak k and
+     * node j of td_unbalance_result.nodes (owned by the result). */
+    td_unbalance_point *shapes;
     /* The response at the machine's running speed (what the probe reads in
      * service); valid when has_running (speed_rpm > 0). */
     td_unbalance_point at_running;
@@ -201,6 +205,12 @@ typedef struct td_unbalance_line {
     char rotor[TD_NAME_MAX];
     double position_m, magnitude_kg_m, phase_rad;
 } td_unbalance_line;
+
+/* A rotor node of the deflected shapes. */
+typedef struct td_unbalance_node {
+    char rotor[TD_NAME_MAX];
+    double x_m;                     /* from the rotor's first node           */
+} td_unbalance_node;
 
 typedef struct td_unbalance_result {
     char machine_name[TD_NAME_MAX];
@@ -214,6 +224,9 @@ typedef struct td_unbalance_result {
     td_unbalance_probe_result *probes;
     size_t nlines;
     td_unbalance_line *lines;       /* size nlines                           */
+    size_t nnodes;
+    td_unbalance_node *nodes;       /* size nnodes: every rotor node in DOF
+                                       order                                 */
     size_t solves;                  /* response solves, grid and refinement  */
     int per_speed_model;            /* 1: film bearings re-linearised at
                                        every speed                           */

@@ -379,6 +379,34 @@ static json_t *unb_point_json(const td_unbalance_point *p)
                      whirl_word(&e));
 }
 
+/* The deflected shape at a peak: the orbit's major semi-axis at every
+ * rotor node, and where it is largest. */
+static void unb_shape_json(json_t *o, const td_unbalance_result *r, const td_unbalance_point *pts)
+{
+    json_t *shape = json_array();
+    size_t best = 0;
+    double best_m = -1.0;
+    for (size_t j = 0; j < r->nnodes; j++) {
+        td_unbalance_ellipse e;
+        td_unbalance_ellipse_of(&pts[j], &e);
+        if (e.major_m > best_m) {
+            best_m = e.major_m;
+            best = j;
+        }
+        json_array_append_new(shape, json_pack("{s:o, s:o, s:o}", "rotor",
+                                               string_lossy(r->nodes[j].rotor), "x_m",
+                                               real_or_null(r->nodes[j].x_m), "major_semi_axis_m",
+                                               real_or_null(e.major_m)));
+    }
+    if (r->nnodes > 0)
+        json_object_set_new(o, "largest_deflection",
+                            json_pack("{s:o, s:o, s:o}", "rotor",
+                                      string_lossy(r->nodes[best].rotor), "x_m",
+                                      real_or_null(r->nodes[best].x_m), "major_semi_axis_m",
+                                      real_or_null(best_m)));
+    json_object_set_new(o, "deflected_shape", shape);
+}
+
 static json_t *unb_peak_json(const td_unbalance_peak *k)
 {
     json_t *o = json_object();
@@ -417,8 +445,12 @@ td_status td_report_write_unbalance_json(const td_unbalance_result *r, const cha
         for (size_t s = 0; s < r->nspeeds; s++)
             json_array_append_new(resp, unb_point_json(&pr->points[s]));
         json_t *peaks = json_array();
-        for (size_t k = 0; k < pr->npeaks; k++)
-            json_array_append_new(peaks, unb_peak_json(&pr->peaks[k]));
+        for (size_t k = 0; k < pr->npeaks; k++) {
+            json_t *jk = unb_peak_json(&pr->peaks[k]);
+            if (pr->shapes != NULL)
+                unb_shape_json(jk, r, pr->shapes + k * r->nnodes);
+            json_array_append_new(peaks, jk);
+        }
         json_array_append_new(
             probes,
             json_pack("{s:o, s:o, s:s, s:s, s:o, s:o, s:o}", "name", string_lossy(pr->name), "at",

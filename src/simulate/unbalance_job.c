@@ -96,10 +96,12 @@ void td_unbalance_result_free(td_unbalance_result *r)
     for (size_t p = 0; r->probes != NULL && p < r->nprobes; p++) {
         free(r->probes[p].points);
         free(r->probes[p].peaks);
+        free(r->probes[p].shapes);
     }
     free(r->probes);
     free(r->speeds_rad_s);
     free(r->lines);
+    free(r->nodes);
     free(r);
 }
 
@@ -183,7 +185,8 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
         return td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
     td_status st = TD_OK;
     unb_model um = {.m = m, .per_speed = per_speed};
-    td_unbalance_work *u = NULL;
+    td_unbalance_work *u = NULL, *shape_u = NULL;
+    td_unbalance_probe *node_pr = NULL;
     td_unbalance_probe *pr = calloc(nprobes, sizeof *pr);
     td_unbalance_point *grid = calloc(nspeeds * nprobes, sizeof *grid);
     res->speeds_rad_s = calloc(nspeeds, sizeof *res->speeds_rad_s);
@@ -283,6 +286,48 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
         if (st != TD_OK)
             goto done;
     }
+    /* The deflected shapes: every rotor node as a probe of its own, solved
+     * at each peak's speed. */
+    {
+        size_t nn = 0;
+        for (size_t r = 0; r < um.md->nrotors; r++)
+            nn += um.md->rotors[r].nodes;
+        res->nodes = calloc(nn ? nn : 1, sizeof *res->nodes);
+        node_pr = calloc(nn ? nn : 1, sizeof *node_pr);
+        if (res->nodes == NULL || node_pr == NULL) {
+            st = td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
+            goto done;
+        }
+        for (size_t r = 0, j = 0; r < um.md->nrotors; r++)
+            for (size_t i = 0; i < um.md->rotors[r].nodes; i++, j++) {
+                snprintf(res->nodes[j].rotor, sizeof res->nodes[j].rotor, "%s",
+                         m->rotors[r].name);
+                res->nodes[j].x_m = um.md->rotors[r].node_x_m[i];
+                node_pr[j].dof[0] = td_model_node_dof(um.md, r, i, TD_FE_V);
+                node_pr[j].dof[1] = td_model_node_dof(um.md, r, i, TD_FE_W);
+                node_pr[j].ref_dof[0] = node_pr[j].ref_dof[1] = -1;
+            }
+        res->nnodes = nn;
+        shape_u = td_unbalance_alloc(res->n_dof, node_pr, nn, unb_solve, &um, err);
+        if (shape_u == NULL) {
+            st = err != NULL && err->code != TD_OK ? err->code : TD_EINVAL;
+            goto done;
+        }
+        for (size_t p = 0; p < nprobes; p++) {
+            td_unbalance_probe_result *o = &res->probes[p];
+            o->shapes = calloc(o->npeaks * nn + 1, sizeof *o->shapes);
+            if (o->shapes == NULL) {
+                st = td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
+                goto done;
+            }
+            for (size_t k = 0; k < o->npeaks; k++) {
+                st = td_unbalance_sweep(shape_u, &o->peaks[k].speed_rad_s, 1, o->shapes + k * nn,
+                                        err);
+                if (st != TD_OK)
+                    goto done;
+            }
+        }
+    }
     if (m->speed_rad_s > 0.0) {
         /* One more solve: the reading in service. */
         st = td_unbalance_sweep(u, &m->speed_rad_s, 1, grid, err);
@@ -293,9 +338,11 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
             res->probes[p].has_running = 1;
         }
     }
-    res->solves = td_unbalance_solves(u);
+    res->solves = td_unbalance_solves(u) + td_unbalance_solves(shape_u);
 done:
     td_unbalance_free(u);
+    td_unbalance_free(shape_u);
+    free(node_pr);
     unb_model_release(&um);
     free(pr);
     free(grid);
