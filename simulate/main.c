@@ -19,6 +19,7 @@
 #include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/simulate.h"
+#include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 
 static const char usage_text[] =
@@ -31,7 +32,16 @@ static const char usage_text[] =
     "  --modal                    damped modes at the running speed, JSON\n"
     "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds and the\n"
     "                             1X critical speeds, CSV\n"
-    "  --json FILE / --csv FILE   where --modal / --campbell write (default stdout)\n"
+    "  --unbalance-response LO:HI:STEPS\n"
+    "                             steady 1X response to the [rotor] unbalance at\n"
+    "                             every displacement [sensor] over LO..HI rpm in\n"
+    "                             STEPS speeds, its peaks, amplification factors\n"
+    "                             and API 684 separation margins; JSON (--json),\n"
+    "                             CSV (--csv) or both\n"
+    "  --operating-rpm MIN:MAX    operating range for the separation margins of\n"
+    "                             --unbalance-response (default: speed_rpm)\n"
+    "  --json FILE / --csv FILE   where --modal / --campbell / --unbalance-response\n"
+    "                             write (default stdout)\n"
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
     "  --set 'SECTION.KEY=VALUE'  e.g. --set 'bearing B1.kzz_n_m=2e8'\n"
@@ -46,13 +56,17 @@ enum {
     OPT_DURATION,
     OPT_DT,
     OPT_WARMUP,
-    OPT_SET
+    OPT_SET,
+    OPT_UNBALANCE,
+    OPT_OPERATING
 };
 
 static const struct option long_opts[] = {
     {"output", required_argument, NULL, 'o'},
     {"modal", no_argument, NULL, OPT_MODAL},
     {"campbell", required_argument, NULL, OPT_CAMPBELL},
+    {"unbalance-response", required_argument, NULL, OPT_UNBALANCE},
+    {"operating-rpm", required_argument, NULL, OPT_OPERATING},
     {"json", required_argument, NULL, OPT_JSON},
     {"csv", required_argument, NULL, OPT_CSV},
     {"speed-rpm", required_argument, NULL, OPT_SPEED},
@@ -91,7 +105,10 @@ static int fail(const td_error *err)
 
 /* --campbell LO:HI:STEPS, decimal numbers only (sscanf would take hex
  * floats, inf, nan and trailing text). 0 or -1 after one message. */
-static int parse_campbell(const char *text, double *lo, double *hi, size_t *steps)
+/* RPM_LO:RPM_HI:STEPS of --campbell and --unbalance-response, decimal
+ * numbers only; opt names the option in the one message. */
+static int parse_speed_grid(const char *opt, const char *text, double *lo, double *hi,
+                            size_t *steps)
 {
     const char *c1 = strchr(text, ':');
     const char *c2 = c1 != NULL ? strchr(c1 + 1, ':') : NULL;
@@ -102,15 +119,27 @@ static int parse_campbell(const char *text, double *lo, double *hi, size_t *step
         int r2 = r1 == 0 ? td_parse_double(c1 + 1, (size_t)(c2 - c1 - 1), hi) : r1;
         int r3 = r2 == 0 ? td_parse_long(c2 + 1, strlen(c2 + 1), 2, CAMPBELL_STEPS_MAX, &n) : r2;
         if (r3 != 0 && r3 != TD_PARSE_NOT_NUMBER && r3 != TD_PARSE_RANGE)
-            return usage_error("--campbell: \"%s\" %s", text, td_parse_problem(r3)), -1;
+            return usage_error("%s: \"%s\" %s", opt, text, td_parse_problem(r3)), -1;
         rc = r3;
     }
     if (rc != 0 || !(*lo >= 0 && *lo < *hi && *hi <= CAMPBELL_RPM_MAX))
-        return usage_error("--campbell takes RPM_LO:RPM_HI:STEPS with 0 <= LO < HI <= %g rpm "
+        return usage_error("%s takes RPM_LO:RPM_HI:STEPS with 0 <= LO < HI <= %g rpm "
                            "and a whole number of STEPS from 2 to %d (got \"%s\")",
-                           CAMPBELL_RPM_MAX, CAMPBELL_STEPS_MAX, text),
+                           opt, CAMPBELL_RPM_MAX, CAMPBELL_STEPS_MAX, text),
                -1;
     *steps = (size_t)n;
+    return 0;
+}
+
+/* MIN:MAX as two decimal numbers; -1 when the text is anything else. */
+static int parse_speed_pair(const char *text, double *lo, double *hi)
+{
+    const char *c = strchr(text, ':');
+    if (c == NULL || strchr(c + 1, ':') != NULL)
+        return -1;
+    if (td_parse_double(text, (size_t)(c - text), lo) != 0 ||
+        td_parse_double(c + 1, strlen(c + 1), hi) != 0)
+        return -1;
     return 0;
 }
 
@@ -135,7 +164,8 @@ int main(int argc, char **argv)
     char ovr_text[MAX_OVERRIDES][OVERRIDE_TEXT];
     size_t novr = 0;
     const char *out_dir = NULL, *json_path = NULL, *csv_path = NULL;
-    int modal = 0, campbell = 0;
+    int modal = 0, campbell = 0, unbalance = 0, operating = 0;
+    double op_lo = 0, op_hi = 0;
     double c_lo = 0, c_hi = 0;
     size_t c_steps = 0;
     int c;
@@ -151,9 +181,22 @@ int main(int argc, char **argv)
             modal = 1;
             break;
         case OPT_CAMPBELL:
-            if (parse_campbell(optarg, &c_lo, &c_hi, &c_steps) != 0)
+            if (parse_speed_grid("--campbell", optarg, &c_lo, &c_hi, &c_steps) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             campbell = 1;
+            break;
+        case OPT_UNBALANCE:
+            if (parse_speed_grid("--unbalance-response", optarg, &c_lo, &c_hi, &c_steps) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            unbalance = 1;
+            break;
+        case OPT_OPERATING:
+            if (parse_speed_pair(optarg, &op_lo, &op_hi) != 0 || !(op_lo > 0) ||
+                !(op_hi >= op_lo) || op_hi > CAMPBELL_RPM_MAX)
+                return usage_error("--operating-rpm takes MIN:MAX with 0 < MIN <= MAX rpm "
+                                   "(got \"%s\")",
+                                   optarg);
+            operating = 1;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -196,8 +239,11 @@ int main(int argc, char **argv)
     }
     if (optind != argc - 1)
         return usage_error(optind >= argc ? "give one MACHINE.ini" : "give exactly one MACHINE.ini");
-    if (modal + campbell + (out_dir != NULL) != 1)
-        return usage_error("choose one job: -o DIR (time response), --modal or --campbell");
+    if (operating && !unbalance)
+        return usage_error("--operating-rpm goes with --unbalance-response");
+    if (modal + campbell + unbalance + (out_dir != NULL) != 1)
+        return usage_error("choose one job: -o DIR (time response), --modal, --campbell or "
+                           "--unbalance-response");
     {
         /* An output must never be the machine description it is made from. */
         const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
@@ -231,6 +277,12 @@ int main(int argc, char **argv)
     td_status st;
     if (modal) {
         st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
+    } else if (unbalance) {
+        double op_min = operating ? td_rpm_to_rad_s(op_lo) : m->speed_rad_s;
+        double op_max = operating ? td_rpm_to_rad_s(op_hi) : m->speed_rad_s;
+        st = td_simulate_unbalance_range(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                         c_steps, op_min, op_max, json_path, csv_path,
+                                         &err);
     } else if (campbell) {
         st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
                                   c_steps, csv_path, &err);
