@@ -47,8 +47,9 @@ static const char usage_text[] =
     "features:\n"
     "  --speed-rpm R        shaft speed (default 3000)\n"
     "  --packets N          coupling plate packets, mesh order (default 80)\n"
-    "  --band NAME:LO:HI    add or replace a band, Hz (defaults hf 3000:7000,\n"
-    "                       mesh 3180:4100, damage 6000:6500)\n"
+    "  --band NAME:LO:HI    add or replace a band in Hz, or in shaft orders with\n"
+    "                       an X (mesh:79X:81X); defaults hf 3000:7000 Hz, damage\n"
+    "                       6000:6500 Hz, mesh NZ +-11.5 % in orders (70.8X:89.2X)\n"
     "  --peaks N            number of peaks to list (default 10)\n"
     "  --machine FILE.ini   speed, packets, bands and thresholds of the machine\n"
     "                       description ([machine], [coupling], [diagnose]);\n"
@@ -56,6 +57,8 @@ static const char usage_text[] =
     "diagnosis:\n"
     "  --baseline REC       the same sensor in a known-good state: every band and\n"
     "                       order gets its change in dB, and the rules compare\n"
+    "  --baseline-speed-tol PCT  refuse a baseline whose shaft speed differs by\n"
+    "                       more than PCT % (default 5)\n"
     "  --rule KEY=VALUE     rule threshold: watch_db, alert_db, ratio_steady_db,\n"
     "                       looseness_min_lines, significance_db,\n"
     "                       fretting_ratio_watch_db, fretting_ratio_alert_db\n"
@@ -87,7 +90,8 @@ enum {
     OPT_BASELINE,
     OPT_RULE,
     OPT_VZONES,
-    OPT_MACHINE
+    OPT_MACHINE,
+    OPT_BASELINE_TOL
 };
 
 static const struct option long_opts[] = {
@@ -111,6 +115,7 @@ static const struct option long_opts[] = {
     {"rule", required_argument, NULL, OPT_RULE},
     {"velocity-zones", required_argument, NULL, OPT_VZONES},
     {"machine", required_argument, NULL, OPT_MACHINE},
+    {"baseline-speed-tol", required_argument, NULL, OPT_BASELINE_TOL},
     DIAG_OUTPUT_LONG_OPTIONS,
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
@@ -287,19 +292,9 @@ int diag_cmd_analyze(int argc, char **argv)
             cfg.packets = (unsigned)v;
             break;
         case OPT_BAND: {
-            char name[TD_ANALYSIS_NAME_MAX];
-            double lo, hi;
-            const char *c1 = strchr(optarg, ':');
-            const char *c2 = c1 != NULL ? strchr(c1 + 1, ':') : NULL;
-            if (c1 == NULL || c2 == NULL || (size_t)(c1 - optarg) >= sizeof name ||
-                td_parse_double(c1 + 1, (size_t)(c2 - c1 - 1), &lo) != 0 ||
-                td_parse_double(c2 + 1, strlen(c2 + 1), &hi) != 0)
-                return diag_usage_error("--band takes NAME:LO_HZ:HI_HZ (got \"%s\")", optarg);
-            memcpy(name, optarg, (size_t)(c1 - optarg));
-            name[c1 - optarg] = '\0';
             td_error err;
-            if (td_analysis_config_set_band(&cfg, name, lo, hi, &err) != TD_OK)
-                return diag_usage_error("--band: %s", err.msg);
+            if (td_analysis_config_parse_band(&cfg, optarg, &err) != TD_OK)
+                return diag_usage_error("%s", err.msg);
             break;
         }
         case OPT_PEAKS:
@@ -315,6 +310,11 @@ int diag_cmd_analyze(int argc, char **argv)
             break;
         case OPT_BASELINE:
             baseline_path = optarg;
+            break;
+        case OPT_BASELINE_TOL:
+            if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &v) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            rules_cfg.baseline_speed_tolerance = v / 100.0;
             break;
         case OPT_RULE:
             if (set_rule(&rules_cfg, optarg) != 0)
@@ -359,6 +359,7 @@ int diag_cmd_analyze(int argc, char **argv)
     }
     cal.scale_to_si = cal.scale * (strcmp(cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
     cfg.scale = cal.scale_to_si;
+    snprintf(cfg.units, sizeof cfg.units, "%s", cal.units);
 
     td_error err;
     td_error_clear(&err);
@@ -387,6 +388,9 @@ int diag_cmd_analyze(int argc, char **argv)
     td_rules_result rules;
     if (td_rules_evaluate(&rules_cfg, &res.features, baseline_path ? &base.features : NULL,
                           &rules, &err) != TD_OK) {
+        /* A baseline that is not comparable names both recordings. */
+        if (baseline_path != NULL)
+            td_error_prefix(&err, "%s against baseline %s: ", path, baseline_path);
         td_analysis_result_free(&res);
         td_analysis_result_free(&base);
         return diag_fail(&err);

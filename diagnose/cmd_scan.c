@@ -37,6 +37,8 @@
 #define SCAN_EXIT_FAILED 9     /* one or more recordings not analysed       */
 #define SCAN_EXIT_FAIL_ON 10   /* a verdict reached --fail-on               */
 #define SCAN_EXIT_BOTH 11      /* both of the above                         */
+#define SCAN_EXIT_UNKNOWN 12   /* all analysed, none reached --fail-on, and
+                                  for one or more no rule could be evaluated */
 /* Folder depth limit: far deeper than any archive, it stops symlink loops. */
 #define SCAN_MAX_DEPTH 32
 
@@ -55,10 +57,12 @@ static const char usage_text[] =
     "  --summary FILE|-     summary table there (default standard error; - stdout)\n"
     "  --history FILE.db    append every analysed recording to the history\n"
     "  --machine-name NAME  --sensor NAME   stored with each recording\n"
+    "  --baseline-speed-tol PCT  refuse the baseline for a recording whose shaft\n"
+    "                       speed differs by more than PCT % (default 5)\n"
     "exit status: 0 all analysed; 9 some failed; 10 --fail-on reached; 11 both;\n"
-    "1 usage.\n";
+    "12 all analysed but some verdicts unknown (no rule could be evaluated); 1 usage.\n";
 
-enum { OPT_BASELINE = 800, OPT_FAIL_ON, OPT_JSONL, OPT_SUMMARY };
+enum { OPT_BASELINE = 800, OPT_FAIL_ON, OPT_JSONL, OPT_SUMMARY, OPT_BASELINE_TOL };
 
 typedef struct scan_job {
     char *path;
@@ -205,21 +209,20 @@ static void child_run(const scan_opts *o, const char *path, int fd)
     if (st == TD_OK)
         st = td_analysis_run(path, &o->in.cfg, &res, &err);
     bool have_res = st == TD_OK;
-    if (st == TD_OK)
-        st = td_rules_evaluate(&o->rules, &res.features,
-                               o->baseline != NULL ? &o->baseline->features : NULL, &rules, &err);
+    if (st == TD_OK &&
+        (st = td_rules_evaluate(&o->rules, &res.features,
+                                o->baseline != NULL ? &o->baseline->features : NULL, &rules,
+                                &err)) != TD_OK && o->baseline != NULL)
+        td_error_prefix(&err, "%s against baseline %s: ", path, o->baseline->path);
     if (st == TD_OK) {
         bool have_vz = isfinite(res.velocity_rms_m_s) &&
                        td_severity_velocity(&o->sev, res.velocity_rms_m_s, &vz, NULL) == TD_OK;
-        td_rules_level worst = TD_RULES_OK;
         for (int f = 0; f < TD_RULES_FAULT_COUNT; f++) {
             const td_rules_flag *fl = &rules.flags[f];
             set_text(msg.levels[f], sizeof msg.levels[f],
                      fl->evaluated ? td_rules_level_name(fl->level) : "-");
-            if (fl->evaluated && fl->level > worst)
-                worst = fl->level;
         }
-        set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(worst));
+        set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(td_rules_overall(&rules)));
         set_text(msg.zone, sizeof msg.zone, have_vz ? td_severity_zone_name(vz.zone) : "-");
         td_report rep = {.current = &res,
                          .calibration = &o->in.cal,
@@ -383,7 +386,7 @@ static const char *short_path(const char *p, size_t width)
 
 static void write_summary(FILE *f, const scan_list *l)
 {
-    size_t ok = 0, failed = 0, counts[3] = {0, 0, 0};
+    size_t ok = 0, failed = 0, counts[4] = {0, 0, 0, 0};
     fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", "recording", "fretting", "misalign",
             "unbalance", "looseness", "zone", "verdict");
     for (size_t i = 0; i < l->n; i++) {
@@ -392,7 +395,7 @@ static void write_summary(FILE *f, const scan_list *l)
             ok++;
             fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", short_path(j->path, 44),
                     j->levels[0], j->levels[1], j->levels[2], j->levels[3], j->zone, j->verdict);
-            for (int k = 0; k < 3; k++)
+            for (int k = 0; k < 4; k++)
                 if (strcmp(j->verdict, td_rules_level_name((td_rules_level)k)) == 0)
                     counts[k]++;
         } else {
@@ -401,8 +404,10 @@ static void write_summary(FILE *f, const scan_list *l)
                     j->message != NULL ? j->message : "");
         }
     }
-    fprintf(f, "%zu recordings: %zu analysed (ok %zu, watch %zu, alert %zu), %zu failed\n", l->n,
-            ok, counts[0], counts[1], counts[2], failed);
+    fprintf(f,
+            "%zu recordings: %zu analysed (ok %zu, watch %zu, alert %zu, unknown %zu), %zu "
+            "failed\n",
+            l->n, ok, counts[0], counts[1], counts[2], counts[3], failed);
 }
 
 int diag_cmd_scan(int argc, char **argv)
@@ -413,6 +418,8 @@ int diag_cmd_scan(int argc, char **argv)
                                          {"fail-on", required_argument, NULL, OPT_FAIL_ON},
                                          {"jsonl", required_argument, NULL, OPT_JSONL},
                                          {"summary", required_argument, NULL, OPT_SUMMARY},
+                                         {"baseline-speed-tol", required_argument, NULL,
+                                          OPT_BASELINE_TOL},
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
     scan_opts o;
@@ -459,6 +466,11 @@ int diag_cmd_scan(int argc, char **argv)
             break;
         case OPT_JSONL:
             jsonl_path = optarg;
+            break;
+        case OPT_BASELINE_TOL:
+            if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &v) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            o.rules.baseline_speed_tolerance = v / 100.0;
             break;
         case OPT_SUMMARY:
             summary_path = optarg;
@@ -584,10 +596,12 @@ int diag_cmd_scan(int argc, char **argv)
     }
     free(run);
 
-    bool any_failed = false, any_fail_on = false;
+    bool any_failed = false, any_fail_on = false, any_unknown = false;
     for (size_t i = 0; i < l.n; i++) {
         if (!l.jobs[i].ok)
             any_failed = true;
+        else if (strcmp(l.jobs[i].verdict, td_rules_level_name(TD_RULES_UNKNOWN)) == 0)
+            any_unknown = true;
         else if (fail_on >= 0)
             for (int k = fail_on; k <= TD_RULES_ALERT; k++)
                 if (strcmp(l.jobs[i].verdict, td_rules_level_name((td_rules_level)k)) == 0)
@@ -622,6 +636,8 @@ int diag_cmd_scan(int argc, char **argv)
     td_analysis_result_free(&base);
     if (status != 0)
         return status;
-    return any_failed ? (any_fail_on ? SCAN_EXIT_BOTH : SCAN_EXIT_FAILED)
-                      : (any_fail_on ? SCAN_EXIT_FAIL_ON : 0);
+    return any_failed    ? (any_fail_on ? SCAN_EXIT_BOTH : SCAN_EXIT_FAILED)
+           : any_fail_on ? SCAN_EXIT_FAIL_ON
+           : any_unknown ? SCAN_EXIT_UNKNOWN
+                         : 0;
 }

@@ -168,21 +168,10 @@ int diag_input_option(diag_input *in, int c, const char *arg)
             return diag_usage_error("--packets needs a whole number >= 2 (got \"%s\")", arg), -1;
         in->cfg.packets = (unsigned)v;
         return 1;
-    case DIAG_OPT_IN_BAND: {
-        char name[TD_ANALYSIS_NAME_MAX];
-        double lo, hi;
-        const char *c1 = strchr(arg, ':');
-        const char *c2 = c1 != NULL ? strchr(c1 + 1, ':') : NULL;
-        if (c1 == NULL || c2 == NULL || (size_t)(c1 - arg) >= sizeof name ||
-            td_parse_double(c1 + 1, (size_t)(c2 - c1 - 1), &lo) != 0 ||
-            td_parse_double(c2 + 1, strlen(c2 + 1), &hi) != 0)
-            return diag_usage_error("--band takes NAME:LO_HZ:HI_HZ (got \"%s\")", arg), -1;
-        memcpy(name, arg, (size_t)(c1 - arg));
-        name[c1 - arg] = '\0';
-        if (td_analysis_config_set_band(&in->cfg, name, lo, hi, &err) != TD_OK)
-            return diag_usage_error("--band: %s", err.msg), -1;
+    case DIAG_OPT_IN_BAND:
+        if (td_analysis_config_parse_band(&in->cfg, arg, &err) != TD_OK)
+            return diag_usage_error("%s", err.msg), -1;
         return 1;
-    }
     case DIAG_OPT_IN_PEAKS:
         if (diag_opt_number("peaks", arg, 0, TD_ANALYSIS_MAX_PEAKS, &v) != 0 || v != floor(v))
             return diag_usage_error("--peaks needs a whole number (got \"%s\")", arg), -1;
@@ -212,5 +201,6 @@ int diag_input_finish(diag_input *in)
     in->cal.scale_to_si =
         in->cal.scale * (strcmp(in->cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
     in->cfg.scale = in->cal.scale_to_si;
+    snprintf(in->cfg.units, sizeof in->cfg.units, "%s", in->cal.units);
     return 0;
 }

@@ -295,9 +295,14 @@ static void band_above_nyquist_is_unavailable(void **state)
     assert_true(isnan(band_rms(doc, "damage")));
     assert_true(isnan(band_rms(doc, "hf")));
     assert_non_null(strstr(stderr_text, "damage"));
-    const char *w = json_string_value(json_array_get(json_object_get(doc, "warnings"), 0));
-    assert_non_null(w);
-    assert_non_null(strstr(w, "Nyquist"));
+    /* The bands' warnings name Nyquist (the 100 Hz line, 2X of the
+     * nominal speed, also draws a speed warning since issue 12). */
+    json_t *ws = json_object_get(doc, "warnings");
+    int nyq = 0;
+    for (size_t i = 0; i < json_array_size(ws); i++)
+        if (strstr(json_string_value(json_array_get(ws, i)), "Nyquist") != NULL)
+            nyq++;
+    assert_true(nyq >= 2);
     free(stderr_text);
     json_decref(doc);
     unlink(path);

@@ -95,16 +95,38 @@ static void fretting_alert_and_no_false_alarm(void **state)
     assert_non_null(base);
     double damage0 = band_level(base, "damage");
     json_decref(base);
-    /* 12 dB above in level: the band's total r.m.s. becomes 4 x, so the
-     * tone carries sqrt(16 - 1) times the baseline band r.m.s. */
-    write_signal(fretted, 2, sqrt(15.0) * damage0);
+    /* 14 dB above in level: the band's total r.m.s. becomes 10^0.7 x, so
+     * the tone carries sqrt(10^1.4 - 1) times the baseline band r.m.s.
+     * (Since issue 12 the baseline's damage band, noise only, is at its
+     * floor: the rise is read as new content above the higher of the two
+     * floors, which an estimate puts within a few tenths of a dB of the
+     * baseline level; 14 dB keeps the test off the 12 dB alert limit.) */
+    write_signal(fretted, 2, sqrt(pow(10.0, 1.4) - 1.0) * damage0);
     write_signal(again, 3, 0.0);
 
     snprintf(args, sizeof args, "--baseline %s %s", healthy, fretted);
     json_t *doc = diagnose(args);
     assert_non_null(doc);
-    td_assert_near(20.0 * log10(band_level(doc, "damage") / damage0), 12.0, 0.3);
+    td_assert_near(20.0 * log10(band_level(doc, "damage") / damage0), 14.0, 0.3);
     assert_string_equal(flag_level(doc, "fretting"), "alert");
+    {
+        /* The damage band is new content, 14 dB above its floor. */
+        json_t *ch = json_object_get(json_object_get(json_object_get(doc, "diagnosis"),
+                                                     "changes"), "bands");
+        size_t i;
+        json_t *b;
+        int seen = 0;
+        json_array_foreach(ch, i, b)
+        {
+            if (strcmp(json_string_value(json_object_get(b, "name")), "damage") != 0)
+                continue;
+            seen = 1;
+            assert_string_equal(json_string_value(json_object_get(b, "state")), "new");
+            assert_true(json_is_null(json_object_get(b, "change_db")));
+            td_assert_near(json_real_value(json_object_get(b, "new_content_db")), 14.0, 1.0);
+        }
+        assert_true(seen);
+    }
     json_decref(doc);
 
     snprintf(args, sizeof args, "--baseline %s %s", healthy, again);

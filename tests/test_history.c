@@ -49,8 +49,8 @@ static void fake_result(td_analysis_result *r, const char *path, double mesh, do
     r->overall_rms_m_s2 = 0.3;
     r->velocity_rms_m_s = NAN;
     r->nbands = 2;
-    r->bands[0] = (td_analysis_band_level){"mesh", 3180.0, 4100.0, mesh};
-    r->bands[1] = (td_analysis_band_level){"damage", 6000.0, 6500.0, damage};
+    r->bands[0] = (td_analysis_band_level){.name = "mesh", .lo_hz = 3180.0, .hi_hz = 4100.0, .rms_m_s2 = mesh};
+    r->bands[1] = (td_analysis_band_level){.name = "damage", .lo_hz = 6000.0, .hi_hz = 6500.0, .rms_m_s2 = damage};
     td_rules_orders *o = &r->features.orders;
     o->shaft_hz = 50.0;
     o->nharmonics = 2;

@@ -42,7 +42,7 @@ static double json_band_change(const char *json_path, const char *band)
     json_t *b;
     json_array_foreach(bands, i, b)
         if (strcmp(json_string_value(json_object_get(b, "name")), band) == 0)
-            v = json_real_value(json_object_get(b, "change_db"));
+            v = json_real_value(json_object_get(b, "new_content_db"));
     json_decref(doc);
     return v;
 }
@@ -81,10 +81,13 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     assert_non_null(strstr(page, "K-60 &lt;test&gt;"));
     assert_null(strstr(page, "K-60 <test>"));
     assert_non_null(strstr(page, "<table id=band-table>"));
+    /* The damage band of the healthy baseline holds only noise: the
+     * fretting line is new content, N dB above the floor (issue 12), and
+     * the band table says so instead of a dB change. */
     double ch = json_band_change(js, "damage");
     assert_true(ch > 20.0);
-    char cell[64];
-    snprintf(cell, sizeof cell, "<td class=num>%+.2f</td>", ch);
+    char cell[96];
+    snprintf(cell, sizeof cell, "<td class=num>new, %.2f dB above floor</td>", ch);
     assert_non_null(strstr(page, cell));
     /* Current and baseline spectra, bands and mesh orders in the data. */
     assert_non_null(strstr(page, "cur:{df:1,"));
@@ -98,7 +101,7 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     assert_non_null(text);
     assert_non_null(strstr(text, "machine:    K-60 <test>"));
     assert_non_null(strstr(text, "  fretting      alert "));
-    snprintf(cell, sizeof cell, "%+9.2f", ch);
+    snprintf(cell, sizeof cell, "new, %.1f dB above floor", ch);
     assert_non_null(strstr(text, cell));
     free(text);
     unlink(html);

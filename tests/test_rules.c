@@ -425,6 +425,21 @@ static void fretting_ratio_levels(void **state)
     td_assert_near(s.bands[1].hi_hz, 4100.0, 0.0);
     s.bands[0].available = s.bands[1].available = true;
     s.bands[1].rms_m_s2 = 1.0;
+    /* Without a baseline the ratio is read only with the mesh family
+     * present (issue 12): a damage band beside no mesh lines is not the
+     * coupling's. */
+    s.bands[0].rms_m_s2 = 1.0;
+    td_rules_result r0;
+    assert_int_equal(td_rules_evaluate(&cfg, &s, NULL, &r0, NULL), TD_OK);
+    assert_true(r0.flags[TD_RULES_FRETTING].evaluated);
+    assert_int_equal(r0.flags[TD_RULES_FRETTING].level, TD_RULES_OK);
+    assert_non_null(strstr(r0.flags[TD_RULES_FRETTING].explanation, "mesh lines"));
+    s.orders.shaft_hz = 50.0;
+    s.orders.mesh_available = true;
+    s.orders.mesh_teeth = 80;
+    s.orders.mesh_rms_m_s2[0] = 0.1;
+    s.orders.mesh_rms_m_s2[1] = 0.3;
+    s.orders.mesh_rms_m_s2[2] = 0.1;
     const double ratio_db[] = {-20.0, -12.5, -11.5, -6.5, -5.5};
     const td_rules_level want[] = {TD_RULES_OK, TD_RULES_OK, TD_RULES_WATCH, TD_RULES_WATCH,
                                    TD_RULES_ALERT};

@@ -116,7 +116,7 @@ static void corrupt_file_is_named_the_rest_analysed(void **state)
     assert_string_equal(line, ""); /* notes.txt is not a recording */
     assert_non_null(strstr(errs, "bad.wav"));
     assert_non_null(strstr(errs, "FAILED"));
-    assert_non_null(strstr(errs, "4 recordings: 3 analysed (ok 2, watch 0, alert 1), 1 failed"));
+    assert_non_null(strstr(errs, "4 recordings: 3 analysed (ok 2, watch 0, alert 1, unknown 0), 1 failed"));
     free(out);
     free(errs);
 }

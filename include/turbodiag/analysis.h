@@ -31,9 +31,28 @@ extern "C" {
 #define TD_ANALYSIS_WARNING_MAX 320
 #define TD_ANALYSIS_NAME_MAX TD_RULES_NAME_MAX
 
+/* A band's limits are in Hz, in shaft orders (resolved against the shaft
+ * frequency the analysis uses, the measured 1X when found), or the default
+ * mesh band: NZ (1 +- TD_ANALYSIS_MESH_HALF_WIDTH) orders with NZ the
+ * packet count, so that it follows both the speed and the coupling. */
+typedef enum td_analysis_band_unit {
+    TD_BAND_HZ = 0,
+    TD_BAND_ORDERS,
+    TD_BAND_MESH_AUTO
+} td_analysis_band_unit;
+
+/* Half-width of the default mesh band as a fraction of the mesh order: the
+ * paper's band 3180-4100 Hz is 920 Hz wide, 23 % of its 4000 Hz mesh
+ * frequency (80 x 50 Hz), i.e. 63.6X-82X at 3000 r/min.  The default keeps
+ * that width and centres it on NZX, where the mesh line and its +-1X..+-9X
+ * modulation sidebands lie: 70.8X-89.2X for 80 packets (3540-4460 Hz at
+ * 3000 r/min, 1534-1933 Hz at 1300 r/min). */
+#define TD_ANALYSIS_MESH_HALF_WIDTH 0.115
+
 typedef struct td_analysis_band {
     char name[TD_ANALYSIS_NAME_MAX];
-    double lo_hz, hi_hz;
+    double lo_hz, hi_hz;         /* Hz, or orders with TD_BAND_ORDERS        */
+    td_analysis_band_unit unit;
 } td_analysis_band;
 
 typedef struct td_analysis_config {
@@ -56,22 +75,53 @@ typedef struct td_analysis_config {
     size_t nbands;
     td_analysis_band bands[TD_ANALYSIS_MAX_BANDS];
     size_t max_peaks;            /* <= TD_ANALYSIS_MAX_PEAKS                 */
+    char units[8];               /* unit of the values after calibration, as
+                                    the user named it ("m/s2" or "g"); the
+                                    baseline check compares it               */
 } td_analysis_config;
 
 /* Defaults for the paper's turbine: 3000 rpm, 80 packets, hann, 50 %
  * overlap, 1 Hz resolution, 10 peaks, bands hf 3000-7000 Hz, mesh
- * 3180-4100 Hz, damage 6000-6500 Hz, scale 1, speed search 10 %. */
+ * 70.8X-89.2X (TD_BAND_MESH_AUTO), damage 6000-6500 Hz (fixed in Hz: see
+ * README), scale 1, speed search 10 %. */
 void td_analysis_config_init(td_analysis_config *cfg);
 
 /* Add or replace (same name) a band.  TD_EINVAL for lo >= hi, negative or
  * non-finite limits, an empty or too long name, or too many bands. */
 td_status td_analysis_config_set_band(td_analysis_config *cfg, const char *name,
                                       double lo_hz, double hi_hz, td_error *err);
+/* The same with the limits in shaft orders (lo_order < hi_order, > 0). */
+td_status td_analysis_config_set_band_orders(td_analysis_config *cfg, const char *name,
+                                             double lo_order, double hi_order, td_error *err);
+/* Parse "NAME:LO:HI" (Hz) or "NAME:LOX:HIX" (orders, e.g. mesh:79X:81X)
+ * and set the band.  TD_EINVAL with a message for anything else. */
+td_status td_analysis_config_parse_band(td_analysis_config *cfg, const char *text,
+                                        td_error *err);
+
+/* Presence margins (README "Evidence and the noise floor"):
+ * a band is present when its power stands TD_ANALYSIS_BAND_MARGIN_DB above
+ * the floor (or the chi-square false-alarm threshold of its estimate, if
+ * higher); a line when its bin stands TD_ANALYSIS_LINE_MARGIN_DB above the
+ * noise of one line (or the false-alarm threshold for the bins searched at
+ * probability TD_ANALYSIS_FALSE_ALARM, if higher). */
+#define TD_ANALYSIS_BAND_MARGIN_DB 6.0
+#define TD_ANALYSIS_LINE_MARGIN_DB 10.0
+#define TD_ANALYSIS_FALSE_ALARM 1e-3
+/* --speed-rpm and the measured 1X disagreeing by more than this fraction
+ * give a warning naming both. */
+#define TD_ANALYSIS_SPEED_WARN_FRACTION 0.05
 
 typedef struct td_analysis_band_level {
     char name[TD_ANALYSIS_NAME_MAX];
-    double lo_hz, hi_hz;
+    double lo_hz, hi_hz;         /* resolved to Hz                           */
     double rms_m_s2;             /* NAN when unavailable (above Nyquist)     */
+    td_analysis_band_unit unit;
+    double lo_order, hi_order;   /* the limits in orders (NAN for Hz bands)  */
+    double floor_rms_m_s2;       /* noise floor over the band; NAN unknown   */
+    double snr_db;               /* 10 log10(band power / floor power)       */
+    double margin_db;
+    bool present;                /* snr_db >= margin_db                      */
+    double line_freq_hz, line_rms_m_s2, line_snr_db, line_margin_db;
 } td_analysis_band_level;
 
 typedef struct td_analysis_peak {
@@ -105,10 +155,18 @@ typedef struct td_analysis_result {
     double shaft_hz_nominal;
     double shaft_hz;             /* used for orders: measured 1X if found    */
     bool shaft_measured;
+    double shaft_conflict_hz;    /* 1X not found near the nominal speed, and
+                                    the strongest line between 0.4 and 2.5
+                                    times it, not a harmonic of it, is here;
+                                    0 otherwise                              */
     size_t nbands;
     td_analysis_band_level bands[TD_ANALYSIS_MAX_BANDS];
     size_t npeaks;
     td_analysis_peak peaks[TD_ANALYSIS_MAX_PEAKS];
+    size_t independent_segments; /* non-overlapping segments: the chi-square
+                                    degrees of freedom are 2x this (a
+                                    conservative count under overlap)        */
+    double floor_bias;           /* median / mean of a noise-only bin        */
     double velocity_rms_m_s;     /* 10-1000 Hz, from the acceleration PSD;
                                     NAN if 1000 Hz is above Nyquist          */
     td_rules_spectrum features;  /* input of the rules stage                 */

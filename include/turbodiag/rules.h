@@ -41,19 +41,39 @@ extern "C" {
 /* Order lines: harmonics, half orders and the three mesh lines. */
 #define TD_RULES_MAX_ORDERS (TD_RULES_MAX_HARMONICS + TD_RULES_MAX_HALF + 3)
 
-/* One frequency band's level. */
+/* One frequency band's level, with its noise floor.
+ *
+ * floor_rms_m_s2 is the level the band would have if it held nothing but
+ * the spectrum around it: the analysis stage takes the median PSD of the
+ * flanks (one band width either side, the band itself excluded), corrects
+ * it for the median's bias under the chi-square law of a Welch estimate,
+ * and integrates it over the band's width.  snr_db = 10 log10(band power /
+ * floor power).  at_floor is set when snr_db is below margin_db: the band
+ * holds nothing that stands out of its surroundings.  0 / false (a
+ * hand-built spectrum) mean "floor unknown": the level is taken as present.
+ * line_*: the largest line inside the band and its SNR against the floor
+ * power of one line (line_margin_db: the false-alarm threshold for the
+ * number of bins searched); NAN when not measured. */
 typedef struct td_rules_band {
     char name[TD_RULES_NAME_MAX]; /* e.g. "damage", "mesh"                  */
     double lo_hz, hi_hz;
     double rms_m_s2;              /* r.m.s. acceleration in the band        */
     bool available;               /* false when the band is above Nyquist
                                      or otherwise not measured              */
+    double floor_rms_m_s2;        /* noise floor over the band, 0 unknown   */
+    double snr_db;                /* band over floor, dB (power ratio)      */
+    double margin_db;             /* present when snr_db >= this            */
+    bool at_floor;                /* snr_db < margin_db                     */
+    double line_freq_hz, line_rms_m_s2, line_snr_db, line_margin_db;
 } td_rules_band;
 
 /* Order amplitudes (r.m.s., m/s^2) at multiples of the shaft frequency.
- * A line that was not measured has available = false; a line that was
- * measured but is absent has a small positive value (the noise floor of
- * the estimate), never 0. */
+ * A line that was not measured has available = false.  Each line carries
+ * its noise floor (*_floor_m_s2: the r.m.s. that noise alone gives in one
+ * line there, 0 unknown) and *_at_floor when it does not stand
+ * line_margin_db above it (then its value is the noise maximum found, not
+ * a line).  A hand-built spectrum that leaves these zero has every line
+ * present. */
 typedef struct td_rules_orders {
     double shaft_hz;
     size_t nharmonics;                          /* lines 1X..nX given     */
@@ -63,19 +83,36 @@ typedef struct td_rules_orders {
     bool mesh_available;
     unsigned mesh_teeth;                        /* NZ, e.g. 80 packets    */
     double mesh_rms_m_s2[3];                    /* (NZ-1)X, NZX, (NZ+1)X  */
+    double harmonic_floor_m_s2[TD_RULES_MAX_HARMONICS];
+    double half_floor_m_s2[TD_RULES_MAX_HALF];
+    double mesh_floor_m_s2[3];
+    bool harmonic_at_floor[TD_RULES_MAX_HARMONICS];
+    bool half_at_floor[TD_RULES_MAX_HALF];
+    bool mesh_at_floor[3];
+    double line_margin_db;                      /* presence threshold, dB */
 } td_rules_orders;
 
-/* What the spectrum stage measured on one recording. */
+/* What the spectrum stage measured on one recording.  sample_rate_hz,
+ * units and shaft_measured are what the baseline checks compare (0 / ""
+ * for a hand-built spectrum: not checked). */
 typedef struct td_rules_spectrum {
     size_t nbands;
     td_rules_band bands[TD_RULES_MAX_BANDS];
     td_rules_orders orders;
+    double sample_rate_hz;
+    char units[8];                /* unit of the calibrated values: "m/s2" */
+    bool shaft_measured;          /* orders.shaft_hz is a measured 1X        */
+    double shaft_conflict_hz;     /* not measured, and the strongest line
+                                     nearby is not a harmonic of the given
+                                     speed: here (0: none)                   */
 } td_rules_spectrum;
 
 typedef enum td_rules_level {
     TD_RULES_OK = 0,
     TD_RULES_WATCH,
-    TD_RULES_ALERT
+    TD_RULES_ALERT,
+    TD_RULES_UNKNOWN              /* overall verdict only: no rule could be
+                                     evaluated                               */
 } td_rules_level;
 
 typedef enum td_rules_fault {
@@ -128,7 +165,25 @@ typedef enum td_rules_fault {
  *    is a reading of one published figure, not a calibrated limit: a plant
  *    should prefer the baseline comparison.
  *  damage_band / mesh_band: the band names looked up in the spectra;
- *    td_rules_default_bands() gives the paper's limits for them. */
+ *    td_rules_default_bands() gives the paper's limits for them.
+ *  baseline_speed_tolerance = 0.05: a baseline whose shaft frequency
+ *    differs from the recording's by more than 5 % is refused.  Orders,
+ *    the mesh band and the machine's response (bearing films, resonances
+ *    crossed) move with speed; grid-synchronous machines hold their speed
+ *    within 1 % and a recording at another operating point is not a
+ *    baseline.  5 % leaves room for induction-driven rigs (slip of a few
+ *    per cent between load states).
+ *
+ * Evidence and the noise floor: a band or line counts only when the
+ * analysis stage found it above its floor (at_floor false).  Against a
+ * baseline, a feature present in both is compared in dB; one that is
+ * present now but sat at its floor in the baseline is "new content", and
+ * its level is N dB above the higher of the two floors, which is what the
+ * rules then take as its rise (the baseline held at most its floor, so the
+ * rise is at least that, and never the +100 dB a division by a numerical
+ * floor gives).  Without a baseline, fretting needs structured content in
+ * the damage band (the band above the spectrum around it, or a line in it)
+ * and the mesh family (a (NZ-1)X, NZX or (NZ+1)X line) present. */
 typedef struct td_rules_config {
     double watch_db;
     double alert_db;
@@ -139,6 +194,7 @@ typedef struct td_rules_config {
     double fretting_ratio_alert_db;
     char damage_band[TD_RULES_NAME_MAX];
     char mesh_band[TD_RULES_NAME_MAX];
+    double baseline_speed_tolerance; /* fraction, (0, 1)                    */
 } td_rules_config;
 
 /* A named number behind a flag, e.g. {"2X/1X change", 7.2, "dB"}. */
@@ -157,11 +213,25 @@ typedef struct td_rules_flag {
     char explanation[TD_RULES_EXPLANATION_MAX]; /* one plain sentence      */
 } td_rules_flag;
 
+/* How a feature compares with the baseline. */
+typedef enum td_rules_state {
+    TD_RULES_UNAVAILABLE = 0,      /* not measured on one side              */
+    TD_RULES_COMPARED,             /* above its floor in both: change_db    */
+    TD_RULES_NEW,                  /* above its floor now, at it in the
+                                      baseline: new_content_db              */
+    TD_RULES_GONE,                 /* at its floor now, above it before     */
+    TD_RULES_ABSENT,               /* at its floor in both                  */
+    TD_RULES_HIDDEN                /* above its own floor now, but not above
+                                      the baseline's higher floor           */
+} td_rules_state;
+
 /* Change of one band or order line against the baseline. */
 typedef struct td_rules_change {
     char name[TD_RULES_NAME_MAX];  /* band name, or "1X", "0.5X", "NZ-1".. */
     double change_db;              /* 20 log10(current / baseline)          */
-    bool available;                /* false if either side is missing       */
+    bool available;                /* true: change_db holds (COMPARED)      */
+    td_rules_state state;
+    double new_content_db;         /* NEW: dB above the higher floor; NAN   */
 } td_rules_change;
 
 typedef struct td_rules_result {
@@ -172,6 +242,13 @@ typedef struct td_rules_result {
     td_rules_change orders[TD_RULES_MAX_ORDERS]; /* 1X.., 0.5X.., mesh     */
     td_rules_flag flags[TD_RULES_FAULT_COUNT];   /* indexed by td_rules_fault */
 } td_rules_result;
+
+/* The overall verdict: the worst level of the evaluated flags, or
+ * TD_RULES_UNKNOWN when none was evaluated. */
+td_rules_level td_rules_overall(const td_rules_result *res);
+
+/* "compared", "new", "gone", "absent", "hidden", "unavailable". */
+const char *td_rules_state_name(td_rules_state state);
 
 /* Fill cfg with the defaults documented above. */
 void td_rules_config_default(td_rules_config *cfg);
@@ -187,7 +264,13 @@ size_t td_rules_default_bands(const td_rules_config *cfg, td_rules_band bands[2]
 
 /* Evaluate every rule.  baseline may be NULL.  Inputs are checked (counts
  * within the array sizes, levels finite and >= 0, shaft_hz > 0 when orders
- * are given); TD_EINVAL / TD_ERANGE name the offending field. */
+ * are given); TD_EINVAL / TD_ERANGE name the offending field.
+ * A baseline is checked first (when both spectra carry sample_rate_hz):
+ * the same units, shaft frequencies within baseline_speed_tolerance, and
+ * the rule bands (damage, mesh) within reach of both sample rates.  A
+ * mismatch is refused with TD_EINVAL and a message naming both values;
+ * when only one rule band is within reach of one recording and not of the
+ * other, the rule reading it is not evaluated, with that reason. */
 td_status td_rules_evaluate(const td_rules_config *cfg, const td_rules_spectrum *current,
                             const td_rules_spectrum *baseline, td_rules_result *out,
                             td_error *err);
@@ -200,7 +283,7 @@ void td_rules_add_evidence(td_rules_evidence ev[], size_t *n, const char *name, 
 
 /* "fretting", "misalignment", "unbalance", "looseness". */
 const char *td_rules_fault_name(td_rules_fault fault);
-/* "ok", "watch", "alert". */
+/* "ok", "watch", "alert", "unknown". */
 const char *td_rules_level_name(td_rules_level level);
 
 #ifdef __cplusplus

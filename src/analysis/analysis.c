@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "turbodiag/io.h"
+#include "turbodiag/parse.h"
 
 /* Samples read and pushed per block: large enough to amortise the call
  * overhead, small enough (512 kB) to keep peak memory flat. */
@@ -54,29 +55,36 @@ void td_analysis_config_init(td_analysis_config *cfg)
     cfg->packets = 80;
     cfg->max_peaks = 10;
     static const td_analysis_band defaults[] = {
-        {"hf", 3000.0, 7000.0},
-        {"mesh", 3180.0, 4100.0},
-        {"damage", 6000.0, 6500.0},
+        {"hf", 3000.0, 7000.0, TD_BAND_HZ},
+        /* Limits filled from the packet count when the features are
+         * computed (TD_ANALYSIS_MESH_HALF_WIDTH). */
+        {"mesh", 0.0, 0.0, TD_BAND_MESH_AUTO},
+        {"damage", 6000.0, 6500.0, TD_BAND_HZ},
     };
+    snprintf(cfg->units, sizeof cfg->units, "%s", "m/s2");
     for (size_t i = 0; i < sizeof defaults / sizeof defaults[0]; i++)
         cfg->bands[cfg->nbands++] = defaults[i];
 }
 
-td_status td_analysis_config_set_band(td_analysis_config *cfg, const char *name,
-                                      double lo_hz, double hi_hz, td_error *err)
+static td_status set_band(td_analysis_config *cfg, const char *name, double lo, double hi,
+                          td_analysis_band_unit unit, td_error *err)
 {
     size_t len = strlen(name);
     if (len == 0 || len >= TD_ANALYSIS_NAME_MAX)
         return td_error_set(err, TD_EINVAL, "band name must be 1 to %d characters (got \"%s\")",
                             TD_ANALYSIS_NAME_MAX - 1, name);
-    if (!isfinite(lo_hz) || !isfinite(hi_hz) || lo_hz < 0.0 || hi_hz <= lo_hz)
+    if (unit == TD_BAND_HZ && (!isfinite(lo) || !isfinite(hi) || lo < 0.0 || hi <= lo))
         return td_error_set(err, TD_EINVAL,
-                            "band %s: need 0 <= lo_hz < hi_hz (got %g to %g Hz)", name, lo_hz,
-                            hi_hz);
+                            "band %s: need 0 <= lo_hz < hi_hz (got %g to %g Hz)", name, lo, hi);
+    if (unit == TD_BAND_ORDERS && (!isfinite(lo) || !isfinite(hi) || lo <= 0.0 || hi <= lo))
+        return td_error_set(err, TD_EINVAL,
+                            "band %s: need 0 < low order < high order (got %gX to %gX)", name, lo,
+                            hi);
     for (size_t i = 0; i < cfg->nbands; i++) {
         if (strcmp(cfg->bands[i].name, name) == 0) {
-            cfg->bands[i].lo_hz = lo_hz;
-            cfg->bands[i].hi_hz = hi_hz;
+            cfg->bands[i].lo_hz = lo;
+            cfg->bands[i].hi_hz = hi;
+            cfg->bands[i].unit = unit;
             return TD_OK;
         }
     }
@@ -84,9 +92,54 @@ td_status td_analysis_config_set_band(td_analysis_config *cfg, const char *name,
         return td_error_set(err, TD_EINVAL, "too many bands (at most %d)", TD_ANALYSIS_MAX_BANDS);
     td_analysis_band *b = &cfg->bands[cfg->nbands++];
     memcpy(b->name, name, len + 1);
-    b->lo_hz = lo_hz;
-    b->hi_hz = hi_hz;
+    b->lo_hz = lo;
+    b->hi_hz = hi;
+    b->unit = unit;
     return TD_OK;
+}
+
+td_status td_analysis_config_set_band(td_analysis_config *cfg, const char *name,
+                                      double lo_hz, double hi_hz, td_error *err)
+{
+    return set_band(cfg, name, lo_hz, hi_hz, TD_BAND_HZ, err);
+}
+
+td_status td_analysis_config_set_band_orders(td_analysis_config *cfg, const char *name,
+                                             double lo_order, double hi_order, td_error *err)
+{
+    return set_band(cfg, name, lo_order, hi_order, TD_BAND_ORDERS, err);
+}
+
+/* One limit of a --band: a number, with a trailing X (or x) for orders. */
+static int parse_limit(const char *s, size_t n, double *v, bool *orders)
+{
+    *orders = n > 0 && (s[n - 1] == 'X' || s[n - 1] == 'x');
+    if (*orders)
+        n--;
+    return n == 0 ? -1 : td_parse_double(s, n, v);
+}
+
+td_status td_analysis_config_parse_band(td_analysis_config *cfg, const char *text,
+                                        td_error *err)
+{
+    const char *c1 = strchr(text, ':');
+    const char *c2 = c1 != NULL ? strchr(c1 + 1, ':') : NULL;
+    double lo, hi;
+    bool olo, ohi;
+    char name[TD_ANALYSIS_NAME_MAX];
+    if (c1 == NULL || c2 == NULL || (size_t)(c1 - text) >= sizeof name ||
+        parse_limit(c1 + 1, (size_t)(c2 - c1 - 1), &lo, &olo) != 0 ||
+        parse_limit(c2 + 1, strlen(c2 + 1), &hi, &ohi) != 0)
+        return td_error_set(err, TD_EINVAL,
+                            "--band takes NAME:LO_HZ:HI_HZ or NAME:LOX:HIX in shaft orders "
+                            "(got \"%s\")", text);
+    if (olo != ohi)
+        return td_error_set(err, TD_EINVAL,
+                            "--band %s: give both limits in Hz or both in orders (got \"%s\")",
+                            "NAME:LO:HI", text);
+    memcpy(name, text, (size_t)(c1 - text));
+    name[c1 - text] = '\0';
+    return set_band(cfg, name, lo, hi, olo ? TD_BAND_ORDERS : TD_BAND_HZ, err);
 }
 
 void td_analysis_result_free(td_analysis_result *r)
@@ -292,100 +345,245 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-/* Median line level in [lo, hi] bins (inclusive); used as the noise floor
- * against which a line must stand out. */
-static double median_level(const double *rms, size_t lo, size_t hi)
+/* ---- noise floor ----------------------------------------------------------
+ *
+ * A noise-only bin of a Welch PSD with K independent segments is
+ * distributed as mean x chi-square(2K) / 2K.  The floor is estimated as the
+ * median of the PSD bins around a feature (robust to the lines among them)
+ * divided by the median of that law relative to its mean: ln 2 for K = 1,
+ * the Wilson-Hilferty approximation (1 - 2/(9 nu))^3 for nu = 2K > 2. */
+static double median_bias(size_t k_segments)
 {
-    size_t n = hi - lo + 1;
+    double nu = 2.0 * (double)(k_segments > 0 ? k_segments : 1);
+    if (nu <= 2.0)
+        return log(2.0);
+    double t = 1.0 - 2.0 / (9.0 * nu);
+    return t * t * t;
+}
+
+/* Upper tail of mean-normalised chi-square(2K)/2K at ratio t:
+ * Q(K, K t), the regularised upper incomplete gamma function, summed
+ * exactly for integer K (Poisson sum) up to K = 200, and by Wilson-Hilferty
+ * beyond. */
+static double tail_prob(size_t k, double t)
+{
+    double x = (double)k * t;
+    if (k <= 200) {
+        double sum = 0.0, logterm = -x;
+        for (size_t j = 0; j < k; j++) {
+            if (j > 0)
+                logterm += log(x) - log((double)j);
+            sum += exp(logterm);
+        }
+        return sum;
+    }
+    double nu = 2.0 * (double)k;
+    double z = (cbrt(t) - (1.0 - 2.0 / (9.0 * nu))) / sqrt(2.0 / (9.0 * nu));
+    return 0.5 * erfc(z / sqrt(2.0));
+}
+
+/* The ratio to the mean that noise exceeds in any of m bins with
+ * probability alpha (Bonferroni: alpha / m per bin), in dB. */
+static double false_alarm_db(size_t k, size_t m, double alpha)
+{
+    double p = alpha / (double)(m > 0 ? m : 1);
+    double lo = 1.0, hi = 1.0;
+    while (tail_prob(k, hi) > p && hi < 1e6)
+        hi *= 2.0;
+    for (int i = 0; i < 60; i++) {
+        double mid = 0.5 * (lo + hi);
+        if (tail_prob(k, mid) > p)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return 10.0 * log10(hi);
+}
+
+/* Median PSD over bins [wlo, whi] outside [xlo, xhi], bins 1 .. bins-2
+ * only (DC and Nyquist follow other statistics), bias-corrected; NAN with
+ * fewer than 8 bins. */
+static double floor_psd(const td_analysis_result *out, long wlo, long whi, long xlo, long xhi)
+{
+    if (wlo < 1)
+        wlo = 1;
+    if (whi > (long)out->bins - 2)
+        whi = (long)out->bins - 2;
+    if (whi < wlo)
+        return NAN;
+    double *tmp = malloc((size_t)(whi - wlo + 1) * sizeof *tmp);
+    if (tmp == NULL)
+        return NAN;
+    size_t n = 0;
+    for (long k = wlo; k <= whi; k++)
+        if (k < xlo || k > xhi)
+            tmp[n++] = out->psd[k];
+    double m = NAN;
+    if (n >= 8) {
+        qsort(tmp, n, sizeof *tmp, cmp_double);
+        m = (n % 2 == 1 ? tmp[n / 2] : 0.5 * (tmp[n / 2 - 1] + tmp[n / 2])) / out->floor_bias;
+    }
+    free(tmp);
+    return m;
+}
+
+/* Median line amplitude in bins [lo, hi] (upper median), the reference of
+ * the 1X search. */
+static double median_amplitude(const td_analysis_result *out, long lo, long hi)
+{
+    if (lo < 1)
+        lo = 1;
+    if (hi > (long)out->bins - 1)
+        hi = (long)out->bins - 1;
+    if (hi < lo)
+        return 0.0;
+    size_t n = (size_t)(hi - lo + 1);
     double *tmp = malloc(n * sizeof *tmp);
     if (tmp == NULL)
         return 0.0;
-    memcpy(tmp, rms + lo, n * sizeof *tmp);
+    memcpy(tmp, out->rms + lo, n * sizeof *tmp);
     qsort(tmp, n, sizeof *tmp, cmp_double);
     double m = tmp[n / 2];
     free(tmp);
     return m;
 }
 
+/* Noise power of one line (m/s^2)^2 for a floor PSD: the window's
+ * equivalent noise bandwidth times the density. */
+static double line_noise_power(const td_analysis_result *out, double psd)
+{
+    return psd * td_spectrum_window_enbw_bins(out->window) * out->resolution_hz;
+}
+
+/* A line near f_hz within +-search_hz. */
+typedef struct line_level {
+    double rms;        /* interpolated, scalloping-corrected amplitude   */
+    double floor_rms;  /* r.m.s. of noise alone in one line there        */
+    double snr_db;     /* largest bin power over the noise of one line    */
+    double margin_db;  /* presence threshold for the bins searched        */
+    double freq_hz;
+    bool present;
+} line_level;
+
+/* The largest bin in [klo, khi] against a floor PSD: its SNR, the
+ * threshold for that many bins, and the interpolated line. */
+static line_level judge_line(const td_analysis_result *out, long klo, long khi, double fpsd)
+{
+    line_level l = {NAN, NAN, NAN, NAN, NAN, false};
+    if (klo < 1)
+        klo = 1;
+    if (khi > (long)out->bins - 2)
+        khi = (long)out->bins - 2;
+    if (khi < klo)
+        return l;
+    long kbest = klo;
+    for (long k = klo; k <= khi; k++)
+        if (out->rms[k] > out->rms[kbest])
+            kbest = k;
+    td_spectrum_peak pk;
+    l.rms = out->rms[kbest];
+    l.freq_hz = (double)kbest * out->resolution_hz;
+    if (td_spectrum_peaks(out->rms + kbest - 1, 3, out->resolution_hz, out->window, &pk, 1) == 1) {
+        l.rms = pk.rms;
+        l.freq_hz = (double)(kbest - 1) * out->resolution_hz + pk.freq_hz;
+    }
+    l.margin_db = fmax(TD_ANALYSIS_LINE_MARGIN_DB,
+                       false_alarm_db(out->independent_segments, (size_t)(khi - klo + 1),
+                                      TD_ANALYSIS_FALSE_ALARM));
+    if (isfinite(fpsd) && fpsd > 0.0) {
+        double pn = line_noise_power(out, fpsd);
+        l.floor_rms = sqrt(pn);
+        l.snr_db = 10.0 * log10(l.rms * l.rms / pn);
+        l.present = l.snr_db >= l.margin_db;
+    } else {
+        l.present = true; /* no floor to judge against: taken as it is */
+    }
+    return l;
+}
+
 /* Stage features, part 1: the shaft frequency.  The largest line within
- * speed_search of the nominal speed is taken as 1X when it is prominent;
- * otherwise the nominal speed stands (and the result says so). */
+ * speed_search of the nominal speed is taken as 1X when it stands above its
+ * noise floor (the median of 0.5X-1.5X outside the search window);
+ * otherwise the nominal speed stands (and the result says so).  A 1X that
+ * disagrees with the nominal speed by more than
+ * TD_ANALYSIS_SPEED_WARN_FRACTION, or none near it while a prominent line
+ * lies between 0.4 and 2.5 times it, gives a warning naming both. */
 static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out)
 {
     out->shaft_hz_nominal = cfg->speed_hz;
     out->shaft_hz = cfg->speed_hz;
     out->shaft_measured = false;
+    out->shaft_conflict_hz = 0.0;
     if (cfg->speed_search <= 0.0)
         return;
     double df = out->resolution_hz;
     double lo = cfg->speed_hz * (1.0 - cfg->speed_search);
     double hi = cfg->speed_hz * (1.0 + cfg->speed_search);
-    size_t klo = (size_t)floor(lo / df), khi = (size_t)ceil(hi / df);
+    long klo = (long)floor(lo / df), khi = (long)ceil(hi / df);
     if (klo < 1)
         klo = 1;
-    if (khi + 1 >= out->bins || khi <= klo + 2)
+    if (khi + 1 >= (long)out->bins || khi <= klo + 2)
         return;
-    td_spectrum_peak peaks[SHAFT_SEARCH_PEAKS];
-    size_t n = td_spectrum_peaks(out->rms + 0, khi + 2, df, cfg->window, peaks,
-                                 SHAFT_SEARCH_PEAKS);
-    size_t flo = (size_t)floor(SHAFT_FLOOR_LO * cfg->speed_hz / df);
-    size_t fhi = (size_t)ceil(SHAFT_FLOOR_HI * cfg->speed_hz / df);
-    if (flo < 1)
-        flo = 1;
-    if (fhi > out->bins - 1)
-        fhi = out->bins - 1;
-    double floor_level = median_level(out->rms, flo, fhi);
-    for (size_t i = 0; i < n; i++) {
-        if (peaks[i].freq_hz >= lo && peaks[i].freq_hz <= hi) {
-            if (peaks[i].rms > SHAFT_LINE_PROMINENCE * floor_level) {
-                out->shaft_hz = peaks[i].freq_hz;
-                out->shaft_measured = true;
-            }
-            return;
-        }
+    long flo = (long)floor(SHAFT_FLOOR_LO * cfg->speed_hz / df);
+    long fhi = (long)ceil(SHAFT_FLOOR_HI * cfg->speed_hz / df);
+    double fpsd = floor_psd(out, flo, fhi, klo, khi);
+    line_level l = judge_line(out, klo, khi, fpsd);
+    /* The 1X line is accepted when its amplitude stands SHAFT_LINE_PROMINENCE
+     * (10 dB) above the median line amplitude between 0.5X and 1.5X: for a
+     * single average, noise exceeds the median power by 10 dB with
+     * probability 2^-10 = 1e-3 per bin searched (exponential law). */
+    double med = median_amplitude(out, flo, fhi);
+    if (isfinite(l.rms) && med > 0.0 && l.rms > SHAFT_LINE_PROMINENCE * med &&
+        l.freq_hz >= lo && l.freq_hz <= hi) {
+        out->shaft_hz = l.freq_hz;
+        out->shaft_measured = true;
+        double rel = fabs(l.freq_hz - cfg->speed_hz) / cfg->speed_hz;
+        if (rel > TD_ANALYSIS_SPEED_WARN_FRACTION)
+            add_warning(out,
+                        "speed: the measured 1X %.1f r/min (%.4g Hz) differs from the given "
+                        "%.1f r/min (%.4g Hz) by %.1f %%; orders use the measured 1X",
+                        60.0 * l.freq_hz, l.freq_hz, 60.0 * cfg->speed_hz, cfg->speed_hz,
+                        100.0 * rel);
+        return;
     }
+    /* Nothing near the given speed: is there a shaft line elsewhere? */
+    long wlo = (long)floor(0.4 * cfg->speed_hz / df), whi = (long)ceil(2.5 * cfg->speed_hz / df);
+    double wpsd = floor_psd(out, wlo, whi, -1, -1);
+    line_level w = judge_line(out, wlo, whi, wpsd);
+    if (!(w.present && isfinite(w.snr_db)))
+        return;
+    /* A line at about 2X or 3X of the given speed is consistent with it;
+     * any other is evidence of another speed, which the baseline check
+     * reads (it cannot confirm the speed of such a recording). */
+    double r = w.freq_hz / cfg->speed_hz;
+    double k = round(r);
+    if (!(k >= 1.0 && k <= 3.0 && fabs(r / k - 1.0) <= TD_ANALYSIS_SPEED_WARN_FRACTION))
+        out->shaft_conflict_hz = w.freq_hz;
+    add_warning(out,
+                    "speed: no 1X line within %.0f %% of the given %.1f r/min (%.4g Hz), but a "
+                    "line %.1f dB above the floor at %.4g Hz (%.1f r/min): check --speed-rpm; "
+                    "orders and order bands use the given speed",
+                    100.0 * cfg->speed_search, 60.0 * cfg->speed_hz, cfg->speed_hz, w.snr_db,
+                    w.freq_hz, 60.0 * w.freq_hz);
 }
 
-/* Level of the order line near f_hz: the largest line within the search
- * half-width, its amplitude interpolated and corrected for scalloping as
- * td_spectrum_peaks() does, when it stands SHAFT_LINE_PROMINENCE above the
- * local noise floor (the median line level within half a shaft order either
- * side); otherwise the floor itself.  A line that is not there is reported
- * at the noise level, which is stable from recording to recording (a median
- * of some twenty bins), never zero and never a noise maximum: comparing two
- * such levels gives ~0 dB, not the +-6 dB a single noisy bin can swing. */
-static double order_level(const td_analysis_result *out, double f_hz, double search_hz)
+/* The order line near f_hz: the largest line within the search half-width,
+ * judged against the floor of the spectrum within half a shaft order
+ * either side (the search window excluded). */
+static line_level order_level(const td_analysis_result *out, double f_hz, double search_hz)
 {
+    line_level l = {NAN, NAN, NAN, NAN, NAN, false};
     double df = out->resolution_hz;
     double nyq = (double)(out->bins - 1) * df;
     double lobe_hz = td_spectrum_window_mainlobe_halfwidth_bins(out->window) * df;
     if (f_hz + lobe_hz > nyq)
-        return NAN;
+        return l;
     long klo = (long)floor((f_hz - search_hz) / df), khi = (long)ceil((f_hz + search_hz) / df);
-    if (klo < 1)
-        klo = 1;
-    if (khi > (long)out->bins - 2)
-        khi = (long)out->bins - 2;
-    long kbest = klo;
-    double best = -1.0;
-    for (long k = klo; k <= khi; k++) {
-        if (out->rms[k] > best) {
-            best = out->rms[k];
-            kbest = k;
-        }
-    }
     long flo = (long)floor((f_hz - 0.5 * out->shaft_hz) / df);
     long fhi = (long)ceil((f_hz + 0.5 * out->shaft_hz) / df);
-    if (flo < 1)
-        flo = 1;
-    if (fhi > (long)out->bins - 1)
-        fhi = (long)out->bins - 1;
-    double floor_level = median_level(out->rms, (size_t)flo, (size_t)fhi);
-    td_spectrum_peak pk;
-    if (td_spectrum_peaks(out->rms + kbest - 1, 3, df, out->window, &pk, 1) == 1 &&
-        pk.rms > SHAFT_LINE_PROMINENCE * floor_level)
-        return pk.rms;
-    return floor_level;
+    long lobe = (long)ceil(td_spectrum_window_mainlobe_halfwidth_bins(out->window));
+    double fpsd = floor_psd(out, flo, fhi, klo - lobe, khi + lobe);
+    return judge_line(out, klo, khi, fpsd);
 }
 
 static double order_search_hz(const td_analysis_result *out, double order)
@@ -402,48 +600,128 @@ static double order_search_hz(const td_analysis_result *out, double order)
     return w;
 }
 
+/* A band's floor, SNR and largest line.  The flanks are one band width
+ * either side (clipped to the spectrum), the band's own bins excluded. */
+static void band_floor(const td_analysis_result *out, td_analysis_band_level *lv)
+{
+    double df = out->resolution_hz;
+    double width = lv->hi_hz - lv->lo_hz;
+    long blo = (long)ceil(lv->lo_hz / df), bhi = (long)floor(lv->hi_hz / df);
+    long wlo = (long)floor((lv->lo_hz - width) / df), whi = (long)ceil((lv->hi_hz + width) / df);
+    double fpsd = floor_psd(out, wlo, whi, blo, bhi);
+    lv->floor_rms_m_s2 = NAN;
+    lv->snr_db = NAN;
+    lv->present = true;
+    /* The band power is a sum of about width/df bins of K segments each: its
+     * own chi-square threshold is far below the margin for any real band,
+     * but is kept for narrow bands and short recordings. */
+    size_t nbins = (size_t)fmax(1.0, floor(width / df));
+    lv->margin_db = fmax(TD_ANALYSIS_BAND_MARGIN_DB,
+                         false_alarm_db(out->independent_segments * nbins, 1,
+                                        TD_ANALYSIS_FALSE_ALARM));
+    if (isfinite(fpsd) && fpsd > 0.0 && isfinite(lv->rms_m_s2)) {
+        double pf = fpsd * width;
+        lv->floor_rms_m_s2 = sqrt(pf);
+        lv->snr_db = 10.0 * log10(lv->rms_m_s2 * lv->rms_m_s2 / pf);
+        lv->present = lv->snr_db >= lv->margin_db;
+    }
+    line_level l = judge_line(out, blo, bhi, fpsd);
+    lv->line_freq_hz = l.freq_hz;
+    lv->line_rms_m_s2 = l.rms;
+    lv->line_snr_db = l.snr_db;
+    lv->line_margin_db = l.margin_db;
+}
+
+/* A band's limits in Hz for the shaft frequency in use. */
+static void resolve_band(const td_analysis_config *cfg, const td_analysis_band *b,
+                         double shaft_hz, td_analysis_band_level *lv)
+{
+    lv->unit = b->unit;
+    lv->lo_order = lv->hi_order = NAN;
+    switch (b->unit) {
+    case TD_BAND_HZ:
+        lv->lo_hz = b->lo_hz;
+        lv->hi_hz = b->hi_hz;
+        return;
+    case TD_BAND_ORDERS:
+        lv->lo_order = b->lo_hz;
+        lv->hi_order = b->hi_hz;
+        break;
+    case TD_BAND_MESH_AUTO:
+        lv->lo_order = (double)cfg->packets * (1.0 - TD_ANALYSIS_MESH_HALF_WIDTH);
+        lv->hi_order = (double)cfg->packets * (1.0 + TD_ANALYSIS_MESH_HALF_WIDTH);
+        break;
+    }
+    lv->lo_hz = lv->lo_order * shaft_hz;
+    lv->hi_hz = lv->hi_order * shaft_hz;
+}
+
 /* Stage features, part 2: bands, peaks, orders and the velocity level. */
 static void compute_features(const td_analysis_config *cfg, td_analysis_result *out)
 {
     double df = out->resolution_hz;
     double nyq = (double)(out->bins - 1) * df;
-    out->nbands = cfg->nbands;
+    out->independent_segments = out->segment_samples > 0 ? out->samples / out->segment_samples : 1;
+    if (out->independent_segments < 1)
+        out->independent_segments = 1;
+    out->floor_bias = median_bias(out->independent_segments);
     td_rules_spectrum *fs = &out->features;
     memset(fs, 0, sizeof *fs);
+    fs->sample_rate_hz = out->sample_rate_hz;
+    snprintf(fs->units, sizeof fs->units, "%s", cfg->units[0] ? cfg->units : "m/s2");
+
+    /* The shaft frequency first: bands in orders follow it. */
+    measure_shaft(cfg, out);
+    fs->shaft_measured = out->shaft_measured;
+    fs->shaft_conflict_hz = out->shaft_conflict_hz;
+
+    out->nbands = cfg->nbands;
     fs->nbands = cfg->nbands;
     for (size_t i = 0; i < cfg->nbands; i++) {
         const td_analysis_band *b = &cfg->bands[i];
         td_analysis_band_level *lv = &out->bands[i];
         snprintf(lv->name, sizeof lv->name, "%s", b->name);
-        lv->lo_hz = b->lo_hz;
-        lv->hi_hz = b->hi_hz;
-        lv->rms_m_s2 = td_spectrum_band_rms(out->psd, out->bins, df, b->lo_hz, b->hi_hz);
+        resolve_band(cfg, b, out->shaft_hz, lv);
+        lv->rms_m_s2 = td_spectrum_band_rms(out->psd, out->bins, df, lv->lo_hz, lv->hi_hz);
         if (!isfinite(lv->rms_m_s2)) {
             lv->rms_m_s2 = NAN;
+            lv->floor_rms_m_s2 = lv->snr_db = lv->margin_db = NAN;
+            lv->line_freq_hz = lv->line_rms_m_s2 = lv->line_snr_db = lv->line_margin_db = NAN;
+            lv->present = false;
             add_warning(out,
                         "band %s (%g-%g Hz) reaches above the Nyquist frequency %g Hz: "
                         "not available",
-                        b->name, b->lo_hz, b->hi_hz, nyq);
+                        b->name, lv->lo_hz, lv->hi_hz, nyq);
+        } else {
+            band_floor(out, lv);
         }
         td_rules_band *rb = &fs->bands[i];
         snprintf(rb->name, sizeof rb->name, "%s", b->name);
-        rb->lo_hz = b->lo_hz;
-        rb->hi_hz = b->hi_hz;
+        rb->lo_hz = lv->lo_hz;
+        rb->hi_hz = lv->hi_hz;
         rb->available = isfinite(lv->rms_m_s2);
         rb->rms_m_s2 = rb->available ? lv->rms_m_s2 : 0.0;
+        rb->floor_rms_m_s2 = isfinite(lv->floor_rms_m_s2) ? lv->floor_rms_m_s2 : 0.0;
+        rb->snr_db = lv->snr_db;
+        rb->margin_db = lv->margin_db;
+        rb->at_floor = rb->available && !lv->present;
+        rb->line_freq_hz = lv->line_freq_hz;
+        rb->line_rms_m_s2 = lv->line_rms_m_s2;
+        rb->line_snr_db = lv->line_snr_db;
+        rb->line_margin_db = lv->line_margin_db;
     }
 
-    measure_shaft(cfg, out);
-
-    /* Peaks: only lines that stand out of the spectrum's noise floor (its
-     * median line level) by the same margin as the 1X line; in a clean
-     * spectrum the remaining local maxima are round-off, not lines. */
+    /* Peaks: only lines that stand above the spectrum's noise floor (its
+     * bias-corrected median) by the line margin; in a clean spectrum the
+     * remaining local maxima are round-off, not lines. */
     td_spectrum_peak peaks[TD_ANALYSIS_MAX_PEAKS];
     size_t found = td_spectrum_peaks(out->rms, out->bins, df, cfg->window, peaks, cfg->max_peaks);
-    double noise_floor = median_level(out->rms, 1, out->bins - 1);
+    double noise_psd = floor_psd(out, 1, (long)out->bins - 2, -1, -1);
+    double noise_line = isfinite(noise_psd) ? line_noise_power(out, noise_psd) : 0.0;
+    double peak_margin = pow(10.0, TD_ANALYSIS_LINE_MARGIN_DB / 10.0);
     out->npeaks = 0;
     for (size_t i = 0; i < found; i++)
-        if (peaks[i].rms > SHAFT_LINE_PROMINENCE * noise_floor)
+        if (out->rms[peaks[i].bin] * out->rms[peaks[i].bin] > peak_margin * noise_line)
             peaks[out->npeaks++] = peaks[i];
     double tol = td_spectrum_order_tolerance(df, out->shaft_hz);
     for (size_t i = 0; i < out->npeaks; i++) {
@@ -456,30 +734,44 @@ static void compute_features(const td_analysis_config *cfg, td_analysis_result *
     td_rules_orders *o = &fs->orders;
     o->shaft_hz = out->shaft_hz;
     o->nharmonics = 0;
+    o->line_margin_db = TD_ANALYSIS_LINE_MARGIN_DB;
     for (size_t k = 1; k <= TD_RULES_MAX_HARMONICS; k++) {
-        double v = order_level(out, (double)k * out->shaft_hz, order_search_hz(out, (double)k));
-        if (!isfinite(v))
+        line_level l = order_level(out, (double)k * out->shaft_hz,
+                                   order_search_hz(out, (double)k));
+        if (!isfinite(l.rms))
             break;
-        o->harmonic_rms_m_s2[k - 1] = v;
+        o->harmonic_rms_m_s2[k - 1] = l.rms;
+        o->harmonic_floor_m_s2[k - 1] = isfinite(l.floor_rms) ? l.floor_rms : 0.0;
+        /* A measured 1X has passed the shaft search's own test (10 dB above
+         * the median of 0.5X-1.5X): it is a line. */
+        o->harmonic_at_floor[k - 1] = !(l.present || (k == 1 && out->shaft_measured));
+        o->line_margin_db = fmax(o->line_margin_db, l.margin_db);
         o->nharmonics = k;
     }
     o->nhalf = 0;
     for (size_t k = 0; k < TD_RULES_MAX_HALF; k++) {
         double ord = (double)k + 0.5;
-        double v = order_level(out, ord * out->shaft_hz, order_search_hz(out, ord));
-        if (!isfinite(v))
+        line_level l = order_level(out, ord * out->shaft_hz, order_search_hz(out, ord));
+        if (!isfinite(l.rms))
             break;
-        o->half_rms_m_s2[k] = v;
+        o->half_rms_m_s2[k] = l.rms;
+        o->half_floor_m_s2[k] = isfinite(l.floor_rms) ? l.floor_rms : 0.0;
+        o->half_at_floor[k] = !l.present;
+        o->line_margin_db = fmax(o->line_margin_db, l.margin_db);
         o->nhalf = k + 1;
     }
     o->mesh_teeth = cfg->packets;
     o->mesh_available = true;
     for (int d = -1; d <= 1; d++) {
         double ord = (double)cfg->packets + d;
-        double v = order_level(out, ord * out->shaft_hz, order_search_hz(out, ord));
-        if (!isfinite(v))
+        line_level l = order_level(out, ord * out->shaft_hz, order_search_hz(out, ord));
+        if (!isfinite(l.rms))
             o->mesh_available = false;
-        o->mesh_rms_m_s2[d + 1] = isfinite(v) ? v : 0.0;
+        o->mesh_rms_m_s2[d + 1] = isfinite(l.rms) ? l.rms : 0.0;
+        o->mesh_floor_m_s2[d + 1] = isfinite(l.floor_rms) ? l.floor_rms : 0.0;
+        o->mesh_at_floor[d + 1] = !l.present;
+        if (isfinite(l.margin_db))
+            o->line_margin_db = fmax(o->line_margin_db, l.margin_db);
     }
     out->velocity_rms_m_s = td_spectrum_velocity_rms_m_s(
         out->psd, out->bins, df, TD_ANALYSIS_VELOCITY_LO_HZ, TD_ANALYSIS_VELOCITY_HI_HZ);

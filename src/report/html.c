@@ -121,6 +121,7 @@ static const char page_css[] =
     ".v{font-weight:bold;padding:.1em .6em;border-radius:.3em;color:#fff}"
     ".v-ok{background:#2e7d32}.v-watch{background:#e69500}.v-alert{background:#c62828}"
     ".v-not_evaluated{background:#888}"
+    ".v-unknown{background:#6a4c93}"
     ".plot{margin:.5em 0 1em}.note{color:#555;font-size:.9em}"
     ".zones{display:flex;height:1.6em;width:100%;max-width:700px;position:relative;"
     "margin:.4em 0 1.6em}.zones div{color:#fff;text-align:center;font-weight:bold}"
@@ -243,6 +244,17 @@ static void section_verdicts(FILE *f, const td_report *rep)
           "<th>verdict</th><th>evidence</th><th>explanation</th></tr>\n",
           f);
     if (rep->rules != NULL) {
+        /* The overall verdict: "unknown" when no rule could be evaluated,
+         * shown apart from ok. */
+        const char *ov = td_rules_level_name(td_rules_overall(rep->rules));
+        fprintf(f, "<tr data-fault=\"overall\" data-level=\"%s\"><td>overall</td><td>", ov);
+        put_badge(f, ov);
+        fputs("</td><td></td><td>", f);
+        put_html(f, strcmp(ov, "unknown") == 0
+                        ? "No rule could be evaluated (see the reasons below): the condition is "
+                          "unknown, not ok."
+                        : "The worst level of the rules that could be evaluated.");
+        fputs("</td></tr>\n", f);
         for (int i = 0; i < TD_RULES_FAULT_COUNT; i++) {
             const td_rules_flag *fl = &rep->rules->flags[i];
             fprintf(f, "<tr data-fault=\"%s\" data-level=\"%s\"><td>",
@@ -276,8 +288,8 @@ static void section_verdicts(FILE *f, const td_report *rep)
     fputs("</table>\n", f);
     if (rep->rules != NULL && !rep->rules->have_baseline)
         fputs("<p class=note>No baseline was given: the order rules need one and are not "
-              "evaluated; fretting is judged from the damage band relative to the mesh "
-              "band.</p>\n",
+              "evaluated; fretting is judged from structured content in the damage band "
+              "above its noise floor, with the mesh family present.</p>\n",
               f);
 }
 
@@ -339,7 +351,8 @@ static void section_bands(FILE *f, const td_report *rep)
     const td_analysis_result *b = rep->baseline;
     const td_rules_result *ru = rep->rules;
     fputs("<h2 id=bands>Bands</h2>\n<table id=band-table><tr><th>band</th><th>from (Hz)</th>"
-          "<th>to (Hz)</th><th>r.m.s. (m/s&sup2;)</th><th>level (dB re 1 m/s&sup2;)</th>",
+          "<th>to (Hz)</th><th>r.m.s. (m/s&sup2;)</th><th>level (dB re 1 m/s&sup2;)</th>"
+          "<th>noise floor (m/s&sup2;)</th><th>SNR (dB)</th>",
           f);
     if (b != NULL)
         fputs("<th>baseline r.m.s. (m/s&sup2;)</th><th>change (dB)</th>", f);
@@ -352,6 +365,8 @@ static void section_bands(FILE *f, const td_report *rep)
         PUT_CELL(f, "%.6g", r->bands[i].hi_hz);
         PUT_CELL(f, "%.4g", r->bands[i].rms_m_s2);
         PUT_CELL(f, "%.2f", db20(r->bands[i].rms_m_s2));
+        PUT_CELL(f, "%.4g", r->bands[i].floor_rms_m_s2);
+        PUT_CELL(f, "%.1f", r->bands[i].snr_db);
         if (b != NULL) {
             double brms = NAN, ch = NAN;
             for (size_t j = 0; j < b->nbands; j++)
@@ -360,7 +375,15 @@ static void section_bands(FILE *f, const td_report *rep)
             if (ru != NULL && ru->have_baseline && i < ru->nbands && ru->bands[i].available)
                 ch = ru->bands[i].change_db;
             PUT_CELL(f, "%.4g", brms);
-            PUT_CELL(f, "%+.2f", ch);
+            if (ru != NULL && i < ru->nbands && ru->bands[i].state == TD_RULES_NEW)
+                /* Against a baseline at its floor there is no dB change. */
+                fprintf(f, "<td class=num>new, %.2f dB above floor</td>",
+                        ru->bands[i].new_content_db);
+            else if (ru != NULL && i < ru->nbands && ru->bands[i].state != TD_RULES_COMPARED &&
+                     ru->bands[i].state != TD_RULES_UNAVAILABLE)
+                fprintf(f, "<td class=num>%s</td>", td_rules_state_name(ru->bands[i].state));
+            else
+                PUT_CELL(f, "%+.2f", ch);
         }
         fputs("</tr>\n", f);
     }

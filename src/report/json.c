@@ -37,6 +37,21 @@ static json_t *string_lossy(const char *s)
     return json_string(buf);
 }
 
+/* One order line with its noise floor: snr_db = 20 log10(rms / floor). */
+static json_t *order_json(const char *name, double freq_hz, double rms, double floor_rms,
+                          bool at_floor, double margin_db)
+{
+    json_t *j = json_pack("{s:s, s:f, s:o}", "order", name, "freq_hz", freq_hz, "rms_m_s2",
+                          real_or_null(rms));
+    bool known = isfinite(rms) && floor_rms > 0.0;
+    json_object_set_new(j, "floor_rms_m_s2", known ? json_real(floor_rms) : json_null());
+    json_object_set_new(j, "snr_db", known ? real_or_null(20.0 * log10(rms / floor_rms))
+                                           : json_null());
+    json_object_set_new(j, "margin_db", real_or_null(margin_db));
+    json_object_set_new(j, "present", isfinite(rms) ? json_boolean(!at_floor) : json_null());
+    return j;
+}
+
 static json_t *analysis_json(const td_analysis_result *r)
 {
     json_t *rec = json_object();
@@ -59,9 +74,25 @@ static json_t *analysis_json(const td_analysis_result *r)
     json_t *bands = json_array();
     for (size_t i = 0; i < r->nbands; i++) {
         const td_analysis_band_level *b = &r->bands[i];
-        json_array_append_new(bands, json_pack("{s:s, s:f, s:f, s:o}", "name", b->name, "lo_hz",
-                                               b->lo_hz, "hi_hz", b->hi_hz, "rms_m_s2",
-                                               real_or_null(b->rms_m_s2)));
+        bool avail = isfinite(b->rms_m_s2);
+        json_t *bo = json_pack("{s:s, s:f, s:f, s:o}", "name", b->name, "lo_hz", b->lo_hz,
+                               "hi_hz", b->hi_hz, "rms_m_s2", real_or_null(b->rms_m_s2));
+        json_object_set_new(bo, "unit",
+                            json_string(b->unit == TD_BAND_HZ ? "hz"
+                                        : b->unit == TD_BAND_ORDERS ? "orders" : "mesh_auto"));
+        if (b->unit != TD_BAND_HZ) {
+            json_object_set_new(bo, "lo_order", real_or_null(b->lo_order));
+            json_object_set_new(bo, "hi_order", real_or_null(b->hi_order));
+        }
+        json_object_set_new(bo, "floor_rms_m_s2", real_or_null(b->floor_rms_m_s2));
+        json_object_set_new(bo, "snr_db", real_or_null(b->snr_db));
+        json_object_set_new(bo, "margin_db", real_or_null(b->margin_db));
+        json_object_set_new(bo, "present", avail ? json_boolean(b->present) : json_null());
+        json_object_set_new(bo, "line_freq_hz", real_or_null(b->line_freq_hz));
+        json_object_set_new(bo, "line_rms_m_s2", real_or_null(b->line_rms_m_s2));
+        json_object_set_new(bo, "line_snr_db", real_or_null(b->line_snr_db));
+        json_object_set_new(bo, "line_margin_db", real_or_null(b->line_margin_db));
+        json_array_append_new(bands, bo);
     }
 
     json_t *peaks = json_array();
@@ -77,18 +108,26 @@ static json_t *analysis_json(const td_analysis_result *r)
     for (size_t k = 0; k < o->nharmonics; k++) {
         char name[16];
         snprintf(name, sizeof name, "%zuX", k + 1);
-        json_array_append_new(orders, json_pack("{s:s, s:f, s:f}", "order", name, "freq_hz",
-                                                (double)(k + 1) * o->shaft_hz, "rms_m_s2",
-                                                o->harmonic_rms_m_s2[k]));
+        json_array_append_new(orders, order_json(name, (double)(k + 1) * o->shaft_hz,
+                                                 o->harmonic_rms_m_s2[k],
+                                                 o->harmonic_floor_m_s2[k],
+                                                 o->harmonic_at_floor[k], o->line_margin_db));
+    }
+    for (size_t k = 0; k < o->nhalf; k++) {
+        char name[16];
+        snprintf(name, sizeof name, "%zu.5X", k);
+        json_array_append_new(orders, order_json(name, ((double)k + 0.5) * o->shaft_hz,
+                                                 o->half_rms_m_s2[k], o->half_floor_m_s2[k],
+                                                 o->half_at_floor[k], o->line_margin_db));
     }
     for (int d = -1; d <= 1; d++) {
         char name[16];
         long ord = (long)o->mesh_teeth + d;
         snprintf(name, sizeof name, "%ldX", ord);
-        json_array_append_new(
-            orders, json_pack("{s:s, s:f, s:o}", "order", name, "freq_hz",
-                              (double)ord * o->shaft_hz, "rms_m_s2",
-                              o->mesh_available ? json_real(o->mesh_rms_m_s2[d + 1]) : json_null()));
+        json_array_append_new(orders, order_json(name, (double)ord * o->shaft_hz,
+                                                 o->mesh_available ? o->mesh_rms_m_s2[d + 1] : NAN,
+                                                 o->mesh_floor_m_s2[d + 1],
+                                                 o->mesh_at_floor[d + 1], o->line_margin_db));
     }
 
     json_t *shaft = json_pack("{s:f, s:f, s:b, s:f}", "nominal_hz", r->shaft_hz_nominal, "hz",
@@ -109,23 +148,25 @@ static json_t *analysis_json(const td_analysis_result *r)
     return doc;
 }
 
+/* A change against the baseline: change_db only when compared, the new
+ * content's level above the floor when new, and the state always. */
+static json_t *change_json(const char *key, const td_rules_change *c)
+{
+    return json_pack("{s:s, s:o, s:s, s:o}", key, c->name, "change_db",
+                     c->available ? real_or_null(c->change_db) : json_null(), "state",
+                     td_rules_state_name(c->state), "new_content_db",
+                     c->state == TD_RULES_NEW ? real_or_null(c->new_content_db) : json_null());
+}
+
 static json_t *rules_json(const td_rules_result *res)
 {
     json_t *changes = json_object();
     json_t *bands = json_array();
     for (size_t i = 0; i < res->nbands; i++)
-        json_array_append_new(bands, json_pack("{s:s, s:o}", "name", res->bands[i].name,
-                                               "change_db",
-                                               res->bands[i].available
-                                                   ? real_or_null(res->bands[i].change_db)
-                                                   : json_null()));
+        json_array_append_new(bands, change_json("name", &res->bands[i]));
     json_t *orders = json_array();
     for (size_t i = 0; i < res->norders; i++)
-        json_array_append_new(orders, json_pack("{s:s, s:o}", "order", res->orders[i].name,
-                                                "change_db",
-                                                res->orders[i].available
-                                                    ? real_or_null(res->orders[i].change_db)
-                                                    : json_null()));
+        json_array_append_new(orders, change_json("order", &res->orders[i]));
     json_object_set_new(changes, "bands", bands);
     json_object_set_new(changes, "orders", orders);
 
@@ -146,8 +187,11 @@ static json_t *rules_json(const td_rules_result *res)
                              "evaluated", fl->evaluated, "evidence", ev, "explanation",
                              fl->explanation));
     }
-    return json_pack("{s:b, s:o, s:o}", "baseline", res->have_baseline, "changes", changes,
-                     "flags", flags);
+    /* The overall verdict, and when it is unknown, why: the reasons of the
+     * rules that could not be evaluated are in their explanations. */
+    td_rules_level overall = td_rules_overall(res);
+    return json_pack("{s:b, s:s, s:o, s:o}", "baseline", res->have_baseline, "verdict",
+                     td_rules_level_name(overall), "changes", changes, "flags", flags);
 }
 
 /* Dump a document to path (NULL or "-": standard output), atomically. */

@@ -64,6 +64,14 @@ static void verdicts(FILE *f, const td_report *rep)
         return;
     fputs("\nVERDICTS\n", f);
     if (rep->rules != NULL) {
+        /* The overall verdict first; "unknown" (no rule could be evaluated)
+         * is never shown as ok, and the reasons are the explanations below. */
+        td_rules_level overall = td_rules_overall(rep->rules);
+        fprintf(f, "  %-13s %-14s %s\n", "overall", td_rules_level_name(overall),
+                overall == TD_RULES_UNKNOWN
+                    ? "No rule could be evaluated (reasons below): the condition is unknown, "
+                      "not ok."
+                    : "The worst level of the rules that could be evaluated.");
         for (int i = 0; i < TD_RULES_FAULT_COUNT; i++) {
             const td_rules_flag *fl = &rep->rules->flags[i];
             fprintf(f, "  %-13s %-14s %s\n", td_rules_fault_name(fl->fault),
@@ -98,7 +106,8 @@ static void bands(FILE *f, const td_report *rep)
     const td_analysis_result *r = rep->current;
     const td_rules_result *ru = rep->rules;
     bool base = rep->baseline != NULL;
-    fprintf(f, "\nBANDS\n  %-10s %9s %9s %12s %9s", "band", "from Hz", "to Hz", "rms m/s2", "dB");
+    fprintf(f, "\nBANDS\n  %-10s %9s %9s %12s %9s %12s %7s", "band", "from Hz", "to Hz",
+            "rms m/s2", "dB", "floor m/s2", "SNR dB");
     if (base)
         fprintf(f, " %12s %9s", "base m/s2", "change dB");
     fputc('\n', f);
@@ -107,6 +116,10 @@ static void bands(FILE *f, const td_report *rep)
         PUT_NUM(f, "%*.4g", 12, r->bands[i].rms_m_s2);
         fputc(' ', f);
         PUT_NUM(f, "%*.2f", 9, db20(r->bands[i].rms_m_s2));
+        fputc(' ', f);
+        PUT_NUM(f, "%*.4g", 12, r->bands[i].floor_rms_m_s2);
+        fputc(' ', f);
+        PUT_NUM(f, "%*.1f", 7, r->bands[i].snr_db);
         if (base) {
             double brms = NAN, ch = NAN;
             for (size_t j = 0; j < rep->baseline->nbands; j++)
@@ -117,7 +130,16 @@ static void bands(FILE *f, const td_report *rep)
             fputc(' ', f);
             PUT_NUM(f, "%*.4g", 12, brms);
             fputc(' ', f);
-            PUT_NUM(f, "%+*.2f", 9, ch);
+            if (ru != NULL && i < ru->nbands && ru->bands[i].state != TD_RULES_COMPARED &&
+                ru->bands[i].state != TD_RULES_UNAVAILABLE) {
+                /* Against a baseline at its floor there is no dB change. */
+                if (ru->bands[i].state == TD_RULES_NEW)
+                    fprintf(f, "new, %.1f dB above floor", ru->bands[i].new_content_db);
+                else
+                    fprintf(f, "%9s", td_rules_state_name(ru->bands[i].state));
+            } else {
+                PUT_NUM(f, "%+*.2f", 9, ch);
+            }
         }
         fputc('\n', f);
     }
