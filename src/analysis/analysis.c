@@ -546,11 +546,35 @@ static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out
                         100.0 * rel);
         return;
     }
-    /* Nothing near the given speed: is there a shaft line elsewhere? */
+    /* Nothing near the given speed: is there a shaft line elsewhere?  Each
+     * local maximum between 0.4 and 2.5 times the given speed is judged
+     * against the floor around it (+-0.25 of its frequency: symmetric, so
+     * that a sloping spectrum such as brown noise reads its own level), at
+     * the false-alarm threshold for the whole window. */
     long wlo = (long)floor(0.4 * cfg->speed_hz / df), whi = (long)ceil(2.5 * cfg->speed_hz / df);
-    double wpsd = floor_psd(out, wlo, whi, -1, -1);
-    line_level w = judge_line(out, wlo, whi, wpsd);
-    if (!(w.present && isfinite(w.snr_db)))
+    if (wlo < 2)
+        wlo = 2;
+    if (whi > (long)out->bins - 3)
+        whi = (long)out->bins - 3;
+    line_level w = {NAN, NAN, NAN, NAN, NAN, false};
+    long lobe = (long)ceil(td_spectrum_window_mainlobe_halfwidth_bins(out->window));
+    for (long k = wlo; k <= whi; k++) {
+        if (!(out->rms[k] > out->rms[k - 1] && out->rms[k] >= out->rms[k + 1]))
+            continue;
+        long half = (long)ceil(0.25 * (double)k);
+        if (half < 8)
+            half = 8;
+        double fp = floor_psd(out, k - half, k + half, k - lobe, k + lobe);
+        line_level c = judge_line(out, k, k, fp);
+        if (!isfinite(c.snr_db))
+            continue;
+        c.margin_db = fmax(TD_ANALYSIS_LINE_MARGIN_DB,
+                           false_alarm_db(out->independent_segments, (size_t)(whi - wlo + 1),
+                                          TD_ANALYSIS_FALSE_ALARM));
+        if (c.snr_db >= c.margin_db && !(c.snr_db <= w.snr_db))
+            w = c;
+    }
+    if (!isfinite(w.snr_db))
         return;
     /* A line at about 2X or 3X of the given speed is consistent with it;
      * any other is evidence of another speed, which the baseline check
