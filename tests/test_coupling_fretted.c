@@ -22,7 +22,8 @@
  * 5 Hz resolution (2 Welch segments).  The full default runs
  * (docs/paper-results.md) give the same levels within a few per cent. */
 #define RUN_ARGS "--duration-s 0.2 --warmup-s 0.1"
-#define RESOLUTION_ARG "--resolution 5"
+/* The paper's mesh band in Hz: these figures are read against Fig. 4. */
+#define RESOLUTION_ARG "--resolution 5 --band mesh:3180:4100"
 
 /* Simulate ini (with extra options) into dir and return the r.m.s. of the
  * bearing-2 vertical acceleration in diagnose's mesh (3180-4100 Hz) and
@@ -126,15 +127,17 @@ static void fretted_raises_mesh_band_and_adds_damage_band(void **state)
 /* 2X at bearing 2 and misalignment (docs/paper-results.md, "Misalignment"):
  * with 80 identical packets every packet force that depends on its own
  * notch angle sums to a constant plus multiples of 80X, so a steady offset
- * cannot make 2X: the misaligned fixture's 2X stays below 5 % of what the
- * scattered packets below give (measured 0.9 %; in these short runs the
+ * cannot make 2X: the misaligned fixture's 2X stays within 20 % of the
+ * aligned one's and below 25 % of what the scattered packets below give
+ * (measured x 0.97 and 14 %; in these short runs the
  * ideal coupling's 2X, ~1e-4 m/s^2, is mostly the start's leakage into the
  * 5 Hz bins, against 4e-6 over the full run).  With the packets' gaps scattered by manufacturing
  * (pitch_scatter_m = 0.5 um, a fifth of the 0.4 um load penetration times
  * the ~6 um tolerance of ground plates over their 80-packet spread: an
  * ASSUMPTION) the symmetry is broken and the misalignment raises 2X; the
  * measured ratio is 1.74 over 0.6 s, the bound 1.4. */
-#define NO_SCATTER_2X_SHARE 0.05
+#define NO_SCATTER_2X_SHARE 0.25
+#define NO_SCATTER_2X_RISE_MAX 1.2
 #define SCATTER_2X_RISE_MIN 1.4
 
 static void misalignment_raises_2x_only_with_packet_scatter(void **state)
@@ -154,6 +157,13 @@ static void misalignment_raises_2x_only_with_packet_scatter(void **state)
     printf("  2X at B2: identical packets healthy %.3e, misaligned %.3e (x %.2f); "
            "0.5 um scatter healthy %.3e, misaligned %.3e (x %.2f) m/s^2\n",
            x2[0], x2[1], x2[1] / x2[0], x2[2], x2[3], x2[3] / x2[2]);
+    /* Since issue 12 a line is read against a floor taken beyond its
+     * window's main lobe, so the start's leakage at 2X of these short runs
+     * is a line in both runs (1.8e-3 m/s^2) rather than being read at a
+     * floor inflated by its own skirt: the physics asserted is that the
+     * offset does not raise it (x 0.97 measured), and that it stays well
+     * below what the scattered packets give. */
+    assert_true(x2[1] <= NO_SCATTER_2X_RISE_MAX * x2[0]);
     assert_true(x2[1] <= NO_SCATTER_2X_SHARE * x2[2]);
     assert_true(x2[3] >= SCATTER_2X_RISE_MIN * x2[2]);
     snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);

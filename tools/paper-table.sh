@@ -3,7 +3,9 @@
 # fixtures on the paper's linear bearings (eq. 3) and on the nonlinear oil
 # films (model = film), each simulated with its defaults (1.2 s, of which
 # 1.0 s is written) and bearing 2's vertical acceleration diagnosed with
-# diagnose's defaults.  Prints one markdown table per bearing model.
+# diagnose's defaults but the paper's mesh band in Hz (3180-4100 Hz, the
+# default follows the speed since issue 12).  Prints one markdown table per
+# bearing model.
 # About 2.5 minutes on 2 cores.
 #
 #   tools/paper-table.sh [OUTDIR]      (default out/paper; BIN=bin)
@@ -28,7 +30,7 @@ run() { # model case
     [ -n "$scatter" ] && set -- "$@" --set "$scatter"
     "$bin/simulate" -o "$d" "$@" "fixtures/k60-twc-$fixture.ini" > "$d.log" 2>&1 ||
         { cat "$d.log" >&2; exit 1; }
-    "$bin/diagnose" "$d/B2-vertical.wav" > "$d/b2v.json"
+    "$bin/diagnose" --band mesh:3180:4100 "$d/B2-vertical.wav" > "$d/b2v.json"
 }
 for model in linear film; do
     for c in healthy-40mw healthy-53mw fretted-40mw misaligned-40mw \

@@ -28,6 +28,10 @@
 #define SHAFT_FLOOR_LO 0.5
 #define SHAFT_FLOOR_HI 1.5
 
+/* Fewest bins on either side of a line's excluded window that its noise
+ * floor is taken from (a median of 16 bins or more). */
+#define FLOOR_MIN_BINS 8
+
 /* Peaks looked at when searching for the 1X line. */
 #define SHAFT_SEARCH_PEAKS 64
 
@@ -457,7 +461,9 @@ static double line_noise_power(const td_analysis_result *out, double psd)
 
 /* A line near f_hz within +-search_hz. */
 typedef struct line_level {
-    double rms;        /* interpolated, scalloping-corrected amplitude   */
+    double rms;        /* interpolated, scalloping-corrected amplitude, or
+                          the floor when the line is not present          */
+    double peak_rms;   /* the largest line's amplitude, always            */
     double floor_rms;  /* r.m.s. of noise alone in one line there        */
     double snr_db;     /* largest bin power over the noise of one line    */
     double margin_db;  /* presence threshold for the bins searched        */
@@ -469,7 +475,7 @@ typedef struct line_level {
  * threshold for that many bins, and the interpolated line. */
 static line_level judge_line(const td_analysis_result *out, long klo, long khi, double fpsd)
 {
-    line_level l = {NAN, NAN, NAN, NAN, NAN, false};
+    line_level l = {NAN, NAN, NAN, NAN, NAN, NAN, false};
     if (klo < 1)
         klo = 1;
     if (khi > (long)out->bins - 2)
@@ -487,6 +493,7 @@ static line_level judge_line(const td_analysis_result *out, long klo, long khi, 
         l.rms = pk.rms;
         l.freq_hz = (double)(kbest - 1) * out->resolution_hz + pk.freq_hz;
     }
+    l.peak_rms = l.rms;
     l.margin_db = fmax(TD_ANALYSIS_LINE_MARGIN_DB,
                        false_alarm_db(out->independent_segments, (size_t)(khi - klo + 1),
                                       TD_ANALYSIS_FALSE_ALARM));
@@ -495,6 +502,11 @@ static line_level judge_line(const td_analysis_result *out, long klo, long khi, 
         l.floor_rms = sqrt(pn);
         l.snr_db = 10.0 * log10(l.rms * l.rms / pn);
         l.present = l.snr_db >= l.margin_db;
+        /* A line that is not there is reported at the noise level of one
+         * line, which is stable from recording to recording (a median),
+         * never zero and never a noise maximum. */
+        if (!l.present)
+            l.rms = l.floor_rms;
     } else {
         l.present = true; /* no floor to judge against: taken as it is */
     }
@@ -533,7 +545,7 @@ static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out
      * single average, noise exceeds the median power by 10 dB with
      * probability 2^-10 = 1e-3 per bin searched (exponential law). */
     double med = median_amplitude(out, flo, fhi);
-    if (isfinite(l.rms) && med > 0.0 && l.rms > SHAFT_LINE_PROMINENCE * med &&
+    if (isfinite(l.peak_rms) && med > 0.0 && l.peak_rms > SHAFT_LINE_PROMINENCE * med &&
         l.freq_hz >= lo && l.freq_hz <= hi) {
         out->shaft_hz = l.freq_hz;
         out->shaft_measured = true;
@@ -556,7 +568,7 @@ static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out
         wlo = 2;
     if (whi > (long)out->bins - 3)
         whi = (long)out->bins - 3;
-    line_level w = {NAN, NAN, NAN, NAN, NAN, false};
+    line_level w = {NAN, NAN, NAN, NAN, NAN, NAN, false};
     long lobe = (long)ceil(td_spectrum_window_mainlobe_halfwidth_bins(out->window));
     for (long k = wlo; k <= whi; k++) {
         if (!(out->rms[k] > out->rms[k - 1] && out->rms[k] >= out->rms[k + 1]))
@@ -596,7 +608,7 @@ static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out
  * either side (the search window excluded). */
 static line_level order_level(const td_analysis_result *out, double f_hz, double search_hz)
 {
-    line_level l = {NAN, NAN, NAN, NAN, NAN, false};
+    line_level l = {NAN, NAN, NAN, NAN, NAN, NAN, false};
     double df = out->resolution_hz;
     double nyq = (double)(out->bins - 1) * df;
     double lobe_hz = td_spectrum_window_mainlobe_halfwidth_bins(out->window) * df;
@@ -606,6 +618,12 @@ static line_level order_level(const td_analysis_result *out, double f_hz, double
     long flo = (long)floor((f_hz - 0.5 * out->shaft_hz) / df);
     long fhi = (long)ceil((f_hz + 0.5 * out->shaft_hz) / df);
     long lobe = (long)ceil(td_spectrum_window_mainlobe_halfwidth_bins(out->window));
+    /* At least FLOOR_MIN_BINS on each side beyond the excluded bins, so that
+     * coarse resolutions still have a floor to judge against. */
+    if (flo > klo - lobe - FLOOR_MIN_BINS)
+        flo = klo - lobe - FLOOR_MIN_BINS;
+    if (fhi < khi + lobe + FLOOR_MIN_BINS)
+        fhi = khi + lobe + FLOOR_MIN_BINS;
     double fpsd = floor_psd(out, flo, fhi, klo - lobe, khi + lobe);
     return judge_line(out, klo, khi, fpsd);
 }
@@ -764,11 +782,12 @@ static void compute_features(const td_analysis_config *cfg, td_analysis_result *
                                    order_search_hz(out, (double)k));
         if (!isfinite(l.rms))
             break;
-        o->harmonic_rms_m_s2[k - 1] = l.rms;
+        bool shaft_line = k == 1 && out->shaft_measured;
+        o->harmonic_rms_m_s2[k - 1] = shaft_line ? l.peak_rms : l.rms;
         o->harmonic_floor_m_s2[k - 1] = isfinite(l.floor_rms) ? l.floor_rms : 0.0;
         /* A measured 1X has passed the shaft search's own test (10 dB above
          * the median of 0.5X-1.5X): it is a line. */
-        o->harmonic_at_floor[k - 1] = !(l.present || (k == 1 && out->shaft_measured));
+        o->harmonic_at_floor[k - 1] = !(l.present || shaft_line);
         o->line_margin_db = fmax(o->line_margin_db, l.margin_db);
         o->nharmonics = k;
     }
