@@ -459,6 +459,135 @@ static void fretting_ratio_levels(void **state)
     assert_false(r.bands[0].available);
 }
 
+
+/* ---- issue 12: floors, new content, baseline checks, unknown ------------ */
+
+/* A band at its floor in the baseline and present now is new content, N dB
+ * above the higher of the two floors, and the rules read N as its rise; a
+ * band at its floor in both never rises, whatever the two levels. */
+static void new_content_against_a_floor(void **state)
+{
+    (void)state;
+    td_rules_config cfg;
+    td_rules_config_default(&cfg);
+    td_rules_spectrum b, c;
+    memset(&b, 0, sizeof b);
+    b.nbands = td_rules_default_bands(&cfg, b.bands);
+    for (int i = 0; i < 2; i++) {
+        b.bands[i].available = true;
+        b.bands[i].rms_m_s2 = 1e-6;        /* a numerical floor          */
+        b.bands[i].floor_rms_m_s2 = 1e-6;
+        b.bands[i].margin_db = 6.0;
+        b.bands[i].at_floor = true;
+    }
+    c = b;
+    /* Noise 40 dB louder, still at its floor: absent, no rise. */
+    for (int i = 0; i < 2; i++) {
+        c.bands[i].rms_m_s2 = 1e-4;
+        c.bands[i].floor_rms_m_s2 = 1e-4;
+    }
+    td_rules_result r;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, NULL), TD_OK);
+    assert_int_equal(r.bands[0].state, TD_RULES_ABSENT);
+    assert_false(r.bands[0].available);
+    assert_int_equal(r.flags[TD_RULES_FRETTING].level, TD_RULES_OK);
+    /* Damage content 20 dB above a floor of 1e-5 (the current's, higher
+     * than the baseline's): new, 20 dB, alert; not the +80 dB against the
+     * baseline's 1e-6. */
+    c.bands[0].floor_rms_m_s2 = 1e-5;
+    c.bands[0].rms_m_s2 = 1e-4;
+    c.bands[0].at_floor = false;
+    c.bands[0].snr_db = 20.0;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, NULL), TD_OK);
+    assert_int_equal(r.bands[0].state, TD_RULES_NEW);
+    td_assert_near(r.bands[0].new_content_db, 20.0, 1e-9);
+    assert_int_equal(r.flags[TD_RULES_FRETTING].level, TD_RULES_ALERT);
+    td_assert_near(evidence_of(&r.flags[TD_RULES_FRETTING], "damage new content"), 20.0, 1e-9);
+    assert_non_null(strstr(r.flags[TD_RULES_FRETTING].explanation,
+                           "new content 20.0 dB above its noise floor"));
+    /* 8 dB above: a watch. */
+    c.bands[0].rms_m_s2 = 1e-5 * pow(10.0, 8.0 / 20.0);
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, NULL), TD_OK);
+    assert_int_equal(r.flags[TD_RULES_FRETTING].level, TD_RULES_WATCH);
+    /* Above its own floor but not above a noisier baseline's by the
+     * margin: hidden, no rise. */
+    for (int i = 0; i < 2; i++)
+        b.bands[i].floor_rms_m_s2 = b.bands[i].rms_m_s2 = 1e-5 * pow(10.0, 4.0 / 20.0);
+    c.bands[0].rms_m_s2 = 1e-5 * pow(10.0, 8.0 / 20.0);
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, NULL), TD_OK);
+    assert_int_equal(r.bands[0].state, TD_RULES_HIDDEN);
+    assert_int_equal(r.flags[TD_RULES_FRETTING].level, TD_RULES_OK);
+    assert_string_equal(td_rules_state_name(TD_RULES_HIDDEN), "hidden");
+}
+
+/* Baselines in other units, at another speed or sampled too slowly are
+ * refused with both values; one rule band out of reach: not evaluated. */
+static void baseline_checks(void **state)
+{
+    (void)state;
+    td_rules_config cfg;
+    td_rules_config_default(&cfg);
+    td_rules_spectrum c = orders_only(HEALTHY), b = orders_only(HEALTHY);
+    c.nbands = td_rules_default_bands(&cfg, c.bands);
+    c.bands[0].available = c.bands[1].available = true;
+    c.bands[0].rms_m_s2 = 0.01;
+    c.bands[1].rms_m_s2 = 0.1;
+    c.sample_rate_hz = 51200.0;
+    snprintf(c.units, sizeof c.units, "m/s2");
+    b.nbands = c.nbands;
+    memcpy(b.bands, c.bands, sizeof b.bands);
+    b.sample_rate_hz = 51200.0;
+    snprintf(b.units, sizeof b.units, "g");
+    td_rules_result r;
+    td_error err;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "baseline is in g, the recording in m/s2"));
+    snprintf(b.units, sizeof b.units, "m/s2");
+    b.orders.shaft_hz = 55.0;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "3300.0 r/min"));
+    assert_non_null(strstr(err.msg, "3000.0 r/min"));
+    cfg.baseline_speed_tolerance = 0.15;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_OK);
+    cfg.baseline_speed_tolerance = 0.05;
+    b.orders.shaft_hz = 51.0; /* 2 %: accepted */
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_OK);
+    /* The damage band out of the baseline's reach: fretting not evaluated. */
+    b.bands[0].available = false;
+    b.sample_rate_hz = 10000.0;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_OK);
+    assert_false(r.flags[TD_RULES_FRETTING].evaluated);
+    assert_non_null(strstr(r.flags[TD_RULES_FRETTING].explanation, "10000 Hz"));
+    assert_true(r.flags[TD_RULES_MISALIGNMENT].evaluated);
+    assert_int_equal(td_rules_overall(&r), TD_RULES_OK);
+    /* Both rule bands out of reach: refused, both rates named. */
+    b.bands[1].available = false;
+    b.sample_rate_hz = 6000.0;
+    assert_int_equal(td_rules_evaluate(&cfg, &c, &b, &r, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "6000 Hz"));
+    assert_non_null(strstr(err.msg, "51200 Hz"));
+    /* A bad tolerance is refused. */
+    cfg.baseline_speed_tolerance = 0.0;
+    assert_int_equal(td_rules_config_check(&cfg, &err), TD_EINVAL);
+}
+
+/* No rule evaluated: the overall verdict is unknown, never ok. */
+static void nothing_evaluated_is_unknown(void **state)
+{
+    (void)state;
+    td_rules_config cfg;
+    td_rules_config_default(&cfg);
+    td_rules_spectrum s;
+    memset(&s, 0, sizeof s); /* no bands, no orders */
+    td_rules_result r;
+    assert_int_equal(td_rules_evaluate(&cfg, &s, NULL, &r, NULL), TD_OK);
+    for (int i = 0; i < TD_RULES_FAULT_COUNT; i++)
+        assert_false(r.flags[i].evaluated);
+    assert_int_equal(td_rules_overall(&r), TD_RULES_UNKNOWN);
+    assert_string_equal(td_rules_level_name(td_rules_overall(&r)), "unknown");
+    assert_int_equal(td_rules_overall(NULL), TD_RULES_UNKNOWN);
+}
+
 /* ---- Brito rig recordings ------------------------------------------------ */
 
 #define BRITO_FS 25000.0
@@ -689,6 +818,9 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(fresh_noise_flags_nothing),
     cmocka_unit_test(fretting_from_damage_band),
     cmocka_unit_test(fretting_ratio_levels),
+    cmocka_unit_test(new_content_against_a_floor),
+    cmocka_unit_test(baseline_checks),
+    cmocka_unit_test(nothing_evaluated_is_unknown),
     cmocka_unit_test(brito_recordings_are_told_apart),
     cmocka_unit_test(too_many_harmonics_is_refused),
     cmocka_unit_test(negative_amplitude_is_refused),

@@ -531,6 +531,18 @@ static void simulated_fretting_against_healthy(void **state)
     }
     json_decref(doc);
 
+    /* The simulated 51.2 kHz baseline at 3000 r/min against the 25 kHz rig
+     * recording at 1300 r/min: refused, both speeds named. */
+    char *errs = NULL;
+    snprintf(args, sizeof args, "--speed-rpm 1300 --baseline %s %s", base,
+             rig_path("brito_test16_misalignment_s1.wav"));
+    doc = diagnose(args, &rc, &errs);
+    assert_null(doc);
+    assert_int_equal(rc, 2);
+    assert_non_null(strstr(errs, "3000.0 r/min"));
+    assert_non_null(strstr(errs, "1296."));
+    free(errs);
+
     snprintf(args, sizeof args, "--baseline %s %s/B2-vertical.wav", base, in_dir("sim_h2"));
     doc = diagnose(args, &rc, NULL);
     assert_int_equal(rc, 0);
