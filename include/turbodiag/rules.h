@@ -7,8 +7,10 @@
  * Faults judged:
  *   fretting      damage of the toothed-wheel-coupling plates (the paper,
  *                 section 5 and Fig. 4): energy in the 6000-6500 Hz "damage"
- *                 band that new plates do not produce, beside the
- *                 3180-4100 Hz tooth-mesh band (80 packets x 50 Hz = 4000 Hz);
+ *                 band that new plates do not produce, beside the tooth-mesh
+ *                 band (the paper's 3180-4100 Hz at 80 packets x 50 Hz =
+ *                 4000 Hz; the analysis stage's default follows the measured
+ *                 speed and the packet count, see analysis.h);
  *   misalignment  2X rising against 1X relative to the baseline;
  *   unbalance     1X rising on its own (2X/1X falls or stays);
  *   looseness     several harmonics (1X, 2X, 3X, ... and half orders)
@@ -257,8 +259,9 @@ void td_rules_config_default(td_rules_config *cfg);
  * fretting watch < alert, looseness_min_lines >= 2, band names set. */
 td_status td_rules_config_check(const td_rules_config *cfg, td_error *err);
 
-/* The two bands the fretting rule reads, with the paper's limits:
- * [0] damage 6000-6500 Hz, [1] mesh 3180-4100 Hz (names from cfg).  The
+/* The two bands the fretting rule reads, with the paper's limits in Hz at
+ * 3000 r/min: [0] damage 6000-6500 Hz, [1] mesh 3180-4100 Hz (names from
+ * cfg).  The
  * spectrum stage fills rms_m_s2 and available.  Returns 2. */
 size_t td_rules_default_bands(const td_rules_config *cfg, td_rules_band bands[2]);
 

@@ -570,8 +570,14 @@ static void measure_shaft(const td_analysis_config *cfg, td_analysis_result *out
         whi = (long)out->bins - 3;
     line_level w = {NAN, NAN, NAN, NAN, NAN, NAN, false};
     long lobe = (long)ceil(td_spectrum_window_mainlobe_halfwidth_bins(out->window));
-    for (long k = wlo; k <= whi; k++) {
-        if (!(out->rms[k] > out->rms[k - 1] && out->rms[k] >= out->rms[k + 1]))
+    /* The SHAFT_SEARCH_PEAKS largest local maxima only, so that the cost
+     * does not grow with the resolution. */
+    td_spectrum_peak cand[SHAFT_SEARCH_PEAKS];
+    size_t ncand = td_spectrum_peaks(out->rms + wlo - 1, (size_t)(whi - wlo + 3),
+                                     out->resolution_hz, out->window, cand, SHAFT_SEARCH_PEAKS);
+    for (size_t ci = 0; ci < ncand; ci++) {
+        long k = wlo - 1 + (long)cand[ci].bin;
+        if (k < wlo || k > whi)
             continue;
         long half = (long)ceil(0.25 * (double)k);
         if (half < 8)
