@@ -59,6 +59,12 @@ const char *td_ofile_final_path(const td_ofile *of);
 /* 1 when the output is written in place (device, FIFO, standard output). */
 int td_ofile_in_place(const td_ofile *of);
 
+/* TD_OK while every write so far succeeded; otherwise TD_EIO with err
+ * naming the output and the first failure's reason ("x.csv: write failed:
+ * No space left on device").  The output stays open: end it with abort (or
+ * commit, which reports the same). */
+td_status td_ofile_check(const td_ofile *of, td_error *err);
+
 /* Flush and check every write; for a regular target fsync, rename onto it
  * and fsync its directory.  Frees of.  On any failure the temporary is
  * removed, the target untouched, and err names the path and the reason. */

@@ -301,6 +301,20 @@ const char *td_ofile_tmp_path(const td_ofile *of) { return of->tmp_path; }
 const char *td_ofile_final_path(const td_ofile *of) { return of->final_path; }
 int td_ofile_in_place(const td_ofile *of) { return of->in_place; }
 
+/* How an output is named in messages: its path, or "standard output". */
+static const char *shown_name(const td_ofile *of)
+{
+    return of->is_stdout ? "standard output" : of->final_path;
+}
+
+td_status td_ofile_check(const td_ofile *of, td_error *err)
+{
+    if (of->write_errno == 0 && !ferror(of->fp))
+        return TD_OK;
+    return td_error_set(err, TD_EIO, "%s: write failed: %s", shown_name(of),
+                        strerror(of->write_errno != 0 ? of->write_errno : EIO));
+}
+
 /* fsync the directory that holds path, so that a rename survives a crash.
  * Filesystems that cannot sync a directory (EINVAL) are not an error. */
 static int sync_dir_of(const char *path)
@@ -356,7 +370,7 @@ td_status td_ofile_commit(td_ofile *of, td_error *err)
     if (e != 0) {
         if (of->tmp_path != NULL)
             unlink(of->tmp_path);
-        td_error_set(err, TD_EIO, "%s: write failed: %s", of->final_path, strerror(e));
+        td_error_set(err, TD_EIO, "%s: write failed: %s", shown_name(of), strerror(e));
         ofile_free(of);
         return TD_EIO;
     }

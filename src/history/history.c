@@ -562,15 +562,13 @@ static int bind_text(sqlite3_stmt *s, int i, const char *t)
     return sqlite3_bind_text(s, i, t != NULL ? t : "", -1, SQLITE_TRANSIENT);
 }
 
+/* The overall verdict as the rules define it: "unknown" when no rule could
+ * be evaluated, never a silent "ok". */
 static const char *worst_verdict(const td_rules_result *rules)
 {
     if (rules == NULL)
         return "";
-    td_rules_level worst = TD_RULES_OK;
-    for (int f = 0; f < TD_RULES_FAULT_COUNT; f++)
-        if (rules->flags[f].evaluated && rules->flags[f].level > worst)
-            worst = rules->flags[f].level;
-    return td_rules_level_name(worst);
+    return td_rules_level_name(td_rules_overall(rules));
 }
 
 /* Run a prepared statement to completion and reset it for reuse. */

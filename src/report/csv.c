@@ -17,10 +17,7 @@ td_status td_report_write_spectrum_csv(const td_analysis_result *r, const char *
     int bad = fprintf(f, "freq_hz,psd_m2_s4_hz,rms_m_s2\n") < 0;
     for (size_t k = 0; k < r->bins && !bad; k++)
         bad = fprintf(f, "%.6f,%.9e,%.9e\n", (double)k * r->resolution_hz, r->psd[k], r->rms[k]) < 0;
-    if (bad) {
-        td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
-    }
+    (void)bad; /* a failed write is reported by the commit, with its reason */
     return td_ofile_commit(of, err);
 }
 
@@ -29,15 +26,10 @@ td_status td_report_write_campbell_csv(const double *speeds_rpm, size_t nspeeds,
                                        const td_report_critical *crit, size_t ncrit,
                                        const char *path, td_error *err)
 {
-    int to_stdout = path == NULL || strcmp(path, "-") == 0;
-    td_ofile *of = NULL;
-    FILE *f = stdout;
-    if (!to_stdout) {
-        of = td_ofile_open(path, err);
-        if (of == NULL)
-            return err != NULL ? err->code : TD_EIO;
-        f = td_ofile_stream(of);
-    }
+    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
+    if (of == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    FILE *f = td_ofile_stream(of);
     int bad = fprintf(f, "speed_rpm,mode,freq_hz,damping_ratio,whirl,type\n") < 0;
     for (size_t s = 0; s < nspeeds && !bad; s++)
         for (size_t k = 0; k < counts[s] && k < nmodes && !bad; k++) {
@@ -50,14 +42,7 @@ td_status td_report_write_campbell_csv(const double *speeds_rpm, size_t nspeeds,
     for (size_t i = 0; i < ncrit && !bad; i++)
         bad = fprintf(f, "%.3f,%zu,%gX\n", crit[i].speed_rpm, crit[i].crossing,
                       crit[i].order) < 0;
-    if (to_stdout)
-        return (bad || fflush(stdout) != 0)
-                   ? td_error_set(err, TD_EIO, "standard output: write failed")
-                   : TD_OK;
-    if (bad) {
-        td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
-    }
+    (void)bad; /* a failed write is reported by the commit, with its reason */
     return td_ofile_commit(of, err);
 }
 
@@ -83,15 +68,10 @@ static int csv_name(FILE *f, const char *s)
 td_status td_report_write_unbalance_csv(const td_unbalance_result *r, const char *path,
                                         td_error *err)
 {
-    int to_stdout = path == NULL || strcmp(path, "-") == 0;
-    td_ofile *of = NULL;
-    FILE *f = stdout;
-    if (!to_stdout) {
-        of = td_ofile_open(path, err);
-        if (of == NULL)
-            return err != NULL ? err->code : TD_EIO;
-        f = td_ofile_stream(of);
-    }
+    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
+    if (of == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    FILE *f = td_ofile_stream(of);
     int bad = fprintf(f, "probe,speed_rpm,y_amplitude_m,y_phase_deg,z_amplitude_m,z_phase_deg,"
                          "major_semi_axis_m,minor_semi_axis_m,major_angle_deg,whirl\n") < 0;
     for (size_t p = 0; p < r->nprobes && !bad; p++)
@@ -138,13 +118,6 @@ td_status td_report_write_unbalance_csv(const td_unbalance_result *r, const char
                           pk->margin.meets < 0 ? "" : pk->margin.meets ? "true" : "false",
                           side) < 0;
         }
-    if (to_stdout)
-        return (bad || fflush(stdout) != 0)
-                   ? td_error_set(err, TD_EIO, "standard output: write failed")
-                   : TD_OK;
-    if (bad) {
-        td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
-    }
+    (void)bad; /* a failed write is reported by the commit, with its reason */
     return td_ofile_commit(of, err);
 }

@@ -77,6 +77,14 @@ static void verdicts(FILE *f, const td_report *rep)
         return;
     fputs("\nVERDICTS\n", f);
     if (rep->rules != NULL) {
+        /* The overall verdict first; "unknown" (no rule could be evaluated)
+         * is never shown as ok, and the reasons are the explanations below. */
+        td_rules_level overall = td_rules_overall(rep->rules);
+        fprintf(f, "  %-13s %-14s %s\n", "overall", td_rules_level_name(overall),
+                overall == TD_RULES_UNKNOWN
+                    ? "No rule could be evaluated (reasons below): the condition is unknown, "
+                      "not ok."
+                    : "The worst level of the rules that could be evaluated.");
         for (int i = 0; i < TD_RULES_FAULT_COUNT; i++) {
             const td_rules_flag *fl = &rep->rules->flags[i];
             fprintf(f, "  %-13s %-14s %s\n", td_rules_fault_name(fl->fault),
@@ -111,7 +119,8 @@ static void bands(FILE *f, const td_report *rep)
     const td_analysis_result *r = rep->current;
     const td_rules_result *ru = rep->rules;
     bool base = rep->baseline != NULL;
-    fprintf(f, "\nBANDS\n  %-10s %9s %9s %12s %9s", "band", "from Hz", "to Hz", "rms m/s2", "dB");
+    fprintf(f, "\nBANDS\n  %-10s %9s %9s %12s %9s %12s %7s", "band", "from Hz", "to Hz",
+            "rms m/s2", "dB", "floor m/s2", "SNR dB");
     if (base)
         fprintf(f, " %12s %9s", "base m/s2", "change dB");
     fputc('\n', f);
@@ -120,6 +129,10 @@ static void bands(FILE *f, const td_report *rep)
         PUT_NUM(f, "%*.4g", 12, r->bands[i].rms_m_s2);
         fputc(' ', f);
         PUT_NUM(f, "%*.2f", 9, db20(r->bands[i].rms_m_s2));
+        fputc(' ', f);
+        PUT_NUM(f, "%*.4g", 12, r->bands[i].floor_rms_m_s2);
+        fputc(' ', f);
+        PUT_NUM(f, "%*.1f", 7, r->bands[i].snr_db);
         if (base) {
             double brms = NAN, ch = NAN;
             for (size_t j = 0; j < rep->baseline->nbands; j++)
@@ -130,7 +143,16 @@ static void bands(FILE *f, const td_report *rep)
             fputc(' ', f);
             PUT_NUM(f, "%*.4g", 12, brms);
             fputc(' ', f);
-            PUT_NUM(f, "%+*.2f", 9, ch);
+            if (ru != NULL && i < ru->nbands && ru->bands[i].state != TD_RULES_COMPARED &&
+                ru->bands[i].state != TD_RULES_UNAVAILABLE) {
+                /* Against a baseline at its floor there is no dB change. */
+                if (ru->bands[i].state == TD_RULES_NEW)
+                    fprintf(f, "new, %.1f dB above floor", ru->bands[i].new_content_db);
+                else
+                    fprintf(f, "%9s", td_rules_state_name(ru->bands[i].state));
+            } else {
+                PUT_NUM(f, "%+*.2f", 9, ch);
+            }
         }
         fputc('\n', f);
     }
@@ -280,21 +302,11 @@ static void write_text(FILE *f, const td_report *rep)
 
 td_status td_report_write_text(const td_report *rep, const char *path, td_error *err)
 {
-    if (path == NULL || strcmp(path, "-") == 0) {
-        write_text(stdout, rep);
-        if (fflush(stdout) != 0 || ferror(stdout))
-            return td_error_set(err, TD_EIO, "standard output: write failed");
-        return TD_OK;
-    }
-    td_ofile *of = td_ofile_open(path, err);
+    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
     if (of == NULL)
         return err != NULL ? err->code : TD_EIO;
     write_text(td_ofile_stream(of), rep);
-    if (ferror(td_ofile_stream(of))) {
-        td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
-    }
-    return td_ofile_commit(of, err);
+    return td_ofile_commit(of, err); /* reports a failed write with its reason */
 }
 
 /* Length of the valid UTF-8 character at s (2 to 4 bytes), or 0 when the
