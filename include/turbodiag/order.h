@@ -1,0 +1,128 @@
+/*
+ * Order tracking through run-ups and coast-downs: a tachometer or
+ * keyphasor channel gives pulse times (td_order_pulses), the pulse times
+ * give the shaft angle against time, and each revolution of a vibration
+ * signal resampled to uniform shaft angle gives the 1X and 2X vectors of
+ * that revolution (td_order_track, "computed order tracking" with a DFT
+ * per revolution).  td_order_peaks reads the 1X (or 2X) curve against
+ * speed like a Bode plot: the peaks (criticals) refined between points,
+ * their half-power amplification factor and the phase change across them.
+ *
+ * Conventions.  Angles: the first pulse is shaft angle 0 and pulse j is at
+ * 2 pi j / pulses_per_rev; with a once-per-revolution keyphasor
+ * (pulses_per_rev = 1) that is the usual reference of the 1X phase.  Phase
+ * is the phase LAG of the order-k vector after the reference pulse:
+ * a signal A cos(k theta - phi) gives amplitude A and phase phi, in
+ * [0, 2 pi), the angle the shaft turns from the pulse to the signal's
+ * positive peak (times k); it grows through a resonance.
+ *
+ * Ownership: every function writes into arrays its caller allocated and
+ * sized (capacities are arguments); nothing is kept between calls.
+ */
+#ifndef TURBODIAG_ORDER_H
+#define TURBODIAG_ORDER_H
+
+#include <stddef.h>
+#include "turbodiag/error.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* Orders tracked per revolution: 1X and 2X. */
+#define TD_ORDER_N 2
+
+/* Shaft-angle samples per revolution in td_order_track by default: 64
+ * carries orders up to 31 without aliasing, well beyond the 2X tracked. */
+#define TD_ORDER_DEFAULT_SAMPLES_PER_REV 64
+
+typedef struct td_order_pulse_config {
+    /* Pulse edges are where the signal crosses the middle between its
+     * lowest and highest value (50 % of the pulse height, where the timing
+     * of a band-limited edge depends least on its shape); the trigger
+     * re-arms only after the signal has gone back below 25 % (falling:
+     * above 75 %), so noise smaller than a quarter of the pulse height
+     * makes no extra edges. */
+    int falling;          /* 0: rising edges (default), 1: falling edges */
+} td_order_pulse_config;
+
+void td_order_pulse_config_init(td_order_pulse_config *cfg);
+
+/* Edge times t0_s + (i + frac) / rate_hz of the n samples x, interpolated
+ * linearly between the two samples either side of the threshold, into
+ * t_s (capacity cap; n / 2 + 1 is always enough).  A channel with no
+ * height (max == min) or non-finite samples is refused (TD_EFORMAT, with
+ * the sample).  *npulses receives the count; more than cap is TD_ERANGE. */
+td_status td_order_pulses(const td_order_pulse_config *cfg, const double *x, size_t n,
+                          double rate_hz, double t0_s, double *t_s, size_t cap,
+                          size_t *npulses, td_error *err);
+
+typedef struct td_order_config {
+    int pulses_per_rev;   /* >= 1 (default 1: keyphasor)                    */
+    int samples_per_rev;  /* M >= 8, default TD_ORDER_DEFAULT_SAMPLES_PER_REV */
+} td_order_config;
+
+void td_order_config_init(td_order_config *cfg);
+
+/* One revolution of the shaft. */
+typedef struct td_order_point {
+    double t_s;                   /* middle of the revolution               */
+    double speed_rad_s;           /* 2 pi / its duration                    */
+    double amp[TD_ORDER_N];       /* order k+1: amplitude, signal's unit    */
+    double phase_rad[TD_ORDER_N]; /* order k+1: phase lag, [0, 2 pi)        */
+} td_order_point;
+
+/* Revolutions covered by npulses pulses: (npulses - 1) / pulses_per_rev. */
+size_t td_order_revolutions(const td_order_config *cfg, size_t npulses);
+
+/*
+ * The order vectors of x (n samples at rate_hz, sample i at t0_s + i /
+ * rate_hz) for every whole revolution between the pulses t_s (size
+ * npulses, increasing, at least 4) that lies inside the signal, into out
+ * (capacity cap >= td_order_revolutions).  Shaft angle against time: the
+ * cubic through the four nearest pulses (angle as a function of time is
+ * smooth through a ramp, and a cubic follows a constant acceleration
+ * exactly); the signal at the M angles of a revolution: the cubic through
+ * its four nearest samples; then the DFT of those M values at orders 1
+ * and 2.  *nout receives the revolutions written.
+ */
+td_status td_order_track(const td_order_config *cfg, const double *t_s, size_t npulses,
+                         const double *x, size_t n, double rate_hz, double t0_s,
+                         td_order_point *out, size_t cap, size_t *nout, td_error *err);
+
+/* A peak of an order's amplitude against speed: a critical speed. */
+typedef struct td_order_peak {
+    double speed_rad_s;           /* refined: vertex of the least-squares
+                                     parabola over the points within a
+                                     quarter of the half-power band of the
+                                     highest point                          */
+    double amp;                   /* highest point's amplitude              */
+    double phase_rad;             /* phase lag at the highest point         */
+    double lo_rad_s, hi_rad_s;    /* half-power speeds (amp / sqrt 2)       */
+    double amplification_factor;  /* speed / (hi - lo), API 684             */
+    double phase_lo_rad;          /* lag at the half-power speeds, unwrapped */
+    double phase_hi_rad;          /*   with phase_rad                        */
+    /* Unwrapped lag change from the lower to the upper end of the peak's
+     * span: from the record's start, or the middle between this peak and
+     * the one below, to the record's end or the middle to the next one. */
+    double phase_change_rad;
+    double span_lo_rad_s, span_hi_rad_s;
+} td_order_peak;
+
+/*
+ * The peaks of order `order` (1 or 2) in pts (size n, any order: sorted by
+ * speed inside), into peaks (capacity cap; *npeaks receives how many were
+ * found, at most cap are written).  A peak is a point whose amplitude is
+ * the highest between the nearest points on either side below amp / sqrt
+ * 2: a maximum that has both half-power points in the record, as the
+ * half-power method needs, with at least 3 points in its half-power band
+ * (the refining parabola's minimum); maxima of noise that do not fall by
+ * 3 dB either side, and one- or two-revolution spikes, are not criticals.  Allocates and frees a scratch copy.
+ */
+td_status td_order_peaks(const td_order_point *pts, size_t n, int order, td_order_peak *peaks,
+                         size_t cap, size_t *npeaks, td_error *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif
