@@ -20,6 +20,7 @@ static const struct {
     {"compare", diag_cmd_compare},
     {"scan", diag_cmd_scan},
     {"trend", diag_cmd_trend},
+    {"bode", diag_cmd_bode},
 };
 
 int main(int argc, char **argv)

@@ -110,7 +110,11 @@ typedef struct td_bearing {
 typedef enum td_sensor_kind {
     TD_SENSOR_DISPLACEMENT,
     TD_SENSOR_VELOCITY,
-    TD_SENSOR_ACCELERATION
+    TD_SENSOR_ACCELERATION,
+    /* Once-per-revolution pulse: 0 V, and pulse_v while the shaft angle
+     * is within pulse_width_rad after angle_rad (a notch passing a
+     * proximity probe, or an optical mark), written in volts. */
+    TD_SENSOR_KEYPHASOR
 } td_sensor_kind;
 
 typedef enum td_sensor_site {
@@ -135,6 +139,13 @@ typedef struct td_sensor {
      * sensor's own SI unit (m/s^2, m/s or m; file keys noise_rms_m_s2,
      * noise_rms_m_s, noise_rms_m).  0 (the default) adds none. */
     double noise_rms_si;
+    /* TD_SENSOR_KEYPHASOR only (file keys angle_deg, pulse_width_deg,
+     * pulse_v): the shaft angle at which the pulse starts, measured like
+     * the unbalance phases from +y toward +z at t = 0, its angular width
+     * (0 < width < 2 pi) and its height in volts. */
+    double kp_angle_rad;
+    double kp_width_rad;
+    double kp_pulse_v;
     int line;
 } td_sensor;
 
@@ -219,6 +230,15 @@ typedef struct td_simulation {
      * seeded with this and i), 0 to LONG_MAX; -1 when the file gives none:
      * the simulation then derives it from the machine's name. */
     long sensor_noise_seed;
+    /* Run-up or coast-down (keys speed_start_rpm, speed_end_rpm,
+     * ramp_rpm_per_s): when ramp is true the speed holds at
+     * speed_start_rad_s through the warm-up, then changes at ramp_rad_s2
+     * (> 0, toward speed_end_rad_s) and holds at speed_end_rad_s.
+     * speed_start_rad_s is NAN when not given: the machine's speed. */
+    bool ramp;
+    double speed_start_rad_s;
+    double speed_end_rad_s;
+    double ramp_rad_s2;
 } td_simulation;
 
 /* Diagnose settings for this machine ([diagnose] section): bands and

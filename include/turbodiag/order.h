@@ -122,6 +122,45 @@ typedef struct td_order_peak {
 td_status td_order_peaks(const td_order_point *pts, size_t n, int order, td_order_peak *peaks,
                          size_t cap, size_t *npeaks, td_error *err);
 
+/* ---- Files: the whole chain for diagnose bode ------------------------- */
+
+/* Peaks kept per probe. */
+#define TD_ORDER_MAX_PEAKS 16
+
+typedef struct td_order_bode_config {
+    td_order_pulse_config pulse;
+    td_order_config order;
+    double rate_hz;        /* > 0: sample rate for every file (CSV without
+                              time); 0: from the files                       */
+} td_order_bode_config;
+
+void td_order_bode_config_init(td_order_bode_config *cfg);
+
+typedef struct td_order_bode_probe {
+    td_order_point *points;          size_t npoints;
+    td_order_peak peaks[TD_ORDER_MAX_PEAKS];  size_t npeaks;  /* of the 1X */
+    size_t npeaks_found;             /* may exceed TD_ORDER_MAX_PEAKS       */
+} td_order_bode_probe;
+
+typedef struct td_order_bode_result {
+    double sample_rate_hz;
+    size_t npulses;
+    size_t nprobes;
+    td_order_bode_probe *probes;     /* size nprobes                        */
+} td_order_bode_result;
+
+/* Read the keyphasor channel (kp_path, 1-based channel kp_channel) and each
+ * probe channel (paths[i], channels[i]) through turbodiag/io.h, find the
+ * pulses and track the 1X and 2X of every probe with its peaks.  All
+ * channels must have the same sample rate and start time (errors name the
+ * file).  Whole channels are held in memory: a run-up of minutes at a few
+ * kHz is megabytes.  *out is allocated here; free it with
+ * td_order_bode_free (NULL-safe). */
+td_status td_order_bode(const td_order_bode_config *cfg, const char *kp_path, int kp_channel,
+                        const char *const *paths, const int *channels, size_t nprobes,
+                        td_order_bode_result **out, td_error *err);
+void td_order_bode_free(td_order_bode_result *r);
+
 #ifdef __cplusplus
 }
 #endif

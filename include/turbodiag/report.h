@@ -15,6 +15,7 @@
 #include "turbodiag/compare.h"
 #include "turbodiag/history.h"
 #include "turbodiag/orbit.h"
+#include "turbodiag/order.h"
 #include "turbodiag/positions.h"
 #include "turbodiag/error.h"
 #include "turbodiag/rules.h"
@@ -32,6 +33,28 @@ typedef struct td_report_calibration {
     double full_scale_v;           /* 0 when not given                      */
     double scale_to_si;            /* factor applied to samples -> m/s^2    */
 } td_report_calibration;
+
+/* diagnose bode: the order tracking of one or more probes against one
+ * keyphasor or tachometer channel (turbodiag/order.h). */
+typedef struct td_report_bode_probe {
+    const char *name;               /* FILE[:CH] as given                   */
+    const char *unit;               /* of the amplitudes, e.g. "as recorded" */
+    const td_order_point *points;   size_t npoints;
+    const td_order_peak *peaks;     size_t npeaks;  /* of the 1X            */
+} td_report_bode_probe;
+
+typedef struct td_report_bode {
+    const char *keyphasor;          /* FILE[:CH] as given                   */
+    int pulses_per_rev;
+    int samples_per_rev;
+    double sample_rate_hz;
+    size_t npulses;
+    size_t nprobes;
+    const td_report_bode_probe *probes;
+} td_report_bode;
+
+/* The Bode document as JSON (path NULL or "-": standard output). */
+td_status td_report_write_bode_json(const td_report_bode *b, const char *path, td_error *err);
 
 typedef struct td_report {
     const td_analysis_result *current;          /* required               */
@@ -52,6 +75,7 @@ typedef struct td_report {
     const td_compare_result *compare;           /* a = baseline (reference,
                                                    e.g. simulated), b = current */
     const td_history_trend *trend;
+    const td_report_bode *bode;                 /* Bode and polar plots    */
 } td_report;
 
 /* Write the JSON document (UTF-8, keys with units) to path. */

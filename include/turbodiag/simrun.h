@@ -77,6 +77,19 @@ typedef struct td_simrun_config {
      * equilibrium (the caller solved it, e.g. with a constraint on a free
      * rigid-body mode); td_simrun_static_q returns it. */
     const double *q_start;
+    /* Optional speed ramp (run-up, coast-down): when ramp_rad_s2 > 0 the
+     * speed is speed_rad_s until ramp_start_s, then changes at
+     * ramp_rad_s2 toward speed_end_rad_s (>= 0) and holds there.  The
+     * rotor's angle is the integral of that speed (phi = Omega t at
+     * constant speed); the unbalance load becomes
+     *     Omega^2 (Fc cos phi + Fs sin phi) + Omega' (Fc sin phi - Fs cos phi)
+     * (the tangential part m e Omega' of the unbalance's acceleration),
+     * and D = C + Omega G follows the speed: it is refactored before every
+     * step whose speed differs from the last one's.  For linear models;
+     * a force callback gets the same t but no speed. */
+    double speed_end_rad_s;
+    double ramp_rad_s2;
+    double ramp_start_s;
 } td_simrun_config;
 
 void td_simrun_config_init(td_simrun_config *cfg, double speed_rad_s, double dt_s,
@@ -102,6 +115,11 @@ const double *td_simrun_static_q(const td_simrun *sr);
 /* Samples produced so far, and the time of sample k. */
 size_t td_simrun_samples_done(const td_simrun *sr);
 double td_simrun_sample_time(const td_simrun *sr, size_t k);
+/* Speed profile of the run (constant, or the ramp of the configuration):
+ * the spin speed, its rate and the rotor's angle at time t_s >= 0. */
+double td_simrun_speed_rad_s(const td_simrun_config *cfg, double t_s);
+double td_simrun_accel_rad_s2(const td_simrun_config *cfg, double t_s);
+double td_simrun_angle_rad(const td_simrun_config *cfg, double t_s);
 /* The integrator, for its statistics (iterations, current state). */
 const td_newmark *td_simrun_integrator(const td_simrun *sr);
 

@@ -397,10 +397,20 @@ static const char *const bearing_keys[] = {
  * in the key is the unit of the value, so a key must match the kind. */
 static const char *const sensor_noise_keys[] = {"noise_rms_m", "noise_rms_m_s",
                                                 "noise_rms_m_s2"};
-static const char *const sensor_keys[] = {"kind", "at", "direction"};
+static const char *const sensor_keys[] = {"kind", "at", "direction", "angle_deg",
+                                          "pulse_width_deg", "pulse_v"};
+/* The keyphasor's keys, refused on other sensor kinds. */
+static const char *const keyphasor_keys[] = {"angle_deg", "pulse_width_deg", "pulse_v"};
+/* Defaults of a keyphasor: a notch 10 degrees wide (a common keyway or
+ * notch on a 100-300 mm journal is 10-30 mm of its circumference) read as
+ * a 0 / 1 V signal. */
+#define DEFAULT_KP_WIDTH_DEG 10.0
+#define DEFAULT_KP_PULSE_V 1.0
 static const char *const simulation_keys[] = {"dt_s", "duration_s", "warmup_s",
                                               "output_rate_hz", "newton_tol",
-                                              "newton_max_iter", "sensor_noise_seed"};
+                                              "newton_max_iter", "sensor_noise_seed",
+                                              "speed_start_rpm", "speed_end_rpm",
+                                              "ramp_rpm_per_s"};
 static const char *const diagnose_keys[] = {
     "band", "watch_db", "alert_db", "fretting_ratio_watch_db", "fretting_ratio_alert_db",
     "velocity_zone_ab_m_s", "velocity_zone_bc_m_s", "velocity_zone_cd_m_s"};
@@ -510,6 +520,8 @@ const char *td_sensor_kind_name(td_sensor_kind kind)
         return "velocity";
     case TD_SENSOR_ACCELERATION:
         return "acceleration";
+    case TD_SENSOR_KEYPHASOR:
+        return "keyphasor";
     }
     return "unknown";
 }
@@ -852,12 +864,16 @@ static td_status load_bearing(loader *ld, td_machine_raw_section *s, td_bearing 
 static td_status load_sensor_noise(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
     _Static_assert(NKEYS(sensor_noise_keys) == TD_SENSOR_ACCELERATION + 1,
-                  "one noise key per sensor kind");
+                  "one noise key per sensor kind with a vibration unit");
     for (size_t k = 0; k < NKEYS(sensor_noise_keys); k++) {
         td_machine_raw_entry *e = NULL;
         td_status st = scalar(ld, s, sensor_noise_keys[k], &e);
         if (st != TD_OK)
             return st;
+        if (e != NULL && x->kind == TD_SENSOR_KEYPHASOR)
+            return FAIL_E(ld, e, TD_EFORMAT,
+                          "sensor %s is a keyphasor: it takes no noise key (got %s)", x->name,
+                          e->key);
         if (e != NULL && k != (size_t)x->kind)
             return FAIL_E(ld, e, TD_EFORMAT,
                           "sensor %s has kind %s: its noise key is %s, not %s (the unit in "
@@ -865,8 +881,48 @@ static td_status load_sensor_noise(loader *ld, td_machine_raw_section *s, td_sen
                           x->name, td_sensor_kind_name(x->kind), sensor_noise_keys[x->kind],
                           e->key);
     }
+    if (x->kind == TD_SENSOR_KEYPHASOR)
+        return TD_OK;
     return get_num(ld, s, "sensor", sensor_noise_keys[x->kind], false, 0.0, RULE_NONNEG,
                    &x->noise_rms_si);
+}
+
+/* A keyphasor's angle, width and height; those keys on another kind are
+ * an error (they would be silently ignored). */
+static td_status load_sensor_keyphasor(loader *ld, td_machine_raw_section *s, td_sensor *x)
+{
+    if (x->kind != TD_SENSOR_KEYPHASOR) {
+        for (size_t k = 0; k < NKEYS(keyphasor_keys); k++) {
+            td_machine_raw_entry *e = NULL;
+            td_status st = scalar(ld, s, keyphasor_keys[k], &e);
+            if (st != TD_OK)
+                return st;
+            if (e != NULL)
+                return FAIL_E(ld, e, TD_EFORMAT,
+                              "sensor %s has kind %s: %s belongs to kind = keyphasor", x->name,
+                              td_sensor_kind_name(x->kind), e->key);
+        }
+        return TD_OK;
+    }
+    double ang = 0, wid = 0;
+    td_machine_raw_entry *we = NULL;
+    td_status st = get_num(ld, s, "sensor", "angle_deg", false, 0.0, RULE_ANY, &ang);
+    if (st == TD_OK)
+        st = get_num_alt(ld, s, "sensor", "pulse_width_deg", 1.0, NULL, 1.0, false,
+                         DEFAULT_KP_WIDTH_DEG, RULE_POS, &wid, &we);
+    if (st == TD_OK)
+        st = get_num(ld, s, "sensor", "pulse_v", false, DEFAULT_KP_PULSE_V, RULE_POS,
+                     &x->kp_pulse_v);
+    if (st != TD_OK)
+        return st;
+    if (!(wid < 360.0))
+        return FAIL_E(ld, we, TD_ERANGE,
+                      "sensor %s pulse_width_deg must be below 360 (got %g): a pulse needs a "
+                      "low part",
+                      x->name, wid);
+    x->kp_angle_rad = ang * MACHINE_PI / 180.0;
+    x->kp_width_rad = wid * MACHINE_PI / 180.0;
+    return TD_OK;
 }
 
 static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x)
@@ -891,11 +947,16 @@ static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x
         x->kind = TD_SENSOR_VELOCITY;
     else if (strcmp(ke->value, "acceleration") == 0)
         x->kind = TD_SENSOR_ACCELERATION;
+    else if (strcmp(ke->value, "keyphasor") == 0)
+        x->kind = TD_SENSOR_KEYPHASOR;
     else
         return FAIL_E(ld, ke, TD_EFORMAT,
-                      "sensor kind must be displacement, velocity or acceleration (got '%s')",
+                      "sensor kind must be displacement, velocity, acceleration or keyphasor "
+                      "(got '%s')",
                       ke->value);
     st = load_sensor_noise(ld, s, x);
+    if (st == TD_OK)
+        st = load_sensor_keyphasor(ld, s, x);
     if (st != TD_OK)
         return st;
     if (strcmp(de->value, "y") == 0)
@@ -1276,6 +1337,10 @@ static void simulation_defaults(td_simulation *sim)
     sim->newton_tol = DEFAULT_NEWTON_TOL;
     sim->newton_max_iter = DEFAULT_NEWTON_MAX_ITER;
     sim->sensor_noise_seed = NOISE_SEED_UNSET;
+    sim->ramp = false;
+    sim->speed_start_rad_s = NAN;
+    sim->speed_end_rad_s = NAN;
+    sim->ramp_rad_s2 = 0.0;
 }
 
 static td_status load_simulation(loader *ld, td_machine_raw_section *s)
@@ -1307,8 +1372,33 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
     if (st == TD_OK)
         st = get_int(ld, s, w, "sensor_noise_seed", false, NOISE_SEED_UNSET, 0, LONG_MAX,
                      &sim->sensor_noise_seed);
+    /* The ramp: speed_end_rpm and ramp_rpm_per_s together (or neither). */
+    td_machine_raw_entry *sse = NULL, *see = NULL, *rre = NULL;
+    double rpm_start = NAN, rpm_end = NAN, rate = 0;
+    if (st == TD_OK)
+        st = get_num_alt(ld, s, w, "speed_start_rpm", 1.0, NULL, 1.0, false, NAN, RULE_NONNEG,
+                         &rpm_start, &sse);
+    if (st == TD_OK)
+        st = get_num_alt(ld, s, w, "speed_end_rpm", 1.0, NULL, 1.0, false, NAN, RULE_NONNEG,
+                         &rpm_end, &see);
+    if (st == TD_OK)
+        st = get_num_alt(ld, s, w, "ramp_rpm_per_s", 1.0, NULL, 1.0, false, 0.0, RULE_POS,
+                         &rate, &rre);
     if (st != TD_OK)
         return st;
+    if ((see != NULL) != (rre != NULL))
+        return FAIL_E(ld, see != NULL ? see : rre, TD_EFORMAT,
+                      "simulation %s needs %s too: a ramp is speed_end_rpm with "
+                      "ramp_rpm_per_s (and optionally speed_start_rpm)",
+                      see != NULL ? "speed_end_rpm" : "ramp_rpm_per_s",
+                      see != NULL ? "ramp_rpm_per_s" : "speed_end_rpm");
+    if (sse != NULL && see == NULL)
+        return FAIL_E(ld, sse, TD_EFORMAT,
+                      "simulation speed_start_rpm needs speed_end_rpm and ramp_rpm_per_s");
+    sim->ramp = see != NULL;
+    sim->speed_start_rad_s = sse != NULL ? rpm_start * MACHINE_PI / 30.0 : NAN;
+    sim->speed_end_rad_s = see != NULL ? rpm_end * MACHINE_PI / 30.0 : NAN;
+    sim->ramp_rad_s2 = rate * MACHINE_PI / 30.0;
     if (nte != NULL && !(sim->newton_tol < 1))
         return FAIL_E(ld, nte, TD_ERANGE, "simulation newton_tol must be < 1 (got %g)",
                       sim->newton_tol);
@@ -1483,7 +1573,13 @@ static void timing_warnings(loader *ld, const td_machine_raw_section *sim_sec)
 {
     td_machine *m = ld->m;
     int line = sim_sec != NULL ? sim_sec->line : 0;
-    double f_rot = m->speed_rad_s / (2.0 * MACHINE_PI);
+    double w_top = m->speed_rad_s;
+    if (m->sim.ramp) {
+        /* A run-up or coast-down must resolve its highest speed. */
+        double w0 = isnan(m->sim.speed_start_rad_s) ? m->speed_rad_s : m->sim.speed_start_rad_s;
+        w_top = w0 > m->sim.speed_end_rad_s ? w0 : m->sim.speed_end_rad_s;
+    }
+    double f_rot = w_top / (2.0 * MACHINE_PI);
     /* The highest frequency this dt_s resolves to that accuracy, named in
      * the warnings so that the user sees what the run can show. */
     double f_max = 1.0 / (TD_STEPS_PER_PERIOD_MIN * m->sim.dt_s);

@@ -544,6 +544,84 @@ static void section_orbits(FILE *f, const td_report *rep)
     fputs("</div>\n", f);
 }
 
+/* ---- diagnose bode: peaks table, Bode and polar plots per probe ------- */
+
+static void section_bode(FILE *f, const td_report_bode *b)
+{
+    fprintf(f, "<h2 id=bode>Run-up / coast-down: 1X against speed</h2>\n<p>Keyphasor ");
+    put_html(f, b->keyphasor);
+    fprintf(f, " (%d pulse%s per revolution, %zu pulses, %.6g Hz). 1X vector per revolution "
+               "by computed order tracking; phase is the lag after the pulse, growing through "
+               "a resonance.</p>\n",
+            b->pulses_per_rev, b->pulses_per_rev == 1 ? "" : "s", b->npulses, b->sample_rate_hz);
+    fputs("<table id=bode-table><tr><th>probe</th><th>peak (r/min)</th><th>1X amplitude</th>"
+          "<th>phase lag (&deg;)</th><th>half-power band (r/min)</th><th>amplification "
+          "factor</th><th>phase change (&deg;)</th></tr>\n",
+          f);
+    for (size_t i = 0; i < b->nprobes; i++) {
+        const td_report_bode_probe *p = &b->probes[i];
+        if (p->npeaks == 0) {
+            fputs("<tr><td>", f);
+            put_html(f, p->name);
+            fputs("</td><td colspan=6>no peak with both half-power points in the record</td></tr>\n", f);
+        }
+        for (size_t k = 0; k < p->npeaks; k++) {
+            const td_order_peak *pk = &p->peaks[k];
+            fputs("<tr><td>", f);
+            put_html(f, p->name);
+            fputs("</td>", f);
+            PUT_CELL(f, "%.1f", pk->speed_rad_s * 60.0 / (2.0 * 3.14159265358979323846));
+            PUT_CELL(f, "%.4g", pk->amp);
+            PUT_CELL(f, "%.1f", pk->phase_rad * 180.0 / 3.14159265358979323846);
+            fprintf(f, "<td class=num>%.1f &ndash; %.1f</td>",
+                    pk->lo_rad_s * 60.0 / (2.0 * 3.14159265358979323846),
+                    pk->hi_rad_s * 60.0 / (2.0 * 3.14159265358979323846));
+            PUT_CELL(f, "%.2f", pk->amplification_factor);
+            PUT_CELL(f, "%.1f", pk->phase_change_rad * 180.0 / 3.14159265358979323846);
+            fputs("</tr>\n", f);
+        }
+    }
+    fputs("</table>\n", f);
+    for (size_t i = 0; i < b->nprobes; i++)
+        fprintf(f, "<div class=plot id=plot-bode-%zu></div><div class=flex><div class=plot "
+                   "id=plot-polar-%zu></div></div>\n",
+                i, i);
+}
+
+static void data_bode(FILE *f, const td_report_bode *b)
+{
+    const double rpm = 60.0 / (2.0 * 3.14159265358979323846), deg = 180.0 / 3.14159265358979323846;
+    fputs("bode:[", f);
+    for (size_t i = 0; i < b->nprobes; i++) {
+        const td_report_bode_probe *p = &b->probes[i];
+        fputs(i ? ",{name:" : "{name:", f);
+        put_js_string(f, p->name);
+        fputs(",unit:", f);
+        put_js_string(f, p->unit);
+        const char *keys[3] = {",rpm:[", ",amp:[", ",lag:["};
+        for (int a = 0; a < 3; a++) {
+            fputs(keys[a], f);
+            for (size_t k = 0; k < p->npoints; k++) {
+                if (k)
+                    fputc(',', f);
+                const td_order_point *q = &p->points[k];
+                put_num(f, a == 0 ? q->speed_rad_s * rpm : a == 1 ? q->amp[0] : q->phase_rad[0] * deg);
+            }
+            fputc(']', f);
+        }
+        fputs(",peaks:[", f);
+        for (size_t k = 0; k < p->npeaks; k++) {
+            fputs(k ? ",[" : "[", f);
+            put_num(f, p->peaks[k].speed_rad_s * rpm);
+            fputc(',', f);
+            put_num(f, p->peaks[k].amp);
+            fputc(']', f);
+        }
+        fputs("]}", f);
+    }
+    fputs("],\n", f);
+}
+
 static void section_trend(FILE *f, const td_report *rep)
 {
     const td_history_trend *t = rep->trend;
@@ -716,6 +794,8 @@ static void write_data(FILE *f, const td_report *rep)
         }
         fputs("],\n", f);
     }
+    if (rep->bode != NULL)
+        data_bode(f, rep->bode);
     fputs("};\n", f);
 }
 
@@ -823,6 +903,31 @@ static const char *const page_js[] = {
     "        scales:{x:{time:true}},axes:[{label:'recording time (UTC)'},{label:'level ",
     "(dB re 1 m/s\\u00b2)',size:60}],\n",
     "        tzDate:function(ts){return uPlot.tzDate(new Date(ts*1e3),'Etc/UTC');}},data,el));});}\n",
+    "  if(TD.bode){TD.bode.forEach(function(p,i){var el=document.getElementById('plot-bode-'+i);\n",
+    "    var o=[],k=p.rpm.map(function(_,j){return j;}).sort(function(a,b){return p.rpm[a]-p.rpm[b];});\n",
+    "    var x=k.map(function(j){return p.rpm[j];}),a=k.map(function(j){return p.amp[j];}),",
+    "g=k.map(function(j){return p.lag[j];});\n",
+    "    for(var j=1;j<g.length;j++){while(g[j]-g[j-1]>180)g[j]-=360;while(g[j]-g[j-1]<-180)g[j]+=360;}\n",
+    "    plots.push(new uPlot({title:'Bode: '+p.name+' (1X amplitude and phase lag)',width:width(),",
+    "height:360,\n",
+    "      series:[{label:'speed (r/min)'},{label:'1X amplitude ('+p.unit+')',stroke:COL[0],",
+    "width:1.5,scale:'a',points:{show:false}},\n",
+    "        {label:'phase lag (\\u00b0)',stroke:COL[2],width:1.5,scale:'p',points:{show:false}}],\n",
+    "      scales:{x:{time:false}},axes:[{label:'speed (r/min)'},{scale:'a',label:'1X amplitude',",
+    "size:70},\n",
+    "        {scale:'p',side:1,label:'phase lag (\\u00b0)',grid:{show:false}}]},[x,a,g],el));\n",
+    "    var px=[],py=[],lim=0;for(var j=0;j<x.length;j++){var r=a[j],t=g[j]*Math.PI/180;",
+    "px.push(r*Math.cos(t));py.push(-r*Math.sin(t));lim=Math.max(lim,r);}\n",
+    "    if(!(lim>0))lim=1;lim*=1.1;var c=circle(lim/1.1,0,0);\n",
+    "    var u=new uPlot({mode:2,title:'Polar: '+p.name+' (lag clockwise)',width:420,height:440,",
+    "legend:{live:false},\n",
+    "      series:[{},{label:'1X',stroke:COL[0],width:1.5,paths:uPlot.paths.linear(),",
+    "points:{show:false},facets:[{scale:'x',auto:false},{scale:'y',auto:false}]},\n",
+    "        {label:'peak amplitude',stroke:'#888',width:1,paths:uPlot.paths.linear(),",
+    "points:{show:false},facets:[{scale:'x',auto:false},{scale:'y',auto:false}]}],\n",
+    "      scales:{x:{time:false,auto:false,range:[-lim,lim]},y:{auto:false,range:[-lim,lim]}},\n",
+    "      axes:[{label:'in phase'},{label:'quadrature',size:60}]},[null,[px,py],[c.x,c.y]],",
+    "document.getElementById('plot-polar-'+i));plots.push(u);});}\n",
     "}\n",
     "try{run();}catch(e){errors.push(String(e&&e.message||e));}\n",
     "function check(){var painted=0;document.querySelectorAll('.uplot canvas').forEach(",
@@ -890,6 +995,8 @@ static void write_page(FILE *f, const td_report *rep)
         section_orbits(f, rep);
     if (rep->trend != NULL)
         section_trend(f, rep);
+    if (rep->bode != NULL)
+        section_bode(f, rep->bode);
     fputs("<p class=note id=td-status></p>\n<p class=note>Written by turbodiag. Charts: "
           "uPlot (MIT licence), embedded.</p>\n",
           f);
@@ -912,7 +1019,7 @@ static void write_page(FILE *f, const td_report *rep)
 td_status td_report_write_html(const td_report *rep, const char *path, td_error *err)
 {
     if (rep->current == NULL && rep->trend == NULL && rep->positions == NULL &&
-        rep->positions_result == NULL && rep->norbits == 0)
+        rep->positions_result == NULL && rep->norbits == 0 && rep->bode == NULL)
         return td_error_set(err, TD_EINVAL, "%s: the report has nothing to show",
                             path != NULL ? path : "report");
     if (path == NULL || strcmp(path, "-") == 0) {

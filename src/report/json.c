@@ -595,3 +595,68 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
     json_decref(doc);
     return st;
 }
+
+/* ---- diagnose bode ------------------------------------------------------ */
+
+static json_t *bode_peak_json(const td_order_peak *pk)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(pk->speed_rad_s)));
+    json_object_set_new(o, "amplitude_1x", real_or_null(pk->amp));
+    json_object_set_new(o, "phase_lag_deg", real_or_null(pk->phase_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "half_power_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->lo_rad_s)));
+    json_object_set_new(o, "half_power_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->hi_rad_s)));
+    json_object_set_new(o, "amplification_factor", real_or_null(pk->amplification_factor));
+    json_object_set_new(o, "phase_lag_lo_deg", real_or_null(pk->phase_lo_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_lag_hi_deg", real_or_null(pk->phase_hi_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_change_deg", real_or_null(pk->phase_change_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "span_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->span_lo_rad_s)));
+    json_object_set_new(o, "span_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->span_hi_rad_s)));
+    return o;
+}
+
+td_status td_report_write_bode_json(const td_report_bode *b, const char *path, td_error *err)
+{
+    json_t *probes = json_array();
+    for (size_t i = 0; i < b->nprobes; i++) {
+        const td_report_bode_probe *p = &b->probes[i];
+        json_t *pts = json_array();
+        for (size_t k = 0; k < p->npoints; k++) {
+            const td_order_point *q = &p->points[k];
+            json_t *o = json_object();
+            json_object_set_new(o, "t_s", real_or_null(q->t_s));
+            json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(q->speed_rad_s)));
+            json_object_set_new(o, "amplitude_1x", real_or_null(q->amp[0]));
+            json_object_set_new(o, "phase_lag_1x_deg", real_or_null(q->phase_rad[0] * TD_DEG_PER_RAD));
+            json_object_set_new(o, "amplitude_2x", real_or_null(q->amp[1]));
+            json_object_set_new(o, "phase_lag_2x_deg", real_or_null(q->phase_rad[1] * TD_DEG_PER_RAD));
+            json_array_append_new(pts, o);
+        }
+        json_t *peaks = json_array();
+        for (size_t k = 0; k < p->npeaks; k++)
+            json_array_append_new(peaks, bode_peak_json(&p->peaks[k]));
+        json_t *jp = json_object();
+        json_object_set_new(jp, "probe", string_lossy(p->name));
+        json_object_set_new(jp, "unit", string_lossy(p->unit != NULL ? p->unit : ""));
+        json_object_set_new(jp, "revolutions", json_integer((json_int_t)p->npoints));
+        json_object_set_new(jp, "peaks", peaks);
+        json_object_set_new(jp, "points", pts);
+        json_array_append_new(probes, jp);
+    }
+    json_t *kp = json_object();
+    json_object_set_new(kp, "channel", string_lossy(b->keyphasor));
+    json_object_set_new(kp, "pulses_per_rev", json_integer(b->pulses_per_rev));
+    json_object_set_new(kp, "pulses", json_integer((json_int_t)b->npulses));
+    json_object_set_new(kp, "sample_rate_hz", real_or_null(b->sample_rate_hz));
+    json_t *doc = json_object();
+    json_object_set_new(doc, "tool", json_string("turbodiag diagnose bode"));
+    json_object_set_new(doc, "method",
+                        json_string("computed order tracking: shaft angle from the pulses, "
+                                    "signal resampled to uniform angle, DFT per revolution"));
+    json_object_set_new(doc, "samples_per_rev", json_integer(b->samples_per_rev));
+    json_object_set_new(doc, "keyphasor", kp);
+    json_object_set_new(doc, "probes", probes);
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}

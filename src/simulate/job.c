@@ -32,6 +32,7 @@ static const char *sensor_unit_file(td_sensor_kind k)
     case TD_SENSOR_DISPLACEMENT: return "m";
     case TD_SENSOR_VELOCITY: return "m_s";
     case TD_SENSOR_ACCELERATION: return "m_s2";
+    case TD_SENSOR_KEYPHASOR: return "V";
     }
     return "";
 }
@@ -61,6 +62,7 @@ static const char *sensor_unit(td_sensor_kind k)
     case TD_SENSOR_DISPLACEMENT: return "m";
     case TD_SENSOR_VELOCITY: return "m/s";
     case TD_SENSOR_ACCELERATION: return "m/s2";
+    case TD_SENSOR_KEYPHASOR: return "V";
     }
     return "";
 }
@@ -84,6 +86,34 @@ static double now_s(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* Shaft angle within [0, x] (x >= 0 measured from angle a) during which
+ * a keyphasor of width w is high: whole turns plus the part of the last. */
+static double kp_high_angle(double x, double w)
+{
+    double turns = floor(x / TD_TWO_PI), rest = x - turns * TD_TWO_PI;
+    return turns * w + (rest < w ? rest : w);
+}
+
+/* A keyphasor sample at t_s: its pulse height times the share of the two
+ * steps around t_s during which the pulse is high (a box filter over the
+ * shaft angle, so that each edge is a ramp two steps long whose middle is
+ * the exact edge time; the output resampler band-limits it further). */
+static double keyphasor_value(const td_simrun_config *rc, const td_sensor *s, double t_s,
+                              double dt_s)
+{
+    /* Angles from the pulse's start angle, offset by whole turns so that
+     * they stay positive (the rotor turns forward, from 0 at t = 0). */
+    double off = TD_TWO_PI * ceil(fabs(s->kp_angle_rad) / TD_TWO_PI + 1.0) - s->kp_angle_rad;
+    double ta = t_s > dt_s ? t_s - dt_s : 0.0, tb = t_s + dt_s;
+    double pa = td_simrun_angle_rad(rc, ta) + off, pb = td_simrun_angle_rad(rc, tb) + off;
+    if (!(pb > pa)) {
+        double r = fmod(pa, TD_TWO_PI);
+        return r < s->kp_width_rad ? s->kp_pulse_v : 0.0;
+    }
+    return s->kp_pulse_v * (kp_high_angle(pb, s->kp_width_rad) - kp_high_angle(pa, s->kp_width_rad)) /
+           (pb - pa);
 }
 
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
@@ -122,6 +152,14 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         goto done;
     }
 
+    if (toothed && sim->ramp) {
+        st = td_error_set(err, TD_EINVAL,
+                          "%s: a speed ramp (speed_end_rpm, ramp_rpm_per_s) is simulated for "
+                          "linear trains; this one has a toothed coupling, whose packets, "
+                          "torque and film bearings are set up for one speed",
+                          m->path);
+        goto done;
+    }
     if (toothed) {
         tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
         if (tr == NULL || td_simulate_train_static(tr, m, err) != TD_OK) {
@@ -184,6 +222,13 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     rc.settle_s = sim->warmup_s;
     rc.newton_tol = sim->newton_tol;
     rc.max_iter = sim->newton_max_iter;
+    if (sim->ramp) {
+        /* Steady at the start speed through the warm-up, then the ramp. */
+        rc.speed_rad_s = isnan(sim->speed_start_rad_s) ? m->speed_rad_s : sim->speed_start_rad_s;
+        rc.speed_end_rad_s = sim->speed_end_rad_s;
+        rc.ramp_rad_s2 = sim->ramp_rad_s2;
+        rc.ramp_start_s = sim->warmup_s;
+    }
     if (toothed) {
         /* The coupling is a dense 10x10 nonlinear block on a constant
          * linear train: the integrator's low-rank path factors the train
@@ -244,6 +289,11 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         for (size_t k = 0; k < n; k++) {
             const double *fr = block + k * np;
             memcpy(sens + k * ns, fr, ns * sizeof *sens);
+            for (size_t i = 0; i < ns; i++)
+                if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
+                    sens[k * ns + i] = keyphasor_value(
+                        &rc, &m->sensors[i], sim->warmup_s + (double)(done_n + k) / step_rate,
+                        sim->dt_s);
             for (size_t j = 0; j < 2 * m->nbearings; j++)
                 td_simulate_range_add(&jr[j], fr[jofs + j]);
             if (to != NULL) {

@@ -17,6 +17,10 @@ struct td_simrun {
     const td_model *md;
     int32_t n;
     td_csc *D;                  /* C + Omega G                             */
+    const td_csc *dparts[2];    /* C and G (what D is made of), for a ramp */
+    double dcoef[2];
+    size_t ndparts;
+    int gpart;                  /* index of G in dparts, -1 without G      */
     td_newmark *nm;
     td_simrun_probe *probes;
     size_t nprobes;
@@ -74,13 +78,57 @@ td_status td_simrun_probe_from_sensor(const td_model *md, const td_sensor *s,
                         s->name, s->line, td_sensor_site_name(s->site), s->target);
 }
 
-/* P(t) = f_gravity + Omega^2 (Fc cos(Omega t) + Fs sin(Omega t)). */
+/* Length of the ramp (0 without one). */
+static double ramp_length_s(const td_simrun_config *c)
+{
+    if (!(c->ramp_rad_s2 > 0))
+        return 0.0;
+    return fabs(c->speed_end_rad_s - c->speed_rad_s) / c->ramp_rad_s2;
+}
+
+double td_simrun_speed_rad_s(const td_simrun_config *c, double t_s)
+{
+    double T = ramp_length_s(c), tau = t_s - c->ramp_start_s;
+    if (T <= 0 || tau <= 0)
+        return c->speed_rad_s;
+    if (tau >= T)
+        return c->speed_end_rad_s;
+    double sg = c->speed_end_rad_s >= c->speed_rad_s ? 1.0 : -1.0;
+    return c->speed_rad_s + sg * c->ramp_rad_s2 * tau;
+}
+
+double td_simrun_accel_rad_s2(const td_simrun_config *c, double t_s)
+{
+    double T = ramp_length_s(c), tau = t_s - c->ramp_start_s;
+    if (T <= 0 || tau <= 0 || tau >= T)
+        return 0.0;
+    return c->speed_end_rad_s >= c->speed_rad_s ? c->ramp_rad_s2 : -c->ramp_rad_s2;
+}
+
+double td_simrun_angle_rad(const td_simrun_config *c, double t_s)
+{
+    double T = ramp_length_s(c), w0 = c->speed_rad_s;
+    if (T <= 0 || t_s <= c->ramp_start_s)
+        return w0 * t_s;
+    /* The exact integral of the piecewise-linear speed: constant, ramp
+     * (mean speed times time), constant. */
+    double tau = t_s - c->ramp_start_s, r = tau < T ? tau : T;
+    double phi = w0 * c->ramp_start_s + 0.5 * (w0 + td_simrun_speed_rad_s(c, c->ramp_start_s + r)) * r;
+    if (tau > T)
+        phi += c->speed_end_rad_s * (tau - T);
+    return phi;
+}
+
+/* P(t) = f_gravity + Omega^2 (Fc cos phi + Fs sin phi)
+ *        + Omega' (Fc sin phi - Fs cos phi), phi the rotor's angle. */
 static int simrun_load(void *user, double t_s, double *P)
 {
     const td_simrun *sr = user;
     const td_model *md = sr->md;
-    double w = sr->cfg.speed_rad_s, w2 = w * w;
-    double c = w2 * cos(w * t_s), s = w2 * sin(w * t_s);
+    double w = td_simrun_speed_rad_s(&sr->cfg, t_s), w2 = w * w;
+    double wd = td_simrun_accel_rad_s2(&sr->cfg, t_s);
+    double phi = td_simrun_angle_rad(&sr->cfg, t_s), cp = cos(phi), sp = sin(phi);
+    double c = w2 * cp + wd * sp, s = w2 * sp - wd * cp;
     for (int32_t i = 0; i < sr->n; i++) {
         double p = md->f_gravity_n != NULL ? md->f_gravity_n[i] : 0.0;
         if (sr->cfg.f_extra_n != NULL)
@@ -107,6 +155,15 @@ static td_status check_config(const td_simrun_config *c, td_error *err)
     if (!(c->settle_s >= 0) || !isfinite(c->settle_s))
         return td_error_set(err, TD_EINVAL, "simulation: settle_s must be >= 0 (got %g)",
                             c->settle_s);
+    if (!(c->ramp_rad_s2 >= 0) || !isfinite(c->ramp_rad_s2))
+        return td_error_set(err, TD_EINVAL, "simulation: ramp_rad_s2 must be >= 0 (got %g)",
+                            c->ramp_rad_s2);
+    if (c->ramp_rad_s2 > 0 && (!(c->speed_end_rad_s >= 0) || !isfinite(c->speed_end_rad_s) ||
+                               !(c->ramp_start_s >= 0) || !isfinite(c->ramp_start_s)))
+        return td_error_set(err, TD_EINVAL,
+                            "simulation: a ramp needs speed_end_rad_s >= 0 and ramp_start_s >= "
+                            "0 (got %g rad/s, %g s)",
+                            c->speed_end_rad_s, c->ramp_start_s);
     return TD_OK;
 }
 
@@ -153,22 +210,23 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
     memcpy(sr->probes, probes, nprobes * sizeof *sr->probes);
 
     /* D = C + Omega G on the union pattern. */
-    const td_csc *parts[2];
-    double coef[2];
     size_t np = 0;
+    sr->gpart = -1;
     if (md->C != NULL) {
-        parts[np] = md->C;
-        coef[np++] = 1.0;
+        sr->dparts[np] = md->C;
+        sr->dcoef[np++] = 1.0;
     }
     if (md->G != NULL) {
-        parts[np] = md->G;
-        coef[np++] = cfg->speed_rad_s;
+        sr->gpart = (int)np;
+        sr->dparts[np] = md->G;
+        sr->dcoef[np++] = cfg->speed_rad_s;
     }
+    sr->ndparts = np;
     if (np > 0) {
-        sr->D = td_csc_union_pattern(parts, np, err);
+        sr->D = td_csc_union_pattern(sr->dparts, np, err);
         if (sr->D == NULL)
             goto fail;
-        td_csc_lincomb_into(sr->D, parts, coef, np);
+        td_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, np);
     }
 
     if (cfg->q_start != NULL) {
@@ -270,6 +328,20 @@ static double probe_interp(const td_simrun_probe *pr, double s, double dt,
            (s3 - s2) * dt * d1;
 }
 
+/* Through a ramp, the gyroscopic part of D at the speed of the end of the
+ * step about to be taken (the time Newmark's equilibrium is written at). */
+static td_status follow_speed(td_simrun *sr, double t_next, td_error *err)
+{
+    if (sr->gpart < 0 || !(sr->cfg.ramp_rad_s2 > 0))
+        return TD_OK;
+    double w = td_simrun_speed_rad_s(&sr->cfg, t_next);
+    if (w == sr->dcoef[sr->gpart])
+        return TD_OK;
+    sr->dcoef[sr->gpart] = w;
+    td_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, sr->ndparts);
+    return td_newmark_matrices_changed(sr->nm, err);
+}
+
 td_status td_simrun_run(td_simrun *sr, double *out, size_t nsamples, td_error *err)
 {
     const double dt = sr->cfg.dt_s, eps_t = SAME_TIME_FRAC * dt;
@@ -284,7 +356,9 @@ td_status td_simrun_run(td_simrun *sr, double *out, size_t nsamples, td_error *e
                 memcpy(sr->v0, td_newmark_qd(sr->nm), bytes);
                 memcpy(sr->a0, td_newmark_qdd(sr->nm), bytes);
             }
-            td_status st = td_newmark_step(sr->nm, err);
+            td_status st = follow_speed(sr, t + dt, err);
+            if (st == TD_OK)
+                st = td_newmark_step(sr->nm, err);
             if (st != TD_OK) {
                 td_error_prefix(err, "simulation at %g rad/s: ", sr->cfg.speed_rad_s);
                 return st;
