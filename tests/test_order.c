@@ -6,12 +6,10 @@
  *
  * The chirp: shaft speed sweeping linearly 10 -> 60 Hz in 10 s, sampled at
  * 4096 Hz (68 samples per revolution at the top speed); the keyphasor is a
- * pulse of 20 degrees of shaft angle starting at theta0 = 40 degrees,
- * sampled as an anti-aliasing filter would (each sample the fraction of
- * the two sample intervals around it that the pulse is high: a box filter
- * whose edge ramp spans two samples, so that the samples either side of
- * the 50 % level both lie on the ramp), so its edges are known to a
- * fraction of a sample; the vibration is A(f) cos(theta - theta0 - phi(f)) plus a 2X
+ * pulse of 45 degrees of shaft angle starting at theta0 = 40 degrees,
+ * with smooth edges as an anti-aliasing filter leaves them: the
+ * rectangle convolved with a Gaussian of one sample's standard deviation,
+ * so that its 50 % crossings are the analytic edge times; the vibration is A(f) cos(theta - theta0 - phi(f)) plus a 2X
  * term, with A and phi varying with the speed f.
  */
 #include "tdtest.h"
@@ -29,7 +27,8 @@
 #define SWEEP_S 10.0
 #define BETA_HZ_S ((F1_HZ - F0_HZ) / SWEEP_S)
 #define THETA0_RAD (40.0 * PI / 180.0)
-#define PULSE_RAD (20.0 * PI / 180.0)
+#define PULSE_RAD (45.0 * PI / 180.0)
+#define EDGE_SIGMA_S (1.0 / FS_HZ)
 #define AMP_TOL_REL 0.01
 #define PHASE_TOL_RAD (2.0 * PI / 180.0)
 
@@ -47,24 +46,23 @@ static double phase1(double f_hz) { return 0.5 + 1.0 * (f_hz - F0_HZ) / (F1_HZ -
 #define AMP2 3e-5
 #define PHASE2 2.0
 
-/* Fraction of [a, b] during which the pulse (angle in [theta0 + 2 pi k,
- * theta0 + 2 pi k + PULSE_RAD)) is high: edges solved analytically. */
-static double pulse_area(double a, double b)
+/* The pulse train (edges at the analytic times) smoothed by a Gaussian of
+ * EDGE_SIGMA_S: each pulse contributes Phi((t - on) / sigma) -
+ * Phi((t - off) / sigma); only the pulses within 8 sigma matter. */
+static double pulse_smooth(double t)
 {
-    double th_a = theta_at(a), th_b = theta_at(b);
-    double kmin = floor((th_a - THETA0_RAD - PULSE_RAD) / (2 * PI)),
-           kmax = floor((th_b - THETA0_RAD) / (2 * PI));
-    double high = 0;
-    for (double k = kmin; k <= kmax; k++) {
+    double th = theta_at(t);
+    double kc = floor((th - THETA0_RAD) / (2 * PI));
+    double v = 0;
+    for (double k = kc - 1; k <= kc + 1; k++) {
         double th_on = THETA0_RAD + 2 * PI * k, th_off = th_on + PULSE_RAD;
         if (th_off <= 0)
             continue;
-        double on = th_on > 0 ? time_at(th_on) : 0.0, off = time_at(th_off);
-        double lo = on > a ? on : a, hi = off < b ? off : b;
-        if (hi > lo)
-            high += hi - lo;
+        double on = th_on > 0 ? time_at(th_on) : -1.0, off = time_at(th_off);
+        v += 0.5 * (erf((t - on) / (sqrt(2.0) * EDGE_SIGMA_S)) -
+                    erf((t - off) / (sqrt(2.0) * EDGE_SIGMA_S)));
     }
-    return high / (b - a);
+    return v;
 }
 
 typedef struct chirp {
@@ -80,8 +78,8 @@ static void make_chirp(chirp *c, double volts)
     assert_non_null(c->kp);
     assert_non_null(c->x);
     for (size_t i = 0; i < c->n; i++) {
-        double t = (double)i / FS_HZ, h = 1.0 / FS_HZ;
-        c->kp[i] = volts * pulse_area(t > h ? t - h : 0, t + h);
+        double t = (double)i / FS_HZ;
+        c->kp[i] = volts * pulse_smooth(t);
         double th = theta_at(t) - THETA0_RAD, f = F0_HZ + BETA_HZ_S * t;
         c->x[i] = amp1(f) * cos(th - phase1(f)) + AMP2 * cos(2 * th - PHASE2);
     }
@@ -118,10 +116,10 @@ static void test_pulse_edges(void **state)
             print_message("pulse %zu at %.12f s, analytic %.12f s\n", k, t[k], time_at(THETA0_RAD + 2 * PI * (double)k));
         worst = e > worst ? e : worst;
     }
-    /* Linear interpolation of an area-sampled edge is exact up to the
-     * curvature of the angle within a sample. */
+    /* The cubic through the samples around a smooth edge: within a
+     * hundredth of a sample (0.015 degrees of shaft angle at 60 Hz). */
     print_message("pulse edges: worst error %.3g samples\n", worst * FS_HZ);
-    assert_true(worst * FS_HZ < 1e-3);
+    assert_true(worst * FS_HZ < 1e-2);
     free(t);
     free_chirp(&c);
 }
@@ -159,8 +157,9 @@ static void check_points(const td_order_point *p, size_t n)
     for (size_t k = 0; k < n; k++) {
         double f = p[k].speed_rad_s / (2 * PI);
         /* The speed of a revolution is the mean of a linear sweep over it:
-         * its value at the middle. */
-        td_assert_rel(f, F0_HZ + BETA_HZ_S * p[k].t_s, 1e-5);
+         * its value at the middle; the pulse times are good to 0.01
+         * sample, over at least 68 samples per revolution. */
+        td_assert_rel(f, F0_HZ + BETA_HZ_S * p[k].t_s, 3e-4);
         double ea = fabs(p[k].amp[0] / amp1(f) - 1), ep = fabs(remainder(p[k].phase_rad[0] - phase1(f), 2 * PI));
         double ea2 = fabs(p[k].amp[1] / AMP2 - 1), ep2 = fabs(remainder(p[k].phase_rad[1] - PHASE2, 2 * PI));
         worst_a = ea > worst_a ? ea : worst_a;

@@ -331,6 +331,14 @@ const char *td_sensor_site_name(td_sensor_site site);
  * "noise_rms_m", "noise_rms_m_s" or "noise_rms_m_s2". */
 const char *td_sensor_noise_key(td_sensor_kind kind);
 
+/* Output samples a keyphasor pulse must last at the top speed: simulate
+ * smooths each edge over one output sample (standard deviation) to keep
+ * the signal band-limited, so an edge rises over about +-2 samples, and a
+ * pulse shorter than 4 would merge its two edges (its top would not reach
+ * the full height, nor its 50 % level the true edge time).  Below this
+ * the loader warns. */
+#define TD_KEYPHASOR_MIN_SAMPLES 4.0
+
 /* Steps of dt_s needed per period of the highest frequency a model must
  * resolve: the trapezoidal rule (Newmark average acceleration) lengthens
  * a period by about (omega dt)^2 / 12, which is 0.8 % at 20 steps. */

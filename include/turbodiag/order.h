@@ -48,8 +48,9 @@ typedef struct td_order_pulse_config {
 
 void td_order_pulse_config_init(td_order_pulse_config *cfg);
 
-/* Edge times t0_s + (i + frac) / rate_hz of the n samples x, interpolated
- * linearly between the two samples either side of the threshold, into
+/* Edge times t0_s + (i + frac) / rate_hz of the n samples x, where the
+ * cubic through the four samples around the crossing meets the threshold
+ * (a band-limited edge is not straight between samples), into
  * t_s (capacity cap; n / 2 + 1 is always enough).  A channel with no
  * height (max == min) or non-finite samples is refused (TD_EFORMAT, with
  * the sample).  *npulses receives the count; more than cap is TD_ERANGE. */

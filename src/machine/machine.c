@@ -1603,6 +1603,24 @@ static void timing_warnings(loader *ld, const td_machine_raw_section *sim_sec)
                     "%g Hz: the coupling's signature will alias",
                     m->sim.output_rate_hz, f_mesh);
     }
+    /* A keyphasor pulse shorter than TD_KEYPHASOR_MIN_SAMPLES output
+     * samples at the top speed is flattened by the output's band limit:
+     * its edges no longer reach the 50 % level at a time fixed by the
+     * shaft alone, and their timing jitters. */
+    for (size_t i = 0; i < m->nsensors; i++) {
+        const td_sensor *s = &m->sensors[i];
+        if (s->kind != TD_SENSOR_KEYPHASOR || !(w_top > 0))
+            continue;
+        double samples = s->kp_width_rad / w_top * m->sim.output_rate_hz;
+        if (samples < TD_KEYPHASOR_MIN_SAMPLES)
+            warn_at(ld, s->line, NULL,
+                    "keyphasor %s: its %g degree pulse lasts %.2g output samples at %g rpm; "
+                    "give pulse_width_deg >= %.3g or a higher output_rate_hz for edges timed "
+                    "to a fraction of a sample",
+                    s->name, s->kp_width_rad * 180.0 / MACHINE_PI, samples,
+                    w_top * 30.0 / MACHINE_PI,
+                    TD_KEYPHASOR_MIN_SAMPLES * w_top / m->sim.output_rate_hz * 180.0 / MACHINE_PI);
+    }
     if (m->nsensors == 0)
         td_machine_add_warning(m, "%s: no [sensor NAME] section: nothing will be recorded",
                                ld->path);

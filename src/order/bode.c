@@ -103,6 +103,11 @@ td_status td_order_bode(const td_order_bode_config *cfg, const char *kp_path, in
     st = td_order_pulses(&cfg->pulse, kp, nkp, rate, t0, pulses, cap, &res->npulses, err);
     free(kp);
     kp = NULL;
+    if (st == TD_OK && res->npulses < 4)
+        st = td_error_set(err, TD_ESHORT,
+                          "%zu pulses found; following the speed needs at least 4 (is the "
+                          "shaft turning, and is this the keyphasor channel?)",
+                          res->npulses);
     if (st != TD_OK) {
         td_error_prefix(err, "%s: keyphasor: ", kp_path);
         goto done;

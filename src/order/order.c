@@ -36,6 +36,36 @@ void td_order_config_init(td_order_config *cfg)
     cfg->samples_per_rev = TD_ORDER_DEFAULT_SAMPLES_PER_REV;
 }
 
+/* Bisection steps locating an edge within a sample: 2^-40 of a sample is
+ * far below any timing that matters. */
+#define EDGE_BISECTIONS 40
+
+/* Where in (0, 1] between samples i - 1 and i the signal s x crosses
+ * `edge`: on the cubic through samples i - 2 .. i + 1, the band-limited
+ * shape of an edge recorded through an anti-aliasing filter (a straight
+ * line between two samples misplaces such an edge by up to a tenth of a
+ * sample, depending on where it falls between them); at the ends of the
+ * record, on the straight line. */
+static double edge_fraction(const double *x, size_t n, size_t i, double s, double edge)
+{
+    double a = s * x[i - 1], b = s * x[i];
+    double lin = (edge - a) / (b - a);
+    if (i < 2 || i + 1 >= n)
+        return lin;
+    double y[4] = {s * x[i - 2] - edge, a - edge, b - edge, s * x[i + 1] - edge};
+    double lo = 0.0, hi = 1.0; /* cubic(1 + u) has y[1] < 0 at u = 0, y[2] >= 0 at 1 */
+    for (int it = 0; it < EDGE_BISECTIONS; it++) {
+        double mid = 0.5 * (lo + hi), u = 1.0 + mid;
+        double v = -(u - 1) * (u - 2) * (u - 3) / 6.0 * y[0] + u * (u - 2) * (u - 3) / 2.0 * y[1] -
+                   u * (u - 1) * (u - 3) / 2.0 * y[2] + u * (u - 1) * (u - 2) / 6.0 * y[3];
+        if (v < 0)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    return 0.5 * (lo + hi);
+}
+
 td_status td_order_pulses(const td_order_pulse_config *cfg, const double *x, size_t n,
                           double rate_hz, double t0_s, double *t_s, size_t cap,
                           size_t *npulses, td_error *err)
@@ -67,7 +97,7 @@ td_status td_order_pulses(const td_order_pulse_config *cfg, const double *x, siz
         if (armed && a < edge && b >= edge) {
             if (k >= cap)
                 return td_error_set(err, TD_ERANGE, "pulses: more than %zu pulses", cap);
-            double frac = (edge - a) / (b - a);
+            double frac = edge_fraction(x, n, i, s, edge);
             t_s[k++] = t0_s + ((double)(i - 1) + frac) / rate_hz;
             armed = 0;
         } else if (!armed && b < rearm) {

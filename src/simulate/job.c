@@ -88,32 +88,28 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-/* Shaft angle within [0, x] (x >= 0 measured from angle a) during which
- * a keyphasor of width w is high: whole turns plus the part of the last. */
-static double kp_high_angle(double x, double w)
-{
-    double turns = floor(x / TD_TWO_PI), rest = x - turns * TD_TWO_PI;
-    return turns * w + (rest < w ? rest : w);
-}
-
-/* A keyphasor sample at t_s: its pulse height times the share of the two
- * steps around t_s during which the pulse is high (a box filter over the
- * shaft angle, so that each edge is a ramp two steps long whose middle is
- * the exact edge time; the output resampler band-limits it further). */
+/* A keyphasor sample at t_s: pulse_v while the shaft angle is within the
+ * pulse, with each edge smoothed over sigma_s of time (a Gaussian, as the
+ * anti-aliasing filter of a recorder leaves a pulse's edges) so that the
+ * written signal is band-limited: its 50 % crossings are the exact edge
+ * times, and the output resampler adds no ringing that would move them.
+ * The smoothing is applied in shaft angle, sigma = speed * sigma_s, which
+ * is the same while the speed changes little over sigma_s. */
 static double keyphasor_value(const td_simrun_config *rc, const td_sensor *s, double t_s,
-                              double dt_s)
+                              double sigma_s)
 {
-    /* Angles from the pulse's start angle, offset by whole turns so that
-     * they stay positive (the rotor turns forward, from 0 at t = 0). */
-    double off = TD_TWO_PI * ceil(fabs(s->kp_angle_rad) / TD_TWO_PI + 1.0) - s->kp_angle_rad;
-    double ta = t_s > dt_s ? t_s - dt_s : 0.0, tb = t_s + dt_s;
-    double pa = td_simrun_angle_rad(rc, ta) + off, pb = td_simrun_angle_rad(rc, tb) + off;
-    if (!(pb > pa)) {
-        double r = fmod(pa, TD_TWO_PI);
-        return r < s->kp_width_rad ? s->kp_pulse_v : 0.0;
+    double phi = td_simrun_angle_rad(rc, t_s) - s->kp_angle_rad;
+    double rel = phi - TD_TWO_PI * floor(phi / TD_TWO_PI); /* [0, 2 pi) */
+    double sig = fabs(td_simrun_speed_rad_s(rc, t_s)) * sigma_s;
+    if (!(sig > 0))
+        return rel < s->kp_width_rad ? s->kp_pulse_v : 0.0;
+    /* This revolution's pulse and its neighbours' (their tails). */
+    double v = 0.0, k = 1.0 / (sqrt(2.0) * sig);
+    for (int j = -1; j <= 1; j++) {
+        double r = rel - TD_TWO_PI * j;
+        v += 0.5 * (erf(r * k) - erf((r - s->kp_width_rad) * k));
     }
-    return s->kp_pulse_v * (kp_high_angle(pb, s->kp_width_rad) - kp_high_angle(pa, s->kp_width_rad)) /
-           (pb - pa);
+    return s->kp_pulse_v * v;
 }
 
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
@@ -293,7 +289,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                 if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
                     sens[k * ns + i] = keyphasor_value(
                         &rc, &m->sensors[i], sim->warmup_s + (double)(done_n + k) / step_rate,
-                        sim->dt_s);
+                        1.0 / sim->output_rate_hz);
             for (size_t j = 0; j < 2 * m->nbearings; j++)
                 td_simulate_range_add(&jr[j], fr[jofs + j]);
             if (to != NULL) {
