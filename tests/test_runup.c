@@ -252,6 +252,41 @@ static void test_coastdown_keyphasor_speed(void **state)
     json_decref(doc);
 }
 
+/* The Bode report renders in headless Chromium (tests/browser/render.sh):
+ * both plots drawn, no script error.  Skipped with TD_SKIP_BROWSER=1 when
+ * there is no browser, as tests/test_report_browser.c does. */
+static void test_runup_report_renders(void **state)
+{
+    (void)state;
+    char cmd[4200];
+    const char *b = getenv("TD_CHROMIUM");
+    snprintf(cmd, sizeof cmd, "command -v '%s'", b != NULL ? b : "chromium");
+    if (td_test_run(cmd, NULL, NULL) != 0) {
+        const char *skip = getenv("TD_SKIP_BROWSER");
+        if (skip != NULL && strcmp(skip, "1") == 0)
+            skip();
+        fail_msg("no chromium (set TD_SKIP_BROWSER=1 to skip)");
+    }
+    char dir[4096], args[8192], html[4200];
+    snprintf(dir, sizeof dir, "%s/out", td_test_scratch_dir());
+    snprintf(html, sizeof html, "%s/bode.html", td_test_scratch_dir());
+    char *err = NULL;
+    assert_int_equal(simulate("--set simulation.ramp_rpm_per_s=200 --duration-s 4 --warmup-s 0.5",
+                              dir, RUNUP_INI, &err),
+                     0);
+    free(err);
+    snprintf(args, sizeof args, "--keyphasor %s/kp.wav --report %s %s/disk-y.wav", dir, html, dir);
+    assert_int_equal(bode(args, &err), 0);
+    free(err);
+    char *dom = NULL;
+    snprintf(cmd, sizeof cmd, "sh tests/browser/render.sh '%s'", html);
+    assert_int_equal(td_test_run(cmd, &dom, NULL), 0);
+    assert_non_null(dom);
+    if (strstr(dom, "data-td-plots=\"2\" data-td-painted=\"2\" data-td-errors=\"0\"") == NULL)
+        fail_msg("the Bode page did not draw its two plots cleanly");
+    free(dom);
+}
+
 /* ---- error paths ---------------------------------------------------------- */
 
 static void expect_simulate_error(const char *opts, const char *ini, int status,
@@ -416,6 +451,7 @@ int main(void)
         cmocka_unit_test(test_speed_profile),
         SCRATCH(test_runup_ross_bode),
         SCRATCH(test_coastdown_keyphasor_speed),
+        SCRATCH(test_runup_report_renders),
         SCRATCH(test_err_ramp_without_rate),
         SCRATCH(test_err_rate_without_end),
         SCRATCH(test_err_start_without_ramp),

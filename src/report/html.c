@@ -20,6 +20,7 @@
 #include <string.h>
 
 #include "turbodiag/ofile.h"
+#include "turbodiag/units.h"
 
 #if defined(__has_include)
 #if __has_include("td_report_assets.h")
@@ -570,14 +571,14 @@ static void section_bode(FILE *f, const td_report_bode *b)
             fputs("<tr><td>", f);
             put_html(f, p->name);
             fputs("</td>", f);
-            PUT_CELL(f, "%.1f", pk->speed_rad_s * 60.0 / (2.0 * 3.14159265358979323846));
+            PUT_CELL(f, "%.1f", td_rad_s_to_rpm(pk->speed_rad_s));
             PUT_CELL(f, "%.4g", pk->amp);
-            PUT_CELL(f, "%.1f", pk->phase_rad * 180.0 / 3.14159265358979323846);
+            PUT_CELL(f, "%.1f", pk->phase_rad * TD_DEG_PER_RAD);
             fprintf(f, "<td class=num>%.1f &ndash; %.1f</td>",
-                    pk->lo_rad_s * 60.0 / (2.0 * 3.14159265358979323846),
-                    pk->hi_rad_s * 60.0 / (2.0 * 3.14159265358979323846));
+                    td_rad_s_to_rpm(pk->lo_rad_s),
+                    td_rad_s_to_rpm(pk->hi_rad_s));
             PUT_CELL(f, "%.2f", pk->amplification_factor);
-            PUT_CELL(f, "%.1f", pk->phase_change_rad * 180.0 / 3.14159265358979323846);
+            PUT_CELL(f, "%.1f", pk->phase_change_rad * TD_DEG_PER_RAD);
             fputs("</tr>\n", f);
         }
     }
@@ -590,7 +591,7 @@ static void section_bode(FILE *f, const td_report_bode *b)
 
 static void data_bode(FILE *f, const td_report_bode *b)
 {
-    const double rpm = 60.0 / (2.0 * 3.14159265358979323846), deg = 180.0 / 3.14159265358979323846;
+    const double rpm = td_rad_s_to_rpm(1.0), deg = TD_DEG_PER_RAD;
     fputs("bode:[", f);
     for (size_t i = 0; i < b->nprobes; i++) {
         const td_report_bode_probe *p = &b->probes[i];
@@ -903,6 +904,8 @@ static const char *const page_js[] = {
     "        scales:{x:{time:true}},axes:[{label:'recording time (UTC)'},{label:'level ",
     "(dB re 1 m/s\\u00b2)',size:60}],\n",
     "        tzDate:function(ts){return uPlot.tzDate(new Date(ts*1e3),'Etc/UTC');}},data,el));});}\n",
+    "  function expTicks(u,vals){return vals.map(function(v){return v==null?'':v===0?'0':",
+    "(+v).toExponential(1);});}\n",
     "  if(TD.bode){TD.bode.forEach(function(p,i){var el=document.getElementById('plot-bode-'+i);\n",
     "    var o=[],k=p.rpm.map(function(_,j){return j;}).sort(function(a,b){return p.rpm[a]-p.rpm[b];});\n",
     "    var x=k.map(function(j){return p.rpm[j];}),a=k.map(function(j){return p.amp[j];}),",
@@ -914,7 +917,7 @@ static const char *const page_js[] = {
     "width:1.5,scale:'a',points:{show:false}},\n",
     "        {label:'phase lag (\\u00b0)',stroke:COL[2],width:1.5,scale:'p',points:{show:false}}],\n",
     "      scales:{x:{time:false}},axes:[{label:'speed (r/min)'},{scale:'a',label:'1X amplitude',",
-    "size:70},\n",
+    "size:70,values:expTicks},\n",
     "        {scale:'p',side:1,label:'phase lag (\\u00b0)',grid:{show:false}}]},[x,a,g],el));\n",
     "    var px=[],py=[],lim=0;for(var j=0;j<x.length;j++){var r=a[j],t=g[j]*Math.PI/180;",
     "px.push(r*Math.cos(t));py.push(-r*Math.sin(t));lim=Math.max(lim,r);}\n",
@@ -926,7 +929,8 @@ static const char *const page_js[] = {
     "        {label:'peak amplitude',stroke:'#888',width:1,paths:uPlot.paths.linear(),",
     "points:{show:false},facets:[{scale:'x',auto:false},{scale:'y',auto:false}]}],\n",
     "      scales:{x:{time:false,auto:false,range:[-lim,lim]},y:{auto:false,range:[-lim,lim]}},\n",
-    "      axes:[{label:'in phase'},{label:'quadrature',size:60}]},[null,[px,py],[c.x,c.y]],",
+    "      axes:[{label:'in phase',values:expTicks},{label:'quadrature',size:70,values:expTicks}]},",
+    "[null,[px,py],[c.x,c.y]],",
     "document.getElementById('plot-polar-'+i));plots.push(u);});}\n",
     "}\n",
     "try{run();}catch(e){errors.push(String(e&&e.message||e));}\n",
