@@ -42,6 +42,9 @@ static const char usage_text[] =
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
     "  --set 'SECTION.KEY=VALUE'  e.g. --set 'bearing B1.kzz_n_m=2e8'\n"
+    "  --ramp START:END:RATE      run-up or coast-down of the -o run: START to END\n"
+    "                             rpm at RATE rpm/s after the warm-up ([simulation]\n"
+    "                             speed_start_rpm, speed_end_rpm, ramp_rpm_per_s)\n"
     "  -h, --help\n";
 
 enum {
@@ -54,7 +57,8 @@ enum {
     OPT_DT,
     OPT_WARMUP,
     OPT_SET,
-    OPT_UNBALANCE
+    OPT_UNBALANCE,
+    OPT_RAMP
 };
 
 static const struct option long_opts[] = {
@@ -69,6 +73,7 @@ static const struct option long_opts[] = {
     {"dt-s", required_argument, NULL, OPT_DT},
     {"warmup-s", required_argument, NULL, OPT_WARMUP},
     {"set", required_argument, NULL, OPT_SET},
+    {"ramp", required_argument, NULL, OPT_RAMP},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
 };
@@ -167,6 +172,27 @@ int main(int argc, char **argv)
                 return usage_error("at most %d overrides", MAX_OVERRIDES);
             ovr[novr++].assignment = optarg;
             break;
+        case OPT_RAMP: {
+            /* Three [simulation] overrides; the loader checks the values. */
+            static const char *const rk[3] = {"simulation.speed_start_rpm",
+                                              "simulation.speed_end_rpm",
+                                              "simulation.ramp_rpm_per_s"};
+            double rv[3];
+            char tail;
+            if (sscanf(optarg, "%lf:%lf:%lf%c", &rv[0], &rv[1], &rv[2], &tail) != 3 ||
+                !(rv[0] >= 0) || !(rv[1] >= 0) || !(rv[2] > 0))
+                return usage_error("--ramp takes START_RPM:END_RPM:RPM_PER_S with speeds >= 0 "
+                                   "and a rate > 0 (got \"%s\")",
+                                   optarg);
+            for (int k = 0; k < 3; k++) {
+                if (novr >= MAX_OVERRIDES)
+                    return usage_error("at most %d overrides", MAX_OVERRIDES);
+                snprintf(ovr_text[novr], OVERRIDE_TEXT, "%s=%.17g", rk[k], rv[k]);
+                ovr[novr].assignment = ovr_text[novr];
+                novr++;
+            }
+            break;
+        }
         case 'h':
             fputs(usage_text, stdout);
             return 0;

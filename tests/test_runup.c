@@ -222,9 +222,7 @@ static void test_coastdown_keyphasor_speed(void **state)
     snprintf(dir, sizeof dir, "%s/out", td_test_scratch_dir());
     snprintf(json, sizeof json, "%s/bode.json", td_test_scratch_dir());
     char *err = NULL;
-    int rc = simulate("--set simulation.speed_start_rpm=1100 --set simulation.speed_end_rpm=500 "
-                      "--set simulation.ramp_rpm_per_s=200 --duration-s 4 --warmup-s 0.5",
-                      dir, RUNUP_INI, &err);
+    int rc = simulate("--ramp 1100:500:200 --duration-s 4 --warmup-s 0.5", dir, RUNUP_INI, &err);
     if (rc != 0)
         fail_msg("simulate: %s", err);
     free(err);
@@ -398,6 +396,13 @@ static void test_err_bode_usage(void **state)
     assert_int_equal(bode("--keyphasor kp.wav --pulses-per-rev 0 p.wav", &err), 1);
     free(err);
     assert_int_equal(bode("--keyphasor kp.wav:0 p.wav", &err), 1);
+    free(err);
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s/out", td_test_scratch_dir());
+    assert_int_equal(simulate("--ramp 500:1100", dir, RUNUP_INI, &err), 1);
+    assert_non_null(strstr(err, "--ramp takes"));
+    free(err);
+    assert_int_equal(simulate("--ramp 500:1100:0", dir, RUNUP_INI, &err), 1);
     free(err);
 }
 
