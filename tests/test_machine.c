@@ -687,7 +687,7 @@ static void sensor_errors(void **state)
                 "sensor at must be 'pedestal BEARING', 'journal BEARING' or 'node ROTOR "
                 "POSITION_M' (got 'shaft A')");
     expect_fail("kind = displacement", "kind = jerk", TD_EFORMAT,
-                "sensor kind must be displacement, velocity or acceleration (got 'jerk')");
+                "sensor kind must be displacement, velocity, acceleration or keyphasor (got 'jerk')");
     expect_fail("direction = y", "direction = x", TD_EFORMAT,
                 "sensor direction must be y (horizontal) or z (vertical) (got 'x')");
     td_machine *m = load_edit_ok("at = journal A", "at = node R 0.6");
