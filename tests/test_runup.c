@@ -16,6 +16,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "turbodiag/fe.h"
 #include "turbodiag/machine.h"
 #include "turbodiag/simrun.h"
 #include "turbodiag/unbalance.h"
@@ -69,6 +70,58 @@ static void test_speed_profile(void **state)
     td_simrun_config_init(&c, 314.0, 1e-4, 1000.0);
     td_assert_near(td_simrun_angle_rad(&c, 2.0), 628.0, 1e-12);
     td_assert_near(td_simrun_accel_rad_s2(&c, 2.0), 0.0, 0);
+}
+
+/* The unbalance load through a ramp is minus the unbalance's mass times
+ * its acceleration: with U(t) = Fc cos phi + Fs sin phi (= m e times the
+ * unit vector toward the unbalance), P = -U'' = Omega^2 U + Omega' (Fc sin
+ * phi - Fs cos phi).  Checked against the second difference of U on the
+ * ROSS run-up machine, through the ramp (where the tangential term is
+ * present) and after it. */
+static void test_ramp_load_is_unbalance_inertia(void **state)
+{
+    (void)state;
+    td_error e;
+    td_error_clear(&e);
+    td_machine *m = td_machine_load(RUNUP_INI, NULL, 0, &e);
+    assert_non_null(m);
+    td_model *md = td_model_build(m, &e);
+    assert_non_null(md);
+    td_simrun_config c;
+    td_simrun_config_init(&c, td_rpm_to_rad_s(500), 5e-4, 2000.0);
+    c.speed_end_rad_s = td_rpm_to_rad_s(1100);
+    c.ramp_rad_s2 = td_rpm_to_rad_s(600); /* fast: the tangential term is 13 % at 500 rpm */
+    c.ramp_start_s = 0.2;
+    td_simrun_probe pr = {.dof = 0, .ref_dof = -1, .kind = TD_SENSOR_DISPLACEMENT};
+    td_simrun *sr = td_simrun_alloc(&c, md, &pr, 1, &e);
+    assert_non_null(sr);
+    size_t n = (size_t)md->n_dof;
+    double *P = calloc(n, sizeof *P);
+    const double h = 1e-4;
+    const double times[] = {0.5, 0.9, 1.1, 1.5}; /* not at the ramp's ends (0.2, 1.2 s) */
+    for (size_t k = 0; k < sizeof times / sizeof times[0]; k++) {
+        double t = times[k];
+        td_simrun_load(sr, t, P);
+        double worst = 0, scale = 0;
+        for (size_t i = 0; i < n; i++) {
+            double u[3];
+            for (int j = 0; j < 3; j++) {
+                double ph = td_simrun_angle_rad(&c, t + (j - 1) * h);
+                u[j] = md->f_unbalance_cos[i] * cos(ph) + md->f_unbalance_sin[i] * sin(ph);
+            }
+            double want = -(u[2] - 2 * u[1] + u[0]) / (h * h);
+            worst = fabs(P[i] - want) > worst ? fabs(P[i] - want) : worst;
+            scale = fabs(want) > scale ? fabs(want) : scale;
+        }
+        assert_true(scale > 0);
+        /* Second difference: error (h Omega)^2 / 12 ~ 1e-4 of the load. */
+        if (!(worst <= 1e-3 * scale))
+            fail_msg("t = %g s: load off by %g of %g", t, worst, scale);
+    }
+    free(P);
+    td_simrun_free(sr);
+    td_model_free(md);
+    td_machine_free(m);
 }
 
 /* ---- helpers -------------------------------------------------------------- */
@@ -232,6 +285,16 @@ static void test_coastdown_keyphasor_speed(void **state)
     if (rc != 0)
         fail_msg("diagnose bode: %s", err);
     free(err);
+    char sum[4200];
+    snprintf(sum, sizeof sum, "%s/summary.json", dir);
+    json_t *sdoc = load_json(sum);
+    const json_t *ramp = json_object_get(json_object_get(sdoc, "parameters"), "ramp");
+    assert_non_null(ramp);
+    td_assert_rel(jnum(ramp, "speed_start_rpm"), 1100.0, 1e-12);
+    td_assert_rel(jnum(ramp, "speed_end_rpm"), 500.0, 1e-12);
+    td_assert_rel(jnum(ramp, "ramp_rpm_per_s"), 200.0, 1e-12);
+    td_assert_rel(jnum(ramp, "ramp_start_s"), 0.5, 1e-12);
+    json_decref(sdoc);
     json_t *doc = load_json(json);
     const json_t *pts =
         json_object_get(json_array_get(json_object_get(doc, "probes"), 0), "points");
@@ -454,6 +517,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_speed_profile),
+        cmocka_unit_test(test_ramp_load_is_unbalance_inertia),
         SCRATCH(test_runup_ross_bode),
         SCRATCH(test_coastdown_keyphasor_speed),
         SCRATCH(test_runup_report_renders),

@@ -175,6 +175,10 @@ typedef struct td_report_sim {
     const td_report_sim_semi *semis;
     size_t nwarnings;
     const char *const *warnings;
+    /* A run-up or coast-down: parameters.ramp in the JSON (absent when
+     * ramp is 0). */
+    int ramp;
+    double ramp_start_rpm, ramp_end_rpm, ramp_rpm_per_s, ramp_start_s;
 } td_report_sim;
 
 td_status td_report_write_sim_json(const td_report_sim *sim, const char *path, td_error *err);

@@ -120,6 +120,10 @@ double td_simrun_sample_time(const td_simrun *sr, size_t k);
 double td_simrun_speed_rad_s(const td_simrun_config *cfg, double t_s);
 double td_simrun_accel_rad_s2(const td_simrun_config *cfg, double t_s);
 double td_simrun_angle_rad(const td_simrun_config *cfg, double t_s);
+/* The load P(t_s) of the run (size n_dof): gravity, the extra load and
+ * the unbalance at the profile's speed, rate and angle, as the integrator
+ * gets it. */
+void td_simrun_load(const td_simrun *sr, double t_s, double *P);
 /* The integrator, for its statistics (iterations, current state). */
 const td_newmark *td_simrun_integrator(const td_simrun *sr);
 

@@ -301,6 +301,13 @@ td_status td_report_write_sim_json(const td_report_sim *sim, const char *path, t
                                   real_or_null(sim->warmup_s), "output_rate_hz",
                                   real_or_null(sim->output_rate_hz), "sensor_noise_seed",
                                   (json_int_t)sim->sensor_noise_seed));
+    if (sim->ramp)
+        json_object_set_new(
+            json_object_get(doc, "parameters"), "ramp",
+            json_pack("{s:o, s:o, s:o, s:o}", "speed_start_rpm", real_or_null(sim->ramp_start_rpm),
+                      "speed_end_rpm", real_or_null(sim->ramp_end_rpm), "ramp_rpm_per_s",
+                      real_or_null(sim->ramp_rpm_per_s), "ramp_start_s",
+                      real_or_null(sim->ramp_start_s)));
     json_object_set_new(
         doc, "run",
         json_pack("{s:I, s:I, s:I, s:I, s:o, s:I, s:o}", "dof", (json_int_t)sim->n_dof, "steps",

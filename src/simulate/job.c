@@ -419,6 +419,11 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .semis = semis,
         .nwarnings = m->nwarnings,
         .warnings = warn,
+        .ramp = sim->ramp,
+        .ramp_start_rpm = td_rad_s_to_rpm(rc.speed_rad_s),
+        .ramp_end_rpm = td_rad_s_to_rpm(rc.speed_end_rad_s),
+        .ramp_rpm_per_s = td_rad_s_to_rpm(rc.ramp_rad_s2),
+        .ramp_start_s = rc.ramp_start_s,
     };
     st = td_report_write_sim_json(&rep, path, err);
     if (st == TD_OK && summary != NULL)

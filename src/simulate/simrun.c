@@ -388,3 +388,9 @@ double td_simrun_sample_time(const td_simrun *sr, size_t k)
     return sr->cfg.settle_s + (double)k / sr->cfg.sample_rate_hz;
 }
 const td_newmark *td_simrun_integrator(const td_simrun *sr) { return sr->nm; }
+void td_simrun_load(const td_simrun *sr, double t_s, double *P)
+{
+    /* The callback never fails; the cast drops the const its signature
+     * lacks (it only reads). */
+    (void)simrun_load((void *)(uintptr_t)sr, t_s, P);
+}
