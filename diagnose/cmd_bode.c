@@ -7,14 +7,17 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <getopt.h>
+#include <math.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "common.h"
+#include "turbodiag/machine.h"
 #include "turbodiag/order.h"
 #include "turbodiag/report.h"
+#include "turbodiag/unbalance.h"
 
 static const char usage_text[] =
     "usage: diagnose bode --keyphasor FILE[:CH] [options] PROBE[:CH]...\n"
@@ -32,10 +35,18 @@ static const char usage_text[] =
     "                          probe: the gap, hence the voltage, changes at the notch)\n"
     "  --samples-per-rev M     shaft-angle samples per revolution (default 64)\n"
     "  --rate HZ               sample rate of CSV files without a time column\n"
+    "  --machine FILE.ini      also the machine's predicted criticals over the record's\n"
+    "                          speeds (its steady unbalance response, as simulate\n"
+    "                          --unbalance-response) beside the measured ones\n"
     "  --json FILE|-           the result as JSON (default: standard output)\n"
     "  --report FILE.html      HTML report with the Bode and polar plots\n";
 
-enum { OPT_KP = 1000, OPT_PPR, OPT_FALLING, OPT_SPR, OPT_RATE, OPT_JSON, OPT_REPORT };
+enum { OPT_KP = 1000, OPT_PPR, OPT_FALLING, OPT_SPR, OPT_RATE, OPT_JSON, OPT_REPORT, OPT_MACHINE };
+
+/* Speeds of the predicted response's grid over the record's range; its
+ * peaks are refined on the exact response, so the grid only has to
+ * separate them (0.5 % of the range). */
+#define BODE_PREDICT_SPEEDS 201
 
 #define BODE_MAX_PROBES 32
 
@@ -71,9 +82,10 @@ int diag_cmd_bode(int argc, char **argv)
                                          {"rate", required_argument, NULL, OPT_RATE},
                                          {"json", required_argument, NULL, OPT_JSON},
                                          {"report", required_argument, NULL, OPT_REPORT},
+                                         {"machine", required_argument, NULL, OPT_MACHINE},
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
-    const char *kp_arg = NULL, *json = NULL, *report = NULL;
+    const char *kp_arg = NULL, *json = NULL, *report = NULL, *machine = NULL;
     td_order_bode_config cfg;
     td_order_bode_config_init(&cfg);
     double v;
@@ -100,6 +112,7 @@ int diag_cmd_bode(int argc, char **argv)
             break;
         case OPT_JSON: json = optarg; break;
         case OPT_REPORT: report = optarg; break;
+        case OPT_MACHINE: machine = optarg; break;
         case 'h':
             fputs(usage_text, stdout);
             return 0;
@@ -121,8 +134,9 @@ int diag_cmd_bode(int argc, char **argv)
     int kp_ch, chans[BODE_MAX_PROBES];
     if (split_channel(kp_arg, kp_path, sizeof kp_path, &kp_ch) != 0)
         return diag_usage_error("--keyphasor: bad FILE[:CH] \"%s\" (CH is 1..1024)", kp_arg);
-    td_ofile_role inputs[BODE_MAX_PROBES + 1];
+    td_ofile_role inputs[BODE_MAX_PROBES + 2];
     inputs[0] = (td_ofile_role){kp_path, "--keyphasor"};
+    inputs[np + 1] = (td_ofile_role){machine, "--machine"};
     for (size_t i = 0; i < np; i++) {
         if (split_channel(argv[optind + (int)i], paths[i], sizeof paths[i], &chans[i]) != 0)
             return diag_usage_error("bad PROBE[:CH] \"%s\" (CH is 1..1024)", argv[optind + (int)i]);
@@ -131,7 +145,7 @@ int diag_cmd_bode(int argc, char **argv)
     }
     {
         const td_ofile_role outputs[] = {{json, "--json"}, {report, "--report"}};
-        int rc = diag_check_paths(outputs, 2, inputs, np + 1);
+        int rc = diag_check_paths(outputs, 2, inputs, np + 2);
         if (rc != 0)
             return rc;
     }
@@ -141,6 +155,28 @@ int diag_cmd_bode(int argc, char **argv)
     td_status st = td_order_bode(&cfg, kp_path, kp_ch, pp, chans, np, &res, &err);
     if (st != TD_OK)
         return diag_fail(&err);
+    /* The prediction over the speeds the record covers. */
+    td_machine *m = NULL;
+    td_unbalance_result *ur = NULL;
+    if (machine != NULL) {
+        double lo = INFINITY, hi = 0;
+        for (size_t i = 0; i < np; i++)
+            for (size_t k = 0; k < res->probes[i].npoints; k++) {
+                double w = res->probes[i].points[k].speed_rad_s;
+                lo = w < lo ? w : lo;
+                hi = w > hi ? w : hi;
+            }
+        m = td_machine_load(machine, NULL, 0, &err);
+        st = m != NULL ? td_unbalance_machine(m, lo, hi, BODE_PREDICT_SPEEDS, &ur, &err)
+                       : err.code;
+        if (st != TD_OK) {
+            td_machine_free(m);
+            td_order_bode_free(res);
+            return diag_fail(&err);
+        }
+        for (size_t i = 0; i < m->nwarnings; i++)
+            fprintf(stderr, "diagnose: warning: %s\n", m->warnings[i]);
+    }
     td_report_bode_probe rp[BODE_MAX_PROBES];
     for (size_t i = 0; i < np; i++) {
         rp[i] = (td_report_bode_probe){.name = argv[optind + (int)i],
@@ -159,7 +195,8 @@ int diag_cmd_bode(int argc, char **argv)
                         .sample_rate_hz = res->sample_rate_hz,
                         .npulses = res->npulses,
                         .nprobes = np,
-                        .probes = rp};
+                        .probes = rp,
+                        .predicted = ur};
     sigset_t old;
     diag_hold_signals(&old);
     if (json != NULL || report == NULL)
@@ -169,6 +206,8 @@ int diag_cmd_bode(int argc, char **argv)
         st = td_report_write_html(&rep, report, &err);
     }
     sigprocmask(SIG_SETMASK, &old, NULL);
+    td_unbalance_result_free(ur);
+    td_machine_free(m);
     td_order_bode_free(res);
     return st == TD_OK ? 0 : diag_fail(&err);
 }

@@ -172,8 +172,9 @@ static void test_runup_ross_bode(void **state)
     if (rc != 0)
         fail_msg("simulate: %s", err);
     free(err);
-    snprintf(args, sizeof args, "--keyphasor %s/kp.wav --json %s --report %s %s/disk-y.wav", dir,
-             json, html, dir);
+    snprintf(args, sizeof args,
+             "--keyphasor %s/kp.wav --machine %s --json %s --report %s %s/disk-y.wav", dir,
+             RUNUP_INI, json, html, dir);
     rc = bode(args, &err);
     if (rc != 0)
         fail_msg("diagnose bode: %s", err);
@@ -253,12 +254,22 @@ static void test_runup_ross_bode(void **state)
     td_assert_rel(jnum(p0, "amplitude_1x"), a_st, 0.03);
     td_assert_near(remainder(jnum(p0, "phase_lag_1x_deg") - ph_st, 360.0), 0.0, 3.0);
 
+    /* --machine: the predicted critical beside the measured one is the
+     * steady peak (its own grid over the record's speeds, refined). */
+    const json_t *pred = json_object_get(doc, "predicted");
+    assert_non_null(pred);
+    const json_t *ppk =
+        json_array_get(json_object_get(json_array_get(json_object_get(pred, "probes"), 0), "peaks"), 0);
+    assert_non_null(ppk);
+    td_assert_rel(jnum(ppk, "speed_rpm"), steady_rpm, 1e-6);
+
     /* The report has the Bode and polar plots and the peak table. */
     char *page = td_test_slurp(html, NULL);
     assert_non_null(page);
     assert_non_null(strstr(page, "id=plot-bode-0"));
     assert_non_null(strstr(page, "id=plot-polar-0"));
     assert_non_null(strstr(page, "bode:[{name:"));
+    assert_non_null(strstr(page, "id=bode-predicted"));
     free(page);
     json_decref(doc);
     td_unbalance_result_free(ur);
@@ -509,6 +520,15 @@ static void test_err_bode_other_clock(void **state)
     assert_int_equal(bode(args, &err), 2);
     assert_non_null(strstr(err, "recorded together"));
     free(err);
+    /* --machine that does not exist: exit 3 naming it, nothing written. */
+    char out[4200];
+    snprintf(out, sizeof out, "%s/b.json", td_test_scratch_dir());
+    snprintf(args, sizeof args, "--keyphasor %s/kp.wav %s/disk-y.wav --machine %s/none.ini --json %s",
+             d1, d1, td_test_scratch_dir(), out);
+    assert_int_equal(bode(args, &err), 3);
+    assert_non_null(strstr(err, "none.ini"));
+    free(err);
+    assert_null(td_test_slurp(out, NULL));
 }
 
 #define SCRATCH(t) cmocka_unit_test_setup_teardown(t, td_test_scratch_setup, td_test_scratch_teardown)

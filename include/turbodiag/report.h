@@ -16,6 +16,7 @@
 #include "turbodiag/history.h"
 #include "turbodiag/orbit.h"
 #include "turbodiag/order.h"
+#include "turbodiag/unbalance.h"
 #include "turbodiag/positions.h"
 #include "turbodiag/error.h"
 #include "turbodiag/rules.h"
@@ -52,6 +53,10 @@ typedef struct td_report_bode {
     size_t npulses;
     size_t nprobes;
     const td_report_bode_probe *probes;
+    /* Optional: the steady unbalance response of the machine over the
+     * record's speeds (diagnose bode --machine), its peaks beside the
+     * measured ones.  NULL: none. */
+    const td_unbalance_result *predicted;
 } td_report_bode;
 
 /* The Bode document as JSON (path NULL or "-": standard output). */

@@ -583,6 +583,28 @@ static void section_bode(FILE *f, const td_report_bode *b)
         }
     }
     fputs("</table>\n", f);
+    if (b->predicted != NULL) {
+        const td_unbalance_result *u = b->predicted;
+        fputs("<p>Predicted for ", f);
+        put_html(f, u->machine_path);
+        fputs(" (steady unbalance response, as <code>simulate --unbalance-response</code>; a "
+              "run-up passes its peaks a little late, a coast-down a little early):</p>\n"
+              "<table id=bode-predicted><tr><th>sensor</th><th>peak (r/min)</th><th>phase lag "
+              "(&deg;)</th><th>amplification factor</th></tr>\n",
+              f);
+        for (size_t i = 0; i < u->nprobes; i++)
+            for (size_t k = 0; k < u->probes[i].npeaks; k++) {
+                const td_unbalance_peak *q = &u->probes[i].peaks[k];
+                fputs("<tr><td>", f);
+                put_html(f, u->probes[i].name);
+                fputs("</td>", f);
+                PUT_CELL(f, "%.1f", td_rad_s_to_rpm(q->speed_rad_s));
+                PUT_CELL(f, "%.1f", q->phase_lag_rad * TD_DEG_PER_RAD);
+                PUT_CELL(f, "%.2f", q->amplification_factor);
+                fputs("</tr>\n", f);
+            }
+        fputs("</table>\n", f);
+    }
     for (size_t i = 0; i < b->nprobes; i++)
         fprintf(f, "<div class=plot id=plot-bode-%zu></div><div class=flex><div class=plot "
                    "id=plot-polar-%zu></div></div>\n",

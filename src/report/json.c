@@ -777,6 +777,35 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
     json_object_set_new(doc, "samples_per_rev", json_integer(b->samples_per_rev));
     json_object_set_new(doc, "keyphasor", kp);
     json_object_set_new(doc, "probes", probes);
+    if (b->predicted != NULL) {
+        const td_unbalance_result *u = b->predicted;
+        json_t *pp = json_array();
+        for (size_t i = 0; i < u->nprobes; i++) {
+            json_t *pk = json_array();
+            for (size_t k = 0; k < u->probes[i].npeaks; k++) {
+                const td_unbalance_peak *q = &u->probes[i].peaks[k];
+                json_array_append_new(
+                    pk, json_pack("{s:o, s:o, s:o, s:o}", "speed_rpm",
+                                  real_or_null(td_rad_s_to_rpm(q->speed_rad_s)), "amplitude_m",
+                                  real_or_null(q->amplitude_m), "phase_lag_deg",
+                                  real_or_null(q->phase_lag_rad * TD_DEG_PER_RAD),
+                                  "amplification_factor", real_or_null(q->amplification_factor)));
+            }
+            json_array_append_new(pp, json_pack("{s:o, s:o, s:o}", "sensor",
+                                                string_lossy(u->probes[i].name), "at",
+                                                string_lossy(u->probes[i].at), "peaks", pk));
+        }
+        json_object_set_new(
+            doc, "predicted",
+            json_pack("{s:s, s:o, s:o, s:o, s:o}", "method",
+                      "steady unbalance response (simulate --unbalance-response)", "machine",
+                      string_lossy(u->machine_path), "speed_lo_rpm",
+                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[0]) : NAN),
+                      "speed_hi_rpm",
+                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[u->nspeeds - 1])
+                                              : NAN),
+                      "probes", pp));
+    }
     td_status st = dump_doc(doc, path, err);
     json_decref(doc);
     return st;
