@@ -84,8 +84,9 @@ typedef struct td_simrun_config {
      * constant speed); the unbalance load becomes
      *     Omega^2 (Fc cos phi + Fs sin phi) + Omega' (Fc sin phi - Fs cos phi)
      * (the tangential part m e Omega' of the unbalance's acceleration),
-     * and D = C + Omega G follows the speed: it is refactored before every
-     * step whose speed differs from the last one's.  For linear models;
+     * and D = C + Omega G follows the speed: it is refactored before a
+     * step once the speed has moved by 1e-4 of the ramp's top speed since
+     * the last factorization (and at the ramp's end).  For linear models;
      * a force callback gets the same t but no speed. */
     double speed_end_rad_s;
     double ramp_rad_s2;

@@ -328,14 +328,27 @@ static double probe_interp(const td_simrun_probe *pr, double s, double dt,
            (s3 - s2) * dt * d1;
 }
 
-/* Through a ramp, the gyroscopic part of D at the speed of the end of the
- * step about to be taken (the time Newmark's equilibrium is written at). */
+/* Through a ramp, the gyroscopic part of D follows the speed at the end
+ * of the step about to be taken (the time Newmark's equilibrium is written
+ * at).  D is refactored once the speed has moved by more than
+ * GYRO_SPEED_TOL of the ramp's top speed since its last factorization:
+ * the gyroscopic moments are then never off by more than 1e-4 of their
+ * value at the top speed, two orders below the 0.8 % period error the
+ * step size is chosen for (TD_STEPS_PER_PERIOD_MIN), while a slow ramp
+ * refactors every few hundred steps instead of every step. */
+#define GYRO_SPEED_TOL 1e-4
+
 static td_status follow_speed(td_simrun *sr, double t_next, td_error *err)
 {
     if (sr->gpart < 0 || !(sr->cfg.ramp_rad_s2 > 0))
         return TD_OK;
     double w = td_simrun_speed_rad_s(&sr->cfg, t_next);
-    if (w == sr->dcoef[sr->gpart])
+    double top = fmax(fabs(sr->cfg.speed_rad_s), fabs(sr->cfg.speed_end_rad_s));
+    /* The end speed itself is always taken exactly, so that the hold after
+     * the ramp runs at it. */
+    int at_end = w == sr->cfg.speed_end_rad_s;
+    if (w == sr->dcoef[sr->gpart] ||
+        (!at_end && fabs(w - sr->dcoef[sr->gpart]) <= GYRO_SPEED_TOL * top))
         return TD_OK;
     sr->dcoef[sr->gpart] = w;
     td_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, sr->ndparts);
