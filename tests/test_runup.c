@@ -276,6 +276,42 @@ static void test_runup_ross_bode(void **state)
     td_machine_free(m);
 }
 
+/* The same run-up with a noisy probe (1 um r.m.s. white noise per sample,
+ * 40 % of the 1X at 500 rpm, 3 % of the peak): still exactly one critical,
+ * within 2 % of the steady peak (the DFT over a revolution of ~100
+ * samples averages the noise down tenfold). */
+static void test_runup_noisy_probe(void **state)
+{
+    (void)state;
+    char dir[4096], args[8192], json[4200];
+    snprintf(dir, sizeof dir, "%s/out", td_test_scratch_dir());
+    snprintf(json, sizeof json, "%s/bode.json", td_test_scratch_dir());
+    char *err = NULL;
+    int rc = simulate("--set 'sensor disk-y.noise_rms_m=1e-6'", dir, RUNUP_INI, &err);
+    if (rc != 0)
+        fail_msg("simulate: %s", err);
+    free(err);
+    snprintf(args, sizeof args, "--keyphasor %s/kp.wav --json %s %s/disk-y.wav", dir, json, dir);
+    assert_int_equal(bode(args, &err), 0);
+    free(err);
+    td_error e;
+    td_error_clear(&e);
+    td_machine *m = td_machine_load(RUNUP_INI, NULL, 0, &e);
+    td_unbalance_result *ur = NULL;
+    assert_int_equal(td_unbalance_machine(m, td_rpm_to_rad_s(500), td_rpm_to_rad_s(1100), 61,
+                                          &ur, &e),
+                     TD_OK);
+    json_t *doc = load_json(json);
+    const json_t *peaks = json_object_get(json_array_get(json_object_get(doc, "probes"), 0), "peaks");
+    assert_int_equal(json_array_size(peaks), 1);
+    const json_t *pk = json_array_get(peaks, 0);
+    td_assert_rel(jnum(pk, "speed_rpm"), td_rad_s_to_rpm(ur->probes[0].peaks[0].speed_rad_s), 0.02);
+    assert_true(jnum(pk, "phase_change_deg") >= 150.0 && jnum(pk, "phase_change_deg") <= 210.0);
+    json_decref(doc);
+    td_unbalance_result_free(ur);
+    td_machine_free(m);
+}
+
 /* A fast coast-down 1100 -> 500 rpm at 200 rpm/s: the keyphasor gives the
  * falling speed revolution by revolution, and the speed holds after the
  * ramp's end. */
@@ -539,6 +575,7 @@ int main(void)
         cmocka_unit_test(test_speed_profile),
         cmocka_unit_test(test_ramp_load_is_unbalance_inertia),
         SCRATCH(test_runup_ross_bode),
+        SCRATCH(test_runup_noisy_probe),
         SCRATCH(test_coastdown_keyphasor_speed),
         SCRATCH(test_runup_report_renders),
         SCRATCH(test_err_ramp_without_rate),
