@@ -64,8 +64,9 @@ typedef struct td_unbalance_point {
 } td_unbalance_point;
 
 /* The 1X orbit (an ellipse) of a point: semi-axes, angle of the major axis
- * from +y toward +z in [0, pi), and the whirl (+1 forward with the spin,
- * -1 backward, 0 a straight line). */
+ * from +y toward +z in [0, pi) (NAN for a circle or no motion), and the
+ * whirl (+1 forward with the spin, -1 backward, 0 a straight line or no
+ * motion). */
 typedef struct td_unbalance_ellipse {
     double major_m, minor_m;
     double major_angle_rad;
@@ -100,7 +101,7 @@ typedef struct td_api684_margin {
 /* Separation margin of a peak at crit_rad_s with amplification factor af
  * from the operating range [min_rad_s, max_rad_s] (a constant-speed
  * machine gives its running speed twice), API 617 7th ed. ch. 1 2.6.2.10
- * as API 684 explains it:
+ * as API 684 explains it (README.md, "Unbalance response"):
  *   actual  below: SM = 100 (N_min - N_c) / N_min
  *           above: SM = 100 (N_c - N_mcs) / N_mcs
  *   required   AF < 2.5: 0 (critically damped, no margin)
@@ -131,7 +132,18 @@ typedef struct td_unbalance_config {
     double speed_rtol;
     /* Operating range for the separation margins (rad/s). */
     double min_operating_rad_s, max_operating_rad_s;
+    /* Maxima of the grid amplitude below this (m) are not peaks: the
+     * numerical floor of the solve (td_unbalance_machine sets it to
+     * TD_UNBALANCE_FLOOR_REL times the largest amplitude of the sweep).
+     * Default 0. */
+    double floor_m;
 } td_unbalance_config;
+
+/* Relative accuracy of a dense LU solve of the dynamic stiffness is about
+ * cond(Z) times the machine epsilon (2.2e-16); with condition numbers up to
+ * 1e6 (stiff bearings on a soft shaft) responses below 1e-9 of the largest
+ * one are rounding, not vibration, and their wiggles are not peaks. */
+#define TD_UNBALANCE_FLOOR_REL 1e-9
 
 void td_unbalance_config_init(td_unbalance_config *c, double running_rad_s);
 
@@ -178,6 +190,14 @@ typedef struct td_unbalance_probe_result {
     td_unbalance_point *points;     /* size nspeeds (owned by the result)    */
     td_unbalance_peak *peaks;       /* size npeaks (owned by the result)     */
     size_t npeaks;
+    /* The deflected shape of the train at each peak's speed: the response
+     * of every rotor node (absolute), shapes[k * nnodes + j] for peak k and
+     * node j of td_unbalance_result.nodes (owned by the result). */
+    td_unbalance_point *shapes;
+    /* The response at the machine's running speed (what the probe reads in
+     * service); valid when has_running (speed_rpm > 0). */
+    td_unbalance_point at_running;
+    int has_running;
 } td_unbalance_probe_result;
 
 /* One [rotor] unbalance line, for the record. */
@@ -185,6 +205,12 @@ typedef struct td_unbalance_line {
     char rotor[TD_NAME_MAX];
     double position_m, magnitude_kg_m, phase_rad;
 } td_unbalance_line;
+
+/* A rotor node of the deflected shapes. */
+typedef struct td_unbalance_node {
+    char rotor[TD_NAME_MAX];
+    double x_m;                     /* from the rotor's first node           */
+} td_unbalance_node;
 
 typedef struct td_unbalance_result {
     char machine_name[TD_NAME_MAX];
@@ -198,6 +224,9 @@ typedef struct td_unbalance_result {
     td_unbalance_probe_result *probes;
     size_t nlines;
     td_unbalance_line *lines;       /* size nlines                           */
+    size_t nnodes;
+    td_unbalance_node *nodes;       /* size nnodes: every rotor node in DOF
+                                       order                                 */
     size_t solves;                  /* response solves, grid and refinement  */
     int per_speed_model;            /* 1: film bearings re-linearised at
                                        every speed                           */
@@ -213,6 +242,15 @@ typedef struct td_unbalance_result {
  * naming the file) without unbalance or without a displacement sensor. */
 td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err);
+
+/* The same with the margins taken from an operating range
+ * [min_operating_rad_s, max_operating_rad_s] instead of the running speed
+ * (a variable-speed machine: N_min and N_mcs of API 617); TD_EINVAL unless
+ * 0 < min <= max. */
+td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                     size_t nspeeds, double min_operating_rad_s,
+                                     double max_operating_rad_s, td_unbalance_result **out,
+                                     td_error *err);
 void td_unbalance_result_free(td_unbalance_result *r);
 
 /* simulate --unbalance-response: td_unbalance_machine written as JSON to
@@ -222,6 +260,13 @@ void td_unbalance_result_free(td_unbalance_result *r);
 td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                 size_t nspeeds, const char *json_path, const char *csv_path,
                                 td_error *err);
+
+/* The same with an operating range for the margins (as
+ * td_unbalance_machine_range). */
+td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                      size_t nspeeds, double min_operating_rad_s,
+                                      double max_operating_rad_s, const char *json_path,
+                                      const char *csv_path, td_error *err);
 
 #ifdef __cplusplus
 }

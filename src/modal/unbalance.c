@@ -5,6 +5,7 @@
 #include "turbodiag/unbalance.h"
 
 #include <complex.h>
+#include <float.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -18,9 +19,10 @@
  * (1.5e-8) relative; 1e-7 is just above that. */
 #define UNB_DEFAULT_RTOL 1e-7
 
-/* Iteration limits: golden-section search shrinks the bracket by 0.618 per
- * step (60 steps: 3e-13), the Illinois root finder converges
- * superlinearly; both stop far earlier on their tolerance. */
+/* Iteration limits: Brent's search shrinks the bracket at least as fast as
+ * golden sections (0.618 per step; 60 steps: 3e-13) and the Illinois root
+ * finder converges superlinearly; both stop far earlier on their
+ * tolerance. */
 #define UNB_GOLDEN_MAX 200
 #define UNB_ROOT_MAX 200
 
@@ -73,18 +75,18 @@ void td_unbalance_ellipse_of(const td_unbalance_point *p, td_unbalance_ellipse *
     double rf = cabs(cf), rb = cabs(cb);
     e->major_m = rf + rb;
     e->minor_m = fabs(rf - rb);
-    double ang = 0.0;
-    if (rf > 0.0 && rb > 0.0)
-        ang = 0.5 * (carg(cf) + carg(cb));
-    else if (rf > 0.0 || rb > 0.0)
-        ang = 0.0; /* a circle: every axis is a major axis */
-    const double half = 0.5 * TD_TWO_PI;
-    ang = fmod(ang, half);
-    if (ang < 0.0)
-        ang += half;
-    e->major_angle_rad = ang;
-    /* Radii equal to rounding: a straight-line orbit. */
+    /* A circle (one component at rounding level) has no major axis, and
+     * no motion has no orbit: the angle is then not a number. */
     double scale = rf + rb;
+    double ang = NAN;
+    if (fmin(rf, rb) > 1e-12 * scale) {
+        const double half = 0.5 * TD_TWO_PI;
+        ang = fmod(0.5 * (carg(cf) + carg(cb)), half);
+        if (ang < 0.0)
+            ang += half;
+    }
+    e->major_angle_rad = ang;
+    /* Radii equal to rounding: a straight-line orbit (or none). */
     if (fabs(rf - rb) <= 1e-12 * scale)
         e->whirl = 0;
     else
@@ -120,8 +122,10 @@ void td_api684_separation(double crit_rad_s, double af, double min_rad_s, double
         out->meets = 1;
         return;
     }
-    /* API 617 7th ed. ch. 1, 2.6.2.10 (eqs. 2 and 3), with the caps of
-     * 16 % and 26 % that API 684 gives for very sharp peaks. */
+    /* API 617 7th ed. ch. 1, 2.6.2.10 (eqs. 2 and 3): "16 or
+     * 17 (1 - 1/(AF - 1.5)), whichever is less" below the minimum speed,
+     * "26 or 10 + 17 (1 - 1/(AF - 1.5)), whichever is less" above the
+     * maximum continuous speed. */
     double base = 17.0 * (1.0 - 1.0 / (af - 1.5));
     double below = fmin(16.0, base);
     double above = fmin(26.0, 10.0 + base);
@@ -148,6 +152,7 @@ void td_unbalance_config_init(td_unbalance_config *c, double running_rad_s)
     c->speed_rtol = UNB_DEFAULT_RTOL;
     c->min_operating_rad_s = running_rad_s;
     c->max_operating_rad_s = running_rad_s;
+    c->floor_m = 0.0;
 }
 
 td_unbalance_work *td_unbalance_alloc(size_t n_dof, const td_unbalance_probe *probes, size_t nprobes,
@@ -279,48 +284,84 @@ static td_status amp_at(const unb_eval *ev, double speed, td_unbalance_point *pt
     return st;
 }
 
-/* Largest amplitude on [a, b] by golden-section search, seeded with the
- * grid sample (s0, a0) inside it; *best gets the best point evaluated. */
-static td_status golden_max(const unb_eval *ev, double a, double b, double rtol,
-                            const td_unbalance_point *seed, td_unbalance_point *best,
-                            double *best_amp, td_error *err)
+/* Largest amplitude on [a, b] by Brent's method (R. P. Brent, Algorithms
+ * for Minimization without Derivatives, 1973, ch. 5): parabolic steps
+ * through the three best points where they behave, golden-section steps
+ * where they do not.  Seeded with the grid sample inside [a, b], the best
+ * point so far; *best gets the best point evaluated. */
+static td_status brent_max(const unb_eval *ev, double a, double b, double rtol,
+                           const td_unbalance_point *seed, td_unbalance_point *best,
+                           double *best_amp, td_error *err)
 {
-    const double g = 0.61803398874989484820; /* (sqrt 5 - 1) / 2 */
+    const double cgold = 0.38196601125010515180; /* (3 - sqrt 5) / 2 */
     *best = *seed;
-    *best_amp = td_unbalance_amplitude_m(seed, ev->dir);
-    td_unbalance_point p1, p2;
-    double x1 = b - g * (b - a), x2 = a + g * (b - a), f1, f2;
-    td_status st = amp_at(ev, x1, &p1, &f1, err);
-    if (st == TD_OK)
-        st = amp_at(ev, x2, &p2, &f2, err);
-    for (int it = 0; st == TD_OK && it < UNB_GOLDEN_MAX; it++) {
-        if (f1 > *best_amp) {
-            *best = p1;
-            *best_amp = f1;
-        }
-        if (f2 > *best_amp) {
-            *best = p2;
-            *best_amp = f2;
-        }
-        if (b - a <= rtol * 0.5 * (a + b))
+    double x = seed->speed_rad_s, w = x, v = x;
+    double fx = -td_unbalance_amplitude_m(seed, ev->dir), fw = fx, fv = fx;
+    double d = 0.0, e = 0.0;
+    for (int it = 0; it < UNB_GOLDEN_MAX; it++) {
+        double xm = 0.5 * (a + b);
+        double tol1 = rtol * fabs(x) + DBL_MIN, tol2 = 2.0 * tol1;
+        if (fabs(x - xm) <= tol2 - 0.5 * (b - a))
             break;
-        if (f1 >= f2) {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            p2 = p1;
-            x1 = b - g * (b - a);
-            st = amp_at(ev, x1, &p1, &f1, err);
+        int golden = 1;
+        if (fabs(e) > tol1) {
+            double r = (x - w) * (fx - fv), q = (x - v) * (fx - fw);
+            double p = (x - v) * q - (x - w) * r;
+            q = 2.0 * (q - r);
+            if (q > 0.0)
+                p = -p;
+            q = fabs(q);
+            double etemp = e;
+            e = d;
+            if (!(fabs(p) >= fabs(0.5 * q * etemp) || p <= q * (a - x) || p >= q * (b - x))) {
+                d = p / q;
+                double u = x + d;
+                if (u - a < tol2 || b - u < tol2)
+                    d = xm - x >= 0.0 ? tol1 : -tol1;
+                golden = 0;
+            }
+        }
+        if (golden) {
+            e = x >= xm ? a - x : b - x;
+            d = cgold * e;
+        }
+        double u = fabs(d) >= tol1 ? x + d : x + (d >= 0.0 ? tol1 : -tol1);
+        td_unbalance_point pu;
+        double au;
+        td_status st = amp_at(ev, u, &pu, &au, err);
+        if (st != TD_OK)
+            return st;
+        double fu = -au;
+        if (fu <= fx) {
+            if (u >= x)
+                a = x;
+            else
+                b = x;
+            v = w;
+            fv = fw;
+            w = x;
+            fw = fx;
+            x = u;
+            fx = fu;
+            *best = pu;
         } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            p1 = p2;
-            x2 = a + g * (b - a);
-            st = amp_at(ev, x2, &p2, &f2, err);
+            if (u < x)
+                a = u;
+            else
+                b = u;
+            if (fu <= fw || w == x) {
+                v = w;
+                fv = fw;
+                w = u;
+                fw = fu;
+            } else if (fu <= fv || v == x || v == w) {
+                v = u;
+                fv = fu;
+            }
         }
     }
-    return st;
+    *best_amp = -fx;
+    return TD_OK;
 }
 
 /* Speed in [lo, hi] where the amplitude crosses target (f(lo) and f(hi)
@@ -428,12 +469,12 @@ td_status td_unbalance_find_peaks(td_unbalance_work *u, const td_unbalance_confi
         double a0 = td_unbalance_amplitude_m(&grid[(i - 1) * stride + p], ev.dir);
         double a1 = td_unbalance_amplitude_m(&grid[i * stride + p], ev.dir);
         double a2 = td_unbalance_amplitude_m(&grid[(i + 1) * stride + p], ev.dir);
-        if (!(a1 > a0 && a1 >= a2))
+        if (!(a1 > a0 && a1 >= a2) || !(a1 > cfg->floor_m))
             continue;
         td_unbalance_peak *pk = &peaks[*npeaks];
         memset(pk, 0, sizeof *pk);
         double amp;
-        td_status st = golden_max(&ev, speeds_rad_s[i - 1], speeds_rad_s[i + 1], rtol,
+        td_status st = brent_max(&ev, speeds_rad_s[i - 1], speeds_rad_s[i + 1], rtol,
                                   &grid[i * stride + p], &pk->at, &amp, err);
         if (st != TD_OK)
             return st;

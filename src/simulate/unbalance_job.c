@@ -96,10 +96,12 @@ void td_unbalance_result_free(td_unbalance_result *r)
     for (size_t p = 0; r->probes != NULL && p < r->nprobes; p++) {
         free(r->probes[p].points);
         free(r->probes[p].peaks);
+        free(r->probes[p].shapes);
     }
     free(r->probes);
     free(r->speeds_rad_s);
     free(r->lines);
+    free(r->nodes);
     free(r);
 }
 
@@ -120,9 +122,30 @@ static void describe_site(const td_machine *m, const td_sensor *s, char *buf, si
 td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err)
 {
+    if (m == NULL)
+        return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
+    return td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
+                                      m->speed_rad_s, out, err);
+}
+
+td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                     size_t nspeeds, double min_operating_rad_s,
+                                     double max_operating_rad_s, td_unbalance_result **out,
+                                     td_error *err)
+{
     if (out == NULL || m == NULL)
         return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine or output");
     *out = NULL;
+    /* The machine's own speed may be 0 (described at standstill): then
+     * there is no margin to give, which td_api684_separation reports. */
+    const int own = min_operating_rad_s == m->speed_rad_s && max_operating_rad_s == m->speed_rad_s;
+    if (!own && !(min_operating_rad_s > 0.0 && max_operating_rad_s >= min_operating_rad_s &&
+                  isfinite(max_operating_rad_s)))
+        return td_error_set(err, TD_EINVAL,
+                            "unbalance response: the operating range needs 0 < minimum <= "
+                            "maximum speed (got %g to %g rpm)",
+                            td_rad_s_to_rpm(min_operating_rad_s),
+                            td_rad_s_to_rpm(max_operating_rad_s));
     if (nspeeds < 2 || !(lo_rad_s >= 0.0) || !(hi_rad_s > lo_rad_s) || !isfinite(hi_rad_s))
         return td_error_set(err, TD_EINVAL,
                             "unbalance response: need 0 <= low < high speed and >= 2 steps "
@@ -162,7 +185,8 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
         return td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
     td_status st = TD_OK;
     unb_model um = {.m = m, .per_speed = per_speed};
-    td_unbalance_work *u = NULL;
+    td_unbalance_work *u = NULL, *shape_u = NULL;
+    td_unbalance_probe *node_pr = NULL;
     td_unbalance_probe *pr = calloc(nprobes, sizeof *pr);
     td_unbalance_point *grid = calloc(nspeeds * nprobes, sizeof *grid);
     res->speeds_rad_s = calloc(nspeeds, sizeof *res->speeds_rad_s);
@@ -175,8 +199,8 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
     snprintf(res->machine_name, sizeof res->machine_name, "%s", m->name);
     snprintf(res->machine_path, sizeof res->machine_path, "%s", m->path);
     res->running_rad_s = m->speed_rad_s;
-    res->min_operating_rad_s = m->speed_rad_s;
-    res->max_operating_rad_s = m->speed_rad_s;
+    res->min_operating_rad_s = min_operating_rad_s;
+    res->max_operating_rad_s = max_operating_rad_s;
     res->nspeeds = nspeeds;
     res->nprobes = nprobes;
     res->per_speed_model = per_speed;
@@ -246,6 +270,13 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
         goto done;
     td_unbalance_config cfg;
     td_unbalance_config_init(&cfg, m->speed_rad_s);
+    cfg.min_operating_rad_s = min_operating_rad_s;
+    cfg.max_operating_rad_s = max_operating_rad_s;
+    double largest = 0.0;
+    for (size_t i = 0; i < nspeeds * nprobes; i++)
+        for (int d = 0; d < 2; d++)
+            largest = fmax(largest, td_unbalance_amplitude_m(&grid[i], d));
+    cfg.floor_m = TD_UNBALANCE_FLOOR_REL * largest;
     for (size_t p = 0; p < nprobes; p++) {
         td_unbalance_probe_result *o = &res->probes[p];
         for (size_t s = 0; s < nspeeds; s++)
@@ -255,9 +286,63 @@ td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_r
         if (st != TD_OK)
             goto done;
     }
-    res->solves = td_unbalance_solves(u);
+    /* The deflected shapes: every rotor node as a probe of its own, solved
+     * at each peak's speed. */
+    {
+        size_t nn = 0;
+        for (size_t r = 0; r < um.md->nrotors; r++)
+            nn += um.md->rotors[r].nodes;
+        res->nodes = calloc(nn ? nn : 1, sizeof *res->nodes);
+        node_pr = calloc(nn ? nn : 1, sizeof *node_pr);
+        if (res->nodes == NULL || node_pr == NULL) {
+            st = td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
+            goto done;
+        }
+        for (size_t r = 0, j = 0; r < um.md->nrotors; r++)
+            for (size_t i = 0; i < um.md->rotors[r].nodes; i++, j++) {
+                snprintf(res->nodes[j].rotor, sizeof res->nodes[j].rotor, "%s",
+                         m->rotors[r].name);
+                res->nodes[j].x_m = um.md->rotors[r].node_x_m[i];
+                node_pr[j].dof[0] = td_model_node_dof(um.md, r, i, TD_FE_V);
+                node_pr[j].dof[1] = td_model_node_dof(um.md, r, i, TD_FE_W);
+                node_pr[j].ref_dof[0] = node_pr[j].ref_dof[1] = -1;
+            }
+        res->nnodes = nn;
+        shape_u = td_unbalance_alloc(res->n_dof, node_pr, nn, unb_solve, &um, err);
+        if (shape_u == NULL) {
+            st = err != NULL && err->code != TD_OK ? err->code : TD_EINVAL;
+            goto done;
+        }
+        for (size_t p = 0; p < nprobes; p++) {
+            td_unbalance_probe_result *o = &res->probes[p];
+            o->shapes = calloc(o->npeaks * nn + 1, sizeof *o->shapes);
+            if (o->shapes == NULL) {
+                st = td_error_set(err, TD_ENOMEM, "unbalance response: out of memory");
+                goto done;
+            }
+            for (size_t k = 0; k < o->npeaks; k++) {
+                st = td_unbalance_sweep(shape_u, &o->peaks[k].speed_rad_s, 1, o->shapes + k * nn,
+                                        err);
+                if (st != TD_OK)
+                    goto done;
+            }
+        }
+    }
+    if (m->speed_rad_s > 0.0) {
+        /* One more solve: the reading in service. */
+        st = td_unbalance_sweep(u, &m->speed_rad_s, 1, grid, err);
+        if (st != TD_OK)
+            goto done;
+        for (size_t p = 0; p < nprobes; p++) {
+            res->probes[p].at_running = grid[p];
+            res->probes[p].has_running = 1;
+        }
+    }
+    res->solves = td_unbalance_solves(u) + td_unbalance_solves(shape_u);
 done:
     td_unbalance_free(u);
+    td_unbalance_free(shape_u);
+    free(node_pr);
     unb_model_release(&um);
     free(pr);
     free(grid);
@@ -272,8 +357,26 @@ td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_
                                 size_t nspeeds, const char *json_path, const char *csv_path,
                                 td_error *err)
 {
+    if (m == NULL)
+        return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
+    return td_simulate_unbalance_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
+                                       m->speed_rad_s, json_path, csv_path, err);
+}
+
+td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                      size_t nspeeds, double min_operating_rad_s,
+                                      double max_operating_rad_s, const char *json_path,
+                                      const char *csv_path, td_error *err)
+{
+    /* Both documents on standard output would be one unreadable stream. */
+    if (json_path != NULL && csv_path != NULL && strcmp(json_path, "-") == 0 &&
+        strcmp(csv_path, "-") == 0)
+        return td_error_set(err, TD_EUSAGE,
+                            "--json - and --csv - cannot both write to standard output; give "
+                            "one of them a file");
     td_unbalance_result *res = NULL;
-    td_status st = td_unbalance_machine(m, lo_rad_s, hi_rad_s, nspeeds, &res, err);
+    td_status st = td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, min_operating_rad_s,
+                                              max_operating_rad_s, &res, err);
     if (st != TD_OK)
         return st;
     if (json_path != NULL || csv_path == NULL)
