@@ -336,6 +336,13 @@ td_status td_report_write_sim_json(const td_report_sim *sim, const char *path, t
                                   real_or_null(sim->warmup_s), "output_rate_hz",
                                   real_or_null(sim->output_rate_hz), "sensor_noise_seed",
                                   (json_int_t)sim->sensor_noise_seed));
+    if (sim->ramp)
+        json_object_set_new(
+            json_object_get(doc, "parameters"), "ramp",
+            json_pack("{s:o, s:o, s:o, s:o}", "speed_start_rpm", real_or_null(sim->ramp_start_rpm),
+                      "speed_end_rpm", real_or_null(sim->ramp_end_rpm), "ramp_rpm_per_s",
+                      real_or_null(sim->ramp_rpm_per_s), "ramp_start_s",
+                      real_or_null(sim->ramp_start_s)));
     json_object_set_new(
         doc, "run",
         json_pack("{s:I, s:I, s:I, s:I, s:o, s:I, s:o}", "dof", (json_int_t)sim->n_dof, "steps",
@@ -776,6 +783,100 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
     }
     json_t *doc = json_pack("{s:s, s:o, s:o}", "tool", "turbodiag diagnose trend", "recordings",
                             recs, "series", series);
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}
+
+/* ---- diagnose bode ------------------------------------------------------ */
+
+static json_t *bode_peak_json(const td_order_peak *pk)
+{
+    json_t *o = json_object();
+    json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(pk->speed_rad_s)));
+    json_object_set_new(o, "amplitude_1x", real_or_null(pk->amp));
+    json_object_set_new(o, "phase_lag_deg", real_or_null(pk->phase_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "half_power_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->lo_rad_s)));
+    json_object_set_new(o, "half_power_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->hi_rad_s)));
+    json_object_set_new(o, "amplification_factor", real_or_null(pk->amplification_factor));
+    json_object_set_new(o, "phase_lag_lo_deg", real_or_null(pk->phase_lo_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_lag_hi_deg", real_or_null(pk->phase_hi_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_change_deg", real_or_null(pk->phase_change_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "span_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->span_lo_rad_s)));
+    json_object_set_new(o, "span_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->span_hi_rad_s)));
+    return o;
+}
+
+td_status td_report_write_bode_json(const td_report_bode *b, const char *path, td_error *err)
+{
+    json_t *probes = json_array();
+    for (size_t i = 0; i < b->nprobes; i++) {
+        const td_report_bode_probe *p = &b->probes[i];
+        json_t *pts = json_array();
+        for (size_t k = 0; k < p->npoints; k++) {
+            const td_order_point *q = &p->points[k];
+            json_t *o = json_object();
+            json_object_set_new(o, "t_s", real_or_null(q->t_s));
+            json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(q->speed_rad_s)));
+            json_object_set_new(o, "amplitude_1x", real_or_null(q->amp[0]));
+            json_object_set_new(o, "phase_lag_1x_deg", real_or_null(q->phase_rad[0] * TD_DEG_PER_RAD));
+            json_object_set_new(o, "amplitude_2x", real_or_null(q->amp[1]));
+            json_object_set_new(o, "phase_lag_2x_deg", real_or_null(q->phase_rad[1] * TD_DEG_PER_RAD));
+            json_array_append_new(pts, o);
+        }
+        json_t *peaks = json_array();
+        for (size_t k = 0; k < p->npeaks; k++)
+            json_array_append_new(peaks, bode_peak_json(&p->peaks[k]));
+        json_t *jp = json_object();
+        json_object_set_new(jp, "probe", string_lossy(p->name));
+        json_object_set_new(jp, "unit", string_lossy(p->unit != NULL ? p->unit : ""));
+        json_object_set_new(jp, "revolutions", json_integer((json_int_t)p->npoints));
+        json_object_set_new(jp, "peaks", peaks);
+        json_object_set_new(jp, "points", pts);
+        json_array_append_new(probes, jp);
+    }
+    json_t *kp = json_object();
+    json_object_set_new(kp, "channel", string_lossy(b->keyphasor));
+    json_object_set_new(kp, "pulses_per_rev", json_integer(b->pulses_per_rev));
+    json_object_set_new(kp, "pulses", json_integer((json_int_t)b->npulses));
+    json_object_set_new(kp, "sample_rate_hz", real_or_null(b->sample_rate_hz));
+    json_t *doc = json_object();
+    json_object_set_new(doc, "tool", json_string("turbodiag diagnose bode"));
+    json_object_set_new(doc, "method",
+                        json_string("computed order tracking: shaft angle from the pulses, "
+                                    "signal resampled to uniform angle, DFT per revolution"));
+    json_object_set_new(doc, "samples_per_rev", json_integer(b->samples_per_rev));
+    json_object_set_new(doc, "keyphasor", kp);
+    json_object_set_new(doc, "probes", probes);
+    if (b->predicted != NULL) {
+        const td_unbalance_result *u = b->predicted;
+        json_t *pp = json_array();
+        for (size_t i = 0; i < u->nprobes; i++) {
+            json_t *pk = json_array();
+            for (size_t k = 0; k < u->probes[i].npeaks; k++) {
+                const td_unbalance_peak *q = &u->probes[i].peaks[k];
+                json_array_append_new(
+                    pk, json_pack("{s:o, s:o, s:o, s:o}", "speed_rpm",
+                                  real_or_null(td_rad_s_to_rpm(q->speed_rad_s)), "amplitude_m",
+                                  real_or_null(q->amplitude_m), "phase_lag_deg",
+                                  real_or_null(q->phase_lag_rad * TD_DEG_PER_RAD),
+                                  "amplification_factor", real_or_null(q->amplification_factor)));
+            }
+            json_array_append_new(pp, json_pack("{s:o, s:o, s:o}", "sensor",
+                                                string_lossy(u->probes[i].name), "at",
+                                                string_lossy(u->probes[i].at), "peaks", pk));
+        }
+        json_object_set_new(
+            doc, "predicted",
+            json_pack("{s:s, s:o, s:o, s:o, s:o}", "method",
+                      "steady unbalance response (simulate --unbalance-response)", "machine",
+                      string_lossy(u->machine_path), "speed_lo_rpm",
+                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[0]) : NAN),
+                      "speed_hi_rpm",
+                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[u->nspeeds - 1])
+                                              : NAN),
+                      "probes", pp));
+    }
     td_status st = dump_doc(doc, path, err);
     json_decref(doc);
     return st;

@@ -32,6 +32,7 @@ static const char *sensor_unit_file(td_sensor_kind k)
     case TD_SENSOR_DISPLACEMENT: return "m";
     case TD_SENSOR_VELOCITY: return "m_s";
     case TD_SENSOR_ACCELERATION: return "m_s2";
+    case TD_SENSOR_KEYPHASOR: return "V";
     }
     return "";
 }
@@ -61,6 +62,7 @@ static const char *sensor_unit(td_sensor_kind k)
     case TD_SENSOR_DISPLACEMENT: return "m";
     case TD_SENSOR_VELOCITY: return "m/s";
     case TD_SENSOR_ACCELERATION: return "m/s2";
+    case TD_SENSOR_KEYPHASOR: return "V";
     }
     return "";
 }
@@ -84,6 +86,30 @@ static double now_s(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* A keyphasor sample at t_s: pulse_v while the shaft angle is within the
+ * pulse, with each edge smoothed over sigma_s of time (a Gaussian, as the
+ * anti-aliasing filter of a recorder leaves a pulse's edges) so that the
+ * written signal is band-limited: its 50 % crossings are the exact edge
+ * times, and the output resampler adds no ringing that would move them.
+ * The smoothing is applied in shaft angle, sigma = speed * sigma_s, which
+ * is the same while the speed changes little over sigma_s. */
+static double keyphasor_value(const td_simrun_config *rc, const td_sensor *s, double t_s,
+                              double sigma_s)
+{
+    double phi = td_simrun_angle_rad(rc, t_s) - s->kp_angle_rad;
+    double rel = phi - TD_TWO_PI * floor(phi / TD_TWO_PI); /* [0, 2 pi) */
+    double sig = fabs(td_simrun_speed_rad_s(rc, t_s)) * sigma_s;
+    if (!(sig > 0))
+        return rel < s->kp_width_rad ? s->kp_pulse_v : 0.0;
+    /* This revolution's pulse and its neighbours' (their tails). */
+    double v = 0.0, k = 1.0 / (sqrt(2.0) * sig);
+    for (int j = -1; j <= 1; j++) {
+        double r = rel - TD_TWO_PI * j;
+        v += 0.5 * (erf(r * k) - erf((r - s->kp_width_rad) * k));
+    }
+    return s->kp_pulse_v * v;
 }
 
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
@@ -122,6 +148,14 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         goto done;
     }
 
+    if (toothed && sim->ramp) {
+        st = td_error_set(err, TD_EINVAL,
+                          "%s: a speed ramp (speed_end_rpm, ramp_rpm_per_s) is simulated for "
+                          "linear trains; this one has a toothed coupling, whose packets, "
+                          "torque and film bearings are set up for one speed",
+                          m->path);
+        goto done;
+    }
     if (toothed) {
         tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
         if (tr == NULL || td_simulate_train_static(tr, m, err) != TD_OK) {
@@ -184,6 +218,13 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     rc.settle_s = sim->warmup_s;
     rc.newton_tol = sim->newton_tol;
     rc.max_iter = sim->newton_max_iter;
+    if (sim->ramp) {
+        /* Steady at the start speed through the warm-up, then the ramp. */
+        rc.speed_rad_s = isnan(sim->speed_start_rad_s) ? m->speed_rad_s : sim->speed_start_rad_s;
+        rc.speed_end_rad_s = sim->speed_end_rad_s;
+        rc.ramp_rad_s2 = sim->ramp_rad_s2;
+        rc.ramp_start_s = sim->warmup_s;
+    }
     if (toothed) {
         /* The coupling is a dense 10x10 nonlinear block on a constant
          * linear train: the integrator's low-rank path factors the train
@@ -244,6 +285,11 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         for (size_t k = 0; k < n; k++) {
             const double *fr = block + k * np;
             memcpy(sens + k * ns, fr, ns * sizeof *sens);
+            for (size_t i = 0; i < ns; i++)
+                if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
+                    sens[k * ns + i] = keyphasor_value(
+                        &rc, &m->sensors[i], sim->warmup_s + (double)(done_n + k) / step_rate,
+                        1.0 / sim->output_rate_hz);
             for (size_t j = 0; j < 2 * m->nbearings; j++)
                 td_simulate_range_add(&jr[j], fr[jofs + j]);
             if (to != NULL) {
@@ -373,6 +419,11 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .semis = semis,
         .nwarnings = m->nwarnings,
         .warnings = warn,
+        .ramp = sim->ramp,
+        .ramp_start_rpm = td_rad_s_to_rpm(rc.speed_rad_s),
+        .ramp_end_rpm = td_rad_s_to_rpm(rc.speed_end_rad_s),
+        .ramp_rpm_per_s = td_rad_s_to_rpm(rc.ramp_rad_s2),
+        .ramp_start_s = rc.ramp_start_s,
     };
     st = td_report_write_sim_json(&rep, path, err);
     if (st == TD_OK && summary != NULL)
