@@ -17,6 +17,7 @@
 #include "turbodiag/error.h"
 #include "turbodiag/ofile.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/modal.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/simulate.h"
 #include "turbodiag/units.h"
@@ -29,8 +30,12 @@ static const char usage_text[] =
     "                             (float32, SI units), DIR/sensors.csv and\n"
     "                             DIR/summary.json (the default job; DIR is created)\n"
     "  --modal                    damped modes at the running speed, JSON\n"
-    "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds and the\n"
-    "                             1X critical speeds, CSV\n"
+    "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds, tracked\n"
+    "                             by mode shape, their order-line crossings and\n"
+    "                             onsets of instability, CSV\n"
+    "  --modes N                  modes per speed (--modal 64, --campbell 16)\n"
+    "  --orders LIST              --campbell order lines, e.g. 1,2 (default 1)\n"
+    "  --eigensolver KIND         auto (by model size), dense or sparse\n"
     "  --json FILE / --csv FILE   where --modal / --campbell write (default stdout)\n"
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
@@ -46,7 +51,10 @@ enum {
     OPT_DURATION,
     OPT_DT,
     OPT_WARMUP,
-    OPT_SET
+    OPT_SET,
+    OPT_MODES,
+    OPT_ORDERS,
+    OPT_EIGEN
 };
 
 static const struct option long_opts[] = {
@@ -60,6 +68,9 @@ static const struct option long_opts[] = {
     {"dt-s", required_argument, NULL, OPT_DT},
     {"warmup-s", required_argument, NULL, OPT_WARMUP},
     {"set", required_argument, NULL, OPT_SET},
+    {"modes", required_argument, NULL, OPT_MODES},
+    {"orders", required_argument, NULL, OPT_ORDERS},
+    {"eigensolver", required_argument, NULL, OPT_EIGEN},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
 };
@@ -107,6 +118,9 @@ int main(int argc, char **argv)
     const char *out_dir = NULL, *json_path = NULL, *csv_path = NULL;
     int modal = 0, campbell = 0;
     double c_lo = 0, c_hi = 0, c_steps = 0;
+    td_simulate_modal_opts mopts = {.refine_onsets = 1};
+    double orders[TD_SIMULATE_MAX_ORDERS];
+    int modal_opt_given = 0;
     int c;
 
     opterr = 0;
@@ -126,6 +140,51 @@ int main(int argc, char **argv)
                                    "STEPS >= 2 (got \"%s\")",
                                    optarg);
             campbell = 1;
+            break;
+        case OPT_MODES: {
+            char *end = NULL;
+            errno = 0;
+            long v = strtol(optarg, &end, 10);
+            if (errno != 0 || end == optarg || *end != '\0' || v < 1 || v > 100000)
+                return usage_error("--modes takes a whole number of modes, 1 to 100000 "
+                                   "(got \"%s\")",
+                                   optarg);
+            mopts.nmodes = (size_t)v;
+            modal_opt_given = 1;
+            break;
+        }
+        case OPT_ORDERS: {
+            const char *p = optarg;
+            mopts.norders = 0;
+            for (;;) {
+                char *end = NULL;
+                errno = 0;
+                double v = strtod(p, &end);
+                if (errno != 0 || end == p || !(v > 0 && v <= 100) ||
+                    mopts.norders >= TD_SIMULATE_MAX_ORDERS || (*end != ',' && *end != '\0'))
+                    return usage_error("--orders takes up to %d orders > 0 and <= 100 separated "
+                                       "by commas, e.g. 1,2 (got \"%s\")",
+                                       TD_SIMULATE_MAX_ORDERS, optarg);
+                orders[mopts.norders++] = v;
+                if (*end == '\0')
+                    break;
+                p = end + 1;
+            }
+            mopts.orders = orders;
+            modal_opt_given = 1;
+            break;
+        }
+        case OPT_EIGEN:
+            if (strcmp(optarg, "auto") == 0)
+                mopts.method = TD_MODAL_AUTO;
+            else if (strcmp(optarg, "dense") == 0)
+                mopts.method = TD_MODAL_DENSE;
+            else if (strcmp(optarg, "sparse") == 0)
+                mopts.method = TD_MODAL_SPARSE;
+            else
+                return usage_error("--eigensolver takes auto, dense or sparse (got \"%s\")",
+                                   optarg);
+            modal_opt_given = 1;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -170,6 +229,10 @@ int main(int argc, char **argv)
         return usage_error(optind >= argc ? "give one MACHINE.ini" : "give exactly one MACHINE.ini");
     if (modal + campbell + (out_dir != NULL) != 1)
         return usage_error("choose one job: -o DIR (time response), --modal or --campbell");
+    if (modal_opt_given && out_dir != NULL)
+        return usage_error("--modes, --orders and --eigensolver go with --modal or --campbell");
+    if (mopts.norders > 0 && !campbell)
+        return usage_error("--orders goes with --campbell");
     {
         /* An output must never be the machine description it is made from. */
         const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
@@ -201,11 +264,29 @@ int main(int argc, char **argv)
         fprintf(stderr, "simulate: warning: %s\n", m->warnings[i]);
 
     td_status st;
-    if (modal) {
-        st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
-    } else if (campbell) {
-        st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                  (size_t)c_steps, csv_path, &err);
+    if (modal || campbell) {
+        td_simulate_modal_summary ms;
+        if (modal)
+            st = td_simulate_modal(m, m->speed_rad_s, &mopts, json_path, &ms, &err);
+        else
+            st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                      (size_t)c_steps, &mopts, csv_path, &ms, &err);
+        if (st == TD_OK) {
+            for (size_t i = 0; i < ms.nwarnings; i++)
+                fprintf(stderr, "simulate: warning: %s\n", ms.warnings[i]);
+            if (modal)
+                fprintf(stderr,
+                        "simulate: %s: %zu modes requested, %zu found (%s eigensolver), "
+                        "%.2f s wall\n",
+                        m->name, ms.modes_requested, ms.modes_found, ms.method, ms.wall_s);
+            else
+                fprintf(stderr,
+                        "simulate: %s: %zu speeds, %zu modes requested per speed, at least "
+                        "%zu found (%s eigensolver); %zu order-line crossings, %zu onsets of "
+                        "instability; %.2f s wall\n",
+                        m->name, (size_t)c_steps, ms.modes_requested, ms.modes_found,
+                        ms.method, ms.ncritical, ms.nonsets, ms.wall_s);
+        }
     } else {
         int made = 0;
         if (mkdir(out_dir, 0777) == 0) {

@@ -91,10 +91,19 @@ static void campbell_critical_speed_is_a_1x_crossing(void **state)
     snprintf(cmd, sizeof cmd, "%s --campbell 0:9000:31 fixtures/ross-reference-rotor.ini",
              td_test_bin("simulate"));
     assert_int_equal(td_test_run(cmd, &out, NULL), 0);
-    const char *crit = strstr(out, "critical_speed_rpm,crossing,order\n");
+    const char *head = "critical_speed_rpm,order,mode,freq_hz,whirl,forward_share,type,"
+                       "damping_ratio,log_dec\n";
+    const char *crit = strstr(out, head);
     assert_non_null(crit);
+    /* The first forward crossing (the backward mode crosses 1X first). */
     double rpm = 0;
-    assert_int_equal(sscanf(crit + strlen("critical_speed_rpm,crossing,order\n"), "%lf", &rpm), 1);
+    for (const char *p = crit + strlen(head); *p != '\0' && *p != '\n';
+         p = strchr(p, '\n') + 1) {
+        if (strstr(p, ",forward,") != NULL && strstr(p, ",forward,") < strchr(p, '\n')) {
+            assert_int_equal(sscanf(p, "%lf", &rpm), 1);
+            break;
+        }
+    }
     free(out);
     assert_true(rpm > 100.0);
     snprintf(cmd, sizeof cmd, "%s --modal --speed-rpm %.6f fixtures/ross-reference-rotor.ini",

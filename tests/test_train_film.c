@@ -224,13 +224,22 @@ static void test_film_run_summary(void **state)
     json_decref(doc);
 }
 
-/* First mode of a Campbell CSV row at speed rpm, or NAN. */
+/* Lowest mode among the Campbell CSV rows at speed rpm, or NAN (the mode
+ * column is a track id, stable across speeds, not the frequency rank). */
 static double campbell_first_hz(const char *csv, double rpm)
 {
     char want[64];
-    snprintf(want, sizeof want, "\n%.0f,1,", rpm);
-    const char *p = strstr(csv, want);
-    return p != NULL ? strtod(p + strlen(want), NULL) : NAN;
+    snprintf(want, sizeof want, "\n%.0f,", rpm);
+    double best = NAN;
+    for (const char *p = strstr(csv, want); p != NULL; p = strstr(p + 1, want)) {
+        const char *q = strchr(p + strlen(want), ',');
+        if (q == NULL)
+            break;
+        double f = strtod(q + 1, NULL);
+        if (isnan(best) || f < best)
+            best = f;
+    }
+    return best;
 }
 
 /* --campbell on film bearings re-linearises the films at every speed: its

@@ -1,6 +1,9 @@
 /*
  * Modal analysis and harmonic response of an assembled rotor model
- * (turbodiag/fe.h), through dense LAPACK.
+ * (turbodiag/fe.h): the damped modes through dense LAPACK (dgeev) for small
+ * models and through a sparse shift-invert Arnoldi solver (ARPACK on a KLU
+ * factorization) for large ones, Campbell diagrams with modes tracked
+ * across speeds, and the harmonic response (dense LAPACK).
  *
  * The damped eigenvalues lambda are those of the first-order state matrix
  *     A = [ 0  I ; -M^-1 K  -M^-1 (C + Omega G) ]
@@ -34,10 +37,31 @@ extern "C" {
  * which is about sqrt(eps * ||A||) ~ 1e-2 rad/s for these models. */
 #define TD_MODAL_RIGID_RAD_S 1.0
 
+/* Models with more DOFs than this get the sparse solver by default.  The
+ * dense QR iteration costs about 10 (2n)^3 flops whatever the number of
+ * modes wanted, the sparse one a few dozen sparse solves and Arnoldi
+ * sweeps of O(n nev) each; bench/bench_modal.c measures both on the ROSS
+ * rotor refined to 40..320 elements and the crossover (for the 16-32 modes
+ * of a Campbell diagram) lies between 100 and 200 DOFs.  Below it the dense
+ * path is as fast and returns every mode. */
+#define TD_MODAL_DENSE_MAX_DOF 150
+
+/* A shaft orbit counts as planar (no whirl sense) when the ratio of its
+ * minor to its major axis is below this in magnitude: ROSS's tolerance on
+ * the same ratio (kappa) in its whirl classification. */
+#define TD_MODAL_WHIRL_PLANAR_KAPPA 1e-3
+
+typedef enum td_modal_method {
+    TD_MODAL_AUTO,                  /* sparse above TD_MODAL_DENSE_MAX_DOF   */
+    TD_MODAL_DENSE,                 /* LAPACK dgeev on the 2n state matrix   */
+    TD_MODAL_SPARSE                 /* ARPACK shift-invert, KLU              */
+} td_modal_method;
+
 typedef enum td_whirl {
-    TD_WHIRL_FORWARD,               /* every node precesses with the spin    */
-    TD_WHIRL_BACKWARD,              /* every node precesses against it       */
-    TD_WHIRL_MIXED                  /* some of each, or planar orbits        */
+    TD_WHIRL_FORWARD,               /* every shaft node precesses with the spin */
+    TD_WHIRL_BACKWARD,              /* every shaft node precesses against it */
+    TD_WHIRL_MIXED,                 /* some of each, or all orbits planar    */
+    TD_WHIRL_NONE                   /* torsional mode: no lateral orbit      */
 } td_whirl;
 
 typedef enum td_mode_kind {
@@ -51,25 +75,49 @@ typedef struct td_mode {
     double damping_ratio;           /* -Re lambda / |lambda|                 */
     double eig_re_1_s;              /* Re lambda                             */
     double eig_im_rad_s;            /* Im lambda (> 0)                       */
+    double log_dec;                 /* 2 pi zeta / sqrt(1 - zeta^2)          */
     td_whirl whirl;
+    /* Share of the shaft nodes' orbit size (|v|^2 + |w|^2 summed) on nodes
+     * that whirl forward, among nodes whose orbit is not planar; 1 for a
+     * forward mode, 0 for a backward one, NAN when every orbit is planar. */
+    double forward_share;
     td_mode_kind kind;
     double torsional_share;         /* kinetic energy fraction in alpha DOFs */
 } td_mode;
 
 typedef struct td_modal td_modal;
 
-/* Dense workspaces for the model (2 n_dof state size).  NULL on failure. */
+/* Workspace for the model with the method chosen by its size
+ * (TD_MODAL_AUTO).  NULL on failure. */
 td_modal *td_modal_alloc(const td_model *model, td_error *err);
+/* Workspace with a given method: TD_MODAL_DENSE or TD_MODAL_SPARSE force
+ * one (the test oracle and the benchmark compare them). */
+td_modal *td_modal_alloc_method(const td_model *model, td_modal_method method, td_error *err);
 void td_modal_free(td_modal *modal);
 
 /* Number of DOFs of the model the workspace was made for. */
 int td_modal_n_dof(const td_modal *modal);
+/* The method chosen at alloc (DENSE or SPARSE), and the one the last solve
+ * used: a sparse workspace asked for more than a quarter of all the roots
+ * solves densely, where Arnoldi has no advantage. */
+td_modal_method td_modal_method_of(const td_modal *modal);
+td_modal_method td_modal_last_method(const td_modal *modal);
+const char *td_modal_method_name(td_modal_method m);
 
-/* Damped modes at a spin speed, sorted by freq_hz; at most max_modes are
- * written, *n_modes gets the number written.  TD_ESINGULAR if M is not
- * positive definite, TD_ENOTCONV if the QR iteration fails. */
+/* Damped modes at a spin speed: the max_modes lowest in freq_hz, sorted by
+ * it; *n_modes gets the number written (fewer when the model has fewer).
+ * The sparse solver finds every root within a disk around its shift
+ * (-TD_MODAL_RIGID_RAD_S) whose radius is at least 1.5 times the |lambda|
+ * of the last mode returned, so a lower-frequency mode it could miss would
+ * need a damping ratio above 0.74.  TD_ESINGULAR if M is not positive
+ * definite, TD_ENOTCONV if the eigen iteration fails. */
 td_status td_modal_solve(td_modal *modal, double speed_rad_s, td_mode *modes, size_t max_modes,
                          size_t *n_modes, td_error *err);
+
+/* Logarithmic decrement of a damping ratio: 2 pi zeta / sqrt(1 - zeta^2),
+ * the decay of the amplitude per cycle, ln(x_k / x_k+1) (negative: the
+ * mode grows).  NAN for |zeta| >= 1 (no oscillation). */
+double td_modal_log_dec(double damping_ratio);
 
 /* Mode shape k (0-based, in the order of the last td_modal_solve) as the
  * complex displacement amplitudes q = re + i im (size n_dof each),
@@ -90,6 +138,91 @@ td_status td_modal_campbell(td_modal *modal, const double speeds_rad_s[], size_t
 size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, size_t nmodes,
                                 const td_mode *table, const size_t counts[], double harmonic,
                                 double *crit_rad_s, size_t max_out);
+
+/*
+ * Campbell diagram with modes tracked across speeds.  The caller solves at
+ * each speed in increasing order (with one workspace, or with a new model
+ * per speed when the bearings change with it: the DOF numbering must stay
+ * the same) and hands the modes of each solve to td_campbell_add, which
+ * assigns them to tracks by the modal assurance criterion between the
+ * shapes at consecutive speeds,
+ *     MAC(a, b) = |a^H b|^2 / ((a^H a) (b^H b)),
+ * pairing the best MAC first, one to one.  A mode whose best MAC with any
+ * unpaired mode of the previous speed is below TD_CAMPBELL_MAC_MIN starts a
+ * new track (a mode entering the band, or one that changed beyond
+ * recognition between two grid speeds).  Track ids are 0-based, in the
+ * frequency order of the first speed, then in order of appearance.
+ *
+ * Ownership: td_campbell_alloc allocates, td_campbell_free frees (NULL-
+ * safe); the shapes are copied, the workspaces may be freed after each add.
+ */
+/* More than half of one shape's norm projects on the other: with one-to-one
+ * pairing no other mode can correlate better, and on a grid fine enough to
+ * draw a Campbell diagram a mode's own MAC between neighbours is near 1. */
+#define TD_CAMPBELL_MAC_MIN 0.5
+
+typedef struct td_campbell td_campbell;
+
+td_campbell *td_campbell_alloc(int n_dof, td_error *err);
+void td_campbell_free(td_campbell *c);
+
+/* The modes of the last td_modal_solve on `solved` (modes[0..n-1], as it
+ * wrote them) at speed_rad_s, above the speed of the previous add. */
+td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *solved,
+                          const td_mode *modes, size_t n, td_error *err);
+
+size_t td_campbell_nspeeds(const td_campbell *c);
+size_t td_campbell_ntracks(const td_campbell *c);
+double td_campbell_speed(const td_campbell *c, size_t s);
+/* Track t at speed s, or NULL if the track has no mode there. */
+const td_mode *td_campbell_mode(const td_campbell *c, size_t s, size_t t);
+/* MAC of track t between speeds s - 1 and s; NAN where it starts. */
+double td_campbell_mac(const td_campbell *c, size_t s, size_t t);
+
+typedef struct td_campbell_crossing {
+    double speed_rad_s;             /* where f = order * speed / 2 pi        */
+    double order;                   /* 1 for 1X                              */
+    size_t track;
+    td_mode mode;                   /* interpolated to the crossing          */
+} td_campbell_crossing;
+
+/* Where each track crosses the line f = order * speed / 2 pi, linearly
+ * interpolated between the grid speeds (frequency, damping and forward
+ * share alike; the whirl of the nearer grid speed).  Every track counts:
+ * forward, backward, mixed and torsional; the caller filters.  Writes at
+ * most max_out in increasing speed, returns how many were written. */
+size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_crossing *out,
+                             size_t max_out);
+
+typedef struct td_campbell_onset {
+    size_t track;
+    double speed_rad_s;             /* damping ratio crosses zero            */
+    double lo_rad_s, hi_rad_s;      /* bracket: stable at lo, unstable at hi */
+    td_mode mode;                   /* at the onset (interpolated)           */
+    int refined;                    /* 1 once bisected on the solver         */
+} td_campbell_onset;
+
+/* Where a track's damping ratio goes from positive to zero or negative
+ * between consecutive speeds (the onset of instability), and a track
+ * already unstable at the first speed (bracket lo = hi = that speed).
+ * Linear interpolation of the damping ratio; returns how many written. */
+size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t max_out);
+
+/* Solves at one speed for td_campbell_refine_onset: the max_modes lowest
+ * modes into modes, *n of them, and *solved the workspace that holds their
+ * shapes (valid until the next call). */
+typedef td_status (*td_campbell_solver)(void *user, double speed_rad_s, const td_modal **solved,
+                                        td_mode *modes, size_t max_modes, size_t *n,
+                                        td_error *err);
+
+/* Bisection of an onset bracket on the solver: at the middle speed the mode
+ * with the best MAC against the track's shape at the stable end is
+ * followed; the bracket halves until its width is below rel_tol times the
+ * speed, then the damping is interpolated in the last bracket.  Sets
+ * o->refined.  An onset with lo == hi is left as it is. */
+td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
+                                   td_campbell_solver solve, void *user, size_t max_modes,
+                                   double rel_tol, td_error *err);
 
 /* Harmonic response: solve (K - w^2 M + i w (C + Omega G)) X = F for the
  * complex amplitude X = x_re + i x_im, so that f(t) = Re(F e^{i w t})

@@ -154,33 +154,70 @@ typedef struct td_report_sim {
 
 td_status td_report_write_sim_json(const td_report_sim *sim, const char *path, td_error *err);
 
-/* Damped modes at one speed as JSON: {machine, speed_rpm, modes [{freq_hz,
- * undamped_hz, damping_ratio, whirl, type}]}.  kinds/whirls as names. */
+/* One damped mode as the reports print it. */
 typedef struct td_report_mode {
+    size_t id;                     /* 1-based: index (modal), track (Campbell) */
     double freq_hz, undamped_hz, damping_ratio;
-    const char *whirl;             /* forward | backward | mixed            */
+    double log_dec;                /* 2 pi zeta / sqrt(1 - zeta^2)          */
+    const char *whirl;             /* forward | backward | mixed | none     */
+    double forward_share;          /* NAN: not defined (torsional, planar)  */
     const char *type;              /* lateral | torsional                   */
+    double mac;                    /* Campbell: MAC with the previous speed */
 } td_report_mode;
 
-td_status td_report_write_modes_json(const char *machine_name, double speed_rpm,
-                                     const td_report_mode *modes, size_t nmodes,
-                                     const char *path, td_error *err);
+/* Damped modes at one speed as JSON: {tool, machine, speed_rpm, method,
+ * modes_requested, modes_found, modes [{mode, freq_hz, undamped_hz,
+ * damping_ratio, log_dec, whirl, forward_share, type, stable}],
+ * unstable_modes [the same, for damping_ratio <= 0], warnings [text]}. */
+typedef struct td_report_modal {
+    const char *machine_name;
+    double speed_rpm;
+    const char *method;            /* dense | sparse                        */
+    size_t modes_requested, modes_found;
+    const td_report_mode *modes;
+    size_t nmodes;
+    const char *const *warnings;
+    size_t nwarnings;
+} td_report_modal;
 
-/* Campbell diagram as CSV: speed_rpm,mode,freq_hz,damping_ratio,whirl,type
- * (table: nspeeds rows of nmodes, counts[s] valid per speed), then a blank
- * line and critical_speed_rpm,crossing,order: where forward lateral modes
- * cross the order line.
- * path NULL or "-": standard output. */
+td_status td_report_write_modes_json(const td_report_modal *r, const char *path, td_error *err);
+
+/* Where a tracked mode crosses an order line. */
 typedef struct td_report_critical {
     double speed_rpm;
-    size_t crossing;               /* 1-based, in increasing speed          */
     double order;                  /* 1 for 1X                              */
+    td_report_mode mode;           /* at the crossing                       */
 } td_report_critical;
 
-td_status td_report_write_campbell_csv(const double *speeds_rpm, size_t nspeeds, size_t nmodes,
-                                       const td_report_mode *table, const size_t *counts,
-                                       const td_report_critical *crit, size_t ncrit,
-                                       const char *path, td_error *err);
+/* Where a tracked mode's damping ratio crosses zero. */
+typedef struct td_report_onset {
+    double speed_rpm;
+    double bracket_lo_rpm, bracket_hi_rpm;
+    const char *method;            /* bisection | interpolated | below_range */
+    td_report_mode mode;           /* at the onset                          */
+} td_report_onset;
+
+/* Campbell diagram as CSV, three tables separated by blank lines:
+ *   speed_rpm,mode,freq_hz,damping_ratio,log_dec,whirl,forward_share,type,mac
+ * (mode = track id, stable across speeds; table holds nspeeds rows of
+ * ntracks, an absent track has freq_hz NAN and is not written), then
+ *   critical_speed_rpm,order,mode,freq_hz,whirl,forward_share,type,damping_ratio,log_dec
+ * then
+ *   onset_speed_rpm,mode,freq_hz,whirl,forward_share,type,bracket_lo_rpm,bracket_hi_rpm,method
+ * An undefined value (forward share of a torsional mode, the MAC at a
+ * track's first speed) is an empty field.  path NULL or "-": stdout. */
+typedef struct td_report_campbell {
+    size_t nspeeds, ntracks;
+    const double *speeds_rpm;      /* size nspeeds                          */
+    const td_report_mode *table;   /* size nspeeds * ntracks                */
+    const td_report_critical *crit;
+    size_t ncrit;
+    const td_report_onset *onsets;
+    size_t nonsets;
+} td_report_campbell;
+
+td_status td_report_write_campbell_csv(const td_report_campbell *c, const char *path,
+                                       td_error *err);
 
 /* ---- diagnose positions / orbit ------------------------------------------ */
 

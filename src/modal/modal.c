@@ -1,11 +1,12 @@
 /*
- * Damped modes of the rotor model from the dense first-order state matrix
- * (LAPACK dgeev), Campbell diagram and critical speeds.
+ * Damped modes of the rotor model: dense (LAPACK dgeev on the first-order
+ * state matrix) or sparse (ARPACK shift-invert, arpack.c), whirl and kind
+ * of each mode, Campbell diagram and critical speeds.
  *
- * M is factored once (Cholesky), and M^-1 K, M^-1 C and M^-1 G are formed
- * once at allocation, so a solve at a new speed only rebuilds
+ * Dense: M is factored (Cholesky) and M^-1 K, M^-1 C and M^-1 G are formed
+ * at the first dense solve, so a solve at a new speed only rebuilds
  *     A = [ 0  I ; -M^-1 K  -(M^-1 C + Omega M^-1 G) ]
- * and runs dgeev in workspaces sized at allocation.
+ * and runs dgeev in workspaces sized once.
  */
 #include <complex.h>
 #include <math.h>
@@ -17,24 +18,57 @@
 #include "modal/modal_internal.h"
 #include "turbodiag/modal.h"
 
-/* A node takes part in the whirl vote when its orbit size |v|^2 + |w|^2 is
- * at least this fraction of the largest one: nodes at rest (near a nodal
- * point or held by a stiff bearing) have orbits that are numerical noise. */
-#define WHIRL_NODE_FRACTION 1e-3
-/* An orbit whose signed area Im(conj(v) w) is below this fraction of
- * |v|^2 + |w|^2 (0.5 for a circle) is planar: it has no whirl sense. */
-#define WHIRL_PLANAR_FRACTION 1e-6
 /* A mode is torsional when more than half of its kinetic energy sits in the
  * alpha DOFs: torsion and bending are uncoupled in the linear model, so
  * real modes have shares near 0 or 1 and the split point is not critical. */
 #define TORSIONAL_SHARE_MIN 0.5
+/* The sparse solver's disk around its shift must reach this factor beyond
+ * the |lambda - sigma| of the last mode returned: a mode of lower frequency
+ * outside it would have |Re lambda| > sqrt(1.5^2 - 1) Im lambda, a damping
+ * ratio above 0.74, which no longer rings as a resonance. */
+#define SPARSE_RADIUS_MARGIN 1.5
+/* Roots asked of ARPACK beyond two per wanted mode at the first try: room
+ * for the rigid-body roots near zero (five per free rotor) and the
+ * overdamped real ones; more are asked when the disk falls short. */
+#define SPARSE_EXTRA_ROOTS 12
+/* A sparse request for more than this fraction of all 2n roots goes to the
+ * dense solver, which returns them all at a cost Arnoldi cannot beat. */
+#define SPARSE_MAX_FRACTION 0.25
+/* A node takes part in the whirl classification when its orbit size
+ * |v|^2 + |w|^2 is at least this fraction of the largest one: nodes at rest
+ * (at a nodal point of the shape, or held by a stiff bearing) have orbits
+ * that are rounding noise with a random sense.  On ROSS's reference rotor
+ * the disk node of its second mode is such a node, and ROSS still calls
+ * that mode forward or backward. */
+#define WHIRL_NODE_FRACTION 1e-3
 
 static const double modal_pi = 3.14159265358979323846;
+
+double td_modal_log_dec(double z)
+{
+    if (!(fabs(z) < 1.0))
+        return NAN;
+    return 2.0 * modal_pi * z / sqrt(1.0 - z * z);
+}
+
+const char *td_modal_method_name(td_modal_method m)
+{
+    switch (m) {
+    case TD_MODAL_DENSE: return "dense";
+    case TD_MODAL_SPARSE: return "sparse";
+    case TD_MODAL_AUTO: return "auto";
+    }
+    return "auto";
+}
 
 void td_modal_free(td_modal *w)
 {
     if (!w)
         return;
+    td_csc_free(w->Msp);
+    td_csc_free(w->Ksp);
+    td_csc_free(w->Csp);
+    td_csc_free(w->Gsp);
     free(w->M);
     free(w->K);
     free(w->C);
@@ -47,8 +81,17 @@ void td_modal_free(td_modal *w)
     free(w->wr);
     free(w->wi);
     free(w->work);
-    free(w->mode_col);
     free(w->order);
+    td_modal_arpack_free(w->ar);
+    free(w->sp_lre);
+    free(w->sp_lim);
+    free(w->sp_xre);
+    free(w->sp_xim);
+    free(w->sp_order);
+    free(w->sh_re);
+    free(w->sh_im);
+    free(w->lam_re);
+    free(w->lam_im);
     free(w->is_alpha);
     free(w->node_v);
     free(w->node_w);
@@ -58,12 +101,23 @@ void td_modal_free(td_modal *w)
     free(w->zb);
     free(w->ipiv);
     free(w->tmp);
+    free(w->tmp2);
     free(w);
 }
 
 int td_modal_n_dof(const td_modal *w)
 {
     return w ? w->n : 0;
+}
+
+td_modal_method td_modal_method_of(const td_modal *w)
+{
+    return w ? w->method : TD_MODAL_AUTO;
+}
+
+td_modal_method td_modal_last_method(const td_modal *w)
+{
+    return w ? w->last_method : TD_MODAL_AUTO;
 }
 
 static td_status dense_from(const td_csc *a, int n, double **out, td_error *err)
@@ -81,6 +135,11 @@ static td_status dense_from(const td_csc *a, int n, double **out, td_error *err)
 
 td_modal *td_modal_alloc(const td_model *md, td_error *err)
 {
+    return td_modal_alloc_method(md, TD_MODAL_AUTO, err);
+}
+
+td_modal *td_modal_alloc_method(const td_model *md, td_modal_method method, td_error *err)
+{
     if (!md || md->n_dof < 1) {
         td_error_set(err, TD_EUSAGE, "modal: model is NULL or empty");
         return NULL;
@@ -90,21 +149,22 @@ td_modal *td_modal_alloc(const td_model *md, td_error *err)
         td_error_set(err, TD_ENOMEM, "modal: out of memory");
         return NULL;
     }
-    const int n = md->n_dof, s = 2 * n;
-    const size_t nn = (size_t)n * (size_t)n, ss = (size_t)s * (size_t)s;
+    const int n = md->n_dof;
+    const size_t nn = (size_t)n * (size_t)n;
     w->n = n;
+    w->method_auto = method == TD_MODAL_AUTO;
+    if (method == TD_MODAL_AUTO)
+        method = n > TD_MODAL_DENSE_MAX_DOF ? TD_MODAL_SPARSE : TD_MODAL_DENSE;
+    w->method = w->last_method = method;
     if (dense_from(md->M, n, &w->M, err) != TD_OK || dense_from(md->K, n, &w->K, err) != TD_OK ||
         dense_from(md->C, n, &w->C, err) != TD_OK || dense_from(md->G, n, &w->G, err) != TD_OK)
         goto fail;
-    w->minv_k = malloc(nn * sizeof(double));
-    w->minv_c = malloc(nn * sizeof(double));
-    w->minv_g = malloc(nn * sizeof(double));
-    w->a = malloc(ss * sizeof(double));
-    w->vr = malloc(ss * sizeof(double));
-    w->wr = malloc((size_t)s * sizeof(double));
-    w->wi = malloc((size_t)s * sizeof(double));
-    w->mode_col = malloc((size_t)s * sizeof(int));
-    w->order = malloc((size_t)s * sizeof *w->order);
+    w->Msp = td_csc_copy(md->M, err);
+    w->Ksp = td_csc_copy(md->K, err);
+    w->Csp = td_csc_copy(md->C, err);
+    w->Gsp = td_csc_copy(md->G, err);
+    if (!w->Msp || !w->Ksp || !w->Csp || !w->Gsp)
+        goto fail;
     w->is_alpha = calloc((size_t)n, 1);
     w->fc = malloc((size_t)n * sizeof(double));
     w->fs = malloc((size_t)n * sizeof(double));
@@ -112,15 +172,15 @@ td_modal *td_modal_alloc(const td_model *md, td_error *err)
     w->zb = malloc((size_t)n * sizeof(double complex));
     w->ipiv = malloc((size_t)n * sizeof(lapack_int));
     w->tmp = malloc(2 * (size_t)n * sizeof(double));
+    w->tmp2 = malloc(2 * (size_t)n * sizeof(double));
     size_t nodes = 0;
     for (size_t r = 0; r < md->nrotors; r++)
         nodes += md->rotors[r].nodes;
     w->nnodes = nodes;
     w->node_v = malloc((nodes ? nodes : 1) * sizeof(int));
     w->node_w = malloc((nodes ? nodes : 1) * sizeof(int));
-    if (!w->minv_k || !w->minv_c || !w->minv_g || !w->a || !w->vr || !w->wr || !w->wi ||
-        !w->mode_col || !w->order || !w->is_alpha || !w->fc || !w->fs || !w->z || !w->zb ||
-        !w->ipiv || !w->tmp || !w->node_v || !w->node_w) {
+    if (!w->is_alpha || !w->fc || !w->fs || !w->z || !w->zb || !w->ipiv || !w->tmp ||
+        !w->tmp2 || !w->node_v || !w->node_w) {
         td_error_set(err, TD_ENOMEM, "modal: out of memory for %d DOFs", n);
         goto fail;
     }
@@ -134,9 +194,17 @@ td_modal *td_modal_alloc(const td_model *md, td_error *err)
     memcpy(w->fc, md->f_unbalance_cos, (size_t)n * sizeof(double));
     memcpy(w->fs, md->f_unbalance_sin, (size_t)n * sizeof(double));
 
-    /* Cholesky of M (into a), then M^-1 K, M^-1 C, M^-1 G. */
-    memcpy(w->a, w->M, nn * sizeof(double));
-    lapack_int info = LAPACKE_dpotrf_work(LAPACK_COL_MAJOR, 'L', n, w->a, n);
+    /* M must be positive definite for either method (every DOF needs mass
+     * or inertia): checked here once by its Cholesky factor, which the
+     * dense path keeps. */
+    double *chol = malloc(nn * sizeof(double));
+    if (!chol) {
+        td_error_set(err, TD_ENOMEM, "modal: out of memory for %d DOFs", n);
+        goto fail;
+    }
+    memcpy(chol, w->M, nn * sizeof(double));
+    lapack_int info = LAPACKE_dpotrf_work(LAPACK_COL_MAJOR, 'L', n, chol, n);
+    free(chol);
     if (info != 0) {
         td_error_set(err, TD_ESINGULAR,
                      "modal: mass matrix is not positive definite (Cholesky pivot %d); "
@@ -144,33 +212,83 @@ td_modal *td_modal_alloc(const td_model *md, td_error *err)
                      (int)info);
         goto fail;
     }
+    return w;
+fail:
+    td_modal_free(w);
+    return NULL;
+}
+
+/* The dense eigen workspace, made on first use. */
+static td_status dense_prepare(td_modal *w, td_error *err)
+{
+    if (w->dense_ready)
+        return TD_OK;
+    const int n = w->n, s = 2 * n;
+    const size_t nn = (size_t)n * (size_t)n, ss = (size_t)s * (size_t)s;
+    w->minv_k = malloc(nn * sizeof(double));
+    w->minv_c = malloc(nn * sizeof(double));
+    w->minv_g = malloc(nn * sizeof(double));
+    w->a = malloc(ss * sizeof(double));
+    w->vr = malloc(ss * sizeof(double));
+    w->wr = malloc((size_t)s * sizeof(double));
+    w->wi = malloc((size_t)s * sizeof(double));
+    w->order = malloc((size_t)s * sizeof *w->order);
+    if (!w->minv_k || !w->minv_c || !w->minv_g || !w->a || !w->vr || !w->wr || !w->wi ||
+        !w->order)
+        return td_error_set(err, TD_ENOMEM, "modal: out of memory for the dense %d-state "
+                                            "eigenproblem",
+                            s);
+    /* Cholesky of M (into a), then M^-1 K, M^-1 C, M^-1 G. */
+    memcpy(w->a, w->M, nn * sizeof(double));
+    lapack_int info = LAPACKE_dpotrf_work(LAPACK_COL_MAJOR, 'L', n, w->a, n);
+    if (info != 0)
+        return td_error_set(err, TD_ESINGULAR,
+                            "modal: mass matrix is not positive definite (Cholesky pivot %d)",
+                            (int)info);
     memcpy(w->minv_k, w->K, nn * sizeof(double));
     memcpy(w->minv_c, w->C, nn * sizeof(double));
     memcpy(w->minv_g, w->G, nn * sizeof(double));
     if (LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_k, n) != 0 ||
         LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_c, n) != 0 ||
-        LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_g, n) != 0) {
-        td_error_set(err, TD_EINTERNAL, "modal: dpotrs failed");
-        goto fail;
-    }
+        LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_g, n) != 0)
+        return td_error_set(err, TD_EINTERNAL, "modal: dpotrs failed");
     /* Workspace query for dgeev. */
     double q = 0;
     info = LAPACKE_dgeev_work(LAPACK_COL_MAJOR, 'N', 'V', s, w->a, s, w->wr, w->wi, NULL, 1,
                               w->vr, s, &q, -1);
-    if (info != 0 || !(q >= 1)) {
-        td_error_set(err, TD_EINTERNAL, "modal: dgeev workspace query failed (%d)", (int)info);
-        goto fail;
-    }
+    if (info != 0 || !(q >= 1))
+        return td_error_set(err, TD_EINTERNAL, "modal: dgeev workspace query failed (%d)",
+                            (int)info);
     w->lwork = (int)q;
     w->work = malloc((size_t)w->lwork * sizeof(double));
-    if (!w->work) {
-        td_error_set(err, TD_ENOMEM, "modal: out of memory for the eigen workspace");
-        goto fail;
-    }
-    return w;
-fail:
-    td_modal_free(w);
-    return NULL;
+    if (!w->work)
+        return td_error_set(err, TD_ENOMEM, "modal: out of memory for the eigen workspace");
+    w->dense_ready = 1;
+    return TD_OK;
+}
+
+/* Room for k modes of the last solve. */
+static td_status shapes_reserve(td_modal *w, size_t k, td_error *err)
+{
+    if (k <= w->sh_cap)
+        return TD_OK;
+    const size_t n = (size_t)w->n;
+    double *re = realloc(w->sh_re, n * k * sizeof(double));
+    if (re)
+        w->sh_re = re;
+    double *im = realloc(w->sh_im, n * k * sizeof(double));
+    if (im)
+        w->sh_im = im;
+    double *lr = realloc(w->lam_re, k * sizeof(double));
+    if (lr)
+        w->lam_re = lr;
+    double *li = realloc(w->lam_im, k * sizeof(double));
+    if (li)
+        w->lam_im = li;
+    if (!re || !im || !lr || !li)
+        return td_error_set(err, TD_ENOMEM, "modal: out of memory for %zu mode shapes", k);
+    w->sh_cap = k;
+    return TD_OK;
 }
 
 /* Sort helper: kept roots by Im lambda ascending. */
@@ -180,49 +298,59 @@ static int by_imag(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-static void classify(td_modal *w, int col, td_mode *md)
+/* Whirl of one mode on the shaft nodes, the way ROSS classifies it: at each
+ * node the orbit of q = Re(X e^{i w t}) splits into a forward circle of
+ * radius |V + i W| / 2 and a backward one of radius |V - i W| / 2, and
+ * kappa = (r_f - r_b) / (r_f + r_b) is the signed ratio of the orbit's minor
+ * to its major axis (> 0: the orbit turns from +y toward +z, with the
+ * spin).  ROSS calls a mode forward when every node has kappa >= -tol,
+ * backward when every node has kappa <= tol, mixed otherwise.  Here each
+ * node that moves (WHIRL_NODE_FRACTION) and is not planar votes with its
+ * orbit size |V|^2 + |W|^2 as weight: the forward share is the forward
+ * weight over the total, and the mode is forward (backward) when the
+ * weight whirling the other way is below the same noise fraction.  A mode
+ * mixed only at nodes that barely move thus reads as nearly all forward,
+ * and the share says how mixed a mixed mode is. */
+static void classify_whirl(const td_modal *w, const double *re, const double *im, td_mode *md)
 {
-    const int n = w->n, s = 2 * n;
-    const double *re = w->vr + (size_t)col * (size_t)s, *im = re + s;
-    /* Whirl: sign of the orbit area at each node that moves. */
-    double amax = 0;
+    const double tol = TD_MODAL_WHIRL_PLANAR_KAPPA;
+    double wf = 0, wb = 0, amax = 0;
     for (size_t k = 0; k < w->nnodes; k++) {
-        double a = re[w->node_v[k]] * re[w->node_v[k]] + im[w->node_v[k]] * im[w->node_v[k]] +
-                   re[w->node_w[k]] * re[w->node_w[k]] + im[w->node_w[k]] * im[w->node_w[k]];
-        if (a > amax)
-            amax = a;
-    }
-    size_t fwd = 0, bwd = 0;
-    for (size_t k = 0; k < w->nnodes && amax > 0; k++) {
         double vr = re[w->node_v[k]], vi = im[w->node_v[k]];
         double wr = re[w->node_w[k]], wi = im[w->node_w[k]];
-        double a = vr * vr + vi * vi + wr * wr + wi * wi;
-        if (a < WHIRL_NODE_FRACTION * amax)
-            continue;
-        /* With q = Re(X e^{i w t}), v w' - w v' = -w Im(conj(v) w): a
-         * negative Im(conj(v) w) turns from +y toward +z, with the spin. */
-        double h = vr * wi - vi * wr;
-        if (h < -WHIRL_PLANAR_FRACTION * a)
-            fwd++;
-        else if (h > WHIRL_PLANAR_FRACTION * a)
-            bwd++;
+        amax = fmax(amax, vr * vr + vi * vi + wr * wr + wi * wi);
     }
-    md->whirl = (fwd > 0 && bwd == 0)   ? TD_WHIRL_FORWARD
-                : (bwd > 0 && fwd == 0) ? TD_WHIRL_BACKWARD
-                                        : TD_WHIRL_MIXED;
+    for (size_t k = 0; k < w->nnodes; k++) {
+        double vr = re[w->node_v[k]], vi = im[w->node_v[k]];
+        double wr = re[w->node_w[k]], wi = im[w->node_w[k]];
+        /* V + i W and V - i W. */
+        double rf = 0.5 * hypot(vr - wi, vi + wr), rb = 0.5 * hypot(vr + wi, vi - wr);
+        double a = vr * vr + vi * vi + wr * wr + wi * wi;
+        if (!(rf + rb > 0) || a < WHIRL_NODE_FRACTION * amax)
+            continue;
+        double kappa = (rf - rb) / (rf + rb);
+        if (kappa > tol)
+            wf += a;
+        else if (kappa < -tol)
+            wb += a;
+    }
+    md->forward_share = wf + wb > 0 ? wf / (wf + wb) : NAN;
+    /* Unanimity as ROSS has it, up to the same noise floor on the weight
+     * that whirls the other way as on the nodes themselves. */
+    md->whirl = !(wf + wb > 0)                         ? TD_WHIRL_MIXED
+                : wb <= WHIRL_NODE_FRACTION * (wf + wb) ? TD_WHIRL_FORWARD
+                : wf <= WHIRL_NODE_FRACTION * (wf + wb) ? TD_WHIRL_BACKWARD
+                                                        : TD_WHIRL_MIXED;
+}
+
+static void classify(td_modal *w, const double *re, const double *im, td_mode *md)
+{
+    const int n = w->n;
+    classify_whirl(w, re, im, md);
     /* Kinetic energy split: Re(conj(q_j) (M q)_j) summed over alpha DOFs. */
     double *mr = w->tmp, *mi = w->tmp + n;
-    for (int i = 0; i < n; i++)
-        mr[i] = mi[i] = 0;
-    for (int j = 0; j < n; j++) {
-        const double *mc = w->M + (size_t)j * (size_t)n;
-        if (re[j] == 0 && im[j] == 0)
-            continue;
-        for (int i = 0; i < n; i++) {
-            mr[i] += mc[i] * re[j];
-            mi[i] += mc[i] * im[j];
-        }
-    }
+    td_csc_matvec(w->Msp, re, mr);
+    td_csc_matvec(w->Msp, im, mi);
     double et = 0, ea = 0;
     for (int i = 0; i < n; i++) {
         double e = re[i] * mr[i] + im[i] * mi[i];
@@ -232,18 +360,55 @@ static void classify(td_modal *w, int col, td_mode *md)
     }
     md->torsional_share = et > 0 ? ea / et : 0;
     md->kind = md->torsional_share > TORSIONAL_SHARE_MIN ? TD_MODE_TORSIONAL : TD_MODE_LATERAL;
+    if (md->kind == TD_MODE_TORSIONAL) {
+        /* What lateral motion a torsional mode shows is rounding noise. */
+        md->whirl = TD_WHIRL_NONE;
+        md->forward_share = NAN;
+    }
 }
 
-td_status td_modal_solve(td_modal *w, double speed_rad_s, td_mode *modes, size_t max_modes,
-                         size_t *n_modes, td_error *err)
+/* Normalise a shape so that its largest |q_j| is 1 and real. */
+static void normalise(double *re, double *im, int n)
 {
-    if (n_modes)
-        *n_modes = 0;
-    if (!w || (!modes && max_modes > 0))
-        return td_error_set(err, TD_EUSAGE, "modal: NULL workspace or mode array");
-    if (!isfinite(speed_rad_s))
-        return td_error_set(err, TD_EINVAL, "modal: speed_rad_s must be finite (got %g)",
-                            speed_rad_s);
+    double best = -1;
+    int bi = 0;
+    for (int i = 0; i < n; i++) {
+        double a = re[i] * re[i] + im[i] * im[i];
+        if (a > best) {
+            best = a;
+            bi = i;
+        }
+    }
+    if (best > 0) {
+        double complex sc = conj(re[bi] + I * im[bi]) / best;
+        for (int i = 0; i < n; i++) {
+            double complex z = (re[i] + I * im[i]) * sc;
+            re[i] = creal(z);
+            im[i] = cimag(z);
+        }
+        im[bi] = 0.0;
+    }
+}
+
+static void fill_mode(td_modal *w, size_t k, td_mode *m)
+{
+    double lr = w->lam_re[k], li = w->lam_im[k], mag = hypot(lr, li);
+    m->eig_re_1_s = lr;
+    m->eig_im_rad_s = li;
+    m->freq_hz = li / (2 * modal_pi);
+    m->undamped_hz = mag / (2 * modal_pi);
+    m->damping_ratio = -lr / mag;
+    m->log_dec = td_modal_log_dec(m->damping_ratio);
+    const size_t n = (size_t)w->n;
+    classify(w, w->sh_re + k * n, w->sh_im + k * n, m);
+}
+
+static td_status solve_dense(td_modal *w, double speed_rad_s, size_t max_modes, size_t *out,
+                             td_error *err)
+{
+    td_status st = dense_prepare(w, err);
+    if (st != TD_OK)
+        return st;
     const int n = w->n, s = 2 * n;
     /* Column-major A: columns 0..n-1 hold [0; -M^-1 K], n..2n-1 [I; -D]. */
     for (int j = 0; j < n; j++) {
@@ -278,42 +443,147 @@ td_status td_modal_solve(td_modal *w, double speed_rad_s, td_mode *modes, size_t
         }
     }
     qsort(w->order, (size_t)cnt, sizeof *w->order, by_imag);
-    /* Normalise the kept shapes so that the largest |q_j| is 1 and real. */
-    for (int k = 0; k < cnt; k++) {
+    size_t k_out = (size_t)cnt < max_modes ? (size_t)cnt : max_modes;
+    st = shapes_reserve(w, k_out ? k_out : 1, err);
+    if (st != TD_OK)
+        return st;
+    for (size_t k = 0; k < k_out; k++) {
         int j = w->order[k].col;
-        double *re = w->vr + (size_t)j * (size_t)s, *im = re + s;
-        double best = -1;
-        int bi = 0;
-        for (int i = 0; i < n; i++) {
-            double a = re[i] * re[i] + im[i] * im[i];
-            if (a > best) {
-                best = a;
-                bi = i;
-            }
-        }
-        if (best > 0) {
-            double complex sc = conj(re[bi] + I * im[bi]) / best;
-            for (int i = 0; i < s; i++) {
-                double complex z = (re[i] + I * im[i]) * sc;
-                re[i] = creal(z);
-                im[i] = cimag(z);
-            }
-        }
-        w->mode_col[k] = j;
+        const double *re = w->vr + (size_t)j * (size_t)s, *im = re + s;
+        memcpy(w->sh_re + k * (size_t)n, re, (size_t)n * sizeof(double));
+        memcpy(w->sh_im + k * (size_t)n, im, (size_t)n * sizeof(double));
+        w->lam_re[k] = w->wr[j];
+        w->lam_im[k] = w->wi[j];
     }
-    w->nmodes = (size_t)cnt;
-    size_t out = (size_t)cnt < max_modes ? (size_t)cnt : max_modes;
+    *out = k_out;
+    w->last_method = TD_MODAL_DENSE;
+    return TD_OK;
+}
+
+static td_status sparse_reserve(td_modal *w, size_t k, td_error *err)
+{
+    if (k <= w->sp_cap)
+        return TD_OK;
+    const size_t n = (size_t)w->n;
+    free(w->sp_lre);
+    free(w->sp_lim);
+    free(w->sp_xre);
+    free(w->sp_xim);
+    free(w->sp_order);
+    w->sp_lre = malloc(k * sizeof(double));
+    w->sp_lim = malloc(k * sizeof(double));
+    w->sp_xre = malloc(n * k * sizeof(double));
+    w->sp_xim = malloc(n * k * sizeof(double));
+    w->sp_order = malloc(k * sizeof *w->sp_order);
+    if (!w->sp_lre || !w->sp_lim || !w->sp_xre || !w->sp_xim || !w->sp_order) {
+        w->sp_cap = 0;
+        return td_error_set(err, TD_ENOMEM, "modal (sparse): out of memory for %zu vectors", k);
+    }
+    w->sp_cap = k;
+    return TD_OK;
+}
+
+static td_status solve_sparse(td_modal *w, double speed_rad_s, size_t max_modes, size_t *out,
+                              int *use_dense, td_error *err)
+{
+    const int n = w->n, s = 2 * n;
+    const double limit = SPARSE_MAX_FRACTION * (double)s;
+    *use_dense = 0;
+    if (w->ar == NULL) {
+        w->ar = td_modal_arpack_alloc(w->Msp, w->Ksp, w->Csp, w->Gsp, err);
+        if (w->ar == NULL)
+            return err != NULL ? err->code : TD_ENOMEM;
+    }
+    /* The shift: just below zero on the real axis, where K + sigma D +
+     * sigma^2 M is regular even for a free rotor (K singular), and the
+     * roots nearest it are the lowest modes and the rigid-body roots. */
+    const double sigma = -TD_MODAL_RIGID_RAD_S;
+    double nev_d = 2.0 * (double)max_modes + SPARSE_EXTRA_ROOTS;
+    for (;;) {
+        if (nev_d > (double)(s - 2) || (w->method_auto && nev_d > limit)) {
+            *use_dense = 1;
+            return TD_OK;
+        }
+        int nev = (int)nev_d;
+        td_status st = sparse_reserve(w, (size_t)nev + 1, err);
+        int nc = 0;
+        if (st == TD_OK)
+            st = td_modal_arpack_solve(w->ar, speed_rad_s, sigma, nev, w->sp_lre, w->sp_lim,
+                                       w->sp_xre, w->sp_xim, &nc, err);
+        if (st != TD_OK)
+            return st;
+        /* Every root with |s - sigma| below the largest found lies in the
+         * disk ARPACK has covered (it returns the nev nearest). */
+        double radius = 0;
+        int cnt = 0;
+        for (int j = 0; j < nc; j++) {
+            double lr = w->sp_lre[j], li = w->sp_lim[j];
+            if (!isfinite(lr) || !isfinite(li))
+                continue;
+            double d = hypot(lr - sigma, li);
+            if (d > radius)
+                radius = d;
+            if (li > 0 && hypot(lr, li) >= TD_MODAL_RIGID_RAD_S) {
+                w->sp_order[cnt].imag = li;
+                w->sp_order[cnt].col = j;
+                cnt++;
+            }
+        }
+        qsort(w->sp_order, (size_t)cnt, sizeof *w->sp_order, by_imag);
+        size_t k_out = (size_t)cnt < max_modes ? (size_t)cnt : max_modes;
+        int complete = 0;
+        if (nc >= nev && k_out == max_modes && k_out > 0) {
+            int j = w->sp_order[k_out - 1].col;
+            double d = hypot(w->sp_lre[j] - sigma, w->sp_lim[j]);
+            complete = SPARSE_RADIUS_MARGIN * d <= radius;
+        }
+        if (!complete) {
+            nev_d = 1.5 * nev_d + 2;
+            continue;
+        }
+        st = shapes_reserve(w, k_out, err);
+        if (st != TD_OK)
+            return st;
+        for (size_t k = 0; k < k_out; k++) {
+            int j = w->sp_order[k].col;
+            memcpy(w->sh_re + k * (size_t)n, w->sp_xre + (size_t)j * (size_t)n,
+                   (size_t)n * sizeof(double));
+            memcpy(w->sh_im + k * (size_t)n, w->sp_xim + (size_t)j * (size_t)n,
+                   (size_t)n * sizeof(double));
+            w->lam_re[k] = w->sp_lre[j];
+            w->lam_im[k] = w->sp_lim[j];
+        }
+        *out = k_out;
+        w->last_method = TD_MODAL_SPARSE;
+        return TD_OK;
+    }
+}
+
+td_status td_modal_solve(td_modal *w, double speed_rad_s, td_mode *modes, size_t max_modes,
+                         size_t *n_modes, td_error *err)
+{
+    if (n_modes)
+        *n_modes = 0;
+    if (!w || (!modes && max_modes > 0))
+        return td_error_set(err, TD_EUSAGE, "modal: NULL workspace or mode array");
+    if (!isfinite(speed_rad_s))
+        return td_error_set(err, TD_EINVAL, "modal: speed_rad_s must be finite (got %g)",
+                            speed_rad_s);
+    w->nmodes = 0;
+    size_t out = 0;
+    td_status st = TD_OK;
+    int use_dense = w->method == TD_MODAL_DENSE;
+    if (!use_dense && max_modes > 0)
+        st = solve_sparse(w, speed_rad_s, max_modes, &out, &use_dense, err);
+    if (st == TD_OK && use_dense)
+        st = solve_dense(w, speed_rad_s, max_modes, &out, err);
+    if (st != TD_OK)
+        return st;
     for (size_t k = 0; k < out; k++) {
-        int j = w->order[k].col;
-        td_mode *m = &modes[k];
-        double lr = w->wr[j], li = w->wi[j], mag = hypot(lr, li);
-        m->eig_re_1_s = lr;
-        m->eig_im_rad_s = li;
-        m->freq_hz = li / (2 * modal_pi);
-        m->undamped_hz = mag / (2 * modal_pi);
-        m->damping_ratio = -lr / mag;
-        classify(w, j, m);
+        normalise(w->sh_re + k * (size_t)w->n, w->sh_im + k * (size_t)w->n, w->n);
+        fill_mode(w, k, &modes[k]);
     }
+    w->nmodes = out;
     if (n_modes)
         *n_modes = out;
     return TD_OK;
@@ -326,10 +596,9 @@ td_status td_modal_shape(const td_modal *w, size_t k, double *re, double *im, td
     if (k >= w->nmodes)
         return td_error_set(err, TD_ERANGE, "modal: mode %zu requested, the last solve found %zu",
                             k, w->nmodes);
-    const int n = w->n, s = 2 * n;
-    const double *vr = w->vr + (size_t)w->mode_col[k] * (size_t)s;
-    memcpy(re, vr, (size_t)n * sizeof(double));
-    memcpy(im, vr + s, (size_t)n * sizeof(double));
+    const size_t n = (size_t)w->n;
+    memcpy(re, w->sh_re + k * n, n * sizeof(double));
+    memcpy(im, w->sh_im + k * n, n * sizeof(double));
     return TD_OK;
 }
 

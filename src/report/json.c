@@ -320,22 +320,33 @@ td_status td_report_write_sim_json(const td_report_sim *sim, const char *path, t
     return st;
 }
 
-td_status td_report_write_modes_json(const char *machine_name, double speed_rpm,
-                                     const td_report_mode *modes, size_t nmodes,
-                                     const char *path, td_error *err)
+static json_t *mode_json(const td_report_mode *m)
 {
-    json_t *arr = json_array();
-    for (size_t i = 0; i < nmodes; i++) {
-        const td_report_mode *m = &modes[i];
-        json_array_append_new(arr, json_pack("{s:o, s:o, s:o, s:s, s:s}", "freq_hz",
-                                             real_or_null(m->freq_hz), "undamped_hz",
-                                             real_or_null(m->undamped_hz), "damping_ratio",
-                                             real_or_null(m->damping_ratio), "whirl", m->whirl,
-                                             "type", m->type));
+    return json_pack("{s:I, s:o, s:o, s:o, s:o, s:s, s:o, s:s, s:b}", "mode", (json_int_t)m->id,
+                     "freq_hz", real_or_null(m->freq_hz), "undamped_hz",
+                     real_or_null(m->undamped_hz), "damping_ratio",
+                     real_or_null(m->damping_ratio), "log_dec", real_or_null(m->log_dec),
+                     "whirl", m->whirl, "forward_share", real_or_null(m->forward_share), "type",
+                     m->type, "stable", m->damping_ratio > 0);
+}
+
+td_status td_report_write_modes_json(const td_report_modal *r, const char *path, td_error *err)
+{
+    json_t *arr = json_array(), *unstable = json_array(), *warn = json_array();
+    for (size_t i = 0; i < r->nmodes; i++) {
+        json_array_append_new(arr, mode_json(&r->modes[i]));
+        if (!(r->modes[i].damping_ratio > 0))
+            json_array_append_new(unstable, mode_json(&r->modes[i]));
     }
-    json_t *doc = json_pack("{s:s, s:o, s:o, s:o}", "tool", "turbodiag simulate --modal",
-                            "machine", string_lossy(machine_name), "speed_rpm",
-                            real_or_null(speed_rpm), "modes", arr);
+    for (size_t i = 0; i < r->nwarnings; i++)
+        json_array_append_new(warn, string_lossy(r->warnings[i]));
+    json_t *doc = json_pack("{s:s, s:o, s:o, s:s, s:I, s:I, s:o, s:o, s:o}", "tool",
+                            "turbodiag simulate --modal", "machine",
+                            string_lossy(r->machine_name), "speed_rpm",
+                            real_or_null(r->speed_rpm), "method", r->method, "modes_requested",
+                            (json_int_t)r->modes_requested, "modes_found",
+                            (json_int_t)r->modes_found, "modes", arr, "unstable_modes", unstable,
+                            "warnings", warn);
     td_status st = dump_doc(doc, path, err);
     json_decref(doc);
     return st;

@@ -4,6 +4,7 @@
 
 #include <limits.h>
 #include <math.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -21,10 +22,6 @@
 /* Integration steps produced per call between cancellation checks and
  * output writes: 40 ms of simulated time at dt = 1e-5 s. */
 #define JOB_BLOCK 4096
-
-/* Modes kept from a modal solve: enough for every lateral and torsional
- * mode of interest below the tooth-mesh band of a two-rotor train. */
-#define JOB_MAX_MODES 64
 
 static const char *sensor_unit_file(td_sensor_kind k)
 {
@@ -404,17 +401,22 @@ static const char *whirl_name(td_whirl w)
     case TD_WHIRL_FORWARD: return "forward";
     case TD_WHIRL_BACKWARD: return "backward";
     case TD_WHIRL_MIXED: return "mixed";
+    case TD_WHIRL_NONE: return "none";
     }
     return "mixed";
 }
 
-static void to_report_mode(const td_mode *in, td_report_mode *out)
+static void to_report_mode(const td_mode *in, size_t id, double mac, td_report_mode *out)
 {
+    out->id = id;
     out->freq_hz = in->freq_hz;
     out->undamped_hz = in->undamped_hz;
     out->damping_ratio = in->damping_ratio;
+    out->log_dec = in->log_dec;
     out->whirl = whirl_name(in->whirl);
+    out->forward_share = in->forward_share;
     out->type = in->kind == TD_MODE_TORSIONAL ? "torsional" : "lateral";
+    out->mac = mac;
 }
 
 /* The model for modal analysis: the toothed coupling enters as its
@@ -439,35 +441,97 @@ static void free_modal_model(td_model *md, td_simulate_train *tr)
         td_model_free(md);
 }
 
-td_status td_simulate_modal(const td_machine *m, double speed_rad_s, const char *path,
-                            td_error *err)
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+static void add_warning(td_simulate_modal_summary *sum, const char *fmt, ...)
 {
+    if (sum->nwarnings >= TD_SIMULATE_MAX_WARNINGS)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(sum->warnings[sum->nwarnings++], TD_SIMULATE_WARNING_MAX, fmt, ap);
+    va_end(ap);
+}
+
+static const char *mode_kind_name(const td_mode *md)
+{
+    return md->kind == TD_MODE_TORSIONAL ? "torsional" : "lateral";
+}
+
+td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
+                            const td_simulate_modal_opts *opts, const char *path,
+                            td_simulate_modal_summary *summary, td_error *err)
+{
+    double t0 = now_s();
+    td_simulate_modal_summary local, *sum = summary != NULL ? summary : &local;
+    memset(sum, 0, sizeof *sum);
+    size_t want = opts != NULL && opts->nmodes > 0 ? opts->nmodes : TD_SIMULATE_MODAL_MODES;
+    td_modal_method method = opts != NULL ? (td_modal_method)opts->method : TD_MODAL_AUTO;
     td_simulate_train *tr = NULL;
     td_model *md = modal_model(m, &tr, err);
     if (md == NULL)
         return err != NULL ? err->code : TD_EINVAL;
-    td_modal *mo = td_modal_alloc(md, err);
+    td_modal *mo = td_modal_alloc_method(md, method, err);
     td_status st = mo != NULL ? TD_OK : (err != NULL ? err->code : TD_EINVAL);
-    td_mode modes[JOB_MAX_MODES];
-    td_report_mode rm[JOB_MAX_MODES];
+    td_mode *modes = calloc(want, sizeof *modes);
+    td_report_mode *rm = calloc(want, sizeof *rm);
+    const char *wp[TD_SIMULATE_MAX_WARNINGS];
     size_t n = 0;
+    if (st == TD_OK && (!modes || !rm))
+        st = td_error_set(err, TD_ENOMEM, "modal: out of memory for %zu modes", want);
     if (st == TD_OK)
-        st = td_modal_solve(mo, speed_rad_s, modes, JOB_MAX_MODES, &n, err);
+        st = td_modal_solve(mo, speed_rad_s, modes, want, &n, err);
     if (st == TD_OK) {
-        for (size_t i = 0; i < n; i++)
-            to_report_mode(&modes[i], &rm[i]);
-        st = td_report_write_modes_json(m->name, td_rad_s_to_rpm(speed_rad_s), rm, n,
-                                        path, err);
+        const double rpm = td_rad_s_to_rpm(speed_rad_s);
+        sum->method = td_modal_method_name(td_modal_last_method(mo));
+        sum->modes_requested = want;
+        sum->modes_found = n;
+        if (n < want)
+            add_warning(sum, "%zu modes asked for, the model has %zu (every oscillating root "
+                             "of its %d DOFs)",
+                        want, n, md->n_dof);
+        for (size_t i = 0; i < n; i++) {
+            to_report_mode(&modes[i], i + 1, NAN, &rm[i]);
+            if (!(modes[i].damping_ratio > 0)) {
+                sum->nunstable++;
+                add_warning(sum,
+                            "mode %zu (%.3f Hz, %s whirl, %s) is unstable at %.0f rpm: damping "
+                            "ratio %.5f, log dec %.4f",
+                            i + 1, modes[i].freq_hz, whirl_name(modes[i].whirl),
+                            mode_kind_name(&modes[i]), rpm, modes[i].damping_ratio,
+                            modes[i].log_dec);
+            }
+        }
+        for (size_t i = 0; i < sum->nwarnings; i++)
+            wp[i] = sum->warnings[i];
+        td_report_modal rep = {
+            .machine_name = m->name,
+            .speed_rpm = rpm,
+            .method = sum->method,
+            .modes_requested = want,
+            .modes_found = n,
+            .modes = rm,
+            .nmodes = n,
+            .warnings = wp,
+            .nwarnings = sum->nwarnings,
+        };
+        st = td_report_write_modes_json(&rep, path, err);
     }
+    sum->wall_s = now_s() - t0;
+    free(modes);
+    free(rm);
     td_modal_free(mo);
     free_modal_model(md, tr);
     return st;
 }
 
-/* Modes per speed in the Campbell table. */
-#define JOB_CAMPBELL_MODES 16
-/* Critical speeds reported at most. */
-#define JOB_MAX_CRITICAL 32
+/* Crossings and onsets reported at most. */
+#define JOB_MAX_CRITICAL 256
+#define JOB_MAX_ONSETS 32
+/* Onset bisection stops when the bracket is this fraction of the speed:
+ * 0.3 rpm at 3000 rpm, far inside the 2 % an engineer reads it to. */
+#define JOB_ONSET_REL_TOL 1e-4
 
 static int has_film_bearing(const td_machine *m)
 {
@@ -477,90 +541,201 @@ static int has_film_bearing(const td_machine *m)
     return 0;
 }
 
-/* One Campbell row per speed from the train linearised at that speed: the
- * machine as described, run at speeds[s] (the same power, so the torque
- * P / Omega of that speed). */
-static td_status campbell_per_speed(const td_machine *m, const double *speeds, size_t nsteps,
-                                    td_mode *table, size_t *counts, td_error *err)
+/* The solver behind the Campbell diagram.  Film bearings change with the
+ * speed (the journal's place, hence its eight coefficients), so each speed
+ * gets its own linearised train (the machine as described, run at that
+ * speed with the same power, so the torque P / Omega of that speed);
+ * otherwise one model and one workspace serve every speed. */
+typedef struct campbell_solver {
+    const td_machine *m;
+    td_modal_method method;
+    int per_speed;
+    td_simulate_train *tr;
+    td_model *md;
+    td_modal *mo;
+    const char *method_used;
+} campbell_solver;
+
+static void campbell_solver_drop(campbell_solver *cs)
 {
-    td_status st = TD_OK;
-    for (size_t s = 0; s < nsteps && st == TD_OK; s++) {
-        td_machine at = *m; /* read-only shallow copy: only the speed differs */
-        at.speed_rad_s = speeds[s];
-        td_simulate_train *tr = NULL;
-        td_model *md = modal_model(&at, &tr, err);
-        td_modal *mo = md != NULL ? td_modal_alloc(md, err) : NULL;
-        st = mo != NULL ? td_modal_solve(mo, speeds[s], table + s * JOB_CAMPBELL_MODES,
-                                         JOB_CAMPBELL_MODES, &counts[s], err)
-                        : (err != NULL ? err->code : TD_EINVAL);
-        if (st != TD_OK)
-            td_error_prefix(err, "campbell at %.6g rpm: ", td_rad_s_to_rpm(speeds[s]));
-        td_modal_free(mo);
-        if (md != NULL)
-            free_modal_model(md, tr);
+    td_modal_free(cs->mo);
+    if (cs->md != NULL)
+        free_modal_model(cs->md, cs->tr);
+    cs->mo = NULL;
+    cs->md = NULL;
+    cs->tr = NULL;
+}
+
+static td_status campbell_solve(void *user, double speed_rad_s, const td_modal **solved,
+                                td_mode *modes, size_t max_modes, size_t *n, td_error *err)
+{
+    campbell_solver *cs = user;
+    if (cs->per_speed || cs->mo == NULL) {
+        campbell_solver_drop(cs);
+        td_machine at = *cs->m; /* read-only shallow copy: only the speed differs */
+        if (cs->per_speed)
+            at.speed_rad_s = speed_rad_s;
+        cs->md = modal_model(&at, &cs->tr, err);
+        cs->mo = cs->md != NULL ? td_modal_alloc_method(cs->md, cs->method, err) : NULL;
+        if (cs->mo == NULL) {
+            td_status st = err != NULL ? err->code : TD_EINVAL;
+            campbell_solver_drop(cs);
+            td_error_prefix(err, "campbell at %.6g rpm: ", td_rad_s_to_rpm(speed_rad_s));
+            return st;
+        }
     }
-    return st;
+    td_status st = td_modal_solve(cs->mo, speed_rad_s, modes, max_modes, n, err);
+    if (st != TD_OK) {
+        td_error_prefix(err, "campbell at %.6g rpm: ", td_rad_s_to_rpm(speed_rad_s));
+        return st;
+    }
+    cs->method_used = td_modal_method_name(td_modal_last_method(cs->mo));
+    *solved = cs->mo;
+    return TD_OK;
 }
 
 td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                               size_t nsteps, const char *path, td_error *err)
+                               size_t nsteps, const td_simulate_modal_opts *opts,
+                               const char *path, td_simulate_modal_summary *summary,
+                               td_error *err)
 {
+    double t0 = now_s();
+    td_simulate_modal_summary local, *sum = summary != NULL ? summary : &local;
+    memset(sum, 0, sizeof *sum);
     if (nsteps < 2 || !(lo_rad_s >= 0.0) || !(hi_rad_s > lo_rad_s))
         return td_error_set(err, TD_EINVAL,
                             "campbell: need 0 <= low < high speed and >= 2 steps (got %g to %g "
                             "rad/s in %zu)",
                             lo_rad_s, hi_rad_s, nsteps);
-    /* Film bearings change with the speed (the journal's place, hence its
-     * eight coefficients), so each speed gets its own linearised train;
-     * otherwise one model serves every speed. */
-    const int per_speed = has_film_bearing(m);
-    td_simulate_train *tr = NULL;
-    td_model *md = per_speed ? NULL : modal_model(m, &tr, err);
-    if (!per_speed && md == NULL)
-        return err != NULL ? err->code : TD_EINVAL;
+    const size_t want =
+        opts != NULL && opts->nmodes > 0 ? opts->nmodes : TD_SIMULATE_CAMPBELL_MODES;
+    static const double one_x = 1.0;
+    const double *orders = opts != NULL && opts->norders > 0 ? opts->orders : &one_x;
+    const size_t norders = opts != NULL && opts->norders > 0 ? opts->norders : 1;
+    campbell_solver cs = {
+        .m = m,
+        .method = opts != NULL ? (td_modal_method)opts->method : TD_MODAL_AUTO,
+        .per_speed = has_film_bearing(m),
+    };
     td_status st = TD_OK;
-    td_modal *mo = per_speed ? NULL : td_modal_alloc(md, err);
-    double *speeds = malloc(nsteps * sizeof *speeds);
+    td_campbell *cb = NULL;
     double *rpm = malloc(nsteps * sizeof *rpm);
-    size_t *counts = calloc(nsteps, sizeof *counts);
-    td_mode *table = calloc(nsteps * JOB_CAMPBELL_MODES, sizeof *table);
-    td_report_mode *rt = calloc(nsteps * JOB_CAMPBELL_MODES, sizeof *rt);
-    if (!per_speed && mo == NULL) {
-        st = err != NULL ? err->code : TD_EINVAL;
-    } else if (!speeds || !rpm || !counts || !table || !rt) {
+    td_mode *modes = calloc(want, sizeof *modes);
+    td_campbell_crossing *cx = calloc(JOB_MAX_CRITICAL, sizeof *cx);
+    td_report_critical *rc = calloc(JOB_MAX_CRITICAL, sizeof *rc);
+    td_campbell_onset on[JOB_MAX_ONSETS];
+    td_report_onset ro[JOB_MAX_ONSETS];
+    td_report_mode *rt = NULL;
+    size_t nc = 0, non = 0;
+    if (!rpm || !modes || !cx || !rc) {
         st = td_error_set(err, TD_ENOMEM, "campbell: out of memory");
-    } else {
-        for (size_t s = 0; s < nsteps; s++) {
-            speeds[s] = lo_rad_s + (hi_rad_s - lo_rad_s) * (double)s / (double)(nsteps - 1);
-            rpm[s] = td_rad_s_to_rpm(speeds[s]);
+        goto done;
+    }
+    sum->modes_requested = want;
+    sum->modes_found = want;
+    for (size_t s = 0; s < nsteps && st == TD_OK; s++) {
+        double speed = lo_rad_s + (hi_rad_s - lo_rad_s) * (double)s / (double)(nsteps - 1);
+        rpm[s] = td_rad_s_to_rpm(speed);
+        const td_modal *w = NULL;
+        size_t n = 0;
+        st = campbell_solve(&cs, speed, &w, modes, want, &n, err);
+        if (st == TD_OK && cb == NULL) {
+            cb = td_campbell_alloc(td_modal_n_dof(w), err);
+            if (cb == NULL)
+                st = err != NULL ? err->code : TD_ENOMEM;
         }
-        if (per_speed)
-            st = campbell_per_speed(m, speeds, nsteps, table, counts, err);
+        if (st == TD_OK)
+            st = td_campbell_add(cb, speed, w, modes, n, err);
+        if (n < sum->modes_found)
+            sum->modes_found = n;
+    }
+    if (st != TD_OK)
+        goto done;
+    sum->method = cs.method_used;
+    if (sum->modes_found < want)
+        add_warning(sum, "%zu modes asked for per speed, at least one speed has only %zu",
+                    want, sum->modes_found);
+    /* Crossings of every order line by every track. */
+    for (size_t o = 0; o < norders && nc < JOB_MAX_CRITICAL; o++)
+        nc += td_campbell_crossings(cb, orders[o], cx + nc, JOB_MAX_CRITICAL - nc);
+    for (size_t i = 0; i < nc; i++) {
+        rc[i].speed_rpm = td_rad_s_to_rpm(cx[i].speed_rad_s);
+        rc[i].order = cx[i].order;
+        to_report_mode(&cx[i].mode, cx[i].track + 1, NAN, &rc[i].mode);
+    }
+    /* Crossings of several orders come out per order: one list by speed. */
+    for (size_t i = 1; i < nc; i++)
+        for (size_t j = i; j > 0 && rc[j].speed_rpm < rc[j - 1].speed_rpm; j--) {
+            td_report_critical t = rc[j];
+            rc[j] = rc[j - 1];
+            rc[j - 1] = t;
+        }
+    sum->ncritical = nc;
+    /* Onsets of instability, bisected on the solver. */
+    non = td_campbell_onsets(cb, on, JOB_MAX_ONSETS);
+    for (size_t i = 0; i < non && st == TD_OK; i++) {
+        if (opts == NULL || opts->refine_onsets)
+            st = td_campbell_refine_onset(cb, &on[i], campbell_solve, &cs, want,
+                                          JOB_ONSET_REL_TOL, err);
+        ro[i].speed_rpm = td_rad_s_to_rpm(on[i].speed_rad_s);
+        ro[i].bracket_lo_rpm = td_rad_s_to_rpm(on[i].lo_rad_s);
+        ro[i].bracket_hi_rpm = td_rad_s_to_rpm(on[i].hi_rad_s);
+        ro[i].method = on[i].refined                      ? "bisection"
+                       : on[i].hi_rad_s > on[i].lo_rad_s ? "interpolated"
+                                                          : "below_range";
+        to_report_mode(&on[i].mode, on[i].track + 1, NAN, &ro[i].mode);
+        const double run_rpm = td_rad_s_to_rpm(m->speed_rad_s);
+        if (on[i].hi_rad_s > on[i].lo_rad_s)
+            add_warning(sum,
+                        "mode %zu (%.3f Hz, %s whirl, %s) becomes unstable at %.1f rpm "
+                        "(damping ratio crosses zero; %s)%s",
+                        on[i].track + 1, on[i].mode.freq_hz, whirl_name(on[i].mode.whirl),
+                        mode_kind_name(&on[i].mode), ro[i].speed_rpm, ro[i].method,
+                        ro[i].speed_rpm <= run_rpm ? ": below the running speed" : "");
         else
-            st = td_modal_campbell(mo, speeds, nsteps, JOB_CAMPBELL_MODES, table, counts, err);
+            add_warning(sum,
+                        "mode %zu (%.3f Hz, %s whirl, %s) is unstable already at %.1f rpm, "
+                        "the low end of the range (damping ratio %.5f, log dec %.4f)",
+                        on[i].track + 1, on[i].mode.freq_hz, whirl_name(on[i].mode.whirl),
+                        mode_kind_name(&on[i].mode), ro[i].speed_rpm,
+                        on[i].mode.damping_ratio, on[i].mode.log_dec);
     }
-    if (st == TD_OK) {
-        for (size_t i = 0; i < nsteps * JOB_CAMPBELL_MODES; i++)
-            to_report_mode(&table[i], &rt[i]);
-        double crit[JOB_MAX_CRITICAL];
-        size_t nc = td_modal_critical_speeds(speeds, nsteps, JOB_CAMPBELL_MODES, table, counts,
-                                             1.0, crit, JOB_MAX_CRITICAL);
-        td_report_critical rc[JOB_MAX_CRITICAL];
-        for (size_t i = 0; i < nc; i++) {
-            rc[i].speed_rpm = td_rad_s_to_rpm(crit[i]);
-            rc[i].crossing = i + 1;
-            rc[i].order = 1.0;
+    if (st != TD_OK)
+        goto done;
+    sum->nonsets = non;
+    const size_t nt = td_campbell_ntracks(cb);
+    rt = calloc(nsteps * (nt ? nt : 1), sizeof *rt);
+    if (rt == NULL) {
+        st = td_error_set(err, TD_ENOMEM, "campbell: out of memory");
+        goto done;
+    }
+    for (size_t s = 0; s < nsteps; s++)
+        for (size_t t = 0; t < nt; t++) {
+            const td_mode *md = td_campbell_mode(cb, s, t);
+            if (md != NULL)
+                to_report_mode(md, t + 1, td_campbell_mac(cb, s, t), &rt[s * nt + t]);
+            else
+                rt[s * nt + t].freq_hz = NAN;
         }
-        st = td_report_write_campbell_csv(rpm, nsteps, JOB_CAMPBELL_MODES, rt, counts, rc, nc,
-                                          path, err);
-    }
-    td_modal_free(mo);
-    if (md != NULL)
-        free_modal_model(md, tr);
-    free(speeds);
+    td_report_campbell rep = {
+        .nspeeds = nsteps,
+        .ntracks = nt,
+        .speeds_rpm = rpm,
+        .table = rt,
+        .crit = rc,
+        .ncrit = nc,
+        .onsets = ro,
+        .nonsets = non,
+    };
+    st = td_report_write_campbell_csv(&rep, path, err);
+done:
+    sum->wall_s = now_s() - t0;
+    campbell_solver_drop(&cs);
+    td_campbell_free(cb);
     free(rpm);
-    free(counts);
-    free(table);
+    free(modes);
+    free(cx);
+    free(rc);
     free(rt);
     return st;
 }
