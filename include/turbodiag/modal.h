@@ -51,6 +51,18 @@ extern "C" {
  * the same ratio (kappa) in its whirl classification. */
 #define TD_MODAL_WHIRL_PLANAR_KAPPA 1e-3
 
+/* A mode counts as unstable when its damping ratio is below minus this: an
+ * undamped (conservative, gyroscopic) model has damping ratios of rounding
+ * size, up to about eps ||A|| / |lambda| ~ 1e-7 for the dense solver on
+ * these models, and no real machine is damped within five orders of it
+ * (API 684's least acceptable log dec, 0.1, is a damping ratio of 0.016). */
+#define TD_MODAL_NEUTRAL_ZETA 1e-6
+/* Two modes of one speed whose eigenvalues agree within this relative
+ * distance are one repeated root (an isotropic rotor at rest): their
+ * shapes are any basis of a shared plane, and tracking compares a shape
+ * at the next speed with that plane, not with either basis vector. */
+#define TD_CAMPBELL_REPEATED_REL 1e-6
+
 typedef enum td_modal_method {
     TD_MODAL_AUTO,                  /* sparse above TD_MODAL_DENSE_MAX_DOF   */
     TD_MODAL_DENSE,                 /* LAPACK dgeev on the 2n state matrix   */
@@ -86,6 +98,9 @@ typedef struct td_mode {
 } td_mode;
 
 typedef struct td_modal td_modal;
+
+/* 1 when the mode grows (damping ratio < -TD_MODAL_NEUTRAL_ZETA). */
+int td_modal_unstable(const td_mode *m);
 
 /* Workspace for the model with the method chosen by its size
  * (TD_MODAL_AUTO).  NULL on failure. */
@@ -202,9 +217,9 @@ typedef struct td_campbell_onset {
     int refined;                    /* 1 once bisected on the solver         */
 } td_campbell_onset;
 
-/* Where a track's damping ratio goes from positive to zero or negative
- * between consecutive speeds (the onset of instability), and a track
- * already unstable at the first speed (bracket lo = hi = that speed).
+/* Where a track goes from stable to unstable (td_modal_unstable) between
+ * consecutive speeds (the onset of instability), and a track already
+ * unstable at the first speed (bracket lo = hi = that speed).
  * Linear interpolation of the damping ratio; returns how many written. */
 size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t max_out);
 

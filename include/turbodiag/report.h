@@ -163,12 +163,13 @@ typedef struct td_report_mode {
     double forward_share;          /* NAN: not defined (torsional, planar)  */
     const char *type;              /* lateral | torsional                   */
     double mac;                    /* Campbell: MAC with the previous speed */
+    int stable;                    /* 0 when the mode grows                 */
 } td_report_mode;
 
 /* Damped modes at one speed as JSON: {tool, machine, speed_rpm, method,
  * modes_requested, modes_found, modes [{mode, freq_hz, undamped_hz,
  * damping_ratio, log_dec, whirl, forward_share, type, stable}],
- * unstable_modes [the same, for damping_ratio <= 0], warnings [text]}. */
+ * unstable_modes [the same, for the modes with stable 0], warnings [text]}. */
 typedef struct td_report_modal {
     const char *machine_name;
     double speed_rpm;

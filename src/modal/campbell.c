@@ -3,6 +3,7 @@
  * consecutive speeds, order-line crossings, onsets of instability and
  * their bisection on the solver (see turbodiag/modal.h).
  */
+#include <complex.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -109,6 +110,31 @@ static double mac(const double *ar, const double *ai, const double *br, const do
     return na > 0 && nb > 0 ? (xr * xr + xi * xi) / (na * nb) : 0.0;
 }
 
+/* Share of |b|^2 in the plane spanned by a1 and a2 (Gram-Schmidt). */
+static double plane_mac(const double *a1r, const double *a1i, const double *a2r,
+                        const double *a2i, const double *br, const double *bi, int n)
+{
+    double complex p = 0, q = 0, r = 0, n1 = 0, nb = 0;
+    for (int j = 0; j < n; j++) {
+        double complex a1 = a1r[j] + I * a1i[j], a2 = a2r[j] + I * a2i[j], b = br[j] + I * bi[j];
+        n1 += conj(a1) * a1;
+        p += conj(a1) * a2;
+        q += conj(a1) * b;
+        nb += conj(b) * b;
+    }
+    /* e2 = a2 - (a1^H a2 / a1^H a1) a1. */
+    double complex c12 = p / n1, e2b = 0, n2 = 0;
+    for (int j = 0; j < n; j++) {
+        double complex a1 = a1r[j] + I * a1i[j], a2 = a2r[j] + I * a2i[j], b = br[j] + I * bi[j];
+        double complex e2 = a2 - c12 * a1;
+        e2b += conj(e2) * b;
+        n2 += conj(e2) * e2;
+    }
+    (void)r;
+    double v = creal(q * conj(q) / n1) + (creal(n2) > 0 ? creal(e2b * conj(e2b) / n2) : 0.0);
+    return creal(nb) > 0 ? v / creal(nb) : 0.0;
+}
+
 td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *solved,
                           const td_mode *modes, size_t n, td_error *err)
 {
@@ -167,6 +193,19 @@ td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *so
             for (size_t k = 0; k < n; k++)
                 tab[i * n + k] = mac(q->re + i * nd, q->im + i * nd, p->re + k * nd,
                                      p->im + k * nd, c->n_dof);
+        /* Repeated roots: the MAC with the plane they span, for each. */
+        for (size_t i = 0; i + 1 < q->n; i++) {
+            size_t j = i + 1;
+            double complex li = q->modes[i].eig_re_1_s + I * q->modes[i].eig_im_rad_s;
+            double complex lj = q->modes[j].eig_re_1_s + I * q->modes[j].eig_im_rad_s;
+            if (!(cabs(li - lj) <= TD_CAMPBELL_REPEATED_REL * cabs(li)))
+                continue;
+            for (size_t k = 0; k < n; k++) {
+                double v = plane_mac(q->re + i * nd, q->im + i * nd, q->re + j * nd,
+                                     q->im + j * nd, p->re + k * nd, p->im + k * nd, c->n_dof);
+                tab[i * n + k] = tab[j * n + k] = v;
+            }
+        }
         /* Greedy one-to-one pairing, best MAC first. */
         for (;;) {
             double best = TD_CAMPBELL_MAC_MIN;
@@ -270,7 +309,7 @@ size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t m
         for (size_t s = 0; s < c->nspeeds && !first; s++)
             if ((first = td_campbell_mode(c, s, t)) != NULL)
                 s_first = s;
-        if (first && s_first == 0 && first->damping_ratio <= 0) {
+        if (first && s_first == 0 && td_modal_unstable(first)) {
             td_campbell_onset *o = &out[found++];
             o->track = t;
             o->speed_rad_s = o->lo_rad_s = o->hi_rad_s = c->sp[0].speed_rad_s;
@@ -280,9 +319,9 @@ size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t m
         }
         for (size_t s = 0; s + 1 < c->nspeeds && found < max_out; s++) {
             const td_mode *a = td_campbell_mode(c, s, t), *b = td_campbell_mode(c, s + 1, t);
-            if (!a || !b || !(a->damping_ratio > 0 && b->damping_ratio <= 0))
+            if (!a || !b || td_modal_unstable(a) || !td_modal_unstable(b))
                 continue;
-            double u = a->damping_ratio / (a->damping_ratio - b->damping_ratio);
+            double u = fmin(fmax(a->damping_ratio / (a->damping_ratio - b->damping_ratio), 0), 1);
             td_campbell_onset *o = &out[found++];
             o->track = t;
             o->lo_rad_s = c->sp[s].speed_rad_s;
@@ -362,7 +401,7 @@ td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
         st = follow(c, mid, rr, ri, solve, user, modes, max_modes, sr, si, &mm, err);
         if (st != TD_OK)
             break;
-        if (mm.damping_ratio > 0) {
+        if (!td_modal_unstable(&mm)) {
             lo = mid;
             mlo = mm;
             /* Follow from the newest stable shape: closer to the onset. */
@@ -375,7 +414,8 @@ td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
     }
     if (st == TD_OK) {
         double u = mlo.damping_ratio > mhi.damping_ratio
-                       ? mlo.damping_ratio / (mlo.damping_ratio - mhi.damping_ratio)
+                       ? fmin(fmax(mlo.damping_ratio / (mlo.damping_ratio - mhi.damping_ratio),
+                                   0), 1)
                        : 0.5;
         o->lo_rad_s = lo;
         o->hi_rad_s = hi;

@@ -51,6 +51,11 @@ double td_modal_log_dec(double z)
     return 2.0 * modal_pi * z / sqrt(1.0 - z * z);
 }
 
+int td_modal_unstable(const td_mode *m)
+{
+    return m->damping_ratio < -TD_MODAL_NEUTRAL_ZETA;
+}
+
 const char *td_modal_method_name(td_modal_method m)
 {
     switch (m) {

@@ -335,7 +335,7 @@ td_status td_report_write_modes_json(const td_report_modal *r, const char *path,
     json_t *arr = json_array(), *unstable = json_array(), *warn = json_array();
     for (size_t i = 0; i < r->nmodes; i++) {
         json_array_append_new(arr, mode_json(&r->modes[i]));
-        if (!(r->modes[i].damping_ratio > 0))
+        if (!r->modes[i].stable)
             json_array_append_new(unstable, mode_json(&r->modes[i]));
     }
     for (size_t i = 0; i < r->nwarnings; i++)

@@ -417,6 +417,7 @@ static void to_report_mode(const td_mode *in, size_t id, double mac, td_report_m
     out->forward_share = in->forward_share;
     out->type = in->kind == TD_MODE_TORSIONAL ? "torsional" : "lateral";
     out->mac = mac;
+    out->stable = !td_modal_unstable(in);
 }
 
 /* The model for modal analysis: the toothed coupling enters as its
@@ -493,7 +494,7 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
                         want, n, md->n_dof);
         for (size_t i = 0; i < n; i++) {
             to_report_mode(&modes[i], i + 1, NAN, &rm[i]);
-            if (!(modes[i].damping_ratio > 0)) {
+            if (td_modal_unstable(&modes[i])) {
                 sum->nunstable++;
                 add_warning(sum,
                             "mode %zu (%.3f Hz, %s whirl, %s) is unstable at %.0f rpm: damping "
