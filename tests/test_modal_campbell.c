@@ -396,7 +396,53 @@ static void campbell_rejects_bad_input(void **state)
     ross_solver_drop(&rs);
 }
 
+/* Through the program: the K-60 train on oil films (the issue's case, a
+ * first mode with damping ratio -0.0085 at 3000 rpm) is warned on stderr
+ * and named in the JSON; the count asked for and found is reported; the
+ * rigid-link K-60 has no unstable mode and no such warning. */
+static void program_warns_unstable_mode_and_counts_modes(void **state)
+{
+    (void)state;
+    const char *films = "--set 'bearing B1.model=film' --set 'bearing B2.model=film' "
+                        "--set 'bearing B3.model=film' --set 'bearing B4.model=film'";
+    char cmd[2048], *out = NULL, *err = NULL;
+    snprintf(cmd, sizeof cmd, "%s --modal --modes 6 --json - %s fixtures/k60-twc-healthy-40mw.ini",
+             td_test_bin("simulate"), films);
+    assert_int_equal(td_test_run(cmd, &out, &err), 0);
+    assert_non_null(strstr(err, "warning: mode 1 ("));
+    assert_non_null(strstr(err, "forward whirl, lateral) is unstable at 3000 rpm"));
+    assert_non_null(strstr(err, "6 modes requested, 6 found (sparse eigensolver)"));
+    assert_non_null(strstr(out, "\"modes_requested\": 6"));
+    assert_non_null(strstr(out, "\"modes_found\": 6"));
+    const char *u = strstr(out, "\"unstable_modes\": [");
+    assert_non_null(u);
+    const char *z = strstr(u, "\"damping_ratio\": ");
+    assert_non_null(z);
+    td_assert_near(strtod(z + strlen("\"damping_ratio\": "), NULL), -0.0085, 0.0005);
+    free(out);
+    free(err);
+    /* More modes than the ROSS rotor has: found < requested, said so. */
+    snprintf(cmd, sizeof cmd, "%s --modal --modes 500 --json - fixtures/ross-reference-rotor.ini",
+             td_test_bin("simulate"));
+    assert_int_equal(td_test_run(cmd, &out, &err), 0);
+    assert_non_null(strstr(err, "500 modes asked for, the model has"));
+    assert_null(strstr(err, "unstable"));
+    assert_non_null(strstr(out, "\"modes_requested\": 500"));
+    free(out);
+    free(err);
+    snprintf(cmd, sizeof cmd, "%s --modal --modes 0 fixtures/k60.ini", td_test_bin("simulate"));
+    assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+    assert_non_null(strstr(err, "--modes takes a whole number"));
+    free(err);
+    snprintf(cmd, sizeof cmd, "%s --campbell 0:100:3 --orders 1,x fixtures/k60.ini",
+             td_test_bin("simulate"));
+    assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+    assert_non_null(strstr(err, "--orders takes"));
+    free(err);
+}
+
 static const struct CMUnitTest tests[] = {
+    cmocka_unit_test(program_warns_unstable_mode_and_counts_modes),
     cmocka_unit_test(sparse_matches_dense_ross),
     cmocka_unit_test(sparse_matches_dense_k60),
     cmocka_unit_test(method_by_size),

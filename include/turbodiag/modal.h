@@ -40,10 +40,11 @@ extern "C" {
 /* Models with more DOFs than this get the sparse solver by default.  The
  * dense QR iteration costs about 10 (2n)^3 flops whatever the number of
  * modes wanted, the sparse one a few dozen sparse solves and Arnoldi
- * sweeps of O(n nev) each; bench/bench_modal.c measures both on the ROSS
- * rotor refined to 40..320 elements and the crossover (for the 16-32 modes
- * of a Campbell diagram) lies between 100 and 200 DOFs.  Below it the dense
- * path is as fast and returns every mode. */
+ * sweeps of O(n nev) each.  bench/bench_modal.c measures both for 16
+ * modes on ROSS's rotor lengthened to 125..545 DOFs: equal at 125 DOFs,
+ * the sparse one 1.5 times faster at 185 and 45 times at 545 (K-60, 318
+ * DOFs: 3-4 s against 0.1 s).  Below the switch the dense path is as fast
+ * and returns every mode. */
 #define TD_MODAL_DENSE_MAX_DOF 150
 
 /* A shaft orbit counts as planar (no whirl sense) when the ratio of its
