@@ -36,6 +36,7 @@ static const char usage_text[] =
     "  --modes N                  modes per speed (--modal 64, --campbell 16)\n"
     "  --orders LIST              --campbell order lines, e.g. 1,2 (default 1)\n"
     "  --eigensolver KIND         auto (by model size), dense or sparse\n"
+    "  --html FILE                --campbell: also the diagram as an HTML page\n"
     "  --json FILE / --csv FILE   where --modal / --campbell write (default stdout)\n"
     "overrides (as if they were the last line of their section):\n"
     "  --speed-rpm R  --duration-s S  --dt-s S  --warmup-s S\n"
@@ -54,7 +55,8 @@ enum {
     OPT_SET,
     OPT_MODES,
     OPT_ORDERS,
-    OPT_EIGEN
+    OPT_EIGEN,
+    OPT_HTML
 };
 
 static const struct option long_opts[] = {
@@ -71,6 +73,7 @@ static const struct option long_opts[] = {
     {"modes", required_argument, NULL, OPT_MODES},
     {"orders", required_argument, NULL, OPT_ORDERS},
     {"eigensolver", required_argument, NULL, OPT_EIGEN},
+    {"html", required_argument, NULL, OPT_HTML},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
 };
@@ -186,6 +189,9 @@ int main(int argc, char **argv)
                                    optarg);
             modal_opt_given = 1;
             break;
+        case OPT_HTML:
+            mopts.html_path = optarg;
+            break;
         case OPT_JSON:
             json_path = optarg;
             break;
@@ -233,13 +239,16 @@ int main(int argc, char **argv)
         return usage_error("--modes, --orders and --eigensolver go with --modal or --campbell");
     if (mopts.norders > 0 && !campbell)
         return usage_error("--orders goes with --campbell");
+    if (mopts.html_path != NULL && !campbell)
+        return usage_error("--html goes with --campbell");
     {
         /* An output must never be the machine description it is made from. */
-        const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
+        const td_ofile_role outputs[] = {
+            {json_path, "--json"}, {csv_path, "--csv"}, {mopts.html_path, "--html"}};
         const td_ofile_role inputs[] = {{argv[optind], "machine description"}};
         td_error perr;
         td_error_clear(&perr);
-        if (td_ofile_check_roles(outputs, 2, inputs, 1, &perr) != TD_OK)
+        if (td_ofile_check_roles(outputs, 3, inputs, 1, &perr) != TD_OK)
             return fail(&perr);
     }
 

@@ -441,7 +441,74 @@ static void program_warns_unstable_mode_and_counts_modes(void **state)
     free(err);
 }
 
+/* The issue's case through the program: the K-60 Campbell over 41 speeds
+ * finds its 1X critical speeds (a crossing per low mode, each a fixed point
+ * f = n / 60 of a fresh --modal solve within 0.5 %, the interpolation error
+ * on a 100 rpm grid), writes the same diagram as an HTML page with the
+ * crossing table, and no onset on the paper's linear bearings. */
+static void k60_campbell_critical_speeds(void **state)
+{
+    (void)state;
+    const char *dir = td_test_tmpdir();
+    char csv[1100], html[1100], cmd[4096], *out = NULL, *err = NULL;
+    snprintf(csv, sizeof csv, "%s/k60-campbell.csv", dir);
+    snprintf(html, sizeof html, "%s/k60-campbell.html", dir);
+    snprintf(cmd, sizeof cmd, "%s --campbell 0:4000:41 --csv %s --html %s fixtures/k60.ini",
+             td_test_bin("simulate"), csv, html);
+    assert_int_equal(td_test_run(cmd, NULL, &err), 0);
+    assert_non_null(strstr(err, "41 speeds, 16 modes requested per speed, at least 16 found "
+                                "(sparse eigensolver)"));
+    assert_non_null(strstr(err, "0 onsets of instability"));
+    free(err);
+    char *text = td_test_slurp(csv, NULL);
+    assert_non_null(text);
+    const char *head = "critical_speed_rpm,order,mode,freq_hz,whirl,forward_share,type,"
+                       "damping_ratio,log_dec\n";
+    const char *p = strstr(text, head);
+    assert_non_null(p);
+    p += strlen(head);
+    int nlat = 0;
+    double last = 0;
+    for (; *p != '\0' && *p != '\n'; p = strchr(p, '\n') + 1) {
+        double rpm = 0, f = 0;
+        unsigned mode = 0;
+        char whirl[16] = "", rest[128] = "";
+        assert_int_equal(sscanf(p, "%lf,1X,%u,%lf,%15[a-z],%127s", &rpm, &mode, &f, whirl, rest),
+                         5);
+        assert_true(rpm >= last);
+        last = rpm;
+        td_assert_rel(f, rpm / 60.0, 1e-4);
+        if (strstr(rest, "lateral") == NULL || nlat >= 3) {
+            nlat += strstr(rest, "lateral") != NULL;
+            continue;
+        }
+        nlat++;
+        snprintf(cmd, sizeof cmd, "%s --modal --modes 16 --speed-rpm %.6f --json - "
+                 "fixtures/k60.ini", td_test_bin("simulate"), rpm);
+        assert_int_equal(td_test_run(cmd, &out, NULL), 0);
+        double best = INFINITY;
+        for (const char *q = strstr(out, "\"freq_hz\": "); q != NULL;
+             q = strstr(q + 1, "\"freq_hz\": ")) {
+            double g = strtod(q + strlen("\"freq_hz\": "), NULL);
+            if (fabs(g - rpm / 60) < fabs(best - rpm / 60))
+                best = g;
+        }
+        td_assert_rel(best, rpm / 60, 0.005);
+        free(out);
+    }
+    print_message("K-60: %d lateral 1X critical speeds in 0-4000 rpm\n", nlat);
+    assert_true(nlat >= 5);
+    free(text);
+    char *page = td_test_slurp(html, NULL);
+    assert_non_null(page);
+    assert_non_null(strstr(page, "<table id=crossings>"));
+    assert_non_null(strstr(page, "var CB={rpm:[0,100,"));
+    assert_non_null(strstr(page, "mode 1 ("));
+    free(page);
+}
+
 static const struct CMUnitTest tests[] = {
+    cmocka_unit_test(k60_campbell_critical_speeds),
     cmocka_unit_test(program_warns_unstable_mode_and_counts_modes),
     cmocka_unit_test(sparse_matches_dense_ross),
     cmocka_unit_test(sparse_matches_dense_k60),

@@ -220,6 +220,14 @@ typedef struct td_report_campbell {
 td_status td_report_write_campbell_csv(const td_report_campbell *c, const char *path,
                                        td_error *err);
 
+/* The same diagram as one self-contained HTML page (src/report/html.c):
+ * the tracked frequencies against speed with the order lines (uPlot,
+ * embedded), coloured by whirl, and the crossing and onset tables.  path
+ * NULL or "-": stdout. */
+td_status td_report_write_campbell_html(const td_report_campbell *c, const char *machine_name,
+                                        const double *orders, size_t norders, const char *path,
+                                        td_error *err);
+
 /* ---- diagnose positions / orbit ------------------------------------------ */
 
 /* Shaft-position trends as JSON: per bearing the change since the baseline

@@ -63,6 +63,8 @@ typedef struct td_simulate_modal_opts {
     /* Campbell: bisect every onset of instability on the solver (1) or only
      * interpolate between grid speeds (0). */
     int refine_onsets;
+    /* Campbell: also the diagram as an HTML page there (NULL: none). */
+    const char *html_path;
 } td_simulate_modal_opts;
 
 typedef struct td_simulate_modal_summary {

@@ -34,6 +34,11 @@
 /* A sparse request for more than this fraction of all 2n roots goes to the
  * dense solver, which returns them all at a cost Arnoldi cannot beat. */
 #define SPARSE_MAX_FRACTION 0.25
+/* Shifts tried when K + sigma D + sigma^2 M is singular at the first:
+ * -1, -e, -e^2 rad/s; a real root on each of them in turn would be a
+ * coincidence the error message then names. */
+#define SPARSE_SHIFT_TRIES 3
+#define SPARSE_SHIFT_STEP 2.718281828459045
 /* A node takes part in the whirl classification when its orbit size
  * |v|^2 + |w|^2 is at least this fraction of the largest one: nodes at rest
  * (at a nodal point of the shape, or held by a stiff bearing) have orbits
@@ -502,7 +507,8 @@ static td_status solve_sparse(td_modal *w, double speed_rad_s, size_t max_modes,
     /* The shift: just below zero on the real axis, where K + sigma D +
      * sigma^2 M is regular even for a free rotor (K singular), and the
      * roots nearest it are the lowest modes and the rigid-body roots. */
-    const double sigma = -TD_MODAL_RIGID_RAD_S;
+    double sigma = -TD_MODAL_RIGID_RAD_S;
+    int shifts_left = SPARSE_SHIFT_TRIES - 1;
     double nev_d = 2.0 * (double)max_modes + SPARSE_EXTRA_ROOTS;
     for (;;) {
         if (nev_d > (double)(s - 2) || (w->method_auto && nev_d > limit)) {
@@ -515,6 +521,12 @@ static td_status solve_sparse(td_modal *w, double speed_rad_s, size_t max_modes,
         if (st == TD_OK)
             st = td_modal_arpack_solve(w->ar, speed_rad_s, sigma, nev, w->sp_lre, w->sp_lim,
                                        w->sp_xre, w->sp_xim, &nc, err);
+        if (st == TD_ESINGULAR && shifts_left-- > 0) {
+            /* A real root sits on the shift (an overdamped motion at
+             * exactly -sigma): move the shift further out. */
+            sigma *= SPARSE_SHIFT_STEP;
+            continue;
+        }
         if (st != TD_OK)
             return st;
         /* Every root with |s - sigma| below the largest found lies in the

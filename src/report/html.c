@@ -931,3 +931,173 @@ td_status td_report_write_html(const td_report *rep, const char *path, td_error 
     }
     return td_ofile_commit(of, err);
 }
+
+/* ------------------------------------------------------ Campbell page */
+
+/* Colours of the whirl classes (forward, backward, mixed, torsional). */
+static const char *campbell_colour(const char *whirl, const char *type)
+{
+    if (type != NULL && strcmp(type, "torsional") == 0)
+        return "#2ca02c";
+    if (whirl != NULL && strcmp(whirl, "forward") == 0)
+        return "#1f77b4";
+    if (whirl != NULL && strcmp(whirl, "backward") == 0)
+        return "#d62728";
+    return "#7f7f7f";
+}
+
+static const char *const campbell_js[] = {
+    "(function(){var st=document.getElementById('td-status');\n",
+    "if(typeof uPlot==='undefined'){st.textContent='chart library not embedded';return;}\n",
+    "var series=[{label:'speed (rpm)'}],data=[CB.rpm];\n",
+    "CB.tracks.forEach(function(t){series.push({label:t.label,stroke:t.colour,width:1.5,",
+    "spanGaps:false});data.push(t.f);});\n",
+    "CB.orders.forEach(function(o){series.push({label:o+'X',stroke:'#000',dash:[6,4],width:1});",
+    "data.push(CB.rpm.map(function(r){return o*r/60;}));});\n",
+    "var el=document.getElementById('plot-campbell');\n",
+    "var w=Math.max(600,Math.min(1100,el.clientWidth||900));\n",
+    "var u=new uPlot({title:'Campbell diagram: damped natural frequencies of the tracked modes',",
+    "width:w,height:480,series:series,scales:{x:{time:false},y:{range:[0,CB.fmax]}},",
+    "axes:[{label:'speed (rpm)'},{label:'frequency (Hz)'}]},data,el);\n",
+    "st.textContent='plots: 1';})();\n",
+    NULL};
+
+static void campbell_page(FILE *f, const td_report_campbell *c, const char *machine_name,
+                          const double *orders, size_t norders)
+{
+    fputs("<!DOCTYPE html>\n<html lang=en>\n<head>\n<meta charset=utf-8>\n<title>"
+          "turbodiag Campbell diagram",
+          f);
+    if (machine_name != NULL && machine_name[0]) {
+        fputs(": ", f);
+        put_html(f, machine_name);
+    }
+    fputs("</title>\n<style>\n", f);
+#ifdef TD_REPORT_HAVE_ASSETS
+    put_bytes(f, td_report_uplot_css, td_report_uplot_css_len);
+#endif
+    fputs("\n", f);
+    fputs(page_css, f);
+    fputs("\n</style>\n</head>\n<body>\n<h1>Campbell diagram", f);
+    if (machine_name != NULL && machine_name[0]) {
+        fputs(": ", f);
+        put_html(f, machine_name);
+    }
+    fputs("</h1>\n<p class=note>Modes tracked across speeds by mode shape (MAC). Blue: "
+          "forward whirl, red: backward, grey: mixed, green: torsional; dashed: the order "
+          "lines.</p>\n<div class=plot id=plot-campbell></div>\n",
+          f);
+    fputs("<h2 id=critical>Order-line crossings</h2>\n<table id=crossings><tr><th>speed "
+          "(rpm)</th><th>order</th><th>mode</th><th>frequency (Hz)</th><th>whirl</th>"
+          "<th>forward share</th><th>type</th><th>damping ratio</th><th>log dec</th></tr>\n",
+          f);
+    for (size_t i = 0; i < c->ncrit; i++) {
+        const td_report_critical *x = &c->crit[i];
+        fputs("<tr>", f);
+        PUT_CELL(f, "%.1f", x->speed_rpm);
+        fprintf(f, "<td>%gX</td><td class=num>%zu</td>", x->order, x->mode.id);
+        PUT_CELL(f, "%.3f", x->mode.freq_hz);
+        fputs("<td>", f);
+        put_html(f, x->mode.whirl);
+        fputs("</td>", f);
+        PUT_CELL(f, "%.3f", x->mode.forward_share);
+        fputs("<td>", f);
+        put_html(f, x->mode.type);
+        fputs("</td>", f);
+        PUT_CELL(f, "%.5f", x->mode.damping_ratio);
+        PUT_CELL(f, "%.4f", x->mode.log_dec);
+        fputs("</tr>\n", f);
+    }
+    fputs("</table>\n<h2 id=stability>Onsets of instability</h2>\n", f);
+    if (c->nonsets == 0)
+        fputs("<p>No tracked mode loses its damping over the range.</p>\n", f);
+    else {
+        fputs("<table id=onsets><tr><th>speed (rpm)</th><th>mode</th><th>frequency (Hz)</th>"
+              "<th>whirl</th><th>type</th><th>method</th></tr>\n",
+              f);
+        for (size_t i = 0; i < c->nonsets; i++) {
+            const td_report_onset *o = &c->onsets[i];
+            fputs("<tr class=cur>", f);
+            PUT_CELL(f, "%.1f", o->speed_rpm);
+            fprintf(f, "<td class=num>%zu</td>", o->mode.id);
+            PUT_CELL(f, "%.3f", o->mode.freq_hz);
+            fputs("<td>", f);
+            put_html(f, o->mode.whirl);
+            fputs("</td><td>", f);
+            put_html(f, o->mode.type);
+            fputs("</td><td>", f);
+            put_html(f, o->method);
+            fputs("</td></tr>\n", f);
+        }
+        fputs("</table>\n", f);
+    }
+    fputs("<p class=note id=td-status></p>\n<p class=note>Written by turbodiag simulate "
+          "--campbell. Charts: uPlot (MIT licence), embedded.</p>\n<script>\n",
+          f);
+#ifdef TD_REPORT_HAVE_ASSETS
+    put_bytes(f, td_report_uplot_js, td_report_uplot_js_len);
+#endif
+    fputs("\n</script>\n<script>\nvar CB={rpm:", f);
+    put_array(f, c->speeds_rpm, c->nspeeds, 1.0);
+    double fmax = 0;
+    fputs(",tracks:[", f);
+    for (size_t t = 0; t < c->ntracks; t++) {
+        const td_report_mode *last = NULL;
+        for (size_t s = 0; s < c->nspeeds; s++)
+            if (isfinite(c->table[s * c->ntracks + t].freq_hz))
+                last = &c->table[s * c->ntracks + t];
+        if (last == NULL)
+            continue;
+        char label[96];
+        snprintf(label, sizeof label, "mode %zu (%s%s)", last->id,
+                 strcmp(last->type, "torsional") == 0 ? "torsional" : last->whirl,
+                 strcmp(last->type, "torsional") == 0 ? "" : " whirl");
+        fputs(t ? ",{label:" : "{label:", f);
+        put_js_string(f, label);
+        fputs(",colour:", f);
+        put_js_string(f, campbell_colour(last->whirl, last->type));
+        fputs(",f:[", f);
+        for (size_t s = 0; s < c->nspeeds; s++) {
+            double v = c->table[s * c->ntracks + t].freq_hz;
+            if (s)
+                fputc(',', f);
+            put_num(f, v);
+            if (isfinite(v) && v > fmax)
+                fmax = v;
+        }
+        fputs("]}", f);
+    }
+    fputs("],orders:[", f);
+    for (size_t o = 0; o < norders; o++) {
+        if (o)
+            fputc(',', f);
+        put_num(f, orders[o]);
+    }
+    fputs("],fmax:", f);
+    put_num(f, fmax > 0 ? 1.05 * fmax : 1.0);
+    fputs("};\n", f);
+    for (size_t i = 0; campbell_js[i] != NULL; i++)
+        fputs(campbell_js[i], f);
+    fputs("</script>\n</body>\n</html>\n", f);
+}
+
+td_status td_report_write_campbell_html(const td_report_campbell *c, const char *machine_name,
+                                        const double *orders, size_t norders, const char *path,
+                                        td_error *err)
+{
+    if (path == NULL || strcmp(path, "-") == 0) {
+        campbell_page(stdout, c, machine_name, orders, norders);
+        if (fflush(stdout) != 0 || ferror(stdout))
+            return td_error_set(err, TD_EIO, "standard output: write failed");
+        return TD_OK;
+    }
+    td_ofile *of = td_ofile_open(path, err);
+    if (of == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    campbell_page(td_ofile_stream(of), c, machine_name, orders, norders);
+    if (ferror(td_ofile_stream(of))) {
+        td_ofile_abort(of);
+        return td_error_set(err, TD_EIO, "%s: write failed", path);
+    }
+    return td_ofile_commit(of, err);
+}

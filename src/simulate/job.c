@@ -729,6 +729,8 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
         .nonsets = non,
     };
     st = td_report_write_campbell_csv(&rep, path, err);
+    if (st == TD_OK && opts != NULL && opts->html_path != NULL)
+        st = td_report_write_campbell_html(&rep, m->name, orders, norders, opts->html_path, err);
 done:
     sum->wall_s = now_s() - t0;
     campbell_solver_drop(&cs);
