@@ -218,6 +218,9 @@ td_status td_modal_arpack_solve(td_modal_arpack *ar, double speed_rad_s, double 
                             (int)info);
     /* info == 1: the restart bound was hit; the converged values (iparam[4]
      * of them) are still right, and the caller sees that fewer came back. */
+    /* select is dneupd's workspace with howmny "A", but the C binding
+     * reads it to convert it to Fortran logicals: give it defined values. */
+    memset(ar->select, 0, (size_t)ncv * sizeof *ar->select);
     a_int rinfo = 0;
     dneupd_c(1, "A", ar->select, ar->dr, ar->di, ar->z, s, 0.0, 0.0, ar->workev, "I", s, "LM",
              nev, 0.0, ar->resid, ncv, ar->v, s, iparam, ipntr, ar->workd, ar->workl, lworkl,
