@@ -17,6 +17,7 @@
 #include "turbodiag/error.h"
 #include "turbodiag/ofile.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/modal.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
@@ -30,8 +31,13 @@ static const char usage_text[] =
     "                             (float32, SI units), DIR/sensors.csv and\n"
     "                             DIR/summary.json (the default job; DIR is created)\n"
     "  --modal                    damped modes at the running speed, JSON\n"
-    "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds and the\n"
-    "                             1X critical speeds, CSV\n"
+    "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds, tracked\n"
+    "                             by mode shape, their order-line crossings and\n"
+    "                             onsets of instability, CSV\n"
+    "  --modes N                  modes per speed (--modal 64, --campbell 16)\n"
+    "  --orders LIST              --campbell order lines, e.g. 1,2 (default 1)\n"
+    "  --eigensolver KIND         auto (by model size), dense or sparse\n"
+    "  --html FILE                --campbell: also the diagram as an HTML page\n"
     "  --unbalance-response LO:HI:STEPS\n"
     "                             steady 1X response to the [rotor] unbalance at\n"
     "                             every displacement [sensor] over LO..HI rpm in\n"
@@ -62,7 +68,11 @@ enum {
     OPT_SET,
     OPT_UNBALANCE,
     OPT_RAMP,
-    OPT_OPERATING
+    OPT_OPERATING,
+    OPT_MODES,
+    OPT_ORDERS,
+    OPT_EIGEN,
+    OPT_HTML
 };
 
 static const struct option long_opts[] = {
@@ -79,6 +89,10 @@ static const struct option long_opts[] = {
     {"warmup-s", required_argument, NULL, OPT_WARMUP},
     {"set", required_argument, NULL, OPT_SET},
     {"ramp", required_argument, NULL, OPT_RAMP},
+    {"modes", required_argument, NULL, OPT_MODES},
+    {"orders", required_argument, NULL, OPT_ORDERS},
+    {"eigensolver", required_argument, NULL, OPT_EIGEN},
+    {"html", required_argument, NULL, OPT_HTML},
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
 };
@@ -173,6 +187,9 @@ int main(int argc, char **argv)
     double op_lo = 0, op_hi = 0;
     double c_lo = 0, c_hi = 0;
     size_t c_steps = 0;
+    td_simulate_modal_opts mopts = {.refine_onsets = 1};
+    double orders[TD_SIMULATE_MAX_ORDERS];
+    int modal_opt_given = 0;
     int c;
 
     opterr = 0;
@@ -202,6 +219,54 @@ int main(int argc, char **argv)
                                    "(got \"%s\")",
                                    optarg);
             operating = 1;
+            break;
+        case OPT_MODES: {
+            long v = 0;
+            if (td_parse_long(optarg, strlen(optarg), 1, 100000, &v) != 0)
+                return usage_error("--modes takes a whole number of modes, 1 to 100000 "
+                                   "(got \"%s\")",
+                                   optarg);
+            mopts.nmodes = (size_t)v;
+            modal_opt_given = 1;
+            break;
+        }
+        case OPT_ORDERS: {
+            const char *p = optarg;
+            mopts.norders = 0;
+            for (;;) {
+                /* Decimal numbers only, as everywhere (td_parse_double). */
+                const char *end = strchr(p, ',');
+                if (end == NULL)
+                    end = p + strlen(p);
+                double v = 0.0;
+                if (td_parse_double(p, (size_t)(end - p), &v) != 0 || !(v > 0 && v <= 100) ||
+                    mopts.norders >= TD_SIMULATE_MAX_ORDERS)
+                    return usage_error("--orders takes up to %d orders > 0 and <= 100 separated "
+                                       "by commas, e.g. 1,2 (got \"%s\")",
+                                       TD_SIMULATE_MAX_ORDERS, optarg);
+                orders[mopts.norders++] = v;
+                if (*end == '\0')
+                    break;
+                p = end + 1;
+            }
+            mopts.orders = orders;
+            modal_opt_given = 1;
+            break;
+        }
+        case OPT_EIGEN:
+            if (strcmp(optarg, "auto") == 0)
+                mopts.method = TD_MODAL_AUTO;
+            else if (strcmp(optarg, "dense") == 0)
+                mopts.method = TD_MODAL_DENSE;
+            else if (strcmp(optarg, "sparse") == 0)
+                mopts.method = TD_MODAL_SPARSE;
+            else
+                return usage_error("--eigensolver takes auto, dense or sparse (got \"%s\")",
+                                   optarg);
+            modal_opt_given = 1;
+            break;
+        case OPT_HTML:
+            mopts.html_path = optarg;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -270,13 +335,20 @@ int main(int argc, char **argv)
     if (modal + campbell + unbalance + (out_dir != NULL) != 1)
         return usage_error("choose one job: -o DIR (time response), --modal, --campbell or "
                            "--unbalance-response");
+    if (modal_opt_given && out_dir != NULL)
+        return usage_error("--modes, --orders and --eigensolver go with --modal or --campbell");
+    if (mopts.norders > 0 && !campbell)
+        return usage_error("--orders goes with --campbell");
+    if (mopts.html_path != NULL && !campbell)
+        return usage_error("--html goes with --campbell");
     {
         /* An output must never be the machine description it is made from. */
-        const td_ofile_role outputs[] = {{json_path, "--json"}, {csv_path, "--csv"}};
+        const td_ofile_role outputs[] = {
+            {json_path, "--json"}, {csv_path, "--csv"}, {mopts.html_path, "--html"}};
         const td_ofile_role inputs[] = {{argv[optind], "machine description"}};
         td_error perr;
         td_error_clear(&perr);
-        if (td_ofile_check_roles(outputs, 2, inputs, 1, &perr) != TD_OK)
+        if (td_ofile_check_roles(outputs, 3, inputs, 1, &perr) != TD_OK)
             return fail(&perr);
     }
 
@@ -301,17 +373,35 @@ int main(int argc, char **argv)
         fprintf(stderr, "simulate: warning: %s\n", m->warnings[i]);
 
     td_status st;
-    if (modal) {
-        st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
+    if (modal || campbell) {
+        td_simulate_modal_summary ms;
+        if (modal)
+            st = td_simulate_modal(m, m->speed_rad_s, &mopts, json_path, &ms, &err);
+        else
+            st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                      (size_t)c_steps, &mopts, csv_path, &ms, &err);
+        if (st == TD_OK) {
+            for (size_t i = 0; i < ms.nwarnings; i++)
+                fprintf(stderr, "simulate: warning: %s\n", ms.warnings[i]);
+            if (modal)
+                fprintf(stderr,
+                        "simulate: %s: %zu modes requested, %zu found (%s eigensolver), "
+                        "%.2f s wall\n",
+                        m->name, ms.modes_requested, ms.modes_found, ms.method, ms.wall_s);
+            else
+                fprintf(stderr,
+                        "simulate: %s: %zu speeds, %zu modes requested per speed, at least "
+                        "%zu found (%s eigensolver); %zu order-line crossings, %zu onsets of "
+                        "instability; %.2f s wall\n",
+                        m->name, (size_t)c_steps, ms.modes_requested, ms.modes_found,
+                        ms.method, ms.ncritical, ms.nonsets, ms.wall_s);
+        }
     } else if (unbalance) {
         double op_min = operating ? td_rpm_to_rad_s(op_lo) : m->speed_rad_s;
         double op_max = operating ? td_rpm_to_rad_s(op_hi) : m->speed_rad_s;
         st = td_simulate_unbalance_range(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
                                          c_steps, op_min, op_max, json_path, csv_path,
                                          &err);
-    } else if (campbell) {
-        st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                  c_steps, csv_path, &err);
     } else {
         int made = 0;
         if (mkdir(out_dir, 0777) == 0) {
