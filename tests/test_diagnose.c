@@ -239,8 +239,10 @@ static void channel_selects_the_channel(void **state)
     rmdir(dir);
 }
 
-/* The measured rig recordings: CSV and WAV forms agree, and 1X is found near
- * 21.7 Hz given the nominal speed (1238 rpm; the rig ran at ~1300). */
+/* The measured rig recordings: 1X is found near 21.7 Hz given the nominal
+ * speed (1238 rpm; the rig ran at ~1300), and the CSV form of the healthy
+ * one (the only CSV kept in fixtures/brito, to keep the repository small)
+ * gives the same result as its WAV form. */
 static void brito_recordings_read_and_show_1x(void **state)
 {
     (void)state;
@@ -249,26 +251,28 @@ static void brito_recordings_read_and_show_1x(void **state)
     for (size_t i = 0; i < sizeof names / sizeof names[0]; i++) {
         char args[8400];
         int rc;
-        snprintf(args, sizeof args, "--speed-rpm 1238 %s/data/brito-rotating-faults/%s.wav",
-                 td_test_shared_dir(), names[i]);
+        snprintf(args, sizeof args, "--speed-rpm 1238 %s/%s.wav", td_test_brito_dir(), names[i]);
         json_t *wav = run_json(args, &rc, NULL);
         assert_int_equal(rc, 0);
-        snprintf(args, sizeof args, "--speed-rpm 1238 %s/data/brito-rotating-faults/%s.csv",
-                 td_test_shared_dir(), names[i]);
-        json_t *csv = run_json(args, &rc, NULL);
-        assert_int_equal(rc, 0);
-        json_t *sw = json_object_get(wav, "shaft"), *sc = json_object_get(csv, "shaft");
+        json_t *sw = json_object_get(wav, "shaft");
         assert_true(json_is_true(json_object_get(sw, "measured")));
         td_assert_near(json_real_value(json_object_get(sw, "hz")), 21.7, 0.15);
-        td_assert_near(json_real_value(json_object_get(sc, "hz")),
-                       json_real_value(json_object_get(sw, "hz")), 1e-6);
-        td_assert_near(json_real_value(json_object_get(json_object_get(csv, "recording"),
-                                                       "sample_rate_hz")),
-                       25000.0, 1e-6);
-        td_assert_rel(json_real_value(json_object_get(csv, "overall_rms_m_s2")),
-                      json_real_value(json_object_get(wav, "overall_rms_m_s2")), 1e-6);
+        if (i == 0) {
+            snprintf(args, sizeof args, "--speed-rpm 1238 %s/%s.csv", td_test_brito_dir(),
+                     names[i]);
+            json_t *csv = run_json(args, &rc, NULL);
+            assert_int_equal(rc, 0);
+            json_t *sc = json_object_get(csv, "shaft");
+            td_assert_near(json_real_value(json_object_get(sc, "hz")),
+                           json_real_value(json_object_get(sw, "hz")), 1e-6);
+            td_assert_near(json_real_value(json_object_get(json_object_get(csv, "recording"),
+                                                           "sample_rate_hz")),
+                           25000.0, 1e-6);
+            td_assert_rel(json_real_value(json_object_get(csv, "overall_rms_m_s2")),
+                          json_real_value(json_object_get(wav, "overall_rms_m_s2")), 1e-6);
+            json_decref(csv);
+        }
         json_decref(wav);
-        json_decref(csv);
     }
 }
 

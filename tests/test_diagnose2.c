@@ -147,9 +147,9 @@ static void brito_faults_are_told_apart(void **state)
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
         char args[8192];
         snprintf(args, sizeof args,
-                 "--speed-rpm 1238 --baseline %s/data/brito-rotating-faults/"
-                 "brito_test17_healthy_s1.wav %s/data/brito-rotating-faults/%s",
-                 td_test_shared_dir(), td_test_shared_dir(), cases[c].file);
+                 "--speed-rpm 1238 --baseline %s/"
+                 "brito_test17_healthy_s1.wav %s/%s",
+                 td_test_brito_dir(), td_test_brito_dir(), cases[c].file);
         json_t *doc = diagnose(args);
         assert_non_null(doc);
         for (size_t f = 0; f < 4; f++) {
@@ -351,8 +351,8 @@ static void machine_description_sets_speed_and_bands(void **state)
           f);
     fclose(f);
     free(text);
-    snprintf(args, sizeof args, "--machine %s %s/data/brito-rotating-faults/brito_test17_healthy_s1.wav",
-             ini, td_test_shared_dir());
+    snprintf(args, sizeof args, "--machine %s %s/brito_test17_healthy_s1.wav",
+             ini, td_test_brito_dir());
     json_t *doc = diagnose(args);
     assert_non_null(doc);
     td_assert_near(json_real_value(json_object_get(json_object_get(doc, "shaft"), "nominal_hz")),
@@ -369,8 +369,8 @@ static void machine_description_sets_speed_and_bands(void **state)
     /* The command line wins over the description. */
     snprintf(args, sizeof args,
              "--machine %s --speed-rpm 1300 --band mesh:3180:4100 "
-             "%s/data/brito-rotating-faults/brito_test17_healthy_s1.wav",
-             ini, td_test_shared_dir());
+             "%s/brito_test17_healthy_s1.wav",
+             ini, td_test_brito_dir());
     doc = diagnose(args);
     td_assert_near(json_real_value(json_object_get(json_object_get(doc, "shaft"), "nominal_hz")),
                    1300.0 / 60.0, 1e-6);

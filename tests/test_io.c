@@ -437,10 +437,10 @@ static void brito_csv_and_wav_agree(void **state)
 {
     (void)state;
     char csv[4200], wav[4200];
-    snprintf(csv, sizeof csv, "%s/data/brito-rotating-faults/brito_test17_healthy_s1.csv",
-             td_test_shared_dir());
-    snprintf(wav, sizeof wav, "%s/data/brito-rotating-faults/brito_test17_healthy_s1.wav",
-             td_test_shared_dir());
+    snprintf(csv, sizeof csv, "%s/brito_test17_healthy_s1.csv",
+             td_test_brito_dir());
+    snprintf(wav, sizeof wav, "%s/brito_test17_healthy_s1.wav",
+             td_test_brito_dir());
     td_error err;
     td_recording *rc = td_recording_open(csv, NULL, &err);
     if (!rc)

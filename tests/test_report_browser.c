@@ -119,12 +119,12 @@ static void brito_misalignment_report(void **state)
     if (!have_browser())
         skip();
     char html[4300], cmd[16000];
-    const char *sh = td_test_shared_dir();
+    const char *sh = td_test_brito_dir();
     snprintf(html, sizeof html, "%s/brito.html", dir);
     snprintf(cmd, sizeof cmd,
-             "%s --speed-rpm 1238 --baseline %s/data/brito-rotating-faults/"
+             "%s --speed-rpm 1238 --baseline %s/"
              "brito_test17_healthy_s1.wav --report %s --json - "
-             "%s/data/brito-rotating-faults/brito_test16_misalignment_s1.wav",
+             "%s/brito_test16_misalignment_s1.wav",
              td_test_bin("diagnose"), sh, html, sh);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     char *dom = render(html, 2);

@@ -14,6 +14,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "turbodiag/io.h"
 #include "turbodiag/rules.h"
 
 #ifndef M_PI
@@ -449,22 +450,22 @@ static void fretting_ratio_levels(void **state)
 #define BRITO_FS 25000.0
 #define BRITO_MAX 26000
 
+/* The rig recording's samples, read through the library's reader from the
+ * WAV form kept in fixtures/brito (the same values as the data set's CSV,
+ * tests/test_io.c checks it).  0 if it cannot be read. */
 static size_t load_brito(const char *name, double *x)
 {
     char path[4096];
-    snprintf(path, sizeof path, "%s/data/brito-rotating-faults/%s", td_test_shared_dir(), name);
-    FILE *f = fopen(path, "r");
-    if (f == NULL)
+    snprintf(path, sizeof path, "%s/%s", td_test_brito_dir(), name);
+    td_error err = {0};
+    td_recording *rec = td_recording_open(path, NULL, &err);
+    if (rec == NULL)
         return 0;
-    char line[256];
-    size_t n = 0;
-    if (fgets(line, sizeof line, f) != NULL) {
-        double t, v;
-        while (n < BRITO_MAX && fscanf(f, "%lf,%lf", &t, &v) == 2)
-            x[n++] = v;
-    }
-    fclose(f);
-    return n;
+    size_t n = 0, got;
+    while (n < BRITO_MAX && (got = td_recording_read(rec, x + n, BRITO_MAX - n, &err)) > 0)
+        n += got;
+    td_recording_close(rec);
+    return err.code == TD_OK ? n : 0;
 }
 
 /* Amplitude (r.m.s.) of a sinusoid at f_hz from the DFT of xw, the signal
@@ -534,7 +535,7 @@ static void brito_recordings_are_told_apart(void **state)
     (void)state;
     double *x = malloc(BRITO_MAX * sizeof *x);
     assert_non_null(x);
-    size_t n = load_brito("brito_test17_healthy_s1.csv", x);
+    size_t n = load_brito("brito_test17_healthy_s1.wav", x);
     if (n == 0) {
         free(x);
         skip();
@@ -555,9 +556,9 @@ static void brito_recordings_are_told_apart(void **state)
     td_assert_near(healthy.orders.shaft_hz, 21.7, 0.3);
 
     struct { const char *file; td_rules_fault fault; } cases[] = {
-        {"brito_test16_misalignment_s1.csv", TD_RULES_MISALIGNMENT},
-        {"brito_test20_imbalance_s1.csv", TD_RULES_UNBALANCE},
-        {"brito_test19_looseness_s1.csv", TD_RULES_LOOSENESS},
+        {"brito_test16_misalignment_s1.wav", TD_RULES_MISALIGNMENT},
+        {"brito_test20_imbalance_s1.wav", TD_RULES_UNBALANCE},
+        {"brito_test19_looseness_s1.wav", TD_RULES_LOOSENESS},
     };
     td_rules_result r;
     evaluate(&healthy, &healthy, &r);

@@ -47,10 +47,12 @@ const char *td_test_tmpdir(void)
     return path;
 }
 
-const char *td_test_shared_dir(void)
+const char *td_test_brito_dir(void)
 {
-    const char *s = getenv("TD_SHARED_DIR");
-    return (s != NULL && *s != '\0') ? s : "../shared";
+    static char path[4096];
+    const char *s = getenv("TD_FIXTURES_DIR");
+    snprintf(path, sizeof path, "%s/brito", (s != NULL && *s != '\0') ? s : "fixtures");
+    return path;
 }
 
 const char *td_test_bin(const char *name)

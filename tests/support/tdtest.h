@@ -31,8 +31,13 @@ void td_assert_rel_impl(double got, double want, double rel, const char *expr,
  * returned path is static storage, valid until the next call. */
 const char *td_test_tmpdir(void);
 
-/* Path of the shared data folder: $TD_SHARED_DIR, else ../shared. */
-const char *td_test_shared_dir(void);
+/* Folder of the measured rig recordings kept in the repository
+ * (fixtures/brito: the Brito et al. data set, CC BY 4.0, see its
+ * README.txt), relative to the top of the tree where the tests run;
+ * $TD_FIXTURES_DIR replaces "fixtures" (a test run from elsewhere).  Tests
+ * never read anything outside the repository, so that a clone with nothing
+ * beside it passes `make check`. */
+const char *td_test_brito_dir(void);
 
 /* Path of a program under the build's bin directory ($BIN, default bin). */
 const char *td_test_bin(const char *name);
