@@ -24,8 +24,10 @@ static const char usage_text[] =
     "                       (default: the first reading)\n"
     "  --clearance-um C     bearing radial clearance (default 350)\n"
     "  --coupling A,B       the bearings either side of the coupling (default 2,3)\n"
-    "  --watch F --alert F  misalignment levels as fractions of the clearance\n"
-    "                       (default 0.2 and 0.4)\n"
+    "  --watch-um W --alert-um A  misalignment levels: differential movement\n"
+    "                       of the coupling bearings in um (default 30 and 60,\n"
+    "                       alignment tolerances at 3000 r/min)\n"
+    "  --watch F --alert F  the same as fractions of the clearance instead\n"
     "  --absolute           judge eccentricity too (probes zeroed at the centre)\n"
     "  --machine FILE.ini   clearance and coupling bearings from the machine\n"
     "  --json FILE          write the JSON there (default stdout)\n"
@@ -33,7 +35,7 @@ static const char usage_text[] =
     "                       with the clearance circle, and the verdicts\n"
     "  --text FILE|-        the same as plain text (\"-\": stdout instead of JSON)\n";
 
-enum { OPT_SINCE = 256, OPT_CLEARANCE, OPT_COUPLING, OPT_WATCH, OPT_ALERT, OPT_ABSOLUTE,
+enum { OPT_SINCE = 256, OPT_CLEARANCE, OPT_COUPLING, OPT_WATCH, OPT_ALERT, OPT_WATCH_UM, OPT_ALERT_UM, OPT_ABSOLUTE,
        OPT_MACHINE, OPT_JSON, OPT_REPORT, OPT_TEXT };
 
 static const struct option long_opts[] = {
@@ -42,6 +44,8 @@ static const struct option long_opts[] = {
     {"coupling", required_argument, NULL, OPT_COUPLING},
     {"watch", required_argument, NULL, OPT_WATCH},
     {"alert", required_argument, NULL, OPT_ALERT},
+    {"watch-um", required_argument, NULL, OPT_WATCH_UM},
+    {"alert-um", required_argument, NULL, OPT_ALERT_UM},
     {"absolute", no_argument, NULL, OPT_ABSOLUTE},
     {"machine", required_argument, NULL, OPT_MACHINE},
     {"json", required_argument, NULL, OPT_JSON},
@@ -91,7 +95,7 @@ int diag_cmd_positions(int argc, char **argv)
     td_positions_config_default(&cfg);
     const char *json_path = NULL, *machine = NULL, *coupling = NULL;
     const char *report_path = NULL, *text_path = NULL;
-    double clearance_um = -1.0, watch = -1.0, alert = -1.0;
+    double clearance_um = -1.0, watch = -1.0, alert = -1.0, watch_um = -1.0, alert_um = -1.0;
     int c;
     opterr = 0;
     optind = 1;
@@ -119,6 +123,14 @@ int diag_cmd_positions(int argc, char **argv)
             break;
         case OPT_ALERT:
             if (diag_opt_number("alert", optarg, 1e-6, 100, &alert) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            break;
+        case OPT_WATCH_UM:
+            if (diag_opt_number("watch-um", optarg, 1e-3, 1e6, &watch_um) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            break;
+        case OPT_ALERT_UM:
+            if (diag_opt_number("alert-um", optarg, 1e-3, 1e6, &alert_um) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_ABSOLUTE:
@@ -165,10 +177,23 @@ int diag_cmd_positions(int argc, char **argv)
     }
     if (clearance_um > 0.0)
         cfg.clearance_m = clearance_um / TD_UM_PER_M;
+    if ((watch > 0.0 || alert > 0.0) && (watch_um > 0.0 || alert_um > 0.0))
+        return diag_usage_error("positions: give the misalignment levels either in um "
+                                "(--watch-um, --alert-um) or as fractions of the clearance "
+                                "(--watch, --alert), not both");
+    if (watch > 0.0 || alert > 0.0) {
+        /* Fractions replace the tolerance defaults in um. */
+        cfg.coupling_watch_m = 0.0;
+        cfg.coupling_alert_m = 0.0;
+    }
     if (watch > 0.0)
         cfg.coupling_watch_fraction = watch;
     if (alert > 0.0)
         cfg.coupling_alert_fraction = alert;
+    if (watch_um > 0.0)
+        cfg.coupling_watch_m = watch_um / TD_UM_PER_M;
+    if (alert_um > 0.0)
+        cfg.coupling_alert_m = alert_um / TD_UM_PER_M;
 
     td_error err;
     td_error_clear(&err);

@@ -277,14 +277,33 @@ static void table1_and_common_mode(void **state)
                  td_test_bin("diagnose"));
         assert_int_equal(td_test_run(cmd, &out, NULL), 0);
         assert_non_null(strstr(out, "misalignment"));
-        assert_non_null(strstr(out, "watch"));
+        assert_non_null(strstr(out, "alert"));
         free(out);
     }
 
-    /* A tighter clearance makes the same Table 1 an alert. */
-    doc = diagnose("positions --clearance-um 200 fixtures/table1_positions.csv");
+    /* 108 um is past the 60 um alignment tolerance (alert); levels given as
+     * fractions of the clearance follow the clearance instead: 31 % of
+     * 350 um is a watch, 54 % of 200 um an alert; --watch-um moves the level. */
+    doc = diagnose("positions --watch 0.2 --alert 0.4 fixtures/table1_positions.csv");
+    assert_string_equal(positions_level(doc), "watch");
+    json_decref(doc);
+    doc = diagnose("positions --watch 0.2 --alert 0.4 --clearance-um 200 "
+                   "fixtures/table1_positions.csv");
     assert_string_equal(positions_level(doc), "alert");
     json_decref(doc);
+    doc = diagnose("positions --watch-um 100 --alert-um 200 fixtures/table1_positions.csv");
+    assert_string_equal(positions_level(doc), "watch");
+    json_decref(doc);
+    {
+        char cmd[4300];
+        snprintf(cmd, sizeof cmd, "%s positions --watch 0.2 --watch-um 30 "
+                                  "fixtures/table1_positions.csv",
+                 td_test_bin("diagnose"));
+        char *err = NULL;
+        assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+        assert_non_null(strstr(err, "not both"));
+        free(err);
+    }
 }
 
 /* A synthetic elliptical 1X orbit (semi-axes 80 and 30 um, major axis at

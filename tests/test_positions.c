@@ -69,7 +69,8 @@ static void table1_flags_coupling_misalignment(void **state)
     const td_positions_flag *f = &r.flags[0];
     assert_string_equal(f->what, "misalignment");
     assert_true(f->level == TD_RULES_WATCH || f->level == TD_RULES_ALERT);
-    assert_int_equal(f->level, TD_RULES_WATCH); /* 31 % of the clearance */
+    /* 108 um: past the 60 um acceptable alignment offset at 3000 r/min. */
+    assert_int_equal(f->level, TD_RULES_ALERT);
     td_assert_near(find_evidence(f, "2-3 differential")->value, r.coupling_m, 0.0);
     td_assert_near(find_evidence(f, "3 residual")->value, r.bearings[2].res_m, 0.0);
     td_assert_near(find_evidence(f, "2 residual")->value, r.bearings[1].res_m, 0.0);

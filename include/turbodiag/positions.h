@@ -85,12 +85,24 @@ td_positions *td_io_positions_read_csv(const char *path, td_error *err);
  *  coupling_a / coupling_b = "2" / "3": the bearings either side of the
  *    HPR-MLPR coupling in the paper.  A name that is a bare number matches
  *    a bearing whose name ends in that number ("B2", "bearing 2", "2").
- *  coupling_watch_fraction = 0.2, coupling_alert_fraction = 0.4 of the
- *    clearance (70 and 140 um for 350 um): a differential movement of
- *    0.2 clearance across a coupling is of the order of the shaft-alignment
- *    offset tolerances quoted for couplings at 3000 r/min (a few hundredths
- *    of a millimetre up to about 0.07 mm), so the rotors have left their
- *    as-aligned state; twice that is well outside any such tolerance.
+ *  coupling_watch_m = 30e-6, coupling_alert_m = 60e-6: the differential
+ *    movement of the two coupling bearings is judged against the shaft
+ *    alignment tolerances for short flexible couplings at 3000 r/min
+ *    (Pruftechnik, ROTALIGN manual, "Suggested shaft alignment
+ *    tolerances": offset 0.03 mm "excellent", 0.06 mm "acceptable").  Past
+ *    the excellent value the misalignment is large enough to show in the
+ *    vibration (watch); past the acceptable one the sliding speed in the
+ *    coupling exceeds what lubricated steel on steel tolerates (the table's
+ *    basis, 12 mm/s), which is the fretting mechanism of a toothed coupling
+ *    (alert).  The journals take up only part of a misalignment of the
+ *    axes (the rest bends the shafts and the coupling: the simulated K-60
+ *    with 92 um of offset moves its journals 61 um apart), so the journal
+ *    differential understates the misalignment and these limits do not
+ *    over-alarm.  Other speeds have other tolerances (1500 r/min: 0.06 and
+ *    0.09 mm): plants set theirs.
+ *  coupling_watch_fraction, coupling_alert_fraction: the same levels as
+ *    fractions of the clearance, used only when coupling_watch_m and
+ *    coupling_alert_m are 0 (--watch F --alert F); defaults 0.2 and 0.4.
  *  common_watch_fraction = 0.5: when all journals move together by half the
  *    clearance the oil film of every bearing has changed markedly (it is
  *    not misalignment; it is worth a look at loads, oil temperature and
@@ -108,6 +120,8 @@ typedef struct td_positions_config {
     double clearance_m;
     char coupling_a[TD_POSITIONS_NAME_MAX];
     char coupling_b[TD_POSITIONS_NAME_MAX];
+    double coupling_watch_m;           /* 0: coupling_watch_fraction x clearance */
+    double coupling_alert_m;
     double coupling_watch_fraction;
     double coupling_alert_fraction;
     double common_watch_fraction;
@@ -153,6 +167,10 @@ typedef struct td_positions_result {
 } td_positions_result;
 
 void td_positions_config_default(td_positions_config *cfg);
+/* The misalignment levels in metres: the absolute values when set, else the
+ * fractions times the clearance. */
+double td_positions_coupling_watch_m(const td_positions_config *cfg);
+double td_positions_coupling_alert_m(const td_positions_config *cfg);
 td_status td_positions_config_check(const td_positions_config *cfg, td_error *err);
 
 /* Analyse a set.  TD_ESHORT if the set is empty or a bearing has no

@@ -218,12 +218,26 @@ void td_positions_config_default(td_positions_config *cfg)
     cfg->clearance_m = 350e-6;
     snprintf(cfg->coupling_a, sizeof cfg->coupling_a, "%s", "2");
     snprintf(cfg->coupling_b, sizeof cfg->coupling_b, "%s", "3");
+    cfg->coupling_watch_m = 30e-6;
+    cfg->coupling_alert_m = 60e-6;
     cfg->coupling_watch_fraction = 0.2;
     cfg->coupling_alert_fraction = 0.4;
     cfg->common_watch_fraction = 0.5;
     cfg->absolute_eccentricity = false;
     cfg->eccentricity_watch = 0.7;
     cfg->eccentricity_alert = 0.9;
+}
+
+double td_positions_coupling_watch_m(const td_positions_config *cfg)
+{
+    return cfg->coupling_watch_m > 0.0 ? cfg->coupling_watch_m
+                                       : cfg->coupling_watch_fraction * cfg->clearance_m;
+}
+
+double td_positions_coupling_alert_m(const td_positions_config *cfg)
+{
+    return cfg->coupling_alert_m > 0.0 ? cfg->coupling_alert_m
+                                       : cfg->coupling_alert_fraction * cfg->clearance_m;
 }
 
 td_status td_positions_config_check(const td_positions_config *cfg, td_error *err)
@@ -240,6 +254,17 @@ td_status td_positions_config_check(const td_positions_config *cfg, td_error *er
                             "positions: need 0 < coupling_watch_fraction < "
                             "coupling_alert_fraction (got %g, %g)",
                             cfg->coupling_watch_fraction, cfg->coupling_alert_fraction);
+    if (!(isfinite(cfg->coupling_watch_m) && isfinite(cfg->coupling_alert_m) &&
+          cfg->coupling_watch_m >= 0.0 && cfg->coupling_alert_m >= 0.0))
+        return td_error_set(err, TD_EINVAL,
+                            "positions: coupling_watch_m and coupling_alert_m must be >= 0 "
+                            "(got %g, %g)", cfg->coupling_watch_m, cfg->coupling_alert_m);
+    if (!(td_positions_coupling_watch_m(cfg) < td_positions_coupling_alert_m(cfg)))
+        return td_error_set(err, TD_EINVAL,
+                            "positions: the misalignment watch level must be below the alert "
+                            "level (got %g um and %g um)",
+                            td_positions_coupling_watch_m(cfg) * UM_PER_M,
+                            td_positions_coupling_alert_m(cfg) * UM_PER_M);
     if (!(isfinite(cfg->common_watch_fraction) && cfg->common_watch_fraction > 0.0))
         return td_error_set(err, TD_EINVAL, "positions: common_watch_fraction must be > 0");
     if (!(cfg->eccentricity_watch > 0.0 && cfg->eccentricity_watch < cfg->eccentricity_alert &&
@@ -378,8 +403,8 @@ static void coupling_flag(const td_positions_config *cfg, td_positions_result *o
     const td_positions_bearing *a = &out->bearings[out->coupling_a];
     const td_positions_bearing *b = &out->bearings[out->coupling_b];
     snprintf(f->what, sizeof f->what, "%s", "misalignment");
-    f->level = level_of(out->coupling_fraction, cfg->coupling_watch_fraction,
-                        cfg->coupling_alert_fraction);
+    double watch_m = td_positions_coupling_watch_m(cfg);
+    f->level = level_of(out->coupling_m, watch_m, td_positions_coupling_alert_m(cfg));
     char nm[TD_RULES_NAME_MAX];
     snprintf(nm, sizeof nm, "%.12s-%.12s differential", a->name, b->name);
     evidence(f, nm, out->coupling_m, "m");
@@ -394,14 +419,16 @@ static void coupling_flag(const td_positions_config *cfg, td_positions_result *o
     evidence(f, nm, b->moved_m, "m");
     evidence(f, "common movement", out->common_m, "m");
     evidence(f, "differential drift", out->coupling_drift_m_s, "m/s");
+    evidence(f, "watch from", watch_m, "m");
+    evidence(f, "alert from", td_positions_coupling_alert_m(cfg), "m");
     double days = (fmax(a->t1_s, b->t1_s) - fmin(a->t0_s, b->t0_s)) / SECONDS_PER_DAY;
     const td_positions_bearing *most = a->res_m >= b->res_m ? a : b;
     if (f->level == TD_RULES_OK)
         explain(f, "Bearings %s and %s either side of the coupling moved %.0f um apart (%.0f %% of "
-                   "the %.0f um clearance; watch from %.0f %%) after removing the common movement "
+                   "the %.0f um clearance; watch from %.0f um) after removing the common movement "
                    "of all bearings: no sign of misalignment across the coupling.",
                 a->name, b->name, out->coupling_m * UM_PER_M, 100.0 * out->coupling_fraction,
-                cfg->clearance_m * UM_PER_M, 100.0 * cfg->coupling_watch_fraction);
+                cfg->clearance_m * UM_PER_M, watch_m * UM_PER_M);
     else
         explain(f, "Bearings %s and %s either side of the coupling moved %.0f um apart over %.0f "
                    "days (%.0f %% of the %.0f um clearance) after removing the common movement "
