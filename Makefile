@@ -44,10 +44,13 @@ TEST_BIN := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 BENCH_SRC := $(sort $(wildcard bench/*.c))
 BENCH_BIN := $(BENCH_SRC:bench/%.c=$(BUILD)/bench/%)
 
+TOOL_SRC := $(sort $(wildcard tools/*.c))
+TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/tools/%)
+
 PROGRAMS := $(BIN)/simulate $(BIN)/diagnose
 
 .SECONDARY:
-.PHONY: all check sanitize valgrind bench demo clean tests
+.PHONY: all check sanitize valgrind bench demo eval clean tests
 all: $(LIB) $(PROGRAMS)
 
 $(BUILD)/%.o: %.c
@@ -73,12 +76,15 @@ $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)
 
-tests: $(TEST_BIN) $(PROGRAMS)
+$(BUILD)/tools/%: $(BUILD)/tools/%.o $(LIB)
+	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)
+
+tests: $(TEST_BIN) $(PROGRAMS) $(TOOL_BIN)
 
 # Every test binary runs; tests/run.sh prints one summary line
 # "N passed, N failed" that CI reads, and fails if any test failed.
 check: tests
-	@BIN=$(BIN) sh tests/run.sh $(TEST_BIN)
+	@BIN=$(BIN) TD_TOOLS=$(BUILD)/tools sh tests/run.sh $(TEST_BIN)
 
 # ASan+UBSan build in its own tree so that it never mixes with the normal one.
 sanitize:
@@ -87,13 +93,20 @@ sanitize:
 
 # The test suite under valgrind memcheck; any error or leak fails the run.
 valgrind: tests
-	@BIN=$(BIN) TD_VALGRIND=1 sh tests/run.sh $(TEST_BIN)
+	@BIN=$(BIN) TD_TOOLS=$(BUILD)/tools TD_VALGRIND=1 sh tests/run.sh $(TEST_BIN)
 
 bench: all $(BENCH_BIN)
 	sh bench/run.sh
 
 demo: all
 	BIN=$(BIN) sh tools/demo.sh
+
+# The labelled evaluation (docs/evaluation.md): every case of
+# fixtures/eval/cases.tsv simulated or generated, diagnosed, and the
+# confusion table per fault printed; fails on a false alarm on a healthy or
+# noise recording or a missed fault above the detectability limit.
+eval: all $(TOOL_BIN)
+	BIN=$(BIN) TOOLS=$(BUILD)/tools EVAL_DIR=$(BUILD)/eval sh tools/eval.sh
 
 clean:
 	rm -rf build bin
