@@ -431,11 +431,10 @@ static void coupling_flag(const td_positions_config *cfg, td_positions_result *o
                 cfg->clearance_m * UM_PER_M, watch_m * UM_PER_M);
     else
         explain(f, "Bearings %s and %s either side of the coupling moved %.0f um apart over %.0f "
-                   "days (%.0f %% of the %.0f um clearance) after removing the common movement "
-                   "of all bearings, mostly bearing %s (%.0f um): the rotors are becoming "
-                   "misaligned across the coupling; check the alignment.",
-                a->name, b->name, out->coupling_m * UM_PER_M, days,
-                100.0 * out->coupling_fraction, cfg->clearance_m * UM_PER_M, most->name,
+                   "days after removing the common movement of all bearings (watch from %.0f "
+                   "um, alert from %.0f um), mostly bearing %s (%.0f um): the rotors are "
+                   "becoming misaligned across the coupling; check the alignment.",
+                a->name, b->name, out->coupling_m * UM_PER_M, days, watch_m * UM_PER_M, td_positions_coupling_alert_m(cfg) * UM_PER_M, most->name,
                 most->res_m * UM_PER_M);
 }
 
