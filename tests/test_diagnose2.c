@@ -169,9 +169,9 @@ static void brito_faults_are_told_apart(void **state)
     for (size_t c = 0; c < sizeof cases / sizeof cases[0]; c++) {
         char args[8192];
         snprintf(args, sizeof args,
-                 "--speed-rpm 1238 --baseline %s/data/brito-rotating-faults/"
-                 "brito_test17_healthy_s1.wav %s/data/brito-rotating-faults/%s",
-                 td_test_shared_dir(), td_test_shared_dir(), cases[c].file);
+                 "--speed-rpm 1238 --baseline %s/"
+                 "brito_test17_healthy_s1.wav %s/%s",
+                 td_test_brito_dir(), td_test_brito_dir(), cases[c].file);
         json_t *doc = diagnose(args);
         assert_non_null(doc);
         for (size_t f = 0; f < 4; f++) {
@@ -299,14 +299,33 @@ static void table1_and_common_mode(void **state)
                  td_test_bin("diagnose"));
         assert_int_equal(td_test_run(cmd, &out, NULL), 0);
         assert_non_null(strstr(out, "misalignment"));
-        assert_non_null(strstr(out, "watch"));
+        assert_non_null(strstr(out, "alert"));
         free(out);
     }
 
-    /* A tighter clearance makes the same Table 1 an alert. */
-    doc = diagnose("positions --clearance-um 200 fixtures/table1_positions.csv");
+    /* 108 um is past the 60 um alignment tolerance (alert); levels given as
+     * fractions of the clearance follow the clearance instead: 31 % of
+     * 350 um is a watch, 54 % of 200 um an alert; --watch-um moves the level. */
+    doc = diagnose("positions --watch 0.2 --alert 0.4 fixtures/table1_positions.csv");
+    assert_string_equal(positions_level(doc), "watch");
+    json_decref(doc);
+    doc = diagnose("positions --watch 0.2 --alert 0.4 --clearance-um 200 "
+                   "fixtures/table1_positions.csv");
     assert_string_equal(positions_level(doc), "alert");
     json_decref(doc);
+    doc = diagnose("positions --watch-um 100 --alert-um 200 fixtures/table1_positions.csv");
+    assert_string_equal(positions_level(doc), "watch");
+    json_decref(doc);
+    {
+        char cmd[4300];
+        snprintf(cmd, sizeof cmd, "%s positions --watch 0.2 --watch-um 30 "
+                                  "fixtures/table1_positions.csv",
+                 td_test_bin("diagnose"));
+        char *err = NULL;
+        assert_int_equal(td_test_run(cmd, NULL, &err), 1);
+        assert_non_null(strstr(err, "not both"));
+        free(err);
+    }
 }
 
 /* A synthetic elliptical 1X orbit (semi-axes 80 and 30 um, major axis at
@@ -373,8 +392,8 @@ static void machine_description_sets_speed_and_bands(void **state)
           f);
     fclose(f);
     free(text);
-    snprintf(args, sizeof args, "--machine %s %s/data/brito-rotating-faults/brito_test17_healthy_s1.wav",
-             ini, td_test_shared_dir());
+    snprintf(args, sizeof args, "--machine %s %s/brito_test17_healthy_s1.wav",
+             ini, td_test_brito_dir());
     json_t *doc = diagnose(args);
     assert_non_null(doc);
     td_assert_near(json_real_value(json_object_get(json_object_get(doc, "shaft"), "nominal_hz")),
@@ -391,8 +410,8 @@ static void machine_description_sets_speed_and_bands(void **state)
     /* The command line wins over the description. */
     snprintf(args, sizeof args,
              "--machine %s --speed-rpm 1300 --band mesh:3180:4100 "
-             "%s/data/brito-rotating-faults/brito_test17_healthy_s1.wav",
-             ini, td_test_shared_dir());
+             "%s/brito_test17_healthy_s1.wav",
+             ini, td_test_brito_dir());
     doc = diagnose(args);
     td_assert_near(json_real_value(json_object_get(json_object_get(doc, "shaft"), "nominal_hz")),
                    1300.0 / 60.0, 1e-6);

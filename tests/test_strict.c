@@ -392,7 +392,7 @@ static void position_of_1e300_um(void **state)
 
 /* Bearings B1..B3 at 0, then B2 moved by dx_um: the differential B2-B3
  * after removing the common motion is exactly dx_um. */
-static td_rules_level coupling_level(double dx_um)
+static td_rules_level coupling_level_cfg(double dx_um, int fractions)
 {
     const char *p = in_path("thr.csv");
     char text[512];
@@ -406,6 +406,11 @@ static td_rules_level coupling_level(double dx_um)
     assert_non_null(ps);
     td_positions_config cfg;
     td_positions_config_default(&cfg);
+    if (fractions) {
+        /* Levels as fractions of the clearance (--watch, --alert). */
+        cfg.coupling_watch_m = 0.0;
+        cfg.coupling_alert_m = 0.0;
+    }
     td_positions_result r;
     assert_int_equal(td_positions_analyze(&cfg, ps, &r, &err), TD_OK);
     td_positions_free(ps);
@@ -416,20 +421,28 @@ static td_rules_level coupling_level(double dx_um)
 }
 
 /* "Watch from 20 %" of the 350 um clearance: 70 um is 0.19999999999999998
- * in double arithmetic, and must read watch; 140 um alert. */
+ * in double arithmetic, and must read watch; 140 um alert.  The default
+ * levels in micrometres (watch from 30, alert from 60 um) are inclusive
+ * too. */
 static void position_exactly_at_the_threshold(void **state)
 {
     (void)state;
     assert_true(70e-6 / 350e-6 < 0.2); /* the round-off the rule absorbs */
-    assert_int_equal(coupling_level(70.0), TD_RULES_WATCH);
-    assert_int_equal(coupling_level(140.0), TD_RULES_ALERT);
-    assert_int_equal(coupling_level(69.99), TD_RULES_OK);
-    assert_int_equal(coupling_level(139.99), TD_RULES_WATCH);
-    /* Through the program: the JSON says watch. */
+    assert_int_equal(coupling_level_cfg(70.0, 1), TD_RULES_WATCH);
+    assert_int_equal(coupling_level_cfg(140.0, 1), TD_RULES_ALERT);
+    assert_int_equal(coupling_level_cfg(69.99, 1), TD_RULES_OK);
+    assert_int_equal(coupling_level_cfg(139.99, 1), TD_RULES_WATCH);
+    assert_int_equal(coupling_level_cfg(30.0, 0), TD_RULES_WATCH);
+    assert_int_equal(coupling_level_cfg(60.0, 0), TD_RULES_ALERT);
+    assert_int_equal(coupling_level_cfg(29.99, 0), TD_RULES_OK);
+    assert_int_equal(coupling_level_cfg(59.99, 0), TD_RULES_WATCH);
+    /* Through the program, with the levels as fractions: the JSON says
+     * watch. */
     const char *p = in_path("thr.csv");
     char cmd[12000], *out = NULL;
-    coupling_level(70.0);
-    snprintf(cmd, sizeof cmd, "%s positions --json - '%s'", td_test_bin("diagnose"), p);
+    coupling_level_cfg(70.0, 1);
+    snprintf(cmd, sizeof cmd, "%s positions --watch 0.2 --alert 0.4 --json - '%s'",
+             td_test_bin("diagnose"), p);
     assert_int_equal(td_test_run(cmd, &out, NULL), 0);
     json_error_t je;
     json_t *doc = json_loads(out, 0, &je);

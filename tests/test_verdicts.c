@@ -21,7 +21,7 @@
 static const char *rig_path(const char *name)
 {
     static char path[4400];
-    snprintf(path, sizeof path, "%s/data/brito-rotating-faults/%s", td_test_shared_dir(), name);
+    snprintf(path, sizeof path, "%s/%s", td_test_brito_dir(), name);
     return path;
 }
 
