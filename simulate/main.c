@@ -11,7 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "turbodiag/error.h"
@@ -77,20 +77,75 @@ static int usage_error(const char *fmt, ...)
     return td_status_exit_code(TD_EUSAGE);
 }
 
+static void end_progress(void);
+
 static int fail(const td_error *err)
 {
+    end_progress();
     fprintf(stderr, "simulate: %s\n", err->msg[0] ? err->msg : td_status_str(err->code));
     return td_status_exit_code(err->code);
 }
 
-/* Set by SIGINT/SIGTERM/SIGHUP; the run polls it and removes its
- * temporaries before exiting. */
+/* Set by SIGINT/SIGTERM/SIGHUP; the run polls it at every step and Newton
+ * iteration and removes its temporaries before returning TD_EINTERRUPT. */
 static volatile sig_atomic_t interrupted;
 
 static void on_signal(int sig)
 {
     (void)sig;
     interrupted = 1;
+}
+
+/* ---- progress on a terminal ----------------------------------------------
+ * One line on stderr, rewritten in place at most PROGRESS_PERIOD_S apart:
+ * the phase, simulated seconds out of the total, the rate (simulated
+ * seconds per wall second) and the time left at that rate.  Only when
+ * stderr is a terminal: a log file or a pipe gets no carriage returns. */
+#define PROGRESS_PERIOD_S 0.25
+/* No line at all for runs shorter than this: they end before it helps. */
+#define PROGRESS_DELAY_S 1.0
+
+typedef struct progress_state {
+    double t0_wall, last_wall;
+    double t0_sim;     /* simulated time when the rate's window started */
+    int shown;         /* a line is on the terminal                     */
+} progress_state;
+
+static progress_state progress_st;
+
+static double wall_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void end_progress(void)
+{
+    if (progress_st.shown) {
+        fputs("\r\033[K", stderr);
+        progress_st.shown = 0;
+    }
+}
+
+static void show_progress(void *user, const td_simulate_progress *p)
+{
+    progress_state *ps = user;
+    double now = wall_now();
+    if (now - ps->t0_wall < PROGRESS_DELAY_S || now - ps->last_wall < PROGRESS_PERIOD_S)
+        return;
+    ps->last_wall = now;
+    double elapsed = now - ps->t0_wall;
+    double rate = elapsed > 0 ? (p->t_s - ps->t0_sim) / elapsed : 0.0;
+    fprintf(stderr, "\rsimulate: %s: %.4g of %.4g s simulated", td_simulate_phase_name(p->phase),
+            p->t_s, p->end_s);
+    if (p->phase != TD_SIMULATE_STATIC && p->phase != TD_SIMULATE_WRITE && rate > 0) {
+        double left = (p->end_s - p->t_s) / rate;
+        fprintf(stderr, ", %.3g s/s, %.0f s left", rate, left);
+    }
+    fputs("\033[K", stderr);
+    fflush(stderr);
+    ps->shown = 1;
 }
 
 /* Overrides collected from the command line: the strings live as long as
@@ -172,7 +227,10 @@ int main(int argc, char **argv)
 
     if (out_dir != NULL) {
         /* From here on a signal asks the time run to stop and clean up,
-         * even one that arrives while the model is still being built. */
+         * even one that arrives while the model is still being built.  No
+         * SA_RESTART: a blocking call returns EINTR rather than finishing
+         * first.  A signal inherited blocked is unblocked (and, if already
+         * pending, taken at once) so that it cannot be held off. */
         struct sigaction sa;
         memset(&sa, 0, sizeof sa);
         sa.sa_handler = on_signal;
@@ -180,6 +238,12 @@ int main(int argc, char **argv)
         sigaction(SIGINT, &sa, NULL);
         sigaction(SIGTERM, &sa, NULL);
         sigaction(SIGHUP, &sa, NULL);
+        sigset_t set;
+        sigemptyset(&set);
+        sigaddset(&set, SIGINT);
+        sigaddset(&set, SIGTERM);
+        sigaddset(&set, SIGHUP);
+        sigprocmask(SIG_UNBLOCK, &set, NULL);
     }
 
     td_error err;
@@ -197,20 +261,15 @@ int main(int argc, char **argv)
         st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
                                   (size_t)c_steps, csv_path, &err);
     } else {
-        int made = 0;
-        if (mkdir(out_dir, 0777) == 0) {
-            made = 1;
-        } else if (errno != EEXIST) {
-            td_error_set(&err, TD_EIO, "%s: cannot create output folder: %s", out_dir,
-                         strerror(errno));
-            td_machine_free(m);
-            return fail(&err);
-        }
         td_simulate_opts opts = {.out_dir = out_dir, .cancel = &interrupted};
+        if (isatty(STDERR_FILENO)) {
+            progress_st.t0_wall = wall_now();
+            opts.progress = show_progress;
+            opts.progress_user = &progress_st;
+        }
         td_simulate_summary sum;
         st = td_simulate_run(m, &opts, &sum, &err);
-        if (st != TD_OK && made)
-            rmdir(out_dir); /* the folder this run made, empty again */
+        end_progress();
         if (st == TD_OK)
             fprintf(stderr,
                     "simulate: %s: %zu steps, %.2f Newton iterations per step, %.1f s wall; "

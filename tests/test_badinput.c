@@ -710,7 +710,8 @@ static void machine_base_runs(void **state)
     assert_int_equal(rc, 0);
     assert_null(strstr(err, "warning"));
     free(err);
-    assert_int_equal(td_test_count_files(run), 3); /* disk-y.wav, sensors.csv, summary.json */
+    /* disk-y.wav, sensors.csv, summary.json and the run's manifest.txt */
+    assert_int_equal(td_test_count_files(run), 4);
     assert_int_equal(count_temporaries(run), 0);
 }
 

@@ -471,8 +471,9 @@ static void test_run_writes_coupling_outputs(void **state)
     char *s = td_test_slurp(path, NULL);
     assert_non_null(strstr(s, "mean_contact_share,1,"));
     free(s);
-    /* 12 WAVs, sensors.csv, summary.json and the 4 coupling files. */
-    assert_int_equal(td_test_count_files(dir), 12 + 2 + 4);
+    /* 12 WAVs, sensors.csv, summary.json, the 4 coupling files and the
+     * run's manifest.txt. */
+    assert_int_equal(td_test_count_files(dir), 12 + 2 + 4 + 1);
     td_machine_free(m);
 }
 

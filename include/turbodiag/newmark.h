@@ -25,6 +25,7 @@
 #ifndef TURBODIAG_NEWMARK_H
 #define TURBODIAG_NEWMARK_H
 
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 #include "turbodiag/error.h"
@@ -186,6 +187,10 @@ typedef struct td_static_config {
      * clearance) limits the step so that no iterate leaves it; NULL: full
      * steps. */
     double (*step_limit)(void *user, const double *q, const double *dq);
+    /* Optional interruption flag, read before every Newton iteration: when
+     * it is non-zero the solve stops with TD_EINTERRUPT (the caller sets it
+     * from a signal handler; the library installs none).  NULL: never. */
+    volatile sig_atomic_t *cancel;
 } td_static_config;
 
 void td_static_config_init(td_static_config *cfg);
@@ -193,7 +198,7 @@ void td_static_config_init(td_static_config *cfg);
 /* Solve for q (size n): on entry the initial guess, on return the
  * equilibrium.  *iterations (may be NULL) receives the Newton iterations.
  * TD_ENOTCONV if max_iter is exhausted, TD_ESINGULAR for a singular
- * tangent stiffness.  Allocates and frees its own workspace. */
+ * tangent stiffness, TD_EINTERRUPT when cfg->cancel was set.  Allocates and frees its own workspace. */
 td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const double *P,
                           double *q, int *iterations, td_error *err);
 

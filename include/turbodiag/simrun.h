@@ -19,6 +19,7 @@
 #ifndef TURBODIAG_SIMRUN_H
 #define TURBODIAG_SIMRUN_H
 
+#include <signal.h>
 #include <stddef.h>
 #include <stdint.h>
 #include "turbodiag/error.h"
@@ -77,7 +78,23 @@ typedef struct td_simrun_config {
      * equilibrium (the caller solved it, e.g. with a constraint on a free
      * rigid-body mode); td_simrun_static_q returns it. */
     const double *q_start;
+    /* Optional interruption flag (borrowed for the life of the run), read
+     * before every integration step and every Newton iteration of the
+     * static start: when it is non-zero the call under way stops with
+     * TD_EINTERRUPT, the state left at the last completed step.  It is
+     * meant to be set from a signal handler that the caller installs; the
+     * library installs none.  NULL: never. */
+    volatile sig_atomic_t *cancel;
+    /* Optional progress report, called every TD_SIMRUN_PROGRESS_STEPS
+     * integration steps with the simulated time reached (the settling time
+     * included) and progress_user.  NULL: none. */
+    void (*progress)(void *user, double t_s);
+    void *progress_user;
 } td_simrun_config;
+
+/* Steps between two progress calls: a few milliseconds of computing on a
+ * train model, so that a progress display stays live at any step size. */
+#define TD_SIMRUN_PROGRESS_STEPS 256
 
 void td_simrun_config_init(td_simrun_config *cfg, double speed_rad_s, double dt_s,
                            double sample_rate_hz);
@@ -94,7 +111,9 @@ void td_simrun_free(td_simrun *sr);
  * sample-major: out[k * nprobes + p]).  The first call integrates through
  * the settling time first; later calls continue where the previous ended,
  * so a long record can be produced in chunks.  Sample k (counted over all
- * calls) is taken at t = settle + k / sample_rate_hz. */
+ * calls) is taken at t = settle + k / sample_rate_hz.  TD_EINTERRUPT when
+ * cfg.cancel was set (the samples before the interruption are in out, and
+ * td_simrun_samples_done counts them). */
 td_status td_simrun_run(td_simrun *sr, double *out, size_t nsamples, td_error *err);
 
 /* Static equilibrium the run started from (size n_dof). */

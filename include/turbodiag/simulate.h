@@ -18,12 +18,41 @@
 extern "C" {
 #endif
 
+/* The phases of a time run, in order, as reported to a progress callback. */
+typedef enum td_simulate_phase {
+    TD_SIMULATE_STATIC,  /* building the model, static equilibrium       */
+    TD_SIMULATE_WARMUP,  /* simulating warmup_s, not written             */
+    TD_SIMULATE_RUN,     /* simulating duration_s, written               */
+    TD_SIMULATE_WRITE    /* finishing the files, putting DIR in place    */
+} td_simulate_phase;
+
+/* Name of a phase for messages ("static start", "warm-up", ...). */
+const char *td_simulate_phase_name(td_simulate_phase phase);
+
+typedef struct td_simulate_progress {
+    td_simulate_phase phase;
+    double t_s;        /* simulated time reached (warm-up included), s    */
+    double warmup_s;   /* where the written part starts                   */
+    double end_s;      /* warmup_s + duration_s                           */
+} td_simulate_progress;
+
+/* Called at the start of every phase and, while integrating, every
+ * TD_SIMRUN_PROGRESS_STEPS steps (a few milliseconds).  It runs on the
+ * run's thread; it may print but must not call back into the run. */
+typedef void (*td_simulate_progress_fn)(void *user, const td_simulate_progress *p);
+
 typedef struct td_simulate_opts {
-    const char *out_dir;            /* existing folder for the outputs        */
-    /* Polled between output blocks: when it becomes non-zero the run stops
-     * with TD_EINTERRUPT and removes every temporary (set it from a signal
-     * handler).  NULL: never. */
+    /* The output folder: created, or replaced as a whole when it holds
+     * nothing but a previous run (turbodiag/rundir.h). */
+    const char *out_dir;
+    /* Read before every integration step, every Newton iteration of the
+     * static start and between the output files: when it becomes non-zero
+     * the run stops with TD_EINTERRUPT, removes every temporary and leaves
+     * out_dir as it was.  It is meant to be set from a signal handler that
+     * the caller installs (the library installs none).  NULL: never. */
     volatile sig_atomic_t *cancel;
+    td_simulate_progress_fn progress; /* NULL: none                          */
+    void *progress_user;
 } td_simulate_opts;
 
 typedef struct td_simulate_summary {
@@ -38,8 +67,13 @@ typedef struct td_simulate_summary {
 /* Time response: every [sensor] as <name>.wav (float32, SI units), all of
  * them in sensors.csv with a time column, and summary.json (machine,
  * parameters, run statistics, static journal positions).  The run covers
- * warmup_s + duration_s; the warm-up is simulated but not written.  Nothing
- * appears in out_dir unless the whole run succeeds.  summary may be NULL. */
+ * warmup_s + duration_s; the warm-up is simulated but not written.  The
+ * files are written into a temporary folder beside out_dir that takes its
+ * place at the end in one rename (turbodiag/rundir.h, which also lists the
+ * refusals: TD_EINVAL when out_dir holds files simulate did not write or
+ * the machine file): out_dir is the previous run or the new one, never a
+ * mix, and a failed or interrupted run leaves it as it was.  summary may
+ * be NULL. */
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                           td_simulate_summary *summary, td_error *err);
 

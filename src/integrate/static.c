@@ -84,6 +84,10 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
     int factored = 0;
     double prev_rn = HUGE_VAL, lam_bt = 1.0;
     for (int it = 0;; it++) {
+        if (cfg->cancel != NULL && *cfg->cancel) {
+            s = td_error_set(err, TD_EINTERRUPT, "static solve: interrupted at iteration %d", it);
+            goto done;
+        }
         if (cfg->force != NULL) {
             memset(jq, 0, ujn * sizeof *jq);
             memset(jqd, 0, ujn * sizeof *jqd);

@@ -29,6 +29,7 @@
 struct td_wavout {
     td_ofile *of;
     FILE *fp;
+    int write_errno;  /* errno of the first failed write, 0 while none */
     SNDFILE *sf;
     int channels;
     int bits;         /* integer sample width, 0 for float/double */
@@ -39,7 +40,7 @@ struct td_wavout {
 
 static sf_count_t vio_len(void *user)
 {
-    FILE *f = user;
+    FILE *f = ((td_wavout *)user)->fp;
     off_t here = ftello(f);
     if (here < 0 || fseeko(f, 0, SEEK_END) != 0)
         return -1;
@@ -51,7 +52,7 @@ static sf_count_t vio_len(void *user)
 
 static sf_count_t vio_seek(sf_count_t offset, int whence, void *user)
 {
-    FILE *f = user;
+    FILE *f = ((td_wavout *)user)->fp;
     if (fseeko(f, (off_t)offset, whence) != 0)
         return -1;
     return (sf_count_t)ftello(f);
@@ -59,15 +60,21 @@ static sf_count_t vio_seek(sf_count_t offset, int whence, void *user)
 
 static sf_count_t vio_read(void *ptr, sf_count_t count, void *user)
 {
-    return (sf_count_t)fread(ptr, 1, (size_t)count, (FILE *)user);
+    return (sf_count_t)fread(ptr, 1, (size_t)count, ((td_wavout *)user)->fp);
 }
 
+/* libsndfile reports a short write as "No Error."; the reason is kept here
+ * for the message. */
 static sf_count_t vio_write(const void *ptr, sf_count_t count, void *user)
 {
-    return (sf_count_t)fwrite(ptr, 1, (size_t)count, (FILE *)user);
+    td_wavout *w = user;
+    size_t n = fwrite(ptr, 1, (size_t)count, w->fp);
+    if (n < (size_t)count && w->write_errno == 0)
+        w->write_errno = errno != 0 ? errno : EIO;
+    return (sf_count_t)n;
 }
 
-static sf_count_t vio_tell(void *user) { return (sf_count_t)ftello((FILE *)user); }
+static sf_count_t vio_tell(void *user) { return (sf_count_t)ftello(((td_wavout *)user)->fp); }
 
 static int container_code(td_audio_container c)
 {
@@ -144,7 +151,7 @@ td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
     }
     w->fp = td_ofile_stream(w->of);
     SF_VIRTUAL_IO vio = {vio_len, vio_seek, vio_read, vio_write, vio_tell};
-    w->sf = sf_open_virtual(&vio, SFM_WRITE, &si, w->fp);
+    w->sf = sf_open_virtual(&vio, SFM_WRITE, &si, w);
     if (!w->sf) {
         td_error_set(err, TD_EIO, "%s: cannot start the audio file: %s", path, sf_strerror(NULL));
         td_wavout_abort(w);
@@ -184,7 +191,8 @@ static td_status write_block(td_wavout *w, const double *d, const float *f, size
         w->scratch[k] = v;
     }
     if (sf_writef_double(w->sf, w->scratch, (sf_count_t)nframes) != (sf_count_t)nframes)
-        return td_error_set(err, TD_EIO, "%s: write failed: %s", w->path, sf_strerror(w->sf));
+        return td_error_set(err, TD_EIO, "%s: write failed: %s", w->path,
+                            w->write_errno ? strerror(w->write_errno) : sf_strerror(w->sf));
     return TD_OK;
 }
 
@@ -227,9 +235,11 @@ td_status td_wavout_commit(td_wavout *w, td_error *err)
     /* sf_close rewrites the header with the final sizes. */
     int e = sf_close(w->sf);
     w->sf = NULL;
-    if (e != 0 || ferror(w->fp)) {
+    if (e != 0 || ferror(w->fp) || w->write_errno != 0) {
         td_error_set(err, TD_EIO, "%s: finishing the audio file failed: %s", w->path,
-                     e ? sf_error_number(e) : strerror(errno));
+                     w->write_errno ? strerror(w->write_errno)
+                     : e            ? sf_error_number(e)
+                                    : strerror(errno));
         td_wavout_abort(w);
         return TD_EIO;
     }

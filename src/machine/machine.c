@@ -10,6 +10,7 @@
 #include "turbodiag/film.h"
 
 #include <limits.h>
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -39,6 +40,22 @@
  * ~1e-3 m/s), so friction is nearly Coulomb, yet usable by Newton. */
 #define DEFAULT_FRICTION_REG_M_S 1e-4
 #define DEFAULT_TORQUE_SHARE 1.0         /* all torque passes the coupling   */
+
+/* Limits of a time run that the checks of [simulation] enforce, so that
+ * an impossible run is refused at load with the key's place rather than
+ * failing inside it:
+ * - libsamplerate converts at ratios within [1/256, 256] (its
+ *   src_is_valid_ratio; SRC_MAX_RATIO in its sources), so the output rate
+ *   is at least 1/256 of the integration rate 1/dt_s;
+ * - a WAV header holds the sample rate as a whole number of hertz in a
+ *   32-bit field (libsndfile's SF_INFO.samplerate is an int);
+ * - steps and sample indices are counted in doubles (t = k dt), which
+ *   count exactly up to 2^53;
+ * - a relative Newton tolerance below the double precision's resolution
+ *   (DBL_EPSILON) can never be met. */
+#define SIM_DECIMATION_MAX 256.0
+#define SIM_OUTPUT_RATE_MAX_HZ 2147483647.0
+#define SIM_STEPS_MAX 9007199254740992.0 /* 2^53 */
 
 /* Upper bounds that only catch typing errors. */
 #define SECTION_ELEMENTS_MAX 10000
@@ -1282,7 +1299,7 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
 {
     td_simulation *sim = &ld->m->sim;
     const char *w = "simulation";
-    td_machine_raw_entry *dte = NULL, *due = NULL, *ore = NULL, *nte = NULL;
+    td_machine_raw_entry *dte = NULL, *due = NULL, *ore = NULL, *nte = NULL, *wue = NULL;
     td_status st = known_keys(ld, s, NULL, simulation_keys, NKEYS(simulation_keys), NULL, 0,
                               NULL, 0);
     if (st == TD_OK)
@@ -1292,7 +1309,8 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
         st = get_num_alt(ld, s, w, "duration_s", 1.0, NULL, 1.0, false, DEFAULT_DURATION_S,
                          RULE_POS, &sim->duration_s, &due);
     if (st == TD_OK)
-        st = get_num(ld, s, w, "warmup_s", false, DEFAULT_WARMUP_S, RULE_NONNEG, &sim->warmup_s);
+        st = get_num_alt(ld, s, w, "warmup_s", 1.0, NULL, 1.0, false, DEFAULT_WARMUP_S,
+                         RULE_NONNEG, &sim->warmup_s, &wue);
     if (st == TD_OK)
         st = get_num_alt(ld, s, w, "output_rate_hz", 1.0, NULL, 1.0, false,
                          DEFAULT_OUTPUT_RATE_HZ, RULE_POS, &sim->output_rate_hz, &ore);
@@ -1312,26 +1330,60 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
     if (nte != NULL && !(sim->newton_tol < 1))
         return FAIL_E(ld, nte, TD_ERANGE, "simulation newton_tol must be < 1 (got %g)",
                       sim->newton_tol);
-    const td_machine_raw_entry *rate_place = ore != NULL ? ore : dte;
-    if (sim->output_rate_hz * sim->dt_s > 1.0) {
-        if (rate_place != NULL)
-            return FAIL_E(ld, rate_place, TD_ERANGE,
-                          "simulation output_rate_hz %g exceeds the integration rate 1/dt_s = "
-                          "%g Hz",
-                          sim->output_rate_hz, 1.0 / sim->dt_s);
-        return FAIL_S(ld, s, TD_ERANGE,
-                      "simulation output_rate_hz %g exceeds the integration rate 1/dt_s = %g Hz",
-                      sim->output_rate_hz, 1.0 / sim->dt_s);
-    }
-    if (!(sim->dt_s < sim->duration_s)) {
-        const td_machine_raw_entry *e = due != NULL ? due : dte;
-        if (e != NULL)
-            return FAIL_E(ld, e, TD_ERANGE,
-                          "simulation duration_s %g must be longer than dt_s %g",
-                          sim->duration_s, sim->dt_s);
-        return FAIL_S(ld, s, TD_ERANGE, "simulation duration_s %g must be longer than dt_s %g",
-                      sim->duration_s, sim->dt_s);
-    }
+    if (nte != NULL && !(sim->newton_tol >= DBL_EPSILON))
+        return FAIL_E(ld, nte, TD_ERANGE,
+                      "simulation newton_tol must be >= %.3g, the double precision's "
+                      "resolution, below which no residual can get (got %g)",
+                      DBL_EPSILON, sim->newton_tol);
+    /* Each check below names the key given (the first of the list that
+     * was), else the section. */
+#define SIM_FAIL(e1, e2, ...)                                                                  \
+    ((e1) != NULL   ? FAIL_E(ld, (e1), TD_ERANGE, __VA_ARGS__)                                 \
+     : (e2) != NULL ? FAIL_E(ld, (e2), TD_ERANGE, __VA_ARGS__)                                 \
+                    : FAIL_S(ld, s, TD_ERANGE, __VA_ARGS__))
+    const td_machine_raw_entry *none = NULL;
+    const double step_rate = 1.0 / sim->dt_s;
+    if (!isfinite(step_rate))
+        return SIM_FAIL(dte, none, "simulation dt_s %g is too small: 1/dt_s is not finite",
+                        sim->dt_s);
+    const double steps = (sim->warmup_s + sim->duration_s) * step_rate;
+    if (!(steps <= SIM_STEPS_MAX))
+        return SIM_FAIL(dte != NULL && dte->set != NULL               ? dte
+                        : wue != NULL && sim->warmup_s > sim->duration_s ? wue
+                        : due != NULL                                    ? due
+                                                                         : dte,
+                        none,
+                        "simulation (warmup_s + duration_s) / dt_s = (%g + %g) / %g = %g steps; "
+                        "at most 2^53 = %.4g can be counted",
+                        sim->warmup_s, sim->duration_s, sim->dt_s, steps, SIM_STEPS_MAX);
+    if (sim->output_rate_hz * sim->dt_s > 1.0)
+        return SIM_FAIL(ore, dte,
+                        "simulation output_rate_hz %g exceeds the integration rate 1/dt_s = "
+                        "%g Hz",
+                        sim->output_rate_hz, step_rate);
+    if (sim->output_rate_hz * SIM_DECIMATION_MAX < step_rate)
+        return SIM_FAIL(ore, dte,
+                        "simulation output_rate_hz %g is below 1/%g of the integration rate "
+                        "1/dt_s = %g Hz, the resampler's limit: give output_rate_hz from %g to "
+                        "%g Hz (or a longer dt_s)",
+                        sim->output_rate_hz, SIM_DECIMATION_MAX, step_rate,
+                        ceil(step_rate / SIM_DECIMATION_MAX),
+                        fmin(floor(step_rate * (1.0 + 1e-12)), SIM_OUTPUT_RATE_MAX_HZ));
+    if (!(sim->output_rate_hz == floor(sim->output_rate_hz) &&
+          sim->output_rate_hz <= SIM_OUTPUT_RATE_MAX_HZ))
+        return SIM_FAIL(ore, none,
+                        "simulation output_rate_hz must be a whole number of hertz up to %.0f "
+                        "(a WAV file's sample rate; got %.17g)",
+                        SIM_OUTPUT_RATE_MAX_HZ, sim->output_rate_hz);
+    if (!(sim->dt_s < sim->duration_s))
+        return SIM_FAIL(due, dte, "simulation duration_s %g must be longer than dt_s %g",
+                        sim->duration_s, sim->dt_s);
+    if (!(sim->duration_s * sim->output_rate_hz >= 1.0))
+        return SIM_FAIL(due, ore,
+                        "simulation duration_s %g is shorter than one output sample "
+                        "(1/output_rate_hz = %g s): nothing would be written",
+                        sim->duration_s, 1.0 / sim->output_rate_hz);
+#undef SIM_FAIL
     return unknown_keys(ld, s, NULL);
 }
 

@@ -3,6 +3,7 @@
 #define _POSIX_C_SOURCE 200809L
 #include "turbodiag/simout.h"
 
+#include <errno.h>
 #include <math.h>
 #include <samplerate.h>
 #include <stdint.h>
@@ -213,7 +214,7 @@ static td_status emit(td_simout *so, long nframes, td_error *err)
         if (so->limited && so->written >= so->limit)
             continue;
         const float *fr = so->out + (size_t)k * so->nch;
-        fprintf(f, "%.9f", so->t0_s + (double)so->written / so->out_rate_hz);
+        int bad = fprintf(f, "%.9f", so->t0_s + (double)so->written / so->out_rate_hz) < 0;
         for (size_t c = 0; c < so->nch; c++) {
             /* Noise after the resampler: independent samples at the output
              * rate are white over 0..out_rate_hz/2 with exactly the asked
@@ -223,9 +224,14 @@ static td_status emit(td_simout *so, long nframes, td_error *err)
                                ? (float)((double)fr[c] +
                                          so->noise_rms[c] * noise_normal(&so->gen[c]))
                                : fr[c];
-            fprintf(f, ",%.7e", (double)so->frame[c]);
+            bad |= fprintf(f, ",%.7e", (double)so->frame[c]) < 0;
         }
-        fputc('\n', f);
+        bad |= fputc('\n', f) == EOF;
+        /* The reason of a failed write is errno right after it (a full
+         * disk, a file-size limit), gone by the time ferror is looked at. */
+        if (bad)
+            return td_error_set(err, TD_EIO, "%s: write failed: %s",
+                                td_ofile_final_path(so->csv), strerror(errno));
         for (size_t c = 0; c < so->nch; c++) {
             td_status st = td_wavout_write_float(so->wav[c], so->frame + c, 1, err);
             if (st != TD_OK)
@@ -233,8 +239,6 @@ static td_status emit(td_simout *so, long nframes, td_error *err)
         }
         so->written++;
     }
-    if (ferror(f))
-        return td_error_set(err, TD_EIO, "%s: write failed", td_ofile_final_path(so->csv));
     return TD_OK;
 }
 

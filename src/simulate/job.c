@@ -13,6 +13,7 @@
 #include "turbodiag/fe.h"
 #include "turbodiag/modal.h"
 #include "turbodiag/report.h"
+#include "turbodiag/rundir.h"
 #include "turbodiag/simout.h"
 #include "turbodiag/simrun.h"
 #include "turbodiag/units.h"
@@ -86,6 +87,44 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
+const char *td_simulate_phase_name(td_simulate_phase phase)
+{
+    switch (phase) {
+    case TD_SIMULATE_STATIC: return "static start";
+    case TD_SIMULATE_WARMUP: return "warm-up";
+    case TD_SIMULATE_RUN: return "integration";
+    case TD_SIMULATE_WRITE: return "writing";
+    }
+    return "run";
+}
+
+/* Where a time run stands, for the progress callback and the message of an
+ * interruption. */
+typedef struct job_state {
+    const td_simulate_opts *opts;
+    td_simulate_progress p;
+} job_state;
+
+static void job_phase(job_state *js, td_simulate_phase phase, double t_s)
+{
+    js->p.phase = phase;
+    js->p.t_s = t_s;
+    if (js->opts->progress != NULL)
+        js->opts->progress(js->opts->progress_user, &js->p);
+}
+
+static int job_cancelled(const job_state *js)
+{
+    return js->opts->cancel != NULL && *js->opts->cancel != 0;
+}
+
+/* td_simrun's progress hook: the warm-up, then the written part. */
+static void job_step_progress(void *user, double t_s)
+{
+    job_state *js = user;
+    job_phase(js, t_s < js->p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, t_s);
+}
+
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                           td_simulate_summary *summary, td_error *err)
 {
@@ -95,6 +134,16 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         return td_error_set(err, TD_EINVAL, "%s: no [sensor] sections: nothing to write", m->path);
     double t_start = now_s();
     td_status st = TD_OK;
+    job_state js = {.opts = opts,
+                    .p = {.phase = TD_SIMULATE_STATIC,
+                          .warmup_s = sim->warmup_s,
+                          .end_s = sim->warmup_s + sim->duration_s}};
+    /* The folder first: a refused output costs no computing. */
+    const char *inputs[1] = {m->path};
+    td_rundir *rd = td_rundir_open(opts->out_dir, inputs, 1, err);
+    if (rd == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    const char *out = td_rundir_path(rd);
     td_model *md = NULL;
     td_simulate_train *tr = NULL;
     td_simulate_trainout *to = NULL;
@@ -118,12 +167,15 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     double *block = malloc((size_t)JOB_BLOCK * np * sizeof *block);
     double *sens = malloc((size_t)JOB_BLOCK * ns * sizeof *sens);
     if (!probes || !ch || !names || !files || !rs || !rb || !warn || !jr || !block || !sens) {
-        st = td_error_set(err, TD_ENOMEM, "simulate: out of memory");
+        st = td_error_set(err, TD_ENOMEM, "out of memory");
         goto done;
     }
 
+    job_phase(&js, TD_SIMULATE_STATIC, 0.0);
     if (toothed) {
         tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
+        if (tr != NULL)
+            tr->cancel = opts->cancel;
         if (tr == NULL || td_simulate_train_static(tr, m, err) != TD_OK) {
             st = err != NULL ? err->code : TD_EINVAL;
             goto done;
@@ -196,12 +248,17 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         rc.f_extra_n = tr->f_torque_n;
         rc.q_start = tr->q_static;
     }
+    rc.cancel = opts->cancel;
+    if (opts->progress != NULL) {
+        rc.progress = job_step_progress;
+        rc.progress_user = &js;
+    }
     sr = td_simrun_alloc(&rc, md, probes, np, err);
     if (sr == NULL) {
         st = err != NULL ? err->code : TD_EINVAL;
         goto done;
     }
-    so = td_simout_open(opts->out_dir, ch, ns, step_rate, sim->output_rate_hz, err);
+    so = td_simout_open(out, ch, ns, step_rate, sim->output_rate_hz, err);
     if (so == NULL) {
         st = err != NULL ? err->code : TD_EIO;
         goto done;
@@ -210,22 +267,24 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         /* The coupling trace at no more than the output rate (it is a
          * plot of the motion, not a signal to resample). */
         int dec = (int)ceil(step_rate / sim->output_rate_hz - 1e-9);
-        to = td_simulate_trainout_open(opts->out_dir, m, tr, sim->dt_s, dec, err);
+        to = td_simulate_trainout_open(out, m, tr, sim->dt_s, dec, err);
         if (to == NULL) {
             st = err != NULL ? err->code : TD_EIO;
             goto done;
         }
     }
     size_t total = (size_t)llround(sim->duration_s * step_rate);
+    job_phase(&js, sim->warmup_s > 0 ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, 0.0);
     for (size_t done_n = 0; done_n < total;) {
-        if (opts->cancel != NULL && *opts->cancel) {
-            st = td_error_set(err, TD_EINTERRUPT,
-                              "simulate: interrupted at t = %.6g s; no output written",
-                              sim->warmup_s + (double)done_n / step_rate);
+        if (job_cancelled(&js)) {
+            st = TD_EINTERRUPT;
             goto done;
         }
         size_t n = total - done_n < JOB_BLOCK ? total - done_n : JOB_BLOCK;
         st = td_simrun_run(sr, block, n, err);
+        js.p.t_s = td_newmark_t(td_simrun_integrator(sr));
+        if (st == TD_EINTERRUPT)
+            goto done;
         if (st != TD_OK && tr != NULL && tr->film_fail >= 0)
             st = td_simulate_train_film_error(tr, m, err);
         else if (st == TD_EDIVERGED && err != NULL) {
@@ -259,6 +318,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         done_n += n;
     }
 
+    job_phase(&js, TD_SIMULATE_WRITE, js.p.end_s);
     /* Static journal positions relative to the pedestals: what proximity
      * probes read as the average shaft position in the bearing. */
     const double *qs = td_simrun_static_q(sr);
@@ -325,10 +385,12 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     /* The sensor files are committed first, then the summary that
      * describes them: a summary.json never names files that are missing. */
     char path[8192];
-    snprintf(path, sizeof path, "%s/summary.json", opts->out_dir);
+    snprintf(path, sizeof path, "%s/summary.json", out);
     td_simout *so_commit = so;
     so = NULL;
     st = td_simout_commit(so_commit, &sum.output_frames, err);
+    if (st == TD_OK && job_cancelled(&js))
+        st = TD_EINTERRUPT;
     if (st != TD_OK)
         goto done;
     sum.wall_s = now_s() - t_start;
@@ -347,6 +409,8 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         td_simulate_trainout *to_commit = to;
         to = NULL;
         st = td_simulate_trainout_commit(to_commit, &run, err);
+        if (st == TD_OK && job_cancelled(&js))
+            st = TD_EINTERRUPT;
         if (st != TD_OK)
             goto done;
     }
@@ -375,11 +439,26 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .warnings = warn,
     };
     st = td_report_write_sim_json(&rep, path, err);
+    if (st == TD_OK) {
+        /* The one switch that makes the run visible (it frees rd). */
+        td_rundir *rd_commit = rd;
+        rd = NULL;
+        st = td_rundir_commit(rd_commit, opts->cancel, err);
+    }
     if (st == TD_OK && summary != NULL)
         *summary = sum;
 done:
+    if (st == TD_EINTERRUPT && (js.p.phase == TD_SIMULATE_WARMUP || js.p.phase == TD_SIMULATE_RUN))
+        js.p.phase = js.p.t_s < js.p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN;
+    if (st == TD_EINTERRUPT)
+        td_error_set(err, TD_EINTERRUPT,
+                     "%s: interrupted during the %s at t = %.6g s of %.6g s; %s left as it was",
+                     m->path, td_simulate_phase_name(js.p.phase), js.p.t_s, js.p.end_s,
+                     opts->out_dir);
+    td_rundir_rename_in_message(rd, err);
     td_simout_abort(so);
     td_simulate_trainout_abort(to);
+    td_rundir_abort(rd);
     td_simrun_free(sr);
     if (tr != NULL)
         td_simulate_train_free(tr);

@@ -23,6 +23,7 @@ struct td_simrun {
     double *q_static;
     double *q0, *v0, *a0;       /* state at the start of the current step   */
     size_t samples_done;
+    unsigned long steps_since;  /* steps counted for the progress calls    */
 };
 
 void td_simrun_config_init(td_simrun_config *cfg, double speed_rad_s, double dt_s,
@@ -181,6 +182,7 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
         sc.force = cfg->force;
         sc.force_user = cfg->force_user;
         sc.jac_pattern = cfg->jac_pattern;
+        sc.cancel = cfg->cancel;
         double *fs = calloc((size_t)sr->n, sizeof *fs);
         if (fs == NULL) {
             td_error_set(err, TD_ENOMEM, "simulation: out of memory for %ld DOF", (long)sr->n);
@@ -284,7 +286,12 @@ td_status td_simrun_run(td_simrun *sr, double *out, size_t nsamples, td_error *e
                 memcpy(sr->v0, td_newmark_qd(sr->nm), bytes);
                 memcpy(sr->a0, td_newmark_qdd(sr->nm), bytes);
             }
+            if (sr->cfg.cancel != NULL && *sr->cfg.cancel)
+                return td_error_set(err, TD_EINTERRUPT, "simulation: interrupted at t = %.9g s",
+                                    t);
             td_status st = td_newmark_step(sr->nm, err);
+            if (sr->cfg.progress != NULL && ++sr->steps_since % TD_SIMRUN_PROGRESS_STEPS == 0)
+                sr->cfg.progress(sr->cfg.progress_user, td_newmark_t(sr->nm));
             if (st != TD_OK) {
                 td_error_prefix(err, "simulation at %g rad/s: ", sr->cfg.speed_rad_s);
                 return st;

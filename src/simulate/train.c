@@ -623,8 +623,11 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
     sc.jac_pattern = tr->jac;
     sc.t_s = 0.0;
     sc.step_limit = tr->nfilm > 0 ? film_step_limit : NULL;
+    sc.cancel = tr->cancel;
     st = static_with_continuation(tr, &sc, kpin, P, err);
-    if (st != TD_OK && tr->film_fail >= 0)
+    if (st == TD_EINTERRUPT)
+        td_error_prefix(err, "train: static start: ");
+    else if (st != TD_OK && tr->film_fail >= 0)
         st = td_simulate_train_film_error(tr, m, err);
     else if (st != TD_OK && !film_pressed(tr, m, err))
         td_error_prefix(err, "train: static equilibrium under gravity and torque: ");

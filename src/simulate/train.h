@@ -22,6 +22,7 @@
 #ifndef TD_SIMULATE_TRAIN_H
 #define TD_SIMULATE_TRAIN_H
 
+#include <signal.h>
 #include <stdint.h>
 
 #include "turbodiag/coupling.h"
@@ -71,6 +72,9 @@ typedef struct td_simulate_train {
     double spin0_rad;               /* notch angle offset: mean static torsion */
     int32_t pin_dof;                /* torsion DOF held in the static solve    */
     int static_iterations;
+    /* Interruption flag read at every Newton iteration of the static start
+     * (td_static_config.cancel); NULL: never.  Borrowed. */
+    volatile sig_atomic_t *cancel;
     /* Statistics of the force callback (time only with timing != 0). */
     int timing;
     long evals;

@@ -1,5 +1,6 @@
 /* Coupling and bearing outputs of a train run, see train.h. */
 #define _POSIX_C_SOURCE 200809L
+#include <errno.h>
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -92,7 +93,7 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
 {
     td_simulate_trainout *to = calloc(1, sizeof *to);
     if (to == NULL) {
-        td_error_set(err, TD_ENOMEM, "simulate: out of memory");
+        td_error_set(err, TD_ENOMEM, "coupling outputs: out of memory");
         return NULL;
     }
     to->tr = tr;
@@ -104,7 +105,7 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
     to->st = calloc((size_t)to->nz, sizeof *to->st);
     to->ps = calloc((size_t)to->nz, sizeof *to->ps);
     if (to->st == NULL || to->ps == NULL) {
-        td_error_set(err, TD_ENOMEM, "simulate: out of memory for %d packets", to->nz);
+        td_error_set(err, TD_ENOMEM, "coupling outputs: out of memory for %d packets", to->nz);
         td_simulate_trainout_abort(to);
         return NULL;
     }
@@ -170,7 +171,8 @@ td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s, const 
     if (fprintf(f, ",%.6g,%.6e,%.6e,%.6e,%.6e\n", su.contact_share, su.power_w,
                 F[TD_FE_NODE_DOFS + TD_FE_V], F[TD_FE_NODE_DOFS + TD_FE_W],
                 F[TD_FE_NODE_DOFS + TD_FE_ALPHA]) < 0)
-        return td_error_set(err, TD_EIO, "%s: write failed", td_ofile_tmp_path(to->f_coupling));
+        return td_error_set(err, TD_EIO, "%s: write failed: %s",
+                            td_ofile_final_path(to->f_coupling), strerror(errno));
     return TD_OK;
 }
 
