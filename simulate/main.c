@@ -90,10 +90,26 @@ static int fail(const td_error *err)
  * iteration and removes its temporaries before returning TD_EINTERRUPT. */
 static volatile sig_atomic_t interrupted;
 
+/* For --modal and --campbell: 1 while the job computes, when no file of
+ * its exists yet and a signal can end the process at once (the one
+ * eigenvalue solve of --modal is a LAPACK call that nothing interrupts);
+ * 0 once the job has said it begins writing (TD_SIMULATE_WRITE), from when
+ * the signal only sets the flag so that the temporary is removed. */
+static volatile sig_atomic_t exit_at_once;
+
 static void on_signal(int sig)
 {
     (void)sig;
     interrupted = 1;
+    if (exit_at_once)
+        _exit(td_status_exit_code(TD_EINTERRUPT));
+}
+
+static void modal_progress(void *user, const td_simulate_progress *p)
+{
+    (void)user;
+    if (p->phase == TD_SIMULATE_WRITE)
+        exit_at_once = 0;
 }
 
 /* ---- progress on a terminal ----------------------------------------------
@@ -225,9 +241,9 @@ int main(int argc, char **argv)
     if (modal + campbell + (out_dir != NULL) != 1)
         return usage_error("choose one job: -o DIR (time response), --modal or --campbell");
 
-    if (out_dir != NULL) {
-        /* From here on a signal asks the time run to stop and clean up,
-         * even one that arrives while the model is still being built.  No
+    {
+        /* From here on a signal asks the job to stop and clean up, even
+         * one that arrives while the model is still being built.  No
          * SA_RESTART: a blocking call returns EINTR rather than finishing
          * first.  A signal inherited blocked is unblocked (and, if already
          * pending, taken at once) so that it cannot be held off. */
@@ -255,11 +271,21 @@ int main(int argc, char **argv)
         fprintf(stderr, "simulate: warning: %s\n", m->warnings[i]);
 
     td_status st;
-    if (modal) {
-        st = td_simulate_modal(m, m->speed_rad_s, json_path, &err);
-    } else if (campbell) {
-        st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                  (size_t)c_steps, csv_path, &err);
+    if (modal || campbell) {
+        td_simulate_opts mopts = {.cancel = &interrupted, .progress = modal_progress};
+        if (interrupted) {
+            td_machine_free(m);
+            td_error_set(&err, TD_EINTERRUPT, "%s: interrupted while loading; nothing written",
+                         argv[optind]);
+            return fail(&err);
+        }
+        exit_at_once = 1;
+        if (modal)
+            st = td_simulate_modal(m, m->speed_rad_s, json_path, &mopts, &err);
+        else
+            st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
+                                      (size_t)c_steps, csv_path, &mopts, &err);
+        exit_at_once = 0;
     } else {
         td_simulate_opts opts = {.out_dir = out_dir, .cancel = &interrupted};
         if (isatty(STDERR_FILENO)) {

@@ -481,6 +481,50 @@ static void library_run_stops_in_static_start(void **state)
     rmdir(tmp);
 }
 
+/* --modal and --campbell: SIGTERM during the eigenvalue solves (a single
+ * LAPACK call of about a second on the toothed train, which nothing can
+ * poll inside) ends the job at once with exit 8: no file of it exists
+ * before it starts writing, so there is nothing to remove. */
+static void sigterm_in_modal_jobs_exits_8_fast(void **state)
+{
+    (void)state;
+    const char *t0 = td_test_tmpdir();
+    char tmp[PATH_LEN], out[PATH_LEN], log[PATH_LEN];
+    snprintf(tmp, sizeof tmp, "%s", t0);
+    snprintf(log, sizeof log, "%s/log", tmp);
+    for (int job = 0; job < 2; job++) {
+        snprintf(out, sizeof out, "%s/%s", tmp, job == 0 ? "modes.json" : "campbell.csv");
+        pid_t pid = fork();
+        assert_true(pid >= 0);
+        if (pid == 0) {
+            if (freopen(log, "w", stderr) == NULL)
+                _exit(126);
+            if (job == 0)
+                execl(td_test_bin("simulate"), "simulate", "--modal", "--json", out,
+                      "fixtures/k60-twc-healthy-40mw.ini", (char *)NULL);
+            else
+                execl(td_test_bin("simulate"), "simulate", "--campbell", "0:4000:50", "--csv",
+                      out, "fixtures/k60-twc-healthy-40mw.ini", (char *)NULL);
+            _exit(127);
+        }
+        struct timespec ts = {0, 400000000L};
+        nanosleep(&ts, NULL);
+        double t_kill = mono_s();
+        kill(pid, SIGTERM);
+        int status = 0;
+        waitpid(pid, &status, 0);
+        double took = mono_s() - t_kill;
+        fprintf(stderr, "SIGTERM in %s: exit after %.3f s\n", job == 0 ? "--modal" : "--campbell",
+                took);
+        assert_true(WIFEXITED(status));
+        assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+        assert_true(took < 0.5);
+        unlink(log);
+        assert_int_equal(td_test_count_files(tmp), 0);
+    }
+    rmdir(tmp);
+}
+
 static void write_file(const char *path, const char *text)
 {
     FILE *f = fopen(path, "w");
@@ -695,6 +739,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(sigterm_in_integration_exits_8_fast),
     cmocka_unit_test(sigterm_in_static_start_exits_8_fast),
     cmocka_unit_test(library_run_stops_in_static_start),
+    cmocka_unit_test(sigterm_in_modal_jobs_exits_8_fast),
     cmocka_unit_test(output_folder_with_input_or_foreign_files_is_refused),
     cmocka_unit_test(previous_run_is_replaced_whole),
     cmocka_unit_test(impossible_simulation_keys_refused_at_load),

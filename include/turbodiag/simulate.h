@@ -23,7 +23,8 @@ typedef enum td_simulate_phase {
     TD_SIMULATE_STATIC,  /* building the model, static equilibrium       */
     TD_SIMULATE_WARMUP,  /* simulating warmup_s, not written             */
     TD_SIMULATE_RUN,     /* simulating duration_s, written               */
-    TD_SIMULATE_WRITE    /* finishing the files, putting DIR in place    */
+    TD_SIMULATE_WRITE,   /* finishing the files, putting DIR in place    */
+    TD_SIMULATE_MODAL    /* modal or Campbell eigenvalue solves          */
 } td_simulate_phase;
 
 /* Name of a phase for messages ("static start", "warm-up", ...). */
@@ -77,14 +78,20 @@ typedef struct td_simulate_summary {
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                           td_simulate_summary *summary, td_error *err);
 
-/* Damped modes at speed_rad_s as JSON (path NULL or "-": stdout). */
+/* Damped modes at speed_rad_s as JSON (path NULL or "-": stdout).
+ * opts (may be NULL; out_dir unused): cancel is read before writing, and
+ * progress gets TD_SIMULATE_MODAL before the eigenvalue solve (one LAPACK
+ * call, which nothing interrupts) and TD_SIMULATE_WRITE before the output
+ * is opened, so that a front end knows when a temporary may exist. */
 td_status td_simulate_modal(const td_machine *m, double speed_rad_s, const char *path,
-                            td_error *err);
+                            const td_simulate_opts *opts, td_error *err);
 
 /* Campbell diagram over [lo, hi] rad/s in nsteps >= 2 speeds, with the 1X
- * critical speeds, as CSV (path NULL or "-": stdout). */
+ * critical speeds, as CSV (path NULL or "-": stdout).  opts as for
+ * td_simulate_modal; cancel is also read between two speeds. */
 td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                               size_t nsteps, const char *path, td_error *err);
+                               size_t nsteps, const char *path, const td_simulate_opts *opts,
+                               td_error *err);
 
 #ifdef __cplusplus
 }

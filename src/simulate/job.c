@@ -94,6 +94,7 @@ const char *td_simulate_phase_name(td_simulate_phase phase)
     case TD_SIMULATE_WARMUP: return "warm-up";
     case TD_SIMULATE_RUN: return "integration";
     case TD_SIMULATE_WRITE: return "writing";
+    case TD_SIMULATE_MODAL: return "eigenvalue solve";
     }
     return "run";
 }
@@ -518,9 +519,28 @@ static void free_modal_model(td_model *md, td_simulate_train *tr)
         td_model_free(md);
 }
 
-td_status td_simulate_modal(const td_machine *m, double speed_rad_s, const char *path,
-                            td_error *err)
+/* A phase report and the cancellation check of the modal jobs. */
+static void modal_phase(const td_simulate_opts *opts, td_simulate_phase phase)
 {
+    if (opts != NULL && opts->progress != NULL) {
+        td_simulate_progress p = {.phase = phase};
+        opts->progress(opts->progress_user, &p);
+    }
+}
+
+static td_status modal_cancelled(const td_machine *m, const td_simulate_opts *opts,
+                                 const char *what, td_error *err)
+{
+    if (opts != NULL && opts->cancel != NULL && *opts->cancel)
+        return td_error_set(err, TD_EINTERRUPT, "%s: interrupted during the %s; nothing written",
+                            m->path, what);
+    return TD_OK;
+}
+
+td_status td_simulate_modal(const td_machine *m, double speed_rad_s, const char *path,
+                            const td_simulate_opts *opts, td_error *err)
+{
+    modal_phase(opts, TD_SIMULATE_MODAL);
     td_simulate_train *tr = NULL;
     td_model *md = modal_model(m, &tr, err);
     if (md == NULL)
@@ -532,7 +552,10 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s, const char 
     size_t n = 0;
     if (st == TD_OK)
         st = td_modal_solve(mo, speed_rad_s, modes, JOB_MAX_MODES, &n, err);
+    if (st == TD_OK)
+        st = modal_cancelled(m, opts, "modal analysis", err);
     if (st == TD_OK) {
+        modal_phase(opts, TD_SIMULATE_WRITE);
         for (size_t i = 0; i < n; i++)
             to_report_mode(&modes[i], &rm[i]);
         st = td_report_write_modes_json(m->name, td_rad_s_to_rpm(speed_rad_s), rm, n,
@@ -560,10 +583,13 @@ static int has_film_bearing(const td_machine *m)
  * machine as described, run at speeds[s] (the same power, so the torque
  * P / Omega of that speed). */
 static td_status campbell_per_speed(const td_machine *m, const double *speeds, size_t nsteps,
-                                    td_mode *table, size_t *counts, td_error *err)
+                                    td_mode *table, size_t *counts, const td_simulate_opts *opts,
+                                    td_error *err)
 {
     td_status st = TD_OK;
     for (size_t s = 0; s < nsteps && st == TD_OK; s++) {
+        if ((st = modal_cancelled(m, opts, "Campbell diagram", err)) != TD_OK)
+            break;
         td_machine at = *m; /* read-only shallow copy: only the speed differs */
         at.speed_rad_s = speeds[s];
         td_simulate_train *tr = NULL;
@@ -582,7 +608,8 @@ static td_status campbell_per_speed(const td_machine *m, const double *speeds, s
 }
 
 td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                               size_t nsteps, const char *path, td_error *err)
+                               size_t nsteps, const char *path, const td_simulate_opts *opts,
+                               td_error *err)
 {
     if (nsteps < 2 || !(lo_rad_s >= 0.0) || !(hi_rad_s > lo_rad_s))
         return td_error_set(err, TD_EINVAL,
@@ -593,6 +620,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
      * eight coefficients), so each speed gets its own linearised train;
      * otherwise one model serves every speed. */
     const int per_speed = has_film_bearing(m);
+    modal_phase(opts, TD_SIMULATE_MODAL);
     td_simulate_train *tr = NULL;
     td_model *md = per_speed ? NULL : modal_model(m, &tr, err);
     if (!per_speed && md == NULL)
@@ -614,11 +642,23 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
             rpm[s] = td_rad_s_to_rpm(speeds[s]);
         }
         if (per_speed)
-            st = campbell_per_speed(m, speeds, nsteps, table, counts, err);
+            st = campbell_per_speed(m, speeds, nsteps, table, counts, opts, err);
         else
-            st = td_modal_campbell(mo, speeds, nsteps, JOB_CAMPBELL_MODES, table, counts, err);
+            /* One speed at a time, so that an interruption is seen between
+             * two solves. */
+            for (size_t s = 0; s < nsteps && st == TD_OK; s++) {
+                st = modal_cancelled(m, opts, "Campbell diagram", err);
+                if (st == TD_OK &&
+                    (st = td_modal_campbell(mo, speeds + s, 1, JOB_CAMPBELL_MODES,
+                                            table + s * JOB_CAMPBELL_MODES, counts + s, err)) !=
+                        TD_OK)
+                    td_error_prefix(err, "campbell at %.6g rpm: ", rpm[s]);
+            }
     }
+    if (st == TD_OK)
+        st = modal_cancelled(m, opts, "Campbell diagram", err);
     if (st == TD_OK) {
+        modal_phase(opts, TD_SIMULATE_WRITE);
         for (size_t i = 0; i < nsteps * JOB_CAMPBELL_MODES; i++)
             to_report_mode(&table[i], &rt[i]);
         double crit[JOB_MAX_CRITICAL];
