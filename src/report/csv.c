@@ -1,4 +1,5 @@
 /* The spectrum as CSV, one line per frequency bin. */
+#include <errno.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -50,11 +51,13 @@ td_status td_report_write_campbell_csv(const double *speeds_rpm, size_t nspeeds,
                       crit[i].order) < 0;
     if (to_stdout)
         return (bad || fflush(stdout) != 0)
-                   ? td_error_set(err, TD_EIO, "standard output: write failed")
+                   ? td_error_set(err, TD_EIO, "standard output: write failed: %s",
+                                  strerror(errno))
                    : TD_OK;
     if (bad) {
+        int e = errno; /* the reason, before abort's calls change it */
         td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
+        return td_error_set(err, TD_EIO, "%s: write failed: %s", path, strerror(e));
     }
     return td_ofile_commit(of, err);
 }

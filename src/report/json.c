@@ -1,6 +1,7 @@
 /* The JSON document of a diagnose run.  jansson is used only here. */
 #include "turbodiag/report.h"
 
+#include <errno.h>
 #include <jansson.h>
 #include <math.h>
 #include <string.h>
@@ -160,7 +161,8 @@ static td_status dump_doc(json_t *doc, const char *path, td_error *err)
     if (path == NULL || strcmp(path, "-") == 0) {
         if (json_dumpf(doc, stdout, flags) != 0 || fputc('\n', stdout) == EOF ||
             fflush(stdout) != 0)
-            st = td_error_set(err, TD_EIO, "standard output: write failed");
+            st = td_error_set(err, TD_EIO, "standard output: write failed: %s",
+                              strerror(errno));
         return st;
     }
     td_ofile *of = td_ofile_open(path, err);
@@ -168,8 +170,9 @@ static td_status dump_doc(json_t *doc, const char *path, td_error *err)
         return err != NULL ? err->code : TD_EIO;
     if (json_dumpf(doc, td_ofile_stream(of), flags) != 0 ||
         fputc('\n', td_ofile_stream(of)) == EOF) {
+        int e = errno; /* the reason, before abort's calls change it */
         td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
+        return td_error_set(err, TD_EIO, "%s: write failed: %s", path, strerror(e));
     }
     return td_ofile_commit(of, err);
 }
