@@ -689,6 +689,7 @@ static void impossible_simulation_keys_refused_at_load(void **state)
         {"simulation.output_rate_hz=2e5", "--set simulation.output_rate_hz=2e5: ",
          "exceeds the integration rate"},
         {"simulation.dt_s=1e-300", "--set simulation.dt_s=1e-300: ", "at most 2^53"},
+        {"simulation.dt_s=1e-12", "--set simulation.dt_s=1e-12: ", "give dt_s >= 1.8"},
         {"simulation.duration_s=1e300", "--set simulation.duration_s=1e300: ", "at most 2^53"},
         {"simulation.warmup_s=1e300", "--set simulation.warmup_s=1e300: ", "at most 2^53"},
         {"simulation.newton_tol=1e-20", "--set simulation.newton_tol=1e-20: ", ">= 2.22e-16"},

@@ -1361,6 +1361,13 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
                         "simulation output_rate_hz %g exceeds the integration rate 1/dt_s = "
                         "%g Hz",
                         sim->output_rate_hz, step_rate);
+    if (ceil(step_rate / SIM_DECIMATION_MAX) > SIM_OUTPUT_RATE_MAX_HZ)
+        return SIM_FAIL(dte, none,
+                        "simulation dt_s %g is too short for any output rate: the resampler "
+                        "needs output_rate_hz >= 1/(%g dt_s) = %g Hz, above a WAV file's largest "
+                        "rate %.0f Hz; give dt_s >= %g s",
+                        sim->dt_s, SIM_DECIMATION_MAX, step_rate / SIM_DECIMATION_MAX,
+                        SIM_OUTPUT_RATE_MAX_HZ, 1.0 / (SIM_DECIMATION_MAX * SIM_OUTPUT_RATE_MAX_HZ));
     if (sim->output_rate_hz * SIM_DECIMATION_MAX < step_rate)
         return SIM_FAIL(ore, dte,
                         "simulation output_rate_hz %g is below 1/%g of the integration rate "
