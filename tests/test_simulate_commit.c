@@ -29,6 +29,9 @@
 
 #define PATH_LEN 4608
 
+/* argv[0] of this test, for the helper mode of main. */
+static const char *self_path;
+
 /* The two runs every comparison tells apart: A (0.1 s) and B (0.15 s) of
  * the linear K-60 train, so that every data file differs between them. */
 #define RUN_A "--duration-s 0.1 --warmup-s 0"
@@ -413,12 +416,12 @@ static void sigterm_in_static_start_exits_8_fast(void **state)
         if (pid == 0) {
             if (freopen(log, "w", stderr) == NULL)
                 _exit(126);
-            sigset_t set;
-            sigemptyset(&set);
-            sigaddset(&set, SIGTERM);
-            sigprocmask(SIG_BLOCK, &set, NULL);
-            kill(getpid(), SIGTERM);
-            execl(td_test_bin("simulate"), "simulate", "-o", dir, fixtures[f], (char *)NULL);
+            /* Through this binary's own helper mode (see main): a process
+             * forked under valgrind keeps blocked and pending signals in
+             * valgrind's emulation, which exec does not carry over. */
+            setenv("TD_TEST_PENDING_SIGTERM", "1", 1);
+            execl(self_path, self_path, td_test_bin("simulate"), "-o", dir, fixtures[f],
+                  (char *)NULL);
             _exit(127);
         }
         int status = 0;
@@ -746,4 +749,21 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(impossible_simulation_keys_refused_at_load),
 };
 
-TD_TEST_MAIN("simulate_commit", tests)
+/* With TD_TEST_PENDING_SIGTERM set, this binary is a helper: it blocks
+ * SIGTERM, sends it to itself (so it is pending) and executes argv[1..]
+ * with it still blocked and pending, as exec keeps both. */
+int main(int argc, char **argv)
+{
+    self_path = argv[0];
+    if (getenv("TD_TEST_PENDING_SIGTERM") != NULL && argc >= 2) {
+        sigset_t set;
+        sigemptyset(&set);
+        sigaddset(&set, SIGTERM);
+        sigprocmask(SIG_BLOCK, &set, NULL);
+        kill(getpid(), SIGTERM);
+        unsetenv("TD_TEST_PENDING_SIGTERM");
+        execv(argv[1], argv + 1);
+        return 127;
+    }
+    return td_test_main("simulate_commit", tests, sizeof tests / sizeof tests[0]);
+}
