@@ -6,7 +6,7 @@
  * static start, the warm-up and the integration; [simulation] keys that
  * make a run impossible are refused at load.  Everything is written inside
  * td_test_tmpdir(). */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700 /* posix_openpt and the pty calls, with POSIX 2008 */
 #include "tdtest.h"
 
 #include <dirent.h>
@@ -24,6 +24,7 @@
 #include <unistd.h>
 
 #include "turbodiag/error.h"
+#include "turbodiag/io.h"
 #include "turbodiag/machine.h"
 #include "turbodiag/simulate.h"
 
@@ -349,6 +350,53 @@ static void full_disk_leaves_the_previous_run(void **state)
     assert_int_equal(system(cmd), 0);
 }
 
+/* The WAV writer on a full disk: libsndfile reports a short write of its
+ * virtual I/O as "No Error."; the message must carry the system's reason.
+ * In a child with a 64 kB file-size limit (SIGXFSZ ignored: EFBIG). */
+static void wav_write_failure_gives_the_reason(void **state)
+{
+    (void)state;
+    const char *t0 = td_test_tmpdir();
+    char tmp[PATH_LEN], path[PATH_LEN], log[PATH_LEN];
+    snprintf(tmp, sizeof tmp, "%s", t0);
+    snprintf(path, sizeof path, "%s/big.wav", tmp);
+    snprintf(log, sizeof log, "%s/msg", tmp);
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        signal(SIGXFSZ, SIG_IGN);
+        struct rlimit rl = {65536, 65536};
+        if (setrlimit(RLIMIT_FSIZE, &rl) != 0)
+            _exit(125);
+        size_t n = 200000; /* 800 kB of float samples */
+        double *x = calloc(n, sizeof *x);
+        if (x == NULL)
+            _exit(124);
+        td_error err;
+        td_status st = td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 51200, 1, x, n,
+                                           &err);
+        free(x);
+        FILE *f = fopen(log, "w");
+        if (f == NULL)
+            _exit(123);
+        fputs(err.msg, f);
+        fclose(f);
+        _exit(st == TD_EIO ? 0 : 1);
+    }
+    int status = 0;
+    waitpid(pid, &status, 0);
+    char *msg = td_test_slurp(log, NULL);
+    fprintf(stderr, "WAV on a full disk: %s\n", msg ? msg : "(none)");
+    assert_true(WIFEXITED(status));
+    assert_int_equal(WEXITSTATUS(status), 0);
+    assert_non_null(strstr(msg, strerror(EFBIG)));
+    assert_null(strstr(msg, "No Error"));
+    free(msg);
+    unlink(log);
+    assert_int_equal(td_test_count_files(tmp), 0); /* the temporary is gone */
+    rmdir(tmp);
+}
+
 /* SIGTERM after `delay_s` to a run: exit 8 within 0.5 s (a bound on the
  * signal path: every step and Newton iteration reads the flag), the
  * message names the phase, and nothing is left in or beside DIR. */
@@ -375,6 +423,8 @@ static void sigterm_in_phase(const char *extra, double delay_s, const char *phas
     char want[64];
     snprintf(want, sizeof want, "interrupted during the %s", phase);
     assert_non_null(strstr(msg, want));
+    assert_null(strchr(msg, '\r'));        /* no progress line off a terminal */
+    assert_null(strstr(msg, "s simulated"));
     free(msg);
     assert_int_equal(access(dir, F_OK), -1);
     unlink(log);
@@ -391,7 +441,9 @@ static void sigterm_in_warmup_exits_8_fast(void **state)
 static void sigterm_in_integration_exits_8_fast(void **state)
 {
     (void)state;
-    sigterm_in_phase("--warmup-s 0 --duration-s 60", 0.6, "integration");
+    /* Past the progress display's 1 s delay: stderr is a file here, so no
+     * progress line may appear in it (checked in sigterm_in_phase). */
+    sigterm_in_phase("--warmup-s 0 --duration-s 60", 1.3, "integration");
 }
 
 /* The static start of the toothed train takes milliseconds, too short to
@@ -525,6 +577,66 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
         unlink(log);
         assert_int_equal(td_test_count_files(tmp), 0);
     }
+    rmdir(tmp);
+}
+
+/* On a terminal (a pseudo-terminal here) a run longer than a second shows
+ * its progress line: phase, simulated seconds, rate and time left. */
+static void progress_on_a_terminal(void **state)
+{
+    (void)state;
+    const char *t0 = td_test_tmpdir();
+    char tmp[PATH_LEN], dir[PATH_LEN];
+    snprintf(tmp, sizeof tmp, "%s", t0);
+    snprintf(dir, sizeof dir, "%s/out", tmp);
+    int master = posix_openpt(O_RDWR | O_NOCTTY);
+    assert_true(master >= 0);
+    assert_int_equal(grantpt(master), 0);
+    assert_int_equal(unlockpt(master), 0);
+    char slave_name[256];
+    snprintf(slave_name, sizeof slave_name, "%s", ptsname(master));
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        int sl = open(slave_name, O_RDWR | O_NOCTTY);
+        if (sl < 0 || dup2(sl, STDERR_FILENO) < 0)
+            _exit(126);
+        close(sl);
+        close(master);
+        execl(td_test_bin("simulate"), "simulate", "--warmup-s", "0", "--duration-s", "60", "-o",
+              dir, "fixtures/k60.ini", (char *)NULL);
+        _exit(127);
+    }
+    /* Read what it prints for 1.8 s (the line appears after 1 s). */
+    char buf[65536];
+    size_t got = 0;
+    fcntl(master, F_SETFL, O_NONBLOCK);
+    double until = mono_s() + 1.8;
+    while (mono_s() < until && got + 1 < sizeof buf) {
+        ssize_t r = read(master, buf + got, sizeof buf - 1 - got);
+        if (r > 0)
+            got += (size_t)r;
+        else {
+            struct timespec ts = {0, 10000000L};
+            nanosleep(&ts, NULL);
+        }
+    }
+    kill(pid, SIGTERM);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    ssize_t r;
+    while (got + 1 < sizeof buf && (r = read(master, buf + got, sizeof buf - 1 - got)) > 0)
+        got += (size_t)r;
+    close(master);
+    buf[got] = '\0';
+    assert_true(WIFEXITED(status));
+    assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+    assert_non_null(strstr(buf, "\rsimulate: integration: "));
+    assert_non_null(strstr(buf, " of 60 s simulated, "));
+    assert_non_null(strstr(buf, " s/s, "));
+    assert_non_null(strstr(buf, " s left"));
+    assert_int_equal(access(dir, F_OK), -1);
+    assert_int_equal(count_prefixed(tmp, "out"), 0);
     rmdir(tmp);
 }
 
@@ -739,11 +851,13 @@ static void impossible_simulation_keys_refused_at_load(void **state)
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(sigkill_at_any_moment_leaves_old_or_new),
     cmocka_unit_test(full_disk_leaves_the_previous_run),
+    cmocka_unit_test(wav_write_failure_gives_the_reason),
     cmocka_unit_test(sigterm_in_warmup_exits_8_fast),
     cmocka_unit_test(sigterm_in_integration_exits_8_fast),
     cmocka_unit_test(sigterm_in_static_start_exits_8_fast),
     cmocka_unit_test(library_run_stops_in_static_start),
     cmocka_unit_test(sigterm_in_modal_jobs_exits_8_fast),
+    cmocka_unit_test(progress_on_a_terminal),
     cmocka_unit_test(output_folder_with_input_or_foreign_files_is_refused),
     cmocka_unit_test(previous_run_is_replaced_whole),
     cmocka_unit_test(impossible_simulation_keys_refused_at_load),
