@@ -54,8 +54,8 @@ int main(void)
     snprintf(path, sizeof path, "%s/bench_modal_campbell.%ld.csv",
              getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp", (long)time(NULL));
     double t0 = now_s();
-    if (td_simulate_campbell(m, 0, 4000 * 3.14159265358979323846 / 30, 41, NULL, path, &sum,
-                             &err) != TD_OK) {
+    if (td_simulate_campbell(m, 0, 4000 * 3.14159265358979323846 / 30, 41, NULL, path, NULL,
+                             &sum, &err) != TD_OK) {
         fprintf(stderr, "bench_modal: %s\n", err.msg);
         return 1;
     }

@@ -11,7 +11,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <sys/stat.h>
+#include <time.h>
 #include <unistd.h>
 
 #include "turbodiag/error.h"
@@ -29,7 +29,9 @@ static const char usage_text[] =
     "(docs/machine.md) and runs one job:\n"
     "  -o DIR, --output DIR       time response: every [sensor] as DIR/NAME.wav\n"
     "                             (float32, SI units), DIR/sensors.csv and\n"
-    "                             DIR/summary.json (the default job; DIR is created)\n"
+    "                             DIR/summary.json (the default job).  DIR is\n"
+    "                             created, or replaced as a whole when it holds a\n"
+    "                             previous run; files of others in it are refused\n"
     "  --modal                    damped modes at the running speed, JSON\n"
     "  --campbell LO:HI:STEPS     modes over LO..HI rpm in STEPS speeds, tracked\n"
     "                             by mode shape, their order-line crossings and\n"
@@ -111,8 +113,11 @@ static int usage_error(const char *fmt, ...)
     return td_status_exit_code(TD_EUSAGE);
 }
 
+static void end_progress(void);
+
 static int fail(const td_error *err)
 {
+    end_progress();
     fprintf(stderr, "simulate: %s\n", err->msg[0] ? err->msg : td_status_str(err->code));
     return td_status_exit_code(err->code);
 }
@@ -122,8 +127,6 @@ static int fail(const td_error *err)
 #define CAMPBELL_RPM_MAX 1e6
 #define CAMPBELL_STEPS_MAX 100000
 
-/* --campbell LO:HI:STEPS, decimal numbers only (sscanf would take hex
- * floats, inf, nan and trailing text). 0 or -1 after one message. */
 /* RPM_LO:RPM_HI:STEPS of --campbell and --unbalance-response, decimal
  * numbers only; opt names the option in the one message. */
 static int parse_speed_grid(const char *opt, const char *text, double *lo, double *hi,
@@ -162,14 +165,82 @@ static int parse_speed_pair(const char *text, double *lo, double *hi)
     return 0;
 }
 
-/* Set by SIGINT/SIGTERM/SIGHUP; the run polls it and removes its
- * temporaries before exiting. */
+/* Set by SIGINT/SIGTERM/SIGHUP; the run polls it at every step and Newton
+ * iteration and removes its temporaries before returning TD_EINTERRUPT. */
 static volatile sig_atomic_t interrupted;
+
+/* For --modal, --campbell and --unbalance-response: 1 while the job computes, when no file of
+ * its exists yet and a signal can end the process at once (the one
+ * eigenvalue solve of --modal is a LAPACK call that nothing interrupts);
+ * 0 once the job has said it begins writing (TD_SIMULATE_WRITE), from when
+ * the signal only sets the flag so that the temporary is removed. */
+static volatile sig_atomic_t exit_at_once;
 
 static void on_signal(int sig)
 {
     (void)sig;
     interrupted = 1;
+    if (exit_at_once)
+        _exit(td_status_exit_code(TD_EINTERRUPT));
+}
+
+static void modal_progress(void *user, const td_simulate_progress *p)
+{
+    (void)user;
+    if (p->phase == TD_SIMULATE_WRITE)
+        exit_at_once = 0;
+}
+
+/* ---- progress on a terminal ----------------------------------------------
+ * One line on stderr, rewritten in place at most PROGRESS_PERIOD_S apart:
+ * the phase, simulated seconds out of the total, the rate (simulated
+ * seconds per wall second) and the time left at that rate.  Only when
+ * stderr is a terminal: a log file or a pipe gets no carriage returns. */
+#define PROGRESS_PERIOD_S 0.25
+/* No line at all for runs shorter than this: they end before it helps. */
+#define PROGRESS_DELAY_S 1.0
+
+typedef struct progress_state {
+    double t0_wall, last_wall;
+    double t0_sim;     /* simulated time when the rate's window started */
+    int shown;         /* a line is on the terminal                     */
+} progress_state;
+
+static progress_state progress_st;
+
+static double wall_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static void end_progress(void)
+{
+    if (progress_st.shown) {
+        fputs("\r\033[K", stderr);
+        progress_st.shown = 0;
+    }
+}
+
+static void show_progress(void *user, const td_simulate_progress *p)
+{
+    progress_state *ps = user;
+    double now = wall_now();
+    if (now - ps->t0_wall < PROGRESS_DELAY_S || now - ps->last_wall < PROGRESS_PERIOD_S)
+        return;
+    ps->last_wall = now;
+    double elapsed = now - ps->t0_wall;
+    double rate = elapsed > 0 ? (p->t_s - ps->t0_sim) / elapsed : 0.0;
+    fprintf(stderr, "\rsimulate: %s: %.4g of %.4g s simulated", td_simulate_phase_name(p->phase),
+            p->t_s, p->end_s);
+    if (p->phase != TD_SIMULATE_STATIC && p->phase != TD_SIMULATE_WRITE && rate > 0) {
+        double left = (p->end_s - p->t_s) / rate;
+        fprintf(stderr, ", %.3g s/s, %.0f s left", rate, left);
+    }
+    fputs("\033[K", stderr);
+    fflush(stderr);
+    ps->shown = 1;
 }
 
 /* Overrides collected from the command line: the strings live as long as
@@ -352,9 +423,12 @@ int main(int argc, char **argv)
             return fail(&perr);
     }
 
-    if (out_dir != NULL) {
-        /* From here on a signal asks the time run to stop and clean up,
-         * even one that arrives while the model is still being built. */
+    {
+        /* From here on a signal asks the job to stop and clean up, even
+         * one that arrives while the model is still being built.  No
+         * SA_RESTART: a blocking call returns EINTR rather than finishing
+         * first.  A signal inherited blocked is unblocked (and, if already
+         * pending, taken at once) so that it cannot be held off. */
         struct sigaction sa;
         memset(&sa, 0, sizeof sa);
         sa.sa_handler = on_signal;
@@ -362,6 +436,12 @@ int main(int argc, char **argv)
         sigaction(SIGINT, &sa, NULL);
         sigaction(SIGTERM, &sa, NULL);
         sigaction(SIGHUP, &sa, NULL);
+        sigset_t set;
+        sigemptyset(&set);
+        sigaddset(&set, SIGINT);
+        sigaddset(&set, SIGTERM);
+        sigaddset(&set, SIGHUP);
+        sigprocmask(SIG_UNBLOCK, &set, NULL);
     }
 
     td_error err;
@@ -373,13 +453,24 @@ int main(int argc, char **argv)
         fprintf(stderr, "simulate: warning: %s\n", m->warnings[i]);
 
     td_status st;
+    /* A time run sees a pending signal at its first static iteration (and
+     * says where it stopped); the other jobs stop here. */
+    if (interrupted && out_dir == NULL) {
+        td_machine_free(m);
+        td_error_set(&err, TD_EINTERRUPT, "%s: interrupted while loading; nothing written",
+                     argv[optind]);
+        return fail(&err);
+    }
     if (modal || campbell) {
+        td_simulate_opts ropts = {.cancel = &interrupted, .progress = modal_progress};
         td_simulate_modal_summary ms;
+        exit_at_once = 1;
         if (modal)
-            st = td_simulate_modal(m, m->speed_rad_s, &mopts, json_path, &ms, &err);
+            st = td_simulate_modal(m, m->speed_rad_s, &mopts, json_path, &ropts, &ms, &err);
         else
-            st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                      (size_t)c_steps, &mopts, csv_path, &ms, &err);
+            st = td_simulate_campbell(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi), c_steps,
+                                      &mopts, csv_path, &ropts, &ms, &err);
+        exit_at_once = 0;
         if (st == TD_OK) {
             for (size_t i = 0; i < ms.nwarnings; i++)
                 fprintf(stderr, "simulate: warning: %s\n", ms.warnings[i]);
@@ -393,30 +484,28 @@ int main(int argc, char **argv)
                         "simulate: %s: %zu speeds, %zu modes requested per speed, at least "
                         "%zu found (%s eigensolver); %zu order-line crossings, %zu onsets of "
                         "instability; %.2f s wall\n",
-                        m->name, (size_t)c_steps, ms.modes_requested, ms.modes_found,
-                        ms.method, ms.ncritical, ms.nonsets, ms.wall_s);
+                        m->name, c_steps, ms.modes_requested, ms.modes_found, ms.method,
+                        ms.ncritical, ms.nonsets, ms.wall_s);
         }
     } else if (unbalance) {
+        td_simulate_opts ropts = {.cancel = &interrupted, .progress = modal_progress};
         double op_min = operating ? td_rpm_to_rad_s(op_lo) : m->speed_rad_s;
         double op_max = operating ? td_rpm_to_rad_s(op_hi) : m->speed_rad_s;
+        exit_at_once = 1;
         st = td_simulate_unbalance_range(m, td_rpm_to_rad_s(c_lo), td_rpm_to_rad_s(c_hi),
-                                         c_steps, op_min, op_max, json_path, csv_path,
+                                         c_steps, op_min, op_max, json_path, csv_path, &ropts,
                                          &err);
+        exit_at_once = 0;
     } else {
-        int made = 0;
-        if (mkdir(out_dir, 0777) == 0) {
-            made = 1;
-        } else if (errno != EEXIST) {
-            td_error_set(&err, TD_EIO, "%s: cannot create output folder: %s", out_dir,
-                         strerror(errno));
-            td_machine_free(m);
-            return fail(&err);
-        }
         td_simulate_opts opts = {.out_dir = out_dir, .cancel = &interrupted};
+        if (isatty(STDERR_FILENO)) {
+            progress_st.t0_wall = wall_now();
+            opts.progress = show_progress;
+            opts.progress_user = &progress_st;
+        }
         td_simulate_summary sum;
         st = td_simulate_run(m, &opts, &sum, &err);
-        if (st != TD_OK && made)
-            rmdir(out_dir); /* the folder this run made, empty again */
+        end_progress();
         if (st == TD_OK)
             fprintf(stderr,
                     "simulate: %s: %zu steps, %.2f Newton iterations per step, %.1f s wall; "

@@ -253,21 +253,6 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
                                      td_error *err);
 void td_unbalance_result_free(td_unbalance_result *r);
 
-/* simulate --unbalance-response: td_unbalance_machine written as JSON to
- * json_path and/or as CSV to csv_path (each NULL: not written, "-":
- * standard output; both NULL: JSON on standard output).  Nothing is
- * written unless the whole computation succeeds. */
-td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                                size_t nspeeds, const char *json_path, const char *csv_path,
-                                td_error *err);
-
-/* The same with an operating range for the margins (as
- * td_unbalance_machine_range). */
-td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                                      size_t nspeeds, double min_operating_rad_s,
-                                      double max_operating_rad_s, const char *json_path,
-                                      const char *csv_path, td_error *err);
-
 #ifdef __cplusplus
 }
 #endif

@@ -1,6 +1,7 @@
 /* The JSON document of a diagnose run.  jansson is used only here. */
 #include "turbodiag/report.h"
 
+#include <errno.h>
 #include <jansson.h>
 #include <math.h>
 #include <string.h>

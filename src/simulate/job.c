@@ -14,6 +14,7 @@
 #include "turbodiag/fe.h"
 #include "turbodiag/modal.h"
 #include "turbodiag/report.h"
+#include "turbodiag/rundir.h"
 #include "turbodiag/simout.h"
 #include "turbodiag/simrun.h"
 #include "turbodiag/units.h"
@@ -109,6 +110,45 @@ static double keyphasor_value(const td_simrun_config *rc, const td_sensor *s, do
     return s->kp_pulse_v * v;
 }
 
+const char *td_simulate_phase_name(td_simulate_phase phase)
+{
+    switch (phase) {
+    case TD_SIMULATE_STATIC: return "static start";
+    case TD_SIMULATE_WARMUP: return "warm-up";
+    case TD_SIMULATE_RUN: return "integration";
+    case TD_SIMULATE_WRITE: return "writing";
+    case TD_SIMULATE_MODAL: return "eigenvalue solve";
+    }
+    return "run";
+}
+
+/* Where a time run stands, for the progress callback and the message of an
+ * interruption. */
+typedef struct job_state {
+    const td_simulate_opts *opts;
+    td_simulate_progress p;
+} job_state;
+
+static void job_phase(job_state *js, td_simulate_phase phase, double t_s)
+{
+    js->p.phase = phase;
+    js->p.t_s = t_s;
+    if (js->opts->progress != NULL)
+        js->opts->progress(js->opts->progress_user, &js->p);
+}
+
+static int job_cancelled(const job_state *js)
+{
+    return js->opts->cancel != NULL && *js->opts->cancel != 0;
+}
+
+/* td_simrun's progress hook: the warm-up, then the written part. */
+static void job_step_progress(void *user, double t_s)
+{
+    job_state *js = user;
+    job_phase(js, t_s < js->p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, t_s);
+}
+
 td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                           td_simulate_summary *summary, td_error *err)
 {
@@ -118,6 +158,16 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         return td_error_set(err, TD_EINVAL, "%s: no [sensor] sections: nothing to write", m->path);
     double t_start = now_s();
     td_status st = TD_OK;
+    job_state js = {.opts = opts,
+                    .p = {.phase = TD_SIMULATE_STATIC,
+                          .warmup_s = sim->warmup_s,
+                          .end_s = sim->warmup_s + sim->duration_s}};
+    /* The folder first: a refused output costs no computing. */
+    const char *inputs[1] = {m->path};
+    td_rundir *rd = td_rundir_open(opts->out_dir, inputs, 1, err);
+    if (rd == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    const char *out = td_rundir_path(rd);
     td_model *md = NULL;
     td_simulate_train *tr = NULL;
     td_simulate_trainout *to = NULL;
@@ -141,7 +191,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     double *block = malloc((size_t)JOB_BLOCK * np * sizeof *block);
     double *sens = malloc((size_t)JOB_BLOCK * ns * sizeof *sens);
     if (!probes || !ch || !names || !files || !rs || !rb || !warn || !jr || !block || !sens) {
-        st = td_error_set(err, TD_ENOMEM, "simulate: out of memory");
+        st = td_error_set(err, TD_ENOMEM, "out of memory");
         goto done;
     }
 
@@ -153,8 +203,11 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
                           m->path);
         goto done;
     }
+    job_phase(&js, TD_SIMULATE_STATIC, 0.0);
     if (toothed) {
         tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
+        if (tr != NULL)
+            tr->cancel = opts->cancel;
         if (tr == NULL || td_simulate_train_static(tr, m, err) != TD_OK) {
             st = err != NULL ? err->code : TD_EINVAL;
             goto done;
@@ -234,12 +287,17 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         rc.f_extra_n = tr->f_torque_n;
         rc.q_start = tr->q_static;
     }
+    rc.cancel = opts->cancel;
+    if (opts->progress != NULL) {
+        rc.progress = job_step_progress;
+        rc.progress_user = &js;
+    }
     sr = td_simrun_alloc(&rc, md, probes, np, err);
     if (sr == NULL) {
         st = err != NULL ? err->code : TD_EINVAL;
         goto done;
     }
-    so = td_simout_open(opts->out_dir, ch, ns, step_rate, sim->output_rate_hz, err);
+    so = td_simout_open(out, ch, ns, step_rate, sim->output_rate_hz, err);
     if (so == NULL) {
         st = err != NULL ? err->code : TD_EIO;
         goto done;
@@ -248,22 +306,24 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         /* The coupling trace at no more than the output rate (it is a
          * plot of the motion, not a signal to resample). */
         int dec = (int)ceil(step_rate / sim->output_rate_hz - 1e-9);
-        to = td_simulate_trainout_open(opts->out_dir, m, tr, sim->dt_s, dec, err);
+        to = td_simulate_trainout_open(out, m, tr, sim->dt_s, dec, err);
         if (to == NULL) {
             st = err != NULL ? err->code : TD_EIO;
             goto done;
         }
     }
     size_t total = (size_t)llround(sim->duration_s * step_rate);
+    job_phase(&js, sim->warmup_s > 0 ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, 0.0);
     for (size_t done_n = 0; done_n < total;) {
-        if (opts->cancel != NULL && *opts->cancel) {
-            st = td_error_set(err, TD_EINTERRUPT,
-                              "simulate: interrupted at t = %.6g s; no output written",
-                              sim->warmup_s + (double)done_n / step_rate);
+        if (job_cancelled(&js)) {
+            st = TD_EINTERRUPT;
             goto done;
         }
         size_t n = total - done_n < JOB_BLOCK ? total - done_n : JOB_BLOCK;
         st = td_simrun_run(sr, block, n, err);
+        js.p.t_s = td_newmark_t(td_simrun_integrator(sr));
+        if (st == TD_EINTERRUPT)
+            goto done;
         if (st != TD_OK && tr != NULL && tr->film_fail >= 0)
             st = td_simulate_train_film_error(tr, m, err);
         else if (st == TD_EDIVERGED && err != NULL) {
@@ -302,6 +362,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         done_n += n;
     }
 
+    job_phase(&js, TD_SIMULATE_WRITE, js.p.end_s);
     /* Static journal positions relative to the pedestals: what proximity
      * probes read as the average shaft position in the bearing. */
     const double *qs = td_simrun_static_q(sr);
@@ -368,10 +429,12 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     /* The sensor files are committed first, then the summary that
      * describes them: a summary.json never names files that are missing. */
     char path[8192];
-    snprintf(path, sizeof path, "%s/summary.json", opts->out_dir);
+    snprintf(path, sizeof path, "%s/summary.json", out);
     td_simout *so_commit = so;
     so = NULL;
     st = td_simout_commit(so_commit, &sum.output_frames, err);
+    if (st == TD_OK && job_cancelled(&js))
+        st = TD_EINTERRUPT;
     if (st != TD_OK)
         goto done;
     sum.wall_s = now_s() - t_start;
@@ -390,6 +453,8 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         td_simulate_trainout *to_commit = to;
         to = NULL;
         st = td_simulate_trainout_commit(to_commit, &run, err);
+        if (st == TD_OK && job_cancelled(&js))
+            st = TD_EINTERRUPT;
         if (st != TD_OK)
             goto done;
     }
@@ -423,11 +488,26 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .ramp_start_s = rc.ramp_start_s,
     };
     st = td_report_write_sim_json(&rep, path, err);
+    if (st == TD_OK) {
+        /* The one switch that makes the run visible (it frees rd). */
+        td_rundir *rd_commit = rd;
+        rd = NULL;
+        st = td_rundir_commit(rd_commit, opts->cancel, err);
+    }
     if (st == TD_OK && summary != NULL)
         *summary = sum;
 done:
+    if (st == TD_EINTERRUPT && (js.p.phase == TD_SIMULATE_WARMUP || js.p.phase == TD_SIMULATE_RUN))
+        js.p.phase = js.p.t_s < js.p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN;
+    if (st == TD_EINTERRUPT)
+        td_error_set(err, TD_EINTERRUPT,
+                     "%s: interrupted during the %s at t = %.6g s of %.6g s; %s left as it was",
+                     m->path, td_simulate_phase_name(js.p.phase), js.p.t_s, js.p.end_s,
+                     opts->out_dir);
+    td_rundir_rename_in_message(rd, err);
     td_simout_abort(so);
     td_simulate_trainout_abort(to);
+    td_rundir_abort(rd);
     td_simrun_free(sr);
     if (tr != NULL)
         td_simulate_train_free(tr);
@@ -511,15 +591,35 @@ static const char *mode_kind_name(const td_mode *md)
     return md->kind == TD_MODE_TORSIONAL ? "torsional" : "lateral";
 }
 
+/* A phase report and the cancellation check of the modal jobs. */
+static void modal_phase(const td_simulate_opts *opts, td_simulate_phase phase)
+{
+    if (opts != NULL && opts->progress != NULL) {
+        td_simulate_progress p = {.phase = phase};
+        opts->progress(opts->progress_user, &p);
+    }
+}
+
+static td_status modal_cancelled(const td_machine *m, const td_simulate_opts *opts,
+                                 const char *what, td_error *err)
+{
+    if (opts != NULL && opts->cancel != NULL && *opts->cancel)
+        return td_error_set(err, TD_EINTERRUPT, "%s: interrupted during the %s; nothing written",
+                            m->path, what);
+    return TD_OK;
+}
+
 td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
-                            const td_simulate_modal_opts *opts, const char *path,
-                            td_simulate_modal_summary *summary, td_error *err)
+                            const td_simulate_modal_opts *mopts, const char *path,
+                            const td_simulate_opts *opts, td_simulate_modal_summary *summary,
+                            td_error *err)
 {
     double t0 = now_s();
+    modal_phase(opts, TD_SIMULATE_MODAL);
     td_simulate_modal_summary local, *sum = summary != NULL ? summary : &local;
     memset(sum, 0, sizeof *sum);
-    size_t want = opts != NULL && opts->nmodes > 0 ? opts->nmodes : TD_SIMULATE_MODAL_MODES;
-    td_modal_method method = opts != NULL ? (td_modal_method)opts->method : TD_MODAL_AUTO;
+    size_t want = mopts != NULL && mopts->nmodes > 0 ? mopts->nmodes : TD_SIMULATE_MODAL_MODES;
+    td_modal_method method = mopts != NULL ? (td_modal_method)mopts->method : TD_MODAL_AUTO;
     td_simulate_train *tr = NULL;
     td_model *md = modal_model(m, &tr, err);
     if (md == NULL)
@@ -534,6 +634,8 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
         st = td_error_set(err, TD_ENOMEM, "modal: out of memory for %zu modes", want);
     if (st == TD_OK)
         st = td_modal_solve(mo, speed_rad_s, modes, want, &n, err);
+    if (st == TD_OK)
+        st = modal_cancelled(m, opts, "modal analysis", err);
     if (st == TD_OK) {
         const double rpm = td_rad_s_to_rpm(speed_rad_s);
         sum->method = td_modal_method_name(td_modal_last_method(mo));
@@ -568,6 +670,7 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
             .warnings = wp,
             .nwarnings = sum->nwarnings,
         };
+        modal_phase(opts, TD_SIMULATE_WRITE);
         st = td_report_write_modes_json(&rep, path, err);
     }
     sum->wall_s = now_s() - t0;
@@ -600,6 +703,7 @@ static int has_film_bearing(const td_machine *m)
  * otherwise one model and one workspace serve every speed. */
 typedef struct campbell_solver {
     const td_machine *m;
+    const td_simulate_opts *opts; /* its cancel flag is read before each solve */
     td_modal_method method;
     int per_speed;
     td_simulate_train *tr;
@@ -622,6 +726,9 @@ static td_status campbell_solve(void *user, double speed_rad_s, const td_modal *
                                 td_mode *modes, size_t max_modes, size_t *n, td_error *err)
 {
     campbell_solver *cs = user;
+    td_status cst = modal_cancelled(cs->m, cs->opts, "Campbell diagram", err);
+    if (cst != TD_OK)
+        return cst;
     if (cs->per_speed || cs->mo == NULL) {
         campbell_solver_drop(cs);
         td_machine at = *cs->m; /* read-only shallow copy: only the speed differs */
@@ -647,8 +754,9 @@ static td_status campbell_solve(void *user, double speed_rad_s, const td_modal *
 }
 
 td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                               size_t nsteps, const td_simulate_modal_opts *opts,
-                               const char *path, td_simulate_modal_summary *summary,
+                               size_t nsteps, const td_simulate_modal_opts *mopts,
+                               const char *path, const td_simulate_opts *opts,
+                               td_simulate_modal_summary *summary,
                                td_error *err)
 {
     double t0 = now_s();
@@ -660,15 +768,17 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
                             "rad/s in %zu)",
                             lo_rad_s, hi_rad_s, nsteps);
     const size_t want =
-        opts != NULL && opts->nmodes > 0 ? opts->nmodes : TD_SIMULATE_CAMPBELL_MODES;
+        mopts != NULL && mopts->nmodes > 0 ? mopts->nmodes : TD_SIMULATE_CAMPBELL_MODES;
     static const double one_x = 1.0;
-    const double *orders = opts != NULL && opts->norders > 0 ? opts->orders : &one_x;
-    const size_t norders = opts != NULL && opts->norders > 0 ? opts->norders : 1;
+    const double *orders = mopts != NULL && mopts->norders > 0 ? mopts->orders : &one_x;
+    const size_t norders = mopts != NULL && mopts->norders > 0 ? mopts->norders : 1;
     campbell_solver cs = {
         .m = m,
-        .method = opts != NULL ? (td_modal_method)opts->method : TD_MODAL_AUTO,
+        .opts = opts,
+        .method = mopts != NULL ? (td_modal_method)mopts->method : TD_MODAL_AUTO,
         .per_speed = has_film_bearing(m),
     };
+    modal_phase(opts, TD_SIMULATE_MODAL);
     td_status st = TD_OK;
     td_campbell *cb = NULL;
     double *rpm = malloc(nsteps * sizeof *rpm);
@@ -726,7 +836,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     /* Onsets of instability, bisected on the solver. */
     non = td_campbell_onsets(cb, on, JOB_MAX_ONSETS);
     for (size_t i = 0; i < non && st == TD_OK; i++) {
-        if (opts == NULL || opts->refine_onsets)
+        if (mopts == NULL || mopts->refine_onsets)
             st = td_campbell_refine_onset(cb, &on[i], campbell_solve, &cs, want,
                                           JOB_ONSET_REL_TOL, err);
         ro[i].speed_rpm = td_rad_s_to_rpm(on[i].speed_rad_s);
@@ -779,9 +889,11 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
         .onsets = ro,
         .nonsets = non,
     };
+    modal_phase(opts, TD_SIMULATE_WRITE);
     st = td_report_write_campbell_csv(&rep, path, err);
-    if (st == TD_OK && opts != NULL && opts->html_path != NULL)
-        st = td_report_write_campbell_html(&rep, m->name, orders, norders, opts->html_path, err);
+    if (st == TD_OK && mopts != NULL && mopts->html_path != NULL)
+        st = td_report_write_campbell_html(&rep, m->name, orders, norders, mopts->html_path,
+                                           err);
 done:
     sum->wall_s = now_s() - t0;
     campbell_solver_drop(&cs);

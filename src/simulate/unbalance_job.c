@@ -12,6 +12,7 @@
 #include "turbodiag/modal.h"
 #include "turbodiag/report.h"
 #include "turbodiag/simrun.h"
+#include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 #include "train.h"
@@ -353,20 +354,30 @@ done:
     return st;
 }
 
+/* Tell the front end where the job stands (see td_simulate_opts). */
+static void job_report_phase(const td_simulate_opts *opts, td_simulate_phase phase)
+{
+    if (opts != NULL && opts->progress != NULL) {
+        td_simulate_progress p = {.phase = phase};
+        opts->progress(opts->progress_user, &p);
+    }
+}
+
 td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                 size_t nspeeds, const char *json_path, const char *csv_path,
-                                td_error *err)
+                                const td_simulate_opts *opts, td_error *err)
 {
     if (m == NULL)
         return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
     return td_simulate_unbalance_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
-                                       m->speed_rad_s, json_path, csv_path, err);
+                                       m->speed_rad_s, json_path, csv_path, opts, err);
 }
 
 td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                       size_t nspeeds, double min_operating_rad_s,
                                       double max_operating_rad_s, const char *json_path,
-                                      const char *csv_path, td_error *err)
+                                      const char *csv_path, const td_simulate_opts *opts,
+                                      td_error *err)
 {
     /* Both documents on standard output would be one unreadable stream. */
     if (json_path != NULL && csv_path != NULL && strcmp(json_path, "-") == 0 &&
@@ -375,10 +386,18 @@ td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, doub
                             "--json - and --csv - cannot both write to standard output; give "
                             "one of them a file");
     td_unbalance_result *res = NULL;
+    job_report_phase(opts, TD_SIMULATE_MODAL);
     td_status st = td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, min_operating_rad_s,
                                               max_operating_rad_s, &res, err);
     if (st != TD_OK)
         return st;
+    if (opts != NULL && opts->cancel != NULL && *opts->cancel) {
+        td_unbalance_result_free(res);
+        return td_error_set(err, TD_EINTERRUPT,
+                            "%s: interrupted during the unbalance response; nothing written",
+                            m->path);
+    }
+    job_report_phase(opts, TD_SIMULATE_WRITE);
     if (json_path != NULL || csv_path == NULL)
         st = td_report_write_unbalance_json(res, json_path, err);
     if (st == TD_OK && csv_path != NULL)
