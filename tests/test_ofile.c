@@ -320,9 +320,9 @@ static void outputs_that_are_inputs_are_refused(void **state)
     const td_ofile_role twice[] = {{at("out.json"), "--json"}, {at("./out.json"), "--report"}};
     assert_int_equal(td_ofile_check_roles(twice, 2, in, 2, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "same file"));
-    /* Character devices never clash: /dev/null read and written. */
-    const td_ofile_role dev_in[] = {{"/dev/null", "recording"}};
-    const td_ofile_role dev_out[] = {{"/dev/null", "--json"}};
+    /* Character devices never clash: the same device (here /dev/zero) read and written. */
+    const td_ofile_role dev_in[] = {{"/dev/zero", "recording"}};
+    const td_ofile_role dev_out[] = {{"/dev/zero", "--json"}};
     assert_int_equal(td_ofile_check_roles(dev_out, 1, dev_in, 1, &err), TD_OK);
     char *text = td_test_slurp(rec, NULL);
     assert_string_equal(text, "RIFF");
