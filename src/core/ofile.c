@@ -33,21 +33,12 @@ struct td_ofile {
     char *tmp_path;     /* NULL when in place                              */
 };
 
-static char *dup_str(const char *s)
-{
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d != NULL)
-        memcpy(d, s, n);
-    return d;
-}
-
 /* The directory part of path ("." when there is none), malloc'ed. */
 static char *dir_of(const char *path)
 {
     const char *slash = strrchr(path, '/');
     if (slash == NULL)
-        return dup_str(".");
+        return strdup(".");
     size_t n = slash == path ? 1 : (size_t)(slash - path);
     char *d = malloc(n + 1);
     if (d != NULL) {
@@ -64,7 +55,7 @@ static char *dir_of(const char *path)
  * goes through them. */
 static char *resolve_links(const char *path)
 {
-    char *cur = dup_str(path);
+    char *cur = strdup(path);
     if (cur == NULL) {
         errno = ENOMEM;
         return NULL;
@@ -89,7 +80,7 @@ static char *resolve_links(const char *path)
         buf[n] = '\0';
         char *next;
         if (buf[0] == '/') {
-            next = dup_str(buf);
+            next = strdup(buf);
         } else {
             /* A relative link is relative to the directory holding it. */
             char *dir = dir_of(cur);
@@ -235,7 +226,7 @@ td_ofile *td_ofile_open(const char *path, td_error *err)
     if (of == NULL)
         return fail_open(NULL, err, TD_ENOMEM, path, "out of memory", 0);
     of->fd = -1;
-    of->final_path = dup_str(path);
+    of->final_path = strdup(path);
     if (of->final_path == NULL)
         return fail_open(of, err, TD_ENOMEM, path, "out of memory", 0);
 

@@ -69,15 +69,6 @@ static int mark_seen(td_walk *w, const struct stat *sb)
     return 1;
 }
 
-static char *dup_str(const char *s)
-{
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d != NULL)
-        memcpy(d, s, n);
-    return d;
-}
-
 /* Append an entry; message is printf-formatted after the path. */
 #if defined(__GNUC__)
 __attribute__((format(printf, 5, 6)))
@@ -97,7 +88,7 @@ static int add_entry(td_walk *w, td_walk_kind kind, td_status code, const char *
     memset(e, 0, sizeof *e);
     e->kind = kind;
     e->code = code;
-    if ((e->path = dup_str(path)) == NULL)
+    if ((e->path = strdup(path)) == NULL)
         return -1;
     if (fmt != NULL) {
         char what[512];
@@ -184,7 +175,7 @@ static int walk_dir(td_walk *w, int dfd, const char *path)
             }
             names = g;
         }
-        if ((names[n] = dup_str(de->d_name)) == NULL) {
+        if ((names[n] = strdup(de->d_name)) == NULL) {
             rc = -1;
             break;
         }

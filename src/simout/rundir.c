@@ -25,15 +25,6 @@ struct td_rundir {
     int fd;       /* the temporary folder, held with flock        */
 };
 
-static char *dup_str(const char *s)
-{
-    size_t n = strlen(s) + 1;
-    char *d = malloc(n);
-    if (d != NULL)
-        memcpy(d, s, n);
-    return d;
-}
-
 static char *join(const char *a, const char *b)
 {
     size_t na = strlen(a), nb = strlen(b);
@@ -65,7 +56,7 @@ static int list_add(name_list *l, const char *s)
         l->v = v;
         l->cap = cap;
     }
-    if ((l->v[l->n] = dup_str(s)) == NULL)
+    if ((l->v[l->n] = strdup(s)) == NULL)
         return -1;
     l->n++;
     return 0;
@@ -245,7 +236,7 @@ static int remove_folder(const char *path, int all_files)
  * right after the switch (then it holds the previous run). */
 static void remove_stale(const char *final)
 {
-    char *parent = dup_str(final);
+    char *parent = strdup(final);
     if (parent == NULL)
         return;
     char *slash = strrchr(parent, '/');
@@ -287,7 +278,7 @@ static void remove_stale(const char *final)
 static char *resolve(const char *dir, int *exists, td_error *err)
 {
     *exists = 0;
-    char *copy = dup_str(dir);
+    char *copy = strdup(dir);
     if (copy == NULL)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", dir), NULL;
     size_t n = strlen(copy);
@@ -313,7 +304,7 @@ static char *resolve(const char *dir, int *exists, td_error *err)
     char *slash = strrchr(copy, '/');
     const char *base = slash != NULL ? slash + 1 : copy;
     char *parent = slash == NULL ? realpath(".", NULL)
-                   : slash == copy ? dup_str("/")
+                   : slash == copy ? strdup("/")
                                    : (*slash = '\0', realpath(copy, NULL));
     if (parent == NULL) {
         td_error_set(err, TD_EIO, "%s: cannot create the output folder: its parent: %s", dir,
@@ -537,7 +528,7 @@ static void sync_dir(const char *path)
 
 static char *parent_of(const char *path)
 {
-    char *p = dup_str(path);
+    char *p = strdup(path);
     if (p == NULL)
         return NULL;
     char *slash = strrchr(p, '/');
