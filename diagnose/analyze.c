@@ -20,7 +20,7 @@
 #include "outputs.h" /* --report, --text, --history (issue 6) */
 #include "turbodiag/analysis.h"
 #include "turbodiag/error.h"
-#include "turbodiag/machine.h"
+#include "turbodiag/pipeline.h"
 #include "turbodiag/parse.h"
 #include "turbodiag/report.h"
 #include "turbodiag/rules.h"
@@ -122,93 +122,14 @@ static const struct option long_opts[] = {
     {NULL, 0, NULL, 0},
 };
 
-/* --rule KEY=VALUE onto the rules configuration. */
-static int set_rule(td_rules_config *rc, const char *text)
-{
-    static const struct {
-        const char *key;
-        size_t offset;
-    } keys[] = {
-        {"watch_db", offsetof(td_rules_config, watch_db)},
-        {"alert_db", offsetof(td_rules_config, alert_db)},
-        {"ratio_steady_db", offsetof(td_rules_config, ratio_steady_db)},
-        {"significance_db", offsetof(td_rules_config, significance_db)},
-        {"fretting_ratio_watch_db", offsetof(td_rules_config, fretting_ratio_watch_db)},
-        {"fretting_ratio_alert_db", offsetof(td_rules_config, fretting_ratio_alert_db)},
-    };
-    const char *eq = strchr(text, '=');
-    double v;
-    if (eq == NULL || td_parse_double(eq + 1, strlen(eq + 1), &v) != 0)
-        return diag_usage_error("--rule takes KEY=VALUE with a number (got \"%s\")", text);
-    size_t klen = (size_t)(eq - text);
-    if (klen == strlen("looseness_min_lines") && strncmp(text, "looseness_min_lines", klen) == 0) {
-        if (v < 2 || v != floor(v) || v > 100)
-            return diag_usage_error("--rule looseness_min_lines needs a whole number >= 2 (got %g)", v);
-        rc->looseness_min_lines = (size_t)v;
-        return 0;
-    }
-    for (size_t i = 0; i < sizeof keys / sizeof keys[0]; i++) {
-        if (strlen(keys[i].key) == klen && strncmp(text, keys[i].key, klen) == 0) {
-            memcpy((char *)rc + keys[i].offset, &v, sizeof v);
-            return 0;
-        }
-    }
-    return diag_usage_error("--rule: unknown key \"%.*s\"", (int)klen, text);
-}
-
-/* Settings from a machine description: the running speed, the coupling's
- * packet count, the [diagnose] bands and thresholds. */
-static int apply_machine(const char *ini, td_analysis_config *cfg, td_rules_config *rc,
-                         td_severity_config *sc)
-{
-    td_error err;
-    td_machine *m = td_machine_load(ini, NULL, 0, &err);
-    if (m == NULL)
-        return diag_fail(&err);
-    if (m->speed_rad_s > 0.0)
-        cfg->speed_hz = m->speed_rad_s / TD_TWO_PI;
-    if (m->coupling.kind == TD_COUPLING_TOOTHED && m->coupling.packets >= 2)
-        cfg->packets = (unsigned)m->coupling.packets;
-    const td_diagnose_settings *d = &m->diagnose;
-    for (size_t i = 0; i < d->nbands; i++) {
-        if (td_analysis_config_set_band(cfg, d->bands[i].name, d->bands[i].lo_hz,
-                                        d->bands[i].hi_hz, &err) != TD_OK) {
-            td_error_prefix(&err, "%s:%d: ", ini, d->bands[i].line);
-            td_machine_free(m);
-            return diag_fail(&err);
-        }
-    }
-    if (isfinite(d->watch_db))
-        rc->watch_db = d->watch_db;
-    if (isfinite(d->alert_db))
-        rc->alert_db = d->alert_db;
-    if (isfinite(d->fretting_ratio_watch_db))
-        rc->fretting_ratio_watch_db = d->fretting_ratio_watch_db;
-    if (isfinite(d->fretting_ratio_alert_db))
-        rc->fretting_ratio_alert_db = d->fretting_ratio_alert_db;
-    if (isfinite(d->velocity_ab_m_s))
-        sc->velocity_ab_m_s = d->velocity_ab_m_s;
-    if (isfinite(d->velocity_bc_m_s))
-        sc->velocity_bc_m_s = d->velocity_bc_m_s;
-    if (isfinite(d->velocity_cd_m_s))
-        sc->velocity_cd_m_s = d->velocity_cd_m_s;
-    td_machine_free(m);
-    return 0;
-}
-
 int diag_cmd_analyze(int argc, char **argv)
 {
-    td_analysis_config cfg;
-    td_analysis_config_init(&cfg);
-    td_report_calibration cal = {.units = "m/s2", .scale = 1.0};
+    td_pipeline_config pcfg;
+    td_pipeline_config_init(&pcfg);
     const char *json_path = NULL, *spectrum_path = NULL;
     double sensitivity = 0.0, full_scale = 0.0;
     int have_scale = 0, units_given = 0;
     const char *baseline_path = NULL;
-    td_rules_config rules_cfg;
-    td_rules_config_default(&rules_cfg);
-    td_severity_config sev_cfg;
-    td_severity_config_default(&sev_cfg);
     double v;
     long whole;
     int c;
@@ -218,9 +139,9 @@ int diag_cmd_analyze(int argc, char **argv)
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":h", long_opts, NULL)) != -1) {
         if (c == OPT_MACHINE) {
-            int rc = apply_machine(optarg, &cfg, &rules_cfg, &sev_cfg);
-            if (rc != 0)
-                return rc;
+            td_error err;
+            if (td_pipeline_config_apply_machine(&pcfg, optarg, &err) != TD_OK)
+                return diag_fail(&err);
         }
     }
     optind = 0; /* GNU getopt: 0 re-initialises the scan */
@@ -238,17 +159,17 @@ int diag_cmd_analyze(int argc, char **argv)
         case OPT_CHANNEL:
             if (diag_opt_whole("channel", optarg, 1, 1024, &whole) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            cfg.channel = (int)whole;
+            pcfg.analysis.channel = (int)whole;
             break;
         case OPT_COLUMN:
-            cfg.column = optarg;
+            pcfg.analysis.column = optarg;
             break;
         case OPT_RATE:
-            if (diag_opt_number("rate", optarg, 1e-9, 1e9, &cfg.rate_hz) != 0)
+            if (diag_opt_number("rate", optarg, 1e-9, 1e9, &pcfg.analysis.rate_hz) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_SCALE:
-            if (diag_opt_number("scale", optarg, 1e-300, 1e300, &cal.scale) != 0)
+            if (diag_opt_number("scale", optarg, 1e-300, 1e300, &pcfg.calibration.scale) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             have_scale = 1;
             break;
@@ -262,47 +183,47 @@ int diag_cmd_analyze(int argc, char **argv)
             break;
         case OPT_UNITS:
             if (strcmp(optarg, "g") == 0)
-                cal.units = "g";
+                pcfg.calibration.units = "g";
             else if (strcmp(optarg, "m/s2") == 0 || strcmp(optarg, "m/s^2") == 0)
-                cal.units = "m/s2";
+                pcfg.calibration.units = "m/s2";
             else
                 return diag_usage_error("--units takes g or m/s2 (got \"%s\")", optarg);
             units_given = 1;
             break;
         case OPT_WINDOW: {
             td_error err;
-            if (td_spectrum_window_from_name(optarg, &cfg.window, &err) != TD_OK)
+            if (td_spectrum_window_from_name(optarg, &pcfg.analysis.window, &err) != TD_OK)
                 return diag_usage_error("--window: %s", err.msg);
             break;
         }
         case OPT_OVERLAP:
-            if (diag_opt_number("overlap", optarg, 0.0, 0.99, &cfg.overlap) != 0)
+            if (diag_opt_number("overlap", optarg, 0.0, 0.99, &pcfg.analysis.overlap) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_RESOLUTION:
-            if (diag_opt_number("resolution", optarg, 1e-6, 1e6, &cfg.resolution_hz) != 0)
+            if (diag_opt_number("resolution", optarg, 1e-6, 1e6, &pcfg.analysis.resolution_hz) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_SPEED:
             if (diag_opt_number("speed-rpm", optarg, 1e-3, 1e6, &v) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            cfg.speed_hz = td_rpm_to_hz(v);
+            pcfg.analysis.speed_hz = td_rpm_to_hz(v);
             break;
         case OPT_PACKETS:
             if (diag_opt_whole("packets", optarg, 2, 10000, &whole) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            cfg.packets = (unsigned)whole;
+            pcfg.analysis.packets = (unsigned)whole;
             break;
         case OPT_BAND: {
             td_error err;
-            if (td_analysis_config_parse_band(&cfg, optarg, &err) != TD_OK)
+            if (td_analysis_config_parse_band(&pcfg.analysis, optarg, &err) != TD_OK)
                 return diag_usage_error("%s", err.msg);
             break;
         }
         case OPT_PEAKS:
             if (diag_opt_whole("peaks", optarg, 0, TD_ANALYSIS_MAX_PEAKS, &whole) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            cfg.max_peaks = (size_t)whole;
+            pcfg.analysis.max_peaks = (size_t)whole;
             break;
         case OPT_JSON:
             json_path = optarg;
@@ -316,19 +237,21 @@ int diag_cmd_analyze(int argc, char **argv)
         case OPT_BASELINE_TOL:
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &v) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            rules_cfg.baseline_speed_tolerance = v / 100.0;
+            pcfg.rules.baseline_speed_tolerance = v / 100.0;
             break;
-        case OPT_RULE:
-            if (set_rule(&rules_cfg, optarg) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+        case OPT_RULE: {
+            td_error err;
+            if (td_pipeline_config_set_rule(&pcfg, optarg, &err) != TD_OK)
+                return diag_usage_error("%s", err.msg);
             break;
+        }
         case OPT_VZONES: {
             double z[3];
             if (diag_opt_numbers("velocity-zones", optarg, ',', 3, "AB,BC,CD in mm/s", z) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            sev_cfg.velocity_ab_m_s = 1e-3 * z[0];
-            sev_cfg.velocity_bc_m_s = 1e-3 * z[1];
-            sev_cfg.velocity_cd_m_s = 1e-3 * z[2];
+            pcfg.severity.velocity_ab_m_s = 1e-3 * z[0];
+            pcfg.severity.velocity_bc_m_s = 1e-3 * z[1];
+            pcfg.severity.velocity_cd_m_s = 1e-3 * z[2];
             break;
         }
         case 'h':
@@ -350,18 +273,15 @@ int diag_cmd_analyze(int argc, char **argv)
     if (sensitivity > 0.0) {
         if (have_scale)
             return diag_usage_error("give either --scale or --sensitivity, not both");
-        if (units_given && strcmp(cal.units, "g") != 0)
+        if (units_given && strcmp(pcfg.calibration.units, "g") != 0)
             return diag_usage_error("--sensitivity gives values in g; drop --units m/s2");
         /* A normalised sample of 1 is full_scale volts, which is
          * full_scale / (sensitivity / 1000) g. */
-        cal.scale = full_scale / (sensitivity * 1e-3);
-        cal.units = "g";
-        cal.sensitivity_mv_per_g = sensitivity;
-        cal.full_scale_v = full_scale;
+        pcfg.calibration.scale = full_scale / (sensitivity * 1e-3);
+        pcfg.calibration.units = "g";
+        pcfg.calibration.sensitivity_mv_per_g = sensitivity;
+        pcfg.calibration.full_scale_v = full_scale;
     }
-    cal.scale_to_si = cal.scale * (strcmp(cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
-    cfg.scale = cal.scale_to_si;
-    snprintf(cfg.units, sizeof cfg.units, "%s", cal.units);
 
     {
         const td_ofile_role outputs[] = {{json_path, "--json"},
@@ -377,56 +297,23 @@ int diag_cmd_analyze(int argc, char **argv)
 
     td_error err;
     td_error_clear(&err);
-    if (td_rules_config_check(&rules_cfg, &err) != TD_OK ||
-        td_severity_config_check(&sev_cfg, &err) != TD_OK)
+    if (td_pipeline_config_finish(&pcfg, &err) != TD_OK)
         return diag_usage_error("%s", err.msg);
-
-    /* read -> condition -> spectrum -> features, for the recording and for
-     * its baseline with the same settings. */
-    td_analysis_result res, base;
-    memset(&base, 0, sizeof base);
     /* Another program's database given as --history is refused before any
      * output is written. */
     if (outs.history_path != NULL && td_history_probe(outs.history_path, &err) != TD_OK)
         return diag_fail(&err);
-    if (td_analysis_run(path, &cfg, &res, &err) != TD_OK)
+    /* read -> condition -> spectrum -> features -> rules -> severity */
+    td_pipeline_result run;
+    if (td_pipeline_run(&pcfg, path, baseline_path, NULL, &run, &err) != TD_OK)
         return diag_fail(&err);
-    for (size_t i = 0; i < res.nwarnings; i++)
-        fprintf(stderr, "diagnose: warning: %s: %s\n", path, res.warnings[i]);
-    if (baseline_path != NULL) {
-        if (td_analysis_run(baseline_path, &cfg, &base, &err) != TD_OK) {
-            td_analysis_result_free(&res);
-            return diag_fail(&err);
-        }
-        for (size_t i = 0; i < base.nwarnings; i++)
-            fprintf(stderr, "diagnose: warning: %s: %s\n", baseline_path, base.warnings[i]);
-    }
-
-    /* rules */
-    td_rules_result rules;
-    if (td_rules_evaluate(&rules_cfg, &res.features, baseline_path ? &base.features : NULL,
-                          &rules, &err) != TD_OK) {
-        /* A baseline that is not comparable names both recordings. */
-        if (baseline_path != NULL)
-            td_error_prefix(&err, "%s against baseline %s: ", path, baseline_path);
-        td_analysis_result_free(&res);
-        td_analysis_result_free(&base);
-        return diag_fail(&err);
-    }
-    td_severity_result vzone;
-    int have_vzone = isfinite(res.velocity_rms_m_s) &&
-                     td_severity_velocity(&sev_cfg, res.velocity_rms_m_s, &vzone, NULL) == TD_OK;
-
-    td_report rep = {.current = &res,
-                     .calibration = &cal,
-                     .baseline = baseline_path ? &base : NULL,
-                     .rules = &rules,
-                     .velocity_zone = have_vzone ? &vzone : NULL};
+    diag_print_warnings(&run);
+    td_report rep = run.report;
     sigset_t old;
     diag_hold_signals(&old);
     td_status st = TD_OK;
     if (spectrum_path != NULL)
-        st = td_report_write_spectrum_csv(&res, spectrum_path, &err);
+        st = td_report_write_spectrum_csv(&run.current, spectrum_path, &err);
     /* A text summary on standard output replaces the JSON there. */
     int text_on_stdout = diag_text_replaces_json(outs.text_path);
     if (st == TD_OK && !(text_on_stdout && json_path == NULL))
@@ -441,7 +328,6 @@ int diag_cmd_analyze(int argc, char **argv)
             remove(spectrum_path);
     }
     sigprocmask(SIG_SETMASK, &old, NULL);
-    td_analysis_result_free(&res);
-    td_analysis_result_free(&base);
+    td_pipeline_result_free(&run);
     return st == TD_OK ? 0 : diag_fail(&err);
 }

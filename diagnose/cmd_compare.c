@@ -16,6 +16,7 @@
 #include "outputs.h"
 #include "turbodiag/compare.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/pipeline.h"
 #include "turbodiag/report.h"
 
 static const char usage_text[] =
@@ -182,36 +183,41 @@ int diag_cmd_compare(int argc, char **argv)
             return td_status_exit_code(TD_EUSAGE);
     }
 
-    td_analysis_result res[2];
-    memset(res, 0, sizeof res);
     /* Another program's database given as --history is refused before any
      * output is written. */
     if (outs.history_path != NULL && td_history_probe(outs.history_path, &err) != TD_OK)
         return diag_fail(&err);
+    /* Each side through the library's pipeline up to its features. */
+    td_pipeline_result run[2];
+    memset(run, 0, sizeof run);
     for (int side = 0; side < 2; side++) {
-        const char *path = argv[optind + side];
-        if (td_analysis_run(path, &in[side].cfg, &res[side], &err) != TD_OK) {
-            td_analysis_result_free(&res[0]);
+        td_pipeline_config pcfg;
+        td_pipeline_config_init(&pcfg);
+        pcfg.analysis = in[side].cfg;
+        pcfg.calibration = in[side].cal;
+        pcfg.features_only = true;
+        if (td_pipeline_run(&pcfg, argv[optind + side], NULL, NULL, &run[side], &err) != TD_OK) {
+            td_pipeline_result_free(&run[0]);
             return diag_fail(&err);
         }
-        for (size_t i = 0; i < res[side].nwarnings; i++)
-            fprintf(stderr, "diagnose: warning: %s: %s\n", path, res[side].warnings[i]);
+        diag_print_warnings(&run[side]);
     }
+    const td_analysis_result *res[2] = {&run[0].current, &run[1].current};
     td_compare_result cmp;
-    td_status st = td_compare_run(&ccfg, &res[0], &res[1], &cmp, &err);
+    td_status st = td_compare_run(&ccfg, res[0], res[1], &cmp, &err);
     if (st == TD_OK) {
-        td_report rep = {.current = &res[1], .baseline = &res[0], .compare = &cmp};
+        td_report rep = {.current = res[1], .baseline = res[0], .compare = &cmp};
         sigset_t old;
         diag_hold_signals(&old);
         int text_on_stdout = diag_text_replaces_json(outs.text_path);
         if (json_path != NULL || (!text_on_stdout && outs.report_path == NULL))
-            st = td_report_write_compare_json(&cmp, res[0].path, res[1].path, json_path, &err);
+            st = td_report_write_compare_json(&cmp, res[0]->path, res[1]->path, json_path, &err);
         if (st == TD_OK)
             st = diag_outputs_write(&outs, &rep, &err);
         sigprocmask(SIG_SETMASK, &old, NULL);
     }
     td_compare_result_free(&cmp);
-    td_analysis_result_free(&res[0]);
-    td_analysis_result_free(&res[1]);
+    td_pipeline_result_free(&run[0]);
+    td_pipeline_result_free(&run[1]);
     return st == TD_OK ? 0 : diag_fail(&err);
 }

@@ -35,6 +35,7 @@
 #include "outputs.h"
 #include "turbodiag/history.h"
 #include "turbodiag/ofile.h"
+#include "turbodiag/pipeline.h"
 #include "turbodiag/report.h"
 #include "turbodiag/rules.h"
 #include "turbodiag/severity.h"
@@ -139,8 +140,7 @@ typedef struct scan_opts {
     diag_input in;
     diag_outputs outs;
     const td_analysis_result *baseline;
-    td_rules_config rules;
-    td_severity_config sev;
+    td_pipeline_config pcfg;     /* in.cfg and in.cal with the rules       */
 } scan_opts;
 
 static void set_text(char *dst, size_t n, const char *src)
@@ -158,40 +158,29 @@ static void child_run(const scan_opts *o, const char *path, int fd)
     char *line = NULL;
     size_t line_len = 0;
     FILE *mem = open_memstream(&line, &line_len);
-    td_analysis_result res;
-    td_rules_result rules;
-    td_severity_result vz;
+    td_pipeline_result run;
     td_status st = mem != NULL ? TD_OK : td_error_set(&err, TD_ENOMEM, "out of memory");
     /* The search found a regular file; one replaced by a FIFO since would
      * block the open for ever. */
     struct stat sb;
     if (st == TD_OK && stat(path, &sb) == 0 && !S_ISREG(sb.st_mode))
         st = td_error_set(&err, TD_EIO, "%s: no longer a regular file: not read", path);
+    /* read -> ... -> severity: the library's pipeline. */
     if (st == TD_OK)
-        st = td_analysis_run(path, &o->in.cfg, &res, &err);
+        st = td_pipeline_run(&o->pcfg, path, NULL, o->baseline, &run, &err);
     bool have_res = st == TD_OK;
-    if (st == TD_OK &&
-        (st = td_rules_evaluate(&o->rules, &res.features,
-                                o->baseline != NULL ? &o->baseline->features : NULL, &rules,
-                                &err)) != TD_OK && o->baseline != NULL)
-        td_error_prefix(&err, "%s against baseline %s: ", path, o->baseline->path);
     if (st == TD_OK) {
-        bool have_vz = isfinite(res.velocity_rms_m_s) &&
-                       td_severity_velocity(&o->sev, res.velocity_rms_m_s, &vz, NULL) == TD_OK;
         for (int f = 0; f < TD_RULES_FAULT_COUNT; f++) {
-            const td_rules_flag *fl = &rules.flags[f];
+            const td_rules_flag *fl = &run.rules.flags[f];
             set_text(msg.levels[f], sizeof msg.levels[f],
                      fl->evaluated ? td_rules_level_name(fl->level) : "-");
         }
-        set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(td_rules_overall(&rules)));
-        set_text(msg.zone, sizeof msg.zone, have_vz ? td_severity_zone_name(vz.zone) : "-");
-        td_report rep = {.current = &res,
-                         .calibration = &o->in.cal,
-                         .baseline = o->baseline,
-                         .rules = &rules,
-                         .velocity_zone = have_vz ? &vz : NULL,
-                         .machine_name = o->outs.machine_name,
-                         .sensor_name = o->outs.sensor};
+        set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(run.overall));
+        set_text(msg.zone, sizeof msg.zone,
+                 run.have_velocity_zone ? td_severity_zone_name(run.velocity_zone.zone) : "-");
+        td_report rep = run.report;
+        rep.machine_name = o->outs.machine_name;
+        rep.sensor_name = o->outs.sensor;
         st = td_report_write_json_line(&rep, msg.verdict, mem, &err);
         if (st == TD_OK && o->outs.history_path != NULL) {
             td_history *h = td_history_open(o->outs.history_path, &err);
@@ -232,7 +221,7 @@ static void child_run(const scan_opts *o, const char *path, int fd)
     }
     close(fd);
     if (have_res)
-        td_analysis_result_free(&res);
+        td_pipeline_result_free(&run);
     free(line);
     _exit(bad ? 7 : td_status_exit_code(st));
 }
@@ -538,8 +527,7 @@ int diag_cmd_scan(int argc, char **argv)
     scan_opts o;
     memset(&o, 0, sizeof o);
     diag_input_init(&o.in);
-    td_rules_config_default(&o.rules);
-    td_severity_config_default(&o.sev);
+    td_pipeline_config_init(&o.pcfg);
     const char *baseline_path = NULL, *jsonl_path = NULL, *summary_path = NULL;
     int fail_on = -1; /* td_rules_level, -1: never */
     td_walk_options walk_opt = {.follow_links = false};
@@ -584,7 +572,7 @@ int diag_cmd_scan(int argc, char **argv)
             double pct;
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &pct) != 0)
                 return td_status_exit_code(TD_EUSAGE);
-            o.rules.baseline_speed_tolerance = pct / 100.0;
+            o.pcfg.rules.baseline_speed_tolerance = pct / 100.0;
             break;
         }
         case OPT_SUMMARY:
@@ -613,6 +601,13 @@ int diag_cmd_scan(int argc, char **argv)
                                 "--recorded-at");
     if (diag_input_finish(&o.in) != 0)
         return td_status_exit_code(TD_EUSAGE);
+    o.pcfg.analysis = o.in.cfg;
+    o.pcfg.calibration = o.in.cal;
+    {
+        td_error cerr;
+        if (td_pipeline_config_finish(&o.pcfg, &cerr) != TD_OK)
+            return diag_usage_error("%s", cerr.msg);
+    }
     if (jobs_max == 0) {
         long n = sysconf(_SC_NPROCESSORS_ONLN);
         jobs_max = n > 0 ? n : 1;
@@ -644,7 +639,7 @@ int diag_cmd_scan(int argc, char **argv)
     td_analysis_result base;
     memset(&base, 0, sizeof base);
     if (baseline_path != NULL) {
-        if (td_analysis_run(baseline_path, &o.in.cfg, &base, &err) != TD_OK)
+        if (td_analysis_run(baseline_path, &o.pcfg.analysis, &base, &err) != TD_OK)
             return diag_fail(&err);
         o.baseline = &base;
     }

@@ -113,3 +113,16 @@ void diag_hold_signals(sigset_t *old)
     sigaddset(&set, SIGHUP);
     sigprocmask(SIG_BLOCK, &set, old);
 }
+
+static void print_analysis_warnings(const td_analysis_result *r)
+{
+    for (size_t i = 0; i < r->nwarnings; i++)
+        fprintf(stderr, "diagnose: warning: %s: %s\n", r->path, r->warnings[i]);
+}
+
+void diag_print_warnings(const td_pipeline_result *run)
+{
+    print_analysis_warnings(&run->current);
+    if (run->baseline == &run->baseline_own)
+        print_analysis_warnings(&run->baseline_own);
+}

@@ -5,6 +5,7 @@
 #include <signal.h>
 #include "turbodiag/error.h"
 #include "turbodiag/ofile.h"
+#include "turbodiag/pipeline.h"
 
 /* Print "diagnose: <message>" and a hint, return the usage exit status. */
 #if defined(__GNUC__)
@@ -40,6 +41,10 @@ int diag_fail(const td_error *err);
  * each output whole or absent. */
 void diag_hold_signals(sigset_t *old);
 
+/* Print the analysis warnings of a pipeline run (the recording's, then
+ * the baseline's it analysed) as "diagnose: warning: PATH: ...". */
+void diag_print_warnings(const td_pipeline_result *run);
+
 /* Subcommands: argv[0] is the subcommand name. */
 int diag_cmd_analyze(int argc, char **argv);
 int diag_cmd_positions(int argc, char **argv);
@@ -48,5 +53,6 @@ int diag_cmd_compare(int argc, char **argv);
 int diag_cmd_scan(int argc, char **argv);
 int diag_cmd_trend(int argc, char **argv);
 int diag_cmd_bode(int argc, char **argv);
+int diag_cmd_machine(int argc, char **argv);
 
 #endif
