@@ -21,6 +21,7 @@ static const struct {
     {"scan", diag_cmd_scan},
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
+    {"machine", diag_cmd_machine},
 };
 
 int main(int argc, char **argv)

@@ -146,6 +146,19 @@ typedef struct td_sensor {
     double kp_angle_rad;
     double kp_width_rad;
     double kp_pulse_v;
+    /* Where a measured recording holds this sensor (diagnose machine; the
+     * simulation ignores these keys).  File keys: channel (1-based channel
+     * of a multichannel recording; 0: not given), file (this sensor's own
+     * recording, relative to the folder of recordings given; "": NAME.wav
+     * there), units ("m/s2" or "g", the unit after scaling; "": m/s2),
+     * scale (factor from the stored values to units; 0: not given, 1) and
+     * baseline (the healthy recording of this sensor, relative to the
+     * machine file's folder; "": from --baseline). */
+    int rec_channel;
+    char rec_file[1024];
+    char rec_units[8];
+    double rec_scale;
+    char rec_baseline[1024];
     int line;
 } td_sensor;
 

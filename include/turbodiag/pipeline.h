@@ -83,6 +83,60 @@ td_status td_pipeline_run(const td_pipeline_config *cfg, const char *path,
 
 void td_pipeline_result_free(td_pipeline_result *r);
 
+/* ---- a whole machine (diagnose machine) ----------------------------------
+ *
+ * A machine run maps recordings to sensors, runs the pipeline on each and
+ * weighs them together (README "diagnose machine"):
+ *   - with a machine description (td_machine_load), every [sensor] of kind
+ *     acceleration is a sensor; its recording is, given RECORDINGS: one
+ *     folder -> FOLDER/<file or NAME.wav>; one file -> that file, channel
+ *     <channel> (or the sensor's position among the sensors); one file per
+ *     sensor -> in the order of the sensors.  The baseline takes the same
+ *     form, or each sensor's baseline key.  Sensors of other kinds are
+ *     listed as not analysed, with the reason.
+ *   - without one, each channel of the one recording is a sensor ch1..chN,
+ *     and the baseline is the same channel of the baseline recording.
+ * Ownership: td_pipeline_machine_plan() allocates, td_pipeline_machine_free()
+ * frees (NULL-safe); the report from td_pipeline_machine_report() points
+ * into the machine run and is valid until it is freed. */
+#define TD_PIPELINE_MAX_SENSORS 64
+#define TD_PIPELINE_MAX_PHASES 8
+
+/* Relative phase across the coupling counts as the misalignment pattern
+ * when within this many degrees of 180 (and as "consistent" for unbalance
+ * when within this many of the baseline's): half of the 90 degrees that
+ * separate the in-phase, quadrature and anti-phase patterns (README). */
+#define TD_PIPELINE_PHASE_TOL_DEG 45.0
+/* A phase is used as evidence only when its standard error is below this
+ * (a quarter of the tolerance, so that noise cannot move a phase across
+ * the tolerance band). */
+#define TD_PIPELINE_PHASE_SIGMA_MAX_DEG 11.25
+
+typedef struct td_pipeline_machine td_pipeline_machine;
+
+/* Plan a machine run.  machine_ini may be NULL (channels of one recording).
+ * baseline may be NULL, a folder or a file.  TD_EINVAL / TD_EIO naming the
+ * recording or sensor that cannot be mapped. */
+td_pipeline_machine *td_pipeline_machine_plan(const char *machine_ini,
+                                              const char *const recordings[], size_t nrec,
+                                              const char *baseline, td_error *err);
+
+/* Run the pipeline on every sensor (cfg: the settings shared by all; each
+ * sensor's units and scale replace the calibration), the phases across the
+ * coupling, and the machine verdict. */
+td_status td_pipeline_machine_run(td_pipeline_machine *mr, const td_pipeline_config *cfg,
+                                  td_error *err);
+
+/* The document for the writers (td_report_write_machine_json/text). */
+const td_report_machine *td_pipeline_machine_report(const td_pipeline_machine *mr);
+
+/* The sensors' pipeline runs (for warnings): i < n, NULL when not analysed. */
+size_t td_pipeline_machine_nsensors(const td_pipeline_machine *mr);
+const td_pipeline_result *td_pipeline_machine_sensor_run(const td_pipeline_machine *mr,
+                                                         size_t i);
+
+void td_pipeline_machine_free(td_pipeline_machine *mr);
+
 #ifdef __cplusplus
 }
 #endif

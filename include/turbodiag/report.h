@@ -84,6 +84,52 @@ typedef struct td_report {
     const td_report_bode *bode;                 /* Bode and polar plots    */
 } td_report;
 
+/* diagnose machine: every sensor of a machine and the machine verdict
+ * (src/pipeline fills it; turbodiag/pipeline.h). */
+typedef struct td_report_machine_sensor {
+    const char *name, *kind, *bearing, *direction; /* "" when unknown       */
+    const char *path;
+    int channel;
+    const char *baseline_path;                     /* NULL: no baseline     */
+    int baseline_channel;
+    bool analysed;
+    const char *reason;                            /* why not analysed      */
+    const td_report *report;                       /* analysed: its report  */
+} td_report_machine_sensor;
+
+typedef struct td_report_machine_phase {
+    const char *a, *b;          /* sensor names: phase of a minus phase of b */
+    int order;                  /* 1 or 2                                    */
+    bool measured;
+    double phase_deg;           /* (-180, 180]                               */
+    double sigma_deg;           /* standard error (Bendat & Piersol)          */
+    double coherence;           /* magnitude-squared, 0..1                   */
+    double baseline_phase_deg;  /* NAN when not measured on the baseline     */
+    const char *reason;         /* not measured: why                         */
+} td_report_machine_phase;
+
+typedef struct td_report_machine {
+    const char *machine_path;   /* NULL: channels of one recording           */
+    const char *coupling_bearings[2]; /* NULL when unknown                   */
+    size_t nsensors;
+    const td_report_machine_sensor *sensors;
+    size_t nphases;
+    const td_report_machine_phase *phases;
+    const td_rules_result *verdict; /* flags of the machine; overall by
+                                       td_rules_overall                      */
+    /* Per fault, the sensors the flag rests on (names, NULL-terminated). */
+    const char *const *flag_sensors[TD_RULES_FAULT_COUNT];
+} td_report_machine;
+
+/* The machine document as JSON: "sensors" [...] (each with its per-sensor
+ * diagnosis document, or the reason it was not analysed), "phases" and
+ * "machine_verdict" {level, flags [...]}.  path NULL or "-": stdout. */
+td_status td_report_write_machine_json(const td_report_machine *m, const char *path,
+                                       td_error *err);
+/* The same as plain text for a terminal. */
+td_status td_report_write_machine_text(const td_report_machine *m, const char *path,
+                                       td_error *err);
+
 /* Write the JSON document (UTF-8, keys with units) to path. */
 td_status td_report_write_json(const td_report *rep, const char *path, td_error *err);
 

@@ -478,7 +478,8 @@ static const char *const bearing_keys[] = {
 static const char *const sensor_noise_keys[] = {"noise_rms_m", "noise_rms_m_s",
                                                 "noise_rms_m_s2"};
 static const char *const sensor_keys[] = {"kind", "at", "direction", "angle_deg",
-                                          "pulse_width_deg", "pulse_v"};
+                                          "pulse_width_deg", "pulse_v", "channel",
+                                          "file", "units", "scale", "baseline"};
 /* The keyphasor's keys, refused on other sensor kinds. */
 static const char *const keyphasor_keys[] = {"angle_deg", "pulse_width_deg", "pulse_v"};
 /* Defaults of a keyphasor: a notch 10 degrees wide (a common keyway or
@@ -1005,6 +1006,45 @@ static td_status load_sensor_keyphasor(loader *ld, td_machine_raw_section *s, td
     return TD_OK;
 }
 
+/* Where a measured recording holds the sensor (td_sensor rec_*). */
+static td_status load_sensor_recording(loader *ld, td_machine_raw_section *s, td_sensor *x)
+{
+    double ch = 0.0;
+    td_machine_raw_entry *e = NULL;
+    td_status st = get_num(ld, s, "sensor", "channel", false, 0.0, RULE_NONNEG, &ch);
+    if (st != TD_OK)
+        return st;
+    if (ch != 0.0 && (ch != floor(ch) || ch > 4096)) {
+        scalar(ld, s, "channel", &e);
+        return FAIL_E(ld, e, TD_ERANGE,
+                      "sensor %s channel must be a whole number from 1 to 4096 (got %g)",
+                      x->name, ch);
+    }
+    x->rec_channel = (int)ch;
+    st = get_num(ld, s, "sensor", "scale", false, 0.0, RULE_NONNEG, &x->rec_scale);
+    if (st == TD_OK && (st = get_str(ld, s, "units", false, &e)) == TD_OK && e != NULL) {
+        if (strcmp(e->value, "g") != 0 && strcmp(e->value, "m/s2") != 0)
+            return FAIL_E(ld, e, TD_EFORMAT, "sensor %s units must be g or m/s2 (got '%s')",
+                          x->name, e->value);
+        snprintf(x->rec_units, sizeof x->rec_units, "%s", e->value);
+    }
+    const struct {
+        const char *key;
+        char *dst;
+    } strs[] = {{"file", x->rec_file}, {"baseline", x->rec_baseline}};
+    for (size_t i = 0; i < 2 && st == TD_OK; i++) {
+        e = NULL;
+        st = get_str(ld, s, strs[i].key, false, &e);
+        if (st == TD_OK && e != NULL) {
+            if (strlen(e->value) >= sizeof x->rec_file)
+                return FAIL_E(ld, e, TD_ERANGE, "sensor %s %s: path too long", x->name,
+                              strs[i].key);
+            snprintf(strs[i].dst, sizeof x->rec_file, "%s", e->value);
+        }
+    }
+    return st;
+}
+
 static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
     td_status st = known_keys(ld, s, NULL, sensor_keys, NKEYS(sensor_keys), sensor_noise_keys,
@@ -1037,6 +1077,8 @@ static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x
     st = load_sensor_noise(ld, s, x);
     if (st == TD_OK)
         st = load_sensor_keyphasor(ld, s, x);
+    if (st == TD_OK)
+        st = load_sensor_recording(ld, s, x);
     if (st != TD_OK)
         return st;
     if (strcmp(de->value, "y") == 0)

@@ -881,3 +881,75 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
     json_decref(doc);
     return st;
 }
+
+/* ---- diagnose machine ----------------------------------------------------- */
+
+static json_t *flag_json(const td_rules_flag *fl, const char *const *sensors)
+{
+    json_t *names = json_array();
+    for (size_t i = 0; sensors != NULL && sensors[i] != NULL; i++)
+        json_array_append_new(names, string_lossy(sensors[i]));
+    return json_pack("{s:s, s:s, s:b, s:o, s:o, s:s}", "fault", td_rules_fault_name(fl->fault),
+                     "level", fl->evaluated ? td_rules_level_name(fl->level) : "not_evaluated",
+                     "evaluated", fl->evaluated, "sensors", names, "evidence",
+                     evidence_json(fl->evidence, fl->nevidence), "explanation",
+                     fl->explanation);
+}
+
+td_status td_report_write_machine_json(const td_report_machine *m, const char *path,
+                                       td_error *err)
+{
+    json_t *doc = json_object();
+    json_object_set_new(doc, "tool", json_string("turbodiag diagnose machine"));
+    json_object_set_new(doc, "machine",
+                        m->machine_path != NULL ? string_lossy(m->machine_path) : json_null());
+    json_t *cb = json_array();
+    for (int i = 0; i < 2; i++)
+        if (m->coupling_bearings[i] != NULL)
+            json_array_append_new(cb, string_lossy(m->coupling_bearings[i]));
+    json_object_set_new(doc, "coupling_bearings", cb);
+    json_t *sensors = json_array();
+    for (size_t i = 0; i < m->nsensors; i++) {
+        const td_report_machine_sensor *s = &m->sensors[i];
+        json_t *o = json_pack("{s:o, s:s, s:o, s:o, s:o, s:i, s:b}", "name", string_lossy(s->name),
+                              "kind", s->kind, "bearing", string_lossy(s->bearing), "direction",
+                              string_lossy(s->direction), "recording", string_lossy(s->path),
+                              "channel", s->channel, "analysed", s->analysed);
+        if (s->baseline_path != NULL) {
+            json_object_set_new(o, "baseline_recording", string_lossy(s->baseline_path));
+            json_object_set_new(o, "baseline_channel", json_integer(s->baseline_channel));
+        }
+        if (!s->analysed)
+            json_object_set_new(o, "reason", string_lossy(s->reason != NULL ? s->reason : ""));
+        else if (s->report != NULL)
+            json_object_set_new(o, "result", report_doc(s->report, false));
+        json_array_append_new(sensors, o);
+    }
+    json_object_set_new(doc, "sensors", sensors);
+    json_t *phases = json_array();
+    for (size_t i = 0; i < m->nphases; i++) {
+        const td_report_machine_phase *p = &m->phases[i];
+        json_t *o = json_pack("{s:o, s:o, s:i, s:b}", "a", string_lossy(p->a), "b",
+                              string_lossy(p->b), "order", p->order, "measured", p->measured);
+        if (p->measured) {
+            json_object_set_new(o, "phase_deg", real_or_null(p->phase_deg));
+            json_object_set_new(o, "sigma_deg", real_or_null(p->sigma_deg));
+            json_object_set_new(o, "coherence", real_or_null(p->coherence));
+            json_object_set_new(o, "baseline_phase_deg", real_or_null(p->baseline_phase_deg));
+        } else {
+            json_object_set_new(o, "reason", string_lossy(p->reason != NULL ? p->reason : ""));
+        }
+        json_array_append_new(phases, o);
+    }
+    json_object_set_new(doc, "phases", phases);
+    json_t *flags = json_array();
+    for (int f = 0; f < TD_RULES_FAULT_COUNT; f++)
+        json_array_append_new(flags, flag_json(&m->verdict->flags[f], m->flag_sensors[f]));
+    json_object_set_new(doc, "machine_verdict",
+                        json_pack("{s:s, s:o}", "level",
+                                  td_rules_level_name(td_rules_overall(m->verdict)), "flags",
+                                  flags));
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}

@@ -384,3 +384,50 @@ size_t td_report_escape_text(char *dst, size_t cap, const char *src)
         dst[written] = '\0';
     return need;
 }
+
+/* ---- diagnose machine ----------------------------------------------------- */
+
+td_status td_report_write_machine_text(const td_report_machine *m, const char *path,
+                                       td_error *err)
+{
+    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
+    if (of == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    FILE *f = td_ofile_stream(of);
+    fprintf(f, "machine:    %s\n", m->machine_path != NULL ? m->machine_path
+                                                           : "(channels of one recording)");
+    if (m->coupling_bearings[0] != NULL && m->coupling_bearings[1] != NULL)
+        fprintf(f, "coupling:   between bearings %s and %s\n", m->coupling_bearings[0],
+                m->coupling_bearings[1]);
+    fprintf(f, "sensors:\n");
+    for (size_t i = 0; i < m->nsensors; i++) {
+        const td_report_machine_sensor *s = &m->sensors[i];
+        if (!s->analysed) {
+            fprintf(f, "  %-18s not analysed: %s\n", s->name, s->reason ? s->reason : "");
+            continue;
+        }
+        const td_rules_result *r = s->report != NULL ? s->report->rules : NULL;
+        fprintf(f, "  %-18s %-8s", s->name, r ? td_rules_level_name(td_rules_overall(r)) : "-");
+        for (int k = 0; r != NULL && k < TD_RULES_FAULT_COUNT; k++)
+            fprintf(f, " %s=%s", td_rules_fault_name((td_rules_fault)k),
+                    r->flags[k].evaluated ? td_rules_level_name(r->flags[k].level) : "n/e");
+        fprintf(f, "  (%s, channel %d)\n", s->path, s->channel);
+    }
+    for (size_t i = 0; i < m->nphases; i++) {
+        const td_report_machine_phase *p = &m->phases[i];
+        if (p->measured)
+            fprintf(f, "phase %dX:   %s - %s = %.1f deg (+-%.1f)\n", p->order, p->a, p->b,
+                    p->phase_deg, p->sigma_deg);
+        else
+            fprintf(f, "phase %dX:   %s - %s not measured: %s\n", p->order, p->a, p->b,
+                    p->reason ? p->reason : "");
+    }
+    fprintf(f, "machine verdict: %s\n", td_rules_level_name(td_rules_overall(m->verdict)));
+    for (int k = 0; k < TD_RULES_FAULT_COUNT; k++) {
+        const td_rules_flag *fl = &m->verdict->flags[k];
+        fprintf(f, "  %-13s %-14s %s\n", td_rules_fault_name(fl->fault),
+                fl->evaluated ? td_rules_level_name(fl->level) : "not evaluated",
+                fl->explanation);
+    }
+    return td_ofile_commit(of, err);
+}
