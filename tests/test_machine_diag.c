@@ -14,6 +14,7 @@
 #include <sys/stat.h>
 
 #include "turbodiag/io.h"
+#include "turbodiag/machine.h"
 #include "turbodiag/pipeline.h"
 #include "turbodiag/report.h"
 #include "turbodiag/units.h"
@@ -350,6 +351,81 @@ static void test_k60_simulated_folders(void **state)
     free(er);
 }
 
+/* The recording keys of [sensor]: one test per error path. */
+static void test_sensor_keys_refused(void **state)
+{
+    (void)state;
+    const char *dir = td_test_tmpdir();
+    char ini[4200];
+    snprintf(ini, sizeof ini, "%s/bad.ini", dir);
+    const char *bad[3][2] = {{"channel = 2.5", "channel must be a whole number"},
+                             {"units = mm/s", "units must be g or m/s2"},
+                             {"scale = -1", "scale"}};
+    for (int i = 0; i < 3; i++) {
+        write_four_ini(ini);
+        FILE *f = fopen(ini, "a");
+        assert_non_null(f);
+        fprintf(f, "[sensor extra]\nkind = acceleration\nat = pedestal B1\ndirection = y\n%s\n",
+                bad[i][0]);
+        fclose(f);
+        td_error err;
+        td_machine *m = td_machine_load(ini, NULL, 0, &err);
+        assert_null(m);
+        if (strstr(err.msg, bad[i][1]) == NULL || strstr(err.msg, "bad.ini:") == NULL)
+            fail_msg("%s: message \"%s\"", bad[i][0], err.msg);
+    }
+}
+
+/* A folder that lacks a sensor's NAME.wav is refused naming it; one file
+ * per sensor maps in the order of the sections. */
+static void test_folder_and_files(void **state)
+{
+    (void)state;
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
+    char ini[4200], one[4200];
+    snprintf(ini, sizeof ini, "%s/four.ini", dir);
+    write_four_ini(ini);
+    td_error err;
+    const char *recs[4] = {dir};
+    td_pipeline_machine *mr = td_pipeline_machine_plan(ini, recs, 1, NULL, &err);
+    assert_null(mr);
+    assert_non_null(strstr(err.msg, "sensor B1-z: no recording"));
+    assert_non_null(strstr(err.msg, "B1-z.wav"));
+    snprintf(one, sizeof one, "%s/x.wav", dir);
+    write_four(one, healthy_a1, zero, healthy_a2, zero, 0.05, 7);
+    const char *four[4] = {one, one, one, one};
+    mr = td_pipeline_machine_plan(ini, four, 3, NULL, &err);
+    assert_null(mr);
+    assert_non_null(strstr(err.msg, "3 recordings for 4 sensors"));
+    mr = td_pipeline_machine_plan(ini, four, 4, NULL, &err);
+    assert_non_null(mr);
+    const td_report_machine *r = td_pipeline_machine_report(mr);
+    assert_int_equal(r->nsensors, 4);
+    /* channel = k in the file wins over "one file per sensor, channel 1". */
+    for (int k = 0; k < 4; k++)
+        assert_int_equal(r->sensors[k].channel, k + 1);
+    td_pipeline_machine_free(mr);
+}
+
+/* --rule through the library: unknown keys and bad values named. */
+static void test_pipeline_set_rule(void **state)
+{
+    (void)state;
+    td_pipeline_config cfg;
+    td_pipeline_config_init(&cfg);
+    td_error err;
+    assert_int_equal(td_pipeline_config_set_rule(&cfg, "watch_db=4", &err), TD_OK);
+    td_assert_near(cfg.rules.watch_db, 4.0, 0.0);
+    assert_int_equal(td_pipeline_config_set_rule(&cfg, "nosuch=4", &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "nosuch"));
+    assert_int_equal(td_pipeline_config_set_rule(&cfg, "watch_db", &err), TD_EINVAL);
+    assert_int_equal(td_pipeline_config_set_rule(&cfg, "looseness_min_lines=1.5", &err),
+                     TD_EINVAL);
+    cfg.rules.alert_db = 2.0; /* below watch */
+    assert_int_not_equal(td_pipeline_config_finish(&cfg, &err), TD_OK);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -359,6 +435,9 @@ int main(void)
         cmocka_unit_test(test_channels_mismatch),
         cmocka_unit_test(test_rig_two_channel),
         cmocka_unit_test(test_k60_simulated_folders),
+        cmocka_unit_test(test_sensor_keys_refused),
+        cmocka_unit_test(test_folder_and_files),
+        cmocka_unit_test(test_pipeline_set_rule),
     };
     return td_test_main("machine_diag", tests, sizeof tests / sizeof tests[0]);
 }

@@ -620,7 +620,7 @@ static void verdict(td_pipeline_machine *mr, const td_pipeline_config *cfg)
      * force on the whole rotor: where one sensor shows 1X grown on its own,
      * a harmonic family grown with a larger 1X at another sensor is taken
      * as the non-linear response of the supports to that force (Bently &
-     * Hatch, ch. 9 and 10) rather than a second fault, and reported as
+     * Hatch) rather than a second fault, and reported as
      * such (README "diagnose machine", with its limitation). */
     td_rules_flag *loo = &mr->verdict.flags[TD_RULES_LOOSENESS];
     from_sensors(mr, TD_RULES_LOOSENESS, NULL, 0);
