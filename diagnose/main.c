@@ -21,6 +21,7 @@ static const struct {
     {"scan", diag_cmd_scan},
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
+    {"phase", diag_cmd_phase},
 };
 
 int main(int argc, char **argv)

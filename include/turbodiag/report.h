@@ -15,6 +15,7 @@
 #include "turbodiag/compare.h"
 #include "turbodiag/history.h"
 #include "turbodiag/orbit.h"
+#include "turbodiag/phase.h"
 #include "turbodiag/order.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/positions.h"
@@ -61,6 +62,14 @@ typedef struct td_report_bode {
 
 /* The Bode document as JSON (path NULL or "-": standard output). */
 td_status td_report_write_bode_json(const td_report_bode *b, const char *path, td_error *err);
+
+/* diagnose phase: the order phases of channels names[c] (size
+ * r->nchannels) against the first and against the keyphasor (its name, or
+ * NULL) as JSON, keys phase_deg (lag behind the reference channel),
+ * keyphasor_phase_deg (lag after the pulse), coherence, amplitude_rms, ...
+ * (README "diagnose phase").  path NULL or "-": standard output. */
+td_status td_report_write_phase_json(const td_phase_result *r, const char *const *names,
+                                     const char *keyphasor, const char *path, td_error *err);
 
 typedef struct td_report {
     const td_analysis_result *current;          /* required               */

@@ -152,6 +152,65 @@ td_status td_welch_psd(const td_welch *w, double *psd, /* size td_welch_bins() *
 td_status td_welch_rms(const td_welch *w, double *rms, /* size td_welch_bins() */
                        td_error *err);
 
+/* ------------------------------------------------------- cross-spectrum */
+
+/* Channels of one td_welch_cross estimator: the cross-spectra of every pair
+ * are kept, (C (C + 1) / 2) x bins complex sums, 9 MB for 8 channels of
+ * 64 k-sample segments. */
+#define TD_WELCH_CROSS_MAX_CHANNELS 32
+
+/* Multichannel Welch cross-spectral density estimator: the same segments,
+ * mean removal, window and one-sided scaling as td_welch (the auto-spectrum
+ * S_ii of a channel is bit for bit what td_welch_psd gives for it alone).
+ * Allocated with its FFTW plan and buffers by td_welch_cross_alloc() (cfg
+ * as for td_welch, channels 1 .. TD_WELCH_CROSS_MAX_CHANNELS), released by
+ * td_welch_cross_free() (NULL-safe).  Memory does not grow with the length
+ * of the stream.  The thread rules of td_welch apply. */
+typedef struct td_welch_cross td_welch_cross;
+
+td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels,
+                                     td_error *err);
+void td_welch_cross_free(td_welch_cross *w);
+void td_welch_cross_reset(td_welch_cross *w);
+
+/* Stream n frames, interleaved (frames[f * channels + c]), any chunking.
+ * A non-finite sample is refused with TD_ERANGE naming the frame and the
+ * 1-based channel; none of the chunk is consumed then. */
+td_status td_welch_cross_push(td_welch_cross *w, const double *frames, /* n * channels */
+                              size_t n, td_error *err);
+
+size_t td_welch_cross_averages(const td_welch_cross *w);
+size_t td_welch_cross_bins(const td_welch_cross *w);
+size_t td_welch_cross_channels(const td_welch_cross *w);
+size_t td_welch_cross_segment_samples(const td_welch_cross *w);
+size_t td_welch_cross_samples_pushed(const td_welch_cross *w);
+double td_welch_cross_resolution_hz(const td_welch_cross *w);
+double td_welch_cross_enbw_bins(const td_welch_cross *w);
+/* Non-overlapping segments in the samples used (>= 1 once averages > 0):
+ * the conservative count of independent averages n_d for the error
+ * formulas of Bendat & Piersol (overlapped Hann segments are correlated). */
+size_t td_welch_cross_independent_segments(const td_welch_cross *w);
+
+/* One-sided cross-spectral density of channels i and j (0-based),
+ *   S_ij[k] = c_k mean(conj(X_ik) X_jk) / (fs sum w^2),  c_k as in td_welch_psd,
+ * in (unit_i unit_j)/Hz, real and imaginary parts into re and im (size
+ * bins).  S_ii is the PSD; S_ji = conj(S_ij).
+ * Phase convention: for x_i = A cos(2 pi f t - phi_i) and x_j = B cos(2 pi f t
+ * - phi_j) the argument of S_ij at f is phi_i - phi_j, so the phase LAG of
+ * channel j behind channel i is -arg S_ij (the convention of turbodiag/
+ * order.h and Bode plots: lag grows with the angle from the reference to
+ * the positive peak).  TD_ESHORT before the first complete segment. */
+td_status td_welch_cross_csd(const td_welch_cross *w, size_t i, size_t j,
+                             double *re, /* size bins */ double *im, /* size bins */
+                             td_error *err);
+/* Magnitude-squared coherence gamma^2_ij[k] = |S_ij|^2 / (S_ii S_jj), in
+ * [0, 1] (NAN where either auto-spectrum is zero).  With a single average
+ * it is 1 everywhere: it only means something over many averages (its bias
+ * is about (1 - gamma^2)^2 / n_d, Bendat & Piersol, Random Data, 4th ed.,
+ * section 9.2.3). */
+td_status td_welch_cross_coherence(const td_welch_cross *w, size_t i, size_t j,
+                                   double *coh, /* size bins */ td_error *err);
+
 /* ------------------------------------------------- frequency-domain tools */
 
 /* True if [lo_hz, hi_hz] is a valid band of a spectrum of `bins` bins at

@@ -881,3 +881,83 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
     json_decref(doc);
     return st;
 }
+
+/* ---- diagnose phase ---------------------------------------------------- */
+
+td_status td_report_write_phase_json(const td_phase_result *r, const char *const *names,
+                                     const char *keyphasor, const char *path, td_error *err)
+{
+    json_t *chans = json_array();
+    for (size_t c = 0; c < r->nchannels; c++) {
+        json_t *orders = json_array();
+        for (size_t o = 0; o < r->norders; o++) {
+            const td_phase_line *L = &r->lines[c][o];
+            json_t *j = json_object();
+            char name[16];
+            snprintf(name, sizeof name, "%dX", L->order);
+            json_object_set_new(j, "order", json_string(name));
+            json_object_set_new(j, "freq_hz", real_or_null(L->freq_hz));
+            json_object_set_new(j, "amplitude_rms", real_or_null(L->amplitude_rms));
+            json_object_set_new(j, "floor_rms", real_or_null(L->floor_rms));
+            json_object_set_new(j, "snr_db", real_or_null(L->snr_db));
+            json_object_set_new(j, "present", json_boolean(L->present));
+            json_object_set_new(j, "phase_deg", L->rel_valid ? real_or_null(L->rel_phase_deg)
+                                                             : json_null());
+            json_object_set_new(j, "coherence", real_or_null(L->coherence));
+            json_object_set_new(j, "phase_std_deg", real_or_null(L->rel_phase_std_deg));
+            json_object_set_new(j, "phase_valid", json_boolean(L->rel_valid));
+            if (!L->rel_valid)
+                json_object_set_new(j, "phase_why", string_lossy(L->rel_why));
+            if (r->have_keyphasor) {
+                json_object_set_new(j, "keyphasor_phase_deg",
+                                    L->kp_valid ? real_or_null(L->kp_phase_deg) : json_null());
+                json_object_set_new(j, "keyphasor_amplitude_rms",
+                                    real_or_null(L->kp_amplitude_rms));
+                json_object_set_new(j, "keyphasor_consistency", real_or_null(L->kp_consistency));
+                json_object_set_new(j, "keyphasor_phase_valid", json_boolean(L->kp_valid));
+                if (!L->kp_valid)
+                    json_object_set_new(j, "keyphasor_phase_why", string_lossy(L->kp_why));
+            }
+            json_array_append_new(orders, j);
+        }
+        json_t *jc = json_object();
+        json_object_set_new(jc, "channel", string_lossy(names[c]));
+        json_object_set_new(jc, "reference", json_boolean(c == 0));
+        json_object_set_new(jc, "orders", orders);
+        json_array_append_new(chans, jc);
+    }
+    json_t *doc = json_object();
+    json_object_set_new(doc, "tool", json_string("turbodiag diagnose phase"));
+    json_object_set_new(
+        doc, "convention",
+        json_string("phase lag in degrees: the angle the shaft turns from the reference (the "
+                    "keyphasor pulse, or the reference channel's order-k peak) to the "
+                    "channel's positive peak, times k; phase_deg is relative to the first "
+                    "channel, in (-180, 180], keyphasor_phase_deg in [0, 360)"));
+    json_object_set_new(doc, "method",
+                        json_string("Welch cross-spectrum at the order line with its "
+                                    "magnitude-squared coherence; keyphasor: vector average of "
+                                    "the per-revolution order vectors"));
+    json_object_set_new(doc, "sample_rate_hz", real_or_null(r->sample_rate_hz));
+    json_object_set_new(doc, "samples", json_integer((json_int_t)r->samples));
+    json_object_set_new(doc, "resolution_hz", real_or_null(r->resolution_hz));
+    json_object_set_new(doc, "averages", json_integer((json_int_t)r->averages));
+    json_object_set_new(doc, "independent_segments",
+                        json_integer((json_int_t)r->independent_segments));
+    json_object_set_new(doc, "shaft_hz", real_or_null(r->shaft_hz));
+    json_object_set_new(doc, "speed_rpm", real_or_null(r->shaft_hz * 60.0));
+    json_object_set_new(doc, "speed_source",
+                        json_string(td_phase_speed_source_name(r->speed_source)));
+    if (r->have_keyphasor) {
+        json_t *kp = json_object();
+        json_object_set_new(kp, "channel", string_lossy(keyphasor != NULL ? keyphasor : ""));
+        json_object_set_new(kp, "pulses_per_rev", json_integer(r->pulses_per_rev));
+        json_object_set_new(kp, "pulses", json_integer((json_int_t)r->npulses));
+        json_object_set_new(kp, "revolutions", json_integer((json_int_t)r->revolutions));
+        json_object_set_new(doc, "keyphasor", kp);
+    }
+    json_object_set_new(doc, "channels", chans);
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}
