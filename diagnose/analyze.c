@@ -19,6 +19,7 @@
 #include "common.h"
 #include "outputs.h" /* --report, --text, --history (issue 6) */
 #include "turbodiag/analysis.h"
+#include "turbodiag/baseline.h"
 #include "turbodiag/error.h"
 #include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
@@ -60,6 +61,10 @@ static const char usage_text[] =
     "                       order gets its change in dB, and the rules compare\n"
     "  --baseline-speed-tol PCT  refuse a baseline whose shaft speed differs by\n"
     "                       more than PCT % (default 5)\n"
+    "  --baseline-stats FILE.json  statistical baseline from diagnose baseline:\n"
+    "                       the rules against its mean, and every feature alarmed\n"
+    "                       at mean + k sigma (watch; alert also 12 dB up)\n"
+    "  --k-sigma K          k of --baseline-stats (default 3, Shewhart 3-sigma)\n"
     "  --rule KEY=VALUE     rule threshold: watch_db, alert_db, ratio_steady_db,\n"
     "                       looseness_min_lines, significance_db,\n"
     "                       fretting_ratio_watch_db, fretting_ratio_alert_db\n"
@@ -92,7 +97,9 @@ enum {
     OPT_RULE,
     OPT_VZONES,
     OPT_MACHINE,
-    OPT_BASELINE_TOL
+    OPT_BASELINE_TOL,
+    OPT_BASELINE_STATS,
+    OPT_K_SIGMA
 };
 
 static const struct option long_opts[] = {
@@ -117,6 +124,8 @@ static const struct option long_opts[] = {
     {"velocity-zones", required_argument, NULL, OPT_VZONES},
     {"machine", required_argument, NULL, OPT_MACHINE},
     {"baseline-speed-tol", required_argument, NULL, OPT_BASELINE_TOL},
+    {"baseline-stats", required_argument, NULL, OPT_BASELINE_STATS},
+    {"k-sigma", required_argument, NULL, OPT_K_SIGMA},
     DIAG_OUTPUT_LONG_OPTIONS,
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
@@ -204,7 +213,9 @@ int diag_cmd_analyze(int argc, char **argv)
     const char *json_path = NULL, *spectrum_path = NULL;
     double sensitivity = 0.0, full_scale = 0.0;
     int have_scale = 0, units_given = 0;
-    const char *baseline_path = NULL;
+    const char *baseline_path = NULL, *stats_path = NULL;
+    td_baseline_config bl_cfg;
+    td_baseline_config_init(&bl_cfg);
     td_rules_config rules_cfg;
     td_rules_config_default(&rules_cfg);
     td_severity_config sev_cfg;
@@ -310,6 +321,13 @@ int diag_cmd_analyze(int argc, char **argv)
         case OPT_SPECTRUM:
             spectrum_path = optarg;
             break;
+        case OPT_BASELINE_STATS:
+            stats_path = optarg;
+            break;
+        case OPT_K_SIGMA:
+            if (diag_opt_number("k-sigma", optarg, 0.1, 100, &bl_cfg.k_sigma) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            break;
         case OPT_BASELINE:
             baseline_path = optarg;
             break;
@@ -369,14 +387,17 @@ int diag_cmd_analyze(int argc, char **argv)
                                          {outs.report_path, "--report"},
                                          {outs.text_path, "--text"},
                                          {outs.history_path, "--history"}};
-        const td_ofile_role inputs[] = {{path, "recording"}, {baseline_path, "--baseline"}};
-        int rc = diag_check_paths(outputs, 5, inputs, 2);
+        const td_ofile_role inputs[] = {{path, "recording"}, {baseline_path, "--baseline"},
+                                        {stats_path, "--baseline-stats"}};
+        int rc = diag_check_paths(outputs, 5, inputs, 3);
         if (rc != 0)
             return rc;
     }
 
     td_error err;
     td_error_clear(&err);
+    if (baseline_path != NULL && stats_path != NULL)
+        return diag_usage_error("give either --baseline or --baseline-stats, not both");
     if (td_rules_config_check(&rules_cfg, &err) != TD_OK ||
         td_severity_config_check(&sev_cfg, &err) != TD_OK)
         return diag_usage_error("%s", err.msg);
@@ -402,13 +423,21 @@ int diag_cmd_analyze(int argc, char **argv)
             fprintf(stderr, "diagnose: warning: %s: %s\n", baseline_path, base.warnings[i]);
     }
 
-    /* rules */
+    /* rules (and the statistical alarms, src/baseline) */
     td_rules_result rules;
-    if (td_rules_evaluate(&rules_cfg, &res.features, baseline_path ? &base.features : NULL,
-                          &rules, &err) != TD_OK) {
+    static td_baseline_stats stats;
+    static td_baseline_result stat_res;
+    if (stats_path != NULL ? (td_report_read_baseline_stats(stats_path, &stats, &err) != TD_OK ||
+                              td_baseline_apply(&stats, &bl_cfg, &rules_cfg, &res.features,
+                                                &rules, &stat_res, &err) != TD_OK)
+                           : td_rules_evaluate(&rules_cfg, &res.features,
+                                               baseline_path ? &base.features : NULL, &rules,
+                                               &err) != TD_OK) {
         /* A baseline that is not comparable names both recordings. */
-        if (baseline_path != NULL)
-            td_error_prefix(&err, "%s against baseline %s: ", path, baseline_path);
+        if (baseline_path != NULL || (stats_path != NULL && err.code != TD_EFORMAT &&
+                                      err.code != TD_EIO))
+            td_error_prefix(&err, "%s against baseline %s: ", path,
+                            baseline_path ? baseline_path : stats_path);
         td_analysis_result_free(&res);
         td_analysis_result_free(&base);
         return diag_fail(&err);
@@ -421,7 +450,8 @@ int diag_cmd_analyze(int argc, char **argv)
                      .calibration = &cal,
                      .baseline = baseline_path ? &base : NULL,
                      .rules = &rules,
-                     .velocity_zone = have_vzone ? &vzone : NULL};
+                     .velocity_zone = have_vzone ? &vzone : NULL,
+                     .baseline_stats = stats_path ? &stat_res : NULL};
     sigset_t old;
     diag_hold_signals(&old);
     td_status st = TD_OK;

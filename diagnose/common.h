@@ -49,5 +49,6 @@ int diag_cmd_scan(int argc, char **argv);
 int diag_cmd_trend(int argc, char **argv);
 int diag_cmd_bode(int argc, char **argv);
 int diag_cmd_phase(int argc, char **argv);
+int diag_cmd_baseline(int argc, char **argv);
 
 #endif

@@ -22,6 +22,7 @@ static const struct {
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
     {"phase", diag_cmd_phase},
+    {"baseline", diag_cmd_baseline},
 };
 
 int main(int argc, char **argv)

@@ -299,7 +299,10 @@ static void test_phase_cli(void **state)
             fr[4 * i + (size_t)c] = x[c][i];
         fr[4 * i + 3] = kp[i];
     }
-    const char *dir = td_test_tmpdir();
+    char dir[4096];
+    /* A td_test_tmpdir() of this test, removed by the teardown (td_test_run
+     * makes its own, so the path is copied). */
+    snprintf(dir, sizeof dir, "%s", td_test_scratch_dir());
     char wav[4200], out[4200], cmd[9000];
     snprintf(wav, sizeof wav, "%s/train.wav", dir);
     snprintf(out, sizeof out, "%s/phase.json", dir);
@@ -353,7 +356,7 @@ int main(void)
         cmocka_unit_test(test_phase_relative_and_keyphasor),
         cmocka_unit_test(test_phase_not_meaningful),
         cmocka_unit_test(test_phase_errors),
-        cmocka_unit_test(test_phase_cli),
+        cmocka_unit_test_setup_teardown(test_phase_cli, td_test_scratch_setup, td_test_scratch_teardown),
     };
     return td_test_main("phase", tests, sizeof tests / sizeof tests[0]);
 }

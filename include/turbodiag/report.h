@@ -12,6 +12,7 @@
 #include <stdio.h>
 
 #include "turbodiag/analysis.h"
+#include "turbodiag/baseline.h"
 #include "turbodiag/compare.h"
 #include "turbodiag/history.h"
 #include "turbodiag/orbit.h"
@@ -91,7 +92,25 @@ typedef struct td_report {
                                                    e.g. simulated), b = current */
     const td_history_trend *trend;
     const td_report_bode *bode;                 /* Bode and polar plots    */
+    /* The alarms against a statistical baseline (--baseline-stats): the
+     * JSON gains "statistical_baseline".  NULL: none. */
+    const td_baseline_result *baseline_stats;
 } td_report;
+
+/* The statistical baseline file (README "Statistical baselines"):
+ * {"format": "turbodiag-baseline-stats", "version": 1, "runs", "units",
+ *  "sample_rate_hz", "shaft_hz_mean", "shaft_hz_std", "recordings": [...],
+ *  "features": [{"name", "kind", "index", "lo_hz", "hi_hz", "n",
+ *  "n_at_floor", "mean_db_re_1_m_s2", "std_db", "min_db_re_1_m_s2",
+ *  "max_db_re_1_m_s2", "floor_mean_db_re_1_m_s2", "margin_db"}, ...]}.
+ * names (size nnames, may be NULL) are the healthy recordings, for the
+ * record.  Written to a temporary and renamed (path "-": standard output). */
+td_status td_report_write_baseline_stats(const td_baseline_stats *s, const char *const *names,
+                                         size_t nnames, const char *path, td_error *err);
+/* Read it back into *s.  TD_EIO (unreadable), TD_EFORMAT naming the file,
+ * the line for JSON syntax, and the key for a missing or wrong value. */
+td_status td_report_read_baseline_stats(const char *path, td_baseline_stats *s,
+                                        td_error *err);
 
 /* Write the JSON document (UTF-8, keys with units) to path. */
 td_status td_report_write_json(const td_report *rep, const char *path, td_error *err);

@@ -209,6 +209,34 @@ static td_status dump_doc(json_t *doc, const char *path, td_error *err)
     return td_ofile_commit(of, err);
 }
 
+static json_t *baseline_result_json(const td_baseline_result *r)
+{
+    json_t *arr = json_array();
+    for (size_t i = 0; i < r->nchecks; i++) {
+        const td_baseline_check *c = &r->checks[i];
+        json_t *o = json_object();
+        json_object_set_new(o, "name", string_lossy(c->name));
+        json_object_set_new(o, "kind", json_string(td_baseline_kind_name(c->kind)));
+        json_object_set_new(o, "state", json_string(td_rules_state_name(c->state)));
+        json_object_set_new(o, "level", json_string(td_rules_level_name(c->level)));
+        json_object_set_new(o, "statistical", json_boolean(c->statistical));
+        json_object_set_new(o, "level_db_re_1_m_s2", real_or_null(c->level_db));
+        json_object_set_new(o, "mean_db_re_1_m_s2", real_or_null(c->mean_db));
+        json_object_set_new(o, "std_db", real_or_null(c->std_db));
+        json_object_set_new(o, "n", json_integer((json_int_t)c->n));
+        json_object_set_new(o, "rise_db", real_or_null(c->rise_db));
+        json_object_set_new(o, "z_sigma", real_or_null(c->z));
+        json_object_set_new(o, "watch_limit_db_re_1_m_s2", real_or_null(c->limit_db));
+        json_array_append_new(arr, o);
+    }
+    json_t *doc = json_object();
+    json_object_set_new(doc, "runs", json_integer((json_int_t)r->runs));
+    json_object_set_new(doc, "k_sigma", real_or_null(r->k_sigma));
+    json_object_set_new(doc, "verdict", json_string(td_rules_level_name(r->worst)));
+    json_object_set_new(doc, "features", arr);
+    return doc;
+}
+
 /* The diagnose document.  With full_baseline the baseline's whole analysis
  * is included; JSON lines (scan) name its path only, to stay one line of
  * reasonable length. */
@@ -253,6 +281,8 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
                       1e3 * z->bc, "cd_mm_s", 1e3 * z->cd, "zone", td_severity_zone_name(z->zone),
                       "meaning", td_severity_zone_meaning(z->zone)));
     }
+    if (rep->baseline_stats != NULL)
+        json_object_set_new(doc, "statistical_baseline", baseline_result_json(rep->baseline_stats));
     return doc;
 }
 
@@ -958,6 +988,215 @@ td_status td_report_write_phase_json(const td_phase_result *r, const char *const
     }
     json_object_set_new(doc, "channels", chans);
     td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}
+
+/* ---- statistical baseline file ----------------------------------------- */
+
+td_status td_report_write_baseline_stats(const td_baseline_stats *s, const char *const *names,
+                                         size_t nnames, const char *path, td_error *err)
+{
+    json_t *feats = json_array();
+    for (size_t i = 0; i < s->nfeatures; i++) {
+        const td_baseline_feature *b = &s->features[i];
+        json_t *o = json_object();
+        json_object_set_new(o, "name", string_lossy(b->name));
+        json_object_set_new(o, "kind", json_string(td_baseline_kind_name(b->kind)));
+        json_object_set_new(o, "index", json_integer((json_int_t)b->index));
+        if (b->kind == TD_BASELINE_BAND) {
+            json_object_set_new(o, "lo_hz", real_or_null(b->lo_hz));
+            json_object_set_new(o, "hi_hz", real_or_null(b->hi_hz));
+            json_object_set_new(o, "margin_db", real_or_null(b->margin_db));
+        }
+        json_object_set_new(o, "n", json_integer((json_int_t)b->n));
+        json_object_set_new(o, "n_at_floor", json_integer((json_int_t)b->n_at_floor));
+        json_object_set_new(o, "mean_db_re_1_m_s2", b->n ? real_or_null(b->mean_db) : json_null());
+        json_object_set_new(o, "std_db", b->n ? real_or_null(b->std_db) : json_null());
+        json_object_set_new(o, "min_db_re_1_m_s2", b->n ? real_or_null(b->min_db) : json_null());
+        json_object_set_new(o, "max_db_re_1_m_s2", b->n ? real_or_null(b->max_db) : json_null());
+        json_object_set_new(o, "n_floor", json_integer((json_int_t)b->n_floor));
+        json_object_set_new(o, "floor_mean_db_re_1_m_s2", real_or_null(b->floor_mean_db));
+        json_array_append_new(feats, o);
+    }
+    json_t *recs = json_array();
+    for (size_t i = 0; names != NULL && i < nnames; i++)
+        json_array_append_new(recs, string_lossy(names[i]));
+    json_t *doc = json_object();
+    json_object_set_new(doc, "format", json_string("turbodiag-baseline-stats"));
+    json_object_set_new(doc, "version", json_integer(1));
+    json_object_set_new(doc, "tool", json_string("turbodiag diagnose baseline"));
+    json_object_set_new(doc, "levels",
+                        json_string("mean and sample standard deviation over the runs of "
+                                    "20 log10(rms / 1 m/s^2)"));
+    json_object_set_new(doc, "runs", json_integer((json_int_t)s->runs));
+    json_object_set_new(doc, "units", json_string(s->units));
+    json_object_set_new(doc, "sample_rate_hz", real_or_null(s->sample_rate_hz));
+    json_object_set_new(doc, "shaft_hz_mean", real_or_null(s->shaft_hz_mean));
+    json_object_set_new(doc, "shaft_hz_std", real_or_null(td_baseline_shaft_hz_std(s)));
+    json_object_set_new(doc, "shaft_measured", json_boolean(s->shaft_measured));
+    json_object_set_new(doc, "mesh_teeth", json_integer((json_int_t)s->mesh_teeth));
+    json_object_set_new(doc, "mesh_available", json_boolean(s->mesh_available));
+    json_object_set_new(doc, "line_margin_db", real_or_null(s->line_margin_db));
+    json_object_set_new(doc, "nharmonics", json_integer((json_int_t)s->nharmonics));
+    json_object_set_new(doc, "nhalf", json_integer((json_int_t)s->nhalf));
+    json_object_set_new(doc, "recordings", recs);
+    json_object_set_new(doc, "features", feats);
+    td_status st = dump_doc(doc, path, err);
+    json_decref(doc);
+    return st;
+}
+
+/* Number at key (NAN for null when nullable); -1 with the message. */
+static int get_real(const json_t *o, const char *key, bool nullable, double *v, const char *path,
+                    const char *where, td_error *err)
+{
+    json_t *j = json_object_get(o, key);
+    if (j != NULL && json_is_number(j)) {
+        *v = json_number_value(j);
+        return 0;
+    }
+    if (nullable && (j == NULL || json_is_null(j))) {
+        *v = NAN;
+        return 0;
+    }
+    td_error_set(err, TD_EFORMAT, "%s: %s\"%s\" must be a number%s", path, where, key,
+                 nullable ? " or null" : "");
+    return -1;
+}
+
+static int get_count(const json_t *o, const char *key, size_t max, size_t *v, const char *path,
+                     const char *where, td_error *err)
+{
+    json_t *j = json_object_get(o, key);
+    if (j == NULL || !json_is_integer(j) || json_integer_value(j) < 0 ||
+        (json_int_t)max < json_integer_value(j)) {
+        td_error_set(err, TD_EFORMAT, "%s: %s\"%s\" must be a whole number 0..%zu", path, where,
+                     key, max);
+        return -1;
+    }
+    *v = (size_t)json_integer_value(j);
+    return 0;
+}
+
+td_status td_report_read_baseline_stats(const char *path, td_baseline_stats *s, td_error *err)
+{
+    td_baseline_stats_init(s);
+    json_error_t je;
+    json_t *doc = json_load_file(path, JSON_REJECT_DUPLICATES, &je);
+    if (doc == NULL) {
+        if (je.line <= 0)
+            return td_error_set(err, TD_EIO, "%s: cannot read: %s", path, je.text);
+        return td_error_set(err, TD_EFORMAT, "%s:%d: not valid JSON: %s", path, je.line, je.text);
+    }
+    td_status st = TD_EFORMAT;
+    const char *fmt = json_string_value(json_object_get(doc, "format"));
+    if (!json_is_object(doc) || fmt == NULL || strcmp(fmt, "turbodiag-baseline-stats") != 0) {
+        td_error_set(err, TD_EFORMAT,
+                     "%s: not a statistical baseline (expected \"format\": "
+                     "\"turbodiag-baseline-stats\", as diagnose baseline writes)",
+                     path);
+        goto done;
+    }
+    json_t *ver = json_object_get(doc, "version");
+    if (!json_is_integer(ver) || json_integer_value(ver) != 1) {
+        td_error_set(err, TD_EFORMAT, "%s: \"version\" must be 1", path);
+        goto done;
+    }
+    size_t runs, teeth, nh, nhalf;
+    double sd;
+    if (get_count(doc, "runs", 1000000, &runs, path, "", err))
+        goto done;
+    if (runs < 1) {
+        td_error_set(err, TD_EFORMAT, "%s: \"runs\" must be >= 1", path);
+        goto done;
+    }
+    if (get_real(doc, "sample_rate_hz", false, &s->sample_rate_hz, path, "", err) ||
+        get_real(doc, "shaft_hz_mean", false, &s->shaft_hz_mean, path, "", err) ||
+        get_real(doc, "shaft_hz_std", false, &sd, path, "", err) ||
+        get_real(doc, "line_margin_db", false, &s->line_margin_db, path, "", err) ||
+        get_count(doc, "mesh_teeth", 100000, &teeth, path, "", err) ||
+        get_count(doc, "nharmonics", TD_RULES_MAX_HARMONICS, &nh, path, "", err) ||
+        get_count(doc, "nhalf", TD_RULES_MAX_HALF, &nhalf, path, "", err))
+        goto done;
+    s->runs = runs;
+    s->shaft_hz_m2 = sd * sd * (double)(runs - 1);
+    s->mesh_teeth = (unsigned)teeth;
+    s->nharmonics = nh;
+    s->nhalf = nhalf;
+    const char *units = json_string_value(json_object_get(doc, "units"));
+    if (units == NULL || strlen(units) >= sizeof s->units) {
+        td_error_set(err, TD_EFORMAT, "%s: \"units\" must be a short string (m/s2 or g)", path);
+        goto done;
+    }
+    snprintf(s->units, sizeof s->units, "%s", units);
+    s->shaft_measured = json_is_true(json_object_get(doc, "shaft_measured"));
+    s->mesh_available = json_is_true(json_object_get(doc, "mesh_available"));
+    json_t *feats = json_object_get(doc, "features");
+    if (!json_is_array(feats) || json_array_size(feats) > TD_BASELINE_MAX_FEATURES) {
+        td_error_set(err, TD_EFORMAT, "%s: \"features\" must be an array of at most %d", path,
+                     TD_BASELINE_MAX_FEATURES);
+        goto done;
+    }
+    for (size_t i = 0; i < json_array_size(feats); i++) {
+        json_t *o = json_array_get(feats, i);
+        td_baseline_feature *b = &s->features[i];
+        char where[64];
+        snprintf(where, sizeof where, "features[%zu]: ", i);
+        const char *name = json_string_value(json_object_get(o, "name"));
+        const char *kind = json_string_value(json_object_get(o, "kind"));
+        if (!json_is_object(o) || name == NULL || strlen(name) >= sizeof b->name || kind == NULL) {
+            td_error_set(err, TD_EFORMAT, "%s: %sneeds \"name\" and \"kind\" strings", path,
+                         where);
+            goto done;
+        }
+        snprintf(b->name, sizeof b->name, "%s", name);
+        int k;
+        for (k = 0; k < 4; k++)
+            if (strcmp(kind, td_baseline_kind_name((td_baseline_kind)k)) == 0)
+                break;
+        if (k == 4) {
+            td_error_set(err, TD_EFORMAT,
+                         "%s: %s\"kind\" must be band, harmonic, half or mesh (got \"%s\")",
+                         path, where, kind);
+            goto done;
+        }
+        b->kind = (td_baseline_kind)k;
+        size_t lim = b->kind == TD_BASELINE_BAND       ? TD_RULES_MAX_BANDS - 1
+                     : b->kind == TD_BASELINE_HARMONIC ? TD_RULES_MAX_HARMONICS - 1
+                     : b->kind == TD_BASELINE_HALF     ? TD_RULES_MAX_HALF - 1
+                                                       : 2;
+        if (get_count(o, "index", lim, &b->index, path, where, err) ||
+            get_count(o, "n", runs, &b->n, path, where, err) ||
+            get_count(o, "n_at_floor", b->n, &b->n_at_floor, path, where, err) ||
+            get_count(o, "n_floor", b->n, &b->n_floor, path, where, err) ||
+            get_real(o, "mean_db_re_1_m_s2", b->n == 0, &b->mean_db, path, where, err) ||
+            get_real(o, "std_db", b->n == 0, &b->std_db, path, where, err) ||
+            get_real(o, "min_db_re_1_m_s2", true, &b->min_db, path, where, err) ||
+            get_real(o, "max_db_re_1_m_s2", true, &b->max_db, path, where, err) ||
+            get_real(o, "floor_mean_db_re_1_m_s2", true, &b->floor_mean_db, path, where, err))
+            goto done;
+        if (b->n > 0 && !(b->std_db >= 0.0 && isfinite(b->std_db) && isfinite(b->mean_db))) {
+            td_error_set(err, TD_EFORMAT, "%s: %s\"std_db\" must be finite and >= 0 (got %g)",
+                         path, where, b->std_db);
+            goto done;
+        }
+        if (b->n == 0)
+            b->mean_db = b->std_db = 0.0;
+        b->m2_db2 = b->std_db * b->std_db * (double)(b->n > 0 ? b->n - 1 : 0);
+        if (b->kind == TD_BASELINE_BAND) {
+            if (get_real(o, "lo_hz", false, &b->lo_hz, path, where, err) ||
+                get_real(o, "hi_hz", false, &b->hi_hz, path, where, err) ||
+                get_real(o, "margin_db", true, &b->margin_db, path, where, err))
+                goto done;
+            if (isnan(b->margin_db))
+                b->margin_db = 0.0;
+            s->nbands++;
+        }
+        s->nfeatures++;
+    }
+    st = TD_OK;
+done:
     json_decref(doc);
     return st;
 }
