@@ -170,6 +170,24 @@ static void test_stats_alarms(void **state)
     spectrum(&cur, f1->mean_db + 13.0, 0.0, false);
     assert_int_equal(td_baseline_evaluate(&st, &bc, &rc, &cur, &r, &err), TD_OK);
     assert_int_equal(check_named(&r, "1X")->level, TD_RULES_ALERT);
+    /* A steady line (3X, spread 0 here: identical in every run) has no
+     * statistical limit; with a tiny spread, a rise under 1 dB does not
+     * alarm however many sigmas it is. */
+    td_baseline_stats tiny;
+    td_baseline_stats_init(&tiny);
+    for (int i = 0; i < NRUNS; i++) {
+        td_rules_spectrum s;
+        spectrum(&s, 0.001 * D1[i], 0.0, false);
+        assert_int_equal(td_baseline_stats_add(&tiny, &s, 0.05, &err), TD_OK);
+    }
+    spectrum(&cur, 0.5, 0.0, false);
+    assert_int_equal(td_baseline_evaluate(&tiny, &bc, &rc, &cur, &r, &err), TD_OK);
+    c = check_named(&r, "1X");
+    assert_true(c->z > 100.0);
+    assert_int_equal(c->level, TD_RULES_OK);
+    spectrum(&cur, 1.5, 0.0, false);
+    assert_int_equal(td_baseline_evaluate(&tiny, &bc, &rc, &cur, &r, &err), TD_OK);
+    assert_int_equal(check_named(&r, "1X")->level, TD_RULES_WATCH);
     /* A fall never alarms. */
     spectrum(&cur, f1->mean_db - 6.0 * f1->std_db, 0.0, false);
     assert_int_equal(td_baseline_evaluate(&st, &bc, &rc, &cur, &r, &err), TD_OK);

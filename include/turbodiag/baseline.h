@@ -17,7 +17,8 @@
  *    prediction interval of a normal sample).  watch when z >= k (default
  *    TD_BASELINE_DEFAULT_K = 3, the Shewhart 3-sigma action limit of
  *    ISO 7870-2 control charts: 0.135 % one-sided false alarms per feature
- *    for a normal level); alert when z >= k and the rise L - mean also
+ *    for a normal level) and the rise reaches TD_BASELINE_MIN_RISE_DB;
+ *    alert when z >= k and the rise L - mean also
  *    reaches the fixed alert step (td_rules_config.alert_db, 12 dB).  A
  *    fall never alarms.
  *  - with one healthy run (n = 1, or s = 0) there is no spread: the fixed
@@ -48,6 +49,12 @@ extern "C" {
 #endif
 
 #define TD_BASELINE_DEFAULT_K 3.0
+/* Smallest rise a statistical alarm needs, dB: a steady line can have a
+ * spread of hundredths of a dB over healthy runs, and a change within the
+ * measuring chain's own amplitude tolerance is no evidence of the machine
+ * (ISO 2954 allows a vibration meter +-10 %, 0.8 dB, over its range; the
+ * transducer's own calibration drift is of the same order). */
+#define TD_BASELINE_MIN_RISE_DB 1.0
 #define TD_BASELINE_MAX_FEATURES (TD_RULES_MAX_BANDS + TD_RULES_MAX_ORDERS)
 
 typedef enum td_baseline_kind {
@@ -114,6 +121,7 @@ void td_baseline_mean_spectrum(const td_baseline_stats *s, td_rules_spectrum *ou
 
 typedef struct td_baseline_config {
     double k_sigma;                /* > 0, default TD_BASELINE_DEFAULT_K     */
+    double min_rise_db;            /* >= 0, default TD_BASELINE_MIN_RISE_DB  */
 } td_baseline_config;
 
 void td_baseline_config_init(td_baseline_config *cfg);

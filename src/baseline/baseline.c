@@ -268,6 +268,7 @@ void td_baseline_mean_spectrum(const td_baseline_stats *s, td_rules_spectrum *ou
 void td_baseline_config_init(td_baseline_config *cfg)
 {
     cfg->k_sigma = TD_BASELINE_DEFAULT_K;
+    cfg->min_rise_db = TD_BASELINE_MIN_RISE_DB;
 }
 
 static td_rules_level step_level(const td_rules_config *rc, double rise)
@@ -288,6 +289,9 @@ td_status td_baseline_evaluate(const td_baseline_stats *s, const td_baseline_con
     if (!isfinite(cfg->k_sigma) || cfg->k_sigma <= 0.0)
         return td_error_set(err, TD_EINVAL, "baseline: k_sigma must be finite and > 0 (got %g)",
                             cfg->k_sigma);
+    if (!isfinite(cfg->min_rise_db) || cfg->min_rise_db < 0.0)
+        return td_error_set(err, TD_EINVAL, "baseline: min_rise_db must be >= 0 (got %g)",
+                            cfg->min_rise_db);
     if (s->runs < 1 || s->nfeatures > TD_BASELINE_MAX_FEATURES)
         return td_error_set(err, TD_EINVAL, "baseline: the stats hold no run");
     memset(out, 0, sizeof *out);
@@ -321,8 +325,8 @@ td_status td_baseline_evaluate(const td_baseline_stats *s, const td_baseline_con
                 double sig = b->std_db * sqrt(1.0 + 1.0 / (double)b->n);
                 c->statistical = true;
                 c->z = c->rise_db / sig;
-                c->limit_db = b->mean_db + cfg->k_sigma * sig;
-                if (c->z >= cfg->k_sigma)
+                c->limit_db = b->mean_db + fmax(cfg->k_sigma * sig, cfg->min_rise_db);
+                if (c->z >= cfg->k_sigma && c->rise_db >= cfg->min_rise_db)
                     c->level = c->rise_db >= rc->alert_db ? TD_RULES_ALERT : TD_RULES_WATCH;
             } else {
                 c->limit_db = b->mean_db + rc->watch_db;
