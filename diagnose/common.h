@@ -54,5 +54,7 @@ int diag_cmd_scan(int argc, char **argv);
 int diag_cmd_trend(int argc, char **argv);
 int diag_cmd_bode(int argc, char **argv);
 int diag_cmd_machine(int argc, char **argv);
+int diag_cmd_phase(int argc, char **argv);
+int diag_cmd_baseline(int argc, char **argv);
 
 #endif

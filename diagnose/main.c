@@ -22,6 +22,8 @@ static const struct {
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
     {"machine", diag_cmd_machine},
+    {"phase", diag_cmd_phase},
+    {"baseline", diag_cmd_baseline},
 };
 
 int main(int argc, char **argv)

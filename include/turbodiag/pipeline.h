@@ -18,6 +18,7 @@
 
 #include <stdbool.h>
 #include "turbodiag/analysis.h"
+#include "turbodiag/baseline.h"
 #include "turbodiag/error.h"
 #include "turbodiag/report.h"
 #include "turbodiag/rules.h"
@@ -34,10 +35,17 @@ typedef struct td_pipeline_config {
     td_severity_config severity;
     bool features_only;              /* stop after the features (compare):
                                         no rules, no velocity zone           */
+    /* A statistical baseline (diagnose baseline) in place of a baseline
+     * recording: the rules against its mean and the mean + k sigma alarms
+     * (td_baseline_apply).  NULL: none.  stats_name names it in messages. */
+    const td_baseline_stats *stats;
+    td_baseline_config stats_cfg;
+    const char *stats_name;
 } td_pipeline_config;
 
 /* Defaults of every stage: td_analysis_config_init, values in m/s2 with
- * scale 1, td_rules_config_default, td_severity_config_default. */
+ * scale 1, td_rules_config_default, td_severity_config_default,
+ * td_baseline_config_init (no statistical baseline). */
 void td_pipeline_config_init(td_pipeline_config *cfg);
 
 /* Settings from a machine description file (the [machine] speed, the
@@ -68,6 +76,8 @@ typedef struct td_pipeline_result {
     td_severity_result velocity_zone;
     bool have_velocity_zone;           /* the 10-1000 Hz velocity measured   */
     td_rules_level overall;            /* td_rules_overall(&rules)           */
+    td_baseline_result stats;          /* with cfg.stats: the statistical
+                                          alarms (report.baseline_stats)     */
     td_report report;                  /* ready for the td_report writers    */
 } td_pipeline_result;
 

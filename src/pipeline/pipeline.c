@@ -22,6 +22,7 @@ void td_pipeline_config_init(td_pipeline_config *cfg)
     cfg->calibration.scale_to_si = 1.0;
     td_rules_config_default(&cfg->rules);
     td_severity_config_default(&cfg->severity);
+    td_baseline_config_init(&cfg->stats_cfg);
 }
 
 td_status td_pipeline_config_apply_machine(td_pipeline_config *cfg, const char *ini,
@@ -149,16 +150,30 @@ td_status td_pipeline_run(const td_pipeline_config *cfg, const char *path,
     if (cfg->features_only)
         return TD_OK;
 
-    /* rules */
-    st = td_rules_evaluate(&cfg->rules, &out->current.features,
-                           baseline != NULL ? &baseline->features : NULL, &out->rules, err);
+    /* rules (and the statistical alarms, src/baseline) */
+    if (cfg->stats != NULL && baseline != NULL) {
+        td_pipeline_result_free(out);
+        return td_error_set(err, TD_EINVAL,
+                            "give either a baseline recording or a statistical baseline, not "
+                            "both");
+    }
+    if (cfg->stats != NULL)
+        st = td_baseline_apply(cfg->stats, &cfg->stats_cfg, &cfg->rules, &out->current.features,
+                               &out->rules, &out->stats, err);
+    else
+        st = td_rules_evaluate(&cfg->rules, &out->current.features,
+                               baseline != NULL ? &baseline->features : NULL, &out->rules, err);
     if (st != TD_OK) {
         /* A baseline that is not comparable names both recordings. */
         if (baseline != NULL)
             td_error_prefix(err, "%s against baseline %s: ", path, baseline->path);
+        else if (cfg->stats != NULL && st != TD_EFORMAT && st != TD_EIO)
+            td_error_prefix(err, "%s against baseline %s: ", path,
+                            cfg->stats_name != NULL ? cfg->stats_name : "statistics");
         td_pipeline_result_free(out);
         return st;
     }
+    out->report.baseline_stats = cfg->stats != NULL ? &out->stats : NULL;
     out->have_rules = true;
     out->overall = td_rules_overall(&out->rules);
     /* severity */
