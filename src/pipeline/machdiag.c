@@ -9,7 +9,6 @@
 #define _POSIX_C_SOURCE 200809L
 #include "turbodiag/pipeline.h"
 
-#include <complex.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -19,6 +18,7 @@
 
 #include "turbodiag/io.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/phase.h"
 #include "turbodiag/units.h"
 
 #define PATH_CAP 4096
@@ -282,117 +282,53 @@ td_pipeline_machine *td_pipeline_machine_plan(const char *ini, const char *const
 }
 
 /* ---- phase ----------------------------------------------------------------
- * Cross-spectrum of two synchronous channels at one frequency: Hann
- * segments with 50 % overlap, each transformed at exactly f by a direct
- * sum with the time origin at the first sample (so the segments add
- * coherently), S_ab = mean(X_a conj X_b).  The relative phase is arg S_ab
- * (a leads b by that much), the coherence |S_ab|^2 / (S_aa S_bb), and the
- * standard error of the phase sqrt(1 - g) / sqrt(2 n g) rad for n
- * segments (Bendat & Piersol, Random Data, 4th ed., section 9.2.3). */
-
-typedef struct phasor_acc {
-    double complex x[2][2];      /* [slot][channel]                          */
-    double complex sab;
-    double saa, sbb;
-    size_t nseg;
-} phasor_acc;
-
-static td_status cross_phase(const msensor *a, const msensor *b, bool base, double f_hz,
-                             const td_pipeline_config *cfg, double *phase_deg,
+ * The relative phase of the order-k line between two synchronous channels
+ * from the phase module (turbodiag/phase.h: Welch cross-spectrum, the lag
+ * of b behind a, with its coherence and Bendat & Piersol random error).
+ * Segments of eight shaft periods: the Hann main lobe (+-2 lines) stays
+ * clear of the neighbouring order, and short recordings still give the
+ * averages the module requires.  A phase the module does not validate
+ * (line at its floor, coherence below 0.9, fewer than 8 independent
+ * averages, recording too short) is "not measured" with its reason. */
+static td_status cross_phase(const msensor *a, const msensor *b, bool base, double shaft_hz,
+                             int order, const td_pipeline_config *cfg, double *phase_deg,
                              double *sigma_deg, double *coh, char *reason, size_t rn,
                              td_error *err)
 {
-    const char *pa = base ? a->baseline_path : a->path;
-    const char *pb = base ? b->baseline_path : b->path;
-    td_recording_opts oa = {.channel = base ? a->baseline_channel : a->channel,
-                            .rate_hz = cfg->analysis.rate_hz};
-    td_recording_opts ob = {.channel = base ? b->baseline_channel : b->channel,
-                            .rate_hz = cfg->analysis.rate_hz};
-    td_recording *ra = td_recording_open(pa, &oa, err);
-    if (ra == NULL)
-        return err->code;
-    td_recording *rb = td_recording_open(pb, &ob, err);
-    if (rb == NULL) {
-        td_recording_close(ra);
-        return err->code;
-    }
-    double fs = td_recording_get_info(ra)->sample_rate_hz;
-    td_status st = TD_OK;
     *phase_deg = *sigma_deg = *coh = NAN;
-    if (fabs(td_recording_get_info(rb)->sample_rate_hz - fs) > 1e-9 * fs) {
-        snprintf(reason, rn, "sample rates differ (%g and %g Hz): not one acquisition", fs,
-                 td_recording_get_info(rb)->sample_rate_hz);
-        goto done;
-    }
-    /* Eight periods per segment: the Hann main lobe (+-2 bins) stays clear
-     * of the neighbouring order at 1X (4 bins away), and a 1 s recording
-     * of a 20 Hz rotor still gives several segments. */
-    size_t L = (size_t)lround(8.0 * fs / f_hz);
-    L += L % 2;
-    size_t H = L / 2;
-    if (L < 16) {
-        snprintf(reason, rn, "frequency %.4g Hz too close to Nyquist", f_hz);
-        goto done;
-    }
-    phasor_acc acc;
-    memset(&acc, 0, sizeof acc);
-    double xa[4096], xb[4096];
-    size_t n0 = 0;
-    double w0 = TD_TWO_PI * f_hz / fs;
-    for (;;) {
-        size_t na = td_recording_read(ra, xa, 4096, err);
-        if (na == 0 && err->code != TD_OK) {
-            st = err->code;
-            goto done;
+    td_phase_config pc;
+    td_phase_config_init(&pc);
+    pc.shaft_hz = shaft_hz;
+    pc.speed_search = 0.0; /* the pipeline measured the 1X already */
+    pc.norders = 1;
+    pc.orders[0] = order;
+    pc.resolution_hz = shaft_hz / 8.0;
+    pc.rate_hz = cfg->analysis.rate_hz;
+    const char *paths[2] = {base ? a->baseline_path : a->path, base ? b->baseline_path : b->path};
+    int chans[2] = {base ? a->baseline_channel : a->channel,
+                    base ? b->baseline_channel : b->channel};
+    td_phase_result *res = malloc(sizeof *res);
+    if (res == NULL)
+        return td_error_set(err, TD_ENOMEM, "phase: out of memory");
+    td_error perr;
+    td_error_clear(&perr);
+    if (td_phase_run_files(&pc, paths, chans, 2, NULL, 0, res, &perr) != TD_OK) {
+        snprintf(reason, rn, "%s", perr.msg);
+    } else {
+        /* lines[1]: channel b against the reference a, the lag
+         * phi_b - phi_a of signals cos(w t - phi); in the cos(w t + p)
+         * sense that is p_a - p_b, the phase of a relative to b. */
+        const td_phase_line *l = &res->lines[1][0];
+        if (l->rel_valid) {
+            *phase_deg = l->rel_phase_deg;
+            *sigma_deg = l->rel_phase_std_deg;
+            *coh = l->coherence;
+        } else {
+            snprintf(reason, rn, "%s", l->rel_why);
         }
-        size_t nb = td_recording_read(rb, xb, na, err);
-        if (nb == 0 && na > 0 && err->code != TD_OK) {
-            st = err->code;
-            goto done;
-        }
-        size_t nn = na < nb ? na : nb;
-        if (nn == 0)
-            break;
-        for (size_t j = 0; j < nn; j++) {
-            size_t n = n0 + j;
-            double complex e = cexp(-I * w0 * (double)n);
-            size_t khi = n / H;
-            for (size_t k = khi > 0 ? khi - 1 : 0; k <= khi; k++) {
-                size_t start = k * H;
-                if (n < start || n >= start + L)
-                    continue;
-                int slot = (int)(k % 2);
-                if (n == start)
-                    acc.x[slot][0] = acc.x[slot][1] = 0;
-                double w = 0.5 - 0.5 * cos(TD_TWO_PI * (double)(n - start) / (double)L);
-                acc.x[slot][0] += w * xa[j] * e;
-                acc.x[slot][1] += w * xb[j] * e;
-                if (n == start + L - 1) {
-                    acc.sab += acc.x[slot][0] * conj(acc.x[slot][1]);
-                    acc.saa += creal(acc.x[slot][0] * conj(acc.x[slot][0]));
-                    acc.sbb += creal(acc.x[slot][1] * conj(acc.x[slot][1]));
-                    acc.nseg++;
-                }
-            }
-        }
-        n0 += nn;
-        if (nn < na || nb < na)
-            break;
     }
-    if (acc.nseg == 0 || !(acc.saa > 0) || !(acc.sbb > 0)) {
-        snprintf(reason, rn, "recording shorter than one segment (%zu samples)", L);
-        goto done;
-    }
-    *phase_deg = carg(acc.sab) * TD_DEG_PER_RAD;
-    double g = creal(acc.sab * conj(acc.sab)) / (acc.saa * acc.sbb);
-    *coh = g;
-    /* Independent segments only: with 50 % overlap about half of them. */
-    double nd = (double)(acc.nseg + 1) / 2.0;
-    *sigma_deg = g > 0 ? sqrt((1.0 - g) / (2.0 * nd * g)) * TD_DEG_PER_RAD : INFINITY;
-done:
-    td_recording_close(ra);
-    td_recording_close(rb);
-    return st;
+    free(res);
+    return TD_OK;
 }
 
 static double wrap_deg(double d)
@@ -741,8 +677,8 @@ static td_status run_phases(td_pipeline_machine *mr, const td_pipeline_config *c
                      b->name);
             continue;
         }
-        double f = (double)p->order * a->run.current.shaft_hz;
-        td_status st = cross_phase(a, b, false, f, cfg, &p->phase_deg, &p->sigma_deg,
+        td_status st = cross_phase(a, b, false, a->run.current.shaft_hz, p->order, cfg,
+                                   &p->phase_deg, &p->sigma_deg,
                                    &p->coherence, p->reason, sizeof p->reason, err);
         if (st != TD_OK)
             return st;
@@ -755,8 +691,8 @@ static td_status run_phases(td_pipeline_machine *mr, const td_pipeline_config *c
                 !ob->harmonic_at_floor[k]) {
                 double bs, bc, bp;
                 char why[200];
-                st = cross_phase(a, b, true, (double)p->order * a->run.baseline->shaft_hz, cfg,
-                                 &bp, &bs, &bc, why, sizeof why, err);
+                st = cross_phase(a, b, true, a->run.baseline->shaft_hz, p->order, cfg, &bp,
+                                 &bs, &bc, why, sizeof why, err);
                 if (st != TD_OK)
                     return st;
                 if (isfinite(bp) && bs <= TD_PIPELINE_PHASE_SIGMA_MAX_DEG)
