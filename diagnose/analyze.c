@@ -77,21 +77,7 @@ static const char usage_text[] =
     "  -h, --help           this text\n";
 
 enum {
-    OPT_CHANNEL = 256,
-    OPT_COLUMN,
-    OPT_RATE,
-    OPT_SCALE,
-    OPT_SENSITIVITY,
-    OPT_FULL_SCALE,
-    OPT_UNITS,
-    OPT_WINDOW,
-    OPT_OVERLAP,
-    OPT_RESOLUTION,
-    OPT_SPEED,
-    OPT_PACKETS,
-    OPT_BAND,
-    OPT_PEAKS,
-    OPT_JSON,
+    OPT_JSON = 256,
     OPT_SPECTRUM,
     OPT_BASELINE,
     OPT_RULE,
@@ -103,20 +89,7 @@ enum {
 };
 
 static const struct option long_opts[] = {
-    {"channel", required_argument, NULL, OPT_CHANNEL},
-    {"column", required_argument, NULL, OPT_COLUMN},
-    {"rate", required_argument, NULL, OPT_RATE},
-    {"scale", required_argument, NULL, OPT_SCALE},
-    {"sensitivity", required_argument, NULL, OPT_SENSITIVITY},
-    {"full-scale-v", required_argument, NULL, OPT_FULL_SCALE},
-    {"units", required_argument, NULL, OPT_UNITS},
-    {"window", required_argument, NULL, OPT_WINDOW},
-    {"overlap", required_argument, NULL, OPT_OVERLAP},
-    {"resolution", required_argument, NULL, OPT_RESOLUTION},
-    {"speed-rpm", required_argument, NULL, OPT_SPEED},
-    {"packets", required_argument, NULL, OPT_PACKETS},
-    {"band", required_argument, NULL, OPT_BAND},
-    {"peaks", required_argument, NULL, OPT_PEAKS},
+    DIAG_INPUT_LONG_OPTIONS, /* the input options shared with scan and compare */
     {"json", required_argument, NULL, OPT_JSON},
     {"spectrum", required_argument, NULL, OPT_SPECTRUM},
     {"baseline", required_argument, NULL, OPT_BASELINE},
@@ -136,11 +109,8 @@ int diag_cmd_analyze(int argc, char **argv)
     td_pipeline_config pcfg;
     td_pipeline_config_init(&pcfg);
     const char *json_path = NULL, *spectrum_path = NULL;
-    double sensitivity = 0.0, full_scale = 0.0;
-    int have_scale = 0, units_given = 0;
     const char *baseline_path = NULL, *stats_path = NULL;
     double v;
-    long whole;
     int c;
 
     /* The machine description first, so that every command-line value
@@ -155,7 +125,15 @@ int diag_cmd_analyze(int argc, char **argv)
     }
     optind = 0; /* GNU getopt: 0 re-initialises the scan */
     diag_outputs outs = {0};
+    diag_input in;
+    diag_input_init(&in);
+    in.cfg = pcfg.analysis; /* with the machine's settings */
     while ((c = getopt_long(argc, argv, ":h", long_opts, NULL)) != -1) {
+        int in_opt = diag_input_option(&in, c, optarg);
+        if (in_opt < 0)
+            return td_status_exit_code(TD_EUSAGE);
+        if (in_opt > 0)
+            continue;
         /* Report outputs (issue 6), handled in outputs.c. */
         int out_opt = diag_outputs_option(&outs, c, optarg);
         if (out_opt < 0)
@@ -165,75 +143,6 @@ int diag_cmd_analyze(int argc, char **argv)
         switch (c) {
         case OPT_MACHINE:
             break; /* applied above */
-        case OPT_CHANNEL:
-            if (diag_opt_whole("channel", optarg, 1, 1024, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            pcfg.analysis.channel = (int)whole;
-            break;
-        case OPT_COLUMN:
-            pcfg.analysis.column = optarg;
-            break;
-        case OPT_RATE:
-            if (diag_opt_number("rate", optarg, 1e-9, 1e9, &pcfg.analysis.rate_hz) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            break;
-        case OPT_SCALE:
-            if (diag_opt_number("scale", optarg, 1e-300, 1e300, &pcfg.calibration.scale) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            have_scale = 1;
-            break;
-        case OPT_SENSITIVITY:
-            if (diag_opt_number("sensitivity", optarg, 1e-9, 1e9, &sensitivity) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            break;
-        case OPT_FULL_SCALE:
-            if (diag_opt_number("full-scale-v", optarg, 1e-9, 1e9, &full_scale) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            break;
-        case OPT_UNITS:
-            if (strcmp(optarg, "g") == 0)
-                pcfg.calibration.units = "g";
-            else if (strcmp(optarg, "m/s2") == 0 || strcmp(optarg, "m/s^2") == 0)
-                pcfg.calibration.units = "m/s2";
-            else
-                return diag_usage_error("--units takes g or m/s2 (got \"%s\")", optarg);
-            units_given = 1;
-            break;
-        case OPT_WINDOW: {
-            td_error err;
-            if (td_spectrum_window_from_name(optarg, &pcfg.analysis.window, &err) != TD_OK)
-                return diag_usage_error("--window: %s", err.msg);
-            break;
-        }
-        case OPT_OVERLAP:
-            if (diag_opt_number("overlap", optarg, 0.0, 0.99, &pcfg.analysis.overlap) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            break;
-        case OPT_RESOLUTION:
-            if (diag_opt_number("resolution", optarg, 1e-6, 1e6, &pcfg.analysis.resolution_hz) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            break;
-        case OPT_SPEED:
-            if (diag_opt_number("speed-rpm", optarg, 1e-3, 1e6, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            pcfg.analysis.speed_hz = td_rpm_to_hz(v);
-            break;
-        case OPT_PACKETS:
-            if (diag_opt_whole("packets", optarg, 2, 10000, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            pcfg.analysis.packets = (unsigned)whole;
-            break;
-        case OPT_BAND: {
-            td_error err;
-            if (td_analysis_config_parse_band(&pcfg.analysis, optarg, &err) != TD_OK)
-                return diag_usage_error("%s", err.msg);
-            break;
-        }
-        case OPT_PEAKS:
-            if (diag_opt_whole("peaks", optarg, 0, TD_ANALYSIS_MAX_PEAKS, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
-            pcfg.analysis.max_peaks = (size_t)whole;
-            break;
         case OPT_JSON:
             json_path = optarg;
             break;
@@ -284,20 +193,10 @@ int diag_cmd_analyze(int argc, char **argv)
         return diag_usage_error(optind >= argc ? "give one RECORDING" : "give exactly one RECORDING");
     const char *path = argv[optind];
 
-    if ((sensitivity > 0.0) != (full_scale > 0.0))
-        return diag_usage_error("--sensitivity and --full-scale-v go together");
-    if (sensitivity > 0.0) {
-        if (have_scale)
-            return diag_usage_error("give either --scale or --sensitivity, not both");
-        if (units_given && strcmp(pcfg.calibration.units, "g") != 0)
-            return diag_usage_error("--sensitivity gives values in g; drop --units m/s2");
-        /* A normalised sample of 1 is full_scale volts, which is
-         * full_scale / (sensitivity / 1000) g. */
-        pcfg.calibration.scale = full_scale / (sensitivity * 1e-3);
-        pcfg.calibration.units = "g";
-        pcfg.calibration.sensitivity_mv_per_g = sensitivity;
-        pcfg.calibration.full_scale_v = full_scale;
-    }
+    if (diag_input_finish(&in) != 0)
+        return td_status_exit_code(TD_EUSAGE);
+    pcfg.analysis = in.cfg;
+    pcfg.calibration = in.cal;
 
     {
         const td_ofile_role outputs[] = {{json_path, "--json"},
