@@ -408,6 +408,51 @@ static void test_folder_and_files(void **state)
     td_pipeline_machine_free(mr);
 }
 
+/* Each sensor's baseline key, relative to the machine file's folder, takes
+ * the place of --baseline: the same recording as its own baseline flags
+ * nothing, and every sensor names its baseline. */
+static void test_sensor_baseline_key(void **state)
+{
+    (void)state;
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
+    char ini[4200], rec[4200];
+    snprintf(ini, sizeof ini, "%s/four.ini", dir);
+    snprintf(rec, sizeof rec, "%s/h.wav", dir);
+    write_four(rec, healthy_a1, zero, healthy_a2, zero, 0.05, 8);
+    write_four_ini(ini);
+    /* Append "baseline = h.wav" to every sensor: rewrite the sections. */
+    size_t len = 0;
+    char *text = td_test_slurp(ini, &len);
+    assert_non_null(text);
+    FILE *f = fopen(ini, "w");
+    assert_non_null(f);
+    for (const char *p = text; *p; p++) {
+        fputc(*p, f);
+        if (strncmp(p, "\nchannel = ", 11) == 0) {
+            /* the digit and its newline, then the key */
+            fputs("channel = ", f);
+            p += 11;
+            while (*p && *p != '\n')
+                fputc(*p++, f);
+            fputs("\nbaseline = h.wav", f);
+            p--;
+        }
+    }
+    fclose(f);
+    free(text);
+    td_pipeline_machine *mr = run_machine(ini, rec, NULL);
+    const td_report_machine *r = td_pipeline_machine_report(mr);
+    for (size_t i = 0; i < r->nsensors; i++) {
+        assert_non_null(r->sensors[i].baseline_path);
+        assert_non_null(strstr(r->sensors[i].baseline_path, "h.wav"));
+        assert_int_equal(r->sensors[i].baseline_channel, (int)i + 1);
+    }
+    assert_true(r->verdict->have_baseline);
+    assert_int_equal(td_rules_overall(r->verdict), TD_RULES_OK);
+    td_pipeline_machine_free(mr);
+}
+
 /* --rule through the library: unknown keys and bad values named. */
 static void test_pipeline_set_rule(void **state)
 {
@@ -438,6 +483,7 @@ int main(void)
         cmocka_unit_test(test_sensor_keys_refused),
         cmocka_unit_test(test_folder_and_files),
         cmocka_unit_test(test_pipeline_set_rule),
+        cmocka_unit_test(test_sensor_baseline_key),
     };
     return td_test_main("machine_diag", tests, sizeof tests / sizeof tests[0]);
 }

@@ -617,7 +617,6 @@ static void verdict(td_pipeline_machine *mr, const td_pipeline_config *cfg)
                  : ev2 ? "no damage-band content at bearing 2"
                        : "",
                  l2 > TD_RULES_OK ? names : "");
-        (void)ev2;
     } else {
         from_sensors(mr, TD_RULES_FRETTING, NULL, 0);
         names_text(mr, TD_RULES_FRETTING, names, sizeof names);
