@@ -21,6 +21,9 @@ static const struct {
     {"scan", diag_cmd_scan},
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
+    {"machine", diag_cmd_machine},
+    {"phase", diag_cmd_phase},
+    {"baseline", diag_cmd_baseline},
 };
 
 int main(int argc, char **argv)

@@ -12,9 +12,11 @@
 #include <stdio.h>
 
 #include "turbodiag/analysis.h"
+#include "turbodiag/baseline.h"
 #include "turbodiag/compare.h"
 #include "turbodiag/history.h"
 #include "turbodiag/orbit.h"
+#include "turbodiag/phase.h"
 #include "turbodiag/order.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/positions.h"
@@ -62,6 +64,14 @@ typedef struct td_report_bode {
 /* The Bode document as JSON (path NULL or "-": standard output). */
 td_status td_report_write_bode_json(const td_report_bode *b, const char *path, td_error *err);
 
+/* diagnose phase: the order phases of channels names[c] (size
+ * r->nchannels) against the first and against the keyphasor (its name, or
+ * NULL) as JSON, keys phase_deg (lag behind the reference channel),
+ * keyphasor_phase_deg (lag after the pulse), coherence, amplitude_rms, ...
+ * (README "diagnose phase").  path NULL or "-": standard output. */
+td_status td_report_write_phase_json(const td_phase_result *r, const char *const *names,
+                                     const char *keyphasor, const char *path, td_error *err);
+
 typedef struct td_report {
     const td_analysis_result *current;          /* required               */
     const td_report_calibration *calibration;   /* optional               */
@@ -82,7 +92,70 @@ typedef struct td_report {
                                                    e.g. simulated), b = current */
     const td_history_trend *trend;
     const td_report_bode *bode;                 /* Bode and polar plots    */
+    /* The alarms against a statistical baseline (--baseline-stats): the
+     * JSON gains "statistical_baseline".  NULL: none. */
+    const td_baseline_result *baseline_stats;
 } td_report;
+
+/* diagnose machine: every sensor of a machine and the machine verdict
+ * (src/pipeline fills it; turbodiag/pipeline.h). */
+typedef struct td_report_machine_sensor {
+    const char *name, *kind, *bearing, *direction; /* "" when unknown       */
+    const char *path;
+    int channel;
+    const char *baseline_path;                     /* NULL: no baseline     */
+    int baseline_channel;
+    bool analysed;
+    const char *reason;                            /* why not analysed      */
+    const td_report *report;                       /* analysed: its report  */
+} td_report_machine_sensor;
+
+typedef struct td_report_machine_phase {
+    const char *a, *b;          /* sensor names: phase of a minus phase of b */
+    int order;                  /* 1 or 2                                    */
+    bool measured;
+    double phase_deg;           /* (-180, 180]                               */
+    double sigma_deg;           /* standard error (Bendat & Piersol)          */
+    double coherence;           /* magnitude-squared, 0..1                   */
+    double baseline_phase_deg;  /* NAN when not measured on the baseline     */
+    const char *reason;         /* not measured: why                         */
+} td_report_machine_phase;
+
+typedef struct td_report_machine {
+    const char *machine_path;   /* NULL: channels of one recording           */
+    const char *coupling_bearings[2]; /* NULL when unknown                   */
+    size_t nsensors;
+    const td_report_machine_sensor *sensors;
+    size_t nphases;
+    const td_report_machine_phase *phases;
+    const td_rules_result *verdict; /* flags of the machine; overall by
+                                       td_rules_overall                      */
+    /* Per fault, the sensors the flag rests on (names, NULL-terminated). */
+    const char *const *flag_sensors[TD_RULES_FAULT_COUNT];
+} td_report_machine;
+
+/* The machine document as JSON: "sensors" [...] (each with its per-sensor
+ * diagnosis document, or the reason it was not analysed), "phases" and
+ * "machine_verdict" {level, flags [...]}.  path NULL or "-": stdout. */
+td_status td_report_write_machine_json(const td_report_machine *m, const char *path,
+                                       td_error *err);
+/* The same as plain text for a terminal. */
+td_status td_report_write_machine_text(const td_report_machine *m, const char *path,
+                                       td_error *err);
+/* The statistical baseline file (README "Statistical baselines"):
+ * {"format": "turbodiag-baseline-stats", "version": 1, "runs", "units",
+ *  "sample_rate_hz", "shaft_hz_mean", "shaft_hz_std", "recordings": [...],
+ *  "features": [{"name", "kind", "index", "lo_hz", "hi_hz", "n",
+ *  "n_at_floor", "mean_db_re_1_m_s2", "std_db", "min_db_re_1_m_s2",
+ *  "max_db_re_1_m_s2", "floor_mean_db_re_1_m_s2", "margin_db"}, ...]}.
+ * names (size nnames, may be NULL) are the healthy recordings, for the
+ * record.  Written to a temporary and renamed (path "-": standard output). */
+td_status td_report_write_baseline_stats(const td_baseline_stats *s, const char *const *names,
+                                         size_t nnames, const char *path, td_error *err);
+/* Read it back into *s.  TD_EIO (unreadable), TD_EFORMAT naming the file,
+ * the line for JSON syntax, and the key for a missing or wrong value. */
+td_status td_report_read_baseline_stats(const char *path, td_baseline_stats *s,
+                                        td_error *err);
 
 /* Write the JSON document (UTF-8, keys with units) to path. */
 td_status td_report_write_json(const td_report *rep, const char *path, td_error *err);
