@@ -7,6 +7,7 @@ REPORT_ASSETS   := src/report/assets
 UPLOT_DIST      := $(REPORT_ASSETS)/node_modules/uplot/dist
 UPLOT_JS        := $(UPLOT_DIST)/uPlot.iife.min.js
 UPLOT_CSS       := $(UPLOT_DIST)/uPlot.min.css
+PAGE_JS         := $(REPORT_ASSETS)/report.js
 REPORT_ASSET_H  := $(BUILD)/gen/td_report_assets.h
 
 # One npm ci for both files: the CSS is made by the JS file's rule.
@@ -15,8 +16,10 @@ $(UPLOT_JS): $(REPORT_ASSETS)/package.json $(REPORT_ASSETS)/package-lock.json
 	touch $(UPLOT_JS) $(UPLOT_CSS)
 $(UPLOT_CSS): $(UPLOT_JS)
 
-$(REPORT_ASSET_H): $(UPLOT_JS) $(UPLOT_CSS) src/report/embed.sh
-	sh src/report/embed.sh $@ $(UPLOT_JS) $(UPLOT_CSS)
+# The page's own script (src/report/assets/report.js) is embedded the same
+# way, so that it is kept, read and linted as JavaScript, not C strings.
+$(REPORT_ASSET_H): $(UPLOT_JS) $(UPLOT_CSS) $(PAGE_JS) src/report/embed.sh
+	sh src/report/embed.sh $@ $(UPLOT_JS) $(UPLOT_CSS) $(PAGE_JS)
 
 $(BUILD)/src/report/html.o: $(REPORT_ASSET_H)
 $(BUILD)/src/report/html.o: CPPFLAGS += -I$(BUILD)/gen

@@ -36,10 +36,12 @@ static const char usage_text[] =
     "                       4800,9000,13200: ISO 7919-2)\n"
     "  --json FILE          write the JSON there (default stdout)\n"
     "  --report FILE.html   self-contained HTML report with the orbit plot\n"
+    "  --clearance-um C     radial bearing clearance, drawn as a circle about the\n"
+    "                       mean position in the report's orbit plot\n"
     "  --text FILE|-        the same as plain text (\"-\": stdout instead of JSON)\n";
 
 enum { OPT_X = 256, OPT_Y, OPT_SCALE, OPT_UNITS, OPT_RATE, OPT_ANGLES, OPT_CCW, OPT_SPEED,
-       OPT_SECONDS, OPT_ZONES, OPT_JSON, OPT_REPORT, OPT_TEXT };
+       OPT_SECONDS, OPT_ZONES, OPT_JSON, OPT_REPORT, OPT_TEXT, OPT_CLEARANCE };
 
 static const struct option long_opts[] = {
     {"x", required_argument, NULL, OPT_X},
@@ -51,6 +53,7 @@ static const struct option long_opts[] = {
     {"ccw", no_argument, NULL, OPT_CCW},
     {"speed-rpm", required_argument, NULL, OPT_SPEED},
     {"seconds", required_argument, NULL, OPT_SECONDS},
+    {"clearance-um", required_argument, NULL, OPT_CLEARANCE},
     {"zones", required_argument, NULL, OPT_ZONES},
     {"json", required_argument, NULL, OPT_JSON},
     {"report", required_argument, NULL, OPT_REPORT},
@@ -109,7 +112,7 @@ int diag_cmd_orbit(int argc, char **argv)
     const char *xsel = NULL, *ysel = NULL, *json_path = NULL;
     const char *report_path = NULL, *text_path = NULL;
     double scale = 1.0, unit_to_m = 1.0 / TD_UM_PER_M, rate = 0.0, rpm = 0.0;
-    double seconds = ORBIT_DEFAULT_SECONDS;
+    double seconds = ORBIT_DEFAULT_SECONDS, clearance_um = 0.0;
     int c;
     opterr = 0;
     optind = 1;
@@ -156,6 +159,10 @@ int diag_cmd_orbit(int argc, char **argv)
             break;
         case OPT_SPEED:
             if (diag_opt_number("speed-rpm", optarg, 1e-3, 1e6, &rpm) != 0)
+                return td_status_exit_code(TD_EUSAGE);
+            break;
+        case OPT_CLEARANCE:
+            if (diag_opt_number("clearance-um", optarg, 1e-3, 1e6, &clearance_um) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
         case OPT_SECONDS:
@@ -251,7 +258,8 @@ int diag_cmd_orbit(int argc, char **argv)
                                    .shaft_hz = td_rpm_to_hz(rpm),
                                    .cfg = &cfg,
                                    .res = &res,
-                                   .zone = have_zone ? &zone : NULL};
+                                   .zone = have_zone ? &zone : NULL,
+                                   .clearance_m = clearance_um / TD_UM_PER_M};
             sigset_t old;
             diag_hold_signals(&old);
             td_report full = {.norbits = 1, .orbits = &rep};

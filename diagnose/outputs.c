@@ -102,6 +102,18 @@ td_status diag_outputs_write(const diag_outputs *o, td_report *rep, td_error *er
 {
     rep->machine_name = o->machine_name;
     rep->sensor_name = o->sensor;
+    /* The report's header names the recording time as the history stores
+     * it: --recorded-at, else the file's modification time. */
+    if (o->have_recorded_at) {
+        rep->have_recorded_t = true;
+        rep->recorded_t_s = o->recorded_t_s;
+    } else if (rep->current != NULL) {
+        struct stat sb;
+        if (stat(rep->current->path, &sb) == 0) {
+            rep->have_recorded_t = true;
+            rep->recorded_t_s = (double)sb.st_mtime;
+        }
+    }
     td_status st = TD_OK;
     if (o->report_path != NULL)
         st = td_report_write_html(rep, o->report_path, err);

@@ -69,10 +69,80 @@ static char *render(const char *html, int want_plots)
         const char *body = strstr(dom, "<body");
         fail_msg("%s: expected <body %s>, got %.200s", html, want, body != NULL ? body : "(none)");
     }
-    /* The page's own status line, written by the script. */
-    snprintf(want, sizeof want, "%d plots drawn</p>", want_plots);
-    assert_non_null(strstr(dom, want));
+    /* Nothing left over from development, and no cursor readout of "--"
+     * (uPlot's placeholder) before the cursor is on a plot. */
+    assert_null(strstr(dom, "plots drawn"));
+    assert_null(strstr(dom, ">--<"));
     return dom;
+}
+
+/* The series a plot drew, as the page records them on the plot's element:
+ * data-td-series="label|stroke|dash|points;..."; NULL when the plot is not
+ * there.  Points to inside dom. */
+static const char *plot_series(const char *dom, const char *id)
+{
+    char key[128];
+    snprintf(key, sizeof key, "id=\"%s\"", id);
+    const char *p = strstr(dom, key);
+    if (p == NULL)
+        return NULL;
+    const char *tag = p;
+    while (tag > dom && *tag != '<')
+        tag--;
+    const char *end = strchr(p, '>');
+    const char *s = strstr(tag, "data-td-series=\"");
+    if (s == NULL || end == NULL || s > end)
+        return NULL;
+    return s + strlen("data-td-series=\"");
+}
+
+/* One series of a plot whose label starts with label: its stroke, dash and
+ * number of points drawn.  Fails the test when there is none. */
+static void find_series(const char *dom, const char *id, const char *label, char *stroke,
+                        size_t cap, char *dash, size_t dcap, long *points)
+{
+    const char *s = plot_series(dom, id);
+    if (s == NULL)
+        fail_msg("plot %s is not in the page or records no series", id);
+    const char *end = strchr(s, '"');
+    for (const char *q = s; q != NULL && q < end;) {
+        if (strncmp(q, label, strlen(label)) == 0) {
+            const char *a = strchr(q, '|'), *b = a ? strchr(a + 1, '|') : NULL;
+            const char *c = b ? strchr(b + 1, '|') : NULL;
+            assert_non_null(c);
+            snprintf(stroke, cap, "%.*s", (int)(b - a - 1), a + 1);
+            snprintf(dash, dcap, "%.*s", (int)(c - b - 1), b + 1);
+            *points = strtol(c + 1, NULL, 10);
+            return;
+        }
+        q = strchr(q, ';');
+        if (q != NULL)
+            q++;
+    }
+    fail_msg("plot %s has no series \"%s\": %.300s", id, label, s);
+}
+
+static long series_points(const char *dom, const char *id, const char *label)
+{
+    char stroke[64], dash[64];
+    long n = 0;
+    find_series(dom, id, label, stroke, sizeof stroke, dash, sizeof dash, &n);
+    return n;
+}
+
+/* A spectrum with a baseline: both traces exist with data, in distinct
+ * colours, the baseline dashed (it is drawn over the current one, so the
+ * current trace cannot hide it). */
+static void assert_both_traces(const char *dom, const char *id)
+{
+    char s1[64], d1[64], s2[64], d2[64];
+    long n1 = 0, n2 = 0;
+    find_series(dom, id, "current: ", s1, sizeof s1, d1, sizeof d1, &n1);
+    find_series(dom, id, "baseline: ", s2, sizeof s2, d2, sizeof d2, &n2);
+    assert_true(n1 > 10);
+    assert_true(n2 > 10);
+    assert_string_not_equal(s1, s2);
+    assert_string_not_equal(d2, "solid");
 }
 
 static void write_case(const char *path, int fretting)
@@ -94,16 +164,28 @@ static void synthetic_fretting_report(void **state)
     snprintf(cmd, sizeof cmd, "%s --baseline %s --report %s --json - %s",
              td_test_bin("diagnose"), h, html, f);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    char *dom = render(html, 2); /* 0-Nyquist and 3-7 kHz spectra */
+    /* 0-Nyquist, 0-20X, 3-7 kHz spectra and the waveform. */
+    char *dom = render(html, 4);
     assert_non_null(strstr(dom, "data-fault=\"fretting\" data-level=\"alert\""));
     assert_non_null(strstr(dom, "class=\"uplot"));
+    assert_both_traces(dom, "plot-full");
+    assert_both_traces(dom, "plot-orders");
+    assert_both_traces(dom, "plot-zoom");
+    /* The waveform: its excerpt (4096 samples) and its crest factor. */
+    assert_int_equal(series_points(dom, "plot-wave", "acceleration"), 4096);
+    assert_non_null(strstr(dom, "<th>crest factor</th>"));
+    /* The header: recording time (the file's, no --recorded-at) and version. */
+    assert_non_null(strstr(dom, "id=\"recorded-at\">20"));
+    assert_non_null(strstr(dom, "id=\"tool-version\">turbodiag "));
     free(dom);
 
     /* The comparison of the same two: spectra and the overlay. */
     snprintf(cmd, sizeof cmd, "%s compare --report %s %s %s", td_test_bin("diagnose"), html, h, f);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    dom = render(html, 3);
+    dom = render(html, 5);
     assert_non_null(strstr(dom, "id=\"compare-bands\""));
+    assert_true(series_points(dom, "plot-compare", "a: ") > 10);
+    assert_true(series_points(dom, "plot-compare", "b: ") > 10);
     free(dom);
     unlink(html);
     unlink(h);
@@ -127,7 +209,9 @@ static void brito_misalignment_report(void **state)
              "%s/data/brito-rotating-faults/brito_test16_misalignment_s1.wav",
              td_test_bin("diagnose"), sh, html, sh);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    char *dom = render(html, 2);
+    char *dom = render(html, 4);
+    /* The 1X/2X evidence is read in the order spectrum, 0-20X. */
+    assert_both_traces(dom, "plot-orders");
     assert_null(strstr(dom, "data-fault=\"misalignment\" data-level=\"ok\""));
     assert_non_null(strstr(dom, "data-fault=\"misalignment\" data-level=\""));
     assert_non_null(strstr(dom, "brito_test17_healthy_s1.wav"));
@@ -158,8 +242,18 @@ static void trend_report(void **state)
     snprintf(cmd, sizeof cmd, "%s trend --history %s --report %s", td_test_bin("diagnose"), db,
              html);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    char *dom = render(html, 1);
+    /* One plot per band (hf, mesh, damage) and the levels map. */
+    char *dom = render(html, 4);
     assert_non_null(strstr(dom, "3 recordings."));
+    /* Each band's trend with its three points and both alarm lines. */
+    for (int i = 0; i < 3; i++) {
+        char id[32];
+        snprintf(id, sizeof id, "plot-trend-%d", i);
+        assert_int_equal(series_points(dom, id, "watch: first + 6 dB"), 3);
+        assert_int_equal(series_points(dom, id, "alert: first + 12 dB"), 3);
+    }
+    assert_non_null(plot_series(dom, "plot-heat-0"));
+    assert_non_null(strstr(dom, "not its spectrum"));
     free(dom);
     unlink(db);
     unlink(html);
@@ -221,7 +315,8 @@ static void positions_and_orbits_report(void **state)
                                   .shaft_hz = 50.0,
                                   .cfg = &oc,
                                   .res = &res[k],
-                                  .zone = &zone[k]};
+                                  .zone = &zone[k],
+                                  .clearance_m = k ? 0.0 : 250e-6};
     }
     td_report rep;
     memset(&rep, 0, sizeof rep);
@@ -236,6 +331,13 @@ static void positions_and_orbits_report(void **state)
     assert_int_equal(td_report_write_html(&rep, html, &err), TD_OK);
     char *dom = render(html, 5); /* three bearings, two orbits */
     assert_non_null(strstr(dom, "data-fault=\"positions:misalignment\""));
+    /* Orbit 1 has its own clearance (250 um), orbit 2 that of the positions
+     * (350 um): each circle drawn, with the 1X-filtered orbit. */
+    assert_int_equal(series_points(dom, "plot-orbit-0", "clearance 250"), 129);
+    assert_int_equal(series_points(dom, "plot-orbit-1", "clearance 350"), 129);
+    assert_int_equal(series_points(dom, "plot-orbit-0", "1X-filtered orbit"), 129);
+    assert_int_equal(series_points(dom, "plot-pos-1", "clearance 350"), 129);
+    assert_int_equal(series_points(dom, "plot-pos-1", "centreline B2"), 10);
     assert_non_null(strstr(dom, "id=\"zones-orbit-1\""));
     free(dom);
     td_orbit_free(o);
@@ -272,7 +374,8 @@ static void simulated_fixture_report(void **state)
              "%s/B2-vertical.wav",
              td_test_bin("diagnose"), hd, html, fd);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    char *dom = render(html, 2);
+    char *dom = render(html, 4);
+    assert_both_traces(dom, "plot-zoom");
     assert_null(strstr(dom, "data-fault=\"fretting\" data-level=\"ok\""));
     free(dom);
     snprintf(cmd, sizeof cmd, "rm -rf '%s' '%s' '%s'", hd, fd, html);

@@ -30,6 +30,10 @@ extern "C" {
 #define TD_ANALYSIS_MAX_WARNINGS 16
 #define TD_ANALYSIS_WARNING_MAX 320
 #define TD_ANALYSIS_NAME_MAX TD_RULES_NAME_MAX
+/* Length of the waveform excerpt kept in the result (0.4 s at 10 kHz:
+ * twenty revolutions at 3000 r/min, enough to see impacts, beats and
+ * modulation once per revolution). */
+#define TD_ANALYSIS_WAVE_SAMPLES 4096
 
 /* A band's limits are in Hz, in shaft orders (resolved against the shaft
  * frequency the analysis uses, the measured 1X when found), or the default
@@ -170,6 +174,16 @@ typedef struct td_analysis_result {
     double velocity_rms_m_s;     /* 10-1000 Hz, from the acceleration PSD;
                                     NAN if 1000 Hz is above Nyquist          */
     td_rules_spectrum features;  /* input of the rules stage                 */
+    /* A bounded excerpt of the time waveform for the report's waveform
+     * plot: the TD_ANALYSIS_WAVE_SAMPLES consecutive calibrated samples
+     * (m/s^2, DC included) centred on the largest |sample| of the
+     * recording, or the whole recording when shorter.  Kept with a ring of
+     * that many samples while streaming, so memory does not grow with the
+     * recording.  Owned; wave_start is the recording index of
+     * wave_m_s2[0]. */
+    double *wave_m_s2;
+    size_t nwave;
+    size_t wave_start;
     /* Spectrum arrays (owned), bins values at k * resolution_hz. */
     size_t bins;
     double *psd;                 /* (m/s^2)^2/Hz                             */

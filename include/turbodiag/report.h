@@ -9,6 +9,7 @@
 #ifndef TURBODIAG_REPORT_H
 #define TURBODIAG_REPORT_H
 
+#include <stdbool.h>
 #include <stdio.h>
 
 #include "turbodiag/analysis.h"
@@ -82,6 +83,15 @@ typedef struct td_report {
                                                    e.g. simulated), b = current */
     const td_history_trend *trend;
     const td_report_bode *bode;                 /* Bode and polar plots    */
+    /* The header of the HTML report: the recording's time (Unix seconds,
+     * UTC) when have_recorded_t, and the version of the writing tool
+     * (NULL: TD_VERSION of turbodiag/version.h). */
+    bool have_recorded_t;
+    double recorded_t_s;
+    const char *tool_version;
+    /* Alarm levels drawn on the trend plots (watch_db, alert_db above each
+     * line's first level); NULL: td_rules_config_default(). */
+    const td_rules_config *rules_cfg;
 } td_report;
 
 /* Write the JSON document (UTF-8, keys with units) to path. */
@@ -249,6 +259,8 @@ typedef struct td_report_orbit {
     const td_orbit_config *cfg;
     const td_orbit_result *res;
     const td_severity_result *zone;
+    double clearance_m;            /* radial clearance drawn as a circle about
+                                      the mean position; 0: not known      */
 } td_report_orbit;
 
 td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path, td_error *err);

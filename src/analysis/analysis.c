@@ -152,8 +152,11 @@ void td_analysis_result_free(td_analysis_result *r)
         return;
     free(r->psd);
     free(r->rms);
+    free(r->wave_m_s2);
     r->psd = NULL;
     r->rms = NULL;
+    r->wave_m_s2 = NULL;
+    r->nwave = 0;
 }
 
 #if defined(__GNUC__)
@@ -194,18 +197,41 @@ static td_status check_config(const td_analysis_config *cfg, td_error *err)
 typedef struct stats {
     size_t n;
     double mean, m2, peak;
+    /* The waveform excerpt: ring holds the last TD_ANALYSIS_WAVE_SAMPLES
+     * samples; when sample index wave_end is reached (half an excerpt
+     * after the largest peak so far) the ring is copied into wave.  A
+     * later, larger peak moves wave_end on, so the copy that stays is the
+     * one about the largest peak. */
+    double *ring, *wave;
+    size_t wave_end, nwave;
 } stats;
+
+static void wave_snapshot(stats *s)
+{
+    const size_t N = TD_ANALYSIS_WAVE_SAMPLES;
+    size_t len = s->n < N ? s->n : N;
+    for (size_t k = 0; k < len; k++)
+        s->wave[k] = s->ring[(s->n - len + k) % N];
+    s->nwave = len;
+}
 
 static void stats_push(stats *s, const double *x, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
+        s->ring[s->n % TD_ANALYSIS_WAVE_SAMPLES] = x[i];
         s->n++;
         double d = x[i] - s->mean;
         s->mean += d / (double)s->n;
         s->m2 += d * (x[i] - s->mean);
         double a = fabs(x[i]);
-        if (a > s->peak)
+        if (a > s->peak || s->n == 1) {
             s->peak = a;
+            s->wave_end = s->n - 1 + TD_ANALYSIS_WAVE_SAMPLES / 2;
+            if (s->wave_end < TD_ANALYSIS_WAVE_SAMPLES)
+                s->wave_end = TD_ANALYSIS_WAVE_SAMPLES;
+        }
+        if (s->n == s->wave_end)
+            wave_snapshot(s);
     }
 }
 
@@ -248,15 +274,18 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     wc.overlap = cfg->overlap;
     td_welch *w = td_welch_alloc(&wc, err);
     double *block = malloc(TD_ANALYSIS_BLOCK * sizeof *block);
-    if (w == NULL || block == NULL) {
+    stats s = {0, 0.0, 0.0, 0.0, malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)),
+               malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)), 0, 0};
+    if (w == NULL || block == NULL || s.ring == NULL || s.wave == NULL) {
         td_welch_free(w);
         free(block);
+        free(s.ring);
+        free(s.wave);
         td_recording_close(rec);
         if (w == NULL)
             return err != NULL ? err->code : TD_EINVAL;
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
     }
-    stats s = {0, 0.0, 0.0, 0.0};
     td_error rerr;
     td_error_clear(&rerr);
     for (;;) {
@@ -279,6 +308,16 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
         stats_push(&s, block, n);
     }
     free(block);
+    /* The recording ended before half an excerpt followed its largest
+     * peak: the last samples contain it. */
+    if (s.nwave == 0 || s.wave_end > s.n)
+        wave_snapshot(&s);
+    free(s.ring);
+    out->wave_m_s2 = s.wave;
+    out->nwave = s.nwave;
+    out->wave_start = s.n - s.nwave;
+    if (s.wave_end <= s.n)
+        out->wave_start = s.wave_end - s.nwave;
     out->clipped_samples = td_recording_clipped(rec);
     td_recording_close(rec);
     if (rerr.code != TD_OK) {
@@ -835,8 +874,10 @@ td_status td_analysis_run(const char *path, const td_analysis_config *cfg,
         return st;
     td_welch *w = NULL;
     st = stream_recording(path, cfg, out, &w, err);
-    if (st != TD_OK)
+    if (st != TD_OK) {
+        td_analysis_result_free(out);
         return st;
+    }
     condition_warnings(out);
     st = take_spectrum(w, cfg, out, err);
     td_welch_free(w);

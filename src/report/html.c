@@ -4,23 +4,26 @@
  * Layout of the page: a header with machine and recording, the verdicts,
  * the severity zones, the spectra, the tables of bands, orders and peaks,
  * then the optional parts (comparison, shaft positions, orbits, trend).
- * Numbers go into one inline JSON-like object (`TD`) that a short script
- * hands to uPlot; tables are plain HTML so that the numbers can be read
+ * Numbers go into one inline JSON-like object (`TD`) that the page script
+ * (src/report/assets/report.js, embedded at build time) hands to uPlot; tables are plain HTML so that the numbers can be read
  * (and found by the browser test) without the script.
  *
  * The chart library is embedded at build time (report.mk generates
  * td_report_assets.h from the npm package).  Without that header the page
  * is still written, with the tables and a notice in place of the plots.
  */
+#define _POSIX_C_SOURCE 200809L /* gmtime_r */
 #include "turbodiag/report.h"
 
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <string.h>
+#include <time.h>
 
 #include "turbodiag/ofile.h"
 #include "turbodiag/units.h"
+#include "turbodiag/version.h"
 
 #if defined(__has_include)
 #if __has_include("td_report_assets.h")
@@ -35,6 +38,10 @@
 /* The zoomed spectrum: the paper's coupling range. */
 #define HTML_ZOOM_LO_HZ 3000.0
 #define HTML_ZOOM_HI_HZ 7000.0
+/* The mesh family drawn on the spectra: the mesh order NZ and its
+ * sidebands NZ +- k for k up to this (NZ +- 1 are the rules' mesh lines,
+ * the others are labelled where there is room). */
+#define HTML_MESH_SIDEBANDS 3
 /* Micrometres per metre, for position and orbit plots. */
 #define HTML_UM_PER_M 1e6
 
@@ -166,10 +173,18 @@ static void put_evidence(FILE *f, size_t n, const td_rules_evidence *ev)
     }
 }
 
+/* Peak over r.m.s. of the whole recording: the peak is of |x| and the
+ * r.m.s. about the mean, so a DC offset (which an accelerometer does not
+ * measure) is not counted as vibration in the r.m.s. */
+static double crest_factor(const td_analysis_result *r)
+{
+    return r->overall_rms_m_s2 > 0.0 ? r->peak_abs_m_s2 / r->overall_rms_m_s2 : NAN;
+}
+
 static void section_header(FILE *f, const td_report *rep)
 {
     const td_analysis_result *r = rep->current;
-    fputs("<h1>turbodiag condition report</h1>\n<table>", f);
+    fputs("<h1>turbodiag condition report</h1>\n<table id=header-table>", f);
     if (rep->machine_name != NULL && rep->machine_name[0]) {
         fputs("<tr><th>machine</th><td>", f);
         put_html(f, rep->machine_name);
@@ -179,6 +194,14 @@ static void section_header(FILE *f, const td_report *rep)
         fputs("<tr><th>sensor</th><td>", f);
         put_html(f, rep->sensor_name);
         fputs("</td></tr>", f);
+    }
+    if (rep->have_recorded_t && isfinite(rep->recorded_t_s)) {
+        char when[64] = "";
+        time_t tt = (time_t)floor(rep->recorded_t_s);
+        struct tm tm;
+        if (gmtime_r(&tt, &tm) != NULL)
+            strftime(when, sizeof when, "%Y-%m-%d %H:%M:%S UTC", &tm);
+        fprintf(f, "<tr><th>recorded</th><td id=recorded-at>%s</td></tr>", when);
     }
     if (r != NULL) {
         fputs("<tr><th>recording</th><td>", f);
@@ -201,9 +224,9 @@ static void section_header(FILE *f, const td_report *rep)
                 60.0 * r->shaft_hz,
                 r->shaft_measured ? "measured from the 1X line" : "nominal speed");
         fprintf(f,
-                "<tr><th>overall</th><td>%.4g m/s&sup2; r.m.s., peak %.4g m/s&sup2;, "
-                "housing velocity ",
-                r->overall_rms_m_s2, r->peak_abs_m_s2);
+                "<tr><th>overall</th><td>%.4g m/s&sup2; r.m.s., peak %.4g m/s&sup2;, crest "
+                "factor %.3g, housing velocity ",
+                r->overall_rms_m_s2, r->peak_abs_m_s2, crest_factor(r));
         if (isfinite(r->velocity_rms_m_s))
             fprintf(f, "%.4g mm/s r.m.s. (10-1000 Hz)", 1e3 * r->velocity_rms_m_s);
         else
@@ -225,7 +248,9 @@ static void section_header(FILE *f, const td_report *rep)
         fprintf(f, " (%.6g Hz, %.6g s)</td></tr>", rep->baseline->sample_rate_hz,
                 rep->baseline->duration_s);
     }
-    fputs("</table>\n", f);
+    fputs("<tr><th>written by</th><td id=tool-version>turbodiag ", f);
+    put_html(f, rep->tool_version != NULL ? rep->tool_version : TD_VERSION);
+    fputs("</td></tr></table>\n", f);
     if (r != NULL && r->nwarnings > 0) {
         fputs("<p><b>Warnings:</b></p><ul>", f);
         for (size_t i = 0; i < r->nwarnings; i++) {
@@ -449,6 +474,26 @@ static void section_bands(FILE *f, const td_report *rep)
     fputs("</table>\n", f);
 }
 
+static void section_waveform(FILE *f, const td_analysis_result *r)
+{
+    if (r->wave_m_s2 == NULL || r->nwave == 0)
+        return;
+    fprintf(f,
+            "<h2 id=waveform>Time waveform</h2>\n<table id=wave-table><tr><th>excerpt</th>"
+            "<td>samples %zu to %zu of %zu (%.4g s to %.4g s), about the recording's largest "
+            "peak</td></tr><tr><th>peak</th><td class=num>%.4g m/s&sup2;</td></tr>"
+            "<tr><th>r.m.s.</th><td class=num>%.4g m/s&sup2;</td></tr><tr><th>crest factor"
+            "</th><td class=num>%.3g</td></tr></table>\n<p class=note>Peak, r.m.s. and crest "
+            "factor are of the whole recording; the plot shows the excerpt the analysis "
+            "keeps (its length is fixed, so memory does not grow with the recording), with "
+            "&plusmn;r.m.s. about the mean dashed and the peak circled.</p>\n"
+            "<div class=plot id=plot-wave></div>\n",
+            r->wave_start, r->wave_start + r->nwave - 1, r->samples,
+            (double)r->wave_start / r->sample_rate_hz,
+            (double)(r->wave_start + r->nwave - 1) / r->sample_rate_hz, r->peak_abs_m_s2,
+            r->overall_rms_m_s2, crest_factor(r));
+}
+
 static void section_compare(FILE *f, const td_report *rep)
 {
     const td_compare_result *c = rep->compare;
@@ -562,7 +607,12 @@ static void section_orbits(FILE *f, const td_report *rep)
         }
         fputs("</tr>\n", f);
     }
-    fputs("</table>\n<div class=flex>", f);
+    fputs("</table>\n<p class=note>Each plot: the orbit as measured, the 1X-filtered orbit "
+          "(the fitted ellipse, when the speed is given) and the mean position; the radial "
+          "clearance, when given, is drawn about the mean position, since the probes do not "
+          "give the bearing centre. An orbit recording carries no keyphasor channel, so no "
+          "once-per-revolution mark is drawn.</p>\n<div class=flex>",
+          f);
     for (size_t i = 0; i < rep->norbits; i++)
         fprintf(f, "<div class=plot id=plot-orbit-%zu></div>", i);
     fputs("</div>\n", f);
@@ -691,7 +741,15 @@ static void section_trend(FILE *f, const td_report *rep)
         PUT_CELL(f, "%+.3f", s->have_drift ? s->drift_db_per_month : NAN);
         fputs("</tr>\n", f);
     }
-    fputs("</table>\n<div id=plot-trend-box></div>\n", f);
+    fputs("</table>\n<p class=note>One plot per band: the level of each recording, its "
+          "point coloured by that recording's verdict (green ok, orange watch, red alert, "
+          "purple unknown), and the alarm levels the rules use for a change against a "
+          "baseline, drawn above the band's first level.</p>\n<div id=plot-trend-box></div>\n"
+          "<h3 id=history-map>Levels over the history</h3>\n<p class=note>The history stores "
+          "each recording's band and order levels and verdicts, not its spectrum, so there "
+          "is no waterfall of spectra: this map shows what it holds, the change of every "
+          "band and order line since its first recording.</p>\n<div id=plot-heat-box></div>\n",
+          f);
 }
 
 /* ---------------------------------------------------------------- data */
@@ -727,13 +785,35 @@ static void write_data(FILE *f, const td_report *rep)
         }
         fputs("],\nmesh:[", f);
         const td_rules_orders *o = &r->features.orders;
-        for (int d = -1; d <= 1; d++) {
+        for (int d = -HTML_MESH_SIDEBANDS; d <= HTML_MESH_SIDEBANDS; d++) {
             long ord = (long)o->mesh_teeth + d;
-            fprintf(f, "%s{label:\"%ldX\",f:", d > -1 ? "," : "", ord);
+            if (ord < 1)
+                continue;
+            fprintf(f, "%s{label:\"%ldX\",main:%s,f:", d > -HTML_MESH_SIDEBANDS ? "," : "",
+                    ord, d >= -1 && d <= 1 ? "true" : "false");
             put_num(f, (double)ord * r->shaft_hz);
             fputc('}', f);
         }
-        fprintf(f, "],\nzoom:[%g,%g],\n", HTML_ZOOM_LO_HZ, HTML_ZOOM_HI_HZ);
+        fputs("],\nshaft:", f);
+        put_num(f, r->shaft_hz);
+        fputs(",\nwave:", f);
+        if (r->wave_m_s2 != NULL && r->nwave > 0) {
+            fprintf(f, "{fs:%.17g,start:%zu,samples:%zu,peak:", r->sample_rate_hz, r->wave_start,
+                    r->samples);
+            put_num(f, r->peak_abs_m_s2);
+            fputs(",rms:", f);
+            put_num(f, r->overall_rms_m_s2);
+            fputs(",mean:", f);
+            put_num(f, r->mean_m_s2);
+            fputs(",crest:", f);
+            put_num(f, crest_factor(r));
+            fputs(",x:", f);
+            put_array(f, r->wave_m_s2, r->nwave, 1.0);
+            fputc('}', f);
+        } else {
+            fputs("null", f);
+        }
+        fprintf(f, ",\nzoom:[%g,%g],\n", HTML_ZOOM_LO_HZ, HTML_ZOOM_HI_HZ);
     }
     if (rep->compare != NULL) {
         const td_compare_result *c = rep->compare;
@@ -810,6 +890,21 @@ static void write_data(FILE *f, const td_report *rep)
             put_num(f, o->mean_h_m * HTML_UM_PER_M);
             fputs(",mv:", f);
             put_num(f, o->mean_v_m * HTML_UM_PER_M);
+            /* The clearance circle: the orbit's own, else the positions'. */
+            double clear = rep->orbits[i].clearance_m;
+            if (!(clear > 0.0) && rep->positions_cfg != NULL)
+                clear = rep->positions_cfg->clearance_m;
+            fputs(",clear:", f);
+            put_num(f, clear > 0.0 ? clear * HTML_UM_PER_M : 0.0);
+            if (o->have_ellipse) {
+                fputs(",e:{a:", f);
+                put_num(f, o->x1.semi_major_m * HTML_UM_PER_M);
+                fputs(",b:", f);
+                put_num(f, o->x1.semi_minor_m * HTML_UM_PER_M);
+                fputs(",inc:", f);
+                put_num(f, o->x1.inclination_rad);
+                fputc('}', f);
+            }
             fputc('}', f);
         }
         fputs("],\n", f);
@@ -820,15 +915,13 @@ static void write_data(FILE *f, const td_report *rep)
         size_t k = 0;
         for (size_t i = 0; i < t->nseries; i++) {
             const td_history_series *s = &t->series[i];
-            if (s->is_order)
-                continue;
             fputs(k++ ? ",{machine:" : "{machine:", f);
             put_js_string(f, s->machine);
             fputs(",sensor:", f);
             put_js_string(f, s->sensor);
             fputs(",name:", f);
             put_js_string(f, s->name);
-            fputs(",t:", f);
+            fprintf(f, ",order:%s,t:", s->is_order ? "true" : "false");
             put_array(f, s->t_s, s->n, 1.0);
             fputs(",db:[", f);
             for (size_t j = 0; j < s->n; j++) {
@@ -838,160 +931,29 @@ static void write_data(FILE *f, const td_report *rep)
             }
             fputs("]}", f);
         }
-        fputs("],\n", f);
+        fputs("],\nrec:[", f);
+        for (size_t i = 0; i < t->nrecords; i++) {
+            fputs(i ? ",{t:" : "{t:", f);
+            put_num(f, t->records[i].recorded_t_s);
+            fputs(",v:", f);
+            put_js_string(f, t->records[i].verdict);
+            fputc('}', f);
+        }
+        td_rules_config rc;
+        if (rep->rules_cfg != NULL)
+            rc = *rep->rules_cfg;
+        else
+            td_rules_config_default(&rc);
+        fputs("],\nalarm:{watch:", f);
+        put_num(f, rc.watch_db);
+        fputs(",alert:", f);
+        put_num(f, rc.alert_db);
+        fputs("},\n", f);
     }
     if (rep->bode != NULL)
         data_bode(f, rep->bode);
     fputs("};\n", f);
 }
-
-/* The page's drawing script: builds the uPlot instances from TD, then
- * records on <body> how many plots exist and how many canvases carry
- * pixels, for the browser test.  An array of pieces written in sequence:
- * C11 guarantees string literals of 4095 characters only. */
-static const char *const page_js[] = {
-    "(function(){\n",
-    "var errors=[];window.addEventListener('error',function(e){errors.push(String(e.message));});\n",
-    "var plots=[];\n",
-    "var COL=['#1f5fbf','#888888','#c62828','#2e7d32','#6a1b9a','#e69500','#00838f','#5d4037'];\n",
-    "function width(){return Math.min(1060,document.body.clientWidth||1000);}\n",
-    "function pos(v){return v!=null&&v>0?v:null;}\n",
-    "function logTicks(u,vals){return vals.map(function(v){return v==null?'':(+v).toExponential(0);});}\n",
-    "function freqs(n,df){var x=new Array(n);for(var i=0;i<n;i++)x[i]=i*df;return x;}\n",
-    "function shade(bands,mesh){return function(u){var c=u.ctx;c.save();\n",
-    "  bands.forEach(function(b,i){var x0=u.valToPos(b.lo,'x',true),x1=u.valToPos(b.hi,'x',true);\n",
-    "    c.fillStyle=['rgba(230,149,0,0.13)','rgba(31,95,191,0.10)','rgba(198,40,40,0.13)',",
-    "'rgba(46,125,50,0.12)'][i%4];\n",
-    "    c.fillRect(x0,u.bbox.top,x1-x0,u.bbox.height);});c.restore();};}\n",
-    "function marks(bands,mesh){return function(u){var c=u.ctx,pr=devicePixelRatio||1;c.save();\n",
-    "  c.font=(11*pr)+'px sans-serif';c.textAlign='center';\n",
-    "  var x0=u.scales.x.min,x1=u.scales.x.max;\n",
-    "  mesh.forEach(function(m){if(m.f<x0||m.f>x1)return;var x=u.valToPos(m.f,'x',true);\n",
-    "    c.strokeStyle='#c62828';c.setLineDash([4*pr,3*pr]);c.beginPath();c.moveTo(x,u.bbox.top);\n",
-    "    c.lineTo(x,u.bbox.top+u.bbox.height);c.stroke();c.fillStyle='#c62828';\n",
-    "    c.fillText(m.label,x,u.bbox.top+12*pr);});\n",
-    "  c.setLineDash([]);c.fillStyle='#444';bands.forEach(function(b){var lo=Math.max(b.lo,x0),",
-    "hi=Math.min(b.hi,x1);if(hi<=lo)return;\n",
-    "    c.fillText(b.name,u.valToPos((lo+hi)/2,'x',true),u.bbox.top+u.bbox.height-6*pr);});\n",
-    "  c.restore();};}\n",
-    "function spectrum(id,title,zoom){var el=document.getElementById(id);if(!el)return;\n",
-    "  var d=TD.cur,n=d.rms.length,data,series=[{label:'frequency (Hz)'}];\n",
-    "  var cur={label:'current: '+d.label,stroke:COL[0],width:1,points:{show:false},spanGaps:true};\n",
-    "  var xc=freqs(n,d.df),yc=d.rms.map(pos);\n",
-    "  if(TD.base){var b=TD.base,xb=freqs(b.rms.length,b.df);\n",
-    "    data=uPlot.join([[xb,b.rms.map(pos)],[xc,yc]]);\n",
-    "    series.push({label:'baseline: '+b.label,stroke:'rgba(120,120,120,0.75)',width:1,",
-    "points:{show:false},spanGaps:true});series.push(cur);}\n",
-    "  else{data=[xc,yc];series.push(cur);}\n",
-    "  var u=new uPlot({title:title,width:width(),height:340,series:series,\n",
-    "    scales:{x:{time:false},y:{distr:3,log:10}},\n",
-    "    axes:[{label:'frequency (Hz)'},{label:'amplitude (m/s\\u00b2 r.m.s. per line)',size:70,values:logTicks}],\n",
-    "    cursor:{drag:{x:true,y:false}},\n",
-    "    hooks:{drawClear:[shade(TD.bands,TD.mesh)],draw:[marks(TD.bands,TD.mesh)]}},data,el);\n",
-    "  if(zoom){var nyq=(n-1)*d.df;u.setScale('x',{min:Math.min(TD.zoom[0],nyq),",
-    "max:Math.min(TD.zoom[1],nyq)});}\n",
-    "  plots.push(u);}\n",
-    "function xy(id,title,sets,lim){var el=document.getElementById(id);if(!el)return;\n",
-    "  var series=[{}],data=[null];sets.forEach(function(s,i){series.push({label:s.label,",
-    "stroke:s.color||COL[i],width:s.width||1.5,\n",
-    "    fill:null,paths:uPlot.paths.linear(),points:{show:!!s.points,size:5,fill:s.color||COL[i]},",
-    "facets:[{scale:'x',auto:false},{scale:'y',auto:false}]});\n",
-    "    data.push([s.x,s.y]);});\n",
-    "  var u=new uPlot({mode:2,title:title,width:380,height:400,series:series,legend:{live:false},\n",
-    "    scales:{x:{time:false,auto:false,range:[lim[0],lim[1]]},y:{auto:false,range:[lim[2],lim[3]]}},\n",
-    "    axes:[{label:'horizontal (\\u00b5m)'},{label:'vertical (\\u00b5m)',size:60}]},data,el);\n",
-    "  plots.push(u);}\n",
-    "function circle(r,cx,cy){var x=[],y=[];for(var i=0;i<=128;i++){var a=2*Math.PI*i/128;",
-    "x.push(cx+r*Math.cos(a));y.push(cy+r*Math.sin(a));}return {x:x,y:y};}\n",
-    "function limits(xs,ys,minHalf){var lo=Infinity,hi=-Infinity,lo2=Infinity,hi2=-Infinity;\n",
-    "  xs.forEach(function(v){if(v!=null){lo=Math.min(lo,v);hi=Math.max(hi,v);}});\n",
-    "  ys.forEach(function(v){if(v!=null){lo2=Math.min(lo2,v);hi2=Math.max(hi2,v);}});\n",
-    "  var cx=(lo+hi)/2,cy=(lo2+hi2)/2,h=Math.max(hi-lo,hi2-lo2,2*minHalf)*0.55;\n",
-    "  if(!(h>0))h=1;return [cx-h,cx+h,cy-h,cy+h];}\n",
-    "function run(){\n",
-    "  if(typeof uPlot==='undefined'){errors.push('chart library not embedded');return;}\n",
-    "  if(TD.cur){spectrum('plot-full','Spectrum, 0 to Nyquist (drag to zoom, double-click to ",
-    "reset)',false);\n",
-    "    spectrum('plot-zoom','Spectrum, 3-7 kHz (drag to zoom, double-click to reset)',true);}\n",
-    "  if(TD.cmp){var c=TD.cmp,n=c.psdA.length,x=freqs(n,c.df);\n",
-    "    var u=new uPlot({title:'Comparison: amplitude spectral density on the common grid',",
-    "width:width(),height:340,\n",
-    "      series:[{label:'frequency (Hz)'},{label:'a: '+c.a,stroke:COL[1],width:1,",
-    "points:{show:false},spanGaps:true},\n",
-    "        {label:'b: '+c.b,stroke:COL[0],width:1,points:{show:false},spanGaps:true}],\n",
-    "      scales:{x:{time:false},y:{distr:3,log:10}},\n",
-    "      axes:[{label:'frequency (Hz)'},{label:'ASD (m/s\\u00b2/\\u221aHz)',size:70,values:logTicks}],\n",
-    "      hooks:{drawClear:[shade(TD.bands||[],[])],draw:[marks(TD.bands||[],TD.mesh||[])]}},\n",
-    "      [x,c.psdA.map(function(v){return pos(v)!=null?Math.sqrt(v):null;}),",
-    "c.psdB.map(function(v){return pos(v)!=null?Math.sqrt(v):null;})],\n",
-    "      document.getElementById('plot-compare'));plots.push(u);}\n",
-    "  if(TD.pos){TD.pos.bearings.forEach(function(b,i){var r=TD.pos.clearance;\n",
-    "    var sets=[{label:'bearing '+b.name,x:b.x,y:b.y,points:true}];\n",
-    "    if(r>0){var c=circle(r,0,0);sets.push({label:'clearance '+r+' \\u00b5m',x:c.x,y:c.y,",
-    "color:'#888',width:1});}\n",
-    "    xy('plot-pos-'+i,'Bearing '+b.name+': movement since baseline',sets,",
-    "limits(b.x,b.y,r>0?r:1));});}\n",
-    "  if(TD.orbits){TD.orbits.forEach(function(o,i){var sets=[{label:'orbit',x:o.h,y:o.v}];\n",
-    "    sets.push({label:'mean position',x:[o.mh],y:[o.mv],points:true,color:'#c62828'});\n",
-    "    xy('plot-orbit-'+i,'Orbit '+(i+1)+': '+o.label,sets,limits(o.h,o.v,1));});}\n",
-    "  if(TD.trend&&TD.trend.length){var groups={},keys=[];TD.trend.forEach(function(s){var ",
-    "k=s.machine+'\\u0000'+s.sensor;\n",
-    "      if(!groups[k]){groups[k]=[];keys.push(k);}groups[k].push(s);});\n",
-    "    var box=document.getElementById('plot-trend-box');\n",
-    "    keys.forEach(function(k,gi){var g=groups[k],el=document.createElement('div');",
-    "el.className='plot';el.id='plot-trend-'+gi;box.appendChild(el);\n",
-    "      var data=uPlot.join(g.map(function(s){return [s.t,s.db];}));\n",
-    "      var series=[{label:'time'}].concat(g.map(function(s,i){return {label:s.name,",
-    "stroke:COL[i%COL.length],width:1.5,points:{show:true,size:6},spanGaps:true};}));\n",
-    "      var who=(g[0].machine?g[0].machine+' / ':'')+(g[0].sensor||'(no sensor name)');\n",
-    "      plots.push(new uPlot({title:'Band levels over time: '+who,width:width(),height:300,",
-    "series:series,\n",
-    "        scales:{x:{time:true}},axes:[{label:'recording time (UTC)'},{label:'level ",
-    "(dB re 1 m/s\\u00b2)',size:60}],\n",
-    "        tzDate:function(ts){return uPlot.tzDate(new Date(ts*1e3),'Etc/UTC');}},data,el));});}\n",
-    "  function expTicks(u,vals){return vals.map(function(v){return v==null?'':v===0?'0':",
-    "(+v).toExponential(1);});}\n",
-    "  if(TD.bode){TD.bode.forEach(function(p,i){var el=document.getElementById('plot-bode-'+i);\n",
-    "    var o=[],k=p.rpm.map(function(_,j){return j;}).sort(function(a,b){return p.rpm[a]-p.rpm[b];});\n",
-    "    var x=k.map(function(j){return p.rpm[j];}),a=k.map(function(j){return p.amp[j];}),",
-    "g=k.map(function(j){return p.lag[j];});\n",
-    "    for(var j=1;j<g.length;j++){while(g[j]-g[j-1]>180)g[j]-=360;while(g[j]-g[j-1]<-180)g[j]+=360;}\n",
-    "    plots.push(new uPlot({title:'Bode: '+p.name+' (1X amplitude and phase lag)',width:width(),",
-    "height:360,\n",
-    "      series:[{label:'speed (r/min)'},{label:'1X amplitude ('+p.unit+')',stroke:COL[0],",
-    "width:1.5,scale:'a',points:{show:false}},\n",
-    "        {label:'phase lag (\\u00b0)',stroke:COL[2],width:1.5,scale:'p',points:{show:false}}],\n",
-    "      scales:{x:{time:false}},axes:[{label:'speed (r/min)'},{scale:'a',label:'1X amplitude',",
-    "size:70,values:expTicks},\n",
-    "        {scale:'p',side:1,label:'phase lag (\\u00b0)',grid:{show:false}}]},[x,a,g],el));\n",
-    "    var px=[],py=[],lim=0;for(var j=0;j<x.length;j++){var r=a[j],t=g[j]*Math.PI/180;",
-    "px.push(r*Math.cos(t));py.push(-r*Math.sin(t));lim=Math.max(lim,r);}\n",
-    "    if(!(lim>0))lim=1;lim*=1.1;var c=circle(lim/1.1,0,0);\n",
-    "    var u=new uPlot({mode:2,title:'Polar: '+p.name+' (lag clockwise)',width:420,height:440,",
-    "legend:{live:false},\n",
-    "      series:[{},{label:'1X',stroke:COL[0],width:1.5,paths:uPlot.paths.linear(),",
-    "points:{show:false},facets:[{scale:'x',auto:false},{scale:'y',auto:false}]},\n",
-    "        {label:'peak amplitude',stroke:'#888',width:1,paths:uPlot.paths.linear(),",
-    "points:{show:false},facets:[{scale:'x',auto:false},{scale:'y',auto:false}]}],\n",
-    "      scales:{x:{time:false,auto:false,range:[-lim,lim]},y:{auto:false,range:[-lim,lim]}},\n",
-    "      axes:[{label:'in phase',values:expTicks},{label:'quadrature',size:70,values:expTicks}]},",
-    "[null,[px,py],[c.x,c.y]],",
-    "document.getElementById('plot-polar-'+i));plots.push(u);});}\n",
-    "}\n",
-    "try{run();}catch(e){errors.push(String(e&&e.message||e));}\n",
-    "function check(){var painted=0;document.querySelectorAll('.uplot canvas').forEach(",
-    "function(cv){\n",
-    "    try{var d=cv.getContext('2d').getImageData(0,0,cv.width,cv.height).data;\n",
-    "      for(var i=3;i<d.length;i+=16)if(d[i]!==0){painted++;break;}}catch(e){errors.push(",
-    "String(e.message));}});\n",
-    "  var b=document.body;b.setAttribute('data-td-plots',plots.length);",
-    "b.setAttribute('data-td-painted',painted);\n",
-    "  b.setAttribute('data-td-errors',errors.length);\n",
-    "  var s=document.getElementById('td-status');if(s)s.textContent=plots.length+' plots drawn'+",
-    "(errors.length?'; errors: '+errors.join('; '):'');}\n",
-    "setTimeout(check,0);\n",
-    "})();\n",
-    NULL};
 
 #ifdef TD_REPORT_HAVE_ASSETS
 static void put_bytes(FILE *f, const unsigned char *p, size_t n)
@@ -1026,14 +988,23 @@ static void write_page(FILE *f, const td_report *rep)
     section_severity(f, rep);
     if (rep->current != NULL && rep->current->rms != NULL) {
         fputs("<h2 id=spectrum>Spectrum</h2>\n<p class=note>Log amplitude, r.m.s. per "
-              "spectral line. Shaded: the bands; dashed: the mesh orders.",
+              "spectral line; drag to zoom, double-click to reset. Shaded: the bands (a band "
+              "that contains others, such as hf, is the bar along the top); red dashed: the "
+              "mesh order NZ&times;1X with its sidebands.",
               f);
         if (rep->baseline != NULL)
-            fputs(" Grey: the baseline.", f);
-        fputs("</p>\n<noscript><p>The plots need JavaScript; the tables below hold the "
-              "numbers.</p></noscript>\n<div class=plot id=plot-full></div>\n"
-              "<div class=plot id=plot-zoom></div>\n",
+            fputs(" Blue: the current recording; orange dashed, drawn over it: the baseline.", f);
+        fputs("</p>\n<p id=qty-toggle>Show: <label><input type=radio name=td-qty value=acc "
+              "checked> acceleration (m/s&sup2;)</label> <label><input type=radio name=td-qty "
+              "value=vel> velocity (mm/s = acceleration / 2&pi;f per line, i.e. PSD / "
+              "(2&pi;f)&sup2;)</label></p>\n"
+              "<noscript><p>The plots need JavaScript; the tables below hold the "
+              "numbers.</p></noscript>\n<div class=plot id=plot-full></div>\n",
               f);
+        if (rep->current->shaft_hz > 0.0)
+            fputs("<div class=plot id=plot-orders></div>\n", f);
+        fputs("<div class=plot id=plot-zoom></div>\n", f);
+        section_waveform(f, rep->current);
         section_bands(f, rep);
     }
     if (rep->compare != NULL)
@@ -1060,8 +1031,10 @@ static void write_page(FILE *f, const td_report *rep)
 #endif
     fputs("\n</script>\n<script>\n", f);
     write_data(f, rep);
-    for (size_t i = 0; page_js[i] != NULL; i++)
-        fputs(page_js[i], f);
+#ifdef TD_REPORT_HAVE_ASSETS
+    /* The drawing script, src/report/assets/report.js. */
+    put_bytes(f, td_report_page_js, td_report_page_js_len);
+#endif
     fputs("</script>\n</body>\n</html>\n", f);
 }
 
