@@ -180,6 +180,8 @@ static void synthetic_fretting_report(void **state)
     free(dom);
 
     /* The comparison of the same two: spectra and the overlay. */
+    unlink(html);
+    snprintf(html, sizeof html, "%s/compare.html", dir);
     snprintf(cmd, sizeof cmd, "%s compare --report %s %s %s", td_test_bin("diagnose"), html, h, f);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     dom = render(html, 5);

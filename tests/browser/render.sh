@@ -6,7 +6,9 @@
 # unresolvable, so a page that tried to fetch anything would show it
 # broken), no GPU, no sandbox (containers), and virtual time so that the
 # page's timers have run before the DOM is dumped.
-# $TD_CHROMIUM overrides the browser (default: chromium on PATH).
+# $TD_CHROMIUM overrides the browser (default: chromium on PATH);
+# $TD_REPORT_SHOT_HEIGHT the window height in pixels (default 2400: the
+# screenshot shows the top of a long page; docs/ screenshots use more).
 set -eu
 page=$1
 shot=${2:-}
@@ -17,7 +19,7 @@ case $page in /*) url="file://$page" ;; *) url="file://$(pwd)/$page" ;; esac
 set -- --headless --no-sandbox --disable-gpu --disable-quic --no-first-run \
     --disable-background-networking --disable-component-update --disable-sync \
     --disable-dev-shm-usage --host-resolver-rules="MAP * ~NOTFOUND" \
-    --user-data-dir="$profile" --virtual-time-budget=10000 --window-size=1200,2400
+    --user-data-dir="$profile" --virtual-time-budget=10000 --window-size=1200,${TD_REPORT_SHOT_HEIGHT:-2400}
 if [ -n "$shot" ]; then
     timeout 120 "$browser" "$@" --screenshot="$shot" "$url" >"$profile/shot.log" 2>&1
 fi

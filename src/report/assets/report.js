@@ -258,6 +258,13 @@ function xy(id, title, sets, lim, labels) {
     var el = document.getElementById(id);
     if (!el) return;
     var series = [{}], data = [null];
+    /* Uplot's scatter mode draws no point markers of its own: a single
+     * position (mean, first or last reading) is drawn as a small ring. */
+    sets.forEach(function (s) {
+        if (s.points !== 'only') return;
+        var ring = circle((lim[1] - lim[0]) * 0.006 * (s.size || 5) / 5, s.x[0], s.y[0]);
+        s.x = ring.x; s.y = ring.y; s.width = s.width || 2.5;
+    });
     sets.forEach(function (s, i) {
         series.push({label: s.label, stroke: s.color || COL[i], width: s.width || 1.5, dash: s.dash,
                      fill: null, paths: uPlot.paths.linear(),
@@ -265,16 +272,15 @@ function xy(id, title, sets, lim, labels) {
                      facets: [{scale: 'x', auto: false}, {scale: 'y', auto: false}]});
         data.push([s.x, s.y]);
     });
-    /* Equal scales on both axes, so that a circle stays a circle. */
-    var square = function (u) {
-        var r = u.bbox.height / u.bbox.width, cy = (lim[2] + lim[3]) / 2, h = (lim[1] - lim[0]) / 2 * r;
-        u.setScale('y', {min: cy - h, max: cy + h});
-    };
-    register(id, new uPlot({mode: 2, title: title, width: 420, height: 440, series: series, legend: {live: false},
-        hooks: {ready: [square]},
+    /* Equal scales on both axes, so that a circle stays a circle: the
+     * ranges are square, and the height is set so that the plot area is. */
+    var u = new uPlot({mode: 2, title: title, width: 420, height: 440, series: series, legend: {live: false},
         scales: {x: {time: false, auto: false, range: [lim[0], lim[1]]}, y: {auto: false, range: [lim[2], lim[3]]}},
         axes: [{label: labels ? labels[0] : 'horizontal (\u00b5m)'}, {label: labels ? labels[1] : 'vertical (\u00b5m)', size: 60}]},
-        data, el));
+        data, el);
+    var d = (u.bbox.width - u.bbox.height) / px();
+    if (Math.abs(d) > 1) u.setSize({width: 420, height: 440 + d});
+    register(id, u);
 }
 function circle(r, cx, cy) {
     var x = [], y = [];
@@ -469,7 +475,7 @@ function run() {
     }
     if (TD.pos) TD.pos.bearings.forEach(function (b, i) {
         var r = TD.pos.clearance, last = b.x.length - 1;
-        var sets = [{label: 'centreline ' + b.name, x: b.x, y: b.y, points: true, size: 4}];
+        var sets = [{label: 'centreline ' + b.name, x: b.x, y: b.y}];
         if (last >= 0) {
             sets.push({label: 'first reading', x: [b.x[0]], y: [b.y[0]], points: 'only', size: 9, color: '#2e7d32'});
             sets.push({label: 'last reading', x: [b.x[last]], y: [b.y[last]], points: 'only', size: 9, color: '#c62828'});
