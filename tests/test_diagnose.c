@@ -12,6 +12,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include "turbodiag/analysis.h"
 #include "turbodiag/error.h"
 #include "turbodiag/io.h"
 
@@ -273,6 +274,50 @@ static void brito_recordings_read_and_show_1x(void **state)
 }
 
 /* A band above Nyquist is null with a warning naming it, never zero. */
+/* The waveform excerpt the report plots: TD_ANALYSIS_WAVE_SAMPLES samples
+ * centred on the largest |sample|, the recorded values exactly (float WAV),
+ * wherever the peak lies: across the reader's 65536-sample blocks, at the
+ * start, at the end; a recording shorter than the excerpt is kept whole. */
+static void waveform_excerpt_is_centred_on_the_largest_peak(void **state)
+{
+    (void)state;
+    const char *dir = td_test_tmpdir();
+    char path[4200];
+    snprintf(path, sizeof path, "%s/spike.wav", dir);
+    const size_t N = TD_ANALYSIS_WAVE_SAMPLES;
+    const size_t n = 200000;
+    const size_t at[4] = {150000, 10, 200000 - 100, 2000};
+    const size_t len[4] = {200000, 200000, 200000, 3000};
+    const size_t want_start[4] = {150000 - N / 2, 0, 200000 - N, 0};
+    double *x = calloc(n, sizeof *x);
+    assert_non_null(x);
+    for (int c = 0; c < 4; c++) {
+        for (size_t i = 0; i < len[c]; i++)
+            x[i] = 0.1 * sin(2 * M_PI * 50.0 * (double)i / 10000.0);
+        x[len[c] / 3] = 3.0; /* a smaller spike elsewhere */
+        x[at[c]] = -5.0;
+        td_error err;
+        assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 10000.0, 1, x,
+                                             len[c], &err),
+                         TD_OK);
+        td_analysis_config cfg;
+        td_analysis_config_init(&cfg);
+        cfg.resolution_hz = 10.0;
+        td_analysis_result r;
+        assert_int_equal(td_analysis_run(path, &cfg, &r, &err), TD_OK);
+        assert_int_equal(r.nwave, len[c] < N ? len[c] : N);
+        assert_int_equal(r.wave_start, want_start[c]);
+        for (size_t k = 0; k < r.nwave; k++)
+            assert_true(r.wave_m_s2[k] == (double)(float)x[r.wave_start + k]);
+        assert_true(r.peak_abs_m_s2 == 5.0);
+        td_analysis_result_free(&r);
+        assert_null(r.wave_m_s2);
+    }
+    free(x);
+    unlink(path);
+    rmdir(dir);
+}
+
 static void band_above_nyquist_is_unavailable(void **state)
 {
     (void)state;
@@ -476,6 +521,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(channel_selects_the_channel),
     cmocka_unit_test(brito_recordings_read_and_show_1x),
     cmocka_unit_test(band_above_nyquist_is_unavailable),
+    cmocka_unit_test(waveform_excerpt_is_centred_on_the_largest_peak),
     cmocka_unit_test(errors_have_messages_exit_codes_and_no_output),
     cmocka_unit_test(long_recording_streams_in_bounded_memory),
 };

@@ -465,13 +465,14 @@ function run() {
         var c = TD.cmp, x = freqs(c.psdA.length, c.df, 1);
         var asd = function (v) { return v != null && v > 0 ? Math.sqrt(v) : null; };
         register('plot-compare', new uPlot({title: 'Comparison: amplitude spectral density on the common grid', width: width(), height: 340,
+            /* The reference (a) after b, dashed: drawn over it, not hidden. */
             series: [{label: 'frequency', value: function (u, v) { return v == null ? HINT : v.toFixed(1) + ' Hz'; }},
-                     {label: 'a: ' + c.a, stroke: BASE, width: 1.3, dash: [6, 3], points: {show: false}, spanGaps: true, value: yval('')},
-                     {label: 'b: ' + c.b, stroke: CUR, width: 1, points: {show: false}, spanGaps: true, value: yval('')}],
+                     {label: 'b: ' + c.b, stroke: CUR, width: 1, points: {show: false}, spanGaps: true, value: yval('')},
+                     {label: 'a: ' + c.a, stroke: BASE, width: 1.3, dash: [6, 3], points: {show: false}, spanGaps: true, value: yval('')}],
             scales: {x: {time: false}, y: {distr: 3, log: 10}},
             axes: [{label: 'frequency (Hz)'}, {label: 'ASD (m/s\u00b2/\u221aHz)', size: 70, values: logTicks}],
             hooks: {drawClear: [bandShade(TD.bands || [], 1)], draw: [bandNames(TD.bands || [], 1)]}},
-            [x, c.psdA.map(asd), c.psdB.map(asd)], document.getElementById('plot-compare')));
+            [x, c.psdB.map(asd), c.psdA.map(asd)], document.getElementById('plot-compare')));
     }
     if (TD.pos) TD.pos.bearings.forEach(function (b, i) {
         var r = TD.pos.clearance, last = b.x.length - 1;
