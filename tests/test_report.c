@@ -92,7 +92,14 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     /* Current and baseline spectra, bands and mesh orders in the data. */
     assert_non_null(strstr(page, "cur:{df:1,"));
     assert_non_null(strstr(page, "base:{df:1,"));
-    assert_non_null(strstr(page, "{label:\"80X\",f:4000}"));
+    /* The mesh family: NZ-1..NZ+1 are the main lines, NZ+-2, 3 sidebands. */
+    assert_non_null(strstr(page, "{label:\"80X\",main:true,f:4000}"));
+    assert_non_null(strstr(page, "{label:\"78X\",main:false,f:3900}"));
+    assert_non_null(strstr(page, "wave:{fs:"));
+    assert_non_null(strstr(page, "<th>crest factor</th>"));
+    /* The drawing script is the embedded asset, with no debug status. */
+    assert_non_null(strstr(page, "The turbodiag report page's drawing script"));
+    assert_null(strstr(page, "plots drawn"));
     assert_non_null(strstr(page, "{name:\"damage\",lo:6000,hi:6500}"));
     assert_non_null(strstr(page, "id=\"zones-velocity\""));
     free(page);
