@@ -344,7 +344,10 @@ function trends() {
                     ' (points coloured by the recording\'s verdict)', width: width(), height: 280,
                 series: [{label: 'time', value: function (u, v) {
                              return v == null ? HINT : new Date(v * 1e3).toISOString().replace('T', ' ').slice(0, 19) + ' UTC'; }},
-                         {label: s.name, stroke: CUR, width: 1.5, points: {show: false}, spanGaps: true, value: yval('dB')},
+                         {label: s.name, stroke: CUR, width: 1.5, points: {show: false}, spanGaps: true,
+                          value: function (u, v, si, idx) {
+                              return v == null || idx == null ? '' : fmt(v, 4) + ' dB, verdict ' + (byT[s.t[idx]] || 'not stored');
+                          }},
                          {label: 'watch: first + ' + TD.alarm.watch + ' dB', stroke: VCOL.watch, dash: [6, 4], width: 1.2,
                           points: {show: false}, value: yval('dB')},
                          {label: 'alert: first + ' + TD.alarm.alert + ' dB', stroke: VCOL.alert, dash: [6, 4], width: 1.2,
