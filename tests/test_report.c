@@ -5,6 +5,7 @@
  * rendering in Chromium is tests/test_report_browser.c. */
 #define _POSIX_C_SOURCE 200809L
 #include "tdtest.h"
+#include "turbodiag/version.h"
 
 #include <jansson.h>
 #include <math.h>
@@ -59,8 +60,8 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     snprintf(txt, sizeof txt, "%s/r.txt", dir);
     snprintf(js, sizeof js, "%s/r.json", dir);
     snprintf(cmd, sizeof cmd,
-             "%s --baseline %s --machine-name 'K-60 <test>' --sensor B2 --report %s --text %s "
-             "--json %s %s",
+             "%s --baseline %s --machine-name 'K-60 <test>' --sensor B2 --recorded-at "
+             "2026-03-04T05:06:07Z --report %s --text %s --json %s %s",
              td_test_bin("diagnose"), p_healthy, html, txt, js, p_fret);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     char *page = td_test_slurp(html, NULL);
@@ -97,6 +98,10 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     assert_non_null(strstr(page, "{label:\"78X\",main:false,f:3900}"));
     assert_non_null(strstr(page, "wave:{fs:"));
     assert_non_null(strstr(page, "<th>crest factor</th>"));
+    /* The header: sensor, recording time as given, the tool's version. */
+    assert_non_null(strstr(page, "<tr><th>sensor</th><td>B2</td></tr>"));
+    assert_non_null(strstr(page, "<td id=recorded-at>2026-03-04 05:06:07 UTC</td>"));
+    assert_non_null(strstr(page, "<td id=tool-version>turbodiag " TD_VERSION "</td>"));
     /* The drawing script is the embedded asset, with no debug status. */
     assert_non_null(strstr(page, "The turbodiag report page's drawing script"));
     assert_null(strstr(page, "plots drawn"));
@@ -107,6 +112,7 @@ static void fretting_report_is_complete_and_self_contained(void **state)
     char *text = td_test_slurp(txt, NULL);
     assert_non_null(text);
     assert_non_null(strstr(text, "machine:    K-60 <test>"));
+    assert_non_null(strstr(text, ", crest factor "));
     assert_non_null(strstr(text, "  fretting      alert "));
     snprintf(cell, sizeof cell, "new, %.1f dB above floor", ch);
     assert_non_null(strstr(text, cell));

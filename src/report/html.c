@@ -748,7 +748,9 @@ static void section_trend(FILE *f, const td_report *rep)
           "<h3 id=history-map>Levels over the history</h3>\n<p class=note>The history stores "
           "each recording's band and order levels and verdicts, not its spectrum, so there "
           "is no waterfall of spectra: this map shows what it holds, the change of every "
-          "band and order line since its first recording.</p>\n<div id=plot-heat-box></div>\n",
+          "band and order line since its first recording. A line at its noise floor changes with "
+          "the noise; the verdicts judge each level against its floor.</p>\n"
+          "<div id=plot-heat-box></div>\n",
           f);
 }
 

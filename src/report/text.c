@@ -59,8 +59,12 @@ static void header(FILE *f, const td_report *rep)
                 td_spectrum_window_name(r->window), r->resolution_hz, r->averages);
         fprintf(f, "shaft:      %.6g Hz (%.6g r/min, %s)\n", r->shaft_hz, 60.0 * r->shaft_hz,
                 r->shaft_measured ? "measured" : "nominal");
-        fprintf(f, "overall:    %.4g m/s2 r.m.s., peak %.4g m/s2\n", r->overall_rms_m_s2,
+        fprintf(f, "overall:    %.4g m/s2 r.m.s., peak %.4g m/s2", r->overall_rms_m_s2,
                 r->peak_abs_m_s2);
+        /* Crest factor as in the HTML report: peak over r.m.s. about the mean. */
+        if (r->overall_rms_m_s2 > 0.0)
+            fprintf(f, ", crest factor %.3g", r->peak_abs_m_s2 / r->overall_rms_m_s2);
+        fputc('\n', f);
         if (isfinite(r->velocity_rms_m_s))
             fprintf(f, "velocity:   %.4g mm/s r.m.s. (10-1000 Hz)\n", 1e3 * r->velocity_rms_m_s);
     }
