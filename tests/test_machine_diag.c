@@ -241,19 +241,15 @@ static void test_channels_mismatch(void **state)
     free(er);
 }
 
-/* The rig recordings: fixtures/brito when the repository has them, else
- * the shared data; NULL (test skipped) when neither. */
+/* A rig recording in the repository (fixtures/brito, the Brito et al. data
+ * set, CC BY 4.0): always there, so the test never skips. */
 static const char *rig(const char *name)
 {
     static char p[4][4400];
     static int k;
     k = (k + 1) % 4;
-    struct stat sb;
-    snprintf(p[k], sizeof p[k], "fixtures/brito/%s", name);
-    if (stat(p[k], &sb) == 0)
-        return p[k];
-    snprintf(p[k], sizeof p[k], "%s/data/brito-rotating-faults/%s", td_test_shared_dir(), name);
-    return stat(p[k], &sb) == 0 ? p[k] : NULL;
+    snprintf(p[k], sizeof p[k], "%s/%s", td_test_brito_dir(), name);
+    return p[k];
 }
 
 static void test_rig_two_channel(void **state)
@@ -265,8 +261,6 @@ static void test_rig_two_channel(void **state)
                             rig("brito_test19_looseness_s1s2.wav")};
     const td_rules_fault truth[3] = {TD_RULES_MISALIGNMENT, TD_RULES_UNBALANCE,
                                      TD_RULES_LOOSENESS};
-    if (healthy == NULL || files[0] == NULL || files[1] == NULL || files[2] == NULL)
-        skip();
     td_pipeline_config cfg;
     td_pipeline_config_init(&cfg);
     cfg.analysis.speed_hz = td_rpm_to_hz(1300); /* README of the data */
