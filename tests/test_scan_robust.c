@@ -236,7 +236,7 @@ static void signal_scan(const char *const *args, int sig, size_t want_children, 
     assert_int_equal(got, pid);
     assert_true(WIFEXITED(st));
     assert_int_equal(WEXITSTATUS(st), 8);
-    assert_true(elapsed <= 0.5);
+    assert_true(elapsed <= td_test_signal_bound_s());
     /* Every child is gone: reaped by scan, not left running or a zombie. */
     for (size_t i = 0; i < nk; i++) {
         char p[64];

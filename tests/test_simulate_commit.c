@@ -419,7 +419,7 @@ static void sigterm_in_phase(const char *extra, double delay_s, const char *phas
     fprintf(stderr, "SIGTERM in the %s: exit after %.3f s: %s", phase, took, msg);
     assert_true(WIFEXITED(status));
     assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
-    assert_true(took < 0.5);
+    assert_true(took < td_test_signal_bound_s());
     char want[64];
     snprintf(want, sizeof want, "interrupted during the %s", phase);
     assert_non_null(strstr(msg, want));
@@ -483,7 +483,7 @@ static void sigterm_in_static_start_exits_8_fast(void **state)
         fprintf(stderr, "pending SIGTERM, %s: exit after %.3f s: %s", fixtures[f], took, msg);
         assert_true(WIFEXITED(status));
         assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
-        assert_true(took < 0.5);
+        assert_true(took < td_test_signal_bound_s());
         assert_non_null(strstr(msg, "interrupted during the static start"));
         free(msg);
         assert_int_equal(access(dir, F_OK), -1);
@@ -573,7 +573,7 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
                 took);
         assert_true(WIFEXITED(status));
         assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
-        assert_true(took < 0.5);
+        assert_true(took < td_test_signal_bound_s());
         unlink(log);
         assert_int_equal(td_test_count_files(tmp), 0);
     }

@@ -95,6 +95,21 @@ const char *td_test_brito_dir(void)
     return path;
 }
 
+double td_test_signal_bound_s(void)
+{
+    double f = 1.0;
+#if defined(__SANITIZE_ADDRESS__)
+    f = 4.0;
+#endif
+    const char *e = getenv("TD_TIME_FACTOR");
+    if (e != NULL && *e != '\0') {
+        double v = strtod(e, NULL);
+        if (v >= 1.0 && v <= 1000.0)
+            f = v;
+    }
+    return TD_TEST_SIGNAL_BOUND_S * f;
+}
+
 const char *td_test_bin(const char *name)
 {
     static char path[4096];

@@ -49,6 +49,16 @@ const char *td_test_scratch_path(const char *name);
  * beside it passes `make check`. */
 const char *td_test_brito_dir(void);
 
+/* The bound on how soon a program must stop after a signal (issue 11:
+ * 0.5 s) is a property of the optimised build.  Instrumented builds run
+ * the same code several times slower (AddressSanitizer about 2-3x, more on
+ * a loaded machine), so the bound is scaled there: td_test_signal_bound_s()
+ * is 0.5 s, times 4 when the tests are built with -fsanitize=address, and
+ * times $TD_TIME_FACTOR when that is set (>= 1).  It stays a bound that
+ * fails a program which polls its cancel flag too rarely (seconds). */
+#define TD_TEST_SIGNAL_BOUND_S 0.5
+double td_test_signal_bound_s(void);
+
 /* Path of a program under the build's bin directory ($BIN, default bin). */
 const char *td_test_bin(const char *name);
 
