@@ -68,9 +68,8 @@ void td_welch_cross_reset(td_welch_cross *w)
 td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels,
                                      td_error *err)
 {
-    /* The single-channel estimator validates the configuration with the
-     * same rules and messages; allocate one briefly for that check only
-     * would make a plan, so the checks are repeated here. */
+    /* The same rules as td_welch's configuration check (welch.c), repeated
+     * here rather than making a throw-away single-channel plan for it. */
     if (cfg == NULL) {
         td_error_set(err, TD_EINVAL, "cross-spectrum: configuration is NULL");
         return NULL;
