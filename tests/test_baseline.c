@@ -206,6 +206,24 @@ static void test_stats_alarms(void **state)
     spectrum(&cur, 0.0, 0.0, false);
     assert_int_equal(td_baseline_evaluate(&st, &bc, &rc, &cur, &r, &err), TD_OK);
     assert_int_equal(check_named(&r, "damage")->state, TD_RULES_ABSENT);
+    /* A damage band that healthy runs showed above its floor now and then
+     * (3 of 10) is not new content when it shows again: it is compared
+     * with the spread of all ten. */
+    td_baseline_stats mixed;
+    td_baseline_stats_init(&mixed);
+    for (int i = 0; i < NRUNS; i++) {
+        td_rules_spectrum s;
+        spectrum(&s, D1[i], 0.0, i % 3 == 0 && i > 0);
+        assert_int_equal(td_baseline_stats_add(&mixed, &s, 0.05, &err), TD_OK);
+    }
+    assert_int_equal(mixed.features[1].n_at_floor, 7);
+    spectrum(&cur, 0.0, 0.0, true);
+    assert_int_equal(td_baseline_evaluate(&mixed, &bc, &rc, &cur, &r, &err), TD_OK);
+    c = check_named(&r, "damage");
+    assert_int_equal(c->state, TD_RULES_COMPARED);
+    assert_true(c->statistical);
+    assert_true(c->z < 3.0);
+    assert_int_equal(c->level, TD_RULES_OK);
     /* One healthy run: no spread, the fixed steps. */
     td_baseline_stats one;
     td_baseline_stats_init(&one);

@@ -45,16 +45,20 @@ static double angdiff(double a, double b)
     return fabs(d);
 }
 
-static double kp_at(double theta)
+/* ppr identical pulses per turn, the first at theta = 0: the angle from
+ * the nearest pulse start, in [-pi/ppr, pi/ppr). */
+static double kp_at(double theta, int ppr)
 {
-    double w = fmod(theta + PI, 2 * PI) - PI;   /* [-pi, pi) */
+    double per = 2 * PI / ppr;
+    double w = fmod(theta + 0.5 * per, per) - 0.5 * per;
     double s = 2 * PI * SHAFT / FS;              /* one sample of angle */
     double pw = 45.0 * PI / 180.0;
     return 0.5 * (erf(w / (sqrt(2.0) * s)) - erf((w - pw) / (sqrt(2.0) * s)));
 }
 
 /* x[c] for c < 3 and kp; caller frees each. */
-static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1)
+static void make_signals_ex(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1,
+                            double noise, int ppr)
 {
     td_test_rng rng = {seed};
     for (int c = 0; c < 3; c++)
@@ -66,10 +70,15 @@ static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_c
             double a2 = (drop_2x_ch1 && c == 1) ? 0.0 : A2[c];
             x[c][i] = sqrt(2.0) * A1[c] * cos(th - P1[c] * PI / 180.0) +
                       sqrt(2.0) * a2 * cos(2 * th - P2[c] * PI / 180.0) +
-                      NOISE * td_test_gauss(&rng);
+                      noise * td_test_gauss(&rng);
         }
-        (*kp)[i] = kp_at(th);
+        (*kp)[i] = kp_at(th, ppr);
     }
+}
+
+static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1)
+{
+    make_signals_ex(x, kp, seed, drop_2x_ch1, NOISE, 1);
 }
 
 static void free_signals(double *x[3], double *kp)
@@ -206,6 +215,71 @@ static void test_phase_relative_and_keyphasor(void **state)
     }
     free(r);
     free_signals(x, kp);
+}
+
+/* A tachometer with two pulses per turn: the same speed, and the phases up
+ * to the half turn between its pulses. */
+static void test_phase_two_pulses_per_rev(void **state)
+{
+    (void)state;
+    double *x[3], *kp;
+    make_signals_ex(x, &kp, 21, 0, NOISE, 2);
+    td_phase_config cfg;
+    td_phase_config_init(&cfg);
+    cfg.pulses_per_rev = 2;
+    td_phase_result *r = malloc(sizeof *r);
+    td_error err;
+    assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, kp, r, &err),
+                     TD_OK);
+    td_assert_rel(r->shaft_hz, SHAFT, 1e-5);
+    assert_true(r->npulses >= 2 * r->revolutions);
+    for (int c = 0; c < 3; c++) {
+        assert_true(r->lines[c][0].kp_valid && r->lines[c][1].kp_valid);
+        /* Which of the two pulses is the first is unknown (here the one
+         * half a turn in: the record starts on a pulse's edge), so 1X is
+         * referenced to 0 or 180 degrees; 2X turns a whole cycle in half a
+         * turn and is unambiguous. */
+        double e1 = angdiff(r->lines[c][0].kp_phase_deg, P1[c]);
+        assert_true(e1 <= PHASE_TOL_DEG || fabs(e1 - 180.0) <= PHASE_TOL_DEG);
+        assert_true(angdiff(r->lines[c][1].kp_phase_deg, P2[c]) <= PHASE_TOL_DEG);
+    }
+    free(r);
+    free_signals(x, kp);
+}
+
+/* The random error of the relative phase against its Bendat & Piersol
+ * estimate, over 8 noise seeds at 8 times the noise (coherence about
+ * 0.96): the r.m.s. error must not exceed 1.5 times the predicted sigma
+ * (the prediction counts only non-overlapping segments, so it is
+ * conservative) nor fall below a quarter of it. */
+static void test_phase_error_matches_prediction(void **state)
+{
+    (void)state;
+    td_phase_config cfg;
+    td_phase_config_init(&cfg);
+    cfg.shaft_hz = SHAFT;
+    cfg.speed_search = 0.0;
+    td_phase_result *r = malloc(sizeof *r);
+    td_error err;
+    double se = 0.0, sp = 0.0;
+    int nrun = 8;
+    for (int k = 0; k < nrun; k++) {
+        double *x[3], *kp;
+        make_signals_ex(x, &kp, 300 + (uint64_t)k, 0, 8.0 * NOISE, 1);
+        assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, NULL, r, &err),
+                         TD_OK);
+        const td_phase_line *l = &r->lines[1][0];
+        assert_true(l->rel_valid);
+        double e = angdiff(l->rel_phase_deg, P1[1] - P1[0]);
+        se += e * e;
+        sp += l->rel_phase_std_deg * l->rel_phase_std_deg;
+        free_signals(x, kp);
+    }
+    double rms_err = sqrt(se / nrun), pred = sqrt(sp / nrun);
+    assert_true(pred > 0.5);
+    assert_true(rms_err <= 1.5 * pred);
+    assert_true(rms_err >= 0.25 * pred);
+    free(r);
 }
 
 /* A line below its floor gives no phase, with the reason; a coherence
@@ -354,6 +428,8 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cross_matches_welch),
         cmocka_unit_test(test_phase_relative_and_keyphasor),
+        cmocka_unit_test(test_phase_two_pulses_per_rev),
+        cmocka_unit_test(test_phase_error_matches_prediction),
         cmocka_unit_test(test_phase_not_meaningful),
         cmocka_unit_test(test_phase_errors),
         cmocka_unit_test_setup_teardown(test_phase_cli, td_test_scratch_setup, td_test_scratch_teardown),

@@ -10,8 +10,8 @@
  * and how often it sat at its noise floor.
  *
  * Alarms (README "Statistical baselines"):
- *  - a feature above its floor now and in the baseline (at its floor in at
- *    most half of the healthy runs) is compared statistically when n >= 2
+ *  - a feature above its floor now and in the baseline (above its floor in
+ *    at least one healthy run) is compared statistically when n >= 2
  *    and s > 0: z = (L - mean) / (s sqrt(1 + 1/n)), the deviation of one
  *    new run from the mean of n in units of its standard deviation (the
  *    prediction interval of a normal sample).  watch when z >= k (default
@@ -24,8 +24,8 @@
  *  - with one healthy run (n = 1, or s = 0) there is no spread: the fixed
  *    steps of td_rules_config (watch 6 dB, alert 12 dB) on L - mean, as
  *    with a single --baseline.
- *  - a feature whose baseline sits at its noise floor (at it in more than
- *    half of the runs) and that is above its floor now is new content, as
+ *  - a feature whose baseline sits at its noise floor (at it in every
+ *    healthy run) and that is above its floor now is new content, as
  *    in td_rules: its level N dB above the higher of the two floors is the
  *    rise, judged with the fixed steps.
  * The fault rules (td_rules_evaluate) also run against the mean spectrum

@@ -317,7 +317,11 @@ td_status td_baseline_evaluate(const td_baseline_stats *s, const td_baseline_con
             continue;
         any = true;
         c->level_db = db(x->rms);
-        bool bf = base_at_floor(b);
+        /* New content only for what no healthy run showed above its floor;
+         * a line present in some runs and not in others is compared with
+         * the spread of all of them (its at-floor runs carry the noise
+         * maximum found, the healthy range of that feature). */
+        bool bf = b->n_at_floor == b->n;
         if (!bf && !x->at_floor) {
             c->state = TD_RULES_COMPARED;
             c->rise_db = c->level_db - b->mean_db;
