@@ -459,6 +459,7 @@ static void test_cli_statistical_baseline(void **state)
     assert_non_null(js);
     verdict_after(js, "\"statistical_baseline\"", v, sizeof v);
     assert_true(strcmp(v, "watch") == 0 || strcmp(v, "alert") == 0);
+    assert_non_null(strstr(js, "\"combined_verdict\": \"watch\""));
     const char *s1 = strstr(strstr(js, "\"statistical_baseline\""), "\"name\": \"1X\"");
     assert_non_null(s1);
     const char *lv = strstr(s1, "\"level\": \"");

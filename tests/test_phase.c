@@ -163,6 +163,58 @@ static void test_cross_matches_welch(void **state)
     free(fr), free(x0), free(psd), free(re), free(im), free(re2), free(im2), free(coh);
 }
 
+/* Against scipy.signal.csd and scipy.signal.coherence (scipy 1.10.1;
+ * hann, nperseg 256, noverlap 128, detrend constant, density) on a signal
+ * both can compute: two tones with a 0.8 rad lag, other tones, and
+ * deterministic chaotic "noise" sin(i^2 a), shared in part.  Values
+ * printed by scipy, reproduced here to 1e-9. */
+static void test_cross_matches_scipy(void **state)
+{
+    (void)state;
+    enum { N = 5000 };
+    double *fr = malloc(2 * N * sizeof *fr);
+    for (int i = 0; i < N; i++) {
+        double t = i / 1000.0, di = (double)i;
+        double nx = sin(di * di * 0.7133), ny = sin(di * di * 0.4177 + 0.3);
+        fr[2 * i] = sin(2 * PI * 37.3 * t) + 0.3 * sin(2 * PI * 120.1 * t + 1) + 0.5 * nx;
+        fr[2 * i + 1] = 0.5 * sin(2 * PI * 37.3 * t - 0.8) + cos(2 * PI * 200.7 * t) +
+                        0.5 * ny + 0.2 * nx;
+    }
+    static const struct {
+        size_t k;
+        double re, im, coh;
+    } ref[] = {{0, 5.12969701455217e-05, 0.0, 0.23919115990855316},
+               {10, 0.02227342361876337, -0.02383853152163273, 0.9855026701076559},
+               {30, 0.0002789227531043035, -5.208094320050536e-05, 0.05999383985186441},
+               {61, 6.871126514824995e-05, 8.5212814391198e-06, 0.06747187699896273},
+               {128, 1.051256140539728e-05, 0.0, 0.009867705622816974}};
+    td_welch_config wc;
+    td_welch_config_init(&wc, 1000.0, 256);
+    td_error err;
+    td_welch_cross *w = td_welch_cross_alloc(&wc, 2, &err);
+    assert_non_null(w);
+    assert_int_equal(td_welch_cross_push(w, fr, N, &err), TD_OK);
+    assert_int_equal(td_welch_cross_averages(w), 38);
+    size_t bins = td_welch_cross_bins(w);
+    double *re = malloc(bins * sizeof *re), *im = malloc(bins * sizeof *im),
+           *coh = malloc(bins * sizeof *coh);
+    assert_int_equal(td_welch_cross_csd(w, 0, 1, re, im, &err), TD_OK);
+    assert_int_equal(td_welch_cross_coherence(w, 0, 1, coh, &err), TD_OK);
+    for (size_t j = 0; j < sizeof ref / sizeof ref[0]; j++) {
+        size_t k = ref[j].k;
+        double mag = hypot(ref[j].re, ref[j].im);
+        td_assert_near(re[k], ref[j].re, 1e-9 * mag);
+        td_assert_near(im[k], ref[j].im, 1e-9 * mag);
+        td_assert_rel(coh[k], ref[j].coh, 1e-9);
+    }
+    /* The 37.3 Hz lag read at bin 10 (39.06 Hz, off the tone by 0.45 bin
+     * and with the noise): 0.8 rad = 45.8 degrees within 1.5. */
+    double lag = -atan2(im[10], re[10]) * 180.0 / PI;
+    td_assert_near(lag, 0.8 * 180.0 / PI, 1.5);
+    td_welch_cross_free(w);
+    free(fr), free(re), free(im), free(coh);
+}
+
 static void test_phase_relative_and_keyphasor(void **state)
 {
     (void)state;
@@ -427,6 +479,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cross_matches_welch),
+        cmocka_unit_test(test_cross_matches_scipy),
         cmocka_unit_test(test_phase_relative_and_keyphasor),
         cmocka_unit_test(test_phase_two_pulses_per_rev),
         cmocka_unit_test(test_phase_error_matches_prediction),

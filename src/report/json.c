@@ -281,8 +281,16 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
                       1e3 * z->bc, "cd_mm_s", 1e3 * z->cd, "zone", td_severity_zone_name(z->zone),
                       "meaning", td_severity_zone_meaning(z->zone)));
     }
-    if (rep->baseline_stats != NULL)
-        json_object_set_new(doc, "statistical_baseline", baseline_result_json(rep->baseline_stats));
+    if (rep->baseline_stats != NULL) {
+        json_t *sb = baseline_result_json(rep->baseline_stats);
+        /* The worse of the fault rules (fixed steps against the mean) and
+         * the statistical alarms; unknown only when both are. */
+        td_rules_level a = rep->rules != NULL ? td_rules_overall(rep->rules) : TD_RULES_UNKNOWN;
+        td_rules_level b = rep->baseline_stats->worst;
+        td_rules_level w = a == TD_RULES_UNKNOWN ? b : b == TD_RULES_UNKNOWN ? a : a > b ? a : b;
+        json_object_set_new(sb, "combined_verdict", json_string(td_rules_level_name(w)));
+        json_object_set_new(doc, "statistical_baseline", sb);
+    }
     return doc;
 }
 
