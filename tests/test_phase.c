@@ -394,6 +394,7 @@ static void test_phase_errors(void **state)
     double *flat = calloc(NS, sizeof *flat);
     assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, flat, r, &err),
                      TD_EFORMAT);
+    assert_non_null(strstr(err.msg, "keyphasor: "));
     free(flat);
     /* Orders. */
     assert_int_equal(td_phase_config_parse_orders(&cfg, "1,3", &err), TD_OK);

@@ -170,8 +170,10 @@ static td_status keyphasor(const td_phase_config *cfg, const double *kp, size_t 
         return td_error_set(err, TD_ENOMEM, "phase: out of memory for the pulses");
     td_status st = td_order_pulses(&cfg->pulse, kp, n, rate, 0.0, *pulses, cap, &out->npulses,
                                    err);
-    if (st != TD_OK)
+    if (st != TD_OK) {
+        td_error_prefix(err, "keyphasor: ");
         return st;
+    }
     if (out->npulses < 4)
         return td_error_set(err, TD_ESHORT,
                             "keyphasor: %zu pulses found; the speed needs at least 4 (is the "
