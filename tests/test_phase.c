@@ -45,16 +45,20 @@ static double angdiff(double a, double b)
     return fabs(d);
 }
 
-static double kp_at(double theta)
+/* ppr identical pulses per turn, the first at theta = 0: the angle from
+ * the nearest pulse start, in [-pi/ppr, pi/ppr). */
+static double kp_at(double theta, int ppr)
 {
-    double w = fmod(theta + PI, 2 * PI) - PI;   /* [-pi, pi) */
+    double per = 2 * PI / ppr;
+    double w = fmod(theta + 0.5 * per, per) - 0.5 * per;
     double s = 2 * PI * SHAFT / FS;              /* one sample of angle */
     double pw = 45.0 * PI / 180.0;
     return 0.5 * (erf(w / (sqrt(2.0) * s)) - erf((w - pw) / (sqrt(2.0) * s)));
 }
 
 /* x[c] for c < 3 and kp; caller frees each. */
-static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1)
+static void make_signals_ex(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1,
+                            double noise, int ppr)
 {
     td_test_rng rng = {seed};
     for (int c = 0; c < 3; c++)
@@ -66,10 +70,15 @@ static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_c
             double a2 = (drop_2x_ch1 && c == 1) ? 0.0 : A2[c];
             x[c][i] = sqrt(2.0) * A1[c] * cos(th - P1[c] * PI / 180.0) +
                       sqrt(2.0) * a2 * cos(2 * th - P2[c] * PI / 180.0) +
-                      NOISE * td_test_gauss(&rng);
+                      noise * td_test_gauss(&rng);
         }
-        (*kp)[i] = kp_at(th);
+        (*kp)[i] = kp_at(th, ppr);
     }
+}
+
+static void make_signals(double *x[3], double **kp, uint64_t seed, int drop_2x_ch1)
+{
+    make_signals_ex(x, kp, seed, drop_2x_ch1, NOISE, 1);
 }
 
 static void free_signals(double *x[3], double *kp)
@@ -154,6 +163,58 @@ static void test_cross_matches_welch(void **state)
     free(fr), free(x0), free(psd), free(re), free(im), free(re2), free(im2), free(coh);
 }
 
+/* Against scipy.signal.csd and scipy.signal.coherence (scipy 1.10.1;
+ * hann, nperseg 256, noverlap 128, detrend constant, density) on a signal
+ * both can compute: two tones with a 0.8 rad lag, other tones, and
+ * deterministic chaotic "noise" sin(i^2 a), shared in part.  Values
+ * printed by scipy, reproduced here to 1e-9. */
+static void test_cross_matches_scipy(void **state)
+{
+    (void)state;
+    enum { N = 5000 };
+    double *fr = malloc(2 * N * sizeof *fr);
+    for (int i = 0; i < N; i++) {
+        double t = i / 1000.0, di = (double)i;
+        double nx = sin(di * di * 0.7133), ny = sin(di * di * 0.4177 + 0.3);
+        fr[2 * i] = sin(2 * PI * 37.3 * t) + 0.3 * sin(2 * PI * 120.1 * t + 1) + 0.5 * nx;
+        fr[2 * i + 1] = 0.5 * sin(2 * PI * 37.3 * t - 0.8) + cos(2 * PI * 200.7 * t) +
+                        0.5 * ny + 0.2 * nx;
+    }
+    static const struct {
+        size_t k;
+        double re, im, coh;
+    } ref[] = {{0, 5.12969701455217e-05, 0.0, 0.23919115990855316},
+               {10, 0.02227342361876337, -0.02383853152163273, 0.9855026701076559},
+               {30, 0.0002789227531043035, -5.208094320050536e-05, 0.05999383985186441},
+               {61, 6.871126514824995e-05, 8.5212814391198e-06, 0.06747187699896273},
+               {128, 1.051256140539728e-05, 0.0, 0.009867705622816974}};
+    td_welch_config wc;
+    td_welch_config_init(&wc, 1000.0, 256);
+    td_error err;
+    td_welch_cross *w = td_welch_cross_alloc(&wc, 2, &err);
+    assert_non_null(w);
+    assert_int_equal(td_welch_cross_push(w, fr, N, &err), TD_OK);
+    assert_int_equal(td_welch_cross_averages(w), 38);
+    size_t bins = td_welch_cross_bins(w);
+    double *re = malloc(bins * sizeof *re), *im = malloc(bins * sizeof *im),
+           *coh = malloc(bins * sizeof *coh);
+    assert_int_equal(td_welch_cross_csd(w, 0, 1, re, im, &err), TD_OK);
+    assert_int_equal(td_welch_cross_coherence(w, 0, 1, coh, &err), TD_OK);
+    for (size_t j = 0; j < sizeof ref / sizeof ref[0]; j++) {
+        size_t k = ref[j].k;
+        double mag = hypot(ref[j].re, ref[j].im);
+        td_assert_near(re[k], ref[j].re, 1e-9 * mag);
+        td_assert_near(im[k], ref[j].im, 1e-9 * mag);
+        td_assert_rel(coh[k], ref[j].coh, 1e-9);
+    }
+    /* The 37.3 Hz lag read at bin 10 (39.06 Hz, off the tone by 0.45 bin
+     * and with the noise): 0.8 rad = 45.8 degrees within 1.5. */
+    double lag = -atan2(im[10], re[10]) * 180.0 / PI;
+    td_assert_near(lag, 0.8 * 180.0 / PI, 1.5);
+    td_welch_cross_free(w);
+    free(fr), free(re), free(im), free(coh);
+}
+
 static void test_phase_relative_and_keyphasor(void **state)
 {
     (void)state;
@@ -206,6 +267,71 @@ static void test_phase_relative_and_keyphasor(void **state)
     }
     free(r);
     free_signals(x, kp);
+}
+
+/* A tachometer with two pulses per turn: the same speed, and the phases up
+ * to the half turn between its pulses. */
+static void test_phase_two_pulses_per_rev(void **state)
+{
+    (void)state;
+    double *x[3], *kp;
+    make_signals_ex(x, &kp, 21, 0, NOISE, 2);
+    td_phase_config cfg;
+    td_phase_config_init(&cfg);
+    cfg.pulses_per_rev = 2;
+    td_phase_result *r = malloc(sizeof *r);
+    td_error err;
+    assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, kp, r, &err),
+                     TD_OK);
+    td_assert_rel(r->shaft_hz, SHAFT, 1e-5);
+    assert_true(r->npulses >= 2 * r->revolutions);
+    for (int c = 0; c < 3; c++) {
+        assert_true(r->lines[c][0].kp_valid && r->lines[c][1].kp_valid);
+        /* Which of the two pulses is the first is unknown (here the one
+         * half a turn in: the record starts on a pulse's edge), so 1X is
+         * referenced to 0 or 180 degrees; 2X turns a whole cycle in half a
+         * turn and is unambiguous. */
+        double e1 = angdiff(r->lines[c][0].kp_phase_deg, P1[c]);
+        assert_true(e1 <= PHASE_TOL_DEG || fabs(e1 - 180.0) <= PHASE_TOL_DEG);
+        assert_true(angdiff(r->lines[c][1].kp_phase_deg, P2[c]) <= PHASE_TOL_DEG);
+    }
+    free(r);
+    free_signals(x, kp);
+}
+
+/* The random error of the relative phase against its Bendat & Piersol
+ * estimate, over 8 noise seeds at 8 times the noise (coherence about
+ * 0.96): the r.m.s. error must not exceed 1.5 times the predicted sigma
+ * (the prediction counts only non-overlapping segments, so it is
+ * conservative) nor fall below a quarter of it. */
+static void test_phase_error_matches_prediction(void **state)
+{
+    (void)state;
+    td_phase_config cfg;
+    td_phase_config_init(&cfg);
+    cfg.shaft_hz = SHAFT;
+    cfg.speed_search = 0.0;
+    td_phase_result *r = malloc(sizeof *r);
+    td_error err;
+    double se = 0.0, sp = 0.0;
+    int nrun = 8;
+    for (int k = 0; k < nrun; k++) {
+        double *x[3], *kp;
+        make_signals_ex(x, &kp, 300 + (uint64_t)k, 0, 8.0 * NOISE, 1);
+        assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, NULL, r, &err),
+                         TD_OK);
+        const td_phase_line *l = &r->lines[1][0];
+        assert_true(l->rel_valid);
+        double e = angdiff(l->rel_phase_deg, P1[1] - P1[0]);
+        se += e * e;
+        sp += l->rel_phase_std_deg * l->rel_phase_std_deg;
+        free_signals(x, kp);
+    }
+    double rms_err = sqrt(se / nrun), pred = sqrt(sp / nrun);
+    assert_true(pred > 0.5);
+    assert_true(rms_err <= 1.5 * pred);
+    assert_true(rms_err >= 0.25 * pred);
+    free(r);
 }
 
 /* A line below its floor gives no phase, with the reason; a coherence
@@ -268,6 +394,7 @@ static void test_phase_errors(void **state)
     double *flat = calloc(NS, sizeof *flat);
     assert_int_equal(td_phase_run(&cfg, (const double *const *)x, 3, NS, FS, flat, r, &err),
                      TD_EFORMAT);
+    assert_non_null(strstr(err.msg, "keyphasor: "));
     free(flat);
     /* Orders. */
     assert_int_equal(td_phase_config_parse_orders(&cfg, "1,3", &err), TD_OK);
@@ -353,7 +480,10 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_cross_matches_welch),
+        cmocka_unit_test(test_cross_matches_scipy),
         cmocka_unit_test(test_phase_relative_and_keyphasor),
+        cmocka_unit_test(test_phase_two_pulses_per_rev),
+        cmocka_unit_test(test_phase_error_matches_prediction),
         cmocka_unit_test(test_phase_not_meaningful),
         cmocka_unit_test(test_phase_errors),
         cmocka_unit_test_setup_teardown(test_phase_cli, td_test_scratch_setup, td_test_scratch_teardown),
