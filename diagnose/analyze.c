@@ -29,18 +29,25 @@
 
 static const char usage_text[] =
     "usage: diagnose [options] RECORDING\n"
-    "Reads one recording (WAV, FLAC, RF64, W64 or anything libsndfile reads, or CSV)\n"
-    "and prints its calibrated spectrum analysis as JSON.\n"
+    "Reads one recording (WAV, FLAC, RF64, W64 or anything libsndfile reads, CSV,\n"
+    "or a MATLAB .mat file; \"-\" reads WAV or CSV from standard input) and\n"
+    "prints its calibrated spectrum analysis as JSON.\n"
     "\n"
     "input:\n"
     "  --channel N          channel to analyse, 1-based (default 1)\n"
     "  --column C           CSV data column by header name or 1-based index\n"
-    "  --rate HZ            sample rate (CSV without a time column)\n"
+    "  --rate HZ            sample rate (CSV without a time column, MAT)\n"
+    "  --variable NAME      MAT: the variable holding the samples\n"
+    "  --rate-variable NAME MAT: the scalar holding the sample rate (default:\n"
+    "                       one named fs, Fs, rate, sample_rate, sr...)\n"
     "calibration:\n"
     "  --scale X            multiply samples by X (integer WAV arrives as +-1)\n"
     "  --sensitivity MV_PER_G --full-scale-v V\n"
     "                       sensor sensitivity and recorder full scale: values in g\n"
-    "  --units g|m/s2       unit of the values after scaling (default m/s2)\n"
+    "  --units U            unit of the values after scaling, overriding a CSV\n"
+    "                       header: m/s2, g (acceleration); m/s, mm/s, in/s\n"
+    "                       (velocity); m, mm, um, mil (displacement).  Default:\n"
+    "                       the CSV header's unit, else m/s2\n"
     "spectrum:\n"
     "  --window hann|flattop|rect   (default hann)\n"
     "  --overlap F          segment overlap, 0 <= F < 1 (default 0.5)\n"
@@ -92,7 +99,9 @@ enum {
     OPT_RULE,
     OPT_VZONES,
     OPT_MACHINE,
-    OPT_BASELINE_TOL
+    OPT_BASELINE_TOL,
+    OPT_VARIABLE,
+    OPT_RATE_VARIABLE
 };
 
 static const struct option long_opts[] = {
@@ -117,6 +126,8 @@ static const struct option long_opts[] = {
     {"velocity-zones", required_argument, NULL, OPT_VZONES},
     {"machine", required_argument, NULL, OPT_MACHINE},
     {"baseline-speed-tol", required_argument, NULL, OPT_BASELINE_TOL},
+    {"variable", required_argument, NULL, OPT_VARIABLE},
+    {"rate-variable", required_argument, NULL, OPT_RATE_VARIABLE},
     DIAG_OUTPUT_LONG_OPTIONS,
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
@@ -260,14 +271,21 @@ int diag_cmd_analyze(int argc, char **argv)
             if (diag_opt_number("full-scale-v", optarg, 1e-9, 1e9, &full_scale) != 0)
                 return td_status_exit_code(TD_EUSAGE);
             break;
-        case OPT_UNITS:
-            if (strcmp(optarg, "g") == 0)
-                cal.units = "g";
-            else if (strcmp(optarg, "m/s2") == 0 || strcmp(optarg, "m/s^2") == 0)
-                cal.units = "m/s2";
-            else
-                return diag_usage_error("--units takes g or m/s2 (got \"%s\")", optarg);
+        case OPT_UNITS: {
+            td_error uerr;
+            td_quantity q;
+            double f;
+            if (td_unit_parse(optarg, &q, &f, &uerr) != TD_OK)
+                return diag_usage_error("--units: %s", uerr.msg);
+            cal.units = optarg;
             units_given = 1;
+            break;
+        }
+        case OPT_VARIABLE:
+            cfg.variable = optarg;
+            break;
+        case OPT_RATE_VARIABLE:
+            cfg.rate_variable = optarg;
             break;
         case OPT_WINDOW: {
             td_error err;
@@ -359,8 +377,10 @@ int diag_cmd_analyze(int argc, char **argv)
         cal.sensitivity_mv_per_g = sensitivity;
         cal.full_scale_v = full_scale;
     }
-    cal.scale_to_si = cal.scale * (strcmp(cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
-    cfg.scale = cal.scale_to_si;
+    /* The unit goes to the reader, which also reads it from a CSV header
+     * when none is given; the calibration shown is the one used. */
+    cfg.scale = cal.scale;
+    cfg.unit = units_given || sensitivity > 0.0 ? cal.units : NULL;
     snprintf(cfg.units, sizeof cfg.units, "%s", cal.units);
 
     {
@@ -393,6 +413,8 @@ int diag_cmd_analyze(int argc, char **argv)
         return diag_fail(&err);
     for (size_t i = 0; i < res.nwarnings; i++)
         fprintf(stderr, "diagnose: warning: %s: %s\n", path, res.warnings[i]);
+    cal.units = res.unit;
+    cal.scale_to_si = cal.scale * res.unit_to_si;
     if (baseline_path != NULL) {
         if (td_analysis_run(baseline_path, &cfg, &base, &err) != TD_OK) {
             td_analysis_result_free(&res);

@@ -18,6 +18,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 #include "turbodiag/error.h"
+#include "turbodiag/io.h"
 #include "turbodiag/rules.h"
 #include "turbodiag/spectrum.h"
 
@@ -78,6 +79,15 @@ typedef struct td_analysis_config {
     char units[8];               /* unit of the values after calibration, as
                                     the user named it ("m/s2" or "g"); the
                                     baseline check compares it               */
+    /* Units and MAT inputs (README "Units").  unit: the values' unit after
+     * scale (td_unit_parse names: m/s2, g, m/s, mm/s, in/s, m, mm, um, mil),
+     * which then is not in scale; NULL takes it from the CSV header, else
+     * m/s2.  A velocity or displacement is differentiated to acceleration
+     * in the frequency domain, so that every feature below is of the
+     * acceleration and the velocity level of the velocity. */
+    const char *unit;
+    const char *variable;        /* MAT: variable to read; NULL: the only one */
+    const char *rate_variable;   /* MAT: scalar holding the rate; NULL        */
 } td_analysis_config;
 
 /* Defaults for the paper's turbine: 3000 rpm, 80 packets, hann, 50 %
@@ -139,6 +149,12 @@ typedef struct td_analysis_result {
     size_t samples;
     double duration_s;
     int channel, channels;
+    td_quantity quantity;        /* what the recording holds                 */
+    char unit[16];               /* its unit ("g", "mm/s", "um", ...)        */
+    double unit_to_si;           /* value x scale x unit_to_si = SI          */
+    char unit_source[8];         /* "option", "header" or "default"          */
+    double native_rms_si;        /* time-domain r.m.s. about the mean of the
+                                    recorded quantity, in its SI unit        */
     /* Spectrum. */
     td_spectrum_window window;
     size_t segment_samples;

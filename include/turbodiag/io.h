@@ -71,6 +71,32 @@ extern "C" {
 
 typedef struct td_recording td_recording;
 
+/* The physical quantity a recording holds.  The analysis works on
+ * acceleration and converts the others in the frequency domain (README
+ * "Units"); a displacement is never read as an acceleration. */
+typedef enum td_quantity {
+    TD_QUANTITY_UNKNOWN = 0,
+    TD_QUANTITY_ACCELERATION,
+    TD_QUANTITY_VELOCITY,
+    TD_QUANTITY_DISPLACEMENT
+} td_quantity;
+
+/* "acceleration", "velocity", "displacement" or "unknown". */
+const char *td_quantity_name(td_quantity q);
+
+/* The SI unit of a quantity as reports print it: "m/s2", "m/s", "m". */
+const char *td_quantity_si_unit(td_quantity q);
+
+/* Parse a unit of vibration: m/s2 (m/s^2), g; m/s, mm/s, in/s (ips);
+ * m, mm, um (micron), mil (mils).  Case-insensitive except that "m" and "mm"
+ * are units of length and "M" is refused.  Sets *q and *to_si (value x
+ * to_si = SI), and returns TD_OK, or TD_EUSAGE with a message listing the
+ * units understood. */
+td_status td_unit_parse(const char *name, td_quantity *q, double *to_si, td_error *err);
+
+/* Time units of a CSV time column: s, ms, us; *to_s is the factor. */
+int td_unit_parse_time(const char *name, size_t len, double *to_s);
+
 typedef struct td_recording_opts {
     int channel;        /* 1-based channel (CSV: n-th non-time column when
                            column is NULL); 0 means 1                       */
@@ -81,6 +107,13 @@ typedef struct td_recording_opts {
                            negative or non-finite is an error               */
     char delimiter;     /* CSV: ',', ';', '\t', or 0 to detect              */
     double scale;       /* factor into engineering units; 0 means 1         */
+    const char *unit;   /* unit of the values after scale (td_unit_parse);
+                           NULL: from the CSV header, else m/s2           */
+    const char *variable;      /* MAT: the variable to read; NULL: the only
+                                  numeric vector                          */
+    const char *rate_variable; /* MAT: scalar variable with the rate; NULL:
+                                  opts.rate_hz, else one named fs, Fs,
+                                  rate, sample_rate, sr...               */
 } td_recording_opts;
 
 typedef struct td_recording_info {
@@ -99,6 +132,13 @@ typedef struct td_recording_info {
     int column;                /* 1-based data column in the file           */
     int time_column;           /* 1-based time column used, 0 if none       */
     double time_start_s;       /* first time stamp (0 without time column)  */
+    /* Units (every format): */
+    td_quantity quantity;      /* what the values are                       */
+    char unit[16];             /* their unit as named ("g", "mm/s", ...)    */
+    double unit_to_si;         /* included in scale: raw x scale is SI      */
+    const char *unit_source;   /* "option", "header" or "default"           */
+    double time_unit_to_s;     /* CSV: factor of the time column (1, 1e-3..)*/
+    int iso_time;              /* CSV: the time column holds ISO 8601 stamps*/
 } td_recording_info;
 
 /* Open a recording and select one channel.  opts may be NULL (defaults).

@@ -11,6 +11,7 @@
 
 #include "turbodiag/io.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/units.h"
 
 /* Samples read and pushed per block: large enough to amortise the call
  * overhead, small enough (512 kB) to keep peak memory flat. */
@@ -220,6 +221,9 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
         .rate_hz = cfg->rate_hz,
         .delimiter = cfg->delimiter,
         .scale = cfg->scale,
+        .unit = cfg->unit,
+        .variable = cfg->variable,
+        .rate_variable = cfg->rate_variable,
     };
     td_recording *rec = td_recording_open(path, &opts, err);
     if (rec == NULL)
@@ -234,6 +238,10 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     out->sample_rate_hz = info->sample_rate_hz;
     out->channel = info->channel;
     out->channels = info->channels;
+    out->quantity = info->quantity;
+    snprintf(out->unit, sizeof out->unit, "%s", info->unit);
+    out->unit_to_si = info->unit_to_si;
+    snprintf(out->unit_source, sizeof out->unit_source, "%s", info->unit_source);
 
     size_t segment = 0;
     td_status st = td_welch_segment_for_resolution(info->sample_rate_hz, cfg->resolution_hz,
@@ -292,6 +300,14 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     out->mean_m_s2 = s.mean;
     out->overall_rms_m_s2 = s.n > 1 ? sqrt(s.m2 / (double)s.n) : 0.0;
     out->peak_abs_m_s2 = s.peak;
+    out->native_rms_si = out->overall_rms_m_s2;
+    if (out->quantity != TD_QUANTITY_ACCELERATION) {
+        /* Time-domain levels of a velocity or displacement are not
+         * accelerations: the overall level comes from the differentiated
+         * spectrum (take_spectrum), the peak is not known. */
+        out->mean_m_s2 = 0.0;
+        out->peak_abs_m_s2 = NAN;
+    }
     if (s.n == 0) {
         td_welch_free(w);
         return td_error_set(err, TD_ESHORT, "%s: the recording holds no samples", path);
@@ -314,12 +330,35 @@ static void condition_warnings(td_analysis_result *out)
                     "clipping: %zu samples sit at the recorder's full scale; levels are "
                     "understated and the spectrum has distortion lines",
                     out->clipped_samples);
-    if (fabs(out->mean_m_s2) > DC_WARN_FRACTION * out->overall_rms_m_s2 &&
+    if (out->quantity == TD_QUANTITY_ACCELERATION &&
+        fabs(out->mean_m_s2) > DC_WARN_FRACTION * out->overall_rms_m_s2 &&
         out->overall_rms_m_s2 > 0.0)
         add_warning(out,
                     "DC offset: the mean %.4g m/s^2 exceeds %.0f%% of the AC r.m.s. %.4g m/s^2 "
                     "(sensor bias or DC-coupled input?); it is removed per segment",
                     out->mean_m_s2, 100.0 * DC_WARN_FRACTION, out->overall_rms_m_s2);
+}
+
+/* A velocity or displacement spectrum becomes an acceleration spectrum by
+ * differentiation in the frequency domain: each line is multiplied by
+ * (2 pi f) per derivative, each PSD bin by (2 pi f)^2.  The DC bin goes to
+ * zero (a constant has no acceleration).  Cumulative sums in the time
+ * domain would instead drift with any offset.  The velocity level
+ * (10-1000 Hz) then divides the same factor back out, bin by bin, so a
+ * velocity recording gives its own velocity exactly. */
+static void differentiate_to_acceleration(td_analysis_result *out)
+{
+    int order = out->quantity == TD_QUANTITY_DISPLACEMENT ? 2 : 1;
+    double power = 0.0;
+    for (size_t k = 0; k < out->bins; k++) {
+        double w = TD_TWO_PI * (double)k * out->resolution_hz;
+        double g = order == 2 ? w * w : w;
+        out->rms[k] *= g;
+        out->psd[k] *= g * g;
+        if (k > 0)
+            power += out->psd[k] * out->resolution_hz;
+    }
+    out->overall_rms_m_s2 = sqrt(power);
 }
 
 /* Stage spectrum: fetch PSD and amplitude spectrum from the estimator. */
@@ -340,6 +379,8 @@ static td_status take_spectrum(td_welch *w, const td_analysis_config *cfg,
     td_status st = td_welch_psd(w, out->psd, err);
     if (st == TD_OK)
         st = td_welch_rms(w, out->rms, err);
+    if (st == TD_OK && out->quantity != TD_QUANTITY_ACCELERATION)
+        differentiate_to_acceleration(out);
     return st;
 }
 
@@ -716,7 +757,9 @@ static void compute_features(const td_analysis_config *cfg, td_analysis_result *
     td_rules_spectrum *fs = &out->features;
     memset(fs, 0, sizeof *fs);
     fs->sample_rate_hz = out->sample_rate_hz;
-    snprintf(fs->units, sizeof fs->units, "%s", cfg->units[0] ? cfg->units : "m/s2");
+    /* The unit the recording was read in (option, header or default). */
+    snprintf(fs->units, sizeof fs->units, "%s",
+             out->unit[0] ? out->unit : (cfg->units[0] ? cfg->units : "m/s2"));
 
     /* The shaft frequency first: bands in orders follow it. */
     measure_shaft(cfg, out);

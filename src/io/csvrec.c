@@ -38,8 +38,14 @@
 /* Characters of an offending field quoted in a message. */
 #define MSG_FIELD_CHARS 40
 
-/* Header names that mark the time column (compared case-insensitively). */
-static const char *const time_names[] = {"time", "time_s", "t", "t_s", "seconds"};
+/* Header names that mark the time column (compared case-insensitively),
+ * once a unit in brackets, parentheses or after an underscore is taken off:
+ * "time", "Time [s]", "t (ms)", "time_us", "Timestamp". */
+static const char *const time_names[] = {"time", "t", "seconds", "timestamp", "datetime",
+                                         "date_time", "zeit"};
+
+/* Longest number or time stamp converted through a local copy. */
+#define NUM_COPY_MAX 128
 
 struct td_io_csv {
     td_csvtab *tab;
@@ -56,7 +62,114 @@ struct td_io_csv {
     double prev_t, prev_res;
     size_t prev_line;
     int64_t sample;    /* index of the next sample                      */
+    int decimal_comma; /* ';' or tab delimiter: ',' is a decimal mark   */
+    double tscale;     /* time column unit to seconds                   */
+    int iso;           /* the time column holds ISO 8601 stamps         */
+    int64_t iso0_s, iso0_ns; /* first ISO stamp: the time origin        */
+    int have_iso0;
+    unsigned char *replay;   /* standard input: the probed bytes          */
 };
+
+static void trim(const char **s, size_t *len);
+
+/* A number in a field, with ',' read as the decimal mark when the
+ * delimiter is ';' or tab (where a comma cannot separate fields). */
+static int num(const td_io_csv *c, const char *s, size_t len, double *v)
+{
+    if (!c->decimal_comma || memchr(s, ',', len) == NULL)
+        return td_parse_double(s, len, v);
+    char buf[NUM_COPY_MAX];
+    if (len >= sizeof buf)
+        return td_parse_double(s, len, v);
+    for (size_t i = 0; i < len; i++)
+        buf[i] = s[i] == ',' ? '.' : s[i];
+    buf[len] = '\0';
+    return td_parse_double(buf, len, v);
+}
+
+/* Days from 1970-01-01 to a proleptic Gregorian date (H. Hinnant's
+ * days_from_civil algorithm, exact for every year). */
+static int64_t days_from_civil(int64_t y, int m, int d)
+{
+    y -= m <= 2;
+    int64_t era = (y >= 0 ? y : y - 399) / 400;
+    int64_t yoe = y - era * 400;
+    int64_t doy = (153 * (m + (m > 2 ? -3 : 9)) + 2) / 5 + d - 1;
+    int64_t doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    return era * 146097 + doe - 719468;
+}
+
+static int digits(const char *s, size_t n, long *v)
+{
+    *v = 0;
+    for (size_t i = 0; i < n; i++) {
+        if (s[i] < '0' || s[i] > '9')
+            return -1;
+        *v = *v * 10 + (s[i] - '0');
+    }
+    return 0;
+}
+
+/* ISO 8601 date-time "YYYY-MM-DDTHH:MM:SS[.f...][Z|+HH:MM|-HHMM]" (a space
+ * may replace the T).  The fraction is parsed as digits, up to 9 (ns), so
+ * that sub-millisecond steps survive exactly; *fdigits is their count.
+ * 0 on success, -1 when s is not such a stamp. */
+static int parse_iso(const char *s, size_t len, int64_t *sec, int64_t *ns, int *fdigits)
+{
+    trim(&s, &len);
+    if (len < 19 || s[4] != '-' || s[7] != '-' || (s[10] != 'T' && s[10] != 't' && s[10] != ' ') ||
+        s[13] != ':' || s[16] != ':')
+        return -1;
+    long y, mo, d, h, mi, se;
+    if (digits(s, 4, &y) || digits(s + 5, 2, &mo) || digits(s + 8, 2, &d) ||
+        digits(s + 11, 2, &h) || digits(s + 14, 2, &mi) || digits(s + 17, 2, &se))
+        return -1;
+    if (mo < 1 || mo > 12 || d < 1 || d > 31 || h > 23 || mi > 59 || se > 60)
+        return -1;
+    size_t i = 19;
+    int64_t frac = 0;
+    int nd = 0;
+    if (i < len && (s[i] == '.' || s[i] == ',')) {
+        i++;
+        while (i < len && s[i] >= '0' && s[i] <= '9') {
+            if (nd >= 9)
+                return -1; /* finer than 1 ns: not kept exactly, refused */
+            frac = frac * 10 + (s[i] - '0');
+            nd++;
+            i++;
+        }
+        if (nd == 0)
+            return -1;
+    }
+    int64_t off = 0;
+    if (i < len && (s[i] == 'Z' || s[i] == 'z')) {
+        i++;
+    } else if (i < len && (s[i] == '+' || s[i] == '-')) {
+        int sign = s[i] == '-' ? -1 : 1;
+        long oh, om = 0;
+        if (i + 3 > len || digits(s + i + 1, 2, &oh))
+            return -1;
+        i += 3;
+        if (i < len && s[i] == ':')
+            i++;
+        if (i + 2 <= len && digits(s + i, 2, &om) == 0)
+            i += 2;
+        off = sign * (oh * 3600 + om * 60);
+    }
+    if (i != len)
+        return -1;
+    for (int k = nd; k < 9; k++)
+        frac *= 10;
+    *sec = days_from_civil(y, (int)mo, (int)d) * 86400 + h * 3600 + mi * 60 + se - off;
+    *ns = frac;
+    *fdigits = nd;
+    return 0;
+}
+
+/* A time stamp in seconds from the first ISO stamp, or the number in the
+ * time unit; *res is one unit in its last printed digit, in seconds. */
+static int time_value(td_io_csv *c, const char *s, size_t len, double *t, double *res);
+
 
 /* Trimmed view of a field. */
 static void trim(const char **s, size_t *len)
@@ -80,7 +193,7 @@ static double print_resolution(const char *s, size_t len)
     long exponent = 0;
     for (; i < len; i++) {
         char c = s[i];
-        if (c == '.')
+        if (c == '.' || c == ',')
             seen_point = 1;
         else if (c >= '0' && c <= '9')
             decimals += seen_point;
@@ -100,14 +213,112 @@ static double print_resolution(const char *s, size_t len)
     return pow(10.0, (double)e);
 }
 
-static int is_time_name(const char *s, size_t len)
+static int time_value(td_io_csv *c, const char *s, size_t len, double *t, double *res)
+{
+    if (c->iso) {
+        int64_t sec, ns;
+        int nd;
+        if (parse_iso(s, len, &sec, &ns, &nd) != 0)
+            return -1;
+        if (!c->have_iso0) {
+            c->iso0_s = sec;
+            c->iso0_ns = ns;
+            c->have_iso0 = 1;
+        }
+        /* Whole seconds and nanoseconds apart are exact integers; only their
+         * sum becomes a double, relative to the first stamp. */
+        *t = (double)(sec - c->iso0_s) + 1e-9 * (double)(ns - c->iso0_ns);
+        *res = pow(10.0, -nd);
+        return 0;
+    }
+    int rc = num(c, s, len, t);
+    if (rc != 0)
+        return rc;
+    *t *= c->tscale;
+    *res = print_resolution(s, len) * c->tscale;
+    return 0;
+}
+
+/* Split a header "Accel [g]", "a (m/s^2)", "accel_g", "time_s" into its
+ * name and unit.  The unit goes to ubuf ("" when none); *explicit_unit is
+ * 1 for one in brackets or parentheses (which must then be understood), 0
+ * for an underscore suffix (taken only when it is a known unit). */
+static void split_header(const char *s, size_t len, const char **base, size_t *blen,
+                         char *ubuf, size_t ucap, int *explicit_unit)
 {
     trim(&s, &len);
+    *base = s;
+    *blen = len;
+    ubuf[0] = '\0';
+    *explicit_unit = 0;
+    if (len >= 3 && (s[len - 1] == ']' || s[len - 1] == ')')) {
+        char open = s[len - 1] == ']' ? '[' : '(';
+        for (size_t i = len - 1; i-- > 0;) {
+            if (s[i] == open) {
+                const char *u = s + i + 1;
+                size_t ul = len - i - 2;
+                trim(&u, &ul);
+                if (ul + 1 > ucap)
+                    return;
+                memcpy(ubuf, u, ul);
+                ubuf[ul] = '\0';
+                *blen = i;
+                trim(base, blen);
+                *explicit_unit = 1;
+                return;
+            }
+        }
+        return;
+    }
+    for (size_t i = 1; i + 1 < len; i++) {
+        if (s[i] != '_' || len - i - 1 + 1 > ucap)
+            continue;
+        size_t ul = len - i - 1;
+        for (size_t j = 0; j < ul; j++)
+            ubuf[j] = s[i + 1 + j] == '_' ? '/' : s[i + 1 + j];
+        ubuf[ul] = '\0';
+        td_quantity q;
+        double f;
+        if (td_io_unit_lookup(ubuf, ul, &q, &f) == 0 || td_unit_parse_time(ubuf, ul, &f) == 0) {
+            *blen = i;
+            return;
+        }
+    }
+    ubuf[0] = '\0';
+}
+
+/* A time column header: a time name with no unit or a unit of time. */
+static int is_time_header(const char *s, size_t len, double *to_s)
+{
+    const char *b;
+    size_t bl;
+    char u[32];
+    int ex;
+    split_header(s, len, &b, &bl, u, sizeof u, &ex);
+    *to_s = 1.0;
+    if (u[0] != '\0' && td_unit_parse_time(u, strlen(u), to_s) != 0)
+        return 0;
     for (size_t i = 0; i < sizeof time_names / sizeof time_names[0]; i++)
-        if (strlen(time_names[i]) == len && strncasecmp(s, time_names[i], len) == 0)
+        if (strlen(time_names[i]) == bl && strncasecmp(b, time_names[i], bl) == 0)
             return 1;
     return 0;
 }
+
+static int is_iso(const char *s, size_t len)
+{
+    int64_t a, b;
+    int d;
+    return parse_iso(s, len, &a, &b, &d) == 0;
+}
+
+static td_status iso_error(const char *path, const td_csvtab_row *row, int col, td_error *err)
+{
+    return td_error_set(err, TD_EFORMAT,
+                        "%s:%zu: \"%.*s\" is not an ISO 8601 time stamp like the first "
+                        "(YYYY-MM-DDTHH:MM:SS.fffZ, at most 9 fraction digits)",
+                        path, row->line, MSG_FIELD_CHARS, row->field[col]);
+}
+
 
 /* Offset of the first byte that breaks UTF-8, or -1 if the text is valid. */
 static long utf8_invalid_at(const unsigned char *s, size_t n)
@@ -164,10 +375,10 @@ static td_status field_count_error(const char *path, const td_csvtab_row *row, s
 }
 
 /* Parse field col of row as a finite number. */
-static td_status parse_field(const char *path, const td_csvtab_row *row, int col,
-                             const char *name, int64_t sample, double *v, td_error *err)
+static td_status parse_field(const td_io_csv *c, const char *path, const td_csvtab_row *row,
+                             int col, const char *name, int64_t sample, double *v, td_error *err)
 {
-    int rc = td_parse_double(row->field[col], row->len[col], v);
+    int rc = num(c, row->field[col], row->len[col], v);
     if (rc == 0)
         return TD_OK;
     char label[256];
@@ -278,7 +489,7 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
     c->first_line = row.line;
     for (size_t i = 0; i < row.nfields; i++) {
         double v;
-        if (td_parse_double(row.field[i], row.len[i], &v) == -1)
+        if (num(c, row.field[i], row.len[i], &v) == -1 && !is_iso(row.field[i], row.len[i]))
             c->has_header = 1;
     }
     c->time_col = -1;
@@ -298,8 +509,11 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
                                  (unsigned)(unsigned char)row.field[i][bad], bad);
                 goto done;
             }
-            if (c->time_col < 0 && is_time_name(row.field[i], row.len[i]))
+            double to_s = 1.0;
+            if (c->time_col < 0 && is_time_header(row.field[i], row.len[i], &to_s)) {
                 c->time_col = (int)i;
+                c->tscale = to_s;
+            }
             names[i] = strdup(row.field[i]);
             if (!names[i]) {
                 s = td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
@@ -358,11 +572,16 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
         }
         data_rows++;
         if (tcand >= 0 && tnumeric) {
-            double t;
-            if (td_parse_double(row.field[tcand], row.len[tcand], &t) != 0) {
+            double t, res;
+            if (data_rows == 1 && is_iso(row.field[tcand], row.len[tcand]))
+                c->iso = 1;
+            if (time_value(c, row.field[tcand], row.len[tcand], &t, &res) != 0) {
                 if (need_time) {
-                    s = parse_field(path, &row, tcand, names ? names[tcand] : NULL,
-                                    (int64_t)data_rows - 1, &t, err);
+                    if (c->iso)
+                        s = iso_error(path, &row, tcand, err);
+                    else
+                        s = parse_field(c, path, &row, tcand, names ? names[tcand] : NULL,
+                                        (int64_t)data_rows - 1, &t, err);
                     break;
                 }
                 tnumeric = 0;
@@ -371,7 +590,7 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
             if (m > 0 && !(t > tv[m - 1]))
                 increasing = 0;
             tv[m] = t;
-            tr[m] = print_resolution(row.field[tcand], row.len[tcand]);
+            tr[m] = res;
             tl[m] = row.line;
             m++;
         }
@@ -391,9 +610,10 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
             c->time_col = tcand;
             if (c->time_col < 0) {
                 s = td_error_set(err, TD_EINVAL,
-                                 "%s: no time column (a header named time, time_s, t, t_s or "
-                                 "seconds, or a first column of time stamps) and no sample "
-                                 "rate given",
+                                 "%s: no time column (a header named time, t, seconds or "
+                                 "timestamp, with or without a unit of s, ms or us, e.g. "
+                                 "\"Time [s]\", \"t (ms)\", \"time_s\"; or a first column "
+                                 "of time stamps) and no sample rate given",
                                  path);
             } else if (m < 2) {
                 s = td_error_set(err, TD_ESHORT,
@@ -491,6 +711,30 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
             r->info.channel = k;
     }
     r->info.column = c->data_col + 1;
+    if (c->has_header && names && names[c->data_col] && !opts->unit) {
+        const char *b;
+        size_t bl;
+        char u[32];
+        int ex;
+        split_header(names[c->data_col], strlen(names[c->data_col]), &b, &bl, u, sizeof u, &ex);
+        td_quantity q;
+        double f;
+        if (u[0] != '\0' && td_io_unit_lookup(u, strlen(u), &q, &f) == 0) {
+            r->info.quantity = q;
+            r->info.unit_to_si = f;
+            snprintf(r->info.unit, sizeof r->info.unit, "%s", u);
+            r->info.unit_source = "header";
+        } else if (u[0] != '\0' && ex) {
+            s = td_error_set(err, TD_EFORMAT,
+                             "%s:%zu: column %d (%s): unit \"%s\" not understood; the units "
+                             "read are m/s2, g, m/s, mm/s, in/s, m, mm, um and mil (or give "
+                             "--units to override the header)",
+                             path, c->first_line, c->data_col + 1, names[c->data_col], u);
+            goto done;
+        }
+    }
+    r->info.time_unit_to_s = c->tscale;
+    r->info.iso_time = c->iso;
     r->info.time_column = c->check_time ? c->time_col + 1 : 0;
     if (names) {
         c->data_name = names[c->data_col];
@@ -511,24 +755,38 @@ td_status td_io_csv_open(td_recording *r, const td_recording_opts *opts, td_erro
 {
     const char *path = r->path;
     struct stat st;
-    if (stat(path, &st) != 0 || !S_ISREG(st.st_mode))
-        return td_error_set(err, TD_EIO, "%s: CSV input must be a regular file", path);
+    if (!r->stream && (stat(path, &st) != 0 || !S_ISREG(st.st_mode)))
+        return td_error_set(err, TD_EIO,
+                            "%s: CSV input must be a regular file (or standard input, \"-\")",
+                            path);
     td_io_csv *c = calloc(1, sizeof *c);
     if (!c)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
     r->csv = c;
     r->info.frames = -1;
-    c->tab = td_csvtab_open(path, opts->delimiter, err);
+    c->tscale = 1.0;
+    /* A stream is read once: the probe keeps a copy of the bytes it reads
+     * (bounded: the header and TD_RECORDING_PROBE_ROWS rows), and pass 2
+     * reads that copy, then the rest of the stream. */
+    c->tab = r->stream ? td_csvtab_open_stream(path, r->stream, NULL, 0, 1, opts->delimiter, err)
+                       : td_csvtab_open(path, opts->delimiter, err);
     if (!c->tab)
         return err ? err->code : TD_EIO;
     c->delim = td_csvtab_delimiter(c->tab);
+    c->decimal_comma = c->delim == ';' || c->delim == '\t';
     td_status s = probe(r, c, opts, err);
+    size_t nreplay = 0;
+    if (r->stream)
+        td_csvtab_take_record(c->tab, &c->replay, &nreplay);
     td_csvtab_close(c->tab);
     c->tab = NULL;
     if (s != TD_OK)
         return s;
+    c->have_iso0 = 0; /* pass 2 finds the same origin again */
     /* Pass 2: stream from the start, past the header. */
-    c->tab = td_csvtab_open(path, c->delim, err);
+    c->tab = r->stream ? td_csvtab_open_stream(path, r->stream, c->replay, nreplay, 0, c->delim,
+                                               err)
+                       : td_csvtab_open(path, c->delim, err);
     if (!c->tab)
         return err ? err->code : TD_EIO;
     if (c->has_header) {
@@ -557,10 +815,14 @@ size_t td_io_csv_read(td_recording *r, double *x, size_t n, td_error *err)
         }
         if (c->check_time) {
             int tc = c->time_col;
-            double t;
-            if (parse_field(path, &row, tc, NULL, c->sample, &t, err) != TD_OK)
+            double t, res;
+            if (time_value(c, row.field[tc], row.len[tc], &t, &res) != 0) {
+                if (c->iso)
+                    iso_error(path, &row, tc, err);
+                else
+                    parse_field(c, path, &row, tc, NULL, c->sample, &t, err);
                 return 0;
-            double res = print_resolution(row.field[tc], row.len[tc]);
+            }
             if (c->have_prev && check_step(path, row.line, c->prev_line, c->prev_t, c->prev_res,
                                            t, res, c->dt_s, err) != TD_OK)
                 return 0;
@@ -570,7 +832,7 @@ size_t td_io_csv_read(td_recording *r, double *x, size_t n, td_error *err)
             c->prev_line = row.line;
         }
         double v;
-        if (parse_field(path, &row, c->data_col, c->data_name, c->sample, &v, err) != TD_OK)
+        if (parse_field(c, path, &row, c->data_col, c->data_name, c->sample, &v, err) != TD_OK)
             return 0;
         x[got++] = v * r->scale;
         c->sample++;
@@ -583,6 +845,7 @@ void td_io_csv_close(td_io_csv *c)
     if (!c)
         return;
     td_csvtab_close(c->tab);
+    free(c->replay);
     free(c->data_name);
     free(c);
 }

@@ -66,6 +66,16 @@ struct td_csvtab {
     size_t fptr_cap;
 
     int cb_nomem;        /* a callback ran out of memory */
+    int in_comment;      /* inside a '#' comment line */
+
+    /* Streams (standard input): bytes served before the stream, the stream
+     * is not ours to close, and a copy of the bytes read for a replay. */
+    int borrowed_fp;
+    const unsigned char *pre;
+    size_t npre, prepos;
+    int recording;
+    unsigned char *rec;
+    size_t nrec, reccap;
 };
 
 /* libcsv trims these around unquoted fields.  A tab delimiter must not be
@@ -146,8 +156,36 @@ static int is_blank_byte(unsigned char c)
 static int fill(td_csvtab *t, td_error *err)
 {
     t->pos = 0;
-    t->len = fread(t->buf, 1, CSVTAB_CHUNK, t->fp);
+    if (t->prepos < t->npre) {
+        size_t k = t->npre - t->prepos;
+        if (k > CSVTAB_CHUNK)
+            k = CSVTAB_CHUNK;
+        memcpy(t->buf, t->pre + t->prepos, k);
+        t->prepos += k;
+        t->len = k;
+    } else {
+        t->len = t->fp ? fread(t->buf, 1, CSVTAB_CHUNK, t->fp) : 0;
+    }
+    if (t->recording && t->len > 0) {
+        if (t->nrec + t->len > TD_CSVTAB_MAX_REPLAY)
+            return td_error_set(err, TD_EFORMAT,
+                                "%s:%zu: the first rows of the stream exceed %u bytes, which "
+                                "is all that is kept to read them twice; save it to a file",
+                                t->path, t->line, TD_CSVTAB_MAX_REPLAY),
+                   -1;
+        void *tmp;
+        if (!GROW(tmp, t->rec, t->reccap, t->nrec + t->len))
+            return td_error_set(err, TD_ENOMEM, "%s: out of memory", t->path), -1;
+        memcpy(t->rec + t->nrec, t->buf, t->len);
+        t->nrec += t->len;
+    }
+    if (t->prepos < t->npre)
+        return 0;
     if (t->len < CSVTAB_CHUNK) {
+        if (!t->fp) {
+            t->eof = 1;
+            return 0;
+        }
         if (ferror(t->fp))
             return td_error_set(err, TD_EIO, "%s:%zu: read error: %s", t->path, t->line,
                                 strerror(errno)),
@@ -162,8 +200,16 @@ static int fill(td_csvtab *t, td_error *err)
 static char detect_delimiter(const unsigned char *b, size_t n)
 {
     size_t i = 0;
-    while (i < n && is_blank_byte(b[i]))
-        i++;
+    for (;;) {
+        while (i < n && is_blank_byte(b[i]))
+            i++;
+        if (i < n && b[i] == '#') { /* a comment line */
+            while (i < n && b[i] != '\n')
+                i++;
+            continue;
+        }
+        break;
+    }
     size_t comma = 0, semi = 0, tab = 0;
     int quoted = 0;
     for (; i < n && (quoted || b[i] != '\n'); i++) {
@@ -224,6 +270,25 @@ static int feed(td_csvtab *t, td_error *err)
         size_t n = nlp ? (size_t)(nlp - seg) + 1 : avail;
 
         size_t content = nlp ? n - 1 : n;
+        /* '#' first on a line (after blanks) makes it a comment, skipped
+         * but counted; it may span chunks. */
+        if (!t->in_row && !t->in_comment && t->line_bytes == 0) {
+            size_t i = 0;
+            while (i < content && (seg[i] == ' ' || seg[i] == '\t'))
+                i++;
+            if (i < content && seg[i] == '#')
+                t->in_comment = 1;
+        }
+        if (t->in_comment) {
+            t->pos += n;
+            t->line_bytes += content;
+            if (nlp) {
+                t->line++;
+                t->line_bytes = 0;
+                t->in_comment = 0;
+            }
+            continue;
+        }
         t->line_bytes += content;
         if (t->line_bytes > TD_CSVTAB_MAX_LINE)
             return td_error_set(err, TD_EFORMAT,
@@ -261,7 +326,36 @@ static int feed(td_csvtab *t, td_error *err)
     return 0;
 }
 
+static td_csvtab *open_common(const char *path, FILE *fp, const unsigned char *pre,
+                               size_t npre, int record, char delimiter, td_error *err);
+
 td_csvtab *td_csvtab_open(const char *path, char delimiter, td_error *err)
+{
+    return open_common(path, NULL, NULL, 0, 0, delimiter, err);
+}
+
+td_csvtab *td_csvtab_open_stream(const char *name, FILE *fp, const unsigned char *pre,
+                                 size_t npre, int record, char delimiter, td_error *err)
+{
+    if (!fp)
+        return td_error_set(err, TD_EINVAL, "%s: no stream given", name ? name : "CSV"), NULL;
+    return open_common(name, fp, pre, npre, record, delimiter, err);
+}
+
+int td_csvtab_take_record(td_csvtab *t, unsigned char **bytes, size_t *n)
+{
+    if (!t || !t->recording)
+        return -1;
+    *bytes = t->rec;
+    *n = t->nrec;
+    t->rec = NULL;
+    t->nrec = t->reccap = 0;
+    t->recording = 0;
+    return 0;
+}
+
+static td_csvtab *open_common(const char *path, FILE *fp, const unsigned char *pre,
+                               size_t npre, int record, char delimiter, td_error *err)
 {
     if (!path)
         return td_error_set(err, TD_EINVAL, "CSV: no path given"), NULL;
@@ -280,7 +374,11 @@ td_csvtab *td_csvtab_open(const char *path, char delimiter, td_error *err)
         td_csvtab_close(t);
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path), NULL;
     }
-    t->fp = fopen(path, "rb");
+    t->pre = pre; /* the caller's, never freed here */
+    t->npre = npre;
+    t->recording = record;
+    t->borrowed_fp = fp != NULL;
+    t->fp = fp ? fp : fopen(path, "rb");
     if (!t->fp) {
         td_error_set(err, TD_EIO, "%s: cannot open: %s", path, strerror(errno));
         td_csvtab_close(t);
@@ -366,8 +464,9 @@ void td_csvtab_close(td_csvtab *t)
         return;
     if (t->parser_ready)
         csv_free(&t->parser);
-    if (t->fp)
+    if (t->fp && !t->borrowed_fp)
         fclose(t->fp);
+    free(t->rec);
     free(t->path);
     free(t->buf);
     free(t->arena);

@@ -13,13 +13,15 @@
  * numbers), lines longer than TD_CSVTAB_MAX_LINE (an error naming the line),
  * NUL bytes inside a field (an error naming the line and the column: a text
  * table has none, and C strings would cut the field at it),
- * and delimiter detection (',', ';' or tab, from the first non-blank line:
+ * lines whose first non-blank character is '#' (comments, skipped but
+ * counted in line numbers), and delimiter detection (',', ';' or tab, from the first non-blank line:
  * the one that occurs most often outside quotes; ',' when none does).
  */
 #ifndef TD_IO_CSVTAB_H
 #define TD_IO_CSVTAB_H
 
 #include <stddef.h>
+#include <stdio.h>
 #include "turbodiag/error.h"
 
 /* Longest physical line accepted, in bytes.  A wide multichannel export is
@@ -38,6 +40,21 @@ typedef struct td_csvtab_row {
 
 /* delimiter: ',', ';', '\t', or 0 to detect.  NULL on failure (err set). */
 td_csvtab *td_csvtab_open(const char *path, char delimiter, td_error *err);
+
+/* Bytes of a stream kept for a second reading (the probe of a recording on
+ * standard input): the header and the probe rows of any plausible export
+ * fit many times over. */
+#define TD_CSVTAB_MAX_REPLAY (64u << 20)
+
+/* A stream (standard input): pre[0..npre) is served first (caller's, kept
+ * alive until close), then fp (borrowed, not closed).  With record, every
+ * byte read is copied, for td_csvtab_take_record(). */
+td_csvtab *td_csvtab_open_stream(const char *name, FILE *fp, const unsigned char *pre,
+                                 size_t npre, int record, char delimiter, td_error *err);
+
+/* Hand the recorded bytes to the caller (who frees them); recording stops.
+ * 0, or -1 when the table was not recording. */
+int td_csvtab_take_record(td_csvtab *t, unsigned char **bytes, size_t *n);
 
 /* 1: *row holds the next row; 0: end of file; -1: error (err set). */
 int td_csvtab_next(td_csvtab *t, td_csvtab_row *row, td_error *err);

@@ -2,7 +2,7 @@
  * Streaming recording reader: format detection, the audio path through
  * libsndfile, and the common entry points.  The CSV path is in csvrec.c.
  */
-#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE /* tee(2): peek at standard input when it is a pipe */
 #include "io/recording_impl.h"
 
 #include <errno.h>
@@ -13,6 +13,9 @@
 #include <string.h>
 #include <strings.h>
 #include <sys/stat.h>
+#include <fcntl.h>
+#include <time.h>
+#include <unistd.h>
 
 #include "turbodiag/parse.h"
 
@@ -103,6 +106,65 @@ static int looks_like_text(const unsigned char *b, size_t n)
     return n > 0;
 }
 
+/* What a text file that is not a table looks like, for a message that
+ * points at the real mistake; NULL when it may be CSV. */
+static const char *text_kind(const unsigned char *b, size_t n)
+{
+    size_t i = 0;
+    if (n >= 3 && b[0] == 0xEF && b[1] == 0xBB && b[2] == 0xBF)
+        i = 3;
+    /* Skip blank lines and INI/shell comments. */
+    for (;;) {
+        while (i < n && (b[i] == ' ' || b[i] == '\t' || b[i] == '\r' || b[i] == '\n'))
+            i++;
+        if (i < n && (b[i] == ';' || b[i] == '#')) {
+            while (i < n && b[i] != '\n')
+                i++;
+            continue;
+        }
+        break;
+    }
+    if (i >= n)
+        return NULL;
+    if (b[i] == '{' || (b[i] == '[' && i + 1 < n && (b[i + 1] == '{' || b[i + 1] == '"' ||
+                                                     b[i + 1] == '\n' || b[i + 1] == ' ')))
+        return "JSON";
+    if (b[i] == '<') {
+        if (n - i >= 5 && (strncasecmp((const char *)b + i, "<!doc", 5) == 0 ||
+                           strncasecmp((const char *)b + i, "<html", 5) == 0))
+            return "HTML";
+        return "XML or HTML";
+    }
+    if (b[i] == '[') {
+        /* An INI section header alone on its line: "[machine]". */
+        size_t j = i + 1;
+        while (j < n && b[j] != ']' && b[j] != '\n' && b[j] != ',' && b[j] != ';')
+            j++;
+        if (j < n && b[j] == ']' && j > i + 1) {
+            j++;
+            while (j < n && (b[j] == ' ' || b[j] == '\t' || b[j] == '\r'))
+                j++;
+            if (j >= n || b[j] == '\n')
+                return "INI";
+        }
+    }
+    return NULL;
+}
+
+static td_status text_kind_error(const char *path, const char *kind, td_error *err)
+{
+    if (strcmp(kind, "INI") == 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: not a recording: it looks like an INI file (a machine "
+                            "description? give it with --machine); a recording is WAV, FLAC, "
+                            "CSV or MAT",
+                            path);
+    return td_error_set(err, TD_EFORMAT,
+                        "%s: not a recording: it looks like %s text, not a CSV table of "
+                        "samples; a recording is WAV, FLAC, CSV or MAT",
+                        path, kind);
+}
+
 /* Containers told by their first bytes, for a message when libsndfile
  * refuses a file that carries one: it is then a damaged file of that kind,
  * not an unknown one. */
@@ -120,6 +182,11 @@ static td_status unopened_error(const char *path, const unsigned char *head, siz
                                 td_error *err)
 {
     const char *why = sf_strerror(NULL);
+    if (nhead >= 16 && memcmp(head, "SQLite format 3", 16) == 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: not a recording: it is an SQLite database (a --history "
+                            "file?); a recording is WAV, FLAC, CSV or MAT",
+                            path);
     for (size_t i = 0; i < sizeof audio_magics / sizeof audio_magics[0]; i++) {
         if (nhead < audio_magics[i].len ||
             memcmp(head, audio_magics[i].magic, audio_magics[i].len) != 0)
@@ -189,7 +256,7 @@ static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
     int bytes = si_idx >= 0 ? sub_names[si_idx].bytes : 0;
     if ((major == SF_FORMAT_WAV || major == SF_FORMAT_WAVEX || major == SF_FORMAT_RF64 ||
          major == SF_FORMAT_W64) &&
-        bytes > 0)
+        bytes > 0 && !r->is_stdin)
         r->promised = td_io_probe_promised_frames(r->path, bytes * si->channels);
     if (r->promised < 0 && si->frames >= 0 && si->frames < SF_COUNT_MAX)
         r->promised = si->frames;
@@ -261,6 +328,71 @@ static size_t audio_read(td_recording *r, double *x, size_t n, td_error *err)
     return got;
 }
 
+static int has_mat_extension(const char *path)
+{
+    const char *dot = strrchr(path, '.');
+    const char *slash = strrchr(path, '/');
+    if (!dot || (slash && dot < slash))
+        return 0;
+    return strcasecmp(dot, ".mat") == 0;
+}
+
+/* The first bytes of standard input, without consuming them: read at the
+ * current offset of a regular file, or copied with tee(2) from a pipe, so
+ * that the reader chosen afterwards (libsndfile, CSV) sees the whole
+ * stream from its start. */
+static td_status sniff_stdin(unsigned char *head, size_t cap, size_t *n, int *regular,
+                             td_error *err)
+{
+    struct stat st;
+    *n = 0;
+    if (fstat(STDIN_FILENO, &st) != 0)
+        return td_error_set(err, TD_EIO, "standard input: cannot read: %s", strerror(errno));
+    if (S_ISREG(st.st_mode)) {
+        *regular = 1;
+        off_t off = lseek(STDIN_FILENO, 0, SEEK_CUR);
+        ssize_t k = pread(STDIN_FILENO, head, cap, off < 0 ? 0 : off);
+        if (k < 0)
+            return td_error_set(err, TD_EIO, "standard input: cannot read: %s",
+                                strerror(errno));
+        *n = (size_t)k;
+        return TD_OK;
+    }
+    if (!S_ISFIFO(st.st_mode))
+        return td_error_set(err, TD_EUSAGE,
+                            "standard input: a recording is read from a pipe or a redirected "
+                            "file, not from a terminal or device (e.g. cat rec.wav | diagnose -)");
+    int p[2];
+    if (pipe(p) != 0)
+        return td_error_set(err, TD_EIO, "standard input: pipe: %s", strerror(errno));
+    /* tee() copies what the pipe holds now (waiting for the first bytes);
+     * a writer that sends its first bytes in small pieces is waited for a
+     * little, up to the sniffing size or the end of the stream. */
+    td_status s = TD_OK;
+    for (int tries = 0; tries < 200; tries++) {
+        ssize_t k = tee(STDIN_FILENO, p[1], cap, 0);
+        if (k < 0) {
+            s = td_error_set(err, TD_EIO, "standard input: cannot peek: %s", strerror(errno));
+            break;
+        }
+        size_t got = 0;
+        while (got < (size_t)k) {
+            ssize_t m = read(p[0], head + got, (size_t)k - got);
+            if (m <= 0)
+                break;
+            got += (size_t)m;
+        }
+        *n = got;
+        if (k == 0 || got >= cap || got >= 64)
+            break;
+        struct timespec ts = {0, 10 * 1000 * 1000};
+        nanosleep(&ts, NULL);
+    }
+    close(p[0]);
+    close(p[1]);
+    return s;
+}
+
 td_recording *td_recording_open(const char *path, const td_recording_opts *opts, td_error *err)
 {
     static const td_recording_opts defaults = {0};
@@ -281,52 +413,98 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
                             opts->scale),
                NULL;
 
-    /* Existence, readability and emptiness first: libsndfile's messages for
-     * these are vague. */
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return td_error_set(err, TD_EIO, "%s: cannot open: %s", path, strerror(errno)), NULL;
+    int is_stdin = strcmp(path, "-") == 0;
     unsigned char head[TEXT_SNIFF_BYTES];
-    size_t nhead = fread(head, 1, sizeof head, f);
-    int rerr = ferror(f);
-    struct stat st;
-    int isdir = fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode);
-    fclose(f);
-    if (rerr || isdir)
-        return td_error_set(err, TD_EIO, "%s: cannot read: %s", path,
-                            isdir ? "is a directory" : strerror(errno)),
-               NULL;
+    size_t nhead = 0;
+    int stdin_regular = 0;
+    if (is_stdin) {
+        if (sniff_stdin(head, sizeof head, &nhead, &stdin_regular, err) != TD_OK)
+            return NULL;
+    } else {
+        /* Existence, readability and emptiness first: libsndfile's messages
+         * for these are vague. */
+        FILE *f = fopen(path, "rb");
+        if (!f)
+            return td_error_set(err, TD_EIO, "%s: cannot open: %s", path, strerror(errno)), NULL;
+        nhead = fread(head, 1, sizeof head, f);
+        int rerr = ferror(f);
+        struct stat st;
+        int isdir = fstat(fileno(f), &st) == 0 && S_ISDIR(st.st_mode);
+        fclose(f);
+        if (rerr || isdir)
+            return td_error_set(err, TD_EIO, "%s: cannot read: %s", path,
+                                isdir ? "is a directory" : strerror(errno)),
+                   NULL;
+    }
+    const char *shown = is_stdin ? "standard input" : path;
     if (nhead == 0)
-        return td_error_set(err, TD_ESHORT, "%s: empty file", path), NULL;
+        return td_error_set(err, TD_ESHORT, "%s: empty file", shown), NULL;
 
     td_recording *r = calloc(1, sizeof *r);
     if (!r)
-        return td_error_set(err, TD_ENOMEM, "%s: out of memory", path), NULL;
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", shown), NULL;
     td_error_clear(&r->sticky);
-    r->path = strdup(path);
+    r->is_stdin = is_stdin;
+    r->path = strdup(shown);
     if (!r->path) {
         free(r);
-        return td_error_set(err, TD_ENOMEM, "%s: out of memory", path), NULL;
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", shown), NULL;
     }
-    r->scale = opts->scale != 0 ? opts->scale : 1.0;
+    double base_scale = opts->scale != 0 ? opts->scale : 1.0;
     r->info.path = r->path;
     r->info.format = r->format;
-    r->info.scale = r->scale;
+    r->info.time_unit_to_s = 1.0;
+    if (opts->unit) {
+        if (td_unit_parse(opts->unit, &r->info.quantity, &r->info.unit_to_si, err) != TD_OK) {
+            td_recording_close(r);
+            return NULL;
+        }
+        snprintf(r->info.unit, sizeof r->info.unit, "%s", opts->unit);
+        r->info.unit_source = "option";
+    } else {
+        r->info.quantity = TD_QUANTITY_ACCELERATION;
+        r->info.unit_to_si = 1.0;
+        snprintf(r->info.unit, sizeof r->info.unit, "m/s2");
+        r->info.unit_source = "default";
+    }
 
+    td_status s;
     SF_INFO si;
     memset(&si, 0, sizeof si);
-    SNDFILE *sf = sf_open(path, SFM_READ, &si);
+    SNDFILE *sf = NULL;
+    int weak_mpeg = 0;
+    const char *tkind = looks_like_text(head, nhead) ? text_kind(head, nhead) : NULL;
+    if (td_io_mat_sniff(head, nhead) || (!is_stdin && has_mat_extension(path))) {
+        if (is_stdin)
+            s = td_error_set(err, TD_EUSAGE,
+                             "standard input: a MAT file cannot be read from a stream "
+                             "(libmatio needs a file); give its path");
+        else
+            s = td_io_mat_open(r, opts, err);
+        goto opened;
+    }
+    if (tkind && !has_text_extension(path)) {
+        s = text_kind_error(shown, tkind, err);
+        goto opened;
+    }
+    if (is_stdin && looks_like_text(head, nhead)) {
+        snprintf(r->format, sizeof r->format, "CSV");
+        r->stream = stdin;
+        s = td_io_csv_open(r, opts, err);
+        goto opened;
+    }
+    sf = is_stdin ? sf_open_fd(STDIN_FILENO, SFM_READ, &si, SF_FALSE)
+                  : sf_open(path, SFM_READ, &si);
     /* libsndfile recognises MPEG audio by a frame-sync pattern of 11 set
      * bits, which a damaged CSV or any binary file can hold by chance; it
      * then decodes garbage as sound.  Other containers carry a real magic
      * number.  MPEG is therefore only taken from a file named as such. */
-    int weak_mpeg = 0;
-    if (sf && (si.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_MPEG && !has_mpeg_extension(path)) {
+    if (sf && (si.format & SF_FORMAT_TYPEMASK) == SF_FORMAT_MPEG &&
+        (is_stdin || !has_mpeg_extension(path))) {
         sf_close(sf);
         sf = NULL;
         weak_mpeg = 1;
     }
-    td_status s;
     if (sf) {
         s = audio_open(r, sf, &si, opts, err);
     } else if (has_text_extension(path) || looks_like_text(head, nhead)) {
@@ -337,14 +515,18 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
                          "%s: not a recording: not CSV text, and libsndfile takes it for MPEG "
                          "audio only from a chance frame-sync pattern (an MPEG recording must "
                          "be named .mp1, .mp2 or .mp3)",
-                         path);
+                         shown);
     } else {
-        s = unopened_error(path, head, nhead, err);
+        s = unopened_error(is_stdin ? "standard input" : path, head, nhead, err);
     }
+opened:
+    (void)stdin_regular;
     if (s != TD_OK) {
         td_recording_close(r);
         return NULL;
     }
+    r->scale = base_scale * r->info.unit_to_si;
+    r->info.scale = r->scale;
     return r;
 }
 
@@ -359,7 +541,9 @@ size_t td_recording_read(td_recording *r, double *x, size_t n, td_error *err)
     if (!r || (!x && n > 0))
         return td_error_set(err, TD_EINVAL, "td_recording_read: NULL argument"), 0;
     if (r->sticky.code == TD_OK && n > 0) {
-        size_t got = r->csv ? td_io_csv_read(r, x, n, &r->sticky) : audio_read(r, x, n, &r->sticky);
+        size_t got = r->csv   ? td_io_csv_read(r, x, n, &r->sticky)
+                     : r->mat ? td_io_mat_read(r, x, n, &r->sticky)
+                              : audio_read(r, x, n, &r->sticky);
         if (r->sticky.code == TD_OK)
             return got;
     }
@@ -377,6 +561,7 @@ void td_recording_close(td_recording *r)
     if (r->sf)
         sf_close((SNDFILE *)r->sf);
     td_io_csv_close(r->csv);
+    td_io_mat_close(r);
     free(r->block);
     free(r->path);
     free(r);

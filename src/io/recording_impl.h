@@ -6,6 +6,7 @@
 #define TD_IO_RECORDING_IMPL_H
 
 #include <stdint.h>
+#include <stdio.h>
 
 #include "turbodiag/io.h"
 
@@ -32,6 +33,12 @@ struct td_recording {
 
     /* CSV */
     td_io_csv *csv;
+    FILE *stream;          /* standard input, for CSV ("-"); not closed   */
+    int is_stdin;
+
+    /* MAT (libmatio); opaque here. */
+    void *mat, *matvar;
+    int64_t mat_len, mat_pos;
 };
 
 /* Fill r->info / r->csv for a CSV file.  TD_OK or an error (err set). */
@@ -46,5 +53,14 @@ int64_t td_io_probe_promised_frames(const char *path, int bytes_per_frame);
 /* Sample rate in the fmt chunk of a RIFF/RF64 WAVE file (the header field
  * as stored, unsigned 32 bits), or -1 when there is no such chunk. */
 int64_t td_io_probe_wav_rate(const char *path);
+
+/* Unit by name (exact length len), see td_unit_parse: 0, or -1. */
+int td_io_unit_lookup(const char *name, size_t len, td_quantity *q, double *to_si);
+
+/* MAT files (src/io/matrec.c, libmatio): 1 when head looks like one. */
+int td_io_mat_sniff(const unsigned char *head, size_t n);
+td_status td_io_mat_open(td_recording *r, const td_recording_opts *opts, td_error *err);
+size_t td_io_mat_read(td_recording *r, double *x, size_t n, td_error *err);
+void td_io_mat_close(td_recording *r);
 
 #endif

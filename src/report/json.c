@@ -61,6 +61,13 @@ static json_t *analysis_json(const td_analysis_result *r)
     json_object_set_new(rec, "samples", json_integer((json_int_t)r->samples));
     json_object_set_new(rec, "duration_s", json_real(r->duration_s));
     json_object_set_new(rec, "channel", json_integer(r->channel));
+    /* What the values are and where their unit came from (option, CSV
+     * header, default); a velocity or displacement was differentiated to
+     * acceleration in the frequency domain for every m_s2 level. */
+    json_object_set_new(rec, "quantity", json_string(td_quantity_name(r->quantity)));
+    json_object_set_new(rec, "unit_source",
+                        json_string(r->unit_source[0] ? r->unit_source : "default"));
+    json_object_set_new(rec, "rms_native_si", real_or_null(r->native_rms_si));
     json_object_set_new(rec, "channels", json_integer(r->channels));
     if (r->column[0] != '\0')
         json_object_set_new(rec, "column", string_lossy(r->column));
@@ -223,7 +230,13 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
     if (rep->calibration != NULL) {
         const td_report_calibration *c = rep->calibration;
         json_t *cal = json_pack("{s:s, s:f, s:f}", "units", c->units, "scale", c->scale,
-                                "scale_to_m_s2", c->scale_to_si);
+                                rep->current && rep->current->quantity == TD_QUANTITY_VELOCITY
+                                    ? "scale_to_m_s"
+                                    : rep->current && rep->current->quantity ==
+                                                          TD_QUANTITY_DISPLACEMENT
+                                          ? "scale_to_m"
+                                          : "scale_to_m_s2",
+                                c->scale_to_si);
         if (c->sensitivity_mv_per_g > 0.0) {
             json_object_set_new(cal, "sensitivity_mv_per_g", json_real(c->sensitivity_mv_per_g));
             json_object_set_new(cal, "full_scale_v", json_real(c->full_scale_v));
