@@ -390,11 +390,15 @@ static void absolute_eccentricity_when_centred(void **state)
     td_positions_result r;
     assert_int_equal(td_positions_analyze(&cfg, p, &r, NULL), TD_OK);
     /* Latest: B1 414 um (1.18), B2 433 (1.24), B3 404 (1.16), B4 446
-     * (1.28): all above 0.9 of the clearance, so four alerts. */
+     * (1.28): all beyond the clearance, which no journal reaches, so four
+     * instrument (probe reference) flags of unknown level, and no
+     * eccentricity alert. */
     assert_int_equal(r.nflags, 5);
     for (size_t k = 1; k < 5; k++) {
-        assert_string_equal(r.flags[k].what, "eccentricity");
-        assert_int_equal(r.flags[k].level, TD_RULES_ALERT);
+        assert_string_equal(r.flags[k].what, "probe reference");
+        assert_int_equal(r.flags[k].level, TD_RULES_UNKNOWN);
+        assert_true(r.bearings[k - 1].beyond_clearance);
+        assert_non_null(strstr(r.flags[k].explanation, "instrument or reference problem"));
     }
     td_positions_free(p);
 }

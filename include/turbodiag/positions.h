@@ -150,6 +150,8 @@ typedef struct td_positions_bearing {
     bool have_drift;           /* >= 2 readings at distinct times          */
     double drift_x_m_s, drift_y_m_s, drift_m_s; /* least-squares slopes    */
     double eccentricity;       /* |latest position| / clearance            */
+    bool beyond_clearance;     /* absolute mode: eccentricity > 1, which no
+                                  journal reaches: a probe reference fault  */
 } td_positions_bearing;
 
 typedef struct td_positions_flag {

@@ -458,8 +458,9 @@ static td_status resolve_column(const char *path, const char *want, const td_csv
         return TD_OK;
     }
     if (rc == -2)
-        return td_error_set(err, TD_EINVAL, "%s: column %s out of range: the file has %zu column%s",
-                            path, want, ncols, ncols == 1 ? "" : "s");
+        return td_error_set(err, TD_EINVAL,
+                            "%s: column %s out of range: columns are numbered from 1 to %zu",
+                            path, want, ncols);
     char names[512] = "";
     if (hdr) {
         size_t used = 0;

@@ -24,6 +24,7 @@
 
 #include "io/csvtab.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/io.h"
 #include "turbodiag/positions.h"
 
 /* Metres per micrometre: the file is in um, the library in m. */
@@ -184,12 +185,58 @@ static td_status add(const char *path, td_positions *p, double t, const char *na
     return s;
 }
 
+/* A binary file given where a table of positions is expected: an audio
+ * recording (probe waveforms, for `diagnose orbit`) or a database is named
+ * as such, instead of failing on its first "line".  1 when refused. */
+static int not_a_table(const char *path, td_error *err)
+{
+    FILE *f = fopen(path, "rb");
+    if (f == NULL)
+        return 0; /* the table reader reports it */
+    unsigned char head[16];
+    size_t n = fread(head, 1, sizeof head, f);
+    fclose(f);
+    int binary = 0;
+    for (size_t i = 0; i < n; i++)
+        if (head[i] == 0 || (head[i] < 0x20 && head[i] != '\t' && head[i] != '\r' &&
+                             head[i] != '\n'))
+            binary = 1;
+    if (!binary)
+        return 0;
+    if (n >= 16 && memcmp(head, "SQLite format 3", 16) == 0) {
+        td_error_set(err, TD_EFORMAT,
+                     "%s: not a positions table: it is an SQLite database (a --history "
+                     "file?); positions reads a CSV of time, bearing, x_um, y_um",
+                     path);
+        return 1;
+    }
+    td_error rerr;
+    td_recording *r = td_recording_open(path, NULL, &rerr);
+    if (r != NULL) {
+        const td_recording_info *info = td_recording_get_info(r);
+        td_error_set(err, TD_EFORMAT,
+                     "%s: not a positions table: it is a %d-channel %s audio recording (probe "
+                     "waveforms? `diagnose orbit` reads those); positions reads a CSV of shaft "
+                     "centre positions: time, bearing, x_um, y_um",
+                     path, info->channels, info->format);
+        td_recording_close(r);
+        return 1;
+    }
+    td_error_set(err, TD_EFORMAT,
+                 "%s: not a positions table: a binary file, not CSV text; positions reads a "
+                 "CSV of time, bearing, x_um, y_um",
+                 path);
+    return 1;
+}
+
 td_positions *td_io_positions_read_csv(const char *path, td_error *err)
 {
     if (path == NULL) {
         td_error_set(err, TD_EINVAL, "positions: path is NULL");
         return NULL;
     }
+    if (not_a_table(path, err))
+        return NULL;
     td_csvtab *t = td_csvtab_open(path, 0, err);
     if (t == NULL)
         return NULL;

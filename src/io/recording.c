@@ -6,6 +6,7 @@
 #include "io/recording_impl.h"
 
 #include <errno.h>
+#include <limits.h>
 #include <math.h>
 #include <sndfile.h>
 #include <stdio.h>
@@ -25,7 +26,7 @@
 #define AUDIO_BLOCK_SAMPLES ((size_t)1 << 16)
 
 /* Bytes looked at to decide whether an unrecognised file is text. */
-#define TEXT_SNIFF_BYTES 512
+#define TEXT_SNIFF_BYTES 4096
 
 typedef struct name_code {
     int code;
@@ -215,10 +216,19 @@ static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
 {
     r->sf = sf;
     int channel = opts->channel ? opts->channel : 1;
-    if (opts->column)
+    if (opts->column) {
+        /* A number that is not a valid channel ("0", "-1") came as a
+         * channel, not as a column name: one message about the channel. */
+        long num = 0;
+        if (td_parse_long(opts->column, strlen(opts->column), LONG_MIN, LONG_MAX, &num) == 0)
+            return td_error_set(err, TD_EINVAL,
+                                "%s: channel %s out of range: channels are numbered from 1 to "
+                                "%d",
+                                r->path, opts->column, si->channels);
         return td_error_set(err, TD_EINVAL,
                             "%s: a column (\"%s\") only applies to CSV files; use a channel",
                             r->path, opts->column);
+    }
     if (channel < 1 || channel > si->channels)
         return td_error_set(err, TD_EINVAL, "%s: channel %d out of range: the file has %d channel%s",
                             r->path, channel, si->channels, si->channels == 1 ? "" : "s");
@@ -474,6 +484,15 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
     SNDFILE *sf = NULL;
     int weak_mpeg = 0;
     const char *tkind = looks_like_text(head, nhead) ? text_kind(head, nhead) : NULL;
+    if (!tkind && !is_stdin && looks_like_text(head, nhead)) {
+        const char *dot = strrchr(path, '.');
+        if (dot && (strcasecmp(dot, ".ini") == 0 || strcasecmp(dot, ".cfg") == 0))
+            tkind = "INI";
+        else if (dot && strcasecmp(dot, ".json") == 0)
+            tkind = "JSON";
+        else if (dot && (strcasecmp(dot, ".html") == 0 || strcasecmp(dot, ".htm") == 0))
+            tkind = "HTML";
+    }
     if (td_io_mat_sniff(head, nhead) || (!is_stdin && has_mat_extension(path))) {
         if (is_stdin)
             s = td_error_set(err, TD_EUSAGE,
@@ -483,7 +502,7 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
             s = td_io_mat_open(r, opts, err);
         goto opened;
     }
-    if (tkind && !has_text_extension(path)) {
+    if (tkind) {
         s = text_kind_error(shown, tkind, err);
         goto opened;
     }

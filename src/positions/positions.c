@@ -511,7 +511,27 @@ td_status td_positions_analyze(const td_positions_config *cfg, const td_position
     }
     if (cfg->absolute_eccentricity) {
         for (size_t k = 0; k < out->nbearings; k++) {
-            const td_positions_bearing *r = &out->bearings[k];
+            td_positions_bearing *r = &out->bearings[k];
+            /* A journal inside its bearing is at most one radial clearance
+             * from the centre (metal contact).  A reading beyond that is not
+             * a position the shaft can have: the probe's zero (reference
+             * gap), its sensitivity or the clearance given is wrong. */
+            if (r->eccentricity > 1.0) {
+                r->beyond_clearance = true;
+                td_positions_flag *f = &out->flags[out->nflags++];
+                snprintf(f->what, sizeof f->what, "%s", "probe reference");
+                f->level = TD_RULES_UNKNOWN;
+                char nm[TD_RULES_NAME_MAX];
+                snprintf(nm, sizeof nm, "%.16s position/clearance", r->name);
+                evidence(f, nm, r->eccentricity, "1");
+                explain(f, "Bearing %s reads %.0f %% of the %.0f um clearance from the bearing "
+                           "centre, which a journal inside its bearing cannot reach: an instrument "
+                           "or reference problem (probe zero or gap voltage, sensitivity, or the "
+                           "clearance given), not an eccentricity.  Check the probes before "
+                           "judging the oil film.",
+                        r->name, 100.0 * r->eccentricity, cfg->clearance_m * UM_PER_M);
+                continue;
+            }
             td_rules_level l =
                 level_of(r->eccentricity, cfg->eccentricity_watch, cfg->eccentricity_alert);
             if (l == TD_RULES_OK)

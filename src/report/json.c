@@ -592,6 +592,8 @@ td_status td_report_write_positions_json(const char *source_path, const td_posit
         json_object_set_new(jb, "drift_um_per_month",
                             b->have_drift ? real_or_null(per_month * b->drift_m_s) : json_null());
         json_object_set_new(jb, "eccentricity_of_clearance", real_or_null(b->eccentricity));
+        if (b->beyond_clearance)
+            json_object_set_new(jb, "beyond_clearance", json_true());
         json_array_append_new(bearings, jb);
     }
     json_t *flags = json_array();
