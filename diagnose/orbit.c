@@ -69,7 +69,10 @@ static td_status read_probe(const char *path, const char *sel, int channel, doub
                             double scale_to_m, double *x, size_t cap, size_t *n,
                             double *fs_hz, td_error *err)
 {
-    td_recording_opts opts = {.channel = channel, .rate_hz = rate_hz, .scale = scale_to_m};
+    /* scale_to_m already gives metres: the unit is fixed, not read from
+     * the header. */
+    td_recording_opts opts = {
+        .channel = channel, .rate_hz = rate_hz, .scale = scale_to_m, .unit = "m"};
     /* A selector that is a whole number is a channel (of an audio file, or
      * the n-th data column of a CSV); anything else a CSV column name. */
     if (sel != NULL) {

@@ -642,7 +642,7 @@ static void error_column_not_found(void **state)
     expect_open_error(p, &o, TD_EINVAL, "col.csv: no column named \"accel_z\"",
                       "columns: time_s, accel_x, accel_y");
     o.column = "4";
-    expect_open_error(p, &o, TD_EINVAL, "column 4 out of range: the file has 3 columns", NULL);
+    expect_open_error(p, &o, TD_EINVAL, "column 4 out of range: columns are numbered from 1 to 3", NULL);
     o.column = "time_s";
     expect_open_error(p, &o, TD_EINVAL, "is the time column", NULL);
 }

@@ -108,7 +108,8 @@ typedef struct td_recording_opts {
     char delimiter;     /* CSV: ',', ';', '\t', or 0 to detect              */
     double scale;       /* factor into engineering units; 0 means 1         */
     const char *unit;   /* unit of the values after scale (td_unit_parse);
-                           NULL: from the CSV header, else m/s2           */
+                           NULL: from the CSV header, else m/s2; "": raw
+                           values, no unit read or applied               */
     const char *variable;      /* MAT: the variable to read; NULL: the only
                                   numeric vector                          */
     const char *rate_variable; /* MAT: scalar variable with the rate; NULL:

@@ -220,7 +220,8 @@ static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
         /* A number that is not a valid channel ("0", "-1") came as a
          * channel, not as a column name: one message about the channel. */
         long num = 0;
-        if (td_parse_long(opts->column, strlen(opts->column), LONG_MIN, LONG_MAX, &num) == 0)
+        if (td_parse_long(opts->column, strlen(opts->column), LONG_MIN, LONG_MAX, &num) == 0 &&
+            num < 1)
             return td_error_set(err, TD_EINVAL,
                                 "%s: channel %s out of range: channels are numbered from 1 to "
                                 "%d",
@@ -464,7 +465,13 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
     r->info.path = r->path;
     r->info.format = r->format;
     r->info.time_unit_to_s = 1.0;
-    if (opts->unit) {
+    if (opts->unit && opts->unit[0] == '\0') {
+        /* Raw values (a keyphasor, a probe scaled by the caller): no unit
+         * is read from the header and none applied. */
+        r->info.quantity = TD_QUANTITY_UNKNOWN;
+        r->info.unit_to_si = 1.0;
+        r->info.unit_source = "option";
+    } else if (opts->unit) {
         if (td_unit_parse(opts->unit, &r->info.quantity, &r->info.unit_to_si, err) != TD_OK) {
             td_recording_close(r);
             return NULL;

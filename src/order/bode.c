@@ -27,6 +27,7 @@ static td_status read_channel(const char *path, int channel, double rate_hz, dou
     memset(&o, 0, sizeof o);
     o.channel = channel;
     o.rate_hz = rate_hz;
+    o.unit = ""; /* raw: the caller scales probes and keyphasor itself */
     td_recording *r = td_recording_open(path, &o, err);
     if (r == NULL)
         return err != NULL ? err->code : TD_EIO;
