@@ -15,6 +15,7 @@
 #include <strings.h>
 #include <sys/stat.h>
 #include <fcntl.h>
+#include <poll.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -394,8 +395,20 @@ static td_status sniff_stdin(unsigned char *head, size_t cap, size_t *n, int *re
             got += (size_t)m;
         }
         *n = got;
-        if (k == 0 || got >= cap || got >= 64)
+        if (got >= cap || got >= 64)
             break;
+        if (k == 0) {
+            /* Nothing in the pipe yet: wait for data or for the writer to
+             * close it (then the stream is empty, or short). */
+            struct pollfd pfd = {.fd = STDIN_FILENO, .events = POLLIN};
+            if (poll(&pfd, 1, -1) < 0 && errno != EINTR) {
+                s = td_error_set(err, TD_EIO, "standard input: %s", strerror(errno));
+                break;
+            }
+            if (!(pfd.revents & POLLIN))
+                break;
+            continue;
+        }
         struct timespec ts = {0, 10 * 1000 * 1000};
         nanosleep(&ts, NULL);
     }
