@@ -185,8 +185,12 @@ static void child_run(const scan_opts *o, const char *path, int fd)
         }
         set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(td_rules_overall(&rules)));
         set_text(msg.zone, sizeof msg.zone, have_vz ? td_severity_zone_name(vz.zone) : "-");
+        /* Each file's own unit (a CSV header's, or the one given). */
+        td_report_calibration cal = o->in.cal;
+        cal.units = res.unit;
+        cal.scale_to_si = cal.scale * res.unit_to_si;
         td_report rep = {.current = &res,
-                         .calibration = &o->in.cal,
+                         .calibration = &cal,
                          .baseline = o->baseline,
                          .rules = &rules,
                          .velocity_zone = have_vz ? &vz : NULL,

@@ -148,15 +148,15 @@ int diag_input_option(diag_input *in, int c, const char *arg)
         return diag_opt_number("sensitivity", arg, 1e-9, 1e9, &in->sensitivity) != 0 ? -1 : 1;
     case DIAG_OPT_IN_FULL_SCALE:
         return diag_opt_number("full-scale-v", arg, 1e-9, 1e9, &in->full_scale) != 0 ? -1 : 1;
-    case DIAG_OPT_IN_UNITS:
-        if (strcmp(arg, "g") == 0)
-            in->cal.units = "g";
-        else if (strcmp(arg, "m/s2") == 0 || strcmp(arg, "m/s^2") == 0)
-            in->cal.units = "m/s2";
-        else
-            return diag_usage_error("--units takes g or m/s2 (got \"%s\")", arg), -1;
+    case DIAG_OPT_IN_UNITS: {
+        td_quantity q;
+        double f;
+        if (td_unit_parse(arg, &q, &f, &err) != TD_OK)
+            return diag_usage_error("--units: %s", err.msg), -1;
+        in->cal.units = arg;
         in->units_given = true;
         return 1;
+    }
     case DIAG_OPT_IN_WINDOW:
         if (td_spectrum_window_from_name(arg, &in->cfg.window, &err) != TD_OK)
             return diag_usage_error("--window: %s", err.msg), -1;
@@ -206,9 +206,14 @@ int diag_input_finish(diag_input *in)
         in->cal.sensitivity_mv_per_g = in->sensitivity;
         in->cal.full_scale_v = in->full_scale;
     }
-    in->cal.scale_to_si =
-        in->cal.scale * (strcmp(in->cal.units, "g") == 0 ? TD_STANDARD_GRAVITY_M_S2 : 1.0);
-    in->cfg.scale = in->cal.scale_to_si;
+    /* The unit goes to the reader (which reads a CSV header's unit when
+     * none is given); the caller takes the unit used from the result. */
+    td_quantity q = TD_QUANTITY_ACCELERATION;
+    double to_si = 1.0;
+    (void)td_unit_parse(in->cal.units, &q, &to_si, NULL);
+    in->cal.scale_to_si = in->cal.scale * to_si;
+    in->cfg.scale = in->cal.scale;
+    in->cfg.unit = in->units_given || in->sensitivity > 0.0 ? in->cal.units : NULL;
     snprintf(in->cfg.units, sizeof in->cfg.units, "%s", in->cal.units);
     return 0;
 }
