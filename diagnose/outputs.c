@@ -27,7 +27,7 @@ const char diag_output_usage[] =
 
 const char diag_input_usage[] =
     "input and analysis (as for diagnose RECORDING):\n"
-    "  --channel N  --column C  --rate HZ  --scale X  --units g|m/s2\n"
+    "  --channel N  --column C  --rate HZ  --scale X  --units U (m/s2, g, m/s, mm/s, in/s, m, um, mil)\n"
     "  --sensitivity MV_PER_G --full-scale-v V\n"
     "  --window hann|flattop|rect  --overlap F  --resolution HZ\n"
     "  --speed-rpm R  --packets N  --band NAME:LO:HI  --peaks N\n";
