@@ -13,19 +13,33 @@
  * fixed blocks, CSV one row at a time.
  *
  * Values: integer PCM arrives normalised to [-1, 1) (libsndfile's double
- * read); float files as stored; CSV as written.  Every value is then
- * multiplied by opts.scale, to give engineering units.
+ * read); float files, MAT and CSV as stored.  Every value is then
+ * multiplied by opts.scale and by the factor of its unit (opts.unit, else a
+ * CSV header's, else m/s2), to give SI; info.quantity says what it is.
+ *
+ * Path "-" is standard input (WAV or anything libsndfile reads from a pipe,
+ * or CSV); its first bytes are looked at without consuming them (tee(2) on
+ * a pipe, pread on a file).  MAT files (level 5, 7.3) are read through
+ * libmatio (src/io/matrec.c) in blocks: opts.variable, opts.rate_variable.
  *
  * CSV conventions (also in README.md):
  *  - Delimiter ',', ';' or tab, detected from the first non-blank line (the
  *    most frequent outside quotes) unless opts.delimiter is given.  LF or
  *    CRLF line ends (not lone CR), an optional UTF-8 byte-order mark,
- *    quoted fields, blank lines (skipped, but counted in line numbers).  The file must be a
- *    regular file: the first rows are read twice (a probe, then the stream).
+ *    quoted fields, blank lines and '#' comment lines (skipped, but counted
+ *    in line numbers).  The first rows are read twice (a probe, then the
+ *    stream): from a regular file, or from standard input through a copy of
+ *    the probed bytes.  With ';' or tab as delimiter, ',' is a decimal mark.
+ *  - Units in headers: "Accel [g]", "a (m/s^2)", "accel_g", "t (ms)"
+ *    (td_unit_parse, td_unit_parse_time); a time column in ms or us is
+ *    scaled to s.  A bracketed unit not understood is an error.
+ *  - ISO 8601 stamps in the time column, differenced as whole seconds and
+ *    nanoseconds (the fraction's digits parsed as an integer).
  *  - Header: the first row is a header when any of its fields is not a
  *    number.  Header names must be valid UTF-8.
- *  - Time column: with a header, the first column named time, time_s, t,
- *    t_s or seconds (case-insensitive).  Without a header and with two or
+ *  - Time column: with a header, the first column named time, t, seconds,
+ *    timestamp, datetime or zeit (case-insensitive) with no unit or a unit
+ *    of time.  Without a header and with two or
  *    more columns, column 1 is the time column when no rate is given; when a
  *    rate is given it is taken for a time column (and skipped) only if it
  *    increases strictly over the first TD_RECORDING_PROBE_ROWS rows.
