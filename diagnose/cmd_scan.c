@@ -50,7 +50,7 @@
 static const char usage_text[] =
     "usage: diagnose scan [options] PATH...\n"
     "Analyses every recording under the files and folders given (folders are\n"
-    "searched recursively for .wav .flac .rf64 .w64 .csv .aif .aiff .caf; files\n"
+    "searched recursively for .wav .flac .rf64 .w64 .csv .aif .aiff .caf .mat; files\n"
     "named on the command line are always taken; each file once).  Writes one\n"
     "JSON line per recording and a summary table of verdicts; a recording that\n"
     "fails is reported and the rest go on.  FIFOs, sockets and devices are\n"

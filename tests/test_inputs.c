@@ -296,6 +296,70 @@ static void velocity_and_displacement_match_acceleration(void **state)
         td_analysis_result_free(&r[i]);
 }
 
+/* scan reads each file's quantity from its header: a displacement is
+ * never analysed as an acceleration, and the three give one velocity. */
+static void scan_takes_the_quantity_from_the_header(void **state)
+{
+    (void)state;
+    char dir[4200];
+    snprintf(dir, sizeof dir, "%s", tmp_path("scan"));
+    char cmd[9000];
+    snprintf(cmd, sizeof cmd, "mkdir -p '%s'", dir);
+    assert_int_equal(system(cmd), 0);
+    char pa[4300], pv[4300], pd[4300];
+    snprintf(pa, sizeof pa, "%s/a.csv", dir);
+    snprintf(pv, sizeof pv, "%s/v.csv", dir);
+    snprintf(pd, sizeof pd, "%s/d.csv", dir);
+    write_quantity(pa, "accel [g]", 0, TD_STANDARD_GRAVITY_M_S2);
+    write_quantity(pv, "vel [mm/s]", 1, 1e-3);
+    write_quantity(pd, "disp_um", 2, 1e-6);
+    snprintf(cmd, sizeof cmd, "%s scan --jsonl - '%s'", td_test_bin("diagnose"), dir);
+    char *out = NULL, *err = NULL;
+    int rc = td_test_run(cmd, &out, &err);
+    /* 12: all analysed, verdict unknown (no baseline, no mesh line). */
+    if (rc != 12)
+        fprintf(stderr, "%s\nexit %d: %s\n", cmd, rc, err ? err : "");
+    assert_int_equal(rc, 12);
+    int seen = 0;
+    double v0 = NAN;
+    for (char *line = out, *next; line != NULL && *line != '\0'; line = next) {
+        next = strchr(line, '\n');
+        if (next != NULL)
+            *next++ = '\0';
+        json_error_t jerr;
+        json_t *doc = json_loads(line, 0, &jerr);
+        if (doc == NULL) {
+            fprintf(stderr, "not JSON (%s): %.80s\n", jerr.text, line);
+            continue;
+        }
+        /* Every line is a whole analysis: a velocity or displacement one
+         * too (its peak acceleration is null, not a NaN that breaks it). */
+        json_t *rec = json_object_get(doc, "recording");
+        assert_non_null(rec);
+        assert_true(json_is_null(json_object_get(doc, "peak_abs_m_s2")) ==
+                    (strstr(line, "\"quantity\":\"acceleration\"") == NULL));
+        const char *path = json_string_value(json_object_get(rec, "path"));
+        const char *q = json_string_value(json_object_get(rec, "quantity"));
+        assert_non_null(path);
+        assert_non_null(q);
+        const char *want = strstr(path, "/a.csv")   ? "acceleration"
+                           : strstr(path, "/v.csv") ? "velocity"
+                                                    : "displacement";
+        assert_string_equal(q, want);
+        double v = json_real_value(json_object_get(doc, "velocity_rms_m_s"));
+        if (isnan(v0))
+            v0 = v;
+        td_assert_rel(v, v0, 0.01);
+        seen++;
+        json_decref(doc);
+    }
+    if (seen != 3)
+        fprintf(stderr, "scan output:\n%s\n", out);
+    assert_int_equal(seen, 3);
+    free(out);
+    free(err);
+}
+
 static void units_option_names_every_unit(void **state)
 {
     (void)state;
@@ -630,6 +694,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(comment_lines),
     cmocka_unit_test(iso_time_column),
     cmocka_unit_test(velocity_and_displacement_match_acceleration),
+    cmocka_unit_test(scan_takes_the_quantity_from_the_header),
     cmocka_unit_test(units_option_names_every_unit),
     cmocka_unit_test(stdin_wav_equals_file),
     cmocka_unit_test(stdin_csv_equals_file),

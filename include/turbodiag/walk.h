@@ -76,7 +76,7 @@ const td_walk_entry *td_walk_entries(const td_walk *w, size_t *n);
 td_walk_counts td_walk_get_counts(const td_walk *w);
 
 /* True for the names a folder search takes: .wav .flac .rf64 .w64 .csv .aif
- * .aiff .caf, any case. */
+ * .aiff .caf .mat, any case. */
 bool td_walk_is_recording_name(const char *name);
 
 void td_walk_free(td_walk *w);

@@ -327,7 +327,7 @@ td_walk_counts td_walk_get_counts(const td_walk *w) { return w->counts; }
 bool td_walk_is_recording_name(const char *name)
 {
     static const char *const ext[] = {".wav", ".flac", ".rf64", ".w64", ".csv",
-                                      ".aif", ".aiff", ".caf"};
+                                      ".aif", ".aiff", ".caf", ".mat"};
     size_t n = strlen(name);
     for (size_t i = 0; i < sizeof ext / sizeof ext[0]; i++) {
         size_t e = strlen(ext[i]);

@@ -148,7 +148,7 @@ static json_t *analysis_json(const td_analysis_result *r)
     json_t *doc = json_pack("{s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o}", "recording",
                      rec, "spectrum", spec, "mean_m_s2", json_real(r->mean_m_s2),
                      "overall_rms_m_s2", json_real(r->overall_rms_m_s2), "peak_abs_m_s2",
-                     json_real(r->peak_abs_m_s2), "velocity_rms_m_s",
+                     real_or_null(r->peak_abs_m_s2), "velocity_rms_m_s",
                      real_or_null(r->velocity_rms_m_s), "shaft", shaft, "bands", bands, "orders",
                      orders, "peaks", peaks, "clipped_samples",
                      json_integer((json_int_t)r->clipped_samples), "warnings", warnings);

@@ -59,8 +59,12 @@ static void header(FILE *f, const td_report *rep)
                 td_spectrum_window_name(r->window), r->resolution_hz, r->averages);
         fprintf(f, "shaft:      %.6g Hz (%.6g r/min, %s)\n", r->shaft_hz, 60.0 * r->shaft_hz,
                 r->shaft_measured ? "measured" : "nominal");
-        fprintf(f, "overall:    %.4g m/s2 r.m.s., peak %.4g m/s2\n", r->overall_rms_m_s2,
-                r->peak_abs_m_s2);
+        if (isfinite(r->peak_abs_m_s2))
+            fprintf(f, "overall:    %.4g m/s2 r.m.s., peak %.4g m/s2\n", r->overall_rms_m_s2,
+                    r->peak_abs_m_s2);
+        else /* a velocity or displacement: the r.m.s. of its derivative */
+            fprintf(f, "overall:    %.4g m/s2 r.m.s. (from a %s recording)\n",
+                    r->overall_rms_m_s2, td_quantity_name(r->quantity));
         if (isfinite(r->velocity_rms_m_s))
             fprintf(f, "velocity:   %.4g mm/s r.m.s. (10-1000 Hz)\n", 1e3 * r->velocity_rms_m_s);
     }
