@@ -353,15 +353,13 @@ static int has_mat_extension(const char *path)
  * current offset of a regular file, or copied with tee(2) from a pipe, so
  * that the reader chosen afterwards (libsndfile, CSV) sees the whole
  * stream from its start. */
-static td_status sniff_stdin(unsigned char *head, size_t cap, size_t *n, int *regular,
-                             td_error *err)
+static td_status sniff_stdin(unsigned char *head, size_t cap, size_t *n, td_error *err)
 {
     struct stat st;
     *n = 0;
     if (fstat(STDIN_FILENO, &st) != 0)
         return td_error_set(err, TD_EIO, "standard input: cannot read: %s", strerror(errno));
     if (S_ISREG(st.st_mode)) {
-        *regular = 1;
         off_t off = lseek(STDIN_FILENO, 0, SEEK_CUR);
         ssize_t k = pread(STDIN_FILENO, head, cap, off < 0 ? 0 : off);
         if (k < 0)
@@ -440,9 +438,8 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
     int is_stdin = strcmp(path, "-") == 0;
     unsigned char head[TEXT_SNIFF_BYTES];
     size_t nhead = 0;
-    int stdin_regular = 0;
     if (is_stdin) {
-        if (sniff_stdin(head, sizeof head, &nhead, &stdin_regular, err) != TD_OK)
+        if (sniff_stdin(head, sizeof head, &nhead, err) != TD_OK)
             return NULL;
     } else {
         /* Existence, readability and emptiness first: libsndfile's messages
@@ -559,7 +556,6 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
         s = unopened_error(is_stdin ? "standard input" : path, head, nhead, err);
     }
 opened:
-    (void)stdin_regular;
     if (s != TD_OK) {
         td_recording_close(r);
         return NULL;
