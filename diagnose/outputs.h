@@ -35,7 +35,9 @@ enum {
     DIAG_OPT_IN_SPEED,
     DIAG_OPT_IN_PACKETS,
     DIAG_OPT_IN_BAND,
-    DIAG_OPT_IN_PEAKS
+    DIAG_OPT_IN_PEAKS,
+    DIAG_OPT_IN_VARIABLE,
+    DIAG_OPT_IN_RATE_VARIABLE
 };
 
 #define DIAG_OUTPUT_LONG_OPTIONS                                             \
@@ -60,7 +62,9 @@ enum {
     {"speed-rpm", required_argument, NULL, DIAG_OPT_IN_SPEED},               \
     {"packets", required_argument, NULL, DIAG_OPT_IN_PACKETS},               \
     {"band", required_argument, NULL, DIAG_OPT_IN_BAND},                     \
-    {"peaks", required_argument, NULL, DIAG_OPT_IN_PEAKS}
+    {"peaks", required_argument, NULL, DIAG_OPT_IN_PEAKS},                   \
+    {"variable", required_argument, NULL, DIAG_OPT_IN_VARIABLE},             \
+    {"rate-variable", required_argument, NULL, DIAG_OPT_IN_RATE_VARIABLE}
 
 extern const char diag_output_usage[];
 extern const char diag_input_usage[];

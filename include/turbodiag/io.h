@@ -13,19 +13,33 @@
  * fixed blocks, CSV one row at a time.
  *
  * Values: integer PCM arrives normalised to [-1, 1) (libsndfile's double
- * read); float files as stored; CSV as written.  Every value is then
- * multiplied by opts.scale, to give engineering units.
+ * read); float files, MAT and CSV as stored.  Every value is then
+ * multiplied by opts.scale and by the factor of its unit (opts.unit, else a
+ * CSV header's, else m/s2), to give SI; info.quantity says what it is.
+ *
+ * Path "-" is standard input (WAV or anything libsndfile reads from a pipe,
+ * or CSV); its first bytes are looked at without consuming them (tee(2) on
+ * a pipe, pread on a file).  MAT files (level 5, 7.3) are read through
+ * libmatio (src/io/matrec.c) in blocks: opts.variable, opts.rate_variable.
  *
  * CSV conventions (also in README.md):
  *  - Delimiter ',', ';' or tab, detected from the first non-blank line (the
  *    most frequent outside quotes) unless opts.delimiter is given.  LF or
  *    CRLF line ends (not lone CR), an optional UTF-8 byte-order mark,
- *    quoted fields, blank lines (skipped, but counted in line numbers).  The file must be a
- *    regular file: the first rows are read twice (a probe, then the stream).
+ *    quoted fields, blank lines and '#' comment lines (skipped, but counted
+ *    in line numbers).  The first rows are read twice (a probe, then the
+ *    stream): from a regular file, or from standard input through a copy of
+ *    the probed bytes.  With ';' or tab as delimiter, ',' is a decimal mark.
+ *  - Units in headers: "Accel [g]", "a (m/s^2)", "accel_g", "t (ms)"
+ *    (td_unit_parse, td_unit_parse_time); a time column in ms or us is
+ *    scaled to s.  A bracketed unit not understood is an error.
+ *  - ISO 8601 stamps in the time column, differenced as whole seconds and
+ *    nanoseconds (the fraction's digits parsed as an integer).
  *  - Header: the first row is a header when any of its fields is not a
  *    number.  Header names must be valid UTF-8.
- *  - Time column: with a header, the first column named time, time_s, t,
- *    t_s or seconds (case-insensitive).  Without a header and with two or
+ *  - Time column: with a header, the first column named time, t, seconds,
+ *    timestamp, datetime or zeit (case-insensitive) with no unit or a unit
+ *    of time.  Without a header and with two or
  *    more columns, column 1 is the time column when no rate is given; when a
  *    rate is given it is taken for a time column (and skipped) only if it
  *    increases strictly over the first TD_RECORDING_PROBE_ROWS rows.
@@ -71,6 +85,32 @@ extern "C" {
 
 typedef struct td_recording td_recording;
 
+/* The physical quantity a recording holds.  The analysis works on
+ * acceleration and converts the others in the frequency domain (README
+ * "Units"); a displacement is never read as an acceleration. */
+typedef enum td_quantity {
+    TD_QUANTITY_UNKNOWN = 0,
+    TD_QUANTITY_ACCELERATION,
+    TD_QUANTITY_VELOCITY,
+    TD_QUANTITY_DISPLACEMENT
+} td_quantity;
+
+/* "acceleration", "velocity", "displacement" or "unknown". */
+const char *td_quantity_name(td_quantity q);
+
+/* The SI unit of a quantity as reports print it: "m/s2", "m/s", "m". */
+const char *td_quantity_si_unit(td_quantity q);
+
+/* Parse a unit of vibration: m/s2 (m/s^2), g; m/s, mm/s, in/s (ips);
+ * m, mm, um (micron), mil (mils).  Case-insensitive except that "m" and "mm"
+ * are units of length and "M" is refused.  Sets *q and *to_si (value x
+ * to_si = SI), and returns TD_OK, or TD_EUSAGE with a message listing the
+ * units understood. */
+td_status td_unit_parse(const char *name, td_quantity *q, double *to_si, td_error *err);
+
+/* Time units of a CSV time column: s, ms, us; *to_s is the factor. */
+int td_unit_parse_time(const char *name, size_t len, double *to_s);
+
 typedef struct td_recording_opts {
     int channel;        /* 1-based channel (CSV: n-th non-time column when
                            column is NULL); 0 means 1                       */
@@ -81,6 +121,14 @@ typedef struct td_recording_opts {
                            negative or non-finite is an error               */
     char delimiter;     /* CSV: ',', ';', '\t', or 0 to detect              */
     double scale;       /* factor into engineering units; 0 means 1         */
+    const char *unit;   /* unit of the values after scale (td_unit_parse);
+                           NULL: from the CSV header, else m/s2; "": raw
+                           values, no unit read or applied               */
+    const char *variable;      /* MAT: the variable to read; NULL: the only
+                                  numeric vector                          */
+    const char *rate_variable; /* MAT: scalar variable with the rate; NULL:
+                                  opts.rate_hz, else one named fs, Fs,
+                                  rate, sample_rate, sr...               */
 } td_recording_opts;
 
 typedef struct td_recording_info {
@@ -99,6 +147,13 @@ typedef struct td_recording_info {
     int column;                /* 1-based data column in the file           */
     int time_column;           /* 1-based time column used, 0 if none       */
     double time_start_s;       /* first time stamp (0 without time column)  */
+    /* Units (every format): */
+    td_quantity quantity;      /* what the values are                       */
+    char unit[16];             /* their unit as named ("g", "mm/s", ...)    */
+    double unit_to_si;         /* included in scale: raw x scale is SI      */
+    const char *unit_source;   /* "option", "header" or "default"           */
+    double time_unit_to_s;     /* CSV: factor of the time column (1, 1e-3..)*/
+    int iso_time;              /* CSV: the time column holds ISO 8601 stamps*/
 } td_recording_info;
 
 /* Open a recording and select one channel.  opts may be NULL (defaults).

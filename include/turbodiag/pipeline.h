@@ -78,6 +78,7 @@ typedef struct td_pipeline_result {
     td_rules_level overall;            /* td_rules_overall(&rules)           */
     td_baseline_result stats;          /* with cfg.stats: the statistical
                                           alarms (report.baseline_stats)     */
+    td_report_calibration calibration; /* as used: the unit the reader took  */
     td_report report;                  /* ready for the td_report writers    */
 } td_pipeline_result;
 

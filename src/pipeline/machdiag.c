@@ -711,8 +711,10 @@ td_status td_pipeline_machine_run(td_pipeline_machine *mr, const td_pipeline_con
             continue;
         td_pipeline_config c = *cfg;
         c.analysis.channel = s->channel;
-        if (s->units[0])
+        if (s->units[0]) {
             c.calibration.units = s->units;
+            c.analysis.unit = s->units; /* the machine file's, over a CSV header's */
+        }
         if (s->scale > 0)
             c.calibration.scale = s->scale;
         td_status st = td_pipeline_config_finish(&c, err);

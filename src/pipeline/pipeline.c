@@ -11,6 +11,7 @@
 
 #include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/io.h"
 #include "turbodiag/units.h"
 
 void td_pipeline_config_init(td_pipeline_config *cfg)
@@ -103,19 +104,19 @@ td_status td_pipeline_config_set_rule(td_pipeline_config *cfg, const char *text,
 td_status td_pipeline_config_finish(td_pipeline_config *cfg, td_error *err)
 {
     td_report_calibration *cal = &cfg->calibration;
-    double to_si;
-    if (cal->units == NULL || strcmp(cal->units, "m/s2") == 0)
-        to_si = 1.0;
-    else if (strcmp(cal->units, "g") == 0)
-        to_si = TD_STANDARD_GRAVITY_M_S2;
-    else
-        return td_error_set(err, TD_EINVAL, "units must be g or m/s2 (got \"%s\")", cal->units);
+    const char *units = cal->units != NULL ? cal->units : "m/s2";
+    td_quantity q = TD_QUANTITY_ACCELERATION;
+    double to_si = 1.0;
+    if (td_unit_parse(units, &q, &to_si, err) != TD_OK)
+        return err != NULL ? err->code : TD_EINVAL;
     if (!(cal->scale > 0.0) || !isfinite(cal->scale))
         return td_error_set(err, TD_EINVAL, "scale must be finite and > 0 (got %g)", cal->scale);
     cal->scale_to_si = cal->scale * to_si;
-    cfg->analysis.scale = cal->scale_to_si;
-    snprintf(cfg->analysis.units, sizeof cfg->analysis.units, "%s",
-             cal->units != NULL ? cal->units : "m/s2");
+    /* The reader converts the unit to SI (reading a CSV header's unit when
+     * analysis.unit is NULL), so the analysis takes the bare scale; the
+     * unit used comes back in the result and the report shows that one. */
+    cfg->analysis.scale = cal->scale;
+    snprintf(cfg->analysis.units, sizeof cfg->analysis.units, "%s", units);
     if (td_rules_config_check(&cfg->rules, err) != TD_OK)
         return err != NULL ? err->code : TD_EINVAL;
     return td_severity_config_check(&cfg->severity, err);
@@ -144,8 +145,13 @@ td_status td_pipeline_run(const td_pipeline_config *cfg, const char *path,
         baseline = &out->baseline_own;
     }
     out->baseline = baseline;
+    /* The calibration as used: the unit the reader took (an option, a CSV
+     * header or the default) and its factor to SI. */
+    out->calibration = cfg->calibration;
+    out->calibration.units = out->current.unit;
+    out->calibration.scale_to_si = out->calibration.scale * out->current.unit_to_si;
     out->report = (td_report){.current = &out->current,
-                              .calibration = &cfg->calibration,
+                              .calibration = &out->calibration,
                               .baseline = baseline};
     if (cfg->features_only)
         return TD_OK;
