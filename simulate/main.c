@@ -14,6 +14,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "cmd_sweep.h"
 #include "turbodiag/error.h"
 #include "turbodiag/ofile.h"
 #include "turbodiag/machine.h"
@@ -191,6 +192,10 @@ int main(int argc, char **argv)
     double orders[TD_SIMULATE_MAX_ORDERS];
     int modal_opt_given = 0;
     int c;
+
+    /* simulate sweep SWEEP.ini: its own subcommand (simulate/cmd_sweep.c). */
+    if (argc >= 2 && strcmp(argv[1], "sweep") == 0)
+        return simulate_cmd_sweep(argc - 1, argv + 1);
 
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":ho:", long_opts, NULL)) != -1) {
