@@ -48,5 +48,6 @@ int diag_cmd_compare(int argc, char **argv);
 int diag_cmd_scan(int argc, char **argv);
 int diag_cmd_trend(int argc, char **argv);
 int diag_cmd_bode(int argc, char **argv);
+int diag_cmd_fit(int argc, char **argv);
 
 #endif

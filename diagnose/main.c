@@ -21,6 +21,7 @@ static const struct {
     {"scan", diag_cmd_scan},
     {"trend", diag_cmd_trend},
     {"bode", diag_cmd_bode},
+    {"fit", diag_cmd_fit},
 };
 
 int main(int argc, char **argv)
