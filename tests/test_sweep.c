@@ -277,25 +277,24 @@ static double range_of(json_t *j, const char *name, const char *end)
         json_object_get(json_object_get(json_object_get(j, "range"), name), end));
 }
 
-static void simulate_state(const char *dir, double offset_um, int worn, int seed)
+/* The shell command that simulates one state of the family for 0.5 s. */
+static void state_command(char *cmd, size_t n, const char *dir, double offset_um, int worn,
+                          int seed)
 {
-    char cmd[16384], pk[256], *err = NULL;
+    char pk[256];
     if (worn > 0)
         snprintf(pk, sizeof pk, "--set 'coupling TWC.fretting_packets=1-%d'", worn);
     else
         snprintf(pk, sizeof pk, "--set 'coupling TWC.fretting_packets=1' --set 'coupling "
                                 "TWC.fretting_extra_gap_m=0' --set 'coupling "
                                 "TWC.fretting_friction=0'");
-    snprintf(cmd, sizeof cmd,
+    snprintf(cmd, n,
              "%s --duration-s 0.5 --warmup-s 0.1 --set 'coupling TWC.angle_y_mrad=0' --set "
              "'coupling TWC.angle_z_mrad=0' --set 'coupling TWC.offset_y_um=%.6f' --set "
              "'coupling TWC.offset_z_um=%.6f' --set 'simulation.sensor_noise_seed=%d' %s -o '%s' "
              "'%s'",
              td_test_bin("simulate"), offset_um, offset_um, seed, pk, dir,
              absolute_fixture("k60-twc-fretted-40mw.ini"));
-    if (td_test_run(cmd, NULL, &err) != 0)
-        fail_msg("simulate: %s", err ? err : "");
-    free(err);
 }
 
 /* The whole chain: a 5 x 5 sweep (offset 0-100 um in 25 um steps, 0-32
@@ -401,9 +400,18 @@ static void test_sweep_kill_resume_fit(void **state)
     do
         worn = (int)(td_test_uniform(&rng) * 33.0);
     while (worn % 8 == 0 || worn > 32);
-    char truth[4300], rec[4400], pos[4400], js[4400];
+    char truth[4300], healthy[4300], rec[4400], pos[4400], js[4400];
+    char c1[8192], c2[8192];
     snprintf(truth, sizeof truth, "%s/truth", d);
-    simulate_state(truth, offset, worn, 4242);
+    snprintf(healthy, sizeof healthy, "%s/healthy", d);
+    /* The measurement: the drawn state, and a healthy one (aligned, no worn
+     * packet) with another noise seed, both at once. */
+    state_command(c1, sizeof c1, truth, offset, worn, 4242);
+    state_command(c2, sizeof c2, healthy, 0.0, 0, 99);
+    snprintf(cmd, sizeof cmd, "%s & p=$!; %s; r=$?; wait $p && test $r = 0", c1, c2);
+    if (td_test_run(cmd, NULL, &err) != 0)
+        fail_msg("simulate: %s", err ? err : "");
+    free(err);
     snprintf(rec, sizeof rec, "%s/B2-vertical.wav", truth);
     snprintf(pos, sizeof pos, "%s/sensors.csv", truth);
     snprintf(js, sizeof js, "%s/fit.json", d);
@@ -429,10 +437,7 @@ static void test_sweep_kill_resume_fit(void **state)
     assert_non_null(strstr(page, "<svg"));
     free(page);
 
-    /* Healthy: aligned, no worn packet, another noise seed. */
-    char healthy[4300];
-    snprintf(healthy, sizeof healthy, "%s/healthy", d);
-    simulate_state(healthy, 0.0, 0, 99);
+    /* The healthy recording fits the healthy end of the sweep. */
     snprintf(rec, sizeof rec, "%s/B2-vertical.wav", healthy);
     snprintf(pos, sizeof pos, "%s/sensors.csv", healthy);
     j = run_fit(manifest, rec, pos, js);
