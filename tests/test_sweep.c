@@ -408,7 +408,7 @@ static void test_sweep_kill_resume_fit(void **state)
      * packet) with another noise seed, both at once. */
     state_command(c1, sizeof c1, truth, offset, worn, 4242);
     state_command(c2, sizeof c2, healthy, 0.0, 0, 99);
-    snprintf(cmd, sizeof cmd, "%s & p=$!; %s; r=$?; wait $p && test $r = 0", c1, c2);
+    snprintf(cmd, sizeof cmd, "{ %s & p=$!; %s; r=$?; wait $p && test $r = 0; }", c1, c2);
     if (td_test_run(cmd, NULL, &err) != 0)
         fail_msg("simulate: %s", err ? err : "");
     free(err);
@@ -446,6 +446,38 @@ static void test_sweep_kill_resume_fit(void **state)
     json_decref(j);
 }
 
+/* A case that cannot run: the sweep says which, exits 9, and the manifest
+ * marks it failed while the other case is done; no .tmp folder stays. */
+static void test_failed_case(void **state)
+{
+    (void)state;
+    const char *d = td_test_scratch_dir();
+    char ini[4200], text[8192], cmd[16384], man[4300], *err = NULL;
+    snprintf(ini, sizeof ini, "%s/bad.ini", d);
+    snprintf(text, sizeof text,
+             "[sweep]\nmachine = %s\noutput = out\nduration_s = 0.02\nwarmup_s = 0.01\n"
+             "[parameter kzz_n_m]\nkey = bearing B1.kzz_n_m\nvalues = 3e8 -1\n",
+             absolute_fixture("k60-twc-fretted-40mw.ini"));
+    write_text(ini, text);
+    snprintf(cmd, sizeof cmd, "%s sweep -j 2 '%s'", td_test_bin("simulate"), ini);
+    assert_int_equal(td_test_run(cmd, NULL, &err), TD_SWEEP_EXIT_INCOMPLETE);
+    assert_non_null(strstr(err, "1 cases failed"));
+    free(err);
+    snprintf(man, sizeof man, "%s/out/manifest.jsonl", d);
+    char *m = td_test_slurp(man, NULL);
+    assert_non_null(m);
+    char *second = strchr(m, '\n');
+    assert_non_null(second);
+    assert_non_null(strstr(m, "\"status\": \"done\"}\n{"));
+    assert_non_null(strstr(second, "\"status\": \"failed\""));
+    free(m);
+    char outd[4300];
+    snprintf(outd, sizeof outd, "%s/out", d);
+    int tmp = 0;
+    assert_int_equal(done_cases(outd, &tmp), 1);
+    assert_int_equal(tmp, 0);
+}
+
 /* Bad input of diagnose fit: no manifest, a malformed manifest line. */
 static void test_fit_errors(void **state)
 {
@@ -476,6 +508,8 @@ int main(void)
         cmocka_unit_test_setup_teardown(test_grid_and_errors, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(test_slurm_script, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(test_failed_case, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(test_fit_errors, td_test_scratch_setup,
                                         td_test_scratch_teardown),

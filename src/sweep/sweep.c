@@ -94,7 +94,10 @@ static int absolute(const char *base, const char *rel, char *out, size_t n)
         char cwd[PATH_MAX];
         if (getcwd(cwd, sizeof cwd) == NULL)
             return -1;
-        snprintf(tmp, sizeof tmp, "%s/%s/%s", cwd, base, rel);
+        if (strcmp(base, ".") == 0)
+            snprintf(tmp, sizeof tmp, "%s/%s", cwd, rel);
+        else
+            snprintf(tmp, sizeof tmp, "%s/%s/%s", cwd, base, rel);
     }
     if (strlen(tmp) >= n)
         return -1;
