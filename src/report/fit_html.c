@@ -151,7 +151,7 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
         esc(f, r->names[1]);
         fputs("</text>\n", f);
     }
-    fputs("</svg>\n<p>Dark: small distance; red outline: best case; orange: within the "
+    fputs("</svg>\n<p>White: the smallest distance, deepening blue: larger (log D); red outline: best case; orange: within the "
           "measurement's spread.</p>\n<h2>Ranked cases</h2><table><tr><th>rank</th><th>case</th>",
           f);
     for (size_t p = 0; p < r->nparams; p++) {
