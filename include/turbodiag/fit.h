@@ -68,6 +68,7 @@ typedef struct td_fit_case {
     bool complete;               /* status done and recording read          */
     double distance;             /* D; INFINITY when not complete           */
     double spectral, positional; /* its two parts                           */
+    size_t nspectral;            /* spectral terms counted                  */
     double lsd_db;               /* tie-breaker; NAN when unavailable       */
     bool in_range;               /* within the measurement's spread         */
 } td_fit_case;

@@ -331,7 +331,7 @@ td_status td_fit_run(const td_fit_config *cfg, td_fit_result *out, td_error *err
     td_analysis_result meas, cres;
     memset(&meas, 0, sizeof meas);
     memset(&cres, 0, sizeof cres);
-    positions pm, pc;
+    positions pm;
     memset(&pm, 0, sizeof pm);
     if (out->cases == NULL) {
         st = td_error_set(err, TD_ENOMEM, "%s: out of memory", cfg->manifest);
@@ -377,8 +377,7 @@ td_status td_fit_run(const td_fit_config *cfg, td_fit_result *out, td_error *err
         size_t nt = 0;
         extract(&cres, &fc);
         c->spectral = spectral_distance(&fm, &fc, sigma, &nt);
-        if (i == 0 || out->nspectral == 0)
-            out->nspectral = nt;
+        c->nspectral = nt;
         c->positional = 0;
         if (pm.n > 0) {
             snprintf(path, sizeof path, "%s/sensors.csv", man.dirs[i]);
@@ -393,7 +392,6 @@ td_status td_fit_run(const td_fit_config *cfg, td_fit_result *out, td_error *err
             }
             out->npositional = used;
         }
-        (void)pc;
         td_compare_result cr;
         memset(&cr, 0, sizeof cr);
         if (td_compare_run(&ccfg, &meas, &cres, &cr, &cerr) == TD_OK)
@@ -406,6 +404,7 @@ td_status td_fit_run(const td_fit_config *cfg, td_fit_result *out, td_error *err
         out->ncomplete++;
     }
     qsort(out->cases, out->ncases, sizeof *out->cases, cmp_cases);
+    out->nspectral = out->cases[0].nspectral;
     if (out->ncomplete == 0) {
         st = td_error_set(err, TD_ESHORT, "%s: no complete case to fit (run simulate sweep first)",
                           cfg->manifest);

@@ -140,6 +140,7 @@ td_status td_fit_write_json(const td_fit_result *r, const char *path, td_error *
     json_object_set_new(root, "cases_complete", json_integer((json_int_t)r->ncomplete));
     json_object_set_new(root, "spectral_terms", json_integer((json_int_t)r->nspectral));
     json_object_set_new(root, "position_channels", json_integer((json_int_t)r->npositional));
+    json_object_set_new(root, "spread_parts", json_integer((json_int_t)r->spread_parts));
     json_object_set_new(root, "distance_threshold", num(r->threshold));
     if (r->ncomplete > 0) {
         const td_fit_case *b = &r->cases[0];
@@ -173,6 +174,7 @@ td_status td_fit_write_json(const td_fit_result *r, const char *path, td_error *
         json_object_set_new(o, "distance", num(c->distance));
         json_object_set_new(o, "spectral", num(c->spectral));
         json_object_set_new(o, "positional", num(c->positional));
+        json_object_set_new(o, "spectral_terms", json_integer((json_int_t)c->nspectral));
         json_object_set_new(o, "lsd_db", num(c->lsd_db));
         json_object_set_new(o, "in_range", json_boolean(c->in_range));
         json_array_append_new(ranked, o);
