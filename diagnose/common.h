@@ -56,5 +56,6 @@ int diag_cmd_bode(int argc, char **argv);
 int diag_cmd_machine(int argc, char **argv);
 int diag_cmd_phase(int argc, char **argv);
 int diag_cmd_baseline(int argc, char **argv);
+int diag_cmd_fit(int argc, char **argv);
 
 #endif

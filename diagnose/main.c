@@ -24,6 +24,7 @@ static const struct {
     {"machine", diag_cmd_machine},
     {"phase", diag_cmd_phase},
     {"baseline", diag_cmd_baseline},
+    {"fit", diag_cmd_fit},
 };
 
 int main(int argc, char **argv)
