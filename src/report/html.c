@@ -1206,19 +1206,9 @@ td_status td_report_write_campbell_html(const td_report_campbell *c, const char 
                                         const double *orders, size_t norders, const char *path,
                                         td_error *err)
 {
-    if (path == NULL || strcmp(path, "-") == 0) {
-        campbell_page(stdout, c, machine_name, orders, norders);
-        if (fflush(stdout) != 0 || ferror(stdout))
-            return td_error_set(err, TD_EIO, "standard output: write failed");
-        return TD_OK;
-    }
-    td_ofile *of = td_ofile_open(path, err);
+    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
     if (of == NULL)
         return err != NULL ? err->code : TD_EIO;
     campbell_page(td_ofile_stream(of), c, machine_name, orders, norders);
-    if (ferror(td_ofile_stream(of))) {
-        td_ofile_abort(of);
-        return td_error_set(err, TD_EIO, "%s: write failed", path);
-    }
-    return td_ofile_commit(of, err);
+    return td_ofile_commit(of, err); /* reports a failed write with its reason */
 }
