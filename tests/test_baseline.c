@@ -487,6 +487,192 @@ static void test_cli_statistical_baseline(void **state)
     assert_int_equal(td_test_run("true", NULL, NULL), 0);
 }
 
+/* ---- the programs on simulated runs (bin/simulate) --------------------- */
+
+/* Size factors of the unbalance over the healthy runs (a healthy machine's
+ * unbalance wanders by a few % from run to run, its phase more): their
+ * levels 20 log10(f) have a sample standard deviation of 0.298 dB. */
+#define NSIM 10
+static const double SIMF[NSIM] = {1.00, 1.04, 0.97, 1.02, 0.95, 1.03, 0.99, 1.05, 0.96, 1.01};
+#define SIM_UNB_KG_M 0.01
+
+/* One simulate command line: seed of the sensor noise, unbalance size and
+ * phase, output folder. */
+static void sim_cmd(char *cmd, size_t n, uint64_t seed, double kg_m, double phase_deg,
+                    const char *dir)
+{
+    snprintf(cmd, n,
+             "%s fixtures/ross-baseline.ini -o '%s' --set simulation.sensor_noise_seed=%llu"
+             " --set 'rotor shaft.unbalance=3.0 %.9g %.9g'",
+             td_test_bin("simulate"), dir, (unsigned long long)seed, kg_m, phase_deg);
+}
+
+/* Diagnose one simulated run against the stats file; its JSON (malloc'ed). */
+static char *diagnose_run(const char *stats, const char *rundir, const char *json)
+{
+    char cmd[16384];
+    snprintf(cmd, sizeof cmd,
+             "%s --speed-rpm 1500 --resolution 4 --baseline-stats '%s' --json '%s' '%s/disk-acc-y.wav'",
+             td_test_bin("diagnose"), stats, json, rundir);
+    char *so = NULL, *se = NULL;
+    int rc = td_test_run(cmd, &so, &se);
+    if (rc != 0)
+        fprintf(stderr, "%s\n", se);
+    assert_int_equal(rc, 0);
+    free(so), free(se);
+    char *js = td_test_slurp(json, NULL);
+    assert_non_null(js);
+    return js;
+}
+
+/* The number after `key` in the object of feature `name` of the
+ * statistical_baseline section. */
+static double stat_feature_number(const char *js, const char *name, const char *key)
+{
+    char pat[128];
+    const char *s = strstr(js, "\"statistical_baseline\"");
+    assert_non_null(s);
+    snprintf(pat, sizeof pat, "\"name\": \"%s\"", name);
+    s = strstr(s, pat);
+    assert_non_null(s);
+    const char *end = strchr(s, '}');
+    assert_non_null(end);
+    snprintf(pat, sizeof pat, "\"%s\": ", key);
+    const char *v = strstr(s, pat);
+    assert_non_null(v);
+    assert_true(v < end);
+    char *e;
+    double x = strtod(v + strlen(pat), &e);
+    assert_true(e != v + strlen(pat));
+    return x;
+}
+
+/* Issue 13's must-show: a statistical baseline from 10 simulated healthy
+ * runs of a linear machine (fixtures/ross-baseline.ini: ROSS's reference
+ * rotor at 1500 rpm, an accelerometer on the disk), each with its own noise
+ * seed, unbalance phase (36 degrees apart) and size (SIMF).  2 s at
+ * 16384 Hz and 4 Hz resolution give 15 Welch averages.  The rotor is
+ * linear and isotropic, so the 1X level is L0 + 20 log10(f): the measured
+ * spread must be the one put in, and a raise of 1X by a factor chosen
+ * from the stats file's sigma must read as z = 5 (asserted >= 4). */
+static void test_cli_baseline_from_simulate(void **state)
+{
+    (void)state;
+    char dir[4096];
+    snprintf(dir, sizeof dir, "%s", td_test_scratch_dir());
+    char cmd[16384], line[8192], path[4200], stats[4200], out[4200];
+
+    /* The ten healthy runs, two at a time through GNU parallel when it is
+     * installed (each line of the jobs file is one command). */
+    snprintf(path, sizeof path, "%s/jobs.txt", dir);
+    FILE *jobs = fopen(path, "w");
+    assert_non_null(jobs);
+    for (int i = 0; i < NSIM; i++) {
+        char run[4200];
+        snprintf(run, sizeof run, "%s/healthy%02d", dir, i);
+        sim_cmd(line, sizeof line, 100 + (uint64_t)i, SIM_UNB_KG_M * SIMF[i], 7.0 + 36.0 * i, run);
+        fprintf(jobs, "%s\n", line);
+    }
+    assert_int_equal(fclose(jobs), 0);
+    snprintf(cmd, sizeof cmd,
+             "if command -v parallel >/dev/null 2>&1; then parallel -j 2 --halt now,fail=1 < '%s';"
+             " else sh -e '%s'; fi",
+             path, path);
+    char *so = NULL, *se = NULL;
+    int rc = td_test_run(cmd, &so, &se);
+    if (rc != 0)
+        fprintf(stderr, "%s\n", se);
+    assert_int_equal(rc, 0);
+    free(so), free(se);
+
+    snprintf(stats, sizeof stats, "%s/stats.json", dir);
+    int len = snprintf(cmd, sizeof cmd, "%s baseline --speed-rpm 1500 --resolution 4 --out '%s'",
+                       td_test_bin("diagnose"), stats);
+    for (int i = 0; i < NSIM; i++)
+        len += snprintf(cmd + len, sizeof cmd - (size_t)len, " '%s/healthy%02d/disk-acc-y.wav'",
+                        dir, i);
+    assert_true(len < (int)sizeof cmd);
+    rc = td_test_run(cmd, &so, &se);
+    if (rc != 0)
+        fprintf(stderr, "%s\n", se);
+    assert_int_equal(rc, 0);
+    free(so), free(se);
+
+    td_baseline_stats st;
+    td_error err;
+    rc = td_report_read_baseline_stats(stats, &st, &err);
+    if (rc != 0)
+        fprintf(stderr, "%s\n", err.msg);
+    assert_int_equal(rc, TD_OK);
+    assert_int_equal(st.runs, NSIM);
+    td_assert_near(st.shaft_hz_mean, 25.0, 1e-9);
+    const td_baseline_feature *f1 = NULL;
+    for (size_t i = 0; i < st.nfeatures; i++)
+        if (strcmp(st.features[i].name, "1X") == 0)
+            f1 = &st.features[i];
+    assert_non_null(f1);
+    assert_int_equal(f1->n, NSIM);
+    assert_int_equal(f1->n_at_floor, 0);
+    /* The spread put in, 0.298 dB, within 0.02 dB: the 1X line stands about
+     * 58 dB above the noise in its bin, which moves it by ~0.01 dB. */
+    double lf[NSIM], mlf, sdlf;
+    for (int i = 0; i < NSIM; i++)
+        lf[i] = 20.0 * log10(SIMF[i]);
+    two_pass(lf, NSIM, &mlf, &sdlf);
+    td_assert_near(f1->std_db, sdlf, 0.02);
+    fprintf(stderr, "[baseline from simulate] 1X mean %.3f dB re 1 m/s^2, std %.4f dB (put in %.4f)\n",
+            f1->mean_db, f1->std_db, sdlf);
+
+    /* An 11th healthy run, a new seed, phase and a size inside the spread:
+     * nothing flagged, by the statistics or by the fixed steps. */
+    char run[4200], v[32];
+    snprintf(run, sizeof run, "%s/healthy-new", dir);
+    sim_cmd(cmd, sizeof cmd, 777, SIM_UNB_KG_M * 1.015, 200.0, run);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    snprintf(out, sizeof out, "%s/healthy-new.json", dir);
+    char *js = diagnose_run(stats, run, out);
+    verdict_after(js, "\"statistical_baseline\"", v, sizeof v);
+    assert_string_equal(v, "ok");
+    verdict_after(js, "\"diagnosis\"", v, sizeof v);
+    assert_string_equal(v, "ok");
+    assert_non_null(strstr(js, "\"combined_verdict\": \"ok\""));
+    double z_in = stat_feature_number(js, "1X", "z_sigma");
+    assert_true(fabs(z_in) < 3.0);
+    fprintf(stderr, "[baseline from simulate] healthy run: 1X z = %.3f\n", z_in);
+    free(js);
+
+    /* 1X raised to z = 5 by the stats file's own sigma: the level of a
+     * run with factor f is L0 + 20 log10 f, and the mean of the baseline
+     * is L0 + mean(20 log10 f_i), so the factor for a rise of R dB above
+     * the mean is 10^((mean(20 log10 f_i) + R) / 20).  z divides by
+     * s sqrt(1 + 1/n); R stays above the 1 dB minimum rise. */
+    double rise_db = 5.0 * f1->std_db * sqrt(1.0 + 1.0 / (double)f1->n);
+    assert_true(rise_db > 1.2);
+    double fup = pow(10.0, (mlf + rise_db) / 20.0);
+    snprintf(run, sizeof run, "%s/unbalance-up", dir);
+    sim_cmd(cmd, sizeof cmd, 888, SIM_UNB_KG_M * fup, 100.0, run);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    snprintf(out, sizeof out, "%s/unbalance-up.json", dir);
+    js = diagnose_run(stats, run, out);
+    double z_up = stat_feature_number(js, "1X", "z_sigma");
+    double rise = stat_feature_number(js, "1X", "rise_db");
+    fprintf(stderr, "[baseline from simulate] unbalance x%.4f: 1X rise %.3f dB, z = %.3f\n", fup,
+            rise, z_up);
+    assert_true(z_up >= 4.0);
+    td_assert_near(z_up, 5.0, 0.3);
+    verdict_after(js, "\"statistical_baseline\"", v, sizeof v);
+    assert_true(strcmp(v, "watch") == 0 || strcmp(v, "alert") == 0);
+    const char *s1 = strstr(strstr(js, "\"statistical_baseline\""), "\"name\": \"1X\"");
+    const char *lv = strstr(s1, "\"level\": \"");
+    assert_non_null(lv);
+    assert_int_equal(strncmp(lv + strlen("\"level\": \""), "watch", 5), 0);
+    const char *cv = strstr(js, "\"combined_verdict\": \"");
+    assert_non_null(cv);
+    cv += strlen("\"combined_verdict\": \"");
+    assert_true(strncmp(cv, "watch", 5) == 0 || strncmp(cv, "alert", 5) == 0);
+    free(js);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -495,6 +681,8 @@ int main(void)
         cmocka_unit_test(test_stats_refuses),
         cmocka_unit_test_setup_teardown(test_stats_file, td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(test_cli_statistical_baseline, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(test_cli_baseline_from_simulate, td_test_scratch_setup,
                                         td_test_scratch_teardown),
     };
     return td_test_main("baseline", tests, sizeof tests / sizeof tests[0]);
