@@ -3,13 +3,15 @@
  * diagnose baseline and --baseline-stats).
  *
  * Library tests use hand-built spectra with known levels, so mean, spread
- * and z are checked against their definitions.  The program test uses
+ * and z are checked against their definitions.  One program test uses
  * synthetic recordings whose levels vary like a healthy machine's from day
- * to day (not bin/simulate, which takes seconds per K-60 run at the
- * lengths a 1 Hz spectrum needs): 4 s at 16384 Hz, shaft 50 Hz; 1X (with
+ * to day (bin/simulate takes seconds per K-60 run at the lengths a 1 Hz
+ * spectrum needs): 4 s at 16384 Hz, shaft 50 Hz; 1X (with
  * a different unbalance phase each run), 2X and the mesh family 79X-81X
  * whose levels move by a set of dB offsets with a standard deviation of
  * about 1 dB, 3X steady, and white noise from a different seed per run.
+ * The other (test_cli_baseline_from_simulate) runs bin/simulate on a small
+ * linear rotor, fixtures/ross-baseline.ini, which takes 0.2 s per run.
  */
 #include "tdtest.h"
 
