@@ -120,11 +120,10 @@ int simulate_cmd_sweep(int argc, char **argv)
     }
     fprintf(stderr, "simulate sweep: %zu of %zu cases complete; manifest %s/manifest.jsonl\n",
             done, ncases, dir);
-    td_sweep_free(s);
-    if (done < ncases) {
+    if (done < ncases)
         fprintf(stderr, "simulate sweep: %zu cases failed (see %s/joblog.txt); rerun to retry "
                         "them\n", ncases - done, dir);
-        return TD_SWEEP_EXIT_INCOMPLETE;
-    }
-    return 0;
+    /* dir belongs to s: freed only after its last use. */
+    td_sweep_free(s);
+    return done < ncases ? TD_SWEEP_EXIT_INCOMPLETE : 0;
 }
