@@ -30,6 +30,8 @@ static const char usage_text[] =
     "  --a-scale X  --a-units U  --a-channel N  --a-column C  --a-rate HZ\n"
     "  --b-scale X  --b-units U  --b-channel N  --b-column C  --b-rate HZ\n"
     "  --b-sensitivity MV_PER_G --b-full-scale-v V   (and --a-... likewise)\n"
+    "  --a-speed-rpm R  --b-speed-rpm R   each side's shaft speed (a simulation\n"
+    "                       and a measurement often run at different speeds)\n"
     "comparison:\n"
     "  --lsd-range LO:HI    log-spectral distance range, Hz (default 3000:7000)\n"
     "  --line-tol-bins N    line pairing tolerance in grid cells (default 2)\n"
@@ -57,7 +59,7 @@ static const struct {
     {"scale", DIAG_OPT_IN_SCALE},         {"units", DIAG_OPT_IN_UNITS},
     {"channel", DIAG_OPT_IN_CHANNEL},     {"column", DIAG_OPT_IN_COLUMN},
     {"rate", DIAG_OPT_IN_RATE},           {"sensitivity", DIAG_OPT_IN_SENSITIVITY},
-    {"full-scale-v", DIAG_OPT_IN_FULL_SCALE},
+    {"full-scale-v", DIAG_OPT_IN_FULL_SCALE}, {"speed-rpm", DIAG_OPT_IN_SPEED},
 };
 #define NSIDE_OPTS (sizeof side_opts / sizeof side_opts[0])
 #define MAX_SIDE_ARGS 32

@@ -469,15 +469,26 @@ static char *escaped(const char *text)
 }
 
 /* The last width bytes of p, starting on a whole UTF-8 character. */
-static const char *short_path(const char *p, size_t width)
+/* A path as the summary table shows it: whole when it fits in width bytes,
+ * else cut in the middle ("fixtures/bri...test16_misalignment_s1.wav"), so
+ * that both the folder it starts from and the file name stay readable.  The
+ * cut never splits a UTF-8 sequence.  buf holds at least width + 1 bytes. */
+static const char *short_path(const char *p, size_t width, char *buf)
 {
     size_t n = strlen(p);
-    if (n <= width)
+    if (n <= width || width < 8)
         return p;
-    p += n - width;
-    while ((*(const unsigned char *)p & 0xC0) == 0x80)
-        p++;
-    return p;
+    size_t keep = width - 3;
+    size_t head = keep / 3;
+    size_t tail_at = n - (keep - head);
+    while (head > 0 && (((const unsigned char *)p)[head] & 0xC0) == 0x80)
+        head--;
+    while (tail_at < n && (((const unsigned char *)p)[tail_at] & 0xC0) == 0x80)
+        tail_at++;
+    memcpy(buf, p, head);
+    memcpy(buf + head, "...", 3);
+    memcpy(buf + head + 3, p + tail_at, n - tail_at + 1);
+    return buf;
 }
 
 static void write_summary(FILE *f, const scan_list *l)
@@ -489,7 +500,8 @@ static void write_summary(FILE *f, const scan_list *l)
         const scan_job *j = &l->jobs[i];
         /* A name with a newline or an escape sequence would break the table. */
         char *path = escaped(j->path);
-        const char *shown = short_path(path != NULL ? path : "(out of memory)", 44);
+        char cut[45];
+        const char *shown = short_path(path != NULL ? path : "(out of memory)", 44, cut);
         if (j->ok) {
             ok++;
             fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", shown,

@@ -9,6 +9,12 @@
 #include "turbodiag/parse.h"
 #include "turbodiag/report.h"
 
+/* The subcommand being run, set once by main() before it dispatches, so that
+ * a usage error points to that subcommand's own --help. */
+static const char *diag_subcommand_name = NULL;
+
+void diag_set_subcommand(const char *name) { diag_subcommand_name = name; }
+
 int diag_usage_error(const char *fmt, ...)
 {
     va_list ap;
@@ -16,7 +22,10 @@ int diag_usage_error(const char *fmt, ...)
     fputs("diagnose: ", stderr);
     vfprintf(stderr, fmt, ap);
     va_end(ap);
-    fputs("\n(see diagnose --help)\n", stderr);
+    if (diag_subcommand_name != NULL)
+        fprintf(stderr, "\n(see diagnose %s --help)\n", diag_subcommand_name);
+    else
+        fputs("\n(see diagnose --help)\n", stderr);
     return td_status_exit_code(TD_EUSAGE);
 }
 

@@ -7,6 +7,11 @@
 #include "turbodiag/ofile.h"
 #include "turbodiag/pipeline.h"
 
+/* Name the subcommand being run ("scan"; NULL for the default analysis):
+ * diag_usage_error's hint then points to "diagnose scan --help".  Called
+ * once by main() before it dispatches; name must outlive the run. */
+void diag_set_subcommand(const char *name);
+
 /* Print "diagnose: <message>" and a hint, return the usage exit status. */
 #if defined(__GNUC__)
 __attribute__((format(printf, 1, 2)))

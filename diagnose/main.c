@@ -31,8 +31,12 @@ int main(int argc, char **argv)
 {
     if (argc >= 2) {
         for (size_t i = 0; i < sizeof commands / sizeof commands[0]; i++)
-            if (strcmp(argv[1], commands[i].name) == 0)
+            if (strcmp(argv[1], commands[i].name) == 0) {
+                /* "analyze" is the default analysis: its help is diagnose --help. */
+                if (strcmp(commands[i].name, "analyze") != 0)
+                    diag_set_subcommand(commands[i].name);
                 return commands[i].run(argc - 1, argv + 1);
+            }
     }
     /* Without a subcommand name, the arguments are those of analyze. */
     return diag_cmd_analyze(argc, argv);
