@@ -89,7 +89,7 @@ int diag_cmd_fit(int argc, char **argv)
         case ':':
             return diag_usage_error("option %s needs a value", argv[optind - 1]);
         default:
-            return diag_usage_error("unknown option %s", argv[optind - 1]);
+            return diag_usage_error("fit: unknown option %s", argv[optind - 1]);
         }
     }
     if (cfg.manifest == NULL)

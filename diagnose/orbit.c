@@ -193,8 +193,10 @@ int diag_cmd_orbit(int argc, char **argv)
         case 'h':
             fputs(usage_text, stdout);
             return 0;
+        case ':':
+            return diag_usage_error("option %s needs a value", argv[optind - 1]);
         default:
-            return diag_usage_error("orbit: unknown option or missing value %s", argv[optind - 1]);
+            return diag_usage_error("orbit: unknown option %s", argv[optind - 1]);
         }
     }
     if (optind != argc - 1)
