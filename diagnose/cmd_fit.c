@@ -1,6 +1,6 @@
 /*
  * diagnose fit --sweep MANIFEST RECORDING: which case of a simulate sweep
- * explains the recording (src/fit, README "diagnose fit").
+ * explains the recording (src/fit, docs/diagnose.md "diagnose fit").
  */
 #define _POSIX_C_SOURCE 200809L
 #include <getopt.h>

@@ -23,7 +23,7 @@ static const char usage_text[] =
     "(Bode convention: pulse to positive peak) and the shaft speed it measures.\n"
     "A channel is FILE or FILE:CH (CH 1-based); all share one clock.  A phase is\n"
     "given (not null) only when the line stands 10 dB above its noise floor and the\n"
-    "coherence reaches 0.9 over 8 independent averages (README \"Phase\").\n"
+    "coherence reaches 0.9 over 8 independent averages (docs/diagnose.md \"Phase\").\n"
     "\n"
     "  --keyphasor FILE[:CH]   once-per-turn pulse channel (the speed is measured)\n"
     "  --pulses-per-rev N      pulses per revolution (default 1)\n"

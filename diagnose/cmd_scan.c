@@ -41,7 +41,7 @@
 #include "turbodiag/severity.h"
 #include "turbodiag/walk.h"
 
-/* Exit statuses of scan beyond the common table (README "diagnose scan"). */
+/* Exit statuses of scan beyond the common table (docs/diagnose.md "diagnose scan"). */
 #define SCAN_EXIT_FAILED 9     /* one or more recordings not analysed       */
 #define SCAN_EXIT_FAIL_ON 10   /* a verdict reached --fail-on               */
 #define SCAN_EXIT_BOTH 11      /* both of the above                         */

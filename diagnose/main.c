@@ -1,6 +1,6 @@
 /*
  * bin/diagnose: dispatch to the subcommands.  Each lives in its own file
- * and handles its arguments, messages and exit codes (README "diagnose").
+ * and handles its arguments, messages and exit codes (docs/diagnose.md "diagnose").
  */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>

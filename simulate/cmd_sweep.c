@@ -1,6 +1,6 @@
 /*
  * simulate sweep: arguments, messages and exit codes around the sweep
- * module (turbodiag/sweep.h, README "simulate sweep").
+ * module (turbodiag/sweep.h, docs/simulate.md "simulate sweep").
  */
 #define _XOPEN_SOURCE 700
 #include <getopt.h>

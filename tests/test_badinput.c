@@ -4,7 +4,7 @@
  * asserts
  *   - a message on standard error that names the file and the place (line,
  *     sample) and what is wrong,
- *   - the documented exit status (README "Exit status"),
+ *   - the documented exit status (docs/diagnose.md "Exit status"),
  *   - no output file left behind: every run asks for --json and --spectrum
  *     (or -o DIR) in a scratch output directory, which must stay empty.
  * Accepted inputs (a byte-order mark, CRLF line ends, clipping) must give

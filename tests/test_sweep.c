@@ -1,5 +1,5 @@
 /*
- * simulate sweep and diagnose fit (README "simulate sweep", "diagnose
+ * simulate sweep and diagnose fit (docs/simulate.md "simulate sweep", "diagnose
  * fit"): designs, the files the sweep writes, GNU parallel, a killed and
  * resumed sweep, the Slurm script, and the fit recovering a randomly drawn
  * misaligned and fretted K-60 state it was not given.

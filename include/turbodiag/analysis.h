@@ -83,7 +83,7 @@ typedef struct td_analysis_config {
     char units[8];               /* unit of the values after calibration, as
                                     the user named it ("m/s2" or "g"); the
                                     baseline check compares it               */
-    /* Units and MAT inputs (README "Units").  unit: the values' unit after
+    /* Units and MAT inputs (docs/diagnose.md "Units").  unit: the values' unit after
      * scale (td_unit_parse names: m/s2, g, m/s, mm/s, in/s, m, mm, um, mil),
      * which then is not in scale; NULL takes it from the CSV header, else
      * m/s2.  A velocity or displacement is differentiated to acceleration
@@ -112,7 +112,7 @@ td_status td_analysis_config_set_band_orders(td_analysis_config *cfg, const char
 td_status td_analysis_config_parse_band(td_analysis_config *cfg, const char *text,
                                         td_error *err);
 
-/* Presence margins (README "Evidence and the noise floor"):
+/* Presence margins (docs/diagnose.md "Evidence and the noise floor"):
  * a band is present when its power stands TD_ANALYSIS_BAND_MARGIN_DB above
  * the floor (or the chi-square false-alarm threshold of its estimate, if
  * higher); a line when its bin stands TD_ANALYSIS_LINE_MARGIN_DB above the

@@ -9,7 +9,7 @@
  * mean and the sample standard deviation s of L (n - 1 in the divisor),
  * and how often it sat at its noise floor.
  *
- * Alarms (README "Statistical baselines"):
+ * Alarms (docs/diagnose.md "Statistical baselines"):
  *  - a feature above its floor now and in the baseline (above its floor in
  *    at least one healthy run) is compared statistically when n >= 2
  *    and s > 0: z = (L - mean) / (s sqrt(1 + 1/n)), the deviation of one

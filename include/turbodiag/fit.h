@@ -1,6 +1,6 @@
 /*
  * Model-based diagnosis: which case of a sweep (turbodiag/sweep.h) explains
- * a measured recording (README "diagnose fit").
+ * a measured recording (docs/diagnose.md "diagnose fit").
  *
  * Every complete case's recording of the same sensor is analysed as the
  * measurement is (td_analysis_run, same configuration); the distance is

@@ -20,7 +20,7 @@
  * Absolute phases lie in [0, 360).  A relative phase is the lag of the
  * channel behind the reference, phi_j - phi_ref, wrapped to (-180, 180].
  *
- * When a phase means something (README "Phase"): a line must stand
+ * When a phase means something (docs/diagnose.md "Phase"): a line must stand
  * line_margin_db (TD_ANALYSIS_LINE_MARGIN_DB, 10 dB, as every order line of
  * the analysis) above its noise floor in the channel (and in the reference
  * for a relative phase), the coherence with the reference at the line must

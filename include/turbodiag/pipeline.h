@@ -97,7 +97,7 @@ void td_pipeline_result_free(td_pipeline_result *r);
 /* ---- a whole machine (diagnose machine) ----------------------------------
  *
  * A machine run maps recordings to sensors, runs the pipeline on each and
- * weighs them together (README "diagnose machine"):
+ * weighs them together (docs/diagnose.md "diagnose machine"):
  *   - with a machine description (td_machine_load), every [sensor] of kind
  *     acceleration is a sensor; its recording is, given RECORDINGS: one
  *     folder -> FOLDER/<file or NAME.wav>; one file -> that file, channel

@@ -69,7 +69,7 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
  * r->nchannels) against the first and against the keyphasor (its name, or
  * NULL) as JSON, keys phase_deg (lag behind the reference channel),
  * keyphasor_phase_deg (lag after the pulse), coherence, amplitude_rms, ...
- * (README "diagnose phase").  path NULL or "-": standard output. */
+ * (docs/diagnose.md "diagnose phase").  path NULL or "-": standard output. */
 td_status td_report_write_phase_json(const td_phase_result *r, const char *const *names,
                                      const char *keyphasor, const char *path, td_error *err);
 
@@ -152,7 +152,7 @@ td_status td_report_write_machine_json(const td_report_machine *m, const char *p
 /* The same as plain text for a terminal. */
 td_status td_report_write_machine_text(const td_report_machine *m, const char *path,
                                        td_error *err);
-/* The statistical baseline file (README "Statistical baselines"):
+/* The statistical baseline file (docs/diagnose.md "Statistical baselines"):
  * {"format": "turbodiag-baseline-stats", "version": 1, "runs", "units",
  *  "sample_rate_hz", "shaft_hz_mean", "shaft_hz_std", "recordings": [...],
  *  "features": [{"name", "kind", "index", "lo_hz", "hi_hz", "n",

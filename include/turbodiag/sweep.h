@@ -1,5 +1,5 @@
 /*
- * Parameter sweeps of the simulator (README "simulate sweep").
+ * Parameter sweeps of the simulator (docs/simulate.md "simulate sweep").
  *
  * A SWEEP.ini names a base machine description, fixed overrides and the
  * parameters to vary; td_sweep_load() expands it into cases (a full grid of

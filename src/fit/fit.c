@@ -1,6 +1,6 @@
 /*
  * diagnose fit: rank the cases of a sweep by their distance to a measured
- * recording (turbodiag/fit.h has the distance, README "diagnose fit" the
+ * recording (turbodiag/fit.h has the distance, docs/diagnose.md "diagnose fit" the
  * reasons).
  */
 #define _POSIX_C_SOURCE 200809L

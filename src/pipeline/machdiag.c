@@ -2,7 +2,7 @@
  * diagnose machine (turbodiag/pipeline.h): every sensor of a machine
  * through the one-recording pipeline, the relative phase of 1X and 2X
  * across the coupling, and the machine verdict that weighs the sensors
- * together.  The sources of every rule are listed in README "diagnose
+ * together.  The sources of every rule are listed in docs/diagnose.md "diagnose
  * machine"; the thresholds are those of the per-sensor rules (watch_db,
  * alert_db) and the phase tolerances of pipeline.h.
  */
@@ -557,7 +557,7 @@ static void verdict(td_pipeline_machine *mr, const td_pipeline_config *cfg)
      * a harmonic family grown with a larger 1X at another sensor is taken
      * as the non-linear response of the supports to that force (Bently &
      * Hatch) rather than a second fault, and reported as
-     * such (README "diagnose machine", with its limitation). */
+     * such (docs/diagnose.md "diagnose machine", with its limitation). */
     td_rules_flag *loo = &mr->verdict.flags[TD_RULES_LOOSENESS];
     from_sensors(mr, TD_RULES_LOOSENESS, NULL, 0);
     names_text(mr, TD_RULES_LOOSENESS, names, sizeof names);

@@ -1,6 +1,6 @@
 /*
  * simulate sweep: expand SWEEP.ini into cases and write the files that run
- * them (README "simulate sweep").  GNU parallel schedules the cases
+ * them (docs/simulate.md "simulate sweep").  GNU parallel schedules the cases
  * locally (or over --sshlogin machines) and Slurm on a cluster; this file
  * only writes their inputs, so that the three ways run the same lines.
  */
