@@ -470,7 +470,7 @@ static char *escaped(const char *text)
 
 /* The last width bytes of p, starting on a whole UTF-8 character. */
 /* A path as the summary table shows it: whole when it fits in width bytes,
- * else cut in the middle ("fixtures/bri...test16_misalignment_s1.wav"), so
+ * else cut in the middle ("fixtures/brit...o_test16_misalignment_s1.wav"), so
  * that both the folder it starts from and the file name stay readable.  The
  * cut never splits a UTF-8 sequence.  buf holds at least width + 1 bytes. */
 static const char *short_path(const char *p, size_t width, char *buf)
@@ -479,8 +479,15 @@ static const char *short_path(const char *p, size_t width, char *buf)
     if (n <= width || width < 8)
         return p;
     size_t keep = width - 3;
-    size_t head = keep / 3;
-    size_t tail_at = n - (keep - head);
+    /* Two thirds for the end, more when the file name needs it (it stays
+     * whole unless it leaves fewer than 4 bytes of the start). */
+    const char *slash = strrchr(p, '/');
+    size_t base = slash != NULL ? n - (size_t)(slash - p) : n;
+    size_t tail = keep - keep / 3;
+    if (base > tail)
+        tail = base < keep - 4 ? base : keep - 4;
+    size_t head = keep - tail;
+    size_t tail_at = n - tail;
     while (head > 0 && (((const unsigned char *)p)[head] & 0xC0) == 0x80)
         head--;
     while (tail_at < n && (((const unsigned char *)p)[tail_at] & 0xC0) == 0x80)

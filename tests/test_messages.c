@@ -176,6 +176,26 @@ static void test_scan_cuts_long_paths_in_the_middle(void **state)
     assert_non_null(strstr(line, "/mesh_case.wav "));
     free(text);
 
+    /* A file name longer than two thirds of the field stays whole; only
+     * the folder is cut. */
+    char longrec[4400];
+    snprintf(longrec, sizeof longrec, "%s/bearing2_housing_vertical_run7.wav", deep);
+    td_test_write_mesh_case(longrec, 0, 9);
+    snprintf(args, sizeof args, "scan --summary '%s' --jsonl '%s' '%s'", summary, jsonl,
+             longrec);
+    assert_int_equal(run("diagnose", args, NULL, NULL), 0);
+    text = td_test_slurp(summary, NULL);
+    assert_non_null(text);
+    line = strchr(text, '\n');
+    assert_non_null(line);
+    line++;
+    /* 44 columns: 41 bytes of the path around "...", the 35 of the name at the end. */
+    const char *base = "/bearing2_housing_vertical_run7.wav";
+    snprintf(want, sizeof want, "%.*s...%s ", (int)(41 - strlen(base)), longrec, base);
+    if (strncmp(line, want, strlen(want)) != 0)
+        fail_msg("summary row \"%.60s\" does not start \"%s\"", line, want);
+    free(text);
+
     /* Short enough to fit: whole. */
     td_test_write_mesh_case(shortrec, 0, 8);
     if (strlen(shortrec) <= 44) {
