@@ -470,7 +470,7 @@ static char *escaped(const char *text)
 
 /* The last width bytes of p, starting on a whole UTF-8 character. */
 /* A path as the summary table shows it: whole when it fits in width bytes,
- * else cut in the middle ("fixtures/brit...o_test16_misalignment_s1.wav"), so
+ * else cut in the middle ("fixtures.../brito_test16_misalignment_s1.wav"), so
  * that both the folder it starts from and the file name stay readable.  The
  * cut never splits a UTF-8 sequence.  buf holds at least width + 1 bytes. */
 static const char *short_path(const char *p, size_t width, char *buf)
