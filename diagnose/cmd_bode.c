@@ -50,29 +50,6 @@ enum { OPT_KP = 1000, OPT_PPR, OPT_FALLING, OPT_SPR, OPT_RATE, OPT_JSON, OPT_REP
 
 #define BODE_MAX_PROBES 32
 
-/* FILE:CH -> path (in buf) and channel; a name without a numeric suffix
- * after its last ':' is the whole path, channel 1. */
-static int split_channel(const char *arg, char *buf, size_t n, int *ch)
-{
-    const char *c = strrchr(arg, ':');
-    *ch = 1;
-    if (c != NULL && c[1] != '\0' && strspn(c + 1, "0123456789") == strlen(c + 1)) {
-        long v = strtol(c + 1, NULL, 10);
-        if (v < 1 || v > 1024)
-            return -1;
-        *ch = (int)v;
-        if ((size_t)(c - arg) >= n)
-            return -1;
-        memcpy(buf, arg, (size_t)(c - arg));
-        buf[c - arg] = '\0';
-        return 0;
-    }
-    if (strlen(arg) >= n)
-        return -1;
-    strcpy(buf, arg);
-    return 0;
-}
-
 int diag_cmd_bode(int argc, char **argv)
 {
     static const struct option opts[] = {{"keyphasor", required_argument, NULL, OPT_KP},
@@ -132,13 +109,13 @@ int diag_cmd_bode(int argc, char **argv)
     static char kp_path[4096], paths[BODE_MAX_PROBES][4096];
     const char *pp[BODE_MAX_PROBES];
     int kp_ch, chans[BODE_MAX_PROBES];
-    if (split_channel(kp_arg, kp_path, sizeof kp_path, &kp_ch) != 0)
+    if (diag_split_channel(kp_arg, kp_path, sizeof kp_path, &kp_ch) != 0)
         return diag_usage_error("--keyphasor: bad FILE[:CH] \"%s\" (CH is 1..1024)", kp_arg);
     td_ofile_role inputs[BODE_MAX_PROBES + 2];
     inputs[0] = (td_ofile_role){kp_path, "--keyphasor"};
     inputs[np + 1] = (td_ofile_role){machine, "--machine"};
     for (size_t i = 0; i < np; i++) {
-        if (split_channel(argv[optind + (int)i], paths[i], sizeof paths[i], &chans[i]) != 0)
+        if (diag_split_channel(argv[optind + (int)i], paths[i], sizeof paths[i], &chans[i]) != 0)
             return diag_usage_error("bad PROBE[:CH] \"%s\" (CH is 1..1024)", argv[optind + (int)i]);
         pp[i] = paths[i];
         inputs[i + 1] = (td_ofile_role){paths[i], "probe"};

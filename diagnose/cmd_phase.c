@@ -39,26 +39,6 @@ static const char usage_text[] =
 enum { OPT_KP = 1000, OPT_PPR, OPT_FALLING, OPT_SPEED, OPT_ORDERS, OPT_RES, OPT_COH, OPT_RATE,
        OPT_JSON };
 
-/* FILE:CH -> path and channel; without a numeric suffix, channel 1. */
-static int split_channel(const char *arg, char *buf, size_t n, int *ch)
-{
-    const char *c = strrchr(arg, ':');
-    *ch = 1;
-    size_t len = strlen(arg);
-    if (c != NULL && c[1] != '\0' && strspn(c + 1, "0123456789") == strlen(c + 1)) {
-        long v = strtol(c + 1, NULL, 10);
-        if (v < 1 || v > 1024)
-            return -1;
-        *ch = (int)v;
-        len = (size_t)(c - arg);
-    }
-    if (len >= n)
-        return -1;
-    memcpy(buf, arg, len);
-    buf[len] = '\0';
-    return 0;
-}
-
 int diag_cmd_phase(int argc, char **argv)
 {
     static const struct option opts[] = {{"keyphasor", required_argument, NULL, OPT_KP},
@@ -135,13 +115,13 @@ int diag_cmd_phase(int argc, char **argv)
     td_ofile_role inputs[TD_PHASE_MAX_CHANNELS + 1];
     size_t nin = 0;
     if (kp_arg != NULL) {
-        if (split_channel(kp_arg, kp_path, sizeof kp_path, &kp_ch) != 0)
+        if (diag_split_channel(kp_arg, kp_path, sizeof kp_path, &kp_ch) != 0)
             return diag_usage_error("--keyphasor: bad FILE[:CH] \"%s\" (CH is 1..1024)", kp_arg);
         inputs[nin++] = (td_ofile_role){kp_path, "--keyphasor"};
     }
     for (size_t i = 0; i < nch; i++) {
         names[i] = argv[optind + (int)i];
-        if (split_channel(names[i], paths[i], sizeof paths[i], &chans[i]) != 0)
+        if (diag_split_channel(names[i], paths[i], sizeof paths[i], &chans[i]) != 0)
             return diag_usage_error("bad CHANNEL \"%s\" (FILE or FILE:CH, CH 1..1024)", names[i]);
         pp[i] = paths[i];
         inputs[nin++] = (td_ofile_role){paths[i], "channel"};

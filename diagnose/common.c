@@ -4,6 +4,7 @@
 
 #include <stdarg.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "turbodiag/parse.h"
@@ -134,4 +135,24 @@ void diag_print_warnings(const td_pipeline_result *run)
     print_analysis_warnings(&run->current);
     if (run->baseline == &run->baseline_own)
         print_analysis_warnings(&run->baseline_own);
+}
+
+/* FILE:CH -> path and channel; without a numeric suffix, channel 1. */
+int diag_split_channel(const char *arg, char *buf, size_t n, int *ch)
+{
+    const char *c = strrchr(arg, ':');
+    *ch = 1;
+    size_t len = strlen(arg);
+    if (c != NULL && c[1] != '\0' && strspn(c + 1, "0123456789") == strlen(c + 1)) {
+        long v = strtol(c + 1, NULL, 10);
+        if (v < 1 || v > 1024)
+            return -1;
+        *ch = (int)v;
+        len = (size_t)(c - arg);
+    }
+    if (len >= n)
+        return -1;
+    memcpy(buf, arg, len);
+    buf[len] = '\0';
+    return 0;
 }

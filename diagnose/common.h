@@ -38,6 +38,11 @@ int diag_opt_whole(const char *opt, const char *text, long lo, long hi, long *ou
 int diag_opt_numbers(const char *opt, const char *text, char sep, size_t n, const char *form,
                      double *out);
 
+/* FILE:CH -> the path (into buf[n]) and the channel (1..1024); without a
+ * numeric suffix, channel 1.  -1 when the channel is out of range or the
+ * path does not fit. */
+int diag_split_channel(const char *arg, char *buf, size_t n, int *ch);
+
 /* Print the error and return its exit status. */
 int diag_fail(const td_error *err);
 

@@ -131,15 +131,7 @@ td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels
                      channels, n);
         return NULL;
     }
-    double s1 = 0.0, s2 = 0.0;
-    for (size_t i = 0; i < n; i++) {
-        double v = td_spectrum_window_sample(cfg->window, i, n);
-        w->win[i] = v;
-        s1 += v;
-        s2 += v * v;
-    }
-    w->sum_w = s1;
-    w->sum_w2 = s2;
+    w->sum_w = td_spectrum_window_fill(cfg->window, w->win, n, &w->sum_w2);
     unsigned flags = (cfg->measure_plan ? FFTW_MEASURE : FFTW_ESTIMATE) | FFTW_DESTROY_INPUT;
     w->plan = fftw_plan_dft_r2c_1d((int)n, w->in, w->out, flags);
     if (w->plan == NULL) {

@@ -145,15 +145,7 @@ td_welch *td_welch_alloc(const td_welch_config *cfg, td_error *err)
         return NULL;
     }
 
-    double s1 = 0.0, s2 = 0.0;
-    for (size_t i = 0; i < n; i++) {
-        double v = td_spectrum_window_sample(w->window, i, n);
-        w->win[i] = v;
-        s1 += v;
-        s2 += v * v;
-    }
-    w->sum_w = s1;
-    w->sum_w2 = s2;
+    w->sum_w = td_spectrum_window_fill(w->window, w->win, n, &w->sum_w2);
 
     /* The input is refilled before every execution, so FFTW may overwrite it;
      * FFTW_MEASURE also scribbles on both arrays while planning, which is

@@ -120,3 +120,16 @@ double td_spectrum_window_mainlobe_halfwidth_bins(td_spectrum_window window)
     size_t terms = td_spectrum_window_coefs(window, a);
     return terms > 0 ? (double)terms : NAN;
 }
+
+double td_spectrum_window_fill(td_spectrum_window window, double *w, size_t len, double *sum_sq)
+{
+    double s1 = 0.0, s2 = 0.0;
+    for (size_t i = 0; i < len; i++) {
+        double v = td_spectrum_window_sample(window, i, len);
+        w[i] = v;
+        s1 += v;
+        s2 += v * v;
+    }
+    *sum_sq = s2;
+    return s1;
+}

@@ -23,6 +23,11 @@ size_t td_spectrum_window_coefs(td_spectrum_window window,
 /* Sample n of the periodic length-N window. */
 double td_spectrum_window_sample(td_spectrum_window window, size_t n, size_t len);
 
+/* Fill w[0..len-1] with the periodic window and return its sum; *sum_sq
+ * gets the sum of squares (the two normalisations a Welch estimate needs:
+ * coherent gain for lines, noise bandwidth for densities). */
+double td_spectrum_window_fill(td_spectrum_window window, double *w, size_t len, double *sum_sq);
+
 /* Magnitude of the window's transform at x bins from its centre, in the
  * large-N limit, normalised so that G(0) = a_0 (the coherent gain):
  *   G(x) = a_0 sinc(x) + sum_{m>=1} (a_m / 2) (sinc(x - m) + sinc(x + m)),
