@@ -577,7 +577,7 @@ static void test_cli_baseline_from_simulate(void **state)
     }
     assert_int_equal(fclose(jobs), 0);
     snprintf(cmd, sizeof cmd,
-             "if command -v parallel >/dev/null 2>&1; then parallel -j 2 --halt now,fail=1 < '%s';"
+             "if command -v parallel >/dev/null 2>&1; then parallel --will-cite -j 2 --halt now,fail=1 < '%s';"
              " else sh -e '%s'; fi",
              path, path);
     char *so = NULL, *se = NULL;
