@@ -5,7 +5,7 @@
  * not write is refused untouched; SIGTERM ends a run within 0.5 s in the
  * static start, the warm-up and the integration; [simulation] keys that
  * make a run impossible are refused at load.  Everything is written inside
- * td_test_tmpdir(). */
+ * one scratch folder per test (td_test_scratch_setup), removed whole afterwards. */
 #define _XOPEN_SOURCE 700 /* posix_openpt and the pty calls, with POSIX 2008 */
 #include "tdtest.h"
 
@@ -226,7 +226,7 @@ static int find_tmp(const char *tmp, char *out, size_t n)
 static void sigkill_at_any_moment_leaves_old_or_new(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN], log[PATH_LEN], args[2 * PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snap a, b, now;
@@ -299,9 +299,6 @@ static void sigkill_at_any_moment_leaves_old_or_new(void **state)
     assert_int_equal(count_prefixed(tmp, "out.new."), 0);
     snap_free(&a);
     snap_free(&b);
-    char cmd[PATH_LEN + 16];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);
-    assert_int_equal(system(cmd), 0);
 }
 
 /* Out of space (a file-size limit, so write fails with EFBIG as a full
@@ -312,7 +309,7 @@ static void sigkill_at_any_moment_leaves_old_or_new(void **state)
 static void full_disk_leaves_the_previous_run(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN], log[PATH_LEN], args[2 * PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snap a, b, now;
@@ -345,9 +342,6 @@ static void full_disk_leaves_the_previous_run(void **state)
     }
     snap_free(&a);
     snap_free(&b);
-    char cmd[PATH_LEN + 16];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);
-    assert_int_equal(system(cmd), 0);
 }
 
 /* The WAV writer on a full disk: libsndfile reports a short write of its
@@ -356,7 +350,7 @@ static void full_disk_leaves_the_previous_run(void **state)
 static void wav_write_failure_gives_the_reason(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], path[PATH_LEN], log[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(path, sizeof path, "%s/big.wav", tmp);
@@ -394,7 +388,6 @@ static void wav_write_failure_gives_the_reason(void **state)
     free(msg);
     unlink(log);
     assert_int_equal(td_test_count_files(tmp), 0); /* the temporary is gone */
-    rmdir(tmp);
 }
 
 /* SIGTERM after `delay_s` to a run: exit 8 within 0.5 s (a bound on the
@@ -402,7 +395,7 @@ static void wav_write_failure_gives_the_reason(void **state)
  * message names the phase, and nothing is left in or beside DIR. */
 static void sigterm_in_phase(const char *extra, double delay_s, const char *phase)
 {
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN], log[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
@@ -429,7 +422,6 @@ static void sigterm_in_phase(const char *extra, double delay_s, const char *phas
     assert_int_equal(access(dir, F_OK), -1);
     unlink(log);
     assert_int_equal(count_prefixed(tmp, "out"), 0);
-    rmdir(tmp);
 }
 
 static void sigterm_in_warmup_exits_8_fast(void **state)
@@ -454,7 +446,7 @@ static void sigterm_in_integration_exits_8_fast(void **state)
 static void sigterm_in_static_start_exits_8_fast(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN], log[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
@@ -490,7 +482,6 @@ static void sigterm_in_static_start_exits_8_fast(void **state)
         assert_int_equal(count_prefixed(tmp, "out"), 0);
     }
     unlink(log);
-    rmdir(tmp);
 }
 
 /* The library's side of it: a flag raised from the progress callback at
@@ -515,7 +506,7 @@ static void raise_in_static(void *user, const td_simulate_progress *p)
 static void library_run_stops_in_static_start(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
@@ -533,7 +524,6 @@ static void library_run_stops_in_static_start(void **state)
     assert_int_equal(access(dir, F_OK), -1);
     assert_int_equal(count_prefixed(tmp, "out"), 0);
     td_machine_free(m);
-    rmdir(tmp);
 }
 
 /* --modal and --campbell: SIGTERM during the eigenvalue solves (a single
@@ -543,7 +533,7 @@ static void library_run_stops_in_static_start(void **state)
 static void sigterm_in_modal_jobs_exits_8_fast(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], out[PATH_LEN], log[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(log, sizeof log, "%s/log", tmp);
@@ -577,7 +567,6 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
         unlink(log);
         assert_int_equal(td_test_count_files(tmp), 0);
     }
-    rmdir(tmp);
 }
 
 /* On a terminal (a pseudo-terminal here) a run longer than a second shows
@@ -585,7 +574,7 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
 static void progress_on_a_terminal(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
@@ -637,7 +626,6 @@ static void progress_on_a_terminal(void **state)
     assert_non_null(strstr(buf, " s left"));
     assert_int_equal(access(dir, F_OK), -1);
     assert_int_equal(count_prefixed(tmp, "out"), 0);
-    rmdir(tmp);
 }
 
 static void write_file(const char *path, const char *text)
@@ -655,7 +643,7 @@ static void write_file(const char *path, const char *text)
 static void output_folder_with_input_or_foreign_files_is_refused(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], d[PATH_LEN], ini[PATH_LEN + 16], hl[PATH_LEN + 16];
     char args[3 * PATH_LEN], note[PATH_LEN + 16], *err = NULL;
     snprintf(tmp, sizeof tmp, "%s", t0);
@@ -743,9 +731,6 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
     assert_int_equal(count_prefixed(tmp, "in."), 0);
     assert_int_equal(count_prefixed(tmp, "hard."), 0);
     assert_int_equal(count_prefixed(tmp, "mine."), 0);
-    char cmd[PATH_LEN + 16];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);
-    assert_int_equal(system(cmd), 0);
 }
 
 /* A previous run is replaced as a whole: files only it had (the coupling
@@ -754,7 +739,7 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
 static void previous_run_is_replaced_whole(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], real[PATH_LEN], lnk[PATH_LEN], args[2 * PATH_LEN], p[PATH_LEN + 32];
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(real, sizeof real, "%s/real", tmp);
@@ -778,9 +763,6 @@ static void previous_run_is_replaced_whole(void **state)
     assert_int_equal(stat(real, &sb), 0);
     assert_int_equal(sb.st_mode & 07777, 0750);
     assert_int_equal(count_prefixed(tmp, "real."), 0);
-    char cmd[PATH_LEN + 16];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s'", tmp);
-    assert_int_equal(system(cmd), 0);
 }
 
 /* [simulation] values that make the run impossible: refused at load with
@@ -788,7 +770,7 @@ static void previous_run_is_replaced_whole(void **state)
 static void impossible_simulation_keys_refused_at_load(void **state)
 {
     (void)state;
-    const char *t0 = td_test_tmpdir();
+    const char *t0 = td_test_scratch_dir();
     char tmp[PATH_LEN], dir[PATH_LEN], args[3 * PATH_LEN], ini[PATH_LEN + 16], *err = NULL;
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
@@ -845,22 +827,21 @@ static void impossible_simulation_keys_refused_at_load(void **state)
     free(err);
     unlink(ini);
     assert_int_equal(td_test_count_files(tmp), 0);
-    rmdir(tmp);
 }
 
 static const struct CMUnitTest tests[] = {
-    cmocka_unit_test(sigkill_at_any_moment_leaves_old_or_new),
-    cmocka_unit_test(full_disk_leaves_the_previous_run),
-    cmocka_unit_test(wav_write_failure_gives_the_reason),
-    cmocka_unit_test(sigterm_in_warmup_exits_8_fast),
-    cmocka_unit_test(sigterm_in_integration_exits_8_fast),
-    cmocka_unit_test(sigterm_in_static_start_exits_8_fast),
-    cmocka_unit_test(library_run_stops_in_static_start),
-    cmocka_unit_test(sigterm_in_modal_jobs_exits_8_fast),
-    cmocka_unit_test(progress_on_a_terminal),
-    cmocka_unit_test(output_folder_with_input_or_foreign_files_is_refused),
-    cmocka_unit_test(previous_run_is_replaced_whole),
-    cmocka_unit_test(impossible_simulation_keys_refused_at_load),
+    cmocka_unit_test_setup_teardown(sigkill_at_any_moment_leaves_old_or_new, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(full_disk_leaves_the_previous_run, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(wav_write_failure_gives_the_reason, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(sigterm_in_warmup_exits_8_fast, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(sigterm_in_integration_exits_8_fast, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(sigterm_in_static_start_exits_8_fast, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(library_run_stops_in_static_start, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(sigterm_in_modal_jobs_exits_8_fast, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(progress_on_a_terminal, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(output_folder_with_input_or_foreign_files_is_refused, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(previous_run_is_replaced_whole, td_test_scratch_setup, td_test_scratch_teardown),
+    cmocka_unit_test_setup_teardown(impossible_simulation_keys_refused_at_load, td_test_scratch_setup, td_test_scratch_teardown),
 };
 
 /* With TD_TEST_PENDING_SIGTERM set, this binary is a helper: it blocks
