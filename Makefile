@@ -24,8 +24,9 @@ CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFL
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
-LDLIBS   += $(PKG_LIBS) -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig \
-            -llapack -lblas -lm
+# Libraries without a pkg-config file (also listed in turbodiag.pc).
+SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm
+LDLIBS   += $(PKG_LIBS) $(SYS_LIBS)
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
 LIB_OBJ  := $(LIB_SRC:%.c=$(BUILD)/%.o)
@@ -117,5 +118,9 @@ include report.mk
 
 # Fuzz targets (libFuzzer, clang): `make fuzz` runs each for a bounded time.
 -include fuzz/fuzz.mk
+
+# The installed library (static and shared), headers, turbodiag.pc and
+# programs: `make install PREFIX=DIR`, `make uninstall`; the examples.
+include install.mk
 
 -include $(shell find $(BUILD) -name '*.d' 2>/dev/null)
