@@ -58,8 +58,16 @@ $(BUILD)/tests/test_install.o $(BUILD)/tests/test_headers.o: install.mk
 
 # turbodiag.pc: the dependencies with a pkg-config file are Requires.private
 # (their flags come with `pkg-config --static`), the others Libs.private.
+# libsndfile is the exception, named as -lsndfile: Debian 12's sndfile.pc
+# lists -lmp3lame among its private libraries while libsndfile1-dev does
+# not depend on libmp3lame-dev, so through Requires.private every
+# `pkg-config --static` link of turbodiag would fail on a stock Debian 12
+# ("cannot find -lmp3lame"); Debian ships no static libsndfile anyway, so
+# a static link takes the shared one, which brings its own codecs.
 # Written under a temporary name and renamed, so that an interrupted
 # install leaves no half file.
+TD_PC_REQUIRES     := $(filter-out sndfile,$(PKGS))
+TD_PC_LIBS_PRIVATE := $(if $(filter sndfile,$(PKGS)),-lsndfile) $(SYS_LIBS)
 define TD_PC_BODY
 prefix=$(PREFIX)
 libdir=$(patsubst $(PREFIX)/%,$${prefix}/%,$(LIBDIR))
@@ -68,10 +76,10 @@ includedir=$(patsubst $(PREFIX)/%,$${prefix}/%,$(INCLUDEDIR))
 Name: turbodiag
 Description: Simulation and vibration diagnosis of steam-turbine rotor trains
 Version: $(TD_VERSION_NUM)
-Requires.private: $(PKGS)
+Requires.private: $(TD_PC_REQUIRES)
 Cflags: -I$${includedir}
 Libs: -L$${libdir} -lturbodiag
-Libs.private: $(SYS_LIBS)
+Libs.private: $(TD_PC_LIBS_PRIVATE)
 endef
 export TD_PC_BODY
 
