@@ -13,7 +13,9 @@
  * prints the verdicts.
  *
  * Try it on the rig recordings kept in the source tree (Brito et al., 1238
- * rpm nominal, see fixtures/brito/README.txt):
+ * rpm nominal, see fixtures/brito/README.txt; their unit is not documented,
+ * so the levels printed are relative and only the changes in dB against
+ * the baseline carry meaning):
  *   diagnose_recording fixtures/brito/brito_test16_misalignment_s1.wav \
  *       fixtures/brito/brito_test17_healthy_s1.wav 1238 misalignment
  *
