@@ -228,6 +228,9 @@ typedef struct td_coupling {
 #define TD_COUPLING_SCATTER_MAX_Z 6.0
 /* Seed of the packets' scatter when scatter_seed is not given. */
 #define TD_COUPLING_DEFAULT_SCATTER_SEED 1
+/* Packets (notches) of a toothed coupling when packets is not given: the
+ * paper's 80 (section 5); td_coupling_paper_defaults() uses the same. */
+#define TD_COUPLING_DEFAULT_PACKETS 80
 
 typedef struct td_simulation {
     double dt_s;
@@ -299,6 +302,89 @@ typedef struct td_machine {
 typedef struct td_machine_override {
     const char *assignment;
 } td_machine_override;
+
+/* ------------------------------------------------------------------ */
+/* The key table                                                       */
+
+/* Every key of a machine description is one row of a static table
+ * (src/machine/keys.c): its section, name, unit and conversion to SI,
+ * range, default and where the loader stores it.  The loader reads the
+ * keys through it; the code of a section adds only what the table cannot
+ * say (names of other sections, lists, checks across keys, derived
+ * values).  tests/test_machine_keys.c checks docs/machine.md's key tables
+ * against it both ways.  Overrides (--set) and the keys a sweep varies go
+ * through the same table. */
+
+typedef enum td_machine_key_type {
+    TD_MKEY_REAL,               /* a number, stored as double in SI         */
+    TD_MKEY_INT,                /* a whole number, stored as int            */
+    TD_MKEY_LONG,               /* a whole number, stored as long           */
+    TD_MKEY_TEXT,               /* words the section's code interprets      */
+    TD_MKEY_LIST                /* a repeated line ("section = ..."), each
+                                   one item, read by the section's code     */
+} td_machine_key_type;
+
+typedef enum td_machine_key_need {
+    TD_MKEY_OPTIONAL,           /* absent: the default                      */
+    TD_MKEY_REQUIRED,           /* absent: an error                         */
+    TD_MKEY_REQUIRED_IF,        /* required by a rule of its section (with
+                                   model = film, when pedestal_mass_kg > 0,
+                                   ...; docs/machine.md says when), else
+                                   the default                              */
+    TD_MKEY_UNSET               /* absent: the default marks "not given"
+                                   (NAN, -1, 0) and a consumer chooses      */
+} td_machine_key_need;
+
+/* offset of a key whose value the section's code keeps for itself. */
+#define TD_MKEY_NO_FIELD ((size_t)-1)
+
+typedef struct td_machine_key {
+    const char *section;        /* section kind: "bearing", "simulation"    */
+    const char *key;            /* "kzz_n_m"                                */
+    td_machine_key_type type;
+    const char *unit;           /* unit of the value in the file, as in
+                                   docs/machine.md ("N/m", "rpm", "um"; "—"
+                                   for a pure number or words)              */
+    /* SI value = file value * si_mul / si_div (a ratio so that rpm -> rad/s
+     * is rpm * pi / 30 exactly as written by hand). */
+    double si_mul, si_div;
+    /* NULL, or the key this one spells in another unit (offset_y_um for
+     * offset_y_m); giving both is an error. */
+    const char *alt_of;
+    /* Range of the file value, checked before the conversion; -HUGE_VAL /
+     * HUGE_VAL where there is no bound.  For whole numbers the bounds are
+     * the integers allowed (HUGE_VAL: LONG_MAX). */
+    double min, max;
+    bool min_open, max_open;    /* true: the bound itself is excluded       */
+    td_machine_key_need need;
+    double def;                 /* default, in the key's unit              */
+    /* NULL: the key is read whenever its section is; else the subset of
+     * the section that reads it when it applies ("link", "toothed",
+     * "film", "linear", "pedestal", "keyphasor", "noise", "area",
+     * "mass"). */
+    const char *group;
+    /* Where the SI value goes: offsetof in the section's struct
+     * (td_machine for [machine], td_material, td_rotor, td_bearing,
+     * td_sensor, td_coupling, td_simulation, td_diagnose_settings), or
+     * TD_MKEY_NO_FIELD. */
+    size_t offset;
+} td_machine_key;
+
+/* The whole table (static, never freed); *n receives its length. */
+const td_machine_key *td_machine_keys(size_t *n);
+
+/* The row of key in a section kind ("bearing", "kzz_n_m"), or NULL. */
+const td_machine_key *td_machine_key_find(const char *section, const char *key);
+
+/* The row that an override "SECTION[ NAME].KEY[=VALUE]" would set (the
+ * section's kind is its first word, the key follows the last '.' before
+ * any '='), or NULL when no section kind has that key. */
+const td_machine_key *td_machine_key_of_assignment(const char *assignment);
+
+/* The range of a key as docs/machine.md's "valid" column starts: "any",
+ * "> 0", ">= 0", "0..1", ">= 0 and < 1", "integer 1..1000", "integer
+ * >= 0"; "" for words and lists.  Returns buf. */
+const char *td_machine_key_range_text(const td_machine_key *k, char *buf, size_t n);
 
 /* Read and validate a machine description.  Overrides are applied as if
  * they were the last line of their section.  NULL on failure, with err

@@ -34,7 +34,7 @@
 #define NR 5
 
 /* Paper section 5 values used by td_coupling_paper_defaults(). */
-#define PAPER_PACKETS 80
+#define PAPER_PACKETS TD_COUPLING_DEFAULT_PACKETS /* machine.h, also the loader's default */
 #define PAPER_HALF_MASS_KG 241.0
 #define PAPER_JCP_M4 2.15e-3
 #define PAPER_JCD_M4 1.075e-3

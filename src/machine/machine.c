@@ -3,11 +3,15 @@
  * rawini.c collected, converts the edge units (rpm, degrees, MW, um, mrad)
  * to SI and refuses everything that is unknown, missing, duplicated or
  * non-physical, naming file:line (or the --set assignment) and the value.
- * docs/machine.md documents every key; keep the two in step.
+ *
+ * What a key is (unit, SI factor, range, default, field) is one row of the
+ * key table in keys.c; the generic reader below applies it.  The loader
+ * of a section keeps only what the table cannot say: names of other
+ * sections, lists, checks across keys and derived values.
+ * tests/test_machine_keys.c checks docs/machine.md against the table.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "turbodiag/machine.h"
-#include "turbodiag/film.h"
 
 #include <limits.h>
 #include <float.h>
@@ -17,30 +21,12 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "keys.h"
 #include "rawini.h"
 #include "turbodiag/parse.h"
 
 /* M_PI is not part of C11. */
 #define MACHINE_PI 3.14159265358979323846
-
-/* Defaults, each documented in docs/machine.md. */
-#define DEFAULT_GRAVITY_M_S2 9.81        /* standard gravity, rounded        */
-#define DEFAULT_CLEARANCE_M 350e-6       /* paper section 5, "lemon" bearing */
-#define DEFAULT_DT_S 1e-5                /* paper section 4                  */
-#define DEFAULT_DURATION_S 1.0           /* 50 revolutions at 3000 rpm       */
-#define DEFAULT_WARMUP_S 0.2             /* 10 revolutions at 3000 rpm       */
-#define DEFAULT_OUTPUT_RATE_HZ 51200.0   /* common data-acquisition rate     */
-#define DEFAULT_NEWTON_TOL 1e-8          /* relative residual                */
-#define DEFAULT_NEWTON_MAX_ITER 20       /* Newton converges in few steps or not at all */
-#define NOISE_SEED_UNSET -1L             /* td_simulation.sensor_noise_seed: not given */
-#define DEFAULT_PACKETS 80               /* paper: 80 teeth and packets      */
-/* Slip speed of the tanh friction regularisation, the same as the
- * coupling module's TD_COUPLING_DEFAULT_FRICTION_REG_M_S: small against
- * the slip speeds of service (misalignment ~1e-2 m/s, mesh vibration
- * ~1e-3 m/s), so friction is nearly Coulomb, yet usable by Newton. */
-#define DEFAULT_FRICTION_REG_M_S 1e-4
-#define DEFAULT_TORQUE_SHARE 1.0         /* all torque passes the coupling   */
-
 /* Limits of a time run that the checks of [simulation] enforce, so that
  * an impossible run is refused at load with the key's place rather than
  * failing inside it:
@@ -59,8 +45,6 @@
 
 /* Upper bounds that only catch typing errors. */
 #define SECTION_ELEMENTS_MAX 10000
-#define PACKETS_MAX 1000
-#define NEWTON_MAX_ITER_MAX 1000
 
 /* Inertia checks allow this relative slack, so that a thin disk given as
  * polar = 2 x diametral is not refused for the last bit of rounding. */
@@ -75,16 +59,11 @@ typedef struct loader {
     td_error *err;
     td_machine *m;
     td_machine_raw raw;
+    /* The section being read: which rows of the key table are read, and
+     * the value each had in the file (its unit, before the conversion). */
+    bool done[TD_MACHINE_KEYS_MAX];
+    double file_value[TD_MACHINE_KEYS_MAX];
 } loader;
-
-typedef enum rule {
-    RULE_ANY,         /* any finite number                */
-    RULE_POS,         /* > 0                              */
-    RULE_NONNEG,      /* >= 0                             */
-    RULE_UNIT,        /* 0 <= v <= 1                      */
-    RULE_UNIT_OPEN    /* 0 <= v < 1                       */
-} rule;
-
 /* ------------------------------------------------------------------ */
 /* Places and messages                                                 */
 
@@ -196,31 +175,222 @@ static td_status missing(const loader *ld, const td_machine_raw_section *s, cons
                   s->name[0] ? " " : "", s->name, key);
 }
 
-static td_status check_rule(const loader *ld, const td_machine_raw_entry *e, const char *what,
-                            double v, rule r)
+/* ------------------------------------------------------------------ */
+/* The generic reader of a key-table row                              */
+
+static size_t row_index(const td_machine_key *k)
 {
-    switch (r) {
-    case RULE_ANY:
+    size_t n = 0;
+    return (size_t)(k - td_machine_keys(&n));
+}
+
+/* The row of a key that the section's code names; the key is in the
+ * table (a programming error otherwise, caught by every test of that
+ * section). */
+static const td_machine_key *row(const td_machine_raw_section *s, const char *key)
+{
+    return td_machine_key_find(s->kind, key);
+}
+
+/* The row that spells k in another unit (power_mw for power_w), or NULL. */
+static const td_machine_key *alt_row(const td_machine_key *k)
+{
+    size_t n = 0;
+    const td_machine_key *t = td_machine_keys(&n);
+    for (size_t i = 0; i < n; i++)
+        if (t[i].alt_of != NULL && strcmp(t[i].section, k->section) == 0 &&
+            strcmp(t[i].alt_of, k->key) == 0)
+            return &t[i];
+    return NULL;
+}
+
+/* Whole numbers are stored without a detour through double, which would
+ * round a seed above 2^53. */
+static void store_whole(void *base, const td_machine_key *k, long v)
+{
+    if (k->offset == TD_MKEY_NO_FIELD)
+        return;
+    char *p = (char *)base + k->offset;
+    if (k->type == TD_MKEY_INT) {
+        int i = (int)v;
+        memcpy(p, &i, sizeof i);
+    } else if (k->type == TD_MKEY_LONG) {
+        memcpy(p, &v, sizeof v);
+    }
+}
+
+static void store(void *base, const td_machine_key *k, double v_si)
+{
+    if (k->offset == TD_MKEY_NO_FIELD)
+        return;
+    if (k->type == TD_MKEY_REAL)
+        memcpy((char *)base + k->offset, &v_si, sizeof v_si);
+    else
+        store_whole(base, k, (long)v_si);
+}
+
+/* Every row of a section kind with a field gets its default, for the
+ * sections that may be absent ([simulation], [diagnose]). */
+static void apply_defaults(const char *kind, void *base)
+{
+    size_t n = 0;
+    const td_machine_key *t = td_machine_keys(&n);
+    for (size_t i = 0; i < n; i++)
+        if (strcmp(t[i].section, kind) == 0 && t[i].alt_of == NULL)
+            store(base, &t[i], t[i].def * t[i].si_mul / t[i].si_div);
+}
+
+/* The range of a row, as the messages say it ("> 0", "between 0 and 1",
+ * ">= 0 and < 1"). */
+static td_status check_range(const loader *ld, const td_machine_raw_entry *e, const char *what,
+                             double v, const td_machine_key *k)
+{
+    bool lo_ok = k->min_open ? v > k->min : v >= k->min;
+    bool hi_ok = k->max_open ? v < k->max : v <= k->max;
+    if (lo_ok && hi_ok)
         return TD_OK;
-    case RULE_POS:
-        if (v > 0)
-            return TD_OK;
-        return FAIL_E(ld, e, TD_ERANGE, "%s %s must be > 0 (got %g)", what, e->key, v);
-    case RULE_NONNEG:
-        if (v >= 0)
-            return TD_OK;
-        return FAIL_E(ld, e, TD_ERANGE, "%s %s must be >= 0 (got %g)", what, e->key, v);
-    case RULE_UNIT:
-        if (v >= 0 && v <= 1)
-            return TD_OK;
-        return FAIL_E(ld, e, TD_ERANGE, "%s %s must be between 0 and 1 (got %g)", what, e->key,
-                      v);
-    case RULE_UNIT_OPEN:
-        if (v >= 0 && v < 1)
-            return TD_OK;
-        return FAIL_E(ld, e, TD_ERANGE, "%s %s must be >= 0 and < 1 (got %g)", what, e->key, v);
+    const char *gt = k->min_open ? ">" : ">=", *lt = k->max_open ? "<" : "<=";
+    char r[96];
+    if (!isfinite(k->max))
+        snprintf(r, sizeof r, "%s %g", gt, k->min);
+    else if (!isfinite(k->min))
+        snprintf(r, sizeof r, "%s %g", lt, k->max);
+    else if (!k->min_open && !k->max_open)
+        snprintf(r, sizeof r, "between %g and %g", k->min, k->max);
+    else
+        snprintf(r, sizeof r, "%s %g and %s %g", gt, k->min, lt, k->max);
+    return FAIL_E(ld, e, TD_ERANGE, "%s %s must be %s (got %g)", what, e->key, r, v);
+}
+
+static td_status parse_num(const loader *ld, const td_machine_raw_entry *e, const char *what,
+                           const char *text, size_t len, double *out);
+static td_status check_quantity(const loader *ld, const td_machine_raw_entry *e, const char *what,
+                                const char *si_key, double v_si);
+
+/* Read the row k of section s into base (its struct): the entry that
+ * sets it (or its alternative spelling, not both), parsed, checked
+ * against the row's range and the physical bound of its unit, converted
+ * to SI and stored; absent, an error when required, else the default. */
+static td_status read_row(loader *ld, td_machine_raw_section *s, void *base,
+                          const td_machine_key *k, bool required)
+{
+    const char *what = s->kind;
+    ld->done[row_index(k)] = true;
+    td_machine_raw_entry *e = NULL;
+    td_status st = scalar(ld, s, k->key, &e);
+    if (st != TD_OK)
+        return st;
+    if (k->type == TD_MKEY_INT || k->type == TD_MKEY_LONG) {
+        long v = (long)k->def;
+        if (e == NULL && required)
+            return missing(ld, s, k->key);
+        if (e != NULL) {
+            long lo = (long)k->min;
+            long hi = k->max >= (double)LONG_MAX ? LONG_MAX : (long)k->max;
+            if (td_parse_long(e->value, strlen(e->value), lo, hi, &v) != 0)
+                return FAIL_E(ld, e, TD_ERANGE,
+                              "%s %s must be an integer from %ld to %ld (got '%s')", what, k->key,
+                              lo, hi, e->value);
+        }
+        ld->file_value[row_index(k)] = (double)v;
+        store_whole(base, k, v);
+        return TD_OK;
+    }
+    /* A real number, perhaps spelt in another unit by an alternative row
+     * (whose primary row is always in SI, so that the physical bound is
+     * taken on the value in SI). */
+    const td_machine_key *ak = alt_row(k), *used = k;
+    td_machine_raw_entry *alt = NULL;
+    if (ak != NULL) {
+        ld->done[row_index(ak)] = true;
+        st = scalar(ld, s, ak->key, &alt);
+        if (st != TD_OK)
+            return st;
+    }
+    if (e != NULL && alt != NULL) {
+        const td_machine_raw_entry *later =
+            (alt->set != NULL || (e->set == NULL && alt->line > e->line)) ? alt : e;
+        return FAIL_E(ld, later, TD_EFORMAT, "give %s or %s, not both", k->key, ak->key);
+    }
+    if (e == NULL && alt != NULL) {
+        e = alt;
+        used = ak;
+    }
+    if (e == NULL) {
+        if (required)
+            return missing(ld, s, k->key);
+        ld->file_value[row_index(k)] = k->def;
+        store(base, k, k->def * k->si_mul / k->si_div);
+        return TD_OK;
+    }
+    double v;
+    st = parse_num(ld, e, what, e->value, strlen(e->value), &v);
+    if (st == TD_OK)
+        st = check_range(ld, e, what, v, used);
+    if (st == TD_OK)
+        st = check_quantity(ld, e, what, k->key,
+                            used == k ? v : v * used->si_mul / used->si_div);
+    if (st != TD_OK)
+        return st;
+    ld->file_value[row_index(k)] = v;
+    store(base, k, v * used->si_mul / used->si_div);
+    return TD_OK;
+}
+
+/* Read one key by name (its row must be in the table). */
+static td_status read_key(loader *ld, td_machine_raw_section *s, void *base, const char *key,
+                          bool required)
+{
+    const td_machine_key *k = row(s, key);
+    return read_row(ld, s, base, k, required || k->need == TD_MKEY_REQUIRED);
+}
+
+/* Read, in table order, every number of the section's kind in group
+ * (NULL: the rows without a group) that is not read yet.  A row
+ * TD_MKEY_REQUIRED_IF is required when required_if is true. */
+static td_status read_group(loader *ld, td_machine_raw_section *s, void *base, const char *group,
+                            bool required_if)
+{
+    size_t n = 0;
+    const td_machine_key *t = td_machine_keys(&n);
+    for (size_t i = 0; i < n; i++) {
+        const td_machine_key *k = &t[i];
+        if (strcmp(k->section, s->kind) != 0 || k->alt_of != NULL || ld->done[i] ||
+            (k->type != TD_MKEY_REAL && k->type != TD_MKEY_INT && k->type != TD_MKEY_LONG))
+            continue;
+        if ((group == NULL) != (k->group == NULL) ||
+            (group != NULL && strcmp(group, k->group) != 0))
+            continue;
+        bool required = k->need == TD_MKEY_REQUIRED ||
+                        (k->need == TD_MKEY_REQUIRED_IF && required_if);
+        td_status st = read_row(ld, s, base, k, required);
+        if (st != TD_OK)
+            return st;
     }
     return TD_OK;
+}
+
+/* The entry that set a key already read (NULL if it was absent). */
+static td_machine_raw_entry *given(td_machine_raw_section *s, const char *key)
+{
+    td_machine_raw_entry *file = NULL, *set = NULL;
+    for (size_t i = 0; i < s->nentries; i++) {
+        td_machine_raw_entry *e = &s->entries[i];
+        if (strcmp(e->key, key) != 0)
+            continue;
+        if (e->set != NULL)
+            set = e;
+        else if (file == NULL)
+            file = e;
+    }
+    return set != NULL ? set : file;
+}
+
+/* The value a key read had in the file, in its own unit (the default if
+ * it was absent). */
+static double file_value(const loader *ld, const td_machine_raw_section *s, const char *key)
+{
+    return ld->file_value[row_index(row(s, key))];
 }
 
 static td_status parse_num(const loader *ld, const td_machine_raw_entry *e, const char *what,
@@ -303,75 +473,6 @@ static td_status check_quantity(const loader *ld, const td_machine_raw_entry *e,
                           quantity_limits[i].why);
         return TD_OK;
     }
-    return TD_OK;
-}
-
-/* A number in SI: key in file units times scale.  altkey (may be NULL) is
- * an alternative spelling in an edge unit with its own scale; giving both
- * is an error.  *where (may be NULL) receives the entry used, or NULL. */
-static td_status get_num_alt(loader *ld, td_machine_raw_section *s, const char *what,
-                             const char *key, double scale, const char *altkey, double altscale,
-                             bool required, double def, rule r, double *out,
-                             td_machine_raw_entry **where)
-{
-    td_machine_raw_entry *e = NULL, *alt = NULL;
-    td_status st = scalar(ld, s, key, &e);
-    if (st == TD_OK && altkey != NULL)
-        st = scalar(ld, s, altkey, &alt);
-    if (st != TD_OK)
-        return st;
-    if (e != NULL && alt != NULL) {
-        const td_machine_raw_entry *later = (alt->set != NULL || (e->set == NULL &&
-                                                                  alt->line > e->line))
-                                                ? alt
-                                                : e;
-        return FAIL_E(ld, later, TD_EFORMAT, "give %s or %s, not both", key, altkey);
-    }
-    if (e == NULL && alt != NULL) {
-        e = alt;
-        scale = altscale;
-    }
-    if (where != NULL)
-        *where = e;
-    if (e == NULL) {
-        if (required)
-            return missing(ld, s, key);
-        *out = def;
-        return TD_OK;
-    }
-    double v;
-    st = parse_num(ld, e, what, e->value, strlen(e->value), &v);
-    if (st == TD_OK)
-        st = check_rule(ld, e, what, v, r);
-    if (st == TD_OK)
-        st = check_quantity(ld, e, what, key, v * scale);
-    if (st == TD_OK)
-        *out = v * scale;
-    return st;
-}
-
-static td_status get_num(loader *ld, td_machine_raw_section *s, const char *what, const char *key,
-                         bool required, double def, rule r, double *out)
-{
-    return get_num_alt(ld, s, what, key, 1.0, NULL, 1.0, required, def, r, out, NULL);
-}
-
-static td_status get_int(loader *ld, td_machine_raw_section *s, const char *what, const char *key,
-                         bool required, long def, long lo, long hi, long *out)
-{
-    td_machine_raw_entry *e = NULL;
-    td_status st = scalar(ld, s, key, &e);
-    if (st != TD_OK)
-        return st;
-    if (e == NULL) {
-        if (required)
-            return missing(ld, s, key);
-        *out = def;
-        return TD_OK;
-    }
-    if (td_parse_long(e->value, strlen(e->value), lo, hi, out) != 0)
-        return FAIL_E(ld, e, TD_ERANGE, "%s %s must be an integer from %ld to %ld (got '%s')",
-                      what, key, lo, hi, e->value);
     return TD_OK;
 }
 
@@ -478,63 +579,14 @@ static td_status unknown_keys(const loader *ld, const td_machine_raw_section *s,
     return TD_OK;
 }
 
-/* Every key a section kind knows, checked before anything else so that a
- * misspelt key is reported as such rather than as a missing one. */
-static const char *const machine_keys[] = {"name", "speed_rpm", "gravity_m_s2"};
-static const char *const material_keys[] = {"density_kg_m3", "youngs_modulus_pa",
-                                            "shear_modulus_pa"};
-static const char *const rotor_keys[] = {"material", "section", "disk", "unbalance",
-                                         "rayleigh_alpha_1_s", "rayleigh_beta_s"};
-static const char *const bearing_keys[] = {
-    "rotor", "position_m", "kyy_n_m", "kyz_n_m", "kzy_n_m", "kzz_n_m", "cyy_n_s_m",
-    "cyz_n_s_m", "czy_n_s_m", "czz_n_s_m", "radial_clearance_m", "pedestal_mass_kg",
-    "pedestal_kyy_n_m", "pedestal_kzz_n_m", "pedestal_cyy_n_s_m", "pedestal_czz_n_s_m",
-    "model", "diameter_m", "length_m", "viscosity_pa_s", "preload", "film_nodes"};
-/* The noise keys, one per sensor kind in td_sensor_kind order: the unit
- * in the key is the unit of the value, so a key must match the kind. */
-static const char *const sensor_noise_keys[] = {"noise_rms_m", "noise_rms_m_s",
-                                                "noise_rms_m_s2"};
-static const char *const sensor_keys[] = {"kind", "at", "direction", "angle_deg",
-                                          "pulse_width_deg", "pulse_v", "channel",
-                                          "file", "units", "scale", "baseline"};
-/* The keyphasor's keys, refused on other sensor kinds. */
-static const char *const keyphasor_keys[] = {"angle_deg", "pulse_width_deg", "pulse_v"};
-/* Defaults of a keyphasor: a notch 10 degrees wide (a common keyway or
- * notch on a 100-300 mm journal is 10-30 mm of its circumference) read as
- * a 0 / 1 V signal. */
-#define DEFAULT_KP_WIDTH_DEG 10.0
-#define DEFAULT_KP_PULSE_V 1.0
-static const char *const simulation_keys[] = {"dt_s", "duration_s", "warmup_s",
-                                              "output_rate_hz", "newton_tol",
-                                              "newton_max_iter", "sensor_noise_seed",
-                                              "speed_start_rpm", "speed_end_rpm",
-                                              "ramp_rpm_per_s"};
-static const char *const diagnose_keys[] = {
-    "band", "watch_db", "alert_db", "fretting_ratio_watch_db", "fretting_ratio_alert_db",
-    "velocity_zone_ab_m_s", "velocity_zone_bc_m_s", "velocity_zone_cd_m_s"};
-/* Coupling keys: these two plus link_keys and toothed_keys below. */
-static const char *const coupling_common_keys[] = {"rotors", "kind"};
-
-#define NKEYS(a) (sizeof(a) / sizeof((a)[0]))
-
-static bool in_list(const char *key, const char *const list[], size_t n)
-{
-    for (size_t i = 0; i < n; i++)
-        if (strcmp(key, list[i]) == 0)
-            return true;
-    return false;
-}
-
-/* The first key of s in none of the lists is an error. */
+/* Every key of s must be a row of its kind, checked before anything else
+ * so that a misspelt key is reported as such rather than as a missing one. */
 static td_status known_keys(const loader *ld, const td_machine_raw_section *s,
-                            const char *(*hint)(const char *key), const char *const *l1,
-                            size_t n1, const char *const *l2, size_t n2, const char *const *l3,
-                            size_t n3)
+                            const char *(*hint)(const char *key))
 {
     for (size_t i = 0; i < s->nentries; i++) {
         const td_machine_raw_entry *e = &s->entries[i];
-        if (in_list(e->key, l1, n1) || (l2 && in_list(e->key, l2, n2)) ||
-            (l3 && in_list(e->key, l3, n3)))
+        if (row(s, e->key) != NULL)
             continue;
         const char *h = hint != NULL ? hint(e->key) : NULL;
         return FAIL_E(ld, e, TD_EFORMAT, "unknown key '%s' in [%s%s%s]%s%s (see docs/machine.md)",
@@ -542,6 +594,12 @@ static td_status known_keys(const loader *ld, const td_machine_raw_section *s,
                       h ? h : "");
     }
     return TD_OK;
+}
+
+/* Whether a row is in group (of its section). */
+static bool in_group(const td_machine_key *k, const char *group)
+{
+    return k != NULL && k->group != NULL && strcmp(k->group, group) == 0;
 }
 
 static td_status copy_name(const loader *ld, const td_machine_raw_section *s, char dst[])
@@ -604,9 +662,15 @@ static long find_bearing_n(const td_machine *m, const char *name, size_t len)
     return -1;
 }
 
+/* The noise rows are in td_sensor_kind order in the table. */
 const char *td_sensor_noise_key(td_sensor_kind kind)
 {
-    return (size_t)kind < NKEYS(sensor_noise_keys) ? sensor_noise_keys[kind] : "noise_rms";
+    size_t n = 0, k = 0;
+    const td_machine_key *t = td_machine_keys(&n);
+    for (size_t i = 0; i < n; i++)
+        if (strcmp(t[i].section, "sensor") == 0 && in_group(&t[i], "noise") && k++ == (size_t)kind)
+            return t[i].key;
+    return "noise_rms";
 }
 
 const char *td_sensor_kind_name(td_sensor_kind kind)
@@ -640,26 +704,22 @@ const char *td_sensor_site_name(td_sensor_site site)
 /* ------------------------------------------------------------------ */
 /* Sections                                                            */
 
+/* ------------------------------------------------------------------ */
+/* Sections: what the table cannot say                                 */
+
 static td_status load_material(loader *ld, td_machine_raw_section *s, td_material *mat)
 {
-    td_status st = known_keys(ld, s, NULL, material_keys, NKEYS(material_keys), NULL, 0, NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
         st = copy_name(ld, s, mat->name);
     mat->line = s->line;
     if (st == TD_OK)
-        st = get_num(ld, s, "material", "density_kg_m3", true, 0, RULE_POS, &mat->density_kg_m3);
-    if (st == TD_OK)
-        st = get_num(ld, s, "material", "youngs_modulus_pa", true, 0, RULE_POS,
-                     &mat->youngs_modulus_pa);
-    td_machine_raw_entry *ge = NULL;
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, "material", "shear_modulus_pa", 1.0, NULL, 1.0, true, 0, RULE_POS,
-                         &mat->shear_modulus_pa, &ge);
+        st = read_group(ld, s, mat, NULL, true);
     if (st != TD_OK)
         return st;
     double nu = mat->youngs_modulus_pa / (2.0 * mat->shear_modulus_pa) - 1.0;
     if (nu >= POISSON_MAX)
-        return FAIL_E(ld, ge, TD_ERANGE,
+        return FAIL_E(ld, given(s, "shear_modulus_pa"), TD_ERANGE,
                       "material shear_modulus_pa %g with youngs_modulus_pa %g gives Poisson's "
                       "ratio E/(2G) - 1 = %g; it must be below 0.5 (G > E/3)",
                       mat->shear_modulus_pa, mat->youngs_modulus_pa, nu);
@@ -808,7 +868,7 @@ static td_status load_rotor_unbalances(loader *ld, td_machine_raw_section *s, td
 
 static td_status load_rotor(loader *ld, td_machine_raw_section *s, td_rotor *r)
 {
-    td_status st = known_keys(ld, s, NULL, rotor_keys, NKEYS(rotor_keys), NULL, 0, NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
         st = copy_name(ld, s, r->name);
     r->line = s->line;
@@ -828,11 +888,7 @@ static td_status load_rotor(loader *ld, td_machine_raw_section *s, td_rotor *r)
     if (st == TD_OK)
         st = load_rotor_unbalances(ld, s, r);
     if (st == TD_OK)
-        st = get_num(ld, s, "rotor", "rayleigh_alpha_1_s", false, 0.0, RULE_NONNEG,
-                     &r->rayleigh_alpha_1_s);
-    if (st == TD_OK)
-        st = get_num(ld, s, "rotor", "rayleigh_beta_s", false, 0.0, RULE_NONNEG,
-                     &r->rayleigh_beta_s);
+        st = read_group(ld, s, r, NULL, true);
     if (st == TD_OK)
         st = unknown_keys(ld, s, NULL);
     return st;
@@ -849,39 +905,16 @@ static const char *bearing_hint(const char *key)
  * default) or film (turbodiag/film.h).  A bearing may carry both sets of
  * data, so that one machine description serves both models (switched with
  * --set 'bearing B2.model=film'): the film's geometry and oil are read and
- * checked either way, and required only with model = film. */
-static td_status load_bearing_film(loader *ld, td_machine_raw_section *s, td_bearing *b)
-{
-    td_machine_raw_entry *me = NULL;
-    td_status st = get_str(ld, s, "model", false, &me);
-    if (st != TD_OK)
-        return st;
-    if (me != NULL && strcmp(me->value, "film") != 0 && strcmp(me->value, "linear") != 0)
-        return FAIL_E(ld, me, TD_EFORMAT, "bearing model must be linear or film (got '%s')",
-                      me->value);
-    b->film = me != NULL && strcmp(me->value, "film") == 0;
-    const bool need = b->film;
-    st = get_num(ld, s, "bearing", "diameter_m", need, 0, RULE_POS, &b->diameter_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "length_m", need, 0, RULE_POS, &b->length_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "viscosity_pa_s", need, 0, RULE_POS, &b->viscosity_pa_s);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "preload", false, 0, RULE_UNIT_OPEN, &b->preload);
-    if (st == TD_OK)
-        st = get_int(ld, s, "bearing", "film_nodes", false, TD_FILM_DEFAULT_NODES, 8, 100000,
-                     &b->film_nodes);
-    return st;
-}
-
+ * checked either way, and required only with model = film; a film bearing
+ * needs no coefficients (any given serve model = linear, e.g. for
+ * --modal). */
 static td_status load_bearing(loader *ld, td_machine_raw_section *s, td_bearing *b)
 {
-    td_status st = known_keys(ld, s, bearing_hint, bearing_keys, NKEYS(bearing_keys), NULL, 0,
-                              NULL, 0);
+    td_status st = known_keys(ld, s, bearing_hint);
     if (st == TD_OK)
         st = copy_name(ld, s, b->name);
     b->line = s->line;
-    td_machine_raw_entry *re = NULL;
+    td_machine_raw_entry *re = NULL, *me = NULL;
     if (st == TD_OK)
         st = get_str(ld, s, "rotor", true, &re);
     if (st != TD_OK)
@@ -891,67 +924,46 @@ static td_status load_bearing(loader *ld, td_machine_raw_section *s, td_bearing 
         return FAIL_E(ld, re, TD_EFORMAT, "bearing rotor '%s' is not defined (no [rotor %s])",
                       re->value, re->value);
     b->rotor = (size_t)ri;
-    td_machine_raw_entry *pe = NULL;
-    st = get_num_alt(ld, s, "bearing", "position_m", 1.0, NULL, 1.0, true, 0, RULE_ANY,
-                     &b->position_m, &pe);
+    st = read_key(ld, s, b, "position_m", true);
     if (st == TD_OK)
-        st = on_node(ld, pe, &ld->m->rotors[ri], "bearing", b->position_m, &b->node);
+        st = on_node(ld, given(s, "position_m"), &ld->m->rotors[ri], "bearing", b->position_m,
+                     &b->node);
     if (st == TD_OK)
-        st = load_bearing_film(ld, s, b);
-    /* A film bearing needs no coefficients (any given serve model = linear,
-     * e.g. for --modal). */
-    const bool need_k = !b->film;
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "kyy_n_m", need_k, 0, RULE_POS, &b->k_n_m[0][0]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "kyz_n_m", false, 0, RULE_ANY, &b->k_n_m[0][1]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "kzy_n_m", false, 0, RULE_ANY, &b->k_n_m[1][0]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "kzz_n_m", need_k, 0, RULE_POS, &b->k_n_m[1][1]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "cyy_n_s_m", need_k, 0, RULE_NONNEG, &b->c_n_s_m[0][0]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "cyz_n_s_m", false, 0, RULE_ANY, &b->c_n_s_m[0][1]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "czy_n_s_m", false, 0, RULE_ANY, &b->c_n_s_m[1][0]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "czz_n_s_m", need_k, 0, RULE_NONNEG, &b->c_n_s_m[1][1]);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "radial_clearance_m", false, DEFAULT_CLEARANCE_M,
-                     RULE_POS, &b->radial_clearance_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, "bearing", "pedestal_mass_kg", false, 0, RULE_NONNEG,
-                     &b->pedestal_mass_kg);
+        st = get_str(ld, s, "model", false, &me);
     if (st != TD_OK)
         return st;
-    static const char *const ped_keys[4] = {"pedestal_kyy_n_m", "pedestal_kzz_n_m",
-                                            "pedestal_cyy_n_s_m", "pedestal_czz_n_s_m"};
+    if (me != NULL && strcmp(me->value, "film") != 0 && strcmp(me->value, "linear") != 0)
+        return FAIL_E(ld, me, TD_EFORMAT, "bearing model must be linear or film (got '%s')",
+                      me->value);
+    b->film = me != NULL && strcmp(me->value, "film") == 0;
+    st = read_group(ld, s, b, "film", b->film);
+    if (st == TD_OK)
+        st = read_group(ld, s, b, "linear", !b->film);
+    if (st == TD_OK)
+        st = read_group(ld, s, b, NULL, true);
+    if (st != TD_OK)
+        return st;
     if (b->pedestal_mass_kg > 0) {
-        st = get_num(ld, s, "bearing", ped_keys[0], true, 0, RULE_POS, &b->pedestal_k_n_m[0]);
-        if (st == TD_OK)
-            st = get_num(ld, s, "bearing", ped_keys[1], true, 0, RULE_POS, &b->pedestal_k_n_m[1]);
-        if (st == TD_OK)
-            st = get_num(ld, s, "bearing", ped_keys[2], false, 0, RULE_NONNEG,
-                         &b->pedestal_c_n_s_m[0]);
-        if (st == TD_OK)
-            st = get_num(ld, s, "bearing", ped_keys[3], false, 0, RULE_NONNEG,
-                         &b->pedestal_c_n_s_m[1]);
+        st = read_group(ld, s, b, "pedestal", true);
         if (st != TD_OK)
             return st;
     } else {
         /* A pedestal spring without a pedestal mass would be silently
          * ignored; say so instead. */
-        for (size_t k = 0; k < 4; k++) {
+        size_t n = 0;
+        const td_machine_key *t = td_machine_keys(&n);
+        for (size_t i = 0; i < n; i++) {
+            if (strcmp(t[i].section, "bearing") != 0 || !in_group(&t[i], "pedestal"))
+                continue;
             td_machine_raw_entry *e = NULL;
-            st = scalar(ld, s, ped_keys[k], &e);
+            st = scalar(ld, s, t[i].key, &e);
             if (st != TD_OK)
                 return st;
             if (e != NULL)
                 return FAIL_E(ld, e, TD_EFORMAT,
                               "bearing %s given but pedestal_mass_kg is 0, which ties the "
                               "bearing to ground; give pedestal_mass_kg > 0",
-                              ped_keys[k]);
+                              t[i].key);
         }
     }
     return unknown_keys(ld, s, bearing_hint);
@@ -961,28 +973,30 @@ static td_status load_bearing(loader *ld, td_machine_raw_section *s, td_bearing 
  * (its unit would be read as the wrong quantity). */
 static td_status load_sensor_noise(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
-    _Static_assert(NKEYS(sensor_noise_keys) == TD_SENSOR_ACCELERATION + 1,
-                  "one noise key per sensor kind with a vibration unit");
-    for (size_t k = 0; k < NKEYS(sensor_noise_keys); k++) {
+    size_t n = 0, kind = 0;
+    const td_machine_key *t = td_machine_keys(&n);
+    for (size_t i = 0; i < n; i++) {
+        if (strcmp(t[i].section, "sensor") != 0 || !in_group(&t[i], "noise"))
+            continue;
         td_machine_raw_entry *e = NULL;
-        td_status st = scalar(ld, s, sensor_noise_keys[k], &e);
+        td_status st = scalar(ld, s, t[i].key, &e);
         if (st != TD_OK)
             return st;
         if (e != NULL && x->kind == TD_SENSOR_KEYPHASOR)
             return FAIL_E(ld, e, TD_EFORMAT,
                           "sensor %s is a keyphasor: it takes no noise key (got %s)", x->name,
                           e->key);
-        if (e != NULL && k != (size_t)x->kind)
+        if (e != NULL && kind != (size_t)x->kind)
             return FAIL_E(ld, e, TD_EFORMAT,
                           "sensor %s has kind %s: its noise key is %s, not %s (the unit in "
                           "the key is the unit of the value)",
-                          x->name, td_sensor_kind_name(x->kind), sensor_noise_keys[x->kind],
+                          x->name, td_sensor_kind_name(x->kind), td_sensor_noise_key(x->kind),
                           e->key);
+        kind++;
     }
     if (x->kind == TD_SENSOR_KEYPHASOR)
         return TD_OK;
-    return get_num(ld, s, "sensor", sensor_noise_keys[x->kind], false, 0.0, RULE_NONNEG,
-                   &x->noise_rms_si);
+    return read_key(ld, s, x, td_sensor_noise_key(x->kind), false);
 }
 
 /* A keyphasor's angle, width and height; those keys on another kind are
@@ -990,9 +1004,13 @@ static td_status load_sensor_noise(loader *ld, td_machine_raw_section *s, td_sen
 static td_status load_sensor_keyphasor(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
     if (x->kind != TD_SENSOR_KEYPHASOR) {
-        for (size_t k = 0; k < NKEYS(keyphasor_keys); k++) {
+        size_t n = 0;
+        const td_machine_key *t = td_machine_keys(&n);
+        for (size_t i = 0; i < n; i++) {
+            if (strcmp(t[i].section, "sensor") != 0 || !in_group(&t[i], "keyphasor"))
+                continue;
             td_machine_raw_entry *e = NULL;
-            td_status st = scalar(ld, s, keyphasor_keys[k], &e);
+            td_status st = scalar(ld, s, t[i].key, &e);
             if (st != TD_OK)
                 return st;
             if (e != NULL)
@@ -1002,43 +1020,32 @@ static td_status load_sensor_keyphasor(loader *ld, td_machine_raw_section *s, td
         }
         return TD_OK;
     }
-    double ang = 0, wid = 0;
-    td_machine_raw_entry *we = NULL;
-    td_status st = get_num(ld, s, "sensor", "angle_deg", false, 0.0, RULE_ANY, &ang);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, "sensor", "pulse_width_deg", 1.0, NULL, 1.0, false,
-                         DEFAULT_KP_WIDTH_DEG, RULE_POS, &wid, &we);
-    if (st == TD_OK)
-        st = get_num(ld, s, "sensor", "pulse_v", false, DEFAULT_KP_PULSE_V, RULE_POS,
-                     &x->kp_pulse_v);
+    td_status st = read_group(ld, s, x, "keyphasor", true);
     if (st != TD_OK)
         return st;
+    double wid = file_value(ld, s, "pulse_width_deg");
     if (!(wid < 360.0))
-        return FAIL_E(ld, we, TD_ERANGE,
+        return FAIL_E(ld, given(s, "pulse_width_deg"), TD_ERANGE,
                       "sensor %s pulse_width_deg must be below 360 (got %g): a pulse needs a "
                       "low part",
                       x->name, wid);
-    x->kp_angle_rad = ang * MACHINE_PI / 180.0;
-    x->kp_width_rad = wid * MACHINE_PI / 180.0;
     return TD_OK;
 }
 
 /* Where a measured recording holds the sensor (td_sensor rec_*). */
 static td_status load_sensor_recording(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
-    double ch = 0.0;
     td_machine_raw_entry *e = NULL;
-    td_status st = get_num(ld, s, "sensor", "channel", false, 0.0, RULE_NONNEG, &ch);
+    td_status st = read_key(ld, s, x, "channel", false);
     if (st != TD_OK)
         return st;
-    if (ch != 0.0 && (ch != floor(ch) || ch > 4096)) {
-        scalar(ld, s, "channel", &e);
-        return FAIL_E(ld, e, TD_ERANGE,
+    double ch = file_value(ld, s, "channel");
+    if (ch != 0.0 && (ch != floor(ch) || ch > 4096))
+        return FAIL_E(ld, given(s, "channel"), TD_ERANGE,
                       "sensor %s channel must be a whole number from 1 to 4096 (got %g)",
                       x->name, ch);
-    }
     x->rec_channel = (int)ch;
-    st = get_num(ld, s, "sensor", "scale", false, 0.0, RULE_NONNEG, &x->rec_scale);
+    st = read_key(ld, s, x, "scale", false);
     if (st == TD_OK && (st = get_str(ld, s, "units", false, &e)) == TD_OK && e != NULL) {
         if (strcmp(e->value, "g") != 0 && strcmp(e->value, "m/s2") != 0)
             return FAIL_E(ld, e, TD_EFORMAT, "sensor %s units must be g or m/s2 (got '%s')",
@@ -1064,8 +1071,7 @@ static td_status load_sensor_recording(loader *ld, td_machine_raw_section *s, td
 
 static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x)
 {
-    td_status st = known_keys(ld, s, NULL, sensor_keys, NKEYS(sensor_keys), sensor_noise_keys,
-                              NKEYS(sensor_noise_keys), NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
         st = copy_name(ld, s, x->name);
     x->line = s->line;
@@ -1145,25 +1151,15 @@ static td_status load_sensor(loader *ld, td_machine_raw_section *s, td_sensor *x
     return unknown_keys(ld, s, NULL);
 }
 
-/* Keys of one coupling kind, for the hint when they appear with the other. */
-static const char *const link_keys[] = {"lateral_stiffness_n_m", "angular_stiffness_n_m_rad",
-                                        "torsional_stiffness_n_m_rad"};
-static const char *const toothed_keys[] = {
-    "packets", "half_mass_kg", "half_polar_kg_m2", "half_diametral_kg_m2",
-    "polar_area_moment_m4", "diametral_area_moment_m4", "material", "axial_length_m",
-    "notch_radius_m", "outer_radius_m", "axial_offset_m", "notch_width_m", "gap_m", "k_y_n_m",
-    "k_z_n_m", "c_y_n_s_m", "friction", "friction_reg_m_s", "power_w", "power_mw",
-    "torque_share", "offset_y_m", "offset_z_m", "offset_y_um", "offset_z_um", "angle_y_rad",
-    "angle_z_rad", "angle_y_mrad", "angle_z_mrad", "fretting_extra_gap_m", "fretting_friction",
-    "fretting_stiffness_loss", "fretting_packets", "pitch_scatter_m", "scatter_seed"};
-
+/* A key of the other kind of coupling, or of the inertia form not used. */
 static const char *coupling_hint(const char *key)
 {
-    if (in_list(key, link_keys, sizeof link_keys / sizeof link_keys[0]))
+    const td_machine_key *k = td_machine_key_find("coupling", key);
+    if (in_group(k, "link"))
         return "it applies only to kind = link";
-    if (strcmp(key, "material") == 0 || strcmp(key, "axial_length_m") == 0)
+    if (in_group(k, "area") && strstr(key, "area_moment") == NULL)
         return "it applies only with polar_area_moment_m4 and diametral_area_moment_m4";
-    if (in_list(key, toothed_keys, sizeof toothed_keys / sizeof toothed_keys[0]))
+    if (k != NULL && k->group != NULL)
         return "it applies only to kind = toothed";
     return NULL;
 }
@@ -1223,12 +1219,9 @@ static td_status fretting_packets(loader *ld, td_machine_raw_entry *e, td_coupli
 
 static td_status load_toothed(loader *ld, td_machine_raw_section *s, td_coupling *c)
 {
-    const char *w = "coupling";
-    long packets = 0;
-    td_status st = get_int(ld, s, w, "packets", false, DEFAULT_PACKETS, 1, PACKETS_MAX, &packets);
-    c->packets = (int)packets;
+    td_status st = read_key(ld, s, c, "packets", false);
     if (st == TD_OK)
-        st = get_num(ld, s, w, "half_mass_kg", true, 0, RULE_POS, &c->half_mass_kg);
+        st = read_key(ld, s, c, "half_mass_kg", true);
     if (st != TD_OK)
         return st;
     /* Inertia: mass moments directly, or the paper's area moments J (m^4)
@@ -1248,17 +1241,15 @@ static td_status load_toothed(loader *ld, td_machine_raw_section *s, td_coupling
                       "both");
     }
     if (area_form) {
-        double jp = 0, jd = 0, len = 0;
         td_machine_raw_entry *me = NULL;
-        st = get_num(ld, s, w, "polar_area_moment_m4", true, 0, RULE_NONNEG, &jp);
-        if (st == TD_OK)
-            st = get_num(ld, s, w, "diametral_area_moment_m4", true, 0, RULE_NONNEG, &jd);
-        if (st == TD_OK)
-            st = get_num(ld, s, w, "axial_length_m", false, 0, RULE_POS, &len);
+        st = read_group(ld, s, c, "area", true);
         if (st == TD_OK)
             st = get_str(ld, s, "material", true, &me);
         if (st != TD_OK)
             return st;
+        double jp = file_value(ld, s, "polar_area_moment_m4");
+        double jd = file_value(ld, s, "diametral_area_moment_m4");
+        double len = file_value(ld, s, "axial_length_m");
         long mi = find_material(ld->m, me->value, strlen(me->value));
         if (mi < 0)
             return FAIL_E(ld, me, TD_EFORMAT,
@@ -1277,109 +1268,50 @@ static td_status load_toothed(loader *ld, td_machine_raw_section *s, td_coupling
         }
         c->half_polar_kg_m2 = rho * jp * len;
         c->half_diametral_kg_m2 = rho * jd * len;
-        st = scalar(ld, s, "polar_area_moment_m4", &ie);
+        ie = given(s, "polar_area_moment_m4");
     } else {
-        st = get_num_alt(ld, s, w, "half_polar_kg_m2", 1.0, NULL, 1.0, true, 0, RULE_NONNEG,
-                         &c->half_polar_kg_m2, &ie);
-        if (st == TD_OK)
-            st = get_num(ld, s, w, "half_diametral_kg_m2", true, 0, RULE_NONNEG,
-                         &c->half_diametral_kg_m2);
+        st = read_group(ld, s, c, "mass", true);
+        if (st != TD_OK)
+            return st;
+        ie = given(s, "half_polar_kg_m2");
     }
-    if (st != TD_OK)
-        return st;
     if (c->half_polar_kg_m2 > 2.0 * c->half_diametral_kg_m2 * (1.0 + INERTIA_REL_TOL))
         return FAIL_E(ld, ie, TD_ERANGE,
                       "coupling polar moment %g kg m^2 exceeds twice the diametral moment %g "
                       "kg m^2, which no rigid body can have",
                       c->half_polar_kg_m2, c->half_diametral_kg_m2);
-
-    td_machine_raw_entry *re = NULL, *be = NULL;
-    st = get_num(ld, s, w, "notch_radius_m", true, 0, RULE_POS, &c->notch_radius_m);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "outer_radius_m", 1.0, NULL, 1.0, true, 0, RULE_POS,
-                         &c->outer_radius_m, &re);
-    if (st == TD_OK && !(c->outer_radius_m > c->notch_radius_m))
-        return FAIL_E(ld, re, TD_ERANGE,
+    st = read_group(ld, s, c, "toothed", true);
+    if (st != TD_OK)
+        return st;
+    if (!(c->outer_radius_m > c->notch_radius_m))
+        return FAIL_E(ld, given(s, "outer_radius_m"), TD_ERANGE,
                       "coupling outer_radius_m must be > notch_radius_m (got %g <= %g)",
                       c->outer_radius_m, c->notch_radius_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "axial_offset_m", true, 0, RULE_NONNEG, &c->axial_offset_m);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "notch_width_m", 1.0, NULL, 1.0, true, 0, RULE_POS,
-                         &c->notch_width_m, &be);
     /* The paper places the notch centre at sin(alpha0) = b / (2 R1). */
-    if (st == TD_OK && !(c->notch_width_m < 2.0 * c->notch_radius_m))
-        return FAIL_E(ld, be, TD_ERANGE,
+    if (!(c->notch_width_m < 2.0 * c->notch_radius_m))
+        return FAIL_E(ld, given(s, "notch_width_m"), TD_ERANGE,
                       "coupling notch_width_m must be < 2 notch_radius_m (got %g >= %g)",
                       c->notch_width_m, 2.0 * c->notch_radius_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "gap_m", true, 0, RULE_NONNEG, &c->gap_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "k_y_n_m", true, 0, RULE_POS, &c->k_y_n_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "k_z_n_m", true, 0, RULE_POS, &c->k_z_n_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "c_y_n_s_m", true, 0, RULE_NONNEG, &c->c_y_n_s_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "friction", true, 0, RULE_NONNEG, &c->friction);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "friction_reg_m_s", false, DEFAULT_FRICTION_REG_M_S, RULE_POS,
-                     &c->friction_reg_m_s);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "power_w", 1.0, "power_mw", 1e6, true, 0, RULE_NONNEG,
-                         &c->power_w, NULL);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "torque_share", false, DEFAULT_TORQUE_SHARE, RULE_UNIT,
-                     &c->torque_share);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "offset_y_m", 1.0, "offset_y_um", 1e-6, false, 0, RULE_ANY,
-                         &c->offset_y_m, NULL);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "offset_z_m", 1.0, "offset_z_um", 1e-6, false, 0, RULE_ANY,
-                         &c->offset_z_m, NULL);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "angle_y_rad", 1.0, "angle_y_mrad", 1e-3, false, 0, RULE_ANY,
-                         &c->angle_y_rad, NULL);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "angle_z_rad", 1.0, "angle_z_mrad", 1e-3, false, 0, RULE_ANY,
-                         &c->angle_z_rad, NULL);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "fretting_extra_gap_m", false, 0, RULE_NONNEG,
-                     &c->fretting_extra_gap_m);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "fretting_friction", false, 0, RULE_NONNEG, &c->fretting_friction);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "fretting_stiffness_loss", false, 0, RULE_UNIT_OPEN,
-                     &c->fretting_stiffness_loss);
     td_machine_raw_entry *fe = NULL;
-    if (st == TD_OK)
-        st = get_str(ld, s, "fretting_packets", false, &fe);
+    st = get_str(ld, s, "fretting_packets", false, &fe);
     if (st == TD_OK && fe != NULL)
         st = fretting_packets(ld, fe, c);
-    td_machine_raw_entry *pe = NULL;
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "pitch_scatter_m", 1.0, NULL, 1.0, false, 0, RULE_NONNEG,
-                         &c->pitch_scatter_m, &pe);
+    if (st != TD_OK)
+        return st;
     /* The offsets reach 6 standard deviations at most (3 from the
      * truncation, 3 from removing the mean), so this keeps every gap >= 0. */
-    if (st == TD_OK && !(c->pitch_scatter_m <= c->gap_m / TD_COUPLING_SCATTER_MAX_Z))
-        return FAIL_E(ld, pe, TD_ERANGE,
+    if (!(c->pitch_scatter_m <= c->gap_m / TD_COUPLING_SCATTER_MAX_Z))
+        return FAIL_E(ld, given(s, "pitch_scatter_m"), TD_ERANGE,
                       "coupling pitch_scatter_m must be <= gap_m / %g = %g m so that no gap "
                       "turns negative (got %g)",
                       TD_COUPLING_SCATTER_MAX_Z, c->gap_m / TD_COUPLING_SCATTER_MAX_Z,
                       c->pitch_scatter_m);
-    long seed = TD_COUPLING_DEFAULT_SCATTER_SEED;
-    if (st == TD_OK)
-        st = get_int(ld, s, w, "scatter_seed", false, TD_COUPLING_DEFAULT_SCATTER_SEED, 0,
-                     LONG_MAX, &seed);
-    c->scatter_seed = seed;
-    return st;
+    return TD_OK;
 }
 
 static td_status load_coupling(loader *ld, td_machine_raw_section *s, td_coupling *c)
 {
-    td_status st = known_keys(ld, s, NULL, coupling_common_keys, NKEYS(coupling_common_keys),
-                              link_keys, NKEYS(link_keys), toothed_keys, NKEYS(toothed_keys));
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
         st = copy_name(ld, s, c->name);
     c->line = s->line;
@@ -1412,20 +1344,12 @@ static td_status load_coupling(loader *ld, td_machine_raw_section *s, td_couplin
     if (c->driver == c->driven)
         return FAIL_E(ld, re, TD_EFORMAT,
                       "coupling rotors must be two different rotors (got '%s')", re->value);
-    const char *cw = "coupling";
     if (strcmp(ke->value, "link") == 0) {
         c->kind = TD_COUPLING_LINK;
-        st = get_num(ld, s, cw, link_keys[0], true, 0, RULE_POS, &c->link_lateral_n_m);
-        if (st == TD_OK)
-            st = get_num(ld, s, cw, link_keys[1], true, 0, RULE_POS, &c->link_angular_n_m_rad);
-        if (st == TD_OK)
-            st = get_num(ld, s, cw, link_keys[2], true, 0, RULE_POS, &c->link_torsional_n_m_rad);
-    } else if (strcmp(ke->value, "toothed") == 0) {
+        st = read_group(ld, s, c, "link", true);
+    } else {
         c->kind = TD_COUPLING_TOOTHED;
         st = load_toothed(ld, s, c);
-    } else {
-        return FAIL_E(ld, ke, TD_EFORMAT, "coupling kind must be link or toothed (got '%s')",
-                      ke->value);
     }
     if (st == TD_OK)
         st = unknown_keys(ld, s, coupling_hint);
@@ -1436,7 +1360,7 @@ static td_status load_machine_section(loader *ld, td_machine_raw_section *s)
 {
     td_machine *m = ld->m;
     td_machine_raw_entry *ne = NULL;
-    td_status st = known_keys(ld, s, NULL, machine_keys, NKEYS(machine_keys), NULL, 0, NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
         st = get_str(ld, s, "name", false, &ne);
     if (st != TD_OK)
@@ -1456,76 +1380,26 @@ static td_status load_machine_section(loader *ld, td_machine_raw_section *s)
         memcpy(m->name, base, n);
         m->name[n] = '\0';
     }
-    double rpm = 0;
-    st = get_num(ld, s, "machine", "speed_rpm", true, 0, RULE_NONNEG, &rpm);
-    m->speed_rad_s = rpm * 2.0 * MACHINE_PI / 60.0;
-    if (st == TD_OK)
-        st = get_num(ld, s, "machine", "gravity_m_s2", false, DEFAULT_GRAVITY_M_S2, RULE_NONNEG,
-                     &m->gravity_m_s2);
+    st = read_group(ld, s, m, NULL, true);
     if (st == TD_OK)
         st = unknown_keys(ld, s, NULL);
     return st;
 }
 
-static void simulation_defaults(td_simulation *sim)
-{
-    sim->dt_s = DEFAULT_DT_S;
-    sim->duration_s = DEFAULT_DURATION_S;
-    sim->warmup_s = DEFAULT_WARMUP_S;
-    sim->output_rate_hz = DEFAULT_OUTPUT_RATE_HZ;
-    sim->newton_tol = DEFAULT_NEWTON_TOL;
-    sim->newton_max_iter = DEFAULT_NEWTON_MAX_ITER;
-    sim->sensor_noise_seed = NOISE_SEED_UNSET;
-    sim->ramp = false;
-    sim->speed_start_rad_s = NAN;
-    sim->speed_end_rad_s = NAN;
-    sim->ramp_rad_s2 = 0.0;
-}
-
 static td_status load_simulation(loader *ld, td_machine_raw_section *s)
 {
     td_simulation *sim = &ld->m->sim;
-    const char *w = "simulation";
-    td_machine_raw_entry *dte = NULL, *due = NULL, *ore = NULL, *nte = NULL, *wue = NULL;
-    td_status st = known_keys(ld, s, NULL, simulation_keys, NKEYS(simulation_keys), NULL, 0,
-                              NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "dt_s", 1.0, NULL, 1.0, false, DEFAULT_DT_S, RULE_POS,
-                               &sim->dt_s, &dte);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "duration_s", 1.0, NULL, 1.0, false, DEFAULT_DURATION_S,
-                         RULE_POS, &sim->duration_s, &due);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "warmup_s", 1.0, NULL, 1.0, false, DEFAULT_WARMUP_S,
-                         RULE_NONNEG, &sim->warmup_s, &wue);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "output_rate_hz", 1.0, NULL, 1.0, false,
-                         DEFAULT_OUTPUT_RATE_HZ, RULE_POS, &sim->output_rate_hz, &ore);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "newton_tol", 1.0, NULL, 1.0, false, DEFAULT_NEWTON_TOL,
-                         RULE_POS, &sim->newton_tol, &nte);
-    long iters = 0;
-    if (st == TD_OK)
-        st = get_int(ld, s, w, "newton_max_iter", false, DEFAULT_NEWTON_MAX_ITER, 1,
-                     NEWTON_MAX_ITER_MAX, &iters);
-    sim->newton_max_iter = (int)iters;
-    if (st == TD_OK)
-        st = get_int(ld, s, w, "sensor_noise_seed", false, NOISE_SEED_UNSET, 0, LONG_MAX,
-                     &sim->sensor_noise_seed);
-    /* The ramp: speed_end_rpm and ramp_rpm_per_s together (or neither). */
-    td_machine_raw_entry *sse = NULL, *see = NULL, *rre = NULL;
-    double rpm_start = NAN, rpm_end = NAN, rate = 0;
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "speed_start_rpm", 1.0, NULL, 1.0, false, NAN, RULE_NONNEG,
-                         &rpm_start, &sse);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "speed_end_rpm", 1.0, NULL, 1.0, false, NAN, RULE_NONNEG,
-                         &rpm_end, &see);
-    if (st == TD_OK)
-        st = get_num_alt(ld, s, w, "ramp_rpm_per_s", 1.0, NULL, 1.0, false, 0.0, RULE_POS,
-                         &rate, &rre);
+        st = read_group(ld, s, sim, NULL, true);
     if (st != TD_OK)
         return st;
+    td_machine_raw_entry *dte = given(s, "dt_s"), *due = given(s, "duration_s");
+    td_machine_raw_entry *ore = given(s, "output_rate_hz"), *nte = given(s, "newton_tol");
+    td_machine_raw_entry *wue = given(s, "warmup_s");
+    /* The ramp: speed_end_rpm and ramp_rpm_per_s together (or neither). */
+    td_machine_raw_entry *sse = given(s, "speed_start_rpm"), *see = given(s, "speed_end_rpm");
+    td_machine_raw_entry *rre = given(s, "ramp_rpm_per_s");
     if ((see != NULL) != (rre != NULL))
         return FAIL_E(ld, see != NULL ? see : rre, TD_EFORMAT,
                       "simulation %s needs %s too: a ramp is speed_end_rpm with "
@@ -1536,9 +1410,7 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
         return FAIL_E(ld, sse, TD_EFORMAT,
                       "simulation speed_start_rpm needs speed_end_rpm and ramp_rpm_per_s");
     sim->ramp = see != NULL;
-    sim->speed_start_rad_s = sse != NULL ? rpm_start * MACHINE_PI / 30.0 : NAN;
-    sim->speed_end_rad_s = see != NULL ? rpm_end * MACHINE_PI / 30.0 : NAN;
-    sim->ramp_rad_s2 = rate * MACHINE_PI / 30.0;
+    sim->ramp = see != NULL;
     if (nte != NULL && !(sim->newton_tol < 1))
         return FAIL_E(ld, nte, TD_ERANGE, "simulation newton_tol must be < 1 (got %g)",
                       sim->newton_tol);
@@ -1606,20 +1478,12 @@ static td_status load_simulation(loader *ld, td_machine_raw_section *s)
     return unknown_keys(ld, s, NULL);
 }
 
-static void diagnose_defaults(td_diagnose_settings *d)
-{
-    memset(d, 0, sizeof *d);
-    d->watch_db = d->alert_db = NAN;
-    d->fretting_ratio_watch_db = d->fretting_ratio_alert_db = NAN;
-    d->velocity_ab_m_s = d->velocity_bc_m_s = d->velocity_cd_m_s = NAN;
-}
-
 /* [diagnose]: band = NAME LO_HZ HI_HZ (a list) and the thresholds. */
 static td_status load_diagnose(loader *ld, td_machine_raw_section *s)
 {
     td_diagnose_settings *d = &ld->m->diagnose;
     const char *w = "diagnose";
-    td_status st = known_keys(ld, s, NULL, diagnose_keys, NKEYS(diagnose_keys), NULL, 0, NULL, 0);
+    td_status st = known_keys(ld, s, NULL);
     size_t it = 0;
     td_machine_raw_entry *e;
     while (st == TD_OK && (e = next_list_entry(s, "band", &it)) != NULL) {
@@ -1650,21 +1514,7 @@ static td_status load_diagnose(loader *ld, td_machine_raw_section *s)
         b->line = e->line;
     }
     if (st == TD_OK)
-        st = get_num(ld, s, w, "watch_db", false, NAN, RULE_POS, &d->watch_db);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "alert_db", false, NAN, RULE_POS, &d->alert_db);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "fretting_ratio_watch_db", false, NAN, RULE_ANY,
-                     &d->fretting_ratio_watch_db);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "fretting_ratio_alert_db", false, NAN, RULE_ANY,
-                     &d->fretting_ratio_alert_db);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "velocity_zone_ab_m_s", false, NAN, RULE_POS, &d->velocity_ab_m_s);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "velocity_zone_bc_m_s", false, NAN, RULE_POS, &d->velocity_bc_m_s);
-    if (st == TD_OK)
-        st = get_num(ld, s, w, "velocity_zone_cd_m_s", false, NAN, RULE_POS, &d->velocity_cd_m_s);
+        st = read_group(ld, s, d, NULL, true);
     if (st == TD_OK)
         st = unknown_keys(ld, s, NULL);
     return st;
@@ -1828,13 +1678,14 @@ static td_status load_all(loader *ld)
     static const kind_id order[] = {K_MACHINE, K_MATERIAL, K_ROTOR, K_BEARING,
                                     K_SENSOR,  K_COUPLING, K_SIMULATION, K_DIAGNOSE};
     const td_machine_raw_section *sim_sec = NULL;
-    simulation_defaults(&m->sim);
-    diagnose_defaults(&m->diagnose);
+    apply_defaults("simulation", &m->sim);
+    apply_defaults("diagnose", &m->diagnose);
     for (size_t o = 0; st == TD_OK && o < sizeof order / sizeof order[0]; o++) {
         for (size_t i = 0; st == TD_OK && i < ld->raw.nsections; i++) {
             if (ids[i] != order[o])
                 continue;
             td_machine_raw_section *s = &ld->raw.sections[i];
+            memset(ld->done, 0, sizeof ld->done);
             switch (ids[i]) {
             case K_MACHINE:
                 st = load_machine_section(ld, s);
