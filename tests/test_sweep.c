@@ -563,10 +563,67 @@ static void test_fit_errors(void **state)
     free(err);
 }
 
+/* Varied and fixed keys go through the machine description's key table:
+ * a misspelt key is refused at its line when the sweep is read, and a
+ * number parameter cannot vary a key of words. */
+static void test_keys_through_the_key_table(void **state)
+{
+    (void)state;
+    const char *d = td_test_scratch_dir();
+    char ini[4200], text[8192];
+    snprintf(ini, sizeof ini, "%s/keys.ini", d);
+    static const struct {
+        const char *body;
+        const char *msg;
+    } bad[] = {
+        {"[parameter a_um]\nkey = coupling TWC.offset_y_um\nkey = coupling TWC.ofset_z_um\n"
+         "values = 1 2\n",
+         ":5: parameter a_um: 'coupling TWC.ofset_z_um' is no machine description key"},
+        {"[parameter m]\nkey = bearing B1.model\nvalues = 1 2\n",
+         ":4: parameter m: [bearing] model takes words, not a number"},
+        {"[parameter kzz]\nkey = rotor HPR.kzz_n_m\nvalues = 1 2\n",
+         ":4: parameter kzz: 'rotor HPR.kzz_n_m' is no machine description key"},
+    };
+    for (size_t i = 0; i < sizeof bad / sizeof bad[0]; i++) {
+        snprintf(text, sizeof text, "[sweep]\nmachine = %s\n%s",
+                 absolute_fixture("k60-twc-fretted-40mw.ini"), bad[i].body);
+        write_text(ini, text);
+        td_error err;
+        td_error_clear(&err);
+        assert_null(td_sweep_load(ini, &err));
+        if (strstr(err.msg, bad[i].msg) == NULL)
+            fail_msg("case %zu: '%s' lacks '%s'", i, err.msg, bad[i].msg);
+        assert_int_equal(err.code, TD_EFORMAT);
+    }
+    snprintf(text, sizeof text,
+             "[sweep]\nmachine = %s\nset = simulation.dt_ss=1e-5\n"
+             "[parameter a_um]\nkey = coupling TWC.offset_y_um\nvalues = 1 2\n",
+             absolute_fixture("k60-twc-fretted-40mw.ini"));
+    write_text(ini, text);
+    td_error err;
+    td_error_clear(&err);
+    assert_null(td_sweep_load(ini, &err));
+    if (strstr(err.msg, ":3: set: 'simulation.dt_ss=1e-5' is no machine description key") ==
+        NULL)
+        fail_msg("'%s'", err.msg);
+    /* The same file with the keys spelt right loads. */
+    snprintf(text, sizeof text,
+             "[sweep]\nmachine = %s\nset = simulation.dt_s=1e-5\n"
+             "[parameter a_um]\nkey = coupling TWC.offset_y_um\nvalues = 1 2\n",
+             absolute_fixture("k60-twc-fretted-40mw.ini"));
+    write_text(ini, text);
+    td_sweep *s = td_sweep_load(ini, &err);
+    if (s == NULL)
+        fail_msg("%s", err.msg);
+    td_sweep_free(s);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup_teardown(test_lhs_strata, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(test_keys_through_the_key_table, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(test_grid_and_errors, td_test_scratch_setup,
                                         td_test_scratch_teardown),

@@ -21,6 +21,7 @@
 #include <unistd.h>
 
 #include "machine/rawini.h"
+#include "turbodiag/machine.h"
 #include "turbodiag/parse.h"
 
 extern char **environ;
@@ -185,6 +186,12 @@ td_sweep *td_sweep_load(const char *path, td_error *err)
                         strchr(e->value, '.') == NULL || strchr(e->value, '\'') != NULL)
                         FAIL(e->line, "set takes 'SECTION.KEY=VALUE' as --set does, at most 64, "
                                       "without quotes (got '%s')", e->value);
+                    /* Through the key table, as --set goes: a misspelt key is
+                     * named here at its line, not in every case's log. */
+                    if (td_machine_key_of_assignment(e->value) == NULL)
+                        FAIL(e->line, "set: '%s' is no machine description key "
+                                      "(SECTION.KEY=VALUE as --set takes it; docs/machine.md "
+                                      "lists them)", e->value);
                     snprintf(s->sets[s->nsets++], sizeof s->sets[0], "%s", e->value);
                 } else if (strcmp(e->key, "duration_s") == 0 || strcmp(e->key, "warmup_s") == 0 ||
                            strcmp(e->key, "dt_s") == 0) {
@@ -312,6 +319,24 @@ td_sweep *td_sweep_load(const char *path, td_error *err)
             if (s->lhs == 0 && have_vals == 2)
                 FAIL(sec->line, "parameter %s: range LO:HI (no step) is for design = lhs",
                      p->name);
+            /* Each varied key is a key --set accepts (the machine
+             * description's key table), and a number unless the parameter
+             * is worn_packets; checked last so that the parameter's own
+             * errors come first. */
+            for (size_t j = 0; j < sec->nentries; j++) {
+                const td_machine_raw_entry *e = &sec->entries[j];
+                if (strcmp(e->key, "key") != 0)
+                    continue;
+                const td_machine_key *k = td_machine_key_of_assignment(e->value);
+                if (k == NULL)
+                    FAIL(e->line, "parameter %s: '%s' is no machine description key "
+                                  "(SECTION.KEY as --set takes it; docs/machine.md lists them)",
+                         p->name, e->value);
+                if (p->kind == PARAM_NUMBER && k->type != TD_MKEY_REAL &&
+                    k->type != TD_MKEY_INT && k->type != TD_MKEY_LONG)
+                    FAIL(e->line, "parameter %s: [%s] %s takes words, not a number (kind = "
+                                  "number)", p->name, k->section, k->key);
+            }
         } else {
             FAIL(sec->line, "unknown section [%s%s%s] ([sweep] and [parameter NAME])", sec->kind,
                  sec->name[0] ? " " : "", sec->name);
