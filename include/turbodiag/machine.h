@@ -1,7 +1,8 @@
 /*
  * Machine description: a rotor train read from an INI file (docs/machine.md
- * lists every key).  Everything in this struct is SI; rpm, degrees and um
- * exist only in the file and are converted by the parser.
+ * lists every key; td_machine_keys() below is the same list in code, which
+ * the parser reads through).  Everything in this struct is SI; rpm, degrees
+ * and um exist only in the file and are converted by the parser.
  *
  * Axes: x along the shaft, y horizontal, z vertical (up); gravity along -z;
  * the shaft spins positively about +x (from +y toward +z); unbalance phases
