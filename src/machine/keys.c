@@ -52,7 +52,8 @@
 #define REAL_X(u, mul, div) .type = TD_MKEY_REAL, .unit = (u), .si_mul = (mul), .si_div = (div)
 #define INT_(u) .type = TD_MKEY_INT, .unit = (u), .si_mul = 1.0, .si_div = 1.0
 #define LONG_(u) .type = TD_MKEY_LONG, .unit = (u), .si_mul = 1.0, .si_div = 1.0
-#define TEXT .type = TD_MKEY_TEXT, .unit = "—", .si_mul = 1.0, .si_div = 1.0, .offset = TD_MKEY_NO_FIELD
+#define TEXT                                                                               \
+    .type = TD_MKEY_TEXT, .unit = "—", .si_mul = 1.0, .si_div = 1.0, .offset = TD_MKEY_NO_FIELD
 #define LIST(u)                                                                            \
     .type = TD_MKEY_LIST, .unit = (u), .si_mul = 1.0, .si_div = 1.0, .offset = TD_MKEY_NO_FIELD
 #define ANY .min = -HUGE_VAL, .max = HUGE_VAL
