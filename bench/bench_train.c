@@ -15,8 +15,9 @@
 #include "simulate/train.h"
 #include "turbodiag/simrun.h"
 
-/* Simulated time of the benchmark run. */
-#define RUN_S 1.0
+/* Simulated time of the benchmark run; an optional first argument sets
+ * another (a short run for callgrind). */
+static double RUN_S = 1.0;
 
 static double now_s(void)
 {
@@ -84,7 +85,17 @@ static int run(int film)
     return 0;
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
-    return run(0) != 0 || run(1) != 0;
+    if (argc > 1) {
+        char *end;
+        RUN_S = strtod(argv[1], &end);
+        if (*end != '\0' || !(RUN_S > 0) || RUN_S > 100) {
+            fprintf(stderr, "bench_train: simulated seconds must be in (0, 100] (got %s)\n", argv[1]);
+            return 2;
+        }
+    }
+    /* A second argument "linear" or "film" runs only that case. */
+    int lin = argc <= 2 || argv[2][0] == 'l', film = argc <= 2 || argv[2][0] == 'f';
+    return (lin && run(0) != 0) || (film && run(1) != 0);
 }
