@@ -68,7 +68,7 @@ static int run(int film)
     const td_newmark *nm = td_simrun_integrator(sr);
     long steps = td_newmark_total_steps(nm);
     const char *label = film ? "train K-60 + TWC, film bearings" : "train K-60 + TWC";
-    printf("%s %ld DOF (block %d), %.1f s at dt %g s: %.2f s wall per simulated second, "
+    printf("%s %ld DOF (block %d), %g s at dt %g s: %.2f s wall per simulated second, "
            "%.1f us/step, %.2f Newton iterations/step, %ld factorization(s)\n",
            label, (long)tr->md->n_dof, tr->nblock, RUN_S, dt, wall / RUN_S, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,

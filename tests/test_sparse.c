@@ -266,6 +266,71 @@ static void splu_solves_manufactured_system(void **state)
     td_csc_free(a);
 }
 
+/* Repeated solves with one factorization (the time integrator's use): the
+ * first goes through klu_solve, the later ones through the factors copied
+ * out of KLU; both solve the manufactured system and agree to round-off,
+ * for a matrix whose block triangular form is one block and for one with
+ * off-diagonal blocks (where every solve stays with klu_solve).  The
+ * transposed solve is checked against A^T x as well. */
+static void splu_repeated_and_transposed_solves(void **state)
+{
+    (void)state;
+    rng_state = 11;
+    enum { N = 200 };
+    td_error err;
+    for (int reducible = 0; reducible < 2; reducible++) {
+        td_csc *a = random_dominant(N, 4, 1.5);
+        if (reducible) {
+            /* Keep only the entries on or above the block diagonal of two
+             * halves: the lower-left block is empty, so BTF splits it. */
+            td_triplet *t = td_triplet_alloc(N, N, 0, NULL);
+            for (int32_t c = 0; c < N; c++)
+                for (int32_t k = a->Ap[c]; k < a->Ap[c + 1]; k++)
+                    if (!(a->Ai[k] >= N / 2 && c < N / 2))
+                        td_triplet_add(t, a->Ai[k], c, a->Ax[k], NULL);
+            td_csc_free(a);
+            a = td_csc_from_triplet(t, NULL);
+            td_triplet_free(t);
+        }
+        td_csc *at = td_csc_transpose(a, &err);
+        assert_non_null(at);
+        td_splu *lu = td_splu_alloc(a, &err);
+        assert_non_null(lu);
+        assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
+        double x[N], b[N], first[N];
+        for (int k = 0; k < N; k++)
+            x[k] = rng_unit();
+        td_csc_matvec(a, x, b);
+        double b0[N];
+        memcpy(b0, b, sizeof b);
+        for (int rep = 0; rep < 3; rep++) {
+            memcpy(b, b0, sizeof b);
+            assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+            assert_true(rel_err(b, x, N) < 1e-10);
+            if (rep == 0)
+                memcpy(first, b, sizeof b);
+            else
+                assert_true(rel_err(b, first, N) < 1e-13);
+        }
+        td_csc_matvec(at, x, b);
+        assert_int_equal(td_splu_solve_t(lu, b, &err), TD_OK);
+        assert_true(rel_err(b, x, N) < 1e-10);
+        /* New values: the copied factors are those of the new matrix. */
+        for (int32_t k = 0; k < td_csc_nnz(a); k++)
+            a->Ax[k] *= 1.0 + 0.3 * rng_unit();
+        assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
+        td_csc_matvec(a, x, b0);
+        for (int rep = 0; rep < 3; rep++) {
+            memcpy(b, b0, sizeof b);
+            assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+            assert_true(rel_err(b, x, N) < 1e-10);
+        }
+        td_splu_free(lu);
+        td_csc_free(at);
+        td_csc_free(a);
+    }
+}
+
 /* The first values make diagonal pivots natural; the second make the (0,0)
  * pivot tiny, so a refactor with the old pivot order would lose about 14
  * digits.  The fallback to a full factorization must keep the solve
@@ -351,6 +416,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(union_pattern_and_lincomb_match_dense),
     cmocka_unit_test(union_rejects_mismatched_sizes),
     cmocka_unit_test(splu_solves_manufactured_system),
+    cmocka_unit_test(splu_repeated_and_transposed_solves),
     cmocka_unit_test(splu_refactor_falls_back_on_poor_pivots),
     cmocka_unit_test(splu_reports_singular_matrix),
     cmocka_unit_test(splu_rejects_other_pattern_and_shape),

@@ -89,18 +89,21 @@ typedef struct td_newmark_config {
      * joining two nodes.  0 / NULL: off (the default).  With it,
      *     Keff = K0 - B J B^T,   K0 = c0 M + c1 D + K (constant),
      * where B selects the block and J = dF/dq + c1 dF/dq' is dense on it.
-     * K0 is factored once and Z = K0^-1 B (block_n solves) is stored; a step
-     * solves the linear part K0 q_lin = b once and then runs Newton on the
-     * block_n unknowns phi (the block's force):  phi = F(q_lin + Z phi),
-     * tangent I - J B^T Z, a dense block_n x block_n solve per iteration.
+     * K0 is factored once and the influence vectors W = K0^-T B (block_n
+     * transposed solves) and Zb = B^T K0^-1 B are stored.  A step forms the
+     * right-hand side b of the linear part, its block part x_lin = W^T b
+     * (no solve), runs Newton on the block_n unknowns phi (the block's
+     * force):  phi = F(x_lin + Zb phi), tangent I - J Zb, a dense block_n x
+     * block_n solve per iteration, and then solves K0 q = b + B phi once.
      * The result is the same Newton solution as the full path (the exact
      * tangent, no refactorization), within the tolerance.
      * Requirements, checked: force and jac_pattern are set and every entry
      * of jac_pattern lies in block x block (TD_EINVAL at alloc); F is zero
-     * outside the block (TD_EINVAL at the step otherwise).  During the
+     * outside the block (checked on the converged iterate: TD_EINVAL at the
+     * step otherwise).  During the
      * iteration the force callback gets q and q' whose entries outside the
-     * block are those of the linear solution q_lin; it must not depend on
-     * them.  The convergence test is ||F - phi||_2 <= newton_tol (||P||_2 +
+     * block are those of the state at the start of the step; it must not
+     * depend on them.  The convergence test is ||F - phi||_2 <= newton_tol (||P||_2 +
      * ||F||_2) on the block (the full residual is exactly B (F - phi)).
      */
     const int32_t *block_dofs;  /* size block_n; copied at alloc           */

@@ -95,6 +95,8 @@ td_splu *td_splu_alloc(const td_csc *a, td_error *err);
 td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err);
 /* Solve A x = b in place (b size n, holds x on return). */
 td_status td_splu_solve(td_splu *lu, double *b, td_error *err);
+/* Solve A^T x = b in place (b size n, holds x on return). */
+td_status td_splu_solve_t(td_splu *lu, double *b, td_error *err);
 /* Reciprocal condition estimate of the last factorization (KLU rcond). */
 double td_splu_rcond(const td_splu *lu);
 void td_splu_free(td_splu *lu);

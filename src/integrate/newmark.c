@@ -41,6 +41,10 @@ struct td_newmark {
     td_newmark_config cfg;
     const td_csc *M, *D, *K;          /* borrowed                           */
     td_csc *Mt, *Dt;                  /* transposes, for the per-step RHS   */
+    /* M^T and D^T on the union of their patterns (NULL without D), so that
+     * the per-step right-hand side M w1 + D w2 is one pass over one index
+     * array instead of two. */
+    td_csc *MDt_m, *MDt_d;
     double c0, c1, c2, c3, c4, c5;    /* Newmark coefficients, see top      */
     td_csc *keff;                     /* union pattern of M, D, K, J        */
     double *kbase;                    /* c0 M + c1 D + K on keff's pattern  */
@@ -65,8 +69,8 @@ struct td_newmark {
     int32_t *bd;                      /* size nb, the block's DOFs          */
     int32_t *bpos;                    /* size n, block index of a DOF or -1 */
     int32_t *jblk;                    /* jac entry k -> a * nb + b          */
-    double *Z;                        /* n x nb column-major, K0^-1 B       */
-    double *Zb;                       /* nb x nb row-major, B^T Z           */
+    double *W;                        /* n x nb row-major, K0^-T B          */
+    double *Zb;                       /* nb x nb row-major, B^T K0^-1 B     */
     double *phi, *dphi;               /* block force unknowns, update       */
     double *phi0, *rb;                /* last accepted phi, block residual  */
     double *phi_prev;                 /* converged phi of the step before   */
@@ -74,7 +78,7 @@ struct td_newmark {
     double *xl;                       /* size nb, B^T q_lin                 */
     double *A;                        /* nb x nb, Newton tangent            */
     int32_t *piv;                     /* size nb                            */
-    double *qlin;                     /* size n, linear solution of a step  */
+    double *rhs;                      /* size n, right-hand side of a step  */
 };
 
 void td_newmark_config_init(td_newmark_config *cfg, double dt_s)
@@ -155,6 +159,15 @@ static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n, td_e
     return TD_OK;
 }
 
+/* The values of M^T and D^T on their union pattern. */
+static void fill_md_union(td_newmark *nm)
+{
+    const double one = 1.0;
+    const td_csc *m = nm->Mt, *d = nm->Dt;
+    td_csc_lincomb_into(nm->MDt_m, &m, &one, 1);
+    td_csc_lincomb_into(nm->MDt_d, &d, &one, 1);
+}
+
 static td_status check_square(const char *name, const td_csc *a, int32_t n, td_error *err)
 {
     if (a->n_rows != n || a->n_cols != n)
@@ -194,20 +207,25 @@ static td_status factor_keff(td_newmark *nm, td_error *err)
 }
 
 /* Low-rank mode: factor K0 = kbase (the force Jacobian never enters the
- * sparse matrix) and compute Z = K0^-1 B and Zb = B^T Z. */
+ * sparse matrix) and compute the influence vectors W = K0^-T B (transposed
+ * solves), whose columns give the block's part of any linear solution
+ * without the solution itself: B^T K0^-1 b = W^T b.  Zb = B^T K0^-1 B =
+ * W^T B is the block's response to unit block forces. */
 static td_status factor_lowrank(td_newmark *nm, td_error *err)
 {
     memset(nm->jq, 0, (size_t)nm->nj * sizeof *nm->jq);
     memset(nm->jqd, 0, (size_t)nm->nj * sizeof *nm->jqd);
     td_status s = factor_keff(nm, err);
     int32_t n = nm->n, nb = nm->nb;
-    for (int32_t b = 0; b < nb && s == TD_OK; b++) {
-        double *z = nm->Z + (size_t)b * (size_t)n;
+    double *z = nm->w;
+    for (int32_t a = 0; a < nb && s == TD_OK; a++) {
         memset(z, 0, (size_t)n * sizeof *z);
-        z[nm->bd[b]] = 1.0;
-        s = td_splu_solve(nm->lu, z, err);
-        for (int32_t a = 0; a < nb; a++)
-            nm->Zb[a * nb + b] = z[nm->bd[a]];
+        z[nm->bd[a]] = 1.0;
+        s = td_splu_solve_t(nm->lu, z, err);
+        for (int32_t i = 0; i < n; i++)
+            nm->W[(size_t)i * (size_t)nb + (size_t)a] = z[i];
+        for (int32_t b = 0; b < nb; b++)
+            nm->Zb[a * nb + b] = z[nm->bd[b]];
     }
     return s;
 }
@@ -230,7 +248,7 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     nm->bd = malloc(ub * sizeof *nm->bd);
     nm->bpos = malloc(un * sizeof *nm->bpos);
     nm->jblk = malloc((nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
-    nm->Z = malloc(un * ub * sizeof *nm->Z);
+    nm->W = malloc(un * ub * sizeof *nm->W);
     nm->Zb = malloc(ub * ub * sizeof *nm->Zb);
     nm->A = malloc(ub * ub * sizeof *nm->A);
     nm->phi = calloc(ub, sizeof *nm->phi);
@@ -240,9 +258,9 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     nm->rb = calloc(ub, sizeof *nm->rb);
     nm->xl = calloc(ub, sizeof *nm->xl);
     nm->piv = malloc(ub * sizeof *nm->piv);
-    nm->qlin = calloc(un, sizeof *nm->qlin);
-    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->Z || !nm->Zb || !nm->A || !nm->phi ||
-        !nm->dphi || !nm->phi0 || !nm->phi_prev || !nm->rb || !nm->xl || !nm->piv || !nm->qlin)
+    nm->rhs = calloc(un, sizeof *nm->rhs);
+    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->W || !nm->Zb || !nm->A || !nm->phi ||
+        !nm->dphi || !nm->phi0 || !nm->phi_prev || !nm->rb || !nm->xl || !nm->piv || !nm->rhs)
         return td_error_set(err, TD_ENOMEM, "newmark: out of memory for a %d-DOF block", nb);
     for (int32_t i = 0; i < n; i++)
         nm->bpos[i] = -1;
@@ -305,10 +323,14 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, cons
     }
     if (D != NULL) {
         nm->Dt = td_csc_transpose(D, err);
-        if (nm->Dt == NULL) {
+        const td_csc *both[2] = {nm->Mt, nm->Dt};
+        nm->MDt_m = nm->Dt != NULL ? td_csc_union_pattern(both, 2, err) : NULL;
+        nm->MDt_d = nm->MDt_m != NULL ? td_csc_copy(nm->MDt_m, err) : NULL;
+        if (nm->MDt_d == NULL) {
             td_newmark_free(nm);
             return NULL;
         }
+        fill_md_union(nm);
     }
     nm->K = K;
     double dt = cfg->dt_s, b = cfg->beta, g = cfg->gamma;
@@ -384,6 +406,8 @@ void td_newmark_free(td_newmark *nm)
     td_splu_free(nm->mlu);
     td_csc_free(nm->Mt);
     td_csc_free(nm->Dt);
+    td_csc_free(nm->MDt_m);
+    td_csc_free(nm->MDt_d);
     td_csc_free(nm->keff);
     free(nm->kbase);
     free(nm->jmap);
@@ -392,7 +416,7 @@ void td_newmark_free(td_newmark *nm)
     free(nm->jq_f);
     free(nm->jqd_f);
     double *vecs[] = {nm->q, nm->v, nm->a, nm->qt, nm->vt, nm->at, nm->P, nm->F, nm->R, nm->w,
-                      nm->Z, nm->Zb, nm->A, nm->phi, nm->dphi, nm->phi0, nm->phi_prev, nm->rb, nm->xl, nm->qlin};
+                      nm->W, nm->Zb, nm->A, nm->phi, nm->dphi, nm->phi0, nm->phi_prev, nm->rb, nm->xl, nm->rhs};
     for (size_t k = 0; k < sizeof vecs / sizeof vecs[0]; k++)
         free(vecs[k]);
     free(nm->bd);
@@ -405,8 +429,10 @@ void td_newmark_free(td_newmark *nm)
 td_status td_newmark_matrices_changed(td_newmark *nm, td_error *err)
 {
     td_csc_transpose_values(nm->M, nm->Mt);
-    if (nm->D != NULL)
+    if (nm->D != NULL) {
         td_csc_transpose_values(nm->D, nm->Dt);
+        fill_md_union(nm);
+    }
     build_base(nm);
     nm->keff_valid = 0;
     if (nm->nb > 0)
@@ -556,49 +582,111 @@ static void trial_rates(td_newmark *nm)
     }
 }
 
-/* Linear system: Keff q_{n+1} = P + M (c0 q + c2 q' + c3 q'') + D (c1 q + c4 q' + c5 q''),
- * solved into qt. */
-static td_status linear_solve(td_newmark *nm, td_error *err)
+/* trial_rates() with check_trial()'s test folded into the same pass: 1 if
+ * some q is beyond q_limit or not finite, or some q' or q'' is not finite
+ * (x * 0 is NaN exactly for an infinite or NaN x, so one sum tests all of
+ * them), after which check_trial() names the DOF. */
+static int trial_rates_suspect(td_newmark *nm)
 {
-    int32_t n = nm->n;
-    const double *q = nm->q, *v = nm->v, *a = nm->a;
-    memcpy(nm->qt, nm->P, (size_t)n * sizeof *nm->qt);
-    for (int32_t i = 0; i < n; i++)
-        nm->w[i] = nm->c0 * q[i] + nm->c2 * v[i] + nm->c3 * a[i];
-    /* M w and D w through the stored transposes: dot products per column
-     * instead of scattered updates, the faster form at every step. */
-    td_csc_matvec_t_add(nm->Mt, 1.0, nm->w, nm->qt);
-    if (nm->D != NULL) {
-        for (int32_t i = 0; i < n; i++)
-            nm->w[i] = nm->c1 * q[i] + nm->c4 * v[i] + nm->c5 * a[i];
-        td_csc_matvec_t_add(nm->Dt, 1.0, nm->w, nm->qt);
+    const double *restrict q = nm->q, *restrict v = nm->v, *restrict a = nm->a;
+    const double *restrict qt = nm->qt;
+    double *restrict at = nm->at, *restrict vt = nm->vt;
+    const double c0 = nm->c0, c1 = nm->c1, c2 = nm->c2, c3 = nm->c3, c4 = nm->c4, c5 = nm->c5;
+    const double lim = nm->cfg.q_limit;
+    double nonfinite = 0.0;
+    int beyond = 0;
+    for (int32_t i = 0; i < nm->n; i++) {
+        double dq = qt[i] - q[i];
+        at[i] = c0 * dq - c2 * v[i] - c3 * a[i];
+        vt[i] = c1 * dq - c4 * v[i] - c5 * a[i];
+        beyond |= !(fabs(qt[i]) <= lim);
+        nonfinite += at[i] * 0.0 + vt[i] * 0.0;
     }
-    return td_splu_solve(nm->lu, nm->qt, err);
+    return beyond || nonfinite != 0.0;
 }
 
-static td_status linear_step(td_newmark *nm, td_error *err)
+/* The right-hand side of the linear part of a step,
+ *     b = P + M (c0 q + c2 q' + c3 q'') + D (c1 q + c4 q' + c5 q''),
+ * into b.  M w1 and D w2 are dot products per column of the stored
+ * transposes (no scattered writes), both in one pass over their union
+ * pattern. */
+static void linear_rhs(td_newmark *nm, double *restrict b)
 {
-    td_status s = linear_solve(nm, err);
+    int32_t n = nm->n;
+    const double *restrict q = nm->q, *restrict v = nm->v, *restrict a = nm->a;
+    const double *restrict P = nm->P;
+    double *restrict w1 = nm->w, *restrict w2 = nm->R;
+    const double c0 = nm->c0, c1 = nm->c1, c2 = nm->c2, c3 = nm->c3, c4 = nm->c4, c5 = nm->c5;
+    if (nm->D == NULL) {
+        for (int32_t i = 0; i < n; i++)
+            w1[i] = c0 * q[i] + c2 * v[i] + c3 * a[i];
+        memcpy(b, P, (size_t)n * sizeof *b);
+        td_csc_matvec_t_add(nm->Mt, 1.0, w1, b);
+        return;
+    }
+    for (int32_t i = 0; i < n; i++) {
+        w1[i] = c0 * q[i] + c2 * v[i] + c3 * a[i];
+        w2[i] = c1 * q[i] + c4 * v[i] + c5 * a[i];
+    }
+    const int32_t *restrict Ap = nm->MDt_m->Ap, *restrict Ai = nm->MDt_m->Ai;
+    const double *restrict Mx = nm->MDt_m->Ax, *restrict Dx = nm->MDt_d->Ax;
+    for (int32_t c = 0; c < n; c++) {
+        double sm = 0.0, sd = 0.0;
+        for (int32_t k = Ap[c]; k < Ap[c + 1]; k++) {
+            sm += Mx[k] * w1[Ai[k]];
+            sd += Dx[k] * w2[Ai[k]];
+        }
+        b[c] = P[c] + sm + sd;
+    }
+}
+
+/* Linear system: Keff q_{n+1} = b (linear_rhs), solved into qt. */
+static td_status linear_step(td_newmark *nm, int *suspect, td_error *err)
+{
+    linear_rhs(nm, nm->qt);
+    td_status s = td_splu_solve(nm->lu, nm->qt, err);
     if (s != TD_OK)
         return s;
-    trial_rates(nm);
+    *suspect = trial_rates_suspect(nm);
     nm->last_iter = 1;
     nm->last_res = 0;
     return TD_OK;
 }
 
-/* Low-rank step: q_lin from the constant K0, then Newton on the block force
- * phi with q = q_lin + Z phi (see the header). */
-static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *err)
+/* A force on a DOF outside the block breaks the low-rank formulation. */
+static td_status check_outside_block(const td_newmark *nm, long step, double t1, td_error *err)
+{
+    for (int32_t i = 0; i < nm->n; i++)
+        if (nm->F[i] != 0 && nm->bpos[i] < 0)
+            return td_error_set(err, TD_EINVAL,
+                                "newmark: step %ld (t = %.9g s): force %g on DOF %ld "
+                                "outside the low-rank block",
+                                step, t1, nm->F[i], (long)i);
+    return TD_OK;
+}
+
+/* Low-rank step (see the header): with b the right-hand side and phi the
+ * block force, q = K0^-1 (b + B phi).  Its block part is x = W^T b + Zb phi,
+ * so Newton on phi = F(x) runs on the block alone, and the one sparse solve
+ * of the step comes after it, with the converged phi. */
+static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect, td_error *err)
 {
     int32_t n = nm->n, nb = nm->nb;
-    td_status s = linear_solve(nm, err);
-    if (s != TD_OK)
-        return s;
-    memcpy(nm->qlin, nm->qt, (size_t)n * sizeof *nm->qlin);
-    trial_rates(nm);
-    for (int32_t a = 0; a < nb; a++)
-        nm->xl[a] = nm->qlin[nm->bd[a]];
+    linear_rhs(nm, nm->rhs);
+    /* xl = W^T b, the block part of K0^-1 b: a pass over the DOFs with the
+     * nb sums held in xl. */
+    memset(nm->xl, 0, (size_t)nb * sizeof *nm->xl);
+    for (int32_t i = 0; i < n; i++) {
+        const double bi = nm->rhs[i];
+        const double *restrict w = nm->W + (size_t)i * (size_t)nb;
+        double *restrict xl = nm->xl;
+        for (int32_t a = 0; a < nb; a++)
+            xl[a] += w[a] * bi;
+    }
+    /* The force callback must not depend on the entries outside the block;
+     * they hold the state at the start of the step. */
+    memcpy(nm->qt, nm->q, (size_t)n * sizeof *nm->qt);
+    memcpy(nm->vt, nm->v, (size_t)n * sizeof *nm->vt);
     /* Predictor: the block force extrapolated linearly from the last two
      * steps.  The force varies smoothly between the kinks of the contact
      * and friction laws (a few per mesh period of tens of steps), so the
@@ -619,6 +707,7 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *er
      * residual is therefore halved (backtracking on ||F - phi||) down to
      * the fraction LOWRANK_MIN_LAMBDA, whose point is then accepted. */
     double prev_rn = HUGE_VAL, lambda = 1.0;
+    td_status s;
     for (int it = 0;; it++) {
         for (int32_t a = 0; a < nb; a++) {
             int32_t d = nm->bd[a];
@@ -633,18 +722,11 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *er
         s = call_force(nm, step, t1, nm->qt, nm->vt, 1, err);
         if (s != TD_OK)
             return s;
+        /* The residual lives on the block: F outside it must be zero, which
+         * check_outside_block() verifies once the iteration ends. */
         double rn = 0, fn = 0;
-        for (int32_t i = 0; i < n; i++) {
-            int32_t a = nm->bpos[i];
-            double f = nm->F[i];
-            if (a < 0) {
-                if (f != 0)
-                    return td_error_set(err, TD_EINVAL,
-                                        "newmark: step %ld (t = %.9g s): force %g on DOF %ld "
-                                        "outside the low-rank block",
-                                        step, t1, f, (long)i);
-                continue;
-            }
+        for (int32_t a = 0; a < nb; a++) {
+            double f = nm->F[nm->bd[a]];
             double r = f - nm->phi[a];
             nm->rb[a] = r;
             rn += r * r;
@@ -652,20 +734,28 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *er
         }
         double scale = pn + sqrt(fn);
         double res = scale > 0 ? sqrt(rn) / scale : sqrt(rn);
-        if (!isfinite(res))
+        if (!isfinite(res)) {
+            s = check_outside_block(nm, step, t1, err);
+            if (s != TD_OK)
+                return s;
             return td_error_set(err, TD_EDIVERGED,
                                 "newmark: step %ld (t = %.9g s): non-finite block residual after "
                                 "%d iterations",
                                 step, t1, it);
+        }
         nm->last_res = res;
         nm->last_iter = it;
         if (res <= nm->cfg.newton_tol)
             break;
-        if (it == nm->cfg.max_iter)
+        if (it == nm->cfg.max_iter) {
+            s = check_outside_block(nm, step, t1, err);
+            if (s != TD_OK)
+                return s;
             return td_error_set(err, TD_ENOTCONV,
                                 "newmark: step %ld (t = %.9g s): Newton residual %.3g after %d "
                                 "iterations (tolerance %.3g)",
                                 step, t1, res, it, nm->cfg.newton_tol);
+        }
         if (it > 0 && !(rn < prev_rn) && lambda > LOWRANK_MIN_LAMBDA) {
             lambda *= 0.5;
             for (int32_t b = 0; b < nb; b++)
@@ -689,8 +779,8 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *er
             if (v == 0)
                 continue;
             int32_t a = nm->jblk[k] / nb, b = nm->jblk[k] % nb;
-            double *row = nm->A + (size_t)a * (size_t)nb;
-            const double *zb = nm->Zb + (size_t)b * (size_t)nb;
+            double *restrict row = nm->A + (size_t)a * (size_t)nb;
+            const double *restrict zb = nm->Zb + (size_t)b * (size_t)nb;
             for (int32_t c = 0; c < nb; c++)
                 row[c] -= v * zb[c];
         }
@@ -703,15 +793,20 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, td_error *er
             nm->phi[b] += nm->dphi[b];
         nm->total_iter++;
     }
-    /* The converged state: q = q_lin + Z phi everywhere. */
-    memcpy(nm->qt, nm->qlin, (size_t)n * sizeof *nm->qt);
-    for (int32_t b = 0; b < nb; b++) {
-        const double *z = nm->Z + (size_t)b * (size_t)n;
-        double p = nm->phi[b];
-        for (int32_t i = 0; i < n; i++)
-            nm->qt[i] += z[i] * p;
-    }
-    trial_rates(nm);
+    s = check_outside_block(nm, step, t1, err);
+    if (s != TD_OK)
+        return s;
+    /* The converged state: q = K0^-1 (b + B phi), solved in place in rhs,
+     * which then becomes the trial state (the arrays trade places). */
+    for (int32_t b = 0; b < nb; b++)
+        nm->rhs[nm->bd[b]] += nm->phi[b];
+    s = td_splu_solve(nm->lu, nm->rhs, err);
+    if (s != TD_OK)
+        return s;
+    double *tmp = nm->qt;
+    nm->qt = nm->rhs;
+    nm->rhs = tmp;
+    *suspect = trial_rates_suspect(nm);
     return TD_OK;
 }
 
@@ -795,15 +890,18 @@ td_status td_newmark_step(td_newmark *nm, td_error *err)
     td_status s = call_load(nm, step, t1, err);
     if (s != TD_OK)
         return s;
+    /* The linear and low-rank paths test the trial state in the pass that
+     * computes its rates; check_trial() then only runs to name a DOF. */
+    int suspect = 1;
     if (nm->cfg.force == NULL) {
-        s = linear_step(nm, err);
+        s = linear_step(nm, &suspect, err);
         nm->total_iter++;
     } else if (nm->nb > 0) {
-        s = lowrank_step(nm, step, t1, err);
+        s = lowrank_step(nm, step, t1, &suspect, err);
     } else {
         s = newton_step(nm, step, t1, err);
     }
-    if (s == TD_OK)
+    if (s == TD_OK && suspect)
         s = check_trial(nm, step, t1, err);
     if (s != TD_OK)
         return s;

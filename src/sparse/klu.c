@@ -35,6 +35,38 @@ _Static_assert(sizeof(int) == sizeof(int32_t), "KLU int must be 32 bits");
  * by more than 1/eps, so the matrix is reported as numerically singular. */
 #define RCOND_SINGULAR DBL_EPSILON
 
+/* Solves with one factorization after which the factors are copied out of
+ * KLU (klu_extract) and solved by tri_solve() below: the first solve goes
+ * through klu_solve, so that a factorization used once (a full Newton
+ * iteration) costs no copy. */
+#define FAST_SOLVE_AFTER 1
+
+/*
+ * The factors of P (R \ A) Q = L U as plain compressed columns, for the
+ * solve of a time integrator, which applies one factorization thousands of
+ * times to a single right-hand side: klu_solve's generic path (several
+ * right-hand sides, blocks of the block triangular form, packed index and
+ * value storage) costs about twice the arithmetic of the two triangular
+ * solves on a 300-DOF rotor.  Used when the matrix has no off-diagonal
+ * blocks in KLU's block triangular form (nzoff = 0), the case of a
+ * connected rotor train; otherwise every solve goes through klu_solve.
+ */
+typedef struct tri_factors {
+    int valid;                 /* holds the current factorization            */
+    int cap_l, cap_u;          /* allocated entries of Li/Lx and Ui/Ux       */
+    int *Lp, *Li;              /* L without its unit diagonal, by column     */
+    double *Lx;
+    int *Up, *Ui;              /* U without its diagonal, by column          */
+    double *Ux;
+    double *udinv;             /* 1 / U_kk                                   */
+    int *P, *Q;                /* row and column permutations                */
+    double *rsinv;             /* 1 / Rs[k], the row scaling (in pivot order) */
+    double *x;                 /* workspace, size n                          */
+    /* klu_extract's output before the diagonals are split off. */
+    int *eLp, *eLi, *eUp, *eUi;
+    double *eLx, *eUx, *eRs;
+} tri_factors;
+
 struct td_splu {
     int n;
     int nnz;
@@ -44,6 +76,8 @@ struct td_splu {
     klu_numeric *numeric;      /* NULL until the first successful factor     */
     double rcond;              /* klu_rcond of the current factorization     */
     double rcond_full;         /* klu_rcond at the last full factorization   */
+    long solves;               /* solves since the last factorization        */
+    tri_factors tf;
 };
 
 td_splu *td_splu_alloc(const td_csc *a, td_error *err)
@@ -80,10 +114,147 @@ td_splu *td_splu_alloc(const td_csc *a, td_error *err)
     return lu;
 }
 
+static void tri_free(tri_factors *t)
+{
+    free(t->Lp);
+    free(t->Li);
+    free(t->Lx);
+    free(t->Up);
+    free(t->Ui);
+    free(t->Ux);
+    free(t->udinv);
+    free(t->P);
+    free(t->Q);
+    free(t->rsinv);
+    free(t->x);
+    free(t->eLp);
+    free(t->eLi);
+    free(t->eUp);
+    free(t->eUi);
+    free(t->eLx);
+    free(t->eUx);
+    free(t->eRs);
+    memset(t, 0, sizeof *t);
+}
+
+/* Copy the current factors into lu->tf.  0 when they cannot be used (off-
+ * diagonal blocks, or out of memory: klu_solve then serves every solve). */
+static int tri_extract(td_splu *lu)
+{
+    tri_factors *t = &lu->tf;
+    klu_numeric *nu = lu->numeric;
+    const size_t n = (size_t)lu->n;
+    t->valid = 0;
+    if (nu->nzoff != 0)
+        return 0;
+    if (t->x == NULL) {
+        t->Lp = malloc((n + 1) * sizeof *t->Lp);
+        t->Up = malloc((n + 1) * sizeof *t->Up);
+        t->eLp = malloc((n + 1) * sizeof *t->eLp);
+        t->eUp = malloc((n + 1) * sizeof *t->eUp);
+        t->udinv = malloc(n * sizeof *t->udinv);
+        t->P = malloc(n * sizeof *t->P);
+        t->Q = malloc(n * sizeof *t->Q);
+        t->rsinv = malloc(n * sizeof *t->rsinv);
+        t->eRs = malloc(n * sizeof *t->eRs);
+        t->x = malloc(n * sizeof *t->x);
+        if (!t->Lp || !t->Up || !t->eLp || !t->eUp || !t->udinv || !t->P || !t->Q ||
+            !t->rsinv || !t->eRs || !t->x) {
+            tri_free(t);
+            return 0;
+        }
+    }
+    if (nu->lnz > t->cap_l || nu->unz > t->cap_u) {
+        size_t nl = (size_t)nu->lnz, nuu = (size_t)nu->unz;
+        free(t->Li);
+        free(t->Lx);
+        free(t->eLi);
+        free(t->eLx);
+        free(t->Ui);
+        free(t->Ux);
+        free(t->eUi);
+        free(t->eUx);
+        t->Li = malloc(nl * sizeof *t->Li);
+        t->Lx = malloc(nl * sizeof *t->Lx);
+        t->eLi = malloc(nl * sizeof *t->eLi);
+        t->eLx = malloc(nl * sizeof *t->eLx);
+        t->Ui = malloc(nuu * sizeof *t->Ui);
+        t->Ux = malloc(nuu * sizeof *t->Ux);
+        t->eUi = malloc(nuu * sizeof *t->eUi);
+        t->eUx = malloc(nuu * sizeof *t->eUx);
+        if (!t->Li || !t->Lx || !t->eLi || !t->eLx || !t->Ui || !t->Ux || !t->eUi || !t->eUx) {
+            tri_free(t);
+            return 0;
+        }
+        t->cap_l = nu->lnz;
+        t->cap_u = nu->unz;
+    }
+    if (!klu_extract(nu, lu->symbolic, t->eLp, t->eLi, t->eLx, t->eUp, t->eUi, t->eUx, NULL,
+                     NULL, NULL, t->P, t->Q, t->eRs, NULL, &lu->common))
+        return 0;
+    /* Split off the diagonals: L's is one, U's is applied as a product
+     * with its reciprocal. */
+    int nl = 0, nuu = 0;
+    for (int k = 0; k < lu->n; k++) {
+        t->Lp[k] = nl;
+        for (int p = t->eLp[k]; p < t->eLp[k + 1]; p++)
+            if (t->eLi[p] != k) {
+                t->Li[nl] = t->eLi[p];
+                t->Lx[nl++] = t->eLx[p];
+            }
+        t->Up[k] = nuu;
+        double d = 0.0;
+        for (int p = t->eUp[k]; p < t->eUp[k + 1]; p++)
+            if (t->eUi[p] != k) {
+                t->Ui[nuu] = t->eUi[p];
+                t->Ux[nuu++] = t->eUx[p];
+            } else {
+                d = t->eUx[p];
+            }
+        if (!(d != 0.0))
+            return 0;
+        t->udinv[k] = 1.0 / d;
+        t->rsinv[k] = 1.0 / t->eRs[k];
+    }
+    t->Lp[lu->n] = nl;
+    t->Up[lu->n] = nuu;
+    t->valid = 1;
+    return 1;
+}
+
+/* b = A^-1 b from the copied factors: x = P (R \ b), L y = x, U z = y,
+ * b = Q z (column-oriented triangular solves, as in klu_solve). */
+static void tri_solve(tri_factors *t, int n, double *b)
+{
+    double *restrict x = t->x;
+    const int *restrict P = t->P, *restrict Q = t->Q;
+    const double *restrict rsinv = t->rsinv;
+    for (int k = 0; k < n; k++)
+        x[k] = b[P[k]] * rsinv[k];
+    const int *restrict Lp = t->Lp, *restrict Li = t->Li;
+    const double *restrict Lx = t->Lx;
+    for (int k = 0; k < n; k++) {
+        const double xk = x[k];
+        for (int p = Lp[k]; p < Lp[k + 1]; p++)
+            x[Li[p]] -= Lx[p] * xk;
+    }
+    const int *restrict Up = t->Up, *restrict Ui = t->Ui;
+    const double *restrict Ux = t->Ux, *restrict udinv = t->udinv;
+    for (int k = n - 1; k >= 0; k--) {
+        const double xk = x[k] * udinv[k];
+        x[k] = xk;
+        for (int p = Up[k]; p < Up[k + 1]; p++)
+            x[Ui[p]] -= Ux[p] * xk;
+    }
+    for (int k = 0; k < n; k++)
+        b[Q[k]] = x[k];
+}
+
 void td_splu_free(td_splu *lu)
 {
     if (lu == NULL)
         return;
+    tri_free(&lu->tf);
     if (lu->numeric != NULL)
         klu_free_numeric(&lu->numeric, &lu->common);
     if (lu->symbolic != NULL)
@@ -129,6 +300,8 @@ td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err)
                             "sparse LU: matrix pattern differs from the one analysed at alloc "
                             "(%d x %d, %d entries)", lu->n, lu->n, lu->nnz);
     td_status s;
+    lu->tf.valid = 0;
+    lu->solves = 0;
     if (lu->numeric == NULL) {
         s = full_factor(lu, a, err);
     } else if (!klu_refactor(a->Ap, a->Ai, a->Ax, lu->symbolic, lu->numeric, &lu->common)) {
@@ -162,8 +335,26 @@ td_status td_splu_solve(td_splu *lu, double *b, td_error *err)
     if (lu->numeric == NULL)
         return td_error_set(err, TD_EUSAGE,
                             "sparse LU: solve called without a successful factorization");
+    if (lu->solves++ == FAST_SOLVE_AFTER)
+        (void)tri_extract(lu);
+    if (lu->tf.valid) {
+        tri_solve(&lu->tf, lu->n, b);
+        return TD_OK;
+    }
     if (!klu_solve(lu->symbolic, lu->numeric, lu->n, 1, b, &lu->common))
         return td_error_set(err, TD_EINTERNAL, "sparse LU: KLU solve failed with status %d",
+                            lu->common.status);
+    return TD_OK;
+}
+
+td_status td_splu_solve_t(td_splu *lu, double *b, td_error *err)
+{
+    if (lu->numeric == NULL)
+        return td_error_set(err, TD_EUSAGE,
+                            "sparse LU: transposed solve called without a successful "
+                            "factorization");
+    if (!klu_tsolve(lu->symbolic, lu->numeric, lu->n, 1, b, &lu->common))
+        return td_error_set(err, TD_EINTERNAL, "sparse LU: KLU transposed solve failed with status %d",
                             lu->common.status);
     return TD_OK;
 }
