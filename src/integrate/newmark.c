@@ -68,7 +68,10 @@ struct td_newmark {
     int32_t nb;                       /* block size, 0 when off             */
     int32_t *bd;                      /* size nb, the block's DOFs          */
     int32_t *bpos;                    /* size n, block index of a DOF or -1 */
-    int32_t *jblk;                    /* jac entry k -> a * nb + b          */
+    /* Jac entry k lies at (a, b) of the block: jblk[2k] = a nb (its row of
+     * the tangent), jblk[2k + 1] = b nb (the row of Zb it multiplies);
+     * stored, not divided out of a b at every iteration. */
+    int32_t *jblk;
     double *W;                        /* n x nb row-major, K0^-T B          */
     double *Zb;                       /* nb x nb row-major, B^T K0^-1 B     */
     double *phi, *dphi;               /* block force unknowns, update       */
@@ -79,6 +82,7 @@ struct td_newmark {
     double *A;                        /* nb x nb, Newton tangent            */
     int32_t *piv;                     /* size nb                            */
     double *rhs;                      /* size n, right-hand side of a step  */
+    int prev_iter;                    /* Newton iterations of the last step */
 };
 
 void td_newmark_config_init(td_newmark_config *cfg, double dt_s)
@@ -247,7 +251,7 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     size_t un = (size_t)n, ub = (size_t)nb;
     nm->bd = malloc(ub * sizeof *nm->bd);
     nm->bpos = malloc(un * sizeof *nm->bpos);
-    nm->jblk = malloc((nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
+    nm->jblk = malloc(2 * (nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
     nm->W = malloc(un * ub * sizeof *nm->W);
     nm->Zb = malloc(ub * ub * sizeof *nm->Zb);
     nm->A = malloc(ub * ub * sizeof *nm->A);
@@ -284,7 +288,8 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
                                     "newmark: jac_pattern entry (%ld, %ld) lies outside the "
                                     "low-rank block",
                                     (long)jp->Ai[k], (long)col);
-            nm->jblk[k] = a * nb + b;
+            nm->jblk[2 * k] = a * nb;
+            nm->jblk[2 * k + 1] = b * nb;
         }
     nm->nb = nb;
     return TD_OK;
@@ -507,6 +512,7 @@ td_status td_newmark_set_state_full(td_newmark *nm, double t_s, const double *q,
         for (int32_t b = 0; b < nm->nb; b++)
             nm->phi[b] = nm->F[nm->bd[b]];
         nm->phi_hist = 0;
+        nm->prev_iter = 0;
     }
     nm->t0 = nm->t = t_s;
     nm->steps = nm->total_iter = 0;
@@ -708,6 +714,14 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
      * the fraction LOWRANK_MIN_LAMBDA, whose point is then accepted. */
     double prev_rn = HUGE_VAL, lambda = 1.0;
     td_status s;
+    /* The Jacobians are only needed for an iterate that does not meet the
+     * tolerance.  Successive steps of a smooth motion take the same number
+     * of iterations, so the iterate with the last step's count is asked for
+     * F alone; should it miss the tolerance, the force is evaluated again
+     * at the same point with its Jacobians.  The trajectory is the same bit
+     * for bit (F does not depend on whether the Jacobians are asked for);
+     * the step saves the Jacobians' share of one evaluation. */
+    const int final_guess = nm->prev_iter;
     for (int it = 0;; it++) {
         for (int32_t a = 0; a < nb; a++) {
             int32_t d = nm->bd[a];
@@ -719,7 +733,8 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
             nm->at[d] = nm->c0 * dq - nm->c2 * nm->v[d] - nm->c3 * nm->a[d];
             nm->vt[d] = nm->c1 * dq - nm->c4 * nm->v[d] - nm->c5 * nm->a[d];
         }
-        s = call_force(nm, step, t1, nm->qt, nm->vt, 1, err);
+        const int jac = !(it > 0 && it == final_guess);
+        s = call_force(nm, step, t1, nm->qt, nm->vt, jac, err);
         if (s != TD_OK)
             return s;
         /* The residual lives on the block: F outside it must be zero, which
@@ -763,6 +778,11 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
             nm->total_iter++;
             continue;
         }
+        if (!jac) {
+            s = call_force(nm, step, t1, nm->qt, nm->vt, 1, err);
+            if (s != TD_OK)
+                return s;
+        }
         prev_rn = rn;
         lambda = 1.0;
         memcpy(nm->phi0, nm->phi, (size_t)nb * sizeof *nm->phi0);
@@ -778,9 +798,8 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
             double v = nm->jq[k] + nm->c1 * nm->jqd[k];
             if (v == 0)
                 continue;
-            int32_t a = nm->jblk[k] / nb, b = nm->jblk[k] % nb;
-            double *restrict row = nm->A + (size_t)a * (size_t)nb;
-            const double *restrict zb = nm->Zb + (size_t)b * (size_t)nb;
+            double *restrict row = nm->A + nm->jblk[2 * k];
+            const double *restrict zb = nm->Zb + nm->jblk[2 * k + 1];
             for (int32_t c = 0; c < nb; c++)
                 row[c] -= v * zb[c];
         }
@@ -793,6 +812,7 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
             nm->phi[b] += nm->dphi[b];
         nm->total_iter++;
     }
+    nm->prev_iter = nm->last_iter;
     s = check_outside_block(nm, step, t1, err);
     if (s != TD_OK)
         return s;

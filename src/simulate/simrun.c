@@ -130,16 +130,22 @@ static int simrun_load(void *user, double t_s, double *P)
     double wd = td_simrun_accel_rad_s2(&sr->cfg, t_s);
     double phi = td_simrun_angle_rad(&sr->cfg, t_s), cp = cos(phi), sp = sin(phi);
     double c = w2 * cp + wd * sp, s = w2 * sp - wd * cp;
-    for (int32_t i = 0; i < sr->n; i++) {
-        double p = md->f_gravity_n != NULL ? md->f_gravity_n[i] : 0.0;
-        if (sr->cfg.f_extra_n != NULL)
-            p += sr->cfg.f_extra_n[i];
-        if (md->f_unbalance_cos != NULL)
-            p += c * md->f_unbalance_cos[i];
-        if (md->f_unbalance_sin != NULL)
-            p += s * md->f_unbalance_sin[i];
-        P[i] = p;
-    }
+    /* Called at every step: the parts present are summed in their own
+     * passes (in the order of the single-pass sum, so the same bits). */
+    const int32_t n = sr->n;
+    if (md->f_gravity_n != NULL)
+        memcpy(P, md->f_gravity_n, (size_t)n * sizeof *P);
+    else
+        memset(P, 0, (size_t)n * sizeof *P);
+    if (sr->cfg.f_extra_n != NULL)
+        for (int32_t i = 0; i < n; i++)
+            P[i] += sr->cfg.f_extra_n[i];
+    if (md->f_unbalance_cos != NULL)
+        for (int32_t i = 0; i < n; i++)
+            P[i] += c * md->f_unbalance_cos[i];
+    if (md->f_unbalance_sin != NULL)
+        for (int32_t i = 0; i < n; i++)
+            P[i] += s * md->f_unbalance_sin[i];
     return 0;
 }
 
