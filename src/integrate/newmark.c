@@ -68,12 +68,10 @@ struct td_newmark {
     int32_t nb;                       /* block size, 0 when off             */
     int32_t *bd;                      /* size nb, the block's DOFs          */
     int32_t *bpos;                    /* size n, block index of a DOF or -1 */
-    /* Jac entry k lies at (a, b) of the block: jblk[2k] = a nb (its row of
-     * the tangent), jblk[2k + 1] = b nb (the row of Zb it multiplies);
-     * stored, not divided out of a b at every iteration. */
-    int32_t *jblk;
+    int32_t *jblk;                    /* jac entry k -> a * nb + b          */
     double *W;                        /* n x nb row-major, K0^-T B          */
     double *Zb;                       /* nb x nb row-major, B^T K0^-1 B     */
+    double *Zbi;                      /* nb x nb row-major, Zb^-1           */
     double *phi, *dphi;               /* block force unknowns, update       */
     double *phi0, *rb;                /* last accepted phi, block residual  */
     double *phi_prev;                 /* converged phi of the step before   */
@@ -231,6 +229,18 @@ static td_status factor_lowrank(td_newmark *nm, td_error *err)
         for (int32_t b = 0; b < nb; b++)
             nm->Zb[a * nb + b] = z[nm->bd[b]];
     }
+    /* Zb^-1 (K0 condensed on the block), column by column, for the Newton
+     * tangent of lowrank_step(). */
+    for (int32_t b = 0; b < nb && s == TD_OK; b++) {
+        memcpy(nm->A, nm->Zb, (size_t)nb * (size_t)nb * sizeof *nm->A);
+        memset(nm->rb, 0, (size_t)nb * sizeof *nm->rb);
+        nm->rb[b] = 1.0;
+        s = dense_solve(nm->A, nm->piv, nm->rb, nb, err);
+        if (s != TD_OK)
+            td_error_prefix(err, "newmark: block response matrix B^T K0^-1 B: ");
+        for (int32_t a = 0; a < nb; a++)
+            nm->Zbi[a * nb + b] = nm->rb[a];
+    }
     return s;
 }
 
@@ -251,9 +261,10 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     size_t un = (size_t)n, ub = (size_t)nb;
     nm->bd = malloc(ub * sizeof *nm->bd);
     nm->bpos = malloc(un * sizeof *nm->bpos);
-    nm->jblk = malloc(2 * (nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
+    nm->jblk = malloc((nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
     nm->W = malloc(un * ub * sizeof *nm->W);
     nm->Zb = malloc(ub * ub * sizeof *nm->Zb);
+    nm->Zbi = malloc(ub * ub * sizeof *nm->Zbi);
     nm->A = malloc(ub * ub * sizeof *nm->A);
     nm->phi = calloc(ub, sizeof *nm->phi);
     nm->dphi = calloc(ub, sizeof *nm->dphi);
@@ -263,7 +274,8 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     nm->xl = calloc(ub, sizeof *nm->xl);
     nm->piv = malloc(ub * sizeof *nm->piv);
     nm->rhs = calloc(un, sizeof *nm->rhs);
-    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->W || !nm->Zb || !nm->A || !nm->phi ||
+    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->W || !nm->Zb || !nm->Zbi || !nm->A ||
+        !nm->phi ||
         !nm->dphi || !nm->phi0 || !nm->phi_prev || !nm->rb || !nm->xl || !nm->piv || !nm->rhs)
         return td_error_set(err, TD_ENOMEM, "newmark: out of memory for a %d-DOF block", nb);
     for (int32_t i = 0; i < n; i++)
@@ -288,8 +300,7 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
                                     "newmark: jac_pattern entry (%ld, %ld) lies outside the "
                                     "low-rank block",
                                     (long)jp->Ai[k], (long)col);
-            nm->jblk[2 * k] = a * nb;
-            nm->jblk[2 * k + 1] = b * nb;
+            nm->jblk[k] = a * nb + b;
         }
     nm->nb = nb;
     return TD_OK;
@@ -421,7 +432,7 @@ void td_newmark_free(td_newmark *nm)
     free(nm->jq_f);
     free(nm->jqd_f);
     double *vecs[] = {nm->q, nm->v, nm->a, nm->qt, nm->vt, nm->at, nm->P, nm->F, nm->R, nm->w,
-                      nm->W, nm->Zb, nm->A, nm->phi, nm->dphi, nm->phi0, nm->phi_prev, nm->rb, nm->xl, nm->rhs};
+                      nm->W, nm->Zb, nm->Zbi, nm->A, nm->phi, nm->dphi, nm->phi0, nm->phi_prev, nm->rb, nm->xl, nm->rhs};
     for (size_t k = 0; k < sizeof vecs / sizeof vecs[0]; k++)
         free(vecs[k]);
     free(nm->bd);
@@ -786,27 +797,24 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
         prev_rn = rn;
         lambda = 1.0;
         memcpy(nm->phi0, nm->phi, (size_t)nb * sizeof *nm->phi0);
-        memcpy(nm->dphi, nm->rb, (size_t)nb * sizeof *nm->dphi);
-        /* Tangent I - J Zb with J = dF/dq + c1 dF/dq' on the block, summed
-         * over the pattern's entries only: a block of several small
-         * elements (a coupling, film bearings) is mostly zeros, and this
-         * costs nnz(J) nb instead of nb^3. */
-        memset(nm->A, 0, (size_t)nb * (size_t)nb * sizeof *nm->A);
-        for (int32_t a = 0; a < nb; a++)
-            nm->A[a * nb + a] = 1.0;
-        for (int32_t k = 0; k < nm->nj; k++) {
-            double v = nm->jq[k] + nm->c1 * nm->jqd[k];
-            if (v == 0)
-                continue;
-            double *restrict row = nm->A + nm->jblk[2 * k];
-            const double *restrict zb = nm->Zb + nm->jblk[2 * k + 1];
-            for (int32_t c = 0; c < nb; c++)
-                row[c] -= v * zb[c];
-        }
-        s = dense_solve(nm->A, nm->piv, nm->dphi, nb, err);
+        /* The Newton step solves (I - J Zb) dphi = r, J = dF/dq + c1 dF/dq'
+         * on the block.  With y = Zb dphi this is (Zb^-1 - J) y = r, whose
+         * matrix is Zb^-1 with J's entries subtracted (no product with J),
+         * and dphi = Zb^-1 y.  The iterate stays phi, from which x is
+         * formed without cancellation. */
+        memcpy(nm->A, nm->Zbi, (size_t)nb * (size_t)nb * sizeof *nm->A);
+        for (int32_t k = 0; k < nm->nj; k++)
+            nm->A[nm->jblk[k]] -= nm->jq[k] + nm->c1 * nm->jqd[k];
+        s = dense_solve(nm->A, nm->piv, nm->rb, nb, err);
         if (s != TD_OK) {
             td_error_prefix(err, "newmark: step %ld (t = %.9g s): ", step, t1);
             return s;
+        }
+        for (int32_t a = 0; a < nb; a++) {
+            double d = 0.0;
+            for (int32_t b = 0; b < nb; b++)
+                d += nm->Zbi[a * nb + b] * nm->rb[b];
+            nm->dphi[a] = d;
         }
         for (int32_t b = 0; b < nb; b++)
             nm->phi[b] += nm->dphi[b];
