@@ -53,13 +53,15 @@ PROGRAMS := $(BIN)/simulate $(BIN)/diagnose
 .PHONY: all check sanitize valgrind bench demo eval clean tests
 all: $(LIB) $(PROGRAMS)
 
-# The time integrator's kernels at -O3, whose vectorizer handles their
-# short loops over the coupling block and the DOFs (-O2's cost model only
-# vectorizes loops without a remainder, and the block size is a run-time
-# value).  Without -ffast-math no floating-point operation is reordered, so
-# the results are the same bits as at -O2.  OPT=... on the command line
+# The time integrator's kernels at -O3 with unrolled loops: -O3's
+# vectorizer handles their short loops over the coupling block and the DOFs
+# (-O2's cost model only vectorizes loops without a remainder, and the block
+# size is a run-time value), and unrolling halves the loop overhead of the
+# sparse products and triangular solves, whose columns hold a handful of
+# entries.  Without -ffast-math no floating-point operation is reordered,
+# so the results are the same bits as at -O2.  OPT=... on the command line
 # (as `make sanitize` passes) applies to these files as well.
-KERNEL_OPT ?= -O3
+KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,integrate/newmark.o sparse/csc.o sparse/klu.o \
                 coupling/coupling.o film/film.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
