@@ -93,7 +93,11 @@ td_splu *td_splu_alloc(const td_csc *a, td_error *err);
  * factors; later calls refactor, reusing the pivot order, and fall back to a
  * full factorization if the pivots have become poor. */
 td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err);
-/* Solve A x = b in place (b size n, holds x on return). */
+/* Solve A x = b in place (b size n, holds x on return).  From the second
+ * solve with one factorization on, the factors are copied out of KLU once
+ * and solved by plain triangular loops (when KLU's block triangular form
+ * has no off-diagonal blocks): the same solution to round-off, at about
+ * half klu_solve's cost for a time integrator's single right-hand side. */
 td_status td_splu_solve(td_splu *lu, double *b, td_error *err);
 /* Solve A^T x = b in place (b size n, holds x on return). */
 td_status td_splu_solve_t(td_splu *lu, double *b, td_error *err);
