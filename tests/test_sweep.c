@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
@@ -275,6 +276,24 @@ static void kill_tree(pid_t root)
         kill(tree[i], SIGKILL);
 }
 
+/* The freeze above can miss a process forked at the moment it looked (the
+ * machine may be loaded), and such a survivor could still commit a case
+ * behind the test's count.  This process is made a child subreaper before
+ * the sweep starts, so every orphan of the killed tree is reparented here:
+ * kill and reap children until none is left. */
+static void reap_all_children(void)
+{
+    for (;;) {
+        pid_t tree[512];
+        size_t n = descendants(getpid(), tree, 512);
+        for (size_t i = 1; i < n; i++)
+            kill(tree[i], SIGKILL);
+        int ws;
+        if (waitpid(-1, &ws, 0) < 0 && errno == ECHILD)
+            return;
+    }
+}
+
 static int done_cases(const char *dir, int *tmp_folders)
 {
     DIR *dd = opendir(dir);
@@ -384,6 +403,7 @@ static void test_sweep_kill_resume_fit(void **state)
 
     /* Run in its own process group, so that SIGKILL reaches the sweep,
      * GNU parallel, its shells and the simulations at once. */
+    assert_int_equal(prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0), 0);
     pid_t pid = fork();
     assert_true(pid >= 0);
     if (pid == 0) {
@@ -407,11 +427,7 @@ static void test_sweep_kill_resume_fit(void **state)
     int ws;
     assert_int_equal(waitpid(pid, &ws, 0), pid);
     assert_true(WIFSIGNALED(ws));
-    {
-        /* Let the killed group's last processes go. */
-        struct timespec ts = {0, 300000000};
-        nanosleep(&ts, NULL);
-    }
+    reap_all_children();
     int done_before = done_cases(out, &tmp);
     double mt[25];
     for (int i = 0; i < 25; i++) {
