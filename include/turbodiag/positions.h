@@ -3,7 +3,7 @@
  * their bearings, read by proximity probes, over weeks and months.
  *
  * Data: td_positions holds readings (time, bearing, x, y in m).  The CSV
- * reader td_io_positions_read_csv() (src/io/positions_csv.c) converts the
+ * reader td_io_positions_read_csv() (src/positions/positions_csv.c) converts the
  * file's micrometres to metres; td_positions_add() builds a set in code.
  * Times are seconds: either as given in the file, or for ISO 8601 dates and
  * datetimes seconds since 1970-01-01T00:00:00Z (a UTC offset in the text is
@@ -90,7 +90,7 @@ td_status td_positions_add(td_positions *p, double t_s, const char *name, size_t
  * beyond TD_POSITIONS_MAX_TIME_S. */
 int td_positions_parse_time(const char *s, size_t len, double *t_s, bool *is_date);
 
-/* Read a shaft-position CSV (see docs in src/io/positions_csv.c):
+/* Read a shaft-position CSV (see docs in src/positions/positions_csv.c):
  *   long:  time,bearing,x_um,y_um            one row per reading
  *   wide:  time,B1_x_um,B1_y_um,B2_x_um,...  one row per time
  * Rows whose first field starts with '#' are comments.  Errors name

@@ -12,22 +12,7 @@
 
 #include "turbodiag/fit.h"
 #include "turbodiag/ofile.h"
-
-static void esc(FILE *f, const char *s)
-{
-    for (; *s; s++) {
-        if (*s == '<')
-            fputs("&lt;", f);
-        else if (*s == '>')
-            fputs("&gt;", f);
-        else if (*s == '&')
-            fputs("&amp;", f);
-        else if (*s == '"')
-            fputs("&quot;", f);
-        else
-            fputc(*s, f);
-    }
-}
+#include "core/html.h"
 
 /* Distinct sorted values of parameter p among the cases. */
 static size_t distinct(const td_fit_result *r, size_t p, double *v, size_t max)
@@ -68,7 +53,7 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
           "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:2px 6px;"
           "text-align:right}</style></head><body>\n<h1>Fit of sensor ",
           f);
-    esc(f, r->sensor);
+    td_html_put_text(f, r->sensor);
     fprintf(f, "</h1>\n<p>%zu cases, %zu complete; distance D (chi-square, %zu spectral terms, "
                "%zu position channels); cases with D &le; %.4g are within the measurement's "
                "spread.</p>\n",
@@ -79,7 +64,7 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
               f);
         for (size_t p = 0; p < r->nparams; p++) {
             fputs("<tr><td>", f);
-            esc(f, r->names[p]);
+            td_html_put_text(f, r->names[p]);
             fprintf(f, "</td><td>%.6g</td><td>%.6g</td><td>%.6g</td></tr>\n",
                     r->cases[0].params[p], r->lo[p], r->hi[p]);
         }
@@ -115,7 +100,7 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
                     c->distance);
         }
         fprintf(f, "<text x=\"%d\" y=\"%d\">", W / 2, H - 20);
-        esc(f, r->nparams ? r->names[0] : "");
+        td_html_put_text(f, r->nparams ? r->names[0] : "");
         fprintf(f, "</text><text x=\"5\" y=\"%d\">log10(D+1)</text>\n", M - 20);
     } else {
         /* Two parameters: one cell per grid point. */
@@ -146,9 +131,9 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
             fprintf(f, "<text x=\"%d\" y=\"%.1f\" text-anchor=\"end\">%.4g</text>\n", M - 5,
                     H - M - ((double)b + 0.5) * ch, vb[b]);
         fprintf(f, "<text x=\"%d\" y=\"%d\">", W / 2, H - 20);
-        esc(f, r->names[0]);
+        td_html_put_text(f, r->names[0]);
         fprintf(f, "</text><text x=\"5\" y=\"%d\">", M - 20);
-        esc(f, r->names[1]);
+        td_html_put_text(f, r->names[1]);
         fputs("</text>\n", f);
     }
     fputs("</svg>\n<p>White: the smallest distance, deepening blue: larger (log D); red outline: best case; orange: within the "
@@ -156,14 +141,14 @@ td_status td_fit_write_html(const td_fit_result *r, const char *path, td_error *
           f);
     for (size_t p = 0; p < r->nparams; p++) {
         fputs("<th>", f);
-        esc(f, r->names[p]);
+        td_html_put_text(f, r->names[p]);
         fputs("</th>", f);
     }
     fputs("<th>D</th><th>LSD dB</th></tr>\n", f);
     for (size_t i = 0; i < r->ncases; i++) {
         const td_fit_case *c = &r->cases[i];
         fprintf(f, "<tr><td>%zu</td><td>", i + 1);
-        esc(f, c->id);
+        td_html_put_text(f, c->id);
         fputs("</td>", f);
         for (size_t p = 0; p < r->nparams; p++)
             fprintf(f, "<td>%.6g</td>", c->params[p]);

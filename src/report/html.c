@@ -8,8 +8,9 @@
  * (src/report/assets/report.js, embedded at build time) hands to uPlot; tables are plain HTML so that the numbers can be read
  * (and found by the browser test) without the script.
  *
- * The chart library is embedded at build time (report.mk generates
- * td_report_assets.h from the npm package).  Without that header the page
+ * The chart library, the page's style (src/report/assets/page.css) and
+ * its script are embedded at build time (report.mk generates
+ * td_report_assets.h with tools/embed.sh).  Without that header the page
  * is still written, with the tables and a notice in place of the plots.
  */
 #define _POSIX_C_SOURCE 200809L /* gmtime_r */
@@ -24,6 +25,7 @@
 #include "turbodiag/ofile.h"
 #include "turbodiag/units.h"
 #include "turbodiag/version.h"
+#include "core/html.h"
 
 #if defined(__has_include)
 #if __has_include("td_report_assets.h")
@@ -47,38 +49,6 @@
 
 /* ------------------------------------------------------------- escaping */
 
-/* Text inside HTML elements and attribute values. */
-static void put_html(FILE *f, const char *s)
-{
-    for (; s != NULL && *s; s++) {
-        switch (*s) {
-        case '&': fputs("&amp;", f); break;
-        case '<': fputs("&lt;", f); break;
-        case '>': fputs("&gt;", f); break;
-        case '"': fputs("&quot;", f); break;
-        case '\'': fputs("&#39;", f); break;
-        default: fputc(*s, f);
-        }
-    }
-}
-
-/* A JavaScript string literal that is also safe inside <script>: '<' is
- * escaped so that no "</script>" can end the element early. */
-static void put_js_string(FILE *f, const char *s)
-{
-    fputc('"', f);
-    for (; s != NULL && *s; s++) {
-        unsigned char c = (unsigned char)*s;
-        if (c == '"' || c == '\\')
-            fprintf(f, "\\%c", c);
-        else if (c < 0x20 || c == '<' || c == '>' || c == '&')
-            fprintf(f, "\\u%04x", c);
-        else
-            fputc(c, f);
-    }
-    fputc('"', f);
-}
-
 static void put_num(FILE *f, double v)
 {
     if (isfinite(v))
@@ -86,19 +56,6 @@ static void put_num(FILE *f, double v)
     else
         fputs("null", f);
 }
-
-/* A formatted cell: "—" when v is not finite (never a misleading 0).  A
- * macro so that the format stays a literal the compiler checks. */
-#define PUT_CELL(f, fmt, v)                                                  \
-    do {                                                                     \
-        double cell_v_ = (v);                                                \
-        fputs("<td class=num>", (f));                                        \
-        if (isfinite(cell_v_))                                               \
-            fprintf((f), fmt, cell_v_);                                      \
-        else                                                                 \
-            fputs("&mdash;", (f));                                           \
-        fputs("</td>", (f));                                                 \
-    } while (0)
 
 static void put_array(FILE *f, const double *v, size_t n, double scale)
 {
@@ -116,30 +73,6 @@ static double db20(double v)
     return (isfinite(v) && v > 0.0) ? 20.0 * log10(v) : NAN;
 }
 
-/* ------------------------------------------------------------------ CSS */
-
-static const char page_css[] =
-    "body{font:14px/1.4 system-ui,sans-serif;margin:1.5em auto;max-width:1100px;color:#222;"
-    "padding:0 1em}"
-    "h1{font-size:1.5em;margin-bottom:.2em}h2{font-size:1.2em;margin-top:1.6em;"
-    "border-bottom:1px solid #ccc}"
-    "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ddd;"
-    "padding:.2em .5em;vertical-align:top}th{background:#f3f3f3;text-align:left}"
-    "td.num{text-align:right;font-variant-numeric:tabular-nums}"
-    ".v{font-weight:bold;padding:.1em .6em;border-radius:.3em;color:#fff}"
-    ".v-ok{background:#2e7d32}.v-watch{background:#e69500}.v-alert{background:#c62828}"
-    ".v-not_evaluated{background:#888}"
-    ".v-unknown{background:#6a4c93}"
-    ".plot{margin:.5em 0 1em}.note{color:#555;font-size:.9em}"
-    ".zones{display:flex;height:1.6em;width:100%;max-width:700px;position:relative;"
-    "margin:.4em 0 1.6em}.zones div{color:#fff;text-align:center;font-weight:bold}"
-    ".zA{background:#2e7d32}.zB{background:#7cb342}.zC{background:#e69500}"
-    ".zD{background:#c62828}.marker{position:absolute;top:-.3em;bottom:-.3em;width:3px;"
-    "background:#000}.marker span{position:absolute;top:2em;left:-3em;width:7em;"
-    "text-align:center;font-size:.85em}"
-    "tr.cur td{font-weight:bold;background:#fff8e1}"
-    ".flex{display:flex;flex-wrap:wrap;gap:1em}"
-    "#verdict-table td:nth-child(3){white-space:nowrap}";
 
 /* ------------------------------------------------------------- sections */
 
@@ -151,7 +84,7 @@ static const char *level_str(const td_rules_flag *fl)
 static void put_badge(FILE *f, const char *level)
 {
     fprintf(f, "<span class=\"v v-%s\">", level);
-    put_html(f, strcmp(level, "not_evaluated") == 0 ? "not evaluated" : level);
+    td_html_put_text(f, strcmp(level, "not_evaluated") == 0 ? "not evaluated" : level);
     fputs("</span>", f);
 }
 
@@ -160,7 +93,7 @@ static void put_evidence(FILE *f, size_t n, const td_rules_evidence *ev)
     for (size_t e = 0; e < n; e++) {
         if (e)
             fputs("<br>", f);
-        put_html(f, ev[e].name);
+        td_html_put_text(f, ev[e].name);
         fputs(" = ", f);
         if (isfinite(ev[e].value))
             fprintf(f, "%.4g", ev[e].value);
@@ -168,7 +101,7 @@ static void put_evidence(FILE *f, size_t n, const td_rules_evidence *ev)
             fputs("n/a", f);
         if (ev[e].unit[0]) {
             fputc(' ', f);
-            put_html(f, ev[e].unit);
+            td_html_put_text(f, ev[e].unit);
         }
     }
 }
@@ -187,12 +120,12 @@ static void section_header(FILE *f, const td_report *rep)
     fputs("<h1>turbodiag condition report</h1>\n<table id=header-table>", f);
     if (rep->machine_name != NULL && rep->machine_name[0]) {
         fputs("<tr><th>machine</th><td>", f);
-        put_html(f, rep->machine_name);
+        td_html_put_text(f, rep->machine_name);
         fputs("</td></tr>", f);
     }
     if (rep->sensor_name != NULL && rep->sensor_name[0]) {
         fputs("<tr><th>sensor</th><td>", f);
-        put_html(f, rep->sensor_name);
+        td_html_put_text(f, rep->sensor_name);
         fputs("</td></tr>", f);
     }
     if (rep->have_recorded_t && isfinite(rep->recorded_t_s)) {
@@ -205,13 +138,13 @@ static void section_header(FILE *f, const td_report *rep)
     }
     if (r != NULL) {
         fputs("<tr><th>recording</th><td>", f);
-        put_html(f, r->path);
+        td_html_put_text(f, r->path);
         fputs(" (", f);
-        put_html(f, r->format);
+        td_html_put_text(f, r->format);
         fprintf(f, ", channel %d of %d", r->channel, r->channels);
         if (r->column[0]) {
             fputs(", column ", f);
-            put_html(f, r->column);
+            td_html_put_text(f, r->column);
         }
         fprintf(f, ")</td></tr><tr><th>sampling</th><td>%.6g Hz, %zu samples, %.6g s</td></tr>",
                 r->sample_rate_hz, r->samples, r->duration_s);
@@ -236,7 +169,7 @@ static void section_header(FILE *f, const td_report *rep)
     if (rep->calibration != NULL) {
         const td_report_calibration *c = rep->calibration;
         fprintf(f, "<tr><th>calibration</th><td>samples &times; %.6g = ", c->scale);
-        put_html(f, c->units);
+        td_html_put_text(f, c->units);
         if (c->sensitivity_mv_per_g > 0.0)
             fprintf(f, " (sensitivity %.6g mV/g, full scale %.6g V)", c->sensitivity_mv_per_g,
                     c->full_scale_v);
@@ -244,18 +177,18 @@ static void section_header(FILE *f, const td_report *rep)
     }
     if (rep->baseline != NULL) {
         fputs("<tr><th>baseline</th><td>", f);
-        put_html(f, rep->baseline->path);
+        td_html_put_text(f, rep->baseline->path);
         fprintf(f, " (%.6g Hz, %.6g s)</td></tr>", rep->baseline->sample_rate_hz,
                 rep->baseline->duration_s);
     }
     fputs("<tr><th>written by</th><td id=tool-version>turbodiag ", f);
-    put_html(f, rep->tool_version != NULL ? rep->tool_version : TD_VERSION);
+    td_html_put_text(f, rep->tool_version != NULL ? rep->tool_version : TD_VERSION);
     fputs("</td></tr></table>\n", f);
     if (r != NULL && r->nwarnings > 0) {
         fputs("<p><b>Warnings:</b></p><ul>", f);
         for (size_t i = 0; i < r->nwarnings; i++) {
             fputs("<li>", f);
-            put_html(f, r->warnings[i]);
+            td_html_put_text(f, r->warnings[i]);
             fputs("</li>", f);
         }
         fputs("</ul>\n", f);
@@ -276,7 +209,7 @@ static void section_verdicts(FILE *f, const td_report *rep)
         fprintf(f, "<tr data-fault=\"overall\" data-level=\"%s\"><td>overall</td><td>", ov);
         put_badge(f, ov);
         fputs("</td><td></td><td>", f);
-        put_html(f, strcmp(ov, "unknown") == 0
+        td_html_put_text(f, strcmp(ov, "unknown") == 0
                         ? "No rule could be evaluated (see the reasons below): the condition is "
                           "unknown, not ok."
                         : "The worst level of the rules that could be evaluated.");
@@ -285,13 +218,13 @@ static void section_verdicts(FILE *f, const td_report *rep)
             const td_rules_flag *fl = &rep->rules->flags[i];
             fprintf(f, "<tr data-fault=\"%s\" data-level=\"%s\"><td>",
                     td_rules_fault_name(fl->fault), level_str(fl));
-            put_html(f, td_rules_fault_name(fl->fault));
+            td_html_put_text(f, td_rules_fault_name(fl->fault));
             fputs("</td><td>", f);
             put_badge(f, level_str(fl));
             fputs("</td><td>", f);
             put_evidence(f, fl->nevidence, fl->evidence);
             fputs("</td><td>", f);
-            put_html(f, fl->explanation);
+            td_html_put_text(f, fl->explanation);
             fputs("</td></tr>\n", f);
         }
     }
@@ -301,13 +234,13 @@ static void section_verdicts(FILE *f, const td_report *rep)
             const char *lv = td_rules_level_name(fl->level);
             fprintf(f, "<tr data-fault=\"positions:%s\" data-level=\"%s\"><td>shaft positions: ",
                     fl->what, lv);
-            put_html(f, fl->what);
+            td_html_put_text(f, fl->what);
             fputs("</td><td>", f);
             put_badge(f, lv);
             fputs("</td><td>", f);
             put_evidence(f, fl->nevidence, fl->evidence);
             fputs("</td><td>", f);
-            put_html(f, fl->explanation);
+            td_html_put_text(f, fl->explanation);
             fputs("</td></tr>\n", f);
         }
     }
@@ -342,7 +275,7 @@ static void put_zones(FILE *f, const char *id, const char *title, const td_sever
         else
             fprintf(f, "%.3g &ndash; %.3g", b[i] * unit_scale, b[i + 1] * unit_scale);
         fputs("</td><td>", f);
-        put_html(f, td_severity_zone_meaning((td_severity_zone)i));
+        td_html_put_text(f, td_severity_zone_meaning((td_severity_zone)i));
         fputs("</td></tr>", f);
     }
     fputs("</table>\n", f);
@@ -385,14 +318,14 @@ static void section_bands(FILE *f, const td_report *rep)
     fputs("</tr>\n", f);
     for (size_t i = 0; i < r->nbands; i++) {
         fputs("<tr><td>", f);
-        put_html(f, r->bands[i].name);
+        td_html_put_text(f, r->bands[i].name);
         fputs("</td>", f);
-        PUT_CELL(f, "%.6g", r->bands[i].lo_hz);
-        PUT_CELL(f, "%.6g", r->bands[i].hi_hz);
-        PUT_CELL(f, "%.4g", r->bands[i].rms_m_s2);
-        PUT_CELL(f, "%.2f", db20(r->bands[i].rms_m_s2));
-        PUT_CELL(f, "%.4g", r->bands[i].floor_rms_m_s2);
-        PUT_CELL(f, "%.1f", r->bands[i].snr_db);
+        TD_HTML_CELL(f, "%.6g", r->bands[i].lo_hz);
+        TD_HTML_CELL(f, "%.6g", r->bands[i].hi_hz);
+        TD_HTML_CELL(f, "%.4g", r->bands[i].rms_m_s2);
+        TD_HTML_CELL(f, "%.2f", db20(r->bands[i].rms_m_s2));
+        TD_HTML_CELL(f, "%.4g", r->bands[i].floor_rms_m_s2);
+        TD_HTML_CELL(f, "%.1f", r->bands[i].snr_db);
         if (b != NULL) {
             double brms = NAN, ch = NAN;
             for (size_t j = 0; j < b->nbands; j++)
@@ -400,7 +333,7 @@ static void section_bands(FILE *f, const td_report *rep)
                     brms = b->bands[j].rms_m_s2;
             if (ru != NULL && ru->have_baseline && i < ru->nbands && ru->bands[i].available)
                 ch = ru->bands[i].change_db;
-            PUT_CELL(f, "%.4g", brms);
+            TD_HTML_CELL(f, "%.4g", brms);
             if (ru != NULL && i < ru->nbands && ru->bands[i].state == TD_RULES_NEW)
                 /* Against a baseline at its floor there is no dB change. */
                 fprintf(f, "<td class=num>new, %.2f dB above floor</td>",
@@ -409,7 +342,7 @@ static void section_bands(FILE *f, const td_report *rep)
                      ru->bands[i].state != TD_RULES_UNAVAILABLE)
                 fprintf(f, "<td class=num>%s</td>", td_rules_state_name(ru->bands[i].state));
             else
-                PUT_CELL(f, "%+.2f", ch);
+                TD_HTML_CELL(f, "%+.2f", ch);
         }
         fputs("</tr>\n", f);
     }
@@ -439,8 +372,8 @@ static void section_bands(FILE *f, const td_report *rep)
             rms = o->mesh_rms_m_s2[k - o->nharmonics];
         }
         fprintf(f, "<tr><td>%s</td>", name);
-        PUT_CELL(f, "%.2f", freq);
-        PUT_CELL(f, "%.4g", rms);
+        TD_HTML_CELL(f, "%.2f", freq);
+        TD_HTML_CELL(f, "%.4g", rms);
         if (ru != NULL && ru->have_baseline) {
             double ch = NAN;
             for (size_t j = 0; j < ru->norders; j++)
@@ -454,7 +387,7 @@ static void section_bands(FILE *f, const td_report *rep)
                         ru->orders[j].available)
                         ch = ru->orders[j].change_db;
             }
-            PUT_CELL(f, "%+.2f", ch);
+            TD_HTML_CELL(f, "%+.2f", ch);
         }
         fputs("</tr>\n", f);
     }
@@ -465,10 +398,10 @@ static void section_bands(FILE *f, const td_report *rep)
           f);
     for (size_t i = 0; i < r->npeaks; i++) {
         fputs("<tr>", f);
-        PUT_CELL(f, "%.2f", r->peaks[i].freq_hz);
-        PUT_CELL(f, "%.4g", r->peaks[i].rms_m_s2);
+        TD_HTML_CELL(f, "%.2f", r->peaks[i].freq_hz);
+        TD_HTML_CELL(f, "%.4g", r->peaks[i].rms_m_s2);
         fputs("<td>", f);
-        put_html(f, r->peaks[i].order);
+        td_html_put_text(f, r->peaks[i].order);
         fputs("</td></tr>\n", f);
     }
     fputs("</table>\n", f);
@@ -498,9 +431,9 @@ static void section_compare(FILE *f, const td_report *rep)
 {
     const td_compare_result *c = rep->compare;
     fputs("<h2 id=compare>Comparison</h2>\n<p>Reference (a): ", f);
-    put_html(f, rep->baseline != NULL ? rep->baseline->path : "a");
+    td_html_put_text(f, rep->baseline != NULL ? rep->baseline->path : "a");
     fputs("; compared (b): ", f);
-    put_html(f, rep->current != NULL ? rep->current->path : "b");
+    td_html_put_text(f, rep->current != NULL ? rep->current->path : "b");
     fprintf(f, ". Common grid %.6g Hz, 0 &ndash; %.6g Hz. Positive dB: b is higher.</p>\n",
             c->df_hz, (double)(c->bins - 1) * c->df_hz);
     fprintf(f, "<p id=lsd>Log-spectral distance %.6g &ndash; %.6g Hz: <b>", c->lsd_lo_hz,
@@ -515,11 +448,11 @@ static void section_compare(FILE *f, const td_report *rep)
           f);
     for (size_t i = 0; i < c->nbands; i++) {
         fputs("<tr><td>", f);
-        put_html(f, c->bands[i].name);
+        td_html_put_text(f, c->bands[i].name);
         fputs("</td>", f);
-        PUT_CELL(f, "%.4g", c->bands[i].rms_a_m_s2);
-        PUT_CELL(f, "%.4g", c->bands[i].rms_b_m_s2);
-        PUT_CELL(f, "%+.2f", c->bands[i].diff_db);
+        TD_HTML_CELL(f, "%.4g", c->bands[i].rms_a_m_s2);
+        TD_HTML_CELL(f, "%.4g", c->bands[i].rms_b_m_s2);
+        TD_HTML_CELL(f, "%+.2f", c->bands[i].diff_db);
         fputs("</tr>\n", f);
     }
     fprintf(f,
@@ -531,14 +464,14 @@ static void section_compare(FILE *f, const td_report *rep)
     for (size_t i = 0; i < c->nlines; i++) {
         const td_compare_line *l = &c->lines[i];
         fputs("<tr><td>", f);
-        put_html(f, l->order);
+        td_html_put_text(f, l->order);
         fputs("</td>", f);
-        PUT_CELL(f, "%.2f", l->freq_a_hz);
-        PUT_CELL(f, "%.2f", l->freq_b_hz);
-        PUT_CELL(f, "%+.3f", l->dfreq_hz);
-        PUT_CELL(f, "%.4g", l->rms_a_m_s2);
-        PUT_CELL(f, "%.4g", l->rms_b_m_s2);
-        PUT_CELL(f, "%+.2f", l->diff_db);
+        TD_HTML_CELL(f, "%.2f", l->freq_a_hz);
+        TD_HTML_CELL(f, "%.2f", l->freq_b_hz);
+        TD_HTML_CELL(f, "%+.3f", l->dfreq_hz);
+        TD_HTML_CELL(f, "%.4g", l->rms_a_m_s2);
+        TD_HTML_CELL(f, "%.4g", l->rms_b_m_s2);
+        TD_HTML_CELL(f, "%+.2f", l->diff_db);
         fputs("</tr>\n", f);
     }
     fputs("</table>\n", f);
@@ -556,13 +489,13 @@ static void section_positions(FILE *f, const td_report *rep)
         for (size_t i = 0; i < pr->nbearings; i++) {
             const td_positions_bearing *b = &pr->bearings[i];
             fputs("<tr><td>", f);
-            put_html(f, b->name);
+            td_html_put_text(f, b->name);
             fprintf(f, "</td><td class=num>%zu</td>", b->nused);
-            PUT_CELL(f, "%.1f", b->moved_m * HTML_UM_PER_M);
-            PUT_CELL(f, "%.1f", b->res_m * HTML_UM_PER_M);
-            PUT_CELL(f, "%.2f",
+            TD_HTML_CELL(f, "%.1f", b->moved_m * HTML_UM_PER_M);
+            TD_HTML_CELL(f, "%.1f", b->res_m * HTML_UM_PER_M);
+            TD_HTML_CELL(f, "%.2f",
                      b->have_drift ? b->drift_m_s * TD_POSITIONS_MONTH_S * HTML_UM_PER_M : NAN);
-            PUT_CELL(f, "%.3f", b->eccentricity);
+            TD_HTML_CELL(f, "%.3f", b->eccentricity);
             fputs("</tr>\n", f);
         }
         fputs("</table>\n", f);
@@ -587,20 +520,20 @@ static void section_orbits(FILE *f, const td_report *rep)
     for (size_t i = 0; i < rep->norbits; i++) {
         const td_report_orbit *o = &rep->orbits[i];
         fprintf(f, "<tr><td>%zu</td><td>", i + 1);
-        put_html(f, o->source_path);
+        td_html_put_text(f, o->source_path);
         if (o->channels != NULL) {
             fputs(" (", f);
-            put_html(f, o->channels);
+            td_html_put_text(f, o->channels);
             fputs(")", f);
         }
         fputs("</td>", f);
-        PUT_CELL(f, "%.1f", o->res->s_max_m * HTML_UM_PER_M);
-        PUT_CELL(f, "%.1f", o->res->s_pp_m * HTML_UM_PER_M);
+        TD_HTML_CELL(f, "%.1f", o->res->s_max_m * HTML_UM_PER_M);
+        TD_HTML_CELL(f, "%.1f", o->res->s_pp_m * HTML_UM_PER_M);
         if (o->res->have_ellipse) {
             fprintf(f, "<td class=num>%.1f &times; %.1f</td><td>",
                     o->res->x1.semi_major_m * HTML_UM_PER_M,
                     o->res->x1.semi_minor_m * HTML_UM_PER_M);
-            put_html(f, td_orbit_precession_name(o->res->x1.precession));
+            td_html_put_text(f, td_orbit_precession_name(o->res->x1.precession));
             fputs("</td>", f);
         } else {
             fputs("<td>&mdash;</td><td>&mdash;</td>", f);
@@ -623,7 +556,7 @@ static void section_orbits(FILE *f, const td_report *rep)
 static void section_bode(FILE *f, const td_report_bode *b)
 {
     fprintf(f, "<h2 id=bode>Run-up / coast-down: 1X against speed</h2>\n<p>Keyphasor ");
-    put_html(f, b->keyphasor);
+    td_html_put_text(f, b->keyphasor);
     fprintf(f, " (%d pulse%s per revolution, %zu pulses, %.6g Hz). 1X vector per revolution "
                "by computed order tracking; phase is the lag after the pulse, growing through "
                "a resonance.</p>\n",
@@ -636,22 +569,22 @@ static void section_bode(FILE *f, const td_report_bode *b)
         const td_report_bode_probe *p = &b->probes[i];
         if (p->npeaks == 0) {
             fputs("<tr><td>", f);
-            put_html(f, p->name);
+            td_html_put_text(f, p->name);
             fputs("</td><td colspan=6>no peak with both half-power points in the record</td></tr>\n", f);
         }
         for (size_t k = 0; k < p->npeaks; k++) {
             const td_order_peak *pk = &p->peaks[k];
             fputs("<tr><td>", f);
-            put_html(f, p->name);
+            td_html_put_text(f, p->name);
             fputs("</td>", f);
-            PUT_CELL(f, "%.1f", td_rad_s_to_rpm(pk->speed_rad_s));
-            PUT_CELL(f, "%.4g", pk->amp);
-            PUT_CELL(f, "%.1f", pk->phase_rad * TD_DEG_PER_RAD);
+            TD_HTML_CELL(f, "%.1f", td_rad_s_to_rpm(pk->speed_rad_s));
+            TD_HTML_CELL(f, "%.4g", pk->amp);
+            TD_HTML_CELL(f, "%.1f", pk->phase_rad * TD_DEG_PER_RAD);
             fprintf(f, "<td class=num>%.1f &ndash; %.1f</td>",
                     td_rad_s_to_rpm(pk->lo_rad_s),
                     td_rad_s_to_rpm(pk->hi_rad_s));
-            PUT_CELL(f, "%.2f", pk->amplification_factor);
-            PUT_CELL(f, "%.1f", pk->phase_change_rad * TD_DEG_PER_RAD);
+            TD_HTML_CELL(f, "%.2f", pk->amplification_factor);
+            TD_HTML_CELL(f, "%.1f", pk->phase_change_rad * TD_DEG_PER_RAD);
             fputs("</tr>\n", f);
         }
     }
@@ -659,7 +592,7 @@ static void section_bode(FILE *f, const td_report_bode *b)
     if (b->predicted != NULL) {
         const td_unbalance_result *u = b->predicted;
         fputs("<p>Predicted for ", f);
-        put_html(f, u->machine_path);
+        td_html_put_text(f, u->machine_path);
         fputs(" (steady unbalance response, as <code>simulate --unbalance-response</code>; a "
               "run-up passes its peaks a little late, a coast-down a little early):</p>\n"
               "<table id=bode-predicted><tr><th>sensor</th><th>peak (r/min)</th><th>phase lag "
@@ -669,11 +602,11 @@ static void section_bode(FILE *f, const td_report_bode *b)
             for (size_t k = 0; k < u->probes[i].npeaks; k++) {
                 const td_unbalance_peak *q = &u->probes[i].peaks[k];
                 fputs("<tr><td>", f);
-                put_html(f, u->probes[i].name);
+                td_html_put_text(f, u->probes[i].name);
                 fputs("</td>", f);
-                PUT_CELL(f, "%.1f", td_rad_s_to_rpm(q->speed_rad_s));
-                PUT_CELL(f, "%.1f", q->phase_lag_rad * TD_DEG_PER_RAD);
-                PUT_CELL(f, "%.2f", q->amplification_factor);
+                TD_HTML_CELL(f, "%.1f", td_rad_s_to_rpm(q->speed_rad_s));
+                TD_HTML_CELL(f, "%.1f", q->phase_lag_rad * TD_DEG_PER_RAD);
+                TD_HTML_CELL(f, "%.2f", q->amplification_factor);
                 fputs("</tr>\n", f);
             }
         fputs("</table>\n", f);
@@ -691,9 +624,9 @@ static void data_bode(FILE *f, const td_report_bode *b)
     for (size_t i = 0; i < b->nprobes; i++) {
         const td_report_bode_probe *p = &b->probes[i];
         fputs(i ? ",{name:" : "{name:", f);
-        put_js_string(f, p->name);
+        td_html_put_js_string(f, p->name);
         fputs(",unit:", f);
-        put_js_string(f, p->unit);
+        td_html_put_js_string(f, p->unit);
         const char *keys[3] = {",rpm:[", ",amp:[", ",lag:["};
         for (int a = 0; a < 3; a++) {
             fputs(keys[a], f);
@@ -729,16 +662,16 @@ static void section_trend(FILE *f, const td_report *rep)
     for (size_t i = 0; i < t->nseries; i++) {
         const td_history_series *s = &t->series[i];
         fputs("<tr><td>", f);
-        put_html(f, s->machine);
+        td_html_put_text(f, s->machine);
         fputs("</td><td>", f);
-        put_html(f, s->sensor);
+        td_html_put_text(f, s->sensor);
         fputs("</td><td>", f);
-        put_html(f, s->name);
+        td_html_put_text(f, s->name);
         fprintf(f, "</td><td class=num>%zu</td>", s->n);
-        PUT_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[0]) : NAN);
-        PUT_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[s->n - 1]) : NAN);
-        PUT_CELL(f, "%+.2f", s->change_db);
-        PUT_CELL(f, "%+.3f", s->have_drift ? s->drift_db_per_month : NAN);
+        TD_HTML_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[0]) : NAN);
+        TD_HTML_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[s->n - 1]) : NAN);
+        TD_HTML_CELL(f, "%+.2f", s->change_db);
+        TD_HTML_CELL(f, "%+.3f", s->have_drift ? s->drift_db_per_month : NAN);
         fputs("</tr>\n", f);
     }
     fputs("</table>\n<p class=note>One plot per band: the level of each recording, its "
@@ -761,7 +694,7 @@ static void data_spectrum(FILE *f, const char *key, const td_analysis_result *r)
     fprintf(f, "%s:{df:", key);
     put_num(f, r->resolution_hz);
     fputs(",label:", f);
-    put_js_string(f, r->path);
+    td_html_put_js_string(f, r->path);
     fputs(",rms:", f);
     put_array(f, r->rms, r->bins, 1.0);
     fputs("},\n", f);
@@ -778,7 +711,7 @@ static void write_data(FILE *f, const td_report *rep)
         fputs("bands:[", f);
         for (size_t i = 0; i < r->nbands; i++) {
             fputs(i ? ",{name:" : "{name:", f);
-            put_js_string(f, r->bands[i].name);
+            td_html_put_js_string(f, r->bands[i].name);
             fputs(",lo:", f);
             put_num(f, r->bands[i].lo_hz);
             fputs(",hi:", f);
@@ -822,9 +755,9 @@ static void write_data(FILE *f, const td_report *rep)
         fputs("cmp:{df:", f);
         put_num(f, c->df_hz);
         fputs(",a:", f);
-        put_js_string(f, rep->baseline != NULL ? rep->baseline->path : "a");
+        td_html_put_js_string(f, rep->baseline != NULL ? rep->baseline->path : "a");
         fputs(",b:", f);
-        put_js_string(f, r != NULL ? r->path : "b");
+        td_html_put_js_string(f, r != NULL ? r->path : "b");
         fputs(",psdA:", f);
         put_array(f, c->psd_a, c->bins, 1.0);
         fputs(",psdB:", f);
@@ -853,7 +786,7 @@ static void write_data(FILE *f, const td_report *rep)
                 }
             }
             fputs(b ? ",{name:" : "{name:", f);
-            put_js_string(f, p->names[b]);
+            td_html_put_js_string(f, p->names[b]);
             fputs(",x:[", f);
             size_t k = 0;
             for (size_t i = 0; i < p->nreadings; i++) {
@@ -883,7 +816,7 @@ static void write_data(FILE *f, const td_report *rep)
         for (size_t i = 0; i < rep->norbits; i++) {
             const td_orbit_result *o = rep->orbits[i].res;
             fputs(i ? ",{label:" : "{label:", f);
-            put_js_string(f, rep->orbits[i].source_path);
+            td_html_put_js_string(f, rep->orbits[i].source_path);
             fputs(",h:", f);
             put_array(f, o->plot_h_m, o->nplot, HTML_UM_PER_M);
             fputs(",v:", f);
@@ -918,11 +851,11 @@ static void write_data(FILE *f, const td_report *rep)
         for (size_t i = 0; i < t->nseries; i++) {
             const td_history_series *s = &t->series[i];
             fputs(k++ ? ",{machine:" : "{machine:", f);
-            put_js_string(f, s->machine);
+            td_html_put_js_string(f, s->machine);
             fputs(",sensor:", f);
-            put_js_string(f, s->sensor);
+            td_html_put_js_string(f, s->sensor);
             fputs(",name:", f);
-            put_js_string(f, s->name);
+            td_html_put_js_string(f, s->name);
             fprintf(f, ",order:%s,t:", s->is_order ? "true" : "false");
             put_array(f, s->t_s, s->n, 1.0);
             fputs(",db:[", f);
@@ -938,7 +871,7 @@ static void write_data(FILE *f, const td_report *rep)
             fputs(i ? ",{t:" : "{t:", f);
             put_num(f, t->records[i].recorded_t_s);
             fputs(",v:", f);
-            put_js_string(f, t->records[i].verdict);
+            td_html_put_js_string(f, t->records[i].verdict);
             fputc('}', f);
         }
         td_rules_config rc;
@@ -972,18 +905,19 @@ static void write_page(FILE *f, const td_report *rep)
     fputs("turbodiag report", f);
     if (rep->machine_name != NULL && rep->machine_name[0]) {
         fputs(": ", f);
-        put_html(f, rep->machine_name);
+        td_html_put_text(f, rep->machine_name);
     }
     if (rep->current != NULL) {
         fputs(" &ndash; ", f);
-        put_html(f, rep->current->path);
+        td_html_put_text(f, rep->current->path);
     }
     fputs("</title>\n<style>\n", f);
 #ifdef TD_REPORT_HAVE_ASSETS
     put_bytes(f, td_report_uplot_css, td_report_uplot_css_len);
-#endif
     fputs("\n", f);
-    fputs(page_css, f);
+    /* The page's style, src/report/assets/page.css. */
+    put_bytes(f, td_report_page_css, td_report_page_css_len);
+#endif
     fputs("\n</style>\n</head>\n<body>\n", f);
     section_header(f, rep);
     section_verdicts(f, rep);
@@ -1053,162 +987,3 @@ td_status td_report_write_html(const td_report *rep, const char *path, td_error 
     return td_ofile_commit(of, err); /* reports a failed write with its reason */
 }
 
-/* ------------------------------------------------------ Campbell page */
-
-/* Colours of the whirl classes (forward, backward, mixed, torsional). */
-static const char *campbell_colour(const char *whirl, const char *type)
-{
-    if (type != NULL && strcmp(type, "torsional") == 0)
-        return "#2ca02c";
-    if (whirl != NULL && strcmp(whirl, "forward") == 0)
-        return "#1f77b4";
-    if (whirl != NULL && strcmp(whirl, "backward") == 0)
-        return "#d62728";
-    return "#7f7f7f";
-}
-
-static const char *const campbell_js[] = {
-    "(function(){var st=document.getElementById('td-status');\n",
-    "if(typeof uPlot==='undefined'){st.textContent='chart library not embedded';return;}\n",
-    "var series=[{label:'speed (rpm)'}],data=[CB.rpm];\n",
-    "CB.tracks.forEach(function(t){series.push({label:t.label,stroke:t.colour,width:1.5,",
-    "spanGaps:false});data.push(t.f);});\n",
-    "CB.orders.forEach(function(o){series.push({label:o+'X',stroke:'#000',dash:[6,4],width:1});",
-    "data.push(CB.rpm.map(function(r){return o*r/60;}));});\n",
-    "var el=document.getElementById('plot-campbell');\n",
-    "var w=Math.max(600,Math.min(1100,el.clientWidth||900));\n",
-    "var u=new uPlot({title:'Campbell diagram: damped natural frequencies of the tracked modes',",
-    "width:w,height:480,series:series,scales:{x:{time:false},y:{range:[0,CB.fmax]}},",
-    "axes:[{label:'speed (rpm)'},{label:'frequency (Hz)'}]},data,el);\n",
-    "st.textContent='plots: 1';})();\n",
-    NULL};
-
-static void campbell_page(FILE *f, const td_report_campbell *c, const char *machine_name,
-                          const double *orders, size_t norders)
-{
-    fputs("<!DOCTYPE html>\n<html lang=en>\n<head>\n<meta charset=utf-8>\n<title>"
-          "turbodiag Campbell diagram",
-          f);
-    if (machine_name != NULL && machine_name[0]) {
-        fputs(": ", f);
-        put_html(f, machine_name);
-    }
-    fputs("</title>\n<style>\n", f);
-#ifdef TD_REPORT_HAVE_ASSETS
-    put_bytes(f, td_report_uplot_css, td_report_uplot_css_len);
-#endif
-    fputs("\n", f);
-    fputs(page_css, f);
-    fputs("\n</style>\n</head>\n<body>\n<h1>Campbell diagram", f);
-    if (machine_name != NULL && machine_name[0]) {
-        fputs(": ", f);
-        put_html(f, machine_name);
-    }
-    fputs("</h1>\n<p class=note>Modes tracked across speeds by mode shape (MAC). Blue: "
-          "forward whirl, red: backward, grey: mixed, green: torsional; dashed: the order "
-          "lines.</p>\n<div class=plot id=plot-campbell></div>\n",
-          f);
-    fputs("<h2 id=critical>Order-line crossings</h2>\n<table id=crossings><tr><th>speed "
-          "(rpm)</th><th>order</th><th>mode</th><th>frequency (Hz)</th><th>whirl</th>"
-          "<th>forward share</th><th>type</th><th>damping ratio</th><th>log dec</th></tr>\n",
-          f);
-    for (size_t i = 0; i < c->ncrit; i++) {
-        const td_report_critical *x = &c->crit[i];
-        fputs("<tr>", f);
-        PUT_CELL(f, "%.1f", x->speed_rpm);
-        fprintf(f, "<td>%gX</td><td class=num>%zu</td>", x->order, x->mode.id);
-        PUT_CELL(f, "%.3f", x->mode.freq_hz);
-        fputs("<td>", f);
-        put_html(f, x->mode.whirl);
-        fputs("</td>", f);
-        PUT_CELL(f, "%.3f", x->mode.forward_share);
-        fputs("<td>", f);
-        put_html(f, x->mode.type);
-        fputs("</td>", f);
-        PUT_CELL(f, "%.5f", x->mode.damping_ratio);
-        PUT_CELL(f, "%.4f", x->mode.log_dec);
-        fputs("</tr>\n", f);
-    }
-    fputs("</table>\n<h2 id=stability>Onsets of instability</h2>\n", f);
-    if (c->nonsets == 0)
-        fputs("<p>No tracked mode loses its damping over the range.</p>\n", f);
-    else {
-        fputs("<table id=onsets><tr><th>speed (rpm)</th><th>mode</th><th>frequency (Hz)</th>"
-              "<th>whirl</th><th>type</th><th>method</th></tr>\n",
-              f);
-        for (size_t i = 0; i < c->nonsets; i++) {
-            const td_report_onset *o = &c->onsets[i];
-            fputs("<tr class=cur>", f);
-            PUT_CELL(f, "%.1f", o->speed_rpm);
-            fprintf(f, "<td class=num>%zu</td>", o->mode.id);
-            PUT_CELL(f, "%.3f", o->mode.freq_hz);
-            fputs("<td>", f);
-            put_html(f, o->mode.whirl);
-            fputs("</td><td>", f);
-            put_html(f, o->mode.type);
-            fputs("</td><td>", f);
-            put_html(f, o->method);
-            fputs("</td></tr>\n", f);
-        }
-        fputs("</table>\n", f);
-    }
-    fputs("<p class=note id=td-status></p>\n<p class=note>Written by turbodiag simulate "
-          "--campbell. Charts: uPlot (MIT licence), embedded.</p>\n<script>\n",
-          f);
-#ifdef TD_REPORT_HAVE_ASSETS
-    put_bytes(f, td_report_uplot_js, td_report_uplot_js_len);
-#endif
-    fputs("\n</script>\n<script>\nvar CB={rpm:", f);
-    put_array(f, c->speeds_rpm, c->nspeeds, 1.0);
-    double fmax = 0;
-    fputs(",tracks:[", f);
-    for (size_t t = 0; t < c->ntracks; t++) {
-        const td_report_mode *last = NULL;
-        for (size_t s = 0; s < c->nspeeds; s++)
-            if (isfinite(c->table[s * c->ntracks + t].freq_hz))
-                last = &c->table[s * c->ntracks + t];
-        if (last == NULL)
-            continue;
-        char label[96];
-        snprintf(label, sizeof label, "mode %zu (%s%s)", last->id,
-                 strcmp(last->type, "torsional") == 0 ? "torsional" : last->whirl,
-                 strcmp(last->type, "torsional") == 0 ? "" : " whirl");
-        fputs(t ? ",{label:" : "{label:", f);
-        put_js_string(f, label);
-        fputs(",colour:", f);
-        put_js_string(f, campbell_colour(last->whirl, last->type));
-        fputs(",f:[", f);
-        for (size_t s = 0; s < c->nspeeds; s++) {
-            double v = c->table[s * c->ntracks + t].freq_hz;
-            if (s)
-                fputc(',', f);
-            put_num(f, v);
-            if (isfinite(v) && v > fmax)
-                fmax = v;
-        }
-        fputs("]}", f);
-    }
-    fputs("],orders:[", f);
-    for (size_t o = 0; o < norders; o++) {
-        if (o)
-            fputc(',', f);
-        put_num(f, orders[o]);
-    }
-    fputs("],fmax:", f);
-    put_num(f, fmax > 0 ? 1.05 * fmax : 1.0);
-    fputs("};\n", f);
-    for (size_t i = 0; campbell_js[i] != NULL; i++)
-        fputs(campbell_js[i], f);
-    fputs("</script>\n</body>\n</html>\n", f);
-}
-
-td_status td_report_write_campbell_html(const td_report_campbell *c, const char *machine_name,
-                                        const double *orders, size_t norders, const char *path,
-                                        td_error *err)
-{
-    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
-    if (of == NULL)
-        return err != NULL ? err->code : TD_EIO;
-    campbell_page(td_ofile_stream(of), c, machine_name, orders, norders);
-    return td_ofile_commit(of, err); /* reports a failed write with its reason */
-}

@@ -13,7 +13,6 @@
 
 #include "turbodiag/fe.h"
 #include "turbodiag/modal.h"
-#include "turbodiag/report.h"
 #include "turbodiag/rundir.h"
 #include "turbodiag/simout.h"
 #include "turbodiag/simrun.h"
@@ -184,8 +183,8 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     td_simout_channel *ch = calloc(ns, sizeof *ch);
     char(*names)[TD_NAME_MAX] = calloc(ns, sizeof *names);
     char(*files)[TD_NAME_MAX + 8] = calloc(ns, sizeof *files);
-    td_report_sim_sensor *rs = calloc(ns, sizeof *rs);
-    td_report_sim_bearing *rb = calloc(m->nbearings ? m->nbearings : 1, sizeof *rb);
+    td_simout_run_sensor *rs = calloc(ns, sizeof *rs);
+    td_simout_run_bearing *rb = calloc(m->nbearings ? m->nbearings : 1, sizeof *rb);
     const char **warn = calloc(m->nwarnings ? m->nwarnings : 1, sizeof *warn);
     td_simulate_range *jr = calloc(2 * m->nbearings + 1, sizeof *jr);
     double *block = malloc((size_t)JOB_BLOCK * np * sizeof *block);
@@ -394,7 +393,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         rb[b].amp_y_m = td_simulate_range_amp(y);
         rb[b].amp_z_m = td_simulate_range_amp(z);
     }
-    td_report_sim_semi semis[TD_TRAINOUT_SEMI];
+    td_simout_run_semi semis[TD_TRAINOUT_SEMI];
     size_t nsemis = 0;
     if (to != NULL) {
         td_simulate_range sr_semi[TD_TRAINOUT_SEMI];
@@ -458,7 +457,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         if (st != TD_OK)
             goto done;
     }
-    td_report_sim rep = {
+    td_simout_run rep = {
         .machine_name = m->name,
         .machine_path = m->path,
         .speed_rpm = td_rad_s_to_rpm(m->speed_rad_s),
@@ -487,7 +486,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .ramp_rpm_per_s = td_rad_s_to_rpm(rc.ramp_rad_s2),
         .ramp_start_s = rc.ramp_start_s,
     };
-    st = td_report_write_sim_json(&rep, path, err);
+    st = td_simout_write_run_json(&rep, path, err);
     if (st == TD_OK) {
         /* The one switch that makes the run visible (it frees rd). */
         td_rundir *rd_commit = rd;
@@ -537,7 +536,7 @@ static const char *whirl_name(td_whirl w)
     return "mixed";
 }
 
-static void to_report_mode(const td_mode *in, size_t id, double mac, td_report_mode *out)
+static void to_report_mode(const td_mode *in, size_t id, double mac, td_simout_mode *out)
 {
     out->id = id;
     out->freq_hz = in->freq_hz;
@@ -627,7 +626,7 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
     td_modal *mo = td_modal_alloc_method(md, method, err);
     td_status st = mo != NULL ? TD_OK : (err != NULL ? err->code : TD_EINVAL);
     td_mode *modes = calloc(want, sizeof *modes);
-    td_report_mode *rm = calloc(want, sizeof *rm);
+    td_simout_mode *rm = calloc(want, sizeof *rm);
     const char *wp[TD_SIMULATE_MAX_WARNINGS];
     size_t n = 0;
     if (st == TD_OK && (!modes || !rm))
@@ -659,7 +658,7 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
         }
         for (size_t i = 0; i < sum->nwarnings; i++)
             wp[i] = sum->warnings[i];
-        td_report_modal rep = {
+        td_simout_modal rep = {
             .machine_name = m->name,
             .speed_rpm = rpm,
             .method = sum->method,
@@ -671,7 +670,7 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
             .nwarnings = sum->nwarnings,
         };
         modal_phase(opts, TD_SIMULATE_WRITE);
-        st = td_report_write_modes_json(&rep, path, err);
+        st = td_simout_write_modes_json(&rep, path, err);
     }
     sum->wall_s = now_s() - t0;
     free(modes);
@@ -784,10 +783,10 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     double *rpm = malloc(nsteps * sizeof *rpm);
     td_mode *modes = calloc(want, sizeof *modes);
     td_campbell_crossing *cx = calloc(JOB_MAX_CRITICAL, sizeof *cx);
-    td_report_critical *rc = calloc(JOB_MAX_CRITICAL, sizeof *rc);
+    td_simout_critical *rc = calloc(JOB_MAX_CRITICAL, sizeof *rc);
     td_campbell_onset on[JOB_MAX_ONSETS];
-    td_report_onset ro[JOB_MAX_ONSETS];
-    td_report_mode *rt = NULL;
+    td_simout_onset ro[JOB_MAX_ONSETS];
+    td_simout_mode *rt = NULL;
     size_t nc = 0, non = 0;
     if (!rpm || !modes || !cx || !rc) {
         st = td_error_set(err, TD_ENOMEM, "campbell: out of memory");
@@ -828,7 +827,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     /* Crossings of several orders come out per order: one list by speed. */
     for (size_t i = 1; i < nc; i++)
         for (size_t j = i; j > 0 && rc[j].speed_rpm < rc[j - 1].speed_rpm; j--) {
-            td_report_critical t = rc[j];
+            td_simout_critical t = rc[j];
             rc[j] = rc[j - 1];
             rc[j - 1] = t;
         }
@@ -879,7 +878,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
             else
                 rt[s * nt + t].freq_hz = NAN;
         }
-    td_report_campbell rep = {
+    td_simout_campbell rep = {
         .nspeeds = nsteps,
         .ntracks = nt,
         .speeds_rpm = rpm,
@@ -890,9 +889,9 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
         .nonsets = non,
     };
     modal_phase(opts, TD_SIMULATE_WRITE);
-    st = td_report_write_campbell_csv(&rep, path, err);
+    st = td_simout_write_campbell_csv(&rep, path, err);
     if (st == TD_OK && mopts != NULL && mopts->html_path != NULL)
-        st = td_report_write_campbell_html(&rep, m->name, orders, norders, mopts->html_path,
+        st = td_simout_write_campbell_html(&rep, m->name, orders, norders, mopts->html_path,
                                            err);
 done:
     sum->wall_s = now_s() - t0;

@@ -5,12 +5,13 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "turbodiag/fe.h"
 #include "turbodiag/modal.h"
-#include "turbodiag/report.h"
+#include "turbodiag/simout.h"
 #include "turbodiag/simrun.h"
 #include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
@@ -399,9 +400,9 @@ td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, doub
     }
     job_report_phase(opts, TD_SIMULATE_WRITE);
     if (json_path != NULL || csv_path == NULL)
-        st = td_report_write_unbalance_json(res, json_path, err);
+        st = td_simout_write_unbalance_json(res, json_path, err);
     if (st == TD_OK && csv_path != NULL)
-        st = td_report_write_unbalance_csv(res, csv_path, err);
+        st = td_simout_write_unbalance_csv(res, csv_path, err);
     td_unbalance_result_free(res);
     return st;
 }

@@ -1,5 +1,5 @@
 /* The turbodiag report page's drawing script (issue 14).  Embedded into
- * every HTML report at build time by src/report/embed.sh, after uPlot and
+ * every HTML report at build time by tools/embed.sh, after uPlot and
  * after the page's data object TD (written by src/report/html.c).
  *
  * It builds the uPlot instances from TD: spectra (0-Nyquist, 0-20X in shaft

@@ -1,0 +1,169 @@
+#!/bin/sh
+# The layering check (docs/architecture.md): every #include in the library
+# (src/*/, include/turbodiag/) and the programs (simulate/, diagnose/) is
+# checked against the layer table, tools/layers.txt:
+#
+#   sh tools/check_layers.sh [ROOT [TABLE]]
+#
+# ROOT is the top of the tree (default: the folder above this script),
+# TABLE the layer table (default ROOT/tools/layers.txt).  A file may
+# include a header of its own layer or of a lower rank; a header of a
+# higher rank, or of the other wing (simulation <-> diagnosis), is a
+# forbidden include, reported as
+#   src/simulate/job.c:16: forbidden include "turbodiag/report.h": layer simulation (src/simulate) may not include diagnosis (src/report)
+# Exit status: 0 when every include is allowed, 1 when any is forbidden or
+# unknown (a header or folder the table does not list), 2 when the table or
+# the tree cannot be read.
+set -u
+here=$(cd "$(dirname "$0")" && pwd)
+root=$(cd "${1:-$here/..}" && pwd) || exit 2
+table=${2:-$root/tools/layers.txt}
+if [ ! -r "$table" ]; then
+    echo "check_layers: cannot read the layer table $table" >&2
+    exit 2
+fi
+if [ ! -d "$root/src" ]; then
+    echo "check_layers: $root has no src/ folder" >&2
+    exit 2
+fi
+cd "$root" || exit 2
+
+# The files checked, one per line, relative to ROOT.  Sub-folders of a
+# module (src/report/assets/node_modules) hold no C and are not looked at.
+files=$(ls src/*/*.c src/*/*.h include/turbodiag/*.h simulate/*.c simulate/*.h \
+           diagnose/*.c diagnose/*.h 2>/dev/null)
+[ -n "$files" ] || { echo "check_layers: no sources under $root" >&2; exit 2; }
+
+# The files that exist, so that a bare "x.h" can be found beside its includer.
+existing=$files
+
+awk -v table="$table" -v existing="$existing" '
+function fail_table(msg) {
+    printf "%s:%d: %s\n", table, tline, msg > "/dev/stderr"
+    bad_table = 1
+}
+BEGIN {
+    tline = 0
+    while ((getline line < table) > 0) {
+        tline++
+        sub(/#.*/, "", line)
+        n = split(line, w, " ")
+        if (n == 0)
+            continue
+        if (w[1] == "layer" && n == 4) {
+            if (w[3] !~ /^[0-9]+$/) { fail_table("rank must be a number: " w[3]); continue }
+            rank[w[2]] = w[3] + 0; wing[w[2]] = w[4]
+        } else if (w[1] == "folder" && n == 3) {
+            if (!(w[3] in rank)) { fail_table("folder " w[2] " in unknown layer " w[3]); continue }
+            layer[w[2]] = w[3]
+        } else if (w[1] == "header" && n == 3) {
+            hfolder[w[2]] = w[3]
+        } else if (w[1] == "generated" && n == 3) {
+            generated[w[3] "/" w[2]] = 1
+        } else
+            fail_table("expected \"layer NAME RANK WING\", \"folder PATH LAYER\", " \
+                       "\"header NAME FOLDER\" or \"generated NAME FOLDER\"")
+    }
+    close(table)
+    for (h in hfolder)
+        if (!(hfolder[h] in layer))
+            fail_table("header " h " in unlisted folder " hfolder[h])
+    if (bad_table)
+        exit 2
+    ne = split(existing, ex, "\n")
+    for (i = 1; i <= ne; i++)
+        present[ex[i]] = 1
+}
+# The folder that owns the file at path (its layer is the folder'\''s).
+function folder_of(path,    d) {
+    if (path ~ /^include\/turbodiag\//)
+        return header_folder(substr(path, 19))
+    d = path
+    sub(/\/[^\/]*$/, "", d)
+    return d
+}
+function header_folder(name,    base) {
+    if (name in hfolder)
+        return hfolder[name]
+    base = name
+    sub(/\.h$/, "", base)
+    if (("src/" base) in layer)
+        return "src/" base
+    return ""
+}
+function report(msg) {
+    printf "%s:%d: %s\n", FILENAME, FNR, msg
+    nbad++
+}
+FNR == 1 {
+    me = folder_of(FILENAME)
+    if (me == "" || !(me in layer)) {
+        if (FILENAME ~ /^include\//)
+            printf "%s:1: header not in the layer table %s (add a \"header\" line)\n", FILENAME, table
+        else
+            printf "%s:1: folder %s not in the layer table %s (add a \"folder\" line)\n",
+                FILENAME, me, table
+        nbad++
+        nextfile
+    }
+    mylayer = layer[me]
+}
+/^[ \t]*#[ \t]*include[ \t]*["<]/ {
+    line = $0
+    sub(/^[ \t]*#[ \t]*include[ \t]*/, "", line)
+    q = substr(line, 1, 1)
+    inc = substr(line, 2)
+    if (q == "\"")
+        sub(/".*/, "", inc)
+    else
+        sub(/>.*/, "", inc)
+    if (inc ~ /^turbodiag\//) {
+        target = header_folder(substr(inc, 11))
+        if (target == "") {
+            report("include \"" inc "\": header not in the layer table " table)
+            next
+        }
+    } else if (q == "<")
+        next                       # a system or outside library header
+    else if (inc !~ /\//) {
+        # A bare name: the folder'\''s own private header, or one the build
+        # generates for it.
+        dir = FILENAME
+        sub(/\/[^\/]*$/, "", dir)
+        if ((dir "/" inc) in present || (me "/" inc) in generated)
+            next
+        report("include \"" inc "\": no such header in " dir "/ and not a generated one")
+        next
+    } else {
+        # "module/private.h": the private header of src/module.
+        target = inc
+        sub(/\/[^\/]*$/, "", target)
+        target = "src/" target
+        if (!(target in layer)) {
+            report("include \"" inc "\": folder " target " not in the layer table " table)
+            next
+        }
+    }
+    tl = layer[target]
+    if (tl == mylayer)
+        next
+    if (wing[tl] != "-" && wing[mylayer] != "-" && wing[tl] != wing[mylayer]) {
+        report(sprintf("forbidden include \"%s\": layer %s (%s) may not include %s (%s), " \
+                       "of the other wing", inc, mylayer, me, tl, target))
+        next
+    }
+    if (rank[tl] >= rank[mylayer]) {
+        report(sprintf("forbidden include \"%s\": layer %s (%s) may not include %s (%s), " \
+                       "a higher layer (rank %d >= %d)", inc, mylayer, me, tl, target, rank[tl], rank[mylayer]))
+        next
+    }
+}
+END {
+    if (bad_table)
+        exit 2
+    if (nbad) {
+        printf "check_layers: %d forbidden or unknown include(s); layers: %s\n", nbad, table
+        exit 1
+    }
+}
+' $files
