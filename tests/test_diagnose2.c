@@ -150,6 +150,65 @@ static void fretting_alert_and_no_false_alarm(void **state)
     rmdir(dir);
 }
 
+static const char *flag_explanation(json_t *doc, const char *fault)
+{
+    json_t *flags = json_object_get(json_object_get(doc, "diagnosis"), "flags");
+    size_t i;
+    json_t *f;
+    json_array_foreach(flags, i, f)
+    {
+        if (strcmp(json_string_value(json_object_get(f, "fault")), fault) == 0)
+            return json_string_value(json_object_get(f, "explanation"));
+    }
+    return "missing";
+}
+
+/* The fretting explanation names the bands the rule read, not the
+ * defaults: after --band moved the damage and mesh bands, with and without
+ * a baseline, the text quotes the moved edges (and the default run quotes
+ * the default edges, so the check can tell them apart). */
+static void explanation_names_the_bands_used(void **state)
+{
+    (void)state;
+    char healthy[1200], fretted[1200], args[4000];
+    snprintf(healthy, sizeof healthy, "%s", td_test_scratch_path("healthy.wav"));
+    snprintf(fretted, sizeof fretted, "%s", td_test_scratch_path("fretted.wav"));
+    write_signal(healthy, 11, 0.0);
+    write_signal(fretted, 12, 0.05);
+
+    json_t *doc = diagnose(fretted);
+    assert_non_null(doc);
+    const char *why = flag_explanation(doc, "fretting");
+    if (strstr(why, "6000-6500 Hz damage band") == NULL)
+        fprintf(stderr, "default run: %s\n", why);
+    assert_non_null(strstr(why, "6000-6500 Hz damage band"));
+    json_decref(doc);
+
+    const char *moved = "--band damage:6200:6300 --band mesh:3900:4100";
+    snprintf(args, sizeof args, "%s %s", moved, fretted);
+    doc = diagnose(args);
+    assert_non_null(doc);
+    why = flag_explanation(doc, "fretting");
+    if (strstr(why, "6200-6300 Hz damage band") == NULL ||
+        strstr(why, "3900-4100 Hz mesh band") == NULL)
+        fprintf(stderr, "moved bands, no baseline: %s\n", why);
+    assert_non_null(strstr(why, "6200-6300 Hz damage band"));
+    assert_non_null(strstr(why, "3900-4100 Hz mesh band"));
+    assert_null(strstr(why, "6000-6500"));
+    json_decref(doc);
+
+    snprintf(args, sizeof args, "%s --baseline %s %s", moved, healthy, fretted);
+    doc = diagnose(args);
+    assert_non_null(doc);
+    why = flag_explanation(doc, "fretting");
+    if (strstr(why, "6200-6300 Hz damage band") == NULL ||
+        strstr(why, "3900-4100 Hz mesh band") == NULL)
+        fprintf(stderr, "moved bands, baseline: %s\n", why);
+    assert_non_null(strstr(why, "Against the baseline, the 6200-6300 Hz damage band"));
+    assert_non_null(strstr(why, "3900-4100 Hz mesh band"));
+    json_decref(doc);
+}
+
 /* The measured rig (sensor 1, healthy as baseline): misalignment flags
  * misalignment and not unbalance; unbalance flags unbalance and not
  * misalignment; looseness flags looseness; healthy against itself nothing. */
@@ -428,6 +487,8 @@ static void machine_description_sets_speed_and_bands(void **state)
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(machine_description_sets_speed_and_bands),
     cmocka_unit_test(fretting_alert_and_no_false_alarm),
+    cmocka_unit_test_setup_teardown(explanation_names_the_bands_used, td_test_scratch_setup,
+                                    td_test_scratch_teardown),
     cmocka_unit_test(brito_faults_are_told_apart),
     cmocka_unit_test(velocity_and_zone),
     cmocka_unit_test(table1_and_common_mode),

@@ -54,6 +54,13 @@ typedef enum td_analysis_band_unit {
  * 3000 r/min, 1534-1933 Hz at 1300 r/min). */
 #define TD_ANALYSIS_MESH_HALF_WIDTH 0.115
 
+/* The coupling's high-frequency range, 3-7 kHz: the tooth mesh (4 kHz at
+ * 3000 r/min) and the damage band (6-6.5 kHz) with margin on both sides.
+ * The one definition of the default "hf" band, the range of compare's
+ * log-spectral distance and the report's zoomed spectrum. */
+#define TD_ANALYSIS_HF_LO_HZ 3000.0
+#define TD_ANALYSIS_HF_HI_HZ 7000.0
+
 typedef struct td_analysis_band {
     char name[TD_ANALYSIS_NAME_MAX];
     double lo_hz, hi_hz;         /* Hz, or orders with TD_BAND_ORDERS        */

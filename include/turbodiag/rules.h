@@ -30,6 +30,23 @@
 #include <stddef.h>
 #include "turbodiag/error.h"
 
+/* The paper's bands (section 5, Fig. 4), in Hz at 3000 r/min: damaged
+ * plates add 6000-6500 Hz accelerations to the 3180-4100 Hz tooth-mesh
+ * band.  The one definition of these limits: the analysis stage's default
+ * damage band (td_analysis_config_init) and td_rules_default_bands() read
+ * them.  The analysis stage's default mesh band follows the speed and the
+ * packet count instead (TD_ANALYSIS_MESH_HALF_WIDTH); the paper's mesh band
+ * is `--band mesh:3180:4100`. */
+#define TD_RULES_DAMAGE_LO_HZ 6000.0
+#define TD_RULES_DAMAGE_HI_HZ 6500.0
+#define TD_RULES_PAPER_MESH_LO_HZ 3180.0
+#define TD_RULES_PAPER_MESH_HI_HZ 4100.0
+/* The names under which the fretting rule finds its two bands by default
+ * (td_rules_config damage_band, mesh_band) and the analysis stage defines
+ * them. */
+#define TD_RULES_DAMAGE_BAND_NAME "damage"
+#define TD_RULES_MESH_BAND_NAME "mesh"
+
 #ifdef __cplusplus
 extern "C" {
 #endif

@@ -15,8 +15,10 @@
 static inline double td_rpm_to_hz(double rpm) { return rpm / TD_SECONDS_PER_MINUTE; }
 static inline double td_hz_to_rpm(double hz) { return hz * TD_SECONDS_PER_MINUTE; }
 
-/* 2 pi, for angular frequency: C11 does not define M_PI. */
-#define TD_TWO_PI 6.283185307179586476925286766559
+/* pi, the one definition in turbodiag (strict C11 <math.h> has no M_PI),
+ * and 2 pi for angular frequency. */
+#define TD_PI 3.14159265358979323846264338327950288
+#define TD_TWO_PI (2.0 * TD_PI)
 
 static inline double td_rpm_to_rad_s(double rpm) { return td_rpm_to_hz(rpm) * TD_TWO_PI; }
 static inline double td_rad_s_to_rpm(double w) { return td_hz_to_rpm(w / TD_TWO_PI); }

@@ -60,11 +60,11 @@ void td_analysis_config_init(td_analysis_config *cfg)
     cfg->packets = 80;
     cfg->max_peaks = 10;
     static const td_analysis_band defaults[] = {
-        {"hf", 3000.0, 7000.0, TD_BAND_HZ},
+        {"hf", TD_ANALYSIS_HF_LO_HZ, TD_ANALYSIS_HF_HI_HZ, TD_BAND_HZ},
         /* Limits filled from the packet count when the features are
          * computed (TD_ANALYSIS_MESH_HALF_WIDTH). */
-        {"mesh", 0.0, 0.0, TD_BAND_MESH_AUTO},
-        {"damage", 6000.0, 6500.0, TD_BAND_HZ},
+        {TD_RULES_MESH_BAND_NAME, 0.0, 0.0, TD_BAND_MESH_AUTO},
+        {TD_RULES_DAMAGE_BAND_NAME, TD_RULES_DAMAGE_LO_HZ, TD_RULES_DAMAGE_HI_HZ, TD_BAND_HZ},
     };
     snprintf(cfg->units, sizeof cfg->units, "%s", "m/s2");
     for (size_t i = 0; i < sizeof defaults / sizeof defaults[0]; i++)

@@ -9,8 +9,8 @@
 
 void td_compare_config_default(td_compare_config *cfg)
 {
-    cfg->lsd_lo_hz = 3000.0;
-    cfg->lsd_hi_hz = 7000.0;
+    cfg->lsd_lo_hz = TD_ANALYSIS_HF_LO_HZ;
+    cfg->lsd_hi_hz = TD_ANALYSIS_HF_HI_HZ;
     cfg->line_tol_bins = 2.0;
     cfg->line_tol_rel = 0.005;
 }

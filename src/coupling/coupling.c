@@ -20,6 +20,7 @@
  * (eq. 8 with the lever arms of the reference state).
  */
 #include "turbodiag/coupling.h"
+#include "turbodiag/units.h"
 
 #include <float.h>
 #include <math.h>
@@ -28,8 +29,8 @@
 #include <string.h>
 
 #define NDOF TD_COUPLING_NDOF
-/* pi, spelled out because strict C11 <math.h> has no M_PI. */
-#define PI 3.14159265358979323846
+/* The one pi (turbodiag/units.h), under the name this file uses. */
+#define PI TD_PI
 /* Components of the mesh-plane relative motion r. */
 #define NR 5
 

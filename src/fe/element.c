@@ -21,9 +21,8 @@
 #include <string.h>
 
 #include "turbodiag/fe.h"
+#include "turbodiag/units.h"
 
-/* M_PI is not part of C11. */
-static const double fe_pi = 3.14159265358979323846;
 
 /* Element DOF indices of the two bending planes and of torsion. */
 static const int plane_xy[4] = {TD_FE_V, TD_FE_GAMMA, TD_FE_NODE_DOFS + TD_FE_V,
@@ -44,9 +43,9 @@ double td_fe_shear_coefficient(double outer_diameter_m, double inner_diameter_m,
 static void section(const td_fe_beam *b, double *area, double *inertia)
 {
     double d4o = pow(b->outer_diameter_m, 4), d4i = pow(b->inner_diameter_m, 4);
-    *area = fe_pi / 4.0 * (b->outer_diameter_m * b->outer_diameter_m -
+    *area = TD_PI / 4.0 * (b->outer_diameter_m * b->outer_diameter_m -
                           b->inner_diameter_m * b->inner_diameter_m);
-    *inertia = fe_pi / 64.0 * (d4o - d4i);
+    *inertia = TD_PI / 64.0 * (d4o - d4i);
 }
 
 double td_fe_shear_parameter(const td_fe_beam *b)

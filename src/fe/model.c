@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "turbodiag/fe.h"
+#include "turbodiag/units.h"
 
 struct td_model_assembly {
     td_triplet *t[4];               /* indexed by td_model_matrix            */
@@ -267,7 +268,7 @@ static td_status add_shafts(td_model *md, const td_machine *m, size_t r, td_erro
         td_fe_shaft_gravity(&b, m->gravity_m_s2, fg);
         for (int i = 0; i < TD_FE_ELEM_DOFS * TD_FE_ELEM_DOFS; i++)
             ce[i] = ro->rayleigh_alpha_1_s * me[i] + ro->rayleigh_beta_s * ke[i];
-        double area = 0.25 * 3.14159265358979323846 *
+        double area = 0.25 * TD_PI *
                       (b.outer_diameter_m * b.outer_diameter_m -
                        b.inner_diameter_m * b.inner_diameter_m);
         for (int e = 0; e < se->elements; e++, node++) {

@@ -19,9 +19,10 @@
 
 #include "rawini.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/units.h"
 
-/* M_PI is not part of C11. */
-#define MACHINE_PI 3.14159265358979323846
+/* The one pi (turbodiag/units.h), under the name this file uses. */
+#define MACHINE_PI TD_PI
 
 /* Defaults, each documented in docs/machine.md. */
 #define DEFAULT_GRAVITY_M_S2 9.81        /* standard gravity, rounded        */

@@ -2,9 +2,8 @@
 #include <math.h>
 
 #include "turbodiag/machine.h"
+#include "turbodiag/units.h"
 
-/* M_PI is not part of C11. */
-#define ROTOR_PI 3.14159265358979323846
 
 size_t td_rotor_elements(const td_rotor *r)
 {
@@ -87,7 +86,7 @@ double td_rotor_shaft_mass_kg(const td_rotor *r, const td_material *mat)
     double m = 0.0;
     for (size_t i = 0; i < r->nsections; i++) {
         const td_section *s = &r->sections[i];
-        double area = ROTOR_PI / 4.0 *
+        double area = TD_PI / 4.0 *
                       (s->outer_diameter_m * s->outer_diameter_m -
                        s->inner_diameter_m * s->inner_diameter_m);
         m += mat->density_kg_m3 * area * s->length_m;

@@ -9,8 +9,8 @@
 #include <string.h>
 
 #include "turbodiag/modal.h"
+#include "turbodiag/units.h"
 
-static const double cb_pi = 3.14159265358979323846;
 
 /* Bisection steps at most: halving a grid interval 60 times reaches the
  * rounding of the speed itself, whatever rel_tol asks. */
@@ -274,8 +274,8 @@ size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_cro
             if (!a || !b)
                 continue;
             double s0 = c->sp[s].speed_rad_s, s1 = c->sp[s + 1].speed_rad_s;
-            double g0 = a->freq_hz - order * s0 / (2 * cb_pi);
-            double g1 = b->freq_hz - order * s1 / (2 * cb_pi);
+            double g0 = a->freq_hz - order * s0 / (2 * TD_PI);
+            double g1 = b->freq_hz - order * s1 / (2 * TD_PI);
             /* A sign change, counted once when the crossing sits on a grid
              * speed (g1 == 0 belongs to this interval, g0 == 0 to the last). */
             if ((g0 > 0 && g1 <= 0) || (g0 < 0 && g1 >= 0)) {

@@ -17,6 +17,7 @@
 
 #include "modal/modal_internal.h"
 #include "turbodiag/modal.h"
+#include "turbodiag/units.h"
 
 /* A mode is torsional when more than half of its kinetic energy sits in the
  * alpha DOFs: torsion and bending are uncoupled in the linear model, so
@@ -47,13 +48,12 @@
  * that mode forward or backward. */
 #define WHIRL_NODE_FRACTION 1e-3
 
-static const double modal_pi = 3.14159265358979323846;
 
 double td_modal_log_dec(double z)
 {
     if (!(fabs(z) < 1.0))
         return NAN;
-    return 2.0 * modal_pi * z / sqrt(1.0 - z * z);
+    return 2.0 * TD_PI * z / sqrt(1.0 - z * z);
 }
 
 int td_modal_unstable(const td_mode *m)
@@ -405,8 +405,8 @@ static void fill_mode(td_modal *w, size_t k, td_mode *m)
     double lr = w->lam_re[k], li = w->lam_im[k], mag = hypot(lr, li);
     m->eig_re_1_s = lr;
     m->eig_im_rad_s = li;
-    m->freq_hz = li / (2 * modal_pi);
-    m->undamped_hz = mag / (2 * modal_pi);
+    m->freq_hz = li / (2 * TD_PI);
+    m->undamped_hz = mag / (2 * TD_PI);
     m->damping_ratio = -lr / mag;
     m->log_dec = td_modal_log_dec(m->damping_ratio);
     const size_t n = (size_t)w->n;
@@ -664,8 +664,8 @@ size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, siz
             if (!a || !b)
                 continue;
             double s0 = speeds_rad_s[i], s1 = speeds_rad_s[i + 1];
-            double g0 = a->freq_hz - harmonic * s0 / (2 * modal_pi);
-            double g1 = b->freq_hz - harmonic * s1 / (2 * modal_pi);
+            double g0 = a->freq_hz - harmonic * s0 / (2 * TD_PI);
+            double g1 = b->freq_hz - harmonic * s1 / (2 * TD_PI);
             /* A sign change, counted once when the crossing sits on a grid
              * speed (g1 == 0 belongs to this interval, g0 == 0 to the last). */
             if ((g0 > 0 && g1 <= 0) || (g0 < 0 && g1 >= 0)) {

@@ -1,15 +1,13 @@
 /* Shaft orbits: S_max, exact S_p-p (convex hull diameter), the 1X ellipse
  * and decimated plot points.  See include/turbodiag/orbit.h. */
 #include "turbodiag/orbit.h"
+#include "turbodiag/units.h"
 
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
-#ifndef M_PI
-#define M_PI 3.14159265358979323846
-#endif
 
 /* Default plot resolution: 512 points draw a smooth orbit of a few
  * revolutions without bloating a JSON report. */
@@ -40,8 +38,8 @@ void td_orbit_config_default(td_orbit_config *cfg)
 {
     if (cfg == NULL)
         return;
-    cfg->probe_x_angle_rad = M_PI / 4.0;
-    cfg->probe_y_angle_rad = -M_PI / 4.0;
+    cfg->probe_x_angle_rad = TD_PI / 4.0;
+    cfg->probe_y_angle_rad = -TD_PI / 4.0;
     cfg->rotation_ccw = false;
     cfg->max_plot_points = DEFAULT_PLOT_POINTS;
 }
@@ -250,7 +248,7 @@ static td_status fit_1x(const td_orbit *o, size_t n, double dt_s, double shaft_h
                         td_orbit_ellipse *e, td_error *err)
 {
     double A[3][3] = {{0}}, rh[3] = {0}, rv[3] = {0};
-    double w = 2.0 * M_PI * shaft_hz * dt_s;
+    double w = 2.0 * TD_PI * shaft_hz * dt_s;
     for (size_t i = 0; i < n; i++) {
         double c = cos(w * (double)i), s = sin(w * (double)i);
         double basis[3] = {1.0, c, s};
@@ -279,9 +277,9 @@ static td_status fit_1x(const td_orbit *o, size_t n, double dt_s, double shaft_h
     e->semi_major_m = rf + rb;
     e->semi_minor_m = fabs(rf - rb);
     double incl = 0.5 * (atan2(zfi, zfr) + atan2(zbi, zbr));
-    incl = fmod(incl, M_PI);
+    incl = fmod(incl, TD_PI);
     if (incl < 0.0)
-        incl += M_PI;
+        incl += TD_PI;
     e->inclination_rad = incl;
     if (e->semi_minor_m < LINEAR_MINOR_FRACTION * e->semi_major_m) {
         e->precession = TD_ORBIT_LINEAR;
@@ -351,9 +349,9 @@ td_status td_orbit_measure(td_orbit *o, const double *x_m, const double *y_m, si
     pt a, b;
     out->s_pp_m = hull_diameter(o->hull, m, &a, &b);
     double dir = atan2(b.y - a.y, b.x - a.x);
-    dir = fmod(dir, M_PI);
+    dir = fmod(dir, TD_PI);
     if (dir < 0.0)
-        dir += M_PI;
+        dir += TD_PI;
     out->s_pp_direction_rad = out->s_pp_m > 0.0 ? dir : 0.0;
 
     if (shaft_hz > 0.0) {

@@ -8,8 +8,8 @@
 
 #include "turbodiag/analysis.h"
 #include "turbodiag/io.h"
+#include "turbodiag/units.h"
 
-#define PHASE_PI 3.14159265358979323846
 /* Frames interleaved per push into the cross-spectrum. */
 #define PHASE_BLOCK 4096
 /* Bins read per call when a file is loaded. */
@@ -403,10 +403,10 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
             }
             double g2 = coh[kb];
             L->coherence = g2;
-            L->rel_phase_deg = wrap180(-atan2(im[kb], re[kb]) * 180.0 / PHASE_PI);
+            L->rel_phase_deg = wrap180(-atan2(im[kb], re[kb]) * 180.0 / TD_PI);
             L->rel_phase_std_deg = (g2 > 0.0 && isfinite(g2))
                                        ? sqrt(1.0 - g2) / (sqrt(g2) * sqrt(2.0 * (double)nd)) *
-                                             180.0 / PHASE_PI
+                                             180.0 / TD_PI
                                        : NAN;
             const td_phase_line *R = &out->lines[0][o];
             if (!L->present || !R->present)
@@ -464,7 +464,7 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
                     double mag = hypot(sr, si) / (double)npts;
                     L->kp_amplitude_rms = mag / sqrt(2.0);
                     L->kp_consistency = sa > 0.0 ? hypot(sr, si) / sa : NAN;
-                    L->kp_phase_deg = wrap360(-atan2(si, sr) * 180.0 / PHASE_PI);
+                    L->kp_phase_deg = wrap360(-atan2(si, sr) * 180.0 / TD_PI);
                 }
                 if (npts < TD_PHASE_MIN_REVOLUTIONS)
                     snprintf(L->kp_why, sizeof L->kp_why,

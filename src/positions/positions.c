@@ -11,12 +11,11 @@
 #include <string.h>
 
 #include "turbodiag/parse.h"
+#include "turbodiag/units.h"
 
 /* First capacity of the readings array; doubles as needed. */
 #define INITIAL_READINGS 64
 #define SECONDS_PER_DAY 86400.0
-/* Micrometres per metre, for the explanations a plant engineer reads. */
-#define UM_PER_M 1e6
 
 /* ---- readings ----------------------------------------------------------- */
 
@@ -275,8 +274,8 @@ td_status td_positions_config_check(const td_positions_config *cfg, td_error *er
         return td_error_set(err, TD_EINVAL,
                             "positions: the misalignment watch level must be below the alert "
                             "level (got %g um and %g um)",
-                            td_positions_coupling_watch_m(cfg) * UM_PER_M,
-                            td_positions_coupling_alert_m(cfg) * UM_PER_M);
+                            td_positions_coupling_watch_m(cfg) * TD_UM_PER_M,
+                            td_positions_coupling_alert_m(cfg) * TD_UM_PER_M);
     if (!(isfinite(cfg->common_watch_fraction) && cfg->common_watch_fraction > 0.0))
         return td_error_set(err, TD_EINVAL, "positions: common_watch_fraction must be > 0");
     if (!(cfg->eccentricity_watch > 0.0 && cfg->eccentricity_watch < cfg->eccentricity_alert &&
@@ -453,15 +452,15 @@ static void coupling_flag(const td_positions_config *cfg, td_positions_result *o
         explain(f, "Bearings %s and %s either side of the coupling moved %.0f um apart (%.0f %% of "
                    "the %.0f um clearance; watch from %.0f um) after removing the common movement "
                    "of all bearings: no sign of misalignment across the coupling.",
-                a->name, b->name, out->coupling_m * UM_PER_M, 100.0 * out->coupling_fraction,
-                cfg->clearance_m * UM_PER_M, watch_m * UM_PER_M);
+                a->name, b->name, out->coupling_m * TD_UM_PER_M, 100.0 * out->coupling_fraction,
+                cfg->clearance_m * TD_UM_PER_M, watch_m * TD_UM_PER_M);
     else
         explain(f, "Bearings %s and %s either side of the coupling moved %.0f um apart over %.0f "
                    "days after removing the common movement of all bearings (watch from %.0f "
                    "um, alert from %.0f um), mostly bearing %s (%.0f um): the rotors are "
                    "becoming misaligned across the coupling; check the alignment.",
-                a->name, b->name, out->coupling_m * UM_PER_M, days, watch_m * UM_PER_M, td_positions_coupling_alert_m(cfg) * UM_PER_M, most->name,
-                most->res_m * UM_PER_M);
+                a->name, b->name, out->coupling_m * TD_UM_PER_M, days, watch_m * TD_UM_PER_M, td_positions_coupling_alert_m(cfg) * TD_UM_PER_M, most->name,
+                most->res_m * TD_UM_PER_M);
 }
 
 td_status td_positions_analyze(const td_positions_config *cfg, const td_positions *data,
@@ -533,7 +532,7 @@ td_status td_positions_analyze(const td_positions_config *cfg, const td_position
         evidence(f, "common/clearance", common_fraction, "1");
         explain(f, "All journals moved together by %.0f um (%.0f %% of the clearance): not a "
                    "misalignment, but a change of load, oil temperature or foundation worth "
-                   "checking.", out->common_m * UM_PER_M, 100.0 * common_fraction);
+                   "checking.", out->common_m * TD_UM_PER_M, 100.0 * common_fraction);
     }
     if (cfg->absolute_eccentricity) {
         for (size_t k = 0; k < out->nbearings; k++) {
@@ -555,7 +554,7 @@ td_status td_positions_analyze(const td_positions_config *cfg, const td_position
                            "or reference problem (probe zero or gap voltage, sensitivity, or the "
                            "clearance given), not an eccentricity.  Check the probes before "
                            "judging the oil film.",
-                        r->name, 100.0 * r->eccentricity, cfg->clearance_m * UM_PER_M);
+                        r->name, 100.0 * r->eccentricity, cfg->clearance_m * TD_UM_PER_M);
                 continue;
             }
             td_rules_level l =
@@ -570,7 +569,7 @@ td_status td_positions_analyze(const td_positions_config *cfg, const td_position
             evidence(f, nm, r->eccentricity, "1");
             explain(f, "The journal in bearing %s runs at %.0f %% of the %.0f um clearance from "
                        "the bearing centre: little oil film is left on that side.",
-                    r->name, 100.0 * r->eccentricity, cfg->clearance_m * UM_PER_M);
+                    r->name, 100.0 * r->eccentricity, cfg->clearance_m * TD_UM_PER_M);
         }
     }
     return TD_OK;

@@ -26,9 +26,10 @@
 #include "turbodiag/parse.h"
 #include "turbodiag/io.h"
 #include "turbodiag/positions.h"
+#include "turbodiag/units.h"
 
 /* Metres per micrometre: the file is in um, the library in m. */
-#define M_PER_UM 1e-6
+#define M_PER_UM (1.0 / TD_UM_PER_M)
 
 typedef struct span {
     const char *s;

@@ -37,15 +37,13 @@
  * five digits, and the page stays small (a 25 600-line spectrum is about
  * 300 kB). */
 #define HTML_PLOT_DIGITS 5
-/* The zoomed spectrum: the paper's coupling range. */
-#define HTML_ZOOM_LO_HZ 3000.0
-#define HTML_ZOOM_HI_HZ 7000.0
+/* The zoomed spectrum: the coupling's range (turbodiag/analysis.h). */
+#define HTML_ZOOM_LO_HZ TD_ANALYSIS_HF_LO_HZ
+#define HTML_ZOOM_HI_HZ TD_ANALYSIS_HF_HI_HZ
 /* The mesh family drawn on the spectra: the mesh order NZ and its
  * sidebands NZ +- k for k up to this (NZ +- 1 are the rules' mesh lines,
  * the others are labelled where there is room). */
 #define HTML_MESH_SIDEBANDS 3
-/* Micrometres per metre, for position and orbit plots. */
-#define HTML_UM_PER_M 1e6
 
 /* ------------------------------------------------------------- escaping */
 
@@ -300,7 +298,7 @@ static void section_severity(FILE *f, const td_report *rep)
         snprintf(id, sizeof id, "zones-orbit-%zu", i);
         snprintf(title, sizeof title, "Shaft displacement S<sub>p-p</sub>, orbit %zu (ISO 7919-2)",
                  i + 1);
-        put_zones(f, id, title, rep->orbits[i].zone, HTML_UM_PER_M, "&micro;m");
+        put_zones(f, id, title, rep->orbits[i].zone, TD_UM_PER_M, "&micro;m");
     }
 }
 
@@ -491,10 +489,10 @@ static void section_positions(FILE *f, const td_report *rep)
             fputs("<tr><td>", f);
             td_html_put_text(f, b->name);
             fprintf(f, "</td><td class=num>%zu</td>", b->nused);
-            TD_HTML_CELL(f, "%.1f", b->moved_m * HTML_UM_PER_M);
-            TD_HTML_CELL(f, "%.1f", b->res_m * HTML_UM_PER_M);
+            TD_HTML_CELL(f, "%.1f", b->moved_m * TD_UM_PER_M);
+            TD_HTML_CELL(f, "%.1f", b->res_m * TD_UM_PER_M);
             TD_HTML_CELL(f, "%.2f",
-                     b->have_drift ? b->drift_m_s * TD_POSITIONS_MONTH_S * HTML_UM_PER_M : NAN);
+                     b->have_drift ? b->drift_m_s * TD_POSITIONS_MONTH_S * TD_UM_PER_M : NAN);
             TD_HTML_CELL(f, "%.3f", b->eccentricity);
             fputs("</tr>\n", f);
         }
@@ -527,12 +525,12 @@ static void section_orbits(FILE *f, const td_report *rep)
             fputs(")", f);
         }
         fputs("</td>", f);
-        TD_HTML_CELL(f, "%.1f", o->res->s_max_m * HTML_UM_PER_M);
-        TD_HTML_CELL(f, "%.1f", o->res->s_pp_m * HTML_UM_PER_M);
+        TD_HTML_CELL(f, "%.1f", o->res->s_max_m * TD_UM_PER_M);
+        TD_HTML_CELL(f, "%.1f", o->res->s_pp_m * TD_UM_PER_M);
         if (o->res->have_ellipse) {
             fprintf(f, "<td class=num>%.1f &times; %.1f</td><td>",
-                    o->res->x1.semi_major_m * HTML_UM_PER_M,
-                    o->res->x1.semi_minor_m * HTML_UM_PER_M);
+                    o->res->x1.semi_major_m * TD_UM_PER_M,
+                    o->res->x1.semi_minor_m * TD_UM_PER_M);
             td_html_put_text(f, td_orbit_precession_name(o->res->x1.precession));
             fputs("</td>", f);
         } else {
@@ -768,7 +766,7 @@ static void write_data(FILE *f, const td_report *rep)
         const td_positions *p = rep->positions;
         double clearance = rep->positions_cfg != NULL ? rep->positions_cfg->clearance_m : 0.0;
         fputs("pos:{clearance:", f);
-        put_num(f, clearance * HTML_UM_PER_M);
+        put_num(f, clearance * TD_UM_PER_M);
         fputs(",bearings:[", f);
         for (size_t b = 0; b < p->nbearings; b++) {
             /* Movement relative to this bearing's first reading in the
@@ -795,7 +793,7 @@ static void write_data(FILE *f, const td_report *rep)
                     continue;
                 if (k++)
                     fputc(',', f);
-                put_num(f, (rd->x_m - x0) * HTML_UM_PER_M);
+                put_num(f, (rd->x_m - x0) * TD_UM_PER_M);
             }
             fputs("],y:[", f);
             k = 0;
@@ -805,7 +803,7 @@ static void write_data(FILE *f, const td_report *rep)
                     continue;
                 if (k++)
                     fputc(',', f);
-                put_num(f, (rd->y_m - y0) * HTML_UM_PER_M);
+                put_num(f, (rd->y_m - y0) * TD_UM_PER_M);
             }
             fputs("]}", f);
         }
@@ -818,24 +816,24 @@ static void write_data(FILE *f, const td_report *rep)
             fputs(i ? ",{label:" : "{label:", f);
             td_html_put_js_string(f, rep->orbits[i].source_path);
             fputs(",h:", f);
-            put_array(f, o->plot_h_m, o->nplot, HTML_UM_PER_M);
+            put_array(f, o->plot_h_m, o->nplot, TD_UM_PER_M);
             fputs(",v:", f);
-            put_array(f, o->plot_v_m, o->nplot, HTML_UM_PER_M);
+            put_array(f, o->plot_v_m, o->nplot, TD_UM_PER_M);
             fputs(",mh:", f);
-            put_num(f, o->mean_h_m * HTML_UM_PER_M);
+            put_num(f, o->mean_h_m * TD_UM_PER_M);
             fputs(",mv:", f);
-            put_num(f, o->mean_v_m * HTML_UM_PER_M);
+            put_num(f, o->mean_v_m * TD_UM_PER_M);
             /* The clearance circle: the orbit's own, else the positions'. */
             double clear = rep->orbits[i].clearance_m;
             if (!(clear > 0.0) && rep->positions_cfg != NULL)
                 clear = rep->positions_cfg->clearance_m;
             fputs(",clear:", f);
-            put_num(f, clear > 0.0 ? clear * HTML_UM_PER_M : 0.0);
+            put_num(f, clear > 0.0 ? clear * TD_UM_PER_M : 0.0);
             if (o->have_ellipse) {
                 fputs(",e:{a:", f);
-                put_num(f, o->x1.semi_major_m * HTML_UM_PER_M);
+                put_num(f, o->x1.semi_major_m * TD_UM_PER_M);
                 fputs(",b:", f);
-                put_num(f, o->x1.semi_minor_m * HTML_UM_PER_M);
+                put_num(f, o->x1.semi_minor_m * TD_UM_PER_M);
                 fputs(",inc:", f);
                 put_num(f, o->x1.inclination_rad);
                 fputc('}', f);

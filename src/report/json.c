@@ -319,7 +319,6 @@ td_status td_report_write_json(const td_report *rep, const char *path, td_error 
 
 /* ---- diagnose positions / orbit ------------------------------------------ */
 
-#define UM_PER_M TD_UM_PER_M
 
 static json_t *evidence_json(const td_rules_evidence *ev, size_t n)
 {
@@ -345,17 +344,17 @@ td_status td_report_write_positions_json(const char *source_path, const td_posit
         json_object_set_new(jb, "readings", json_integer((json_int_t)b->nused));
         json_object_set_new(jb, "baseline_t_s", real_or_null(b->t0_s));
         json_object_set_new(jb, "latest_t_s", real_or_null(b->t1_s));
-        json_object_set_new(jb, "baseline_x_um", real_or_null(UM_PER_M * b->x0_m));
-        json_object_set_new(jb, "baseline_y_um", real_or_null(UM_PER_M * b->y0_m));
-        json_object_set_new(jb, "latest_x_um", real_or_null(UM_PER_M * b->x1_m));
-        json_object_set_new(jb, "latest_y_um", real_or_null(UM_PER_M * b->y1_m));
-        json_object_set_new(jb, "change_x_um", real_or_null(UM_PER_M * b->dx_m));
-        json_object_set_new(jb, "change_y_um", real_or_null(UM_PER_M * b->dy_m));
-        json_object_set_new(jb, "change_um", real_or_null(UM_PER_M * b->moved_m));
-        json_object_set_new(jb, "residual_x_um", real_or_null(UM_PER_M * b->res_dx_m));
-        json_object_set_new(jb, "residual_y_um", real_or_null(UM_PER_M * b->res_dy_m));
-        json_object_set_new(jb, "residual_um", real_or_null(UM_PER_M * b->res_m));
-        double per_month = UM_PER_M * TD_POSITIONS_MONTH_S;
+        json_object_set_new(jb, "baseline_x_um", real_or_null(TD_UM_PER_M * b->x0_m));
+        json_object_set_new(jb, "baseline_y_um", real_or_null(TD_UM_PER_M * b->y0_m));
+        json_object_set_new(jb, "latest_x_um", real_or_null(TD_UM_PER_M * b->x1_m));
+        json_object_set_new(jb, "latest_y_um", real_or_null(TD_UM_PER_M * b->y1_m));
+        json_object_set_new(jb, "change_x_um", real_or_null(TD_UM_PER_M * b->dx_m));
+        json_object_set_new(jb, "change_y_um", real_or_null(TD_UM_PER_M * b->dy_m));
+        json_object_set_new(jb, "change_um", real_or_null(TD_UM_PER_M * b->moved_m));
+        json_object_set_new(jb, "residual_x_um", real_or_null(TD_UM_PER_M * b->res_dx_m));
+        json_object_set_new(jb, "residual_y_um", real_or_null(TD_UM_PER_M * b->res_dy_m));
+        json_object_set_new(jb, "residual_um", real_or_null(TD_UM_PER_M * b->res_m));
+        double per_month = TD_UM_PER_M * TD_POSITIONS_MONTH_S;
         json_object_set_new(jb, "drift_x_um_per_month",
                             b->have_drift ? real_or_null(per_month * b->drift_x_m_s) : json_null());
         json_object_set_new(jb, "drift_y_um_per_month",
@@ -383,23 +382,23 @@ td_status td_report_write_positions_json(const char *source_path, const td_posit
                                                  (json_int_t)data->nbearings, "readings",
                                                  (json_int_t)data->nreadings, "dates",
                                                  data->time_is_date));
-    json_object_set_new(doc, "clearance_um", real_or_null(UM_PER_M * cfg->clearance_m));
+    json_object_set_new(doc, "clearance_um", real_or_null(TD_UM_PER_M * cfg->clearance_m));
     json_object_set_new(doc, "bearings", bearings);
     json_object_set_new(doc, "common_mode",
-                        json_pack("{s:o, s:o, s:o}", "x_um", real_or_null(UM_PER_M * res->common_dx_m),
-                                  "y_um", real_or_null(UM_PER_M * res->common_dy_m), "um",
-                                  real_or_null(UM_PER_M * res->common_m)));
+                        json_pack("{s:o, s:o, s:o}", "x_um", real_or_null(TD_UM_PER_M * res->common_dx_m),
+                                  "y_um", real_or_null(TD_UM_PER_M * res->common_dy_m), "um",
+                                  real_or_null(TD_UM_PER_M * res->common_m)));
     if (res->have_coupling) {
         json_object_set_new(
             doc, "coupling",
             json_pack("{s:o, s:o, s:o, s:o, s:o, s:o, s:o}", "bearing_a",
                       string_lossy(res->bearings[res->coupling_a].name), "bearing_b",
                       string_lossy(res->bearings[res->coupling_b].name), "differential_x_um",
-                      real_or_null(UM_PER_M * res->coupling_dx_m), "differential_y_um",
-                      real_or_null(UM_PER_M * res->coupling_dy_m), "differential_um",
-                      real_or_null(UM_PER_M * res->coupling_m), "fraction_of_clearance",
+                      real_or_null(TD_UM_PER_M * res->coupling_dx_m), "differential_y_um",
+                      real_or_null(TD_UM_PER_M * res->coupling_dy_m), "differential_um",
+                      real_or_null(TD_UM_PER_M * res->coupling_m), "fraction_of_clearance",
                       real_or_null(res->coupling_fraction), "drift_um_per_month",
-                      real_or_null(UM_PER_M * TD_POSITIONS_MONTH_S * res->coupling_drift_m_s)));
+                      real_or_null(TD_UM_PER_M * TD_POSITIONS_MONTH_S * res->coupling_drift_m_s)));
     }
     json_object_set_new(doc, "flags", flags);
     td_status st = dump_doc(doc, path, err);
@@ -423,10 +422,10 @@ td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path,
                                   "y_angle_deg",
                                   real_or_null(o->cfg->probe_y_angle_rad * TD_DEG_PER_RAD),
                                   "rotation", o->cfg->rotation_ccw ? "ccw" : "cw"));
-    json_object_set_new(doc, "mean_h_um", real_or_null(UM_PER_M * r->mean_h_m));
-    json_object_set_new(doc, "mean_v_um", real_or_null(UM_PER_M * r->mean_v_m));
-    json_object_set_new(doc, "s_max_um", real_or_null(UM_PER_M * r->s_max_m));
-    json_object_set_new(doc, "s_pp_um", real_or_null(UM_PER_M * r->s_pp_m));
+    json_object_set_new(doc, "mean_h_um", real_or_null(TD_UM_PER_M * r->mean_h_m));
+    json_object_set_new(doc, "mean_v_um", real_or_null(TD_UM_PER_M * r->mean_v_m));
+    json_object_set_new(doc, "s_max_um", real_or_null(TD_UM_PER_M * r->s_max_m));
+    json_object_set_new(doc, "s_pp_um", real_or_null(TD_UM_PER_M * r->s_pp_m));
     json_object_set_new(doc, "s_pp_direction_deg",
                         real_or_null(r->s_pp_direction_rad * TD_DEG_PER_RAD));
     if (o->shaft_hz > 0.0)
@@ -436,27 +435,27 @@ td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path,
         json_object_set_new(
             doc, "ellipse_1x",
             json_pack("{s:o, s:o, s:o, s:s, s:o, s:o}", "semi_major_um",
-                      real_or_null(UM_PER_M * e->semi_major_m), "semi_minor_um",
-                      real_or_null(UM_PER_M * e->semi_minor_m), "inclination_deg",
+                      real_or_null(TD_UM_PER_M * e->semi_major_m), "semi_minor_um",
+                      real_or_null(TD_UM_PER_M * e->semi_minor_m), "inclination_deg",
                       real_or_null(e->inclination_rad * TD_DEG_PER_RAD),
                       "precession", td_orbit_precession_name(e->precession), "forward_um",
-                      real_or_null(UM_PER_M * e->forward_m), "backward_um",
-                      real_or_null(UM_PER_M * e->backward_m)));
+                      real_or_null(TD_UM_PER_M * e->forward_m), "backward_um",
+                      real_or_null(TD_UM_PER_M * e->backward_m)));
     }
     if (o->zone != NULL)
         json_object_set_new(
             doc, "severity",
             json_pack("{s:o, s:o, s:o, s:o, s:s, s:s}", "s_pp_um",
-                      real_or_null(UM_PER_M * o->zone->value), "ab_um",
-                      real_or_null(UM_PER_M * o->zone->ab), "bc_um",
-                      real_or_null(UM_PER_M * o->zone->bc), "cd_um",
-                      real_or_null(UM_PER_M * o->zone->cd), "zone",
+                      real_or_null(TD_UM_PER_M * o->zone->value), "ab_um",
+                      real_or_null(TD_UM_PER_M * o->zone->ab), "bc_um",
+                      real_or_null(TD_UM_PER_M * o->zone->bc), "cd_um",
+                      real_or_null(TD_UM_PER_M * o->zone->cd), "zone",
                       td_severity_zone_name(o->zone->zone), "meaning",
                       td_severity_zone_meaning(o->zone->zone)));
     json_t *h = json_array(), *v = json_array();
     for (size_t i = 0; i < r->nplot; i++) {
-        json_array_append_new(h, real_or_null(UM_PER_M * r->plot_h_m[i]));
-        json_array_append_new(v, real_or_null(UM_PER_M * r->plot_v_m[i]));
+        json_array_append_new(h, real_or_null(TD_UM_PER_M * r->plot_h_m[i]));
+        json_array_append_new(v, real_or_null(TD_UM_PER_M * r->plot_v_m[i]));
     }
     json_object_set_new(doc, "points", json_pack("{s:o, s:o}", "h_um", h, "v_um", v));
     td_status st = dump_doc(doc, path, err);

@@ -11,8 +11,7 @@
 #include <string.h>
 
 #include "turbodiag/ofile.h"
-
-#define TEXT_UM_PER_M 1e6
+#include "turbodiag/units.h"
 
 static double db20(double v)
 {
@@ -240,9 +239,9 @@ static void positions(FILE *f, const td_report *rep)
     for (size_t i = 0; i < pr->nbearings; i++) {
         const td_positions_bearing *b = &pr->bearings[i];
         fprintf(f, "  %-10s moved %7.1f um, less common mode %7.1f um", b->name,
-                b->moved_m * TEXT_UM_PER_M, b->res_m * TEXT_UM_PER_M);
+                b->moved_m * TD_UM_PER_M, b->res_m * TD_UM_PER_M);
         if (b->have_drift)
-            fprintf(f, ", drift %.2f um/month", b->drift_m_s * TD_POSITIONS_MONTH_S * TEXT_UM_PER_M);
+            fprintf(f, ", drift %.2f um/month", b->drift_m_s * TD_POSITIONS_MONTH_S * TD_UM_PER_M);
         fputc('\n', f);
     }
 }
@@ -256,9 +255,9 @@ static void orbits(FILE *f, const td_report *rep)
         const td_report_orbit *o = &rep->orbits[i];
         char e1[TEXT_NAME_MAX];
         fprintf(f, "  %zu %s: S_max %.1f um, S_p-p %.1f um\n", i + 1, esc(e1, o->source_path),
-                o->res->s_max_m * TEXT_UM_PER_M, o->res->s_pp_m * TEXT_UM_PER_M);
+                o->res->s_max_m * TD_UM_PER_M, o->res->s_pp_m * TD_UM_PER_M);
         if (o->zone != NULL)
-            zone_line(f, "  S_p-p", o->zone, TEXT_UM_PER_M, "um");
+            zone_line(f, "  S_p-p", o->zone, TD_UM_PER_M, "um");
     }
 }
 

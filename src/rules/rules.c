@@ -8,12 +8,6 @@
 #include <stdio.h>
 #include <string.h>
 
-/* Paper, section 5 / Fig. 4: damaged plates add 6000-6500 Hz accelerations
- * to the 3180-4100 Hz tooth-mesh band. */
-#define DAMAGE_LO_HZ 6000.0
-#define DAMAGE_HI_HZ 6500.0
-#define MESH_LO_HZ 3180.0
-#define MESH_HI_HZ 4100.0
 
 /* Amplitude ratio in dB. */
 static double db(double ratio) { return 20.0 * log10(ratio); }
@@ -30,8 +24,8 @@ void td_rules_config_default(td_rules_config *cfg)
     cfg->significance_db = -20.0;
     cfg->fretting_ratio_watch_db = -12.0;
     cfg->fretting_ratio_alert_db = -6.0;
-    snprintf(cfg->damage_band, sizeof cfg->damage_band, "%s", "damage");
-    snprintf(cfg->mesh_band, sizeof cfg->mesh_band, "%s", "mesh");
+    snprintf(cfg->damage_band, sizeof cfg->damage_band, "%s", TD_RULES_DAMAGE_BAND_NAME);
+    snprintf(cfg->mesh_band, sizeof cfg->mesh_band, "%s", TD_RULES_MESH_BAND_NAME);
     cfg->baseline_speed_tolerance = 0.05;
 }
 
@@ -83,11 +77,11 @@ size_t td_rules_default_bands(const td_rules_config *cfg, td_rules_band bands[2]
     }
     memset(bands, 0, 2 * sizeof bands[0]);
     snprintf(bands[0].name, sizeof bands[0].name, "%s", cfg->damage_band);
-    bands[0].lo_hz = DAMAGE_LO_HZ;
-    bands[0].hi_hz = DAMAGE_HI_HZ;
+    bands[0].lo_hz = TD_RULES_DAMAGE_LO_HZ;
+    bands[0].hi_hz = TD_RULES_DAMAGE_HI_HZ;
     snprintf(bands[1].name, sizeof bands[1].name, "%s", cfg->mesh_band);
-    bands[1].lo_hz = MESH_LO_HZ;
-    bands[1].hi_hz = MESH_HI_HZ;
+    bands[1].lo_hz = TD_RULES_PAPER_MESH_LO_HZ;
+    bands[1].hi_hz = TD_RULES_PAPER_MESH_HI_HZ;
     return 2;
 }
 

@@ -1,11 +1,9 @@
 /* Severity zones for housing velocity (ISO 10816-2 / 20816-2) and shaft
  * displacement (ISO 7919-2).  See include/turbodiag/severity.h. */
 #include "turbodiag/severity.h"
+#include "turbodiag/units.h"
 
 #include <math.h>
-
-/* Seconds per minute: converts shaft_hz to r/min for the K/sqrt(n) law. */
-#define SECONDS_PER_MINUTE 60.0
 
 void td_severity_config_default(td_severity_config *cfg)
 {
@@ -90,7 +88,7 @@ td_status td_severity_shaft(const td_severity_config *cfg, double spp_m, double 
     if (!isfinite(shaft_hz) || !(shaft_hz > 0.0))
         return td_error_set(err, TD_ERANGE,
                             "severity: shaft speed must be finite and > 0 Hz (got %g)", shaft_hz);
-    double root_rpm = sqrt(shaft_hz * SECONDS_PER_MINUTE);
+    double root_rpm = sqrt(shaft_hz * TD_SECONDS_PER_MINUTE);
     out->value = spp_m;
     out->ab = cfg->shaft_ab_m_sqrt_rpm / root_rpm;
     out->bc = cfg->shaft_bc_m_sqrt_rpm / root_rpm;

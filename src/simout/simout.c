@@ -13,6 +13,7 @@
 
 #include "turbodiag/io.h"
 #include "turbodiag/ofile.h"
+#include "turbodiag/units.h"
 
 /* The converter: libsamplerate's fastest band-limited sinc keeps 80 % of
  * the output bandwidth with 97 dB rejection of what would alias; at
@@ -38,7 +39,6 @@
  * splitmix64 as its authors recommend, and normal deviates by the
  * Box-Muller transform (exact, both deviates of a pair used). */
 
-#define SIMOUT_TWO_PI 6.283185307179586476925
 /* 2^-53: turns the top 53 bits of a 64-bit draw into a double in [0, 1). */
 #define SIMOUT_2POW_M53 (1.0 / 9007199254740992.0)
 
@@ -89,9 +89,9 @@ static double noise_normal(noise_gen *g)
     double u1 = ((double)(xoshiro_next(g) >> 11) + 1.0) * SIMOUT_2POW_M53;
     double u2 = (double)(xoshiro_next(g) >> 11) * SIMOUT_2POW_M53;
     double r = sqrt(-2.0 * log(u1));
-    g->spare = r * sin(SIMOUT_TWO_PI * u2);
+    g->spare = r * sin(TD_TWO_PI * u2);
     g->has_spare = 1;
-    return r * cos(SIMOUT_TWO_PI * u2);
+    return r * cos(TD_TWO_PI * u2);
 }
 
 struct td_simout {

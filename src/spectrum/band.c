@@ -54,7 +54,7 @@ static double integrate(const double *psd, size_t bins, double df, double lo, do
         if (velocity) {
             if (k == 0)
                 continue;
-            double omega = 2.0 * TD_SPECTRUM_PI * (double)k * df;
+            double omega = 2.0 * TD_PI * (double)k * df;
             density /= omega * omega;
         }
         sum += density * (b - a);

@@ -32,7 +32,7 @@ double td_spectrum_window_sample(td_spectrum_window window, size_t n, size_t len
 {
     double a[TD_SPECTRUM_WINDOW_MAX_TERMS];
     size_t terms = td_spectrum_window_coefs(window, a);
-    double phase = 2.0 * TD_SPECTRUM_PI * (double)n / (double)len;
+    double phase = 2.0 * TD_PI * (double)n / (double)len;
     double v = 0.0;
     for (size_t m = 0; m < terms; m++) {
         double sign = (m % 2 == 0) ? 1.0 : -1.0;
@@ -47,8 +47,8 @@ static double sinc(double x)
      * and sin(pi x)/(pi x) would lose digits or divide by zero. */
     const double series_limit = 1e-8;
     if (fabs(x) < series_limit)
-        return 1.0 - (TD_SPECTRUM_PI * x) * (TD_SPECTRUM_PI * x) / 6.0;
-    return sin(TD_SPECTRUM_PI * x) / (TD_SPECTRUM_PI * x);
+        return 1.0 - (TD_PI * x) * (TD_PI * x) / 6.0;
+    return sin(TD_PI * x) / (TD_PI * x);
 }
 
 double td_spectrum_window_transform(td_spectrum_window window, double x)

@@ -8,9 +8,8 @@
 
 #include <stddef.h>
 #include "turbodiag/spectrum.h"
+#include "turbodiag/units.h"
 
-/* pi to double precision; strict C11 <math.h> does not define M_PI. */
-#define TD_SPECTRUM_PI 3.14159265358979323846
 
 /* Largest number of cosine terms of any window (the 5-term flat top). */
 #define TD_SPECTRUM_WINDOW_MAX_TERMS 5
