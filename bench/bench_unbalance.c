@@ -10,6 +10,7 @@
 #include <stdio.h>
 #include <time.h>
 
+#include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 

@@ -17,6 +17,7 @@
 #include "turbodiag/machine.h"
 #include "turbodiag/order.h"
 #include "turbodiag/report.h"
+#include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
 
 static const char usage_text[] =

@@ -7,13 +7,16 @@
  * simulation header, a lower layer including a higher one, and a module's
  * private header from a higher layer.  Headers and folders the table does
  * not know fail too, so that a new module cannot slip past unclassified;
- * allowed includes (a wing including the model or base layers) pass. */
+ * allowed includes (a wing including the model or base layers) pass.  The
+ * same rules over the compiled objects (--objects: which td_ symbol each
+ * uses from which folder) pass on this build and fail on planted ones. */
 #define _POSIX_C_SOURCE 200809L
 #include "tdtest.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* A copy of the sources (only .c and .h; no build output, no node_modules)
  * and of the table and the script in the test's scratch folder. */
@@ -149,11 +152,13 @@ static void diagnosis_file_includes_sweep(void **state)
                      "layer diagnosis (src/fit) may not include simulation (src/sweep)");
 }
 
-static void diagnose_program_includes_simulator(void **state)
+static void diagnosis_header_includes_simulator(void **state)
 {
     (void)state;
-    expect_forbidden("diagnose/main.c", "#include \"turbodiag/simulate.h\"",
-                     "turbodiag/simulate.h", "of the other wing");
+    expect_forbidden("include/turbodiag/report.h", "#include \"turbodiag/simulate.h\"",
+                     "turbodiag/simulate.h",
+                     "layer diagnosis (src/report) may not include simulation (src/simulate), "
+                     "of the other wing");
 }
 
 static void core_includes_higher_layer(void **state)
@@ -186,6 +191,80 @@ static void private_header_of_higher_module(void **state)
                      "layer base (src/spectrum) may not include model (src/machine)");
 }
 
+/* The build folder of this test binary (BUILD/tests/test_layers). */
+static const char *build_dir(void)
+{
+    static char dir[1200];
+    ssize_t n = readlink("/proc/self/exe", dir, sizeof dir - 1);
+    assert_true(n > 0);
+    dir[n] = '\0';
+    for (int up = 0; up < 2; up++) {
+        char *slash = strrchr(dir, '/');
+        assert_non_null(slash);
+        *slash = '\0';
+    }
+    return dir;
+}
+
+static void objects_pass(void **state)
+{
+    (void)state;
+    char cmd[2400], *out = NULL, *err = NULL;
+    snprintf(cmd, sizeof cmd, "sh tools/check_layers.sh --objects '%s'", build_dir());
+    int rc = td_test_run(cmd, &out, &err);
+    if (rc != 0)
+        fprintf(stderr, "%s%s", out, err);
+    assert_int_equal(rc, 0);
+    assert_string_equal(out, "");
+    free(out);
+    free(err);
+}
+
+/* Compile a one-line C file into DIR/objs/REL.o. */
+static void compile(const char *dir, const char *rel, const char *code)
+{
+    char src[1400], cmd[4200];
+    snprintf(src, sizeof src, "%s/objs/%s.c", dir, rel);
+    snprintf(cmd, sizeof cmd, "mkdir -p \"$(dirname '%s')\" && printf '%%s\\n' '%s' > '%s' && "
+             "${CC:-cc} -std=c11 -c '%s' -o '%s/objs/%s.o'", src, code, src, src, dir, rel);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+}
+
+/* A function a diagnosis object uses from the simulation wing, or the core
+ * from the model, fails the object check even when no include shows it
+ * (a header of a lower layer declaring what a higher one defines). */
+static void objects_use_across_wings_fails(void **state)
+{
+    (void)state;
+    const char *dir = copy_tree();
+    compile(dir, "src/simulate/def", "int td_planted_sim(void); int td_planted_sim(void) { return 1; }");
+    compile(dir, "src/machine/def", "int td_planted_model(void); int td_planted_model(void) { return 2; }");
+    compile(dir, "src/report/use", "int td_planted_sim(void); int td_planted_model(void); "
+            "int td_planted_r(void); int td_planted_r(void) { return td_planted_sim() + td_planted_model(); }");
+    compile(dir, "src/core/use", "int td_planted_model(void); "
+            "int td_planted_c(void); int td_planted_c(void) { return td_planted_model(); }");
+    compile(dir, "diagnose/use", "int td_planted_sim(void); "
+            "int td_planted_d(void); int td_planted_d(void) { return td_planted_sim(); }");
+    char cmd[4200], *out = NULL, *err = NULL;
+    snprintf(cmd, sizeof cmd, "sh '%s/tools/check_layers.sh' --objects '%s/objs' '%s'", dir, dir, dir);
+    int rc = td_test_run(cmd, &out, &err);
+    if (rc != 1 || strstr(out, "check_layers: 2 forbidden use(s)") == NULL)
+        fprintf(stderr, "status %d:\n%s%s", rc, out, err);
+    assert_int_equal(rc, 1);
+    assert_non_null(strstr(out, "objs/src/report/use.o: forbidden use of td_planted_sim: layer "
+                                "diagnosis (src/report) may not use simulation (src/simulate), "
+                                "of the other wing"));
+    assert_non_null(strstr(out, "objs/src/core/use.o: forbidden use of td_planted_model: layer "
+                                "core (src/core) may not use model (src/machine), a higher layer"));
+    /* A wing using the model, and the diagnose program the simulator, are
+     * allowed: exactly the two above are reported. */
+    assert_null(strstr(out, "td_planted_r"));
+    assert_null(strstr(out, "diagnose/use.o"));
+    assert_non_null(strstr(out, "check_layers: 2 forbidden use(s) in the objects"));
+    free(out);
+    free(err);
+}
+
 static void allowed_includes_pass(void **state)
 {
     (void)state;
@@ -195,6 +274,9 @@ static void allowed_includes_pass(void **state)
     plant(dir, "src/report/json.c", "#include \"turbodiag/modal.h\"");
     plant(dir, "src/sweep/sweep.c", "#include \"spectrum/window.h\"");
     plant(dir, "diagnose/main.c", "#include \"turbodiag/unbalance.h\"");
+    /* The diagnose program sits above both wings (bode --machine asks the
+     * simulator for the unbalance response). */
+    plant(dir, "diagnose/main.c", "#include \"turbodiag/simulate.h\"");
     plant(dir, "simulate/main.c", "#include \"turbodiag/simout.h\"");
     char *out = NULL;
     int rc = check(dir, &out, NULL);
@@ -278,12 +360,14 @@ int main(void)
         S(simulation_header_includes_analysis),
         S(simulate_program_includes_diagnosis),
         S(diagnosis_file_includes_sweep),
-        S(diagnose_program_includes_simulator),
+        S(diagnosis_header_includes_simulator),
         S(core_includes_higher_layer),
         S(base_includes_model),
         S(model_includes_simulation),
         S(private_header_of_higher_module),
         S(allowed_includes_pass),
+        cmocka_unit_test(objects_pass),
+        S(objects_use_across_wings_fails),
         S(unknown_header_fails),
         S(unlisted_folder_fails),
         S(missing_local_header_fails),

@@ -19,6 +19,7 @@
 #include "turbodiag/fe.h"
 #include "turbodiag/machine.h"
 #include "turbodiag/simrun.h"
+#include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 

@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "turbodiag/machine.h"
+#include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
 #include "turbodiag/units.h"
 

@@ -3,7 +3,13 @@
 # (src/*/, include/turbodiag/) and the programs (simulate/, diagnose/) is
 # checked against the layer table, tools/layers.txt:
 #
-#   sh tools/check_layers.sh [ROOT [TABLE]]
+#   sh tools/check_layers.sh [--objects BUILD] [ROOT [TABLE]]
+#
+# With --objects, the compiled objects under BUILD (BUILD/src/*/*.o,
+# BUILD/simulate/*.o, BUILD/diagnose/*.o) are checked too, by the same
+# rules, for the td_ functions and data each uses from another folder
+# (nm): a header declaring a function that a higher layer defines would
+# pass the include check but not this one.
 #
 # ROOT is the top of the tree (default: the folder above this script),
 # TABLE the layer table (default ROOT/tools/layers.txt).  A file may
@@ -15,6 +21,12 @@
 # unknown (a header or folder the table does not list), 2 when the table or
 # the tree cannot be read.
 set -u
+objects=
+if [ "${1:-}" = --objects ]; then
+    objects=${2:?check_layers: --objects needs a build folder}
+    shift 2
+    case $objects in /*) ;; *) objects=$(pwd)/$objects ;; esac
+fi
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "${1:-$here/..}" && pwd) || exit 2
 table=${2:-$root/tools/layers.txt}
@@ -37,7 +49,7 @@ files=$(ls src/*/*.c src/*/*.h include/turbodiag/*.h simulate/*.c simulate/*.h \
 # The files that exist, so that a bare "x.h" can be found beside its includer.
 existing=$files
 
-awk -v table="$table" -v existing="$existing" '
+awklib='
 function fail_table(msg) {
     printf "%s:%d: %s\n", table, tline, msg > "/dev/stderr"
     bad_table = 1
@@ -70,6 +82,21 @@ BEGIN {
             fail_table("header " h " in unlisted folder " hfolder[h])
     if (bad_table)
         exit 2
+}
+# Why layer from may not use layer to ("" when it may).
+function forbidden(from, to) {
+    if (to == from)
+        return ""
+    if (wing[to] != "-" && wing[from] != "-" && wing[to] != wing[from])
+        return "of the other wing"
+    if (rank[to] >= rank[from])
+        return sprintf("a higher layer (rank %d >= %d)", rank[to], rank[from])
+    return ""
+}
+'
+
+awk -v table="$table" -v existing="$existing" "$awklib"'
+BEGIN {
     ne = split(existing, ex, "\n")
     for (i = 1; i <= ne; i++)
         present[ex[i]] = 1
@@ -145,18 +172,10 @@ FNR == 1 {
         }
     }
     tl = layer[target]
-    if (tl == mylayer)
-        next
-    if (wing[tl] != "-" && wing[mylayer] != "-" && wing[tl] != wing[mylayer]) {
-        report(sprintf("forbidden include \"%s\": layer %s (%s) may not include %s (%s), " \
-                       "of the other wing", inc, mylayer, me, tl, target))
-        next
-    }
-    if (rank[tl] >= rank[mylayer]) {
-        report(sprintf("forbidden include \"%s\": layer %s (%s) may not include %s (%s), " \
-                       "a higher layer (rank %d >= %d)", inc, mylayer, me, tl, target, rank[tl], rank[mylayer]))
-        next
-    }
+    why = forbidden(mylayer, tl)
+    if (why != "")
+        report(sprintf("forbidden include \"%s\": layer %s (%s) may not include %s (%s), %s",
+                       inc, mylayer, me, tl, target, why))
 }
 END {
     if (bad_table)
@@ -167,3 +186,47 @@ END {
     }
 }
 ' $files
+status=$?
+[ -n "$objects" ] || exit $status
+[ $status -le 1 ] || exit $status
+
+# The objects: "D symbol folder" for what each defines, "U symbol folder
+# object" for what it uses, then the same rules over the uses.
+objs=$(cd "$objects" 2>/dev/null && ls src/*/*.o simulate/*.o diagnose/*.o 2>/dev/null)
+if [ -z "$objs" ]; then
+    echo "check_layers: no objects under $objects (build first)" >&2
+    exit 2
+fi
+( cd "$objects" && for o in $objs; do
+    d=${o%/*}
+    nm "$o" | awk -v d="$d" '$2 ~ /^[TDRBC]$/ && $3 ~ /^td_/ { print "D", $3, d }'
+    nm -u "$o" | awk -v d="$d" -v o="$o" '$2 ~ /^td_/ { print "U", $2, d, o }'
+done ) | awk -v table="$table" -v objects="$objects" "$awklib"'
+$1 == "D" { def[$2] = $3; next }
+$1 == "U" { nuse++; usym[nuse] = $2; udir[nuse] = $3; uobj[nuse] = $4 }
+END {
+    for (i = 1; i <= nuse; i++) {
+        s = usym[i]; from = udir[i]
+        if (!(s in def) || def[s] == from)
+            continue               # defined outside the library, or here
+        if (!(from in layer) || !(def[s] in layer)) {
+            printf "%s/%s: uses %s of %s: folder not in the layer table %s\n",
+                objects, uobj[i], s, def[s], table
+            nbad++
+            continue
+        }
+        why = forbidden(layer[from], layer[def[s]])
+        if (why != "") {
+            printf "%s/%s: forbidden use of %s: layer %s (%s) may not use %s (%s), %s\n",
+                objects, uobj[i], s, layer[from], from, layer[def[s]], def[s], why
+            nbad++
+        }
+    }
+    if (nbad) {
+        printf "check_layers: %d forbidden use(s) in the objects; layers: %s\n", nbad, table
+        exit 1
+    }
+}'
+status2=$?
+[ $status2 -gt $status ] && status=$status2
+exit $status

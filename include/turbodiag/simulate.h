@@ -13,6 +13,7 @@
 
 #include "turbodiag/error.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/unbalance.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -112,8 +113,26 @@ typedef struct td_simulate_modal_summary {
     char warnings[TD_SIMULATE_MAX_WARNINGS][TD_SIMULATE_WARNING_MAX];
 } td_simulate_modal_summary;
 
-/* simulate --unbalance-response: td_unbalance_machine (turbodiag/
- * unbalance.h) written as JSON to json_path and/or as CSV to csv_path (each
+/* The unbalance response of a machine (src/simulate/unbalance_job.c: the
+ * bearings linearised at the train's static equilibrium, then
+ * turbodiag/unbalance.h) from its [rotor] unbalance lines at
+ * its displacement [sensor]s over nspeeds >= 2 speeds lo..hi rad/s, with
+ * the peaks and API 684 margins from its running speed.  Allocates *out;
+ * free with td_unbalance_result_free (NULL-safe).  TD_EINVAL (message
+ * naming the file) without unbalance or without a displacement sensor. */
+td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                               size_t nspeeds, td_unbalance_result **out, td_error *err);
+
+/* The same with the margins taken from an operating range
+ * [min_operating_rad_s, max_operating_rad_s] instead of the running speed
+ * (a variable-speed machine: N_min and N_mcs of API 617); TD_EINVAL unless
+ * 0 < min <= max. */
+td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+                                     size_t nspeeds, double min_operating_rad_s,
+                                     double max_operating_rad_s, td_unbalance_result **out,
+                                     td_error *err);
+
+/* simulate --unbalance-response: td_unbalance_machine (above) written as JSON to json_path and/or as CSV to csv_path (each
  * NULL: not written, "-": standard output; both NULL: JSON on standard
  * output).  Nothing is written unless the whole computation succeeds.
  * opts (may be NULL; out_dir unused) as for td_simulate_modal: progress

@@ -235,22 +235,9 @@ typedef struct td_unbalance_result {
 /* Most peaks kept per probe. */
 #define TD_UNBALANCE_MAX_PEAKS 32
 
-/* The unbalance response of a machine from its [rotor] unbalance lines at
- * its displacement [sensor]s over nspeeds >= 2 speeds lo..hi rad/s, with
- * the peaks and API 684 margins from its running speed.  Allocates *out;
- * free with td_unbalance_result_free (NULL-safe).  TD_EINVAL (message
- * naming the file) without unbalance or without a displacement sensor. */
-td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                               size_t nspeeds, td_unbalance_result **out, td_error *err);
-
-/* The same with the margins taken from an operating range
- * [min_operating_rad_s, max_operating_rad_s] instead of the running speed
- * (a variable-speed machine: N_min and N_mcs of API 617); TD_EINVAL unless
- * 0 < min <= max. */
-td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
-                                     size_t nspeeds, double min_operating_rad_s,
-                                     double max_operating_rad_s, td_unbalance_result **out,
-                                     td_error *err);
+/* Free a result (src/modal/unbalance.c); NULL-safe.  The whole-machine
+ * response that allocates one, td_unbalance_machine(), needs the train's
+ * static equilibrium and is the simulator's (turbodiag/simulate.h). */
 void td_unbalance_result_free(td_unbalance_result *r);
 
 #ifdef __cplusplus

@@ -502,3 +502,19 @@ td_status td_unbalance_modal_solve(void *modal, double speed_rad_s, double *x_re
 {
     return td_modal_unbalance_response((td_modal *)modal, speed_rad_s, x_re, x_im, err);
 }
+
+void td_unbalance_result_free(td_unbalance_result *r)
+{
+    if (r == NULL)
+        return;
+    for (size_t p = 0; r->probes != NULL && p < r->nprobes; p++) {
+        free(r->probes[p].points);
+        free(r->probes[p].peaks);
+        free(r->probes[p].shapes);
+    }
+    free(r->probes);
+    free(r->speeds_rad_s);
+    free(r->lines);
+    free(r->nodes);
+    free(r);
+}

@@ -91,22 +91,6 @@ static td_status unb_solve(void *user, double speed_rad_s, double *x_re, double 
     return st;
 }
 
-void td_unbalance_result_free(td_unbalance_result *r)
-{
-    if (r == NULL)
-        return;
-    for (size_t p = 0; r->probes != NULL && p < r->nprobes; p++) {
-        free(r->probes[p].points);
-        free(r->probes[p].peaks);
-        free(r->probes[p].shapes);
-    }
-    free(r->probes);
-    free(r->speeds_rad_s);
-    free(r->lines);
-    free(r->nodes);
-    free(r);
-}
-
 static void describe_site(const td_machine *m, const td_sensor *s, char *buf, size_t n)
 {
     switch (s->site) {
