@@ -16,10 +16,10 @@
 # include a header of its own layer or of a lower rank; a header of a
 # higher rank, or of the other wing (simulation <-> diagnosis), is a
 # forbidden include, reported as
-#   src/simulate/job.c:16: forbidden include "turbodiag/report.h": layer simulation (src/simulate) may not include diagnosis (src/report)
-# Exit status: 0 when every include is allowed, 1 when any is forbidden or
-# unknown (a header or folder the table does not list), 2 when the table or
-# the tree cannot be read.
+#   src/simulate/job.c:16: forbidden include "turbodiag/report.h": layer simulation (src/simulate) may not include diagnosis (src/report), of the other wing
+# Exit status: 0 when every include (and use) is allowed, 1 when any is
+# forbidden or unknown (a header or folder the table does not list), 2 when
+# the table, the tree or the objects cannot be read.
 set -u
 objects=
 if [ "${1:-}" = --objects ]; then
@@ -30,6 +30,7 @@ fi
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "${1:-$here/..}" && pwd) || exit 2
 table=${2:-$root/tools/layers.txt}
+case $table in /*) ;; *) table=$(pwd)/$table ;; esac
 if [ ! -r "$table" ]; then
     echo "check_layers: cannot read the layer table $table" >&2
     exit 2
