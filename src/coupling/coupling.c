@@ -20,6 +20,7 @@
  * (eq. 8 with the lever arms of the reference state).
  */
 #include "turbodiag/coupling.h"
+#include "turbodiag/units.h"
 
 #include <float.h>
 #include <math.h>
@@ -28,8 +29,6 @@
 #include <string.h>
 
 #define NDOF TD_COUPLING_NDOF
-/* pi, spelled out because strict C11 <math.h> has no M_PI. */
-#define PI 3.14159265358979323846
 /* Components of the mesh-plane relative motion r. */
 #define NR 5
 
@@ -208,7 +207,7 @@ td_status td_coupling_mass_moments(double mass_kg, double jcp_m4, double jcd_m4,
                             "density %g kg/m^3 must all be > 0 and finite",
                             mass_kg, jcp_m4, jcd_m4, density_kg_m3);
     /* Solid cylinder with polar area moment J_cp = A^2 / (2 pi). */
-    const double area = sqrt(2.0 * PI * jcp_m4);
+    const double area = sqrt(2.0 * TD_PI * jcp_m4);
     const double length = mass_kg / (density_kg_m3 * area);
     *polar_kg_m2 = density_kg_m3 * jcp_m4 * length;
     *diametral_kg_m2 = density_kg_m3 * jcd_m4 * length;
@@ -338,7 +337,7 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
     else
         memset(cm->gap, 0, n * sizeof *cm->gap);
     for (size_t k = 0; k < n; k++) {
-        const double ak = 2.0 * PI * (double)k / (double)n;
+        const double ak = 2.0 * TD_PI * (double)k / (double)n;
         cm->ca[k] = cos(ak);
         cm->sa[k] = sin(ak);
         const int damaged = c->fretting_packets ? c->fretting_packets[k] : 1;

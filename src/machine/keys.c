@@ -11,6 +11,7 @@
 #include "turbodiag/machine.h"
 #include "turbodiag/coupling.h"
 #include "turbodiag/film.h"
+#include "turbodiag/units.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -18,8 +19,6 @@
 
 #include "keys.h"
 
-/* M_PI is not part of C11. */
-#define KEYS_PI 3.14159265358979323846
 
 /* Defaults that are not a coupling's or a film's (those come from their
  * headers), each documented in docs/machine.md. */
@@ -69,8 +68,8 @@
 #define NOFIELD .offset = TD_MKEY_NO_FIELD
 
 /* rpm -> rad/s and degrees -> rad. */
-#define REAL_RPM(u) REAL_X(u, KEYS_PI, 30.0)
-#define REAL_DEG(u) REAL_X(u, KEYS_PI, 180.0)
+#define REAL_RPM(u) REAL_X(u, TD_PI, 30.0)
+#define REAL_DEG(u) REAL_X(u, TD_PI, 180.0)
 
 static const td_machine_key keys[] = {
     /* [machine] */

@@ -24,9 +24,8 @@
 #include "keys.h"
 #include "rawini.h"
 #include "turbodiag/parse.h"
+#include "turbodiag/units.h"
 
-/* M_PI is not part of C11. */
-#define MACHINE_PI 3.14159265358979323846
 /* Limits of a time run that the checks of [simulation] enforce, so that
  * an impossible run is refused at load with the key's place rather than
  * failing inside it:
@@ -859,7 +858,7 @@ static td_status load_rotor_unbalances(loader *ld, td_machine_raw_section *s, td
             return st;
         u->position_m = v[0];
         u->magnitude_kg_m = v[1];
-        u->phase_rad = v[2] * MACHINE_PI / 180.0;
+        u->phase_rad = v[2] * TD_PI / 180.0;
         u->line = e->line;
         r->nunbalances++;
     }
@@ -1264,7 +1263,7 @@ static td_status load_toothed(loader *ld, td_machine_raw_section *s, td_coupling
                 return FAIL_S(ld, s, TD_ERANGE,
                               "coupling: axial_length_m is needed when polar_area_moment_m4 is "
                               "0");
-            len = c->half_mass_kg / (rho * sqrt(2.0 * MACHINE_PI * jp));
+            len = c->half_mass_kg / (rho * sqrt(2.0 * TD_PI * jp));
         }
         c->half_polar_kg_m2 = rho * jp * len;
         c->half_diametral_kg_m2 = rho * jd * len;
@@ -1610,7 +1609,7 @@ static void timing_warnings(loader *ld, const td_machine_raw_section *sim_sec)
         double w0 = isnan(m->sim.speed_start_rad_s) ? m->speed_rad_s : m->sim.speed_start_rad_s;
         w_top = w0 > m->sim.speed_end_rad_s ? w0 : m->sim.speed_end_rad_s;
     }
-    double f_rot = w_top / (2.0 * MACHINE_PI);
+    double f_rot = w_top / (2.0 * TD_PI);
     /* The highest frequency this dt_s resolves to that accuracy, named in
      * the warnings so that the user sees what the run can show. */
     double f_max = 1.0 / (TD_STEPS_PER_PERIOD_MIN * m->sim.dt_s);
@@ -1648,9 +1647,9 @@ static void timing_warnings(loader *ld, const td_machine_raw_section *sim_sec)
                     "keyphasor %s: its %g degree pulse lasts %.2g output samples at %g rpm; "
                     "give pulse_width_deg >= %.3g or a higher output_rate_hz for edges timed "
                     "to a fraction of a sample",
-                    s->name, s->kp_width_rad * 180.0 / MACHINE_PI, samples,
-                    w_top * 30.0 / MACHINE_PI,
-                    TD_KEYPHASOR_MIN_SAMPLES * w_top / m->sim.output_rate_hz * 180.0 / MACHINE_PI);
+                    s->name, s->kp_width_rad * 180.0 / TD_PI, samples,
+                    w_top * 30.0 / TD_PI,
+                    TD_KEYPHASOR_MIN_SAMPLES * w_top / m->sim.output_rate_hz * 180.0 / TD_PI);
     }
     if (m->nsensors == 0)
         td_machine_add_warning(m, "%s: no [sensor NAME] section: nothing will be recorded",

@@ -5,12 +5,13 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "turbodiag/fe.h"
 #include "turbodiag/modal.h"
-#include "turbodiag/report.h"
+#include "turbodiag/simout.h"
 #include "turbodiag/simrun.h"
 #include "turbodiag/simulate.h"
 #include "turbodiag/unbalance.h"
@@ -88,22 +89,6 @@ static td_status unb_solve(void *user, double speed_rad_s, double *x_re, double 
         td_error_prefix(err, "%s: unbalance response at %.6g rpm: ", um->m->path,
                         td_rad_s_to_rpm(speed_rad_s));
     return st;
-}
-
-void td_unbalance_result_free(td_unbalance_result *r)
-{
-    if (r == NULL)
-        return;
-    for (size_t p = 0; r->probes != NULL && p < r->nprobes; p++) {
-        free(r->probes[p].points);
-        free(r->probes[p].peaks);
-        free(r->probes[p].shapes);
-    }
-    free(r->probes);
-    free(r->speeds_rad_s);
-    free(r->lines);
-    free(r->nodes);
-    free(r);
 }
 
 static void describe_site(const td_machine *m, const td_sensor *s, char *buf, size_t n)
@@ -399,9 +384,9 @@ td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, doub
     }
     job_report_phase(opts, TD_SIMULATE_WRITE);
     if (json_path != NULL || csv_path == NULL)
-        st = td_report_write_unbalance_json(res, json_path, err);
+        st = td_simout_write_unbalance_json(res, json_path, err);
     if (st == TD_OK && csv_path != NULL)
-        st = td_report_write_unbalance_csv(res, csv_path, err);
+        st = td_simout_write_unbalance_csv(res, csv_path, err);
     td_unbalance_result_free(res);
     return st;
 }
