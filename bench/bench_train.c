@@ -57,7 +57,6 @@ static int run(int film)
     }
     tr->timing = 1;
     tr->evals = 0;
-    tr->eval_s = 0;
     double t0 = now_s();
     if (td_simrun_run(sr, out, ns, &err) != TD_OK) {
         fprintf(stderr, "bench_train: %s\n", err.msg);
@@ -72,11 +71,13 @@ static int run(int film)
            label, (long)tr->md->n_dof, tr->nblock, RUN_S, dt, wall / RUN_S, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,
            td_newmark_total_factorizations(nm));
+    double coup_s = td_simulate_train_eval_s(tr, &td_element_toothed_kind);
+    double film_s = td_simulate_train_eval_s(tr, &td_element_film_kind);
     printf("%s: coupling evaluation %ld calls, %.2f us each, %.1f %% of the wall time\n",
-           label, tr->evals, 1e6 * tr->eval_s / (double)tr->evals, 100.0 * tr->eval_s / wall);
+           label, tr->evals, 1e6 * coup_s / (double)tr->evals, 100.0 * coup_s / wall);
     if (film)
         printf("%s: film evaluation (4 bearings) %.2f us per call, %.1f %% of the wall time\n",
-               label, 1e6 * tr->film_s / (double)tr->evals, 100.0 * tr->film_s / wall);
+               label, 1e6 * film_s / (double)tr->evals, 100.0 * film_s / wall);
     free(out);
     td_simrun_free(sr);
     td_simulate_train_free(tr);

@@ -133,7 +133,7 @@ static void test_film_train_jacobian(void **state)
     td_simulate_train *tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, &err);
     assert_non_null(tr);
     assert_int_equal(td_simulate_train_static(tr, m, &err), TD_OK);
-    assert_int_equal(tr->nfilm, 4);
+    assert_int_equal(tr->nel, 1 + 4); /* the coupling and four films */
     assert_int_equal(tr->nblock, NC + 16);
     int32_t n = tr->md->n_dof;
     double *q = malloc((size_t)n * sizeof *q), *qd = calloc((size_t)n, sizeof *qd);

@@ -68,15 +68,17 @@ static void test_film_static_balance(void **state)
     for (size_t r = 0; r < md->nrotors; r++)
         for (size_t k = 0; k < md->rotors[r].nodes; k++)
             weight -= md->f_gravity_n[td_model_node_dof(md, r, k, TD_FE_W)];
-    for (size_t i = 0; i < tr->nfilm; i++) {
-        size_t b = tr->film_bearing[i];
+    for (size_t i = 0; i < tr->nel; i++) {
+        if (tr->el[i].kind != &td_element_film_kind)
+            continue;
+        size_t b = tr->el[i].bearing;
         int32_t jy = td_model_journal_dof(md, b, 0), jz = td_model_journal_dof(md, b, 1);
         int32_t py = td_model_pedestal_dof(md, b, 0), pz = td_model_pedestal_dof(md, b, 1);
         film_z += F[jz];
         double x[2] = {tr->q_static[jy] - tr->q_static[py], tr->q_static[jz] - tr->q_static[pz]};
         double W[2] = {-F[jy], -F[jz]}, xe[2];
         td_error err;
-        assert_int_equal(td_film_equilibrium(tr->film[i], m->speed_rad_s, W, xe, &err), TD_OK);
+        assert_int_equal(td_film_equilibrium(td_element_film(&tr->el[i]), m->speed_rad_s, W, xe, &err), TD_OK);
         td_assert_near(x[0], xe[0], 1e-9);
         td_assert_near(x[1], xe[1], 1e-9);
         double c = m->bearings[b].radial_clearance_m;
@@ -129,8 +131,8 @@ static void test_film_errors(void **state)
 /* Through bin/simulate: --modal on film bearings writes the modes of the
  * train with the films linearised (stiffer than the paper's coefficients:
  * its lowest mode rises), and a film bearing in a train without a toothed
- * coupling is a configuration error (exit 2) naming the file, line and
- * bearing, that writes nothing. */
+ * coupling (the K-60 on its linear link) simulates too (issue 17; once a
+ * configuration error, see tests/test_elements.c for its physics). */
 static double lowest_mode_hz(const char *extra, const char *path)
 {
     char cmd[2048];
@@ -162,14 +164,16 @@ static void test_film_modal_and_program_errors(void **state)
     assert_true(f_film > f_lin);
     snprintf(dir, sizeof dir, "%s/film-notrain", td_test_tmpdir());
     snprintf(cmd, sizeof cmd,
-             "%s -o %s --set 'bearing B1.model=film' --set 'bearing B1.diameter_m=0.3' "
-             "--set 'bearing B1.length_m=0.3' --set 'bearing B1.viscosity_pa_s=0.02' "
-             "fixtures/k60.ini",
+             "%s -o %s --duration-s 0.01 --warmup-s 0.005 --set 'bearing B1.model=film' "
+             "--set 'bearing B1.diameter_m=0.3' --set 'bearing B1.length_m=0.3' "
+             "--set 'bearing B1.viscosity_pa_s=0.02' fixtures/k60.ini",
              td_test_bin("simulate"), dir);
     char *err = NULL;
-    assert_int_equal(td_test_run(cmd, NULL, &err), 2);
-    assert_non_null(strstr(err, "bearing B1: model = film is simulated in trains with a toothed"));
-    assert_true(td_test_count_files(dir) <= 0);
+    int rc = td_test_run(cmd, NULL, &err);
+    if (rc != 0)
+        print_error("%s\n", err);
+    assert_int_equal(rc, 0);
+    assert_true(td_test_count_files(dir) > 0);
     free(err);
 }
 

@@ -177,8 +177,13 @@ typedef struct td_static_config {
     double tol;          /* ||R|| <= tol (||P|| + ||F|| + ||K q||), default 1e-10 */
     int max_iter;        /* default 50                                         */
     double t_s;          /* time passed to the force callback                  */
-    td_newmark_force_fn force;   /* optional; called with q' = 0, and only
-                                  * dFdq_vals is used                         */
+    /* Optional; called with q' = 0, and only dFdq_vals is used.  A
+     * positive return (SUNDIALS' recoverable failure: the trial point is
+     * outside the force's domain) cuts the Newton step, halved back towards
+     * the last iterate down to 1/1024 of it; a negative one, a positive one
+     * at the initial guess or after the last cut stops the solve with
+     * TD_EINVAL. */
+    td_newmark_force_fn force;
     void *force_user;
     const td_csc *jac_pattern;   /* as in td_newmark_config                    */
     /* Optional: the share lambda in (0, 1] of the Newton step dq (size n)

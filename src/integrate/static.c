@@ -93,6 +93,18 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
             memset(jqd, 0, ujn * sizeof *jqd);
             int rc = cfg->force(cfg->force_user, cfg->t_s, q, qd, F, nj > 0 ? jq : NULL,
                                 nj > 0 ? jqd : NULL);
+            /* A positive code says the trial point is outside the force's
+             * domain (a journal through its bore): the step is cut, halved
+             * back towards the last iterate as the backtracking below
+             * does, down to the same smallest share. */
+            if (rc > 0 && it > 0 && lam_bt > STATIC_MIN_LAMBDA) {
+                lam_bt *= 0.5;
+                for (int32_t i = 0; i < n; i++)
+                    q[i] = q_old[i] + lam_bt * dq[i];
+                if (iterations != NULL)
+                    *iterations = it + 1;
+                continue;
+            }
             if (rc != 0) {
                 s = td_error_set(err, TD_EINVAL,
                                  "static solve: iteration %d: force callback failed (returned %d)",

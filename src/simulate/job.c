@@ -149,257 +149,323 @@ static void job_step_progress(void *user, double t_s)
     job_phase(js, t_s < js->p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, t_s);
 }
 
-td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
-                          td_simulate_summary *summary, td_error *err)
-{
-    const td_simulation *sim = &m->sim;
-    size_t ns = m->nsensors;
-    if (ns == 0)
-        return td_error_set(err, TD_EINVAL, "%s: no [sensor] sections: nothing to write", m->path);
-    double t_start = now_s();
-    td_status st = TD_OK;
-    job_state js = {.opts = opts,
-                    .p = {.phase = TD_SIMULATE_STATIC,
-                          .warmup_s = sim->warmup_s,
-                          .end_s = sim->warmup_s + sim->duration_s}};
-    /* The folder first: a refused output costs no computing. */
-    const char *inputs[1] = {m->path};
-    td_rundir *rd = td_rundir_open(opts->out_dir, inputs, 1, err);
-    if (rd == NULL)
-        return err != NULL ? err->code : TD_EIO;
-    const char *out = td_rundir_path(rd);
-    td_model *md = NULL;
-    td_simulate_train *tr = NULL;
-    td_simulate_trainout *to = NULL;
-    td_simrun *sr = NULL;
-    td_simout *so = NULL;
-    /* Probes after the sensors: with a toothed coupling its 10 DOFs and
-     * their rates; then, for every run, each journal relative to its
+/* One time run: its inputs, the objects it builds and the buffers they
+ * share across the stages of td_simulate_run (set up, model and static
+ * start, integrator, run, outputs).  Everything is released by
+ * job_close. */
+typedef struct job {
+    const td_machine *m;
+    const td_simulate_opts *opts;
+    job_state js;
+    double t_start;
+    td_rundir *rd;
+    const char *out;
+    td_model *md;               /* owned by tr when there is one            */
+    td_simulate_train *tr;      /* with a toothed coupling or film bearings */
+    td_simulate_trainout *to;   /* with a toothed coupling                  */
+    td_simrun *sr;
+    td_simout *so;
+    td_simrun_config rc;
+    long seed;
+    double step_rate;
+    /* Probes: the sensors, then with a toothed coupling its 10 DOFs and
+     * their rates, then for every run each journal relative to its
      * pedestal (y, z), whose mean over the record summary.json reports. */
-    const int toothed = m->coupling.kind == TD_COUPLING_TOOTHED;
-    size_t ncoup = toothed ? 2 * TD_COUPLING_NDOF : 0;
-    size_t jofs = ns + ncoup;
-    size_t np = jofs + 2 * m->nbearings;
-    td_simrun_probe *probes = calloc(np, sizeof *probes);
-    td_simout_channel *ch = calloc(ns, sizeof *ch);
-    char(*names)[TD_NAME_MAX] = calloc(ns, sizeof *names);
-    char(*files)[TD_NAME_MAX + 8] = calloc(ns, sizeof *files);
-    td_report_sim_sensor *rs = calloc(ns, sizeof *rs);
-    td_report_sim_bearing *rb = calloc(m->nbearings ? m->nbearings : 1, sizeof *rb);
-    const char **warn = calloc(m->nwarnings ? m->nwarnings : 1, sizeof *warn);
-    td_simulate_range *jr = calloc(2 * m->nbearings + 1, sizeof *jr);
-    double *block = malloc((size_t)JOB_BLOCK * np * sizeof *block);
-    double *sens = malloc((size_t)JOB_BLOCK * ns * sizeof *sens);
-    if (!probes || !ch || !names || !files || !rs || !rb || !warn || !jr || !block || !sens) {
-        st = td_error_set(err, TD_ENOMEM, "out of memory");
-        goto done;
-    }
+    size_t ns, jofs, np;
+    td_simrun_probe *probes;
+    td_simout_channel *ch;
+    char (*names)[TD_NAME_MAX];
+    char (*files)[TD_NAME_MAX + 8];
+    td_report_sim_sensor *rs;
+    td_report_sim_bearing *rb;
+    const char **warn;
+    td_simulate_range *jr;
+    double *block, *sens;
+} job;
 
-    if (toothed && sim->ramp) {
-        st = td_error_set(err, TD_EINVAL,
-                          "%s: a speed ramp (speed_end_rpm, ramp_rpm_per_s) is simulated for "
-                          "linear trains; this one has a toothed coupling, whose packets, "
-                          "torque and film bearings are set up for one speed",
-                          m->path);
-        goto done;
-    }
-    job_phase(&js, TD_SIMULATE_STATIC, 0.0);
-    if (toothed) {
-        tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
-        if (tr != NULL)
-            tr->cancel = opts->cancel;
-        if (tr == NULL || td_simulate_train_static(tr, m, err) != TD_OK) {
-            st = err != NULL ? err->code : TD_EINVAL;
-            goto done;
-        }
-        tr->timing = 1;
-        md = tr->md;
-        size_t k = ns;
-        for (int kind = 0; kind < 2; kind++)
+/* Stage 1: the output folder first (a refused output costs no computing),
+ * then the buffers. */
+static td_status job_open(job *j, td_error *err)
+{
+    const td_machine *m = j->m;
+    const int toothed = m->coupling.kind == TD_COUPLING_TOOTHED;
+    const char *inputs[1] = {m->path};
+    j->rd = td_rundir_open(j->opts->out_dir, inputs, 1, err);
+    if (j->rd == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    j->out = td_rundir_path(j->rd);
+    j->ns = m->nsensors;
+    j->jofs = j->ns + (toothed ? 2 * TD_COUPLING_NDOF : 0);
+    j->np = j->jofs + 2 * m->nbearings;
+    const size_t ns = j->ns;
+    j->probes = calloc(j->np, sizeof *j->probes);
+    j->ch = calloc(ns, sizeof *j->ch);
+    j->names = calloc(ns, sizeof *j->names);
+    j->files = calloc(ns, sizeof *j->files);
+    j->rs = calloc(ns, sizeof *j->rs);
+    j->rb = calloc(m->nbearings ? m->nbearings : 1, sizeof *j->rb);
+    j->warn = calloc(m->nwarnings ? m->nwarnings : 1, sizeof *j->warn);
+    j->jr = calloc(2 * m->nbearings + 1, sizeof *j->jr);
+    j->block = malloc((size_t)JOB_BLOCK * j->np * sizeof *j->block);
+    j->sens = malloc((size_t)JOB_BLOCK * ns * sizeof *j->sens);
+    if (!j->probes || !j->ch || !j->names || !j->files || !j->rs || !j->rb || !j->warn ||
+        !j->jr || !j->block || !j->sens)
+        return td_error_set(err, TD_ENOMEM, "out of memory");
+    return TD_OK;
+}
+
+/* Stage 2: the model, with the force elements and their static
+ * equilibrium when the machine has any (a toothed coupling, film
+ * bearings), and the probes and channels of the sensors. */
+static td_status job_model(job *j, td_error *err)
+{
+    const td_machine *m = j->m;
+    const td_simulation *sim = &m->sim;
+    if (m->coupling.kind == TD_COUPLING_TOOTHED && sim->ramp)
+        return td_error_set(err, TD_EINVAL,
+                            "%s: a speed ramp (speed_end_rpm, ramp_rpm_per_s) is simulated for "
+                            "linear trains; this one has a toothed coupling, whose packets, "
+                            "torque and film bearings are set up for one speed",
+                            m->path);
+    for (size_t b = 0; b < m->nbearings && sim->ramp; b++)
+        if (m->bearings[b].film)
+            return td_error_set(err, TD_EINVAL,
+                                "%s:%d: bearing %s: a speed ramp (speed_end_rpm, "
+                                "ramp_rpm_per_s) is simulated on linear bearings; model = film "
+                                "is set up for one speed (its static place and film)",
+                                m->path, m->bearings[b].line, m->bearings[b].name);
+    job_phase(&j->js, TD_SIMULATE_STATIC, 0.0);
+    if (td_simulate_train_needed(m)) {
+        j->tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, err);
+        if (j->tr != NULL)
+            j->tr->cancel = j->opts->cancel;
+        if (j->tr == NULL || td_simulate_train_static(j->tr, m, err) != TD_OK)
+            return err != NULL ? err->code : TD_EINVAL;
+        j->tr->timing = 1;
+        j->md = j->tr->md;
+        size_t k = j->ns;
+        for (int kind = 0; kind < 2 && j->tr->toothed; kind++)
             for (int i = 0; i < TD_COUPLING_NDOF; i++, k++) {
-                probes[k].dof = tr->cdof[i];
-                probes[k].ref_dof = -1;
-                probes[k].kind = kind == 0 ? TD_SENSOR_DISPLACEMENT : TD_SENSOR_VELOCITY;
+                j->probes[k].dof = j->tr->cdof[i];
+                j->probes[k].ref_dof = -1;
+                j->probes[k].kind = kind == 0 ? TD_SENSOR_DISPLACEMENT : TD_SENSOR_VELOCITY;
             }
     } else {
-        for (size_t b = 0; b < m->nbearings; b++)
-            if (m->bearings[b].film) {
-                st = td_error_set(err, TD_EINVAL,
-                                  "%s:%d: bearing %s: model = film is simulated in trains with "
-                                  "a toothed coupling; this machine has none, give model = "
-                                  "linear",
-                                  m->path, m->bearings[b].line, m->bearings[b].name);
-                goto done;
-            }
-        md = td_model_build(m, err);
-        if (md == NULL) {
-            st = err != NULL ? err->code : TD_EINVAL;
-            goto done;
-        }
+        j->md = td_model_build(m, err);
+        if (j->md == NULL)
+            return err != NULL ? err->code : TD_EINVAL;
     }
-    for (size_t b = 0, k = jofs; b < m->nbearings; b++)
+    const td_model *md = j->md;
+    for (size_t b = 0, k = j->jofs; b < m->nbearings; b++)
         for (int d = 0; d < 2; d++, k++) {
-            probes[k].dof = td_model_journal_dof(md, b, d);
-            probes[k].ref_dof = td_model_pedestal_dof(md, b, d);
-            probes[k].kind = TD_SENSOR_DISPLACEMENT;
-            td_simulate_range_init(&jr[2 * b + (size_t)d]);
+            j->probes[k].dof = td_model_journal_dof(md, b, d);
+            j->probes[k].ref_dof = td_model_pedestal_dof(md, b, d);
+            j->probes[k].kind = TD_SENSOR_DISPLACEMENT;
+            td_simulate_range_init(&j->jr[2 * b + (size_t)d]);
         }
-    const long seed = noise_seed(m);
-    for (size_t i = 0; i < ns; i++) {
-        st = td_simrun_probe_from_sensor(md, &m->sensors[i], &probes[i], err);
+    j->seed = noise_seed(m);
+    for (size_t i = 0; i < j->ns; i++) {
+        td_status st = td_simrun_probe_from_sensor(md, &m->sensors[i], &j->probes[i], err);
         if (st != TD_OK)
-            goto done;
-        file_name(m->sensors[i].name, names[i], sizeof names[i]);
-        snprintf(files[i], sizeof files[i], "%s.wav", names[i]);
-        ch[i].name = names[i];
-        ch[i].unit = sensor_unit_file(m->sensors[i].kind);
+            return st;
+        file_name(m->sensors[i].name, j->names[i], sizeof j->names[i]);
+        snprintf(j->files[i], sizeof j->files[i], "%s.wav", j->names[i]);
+        j->ch[i].name = j->names[i];
+        j->ch[i].unit = sensor_unit_file(m->sensors[i].kind);
         /* Sensor i's stream: the machine's seed offset by i (splitmix64
          * in the seeding spreads neighbouring seeds apart). */
-        ch[i].noise_rms_si = m->sensors[i].noise_rms_si;
-        ch[i].noise_seed = (unsigned long long)seed + i;
+        j->ch[i].noise_rms_si = m->sensors[i].noise_rms_si;
+        j->ch[i].noise_seed = (unsigned long long)j->seed + i;
     }
+    return TD_OK;
+}
 
+/* Stage 3: the integrator and the output streams. */
+static td_status job_integrator(job *j, td_error *err)
+{
+    const td_machine *m = j->m;
+    const td_simulation *sim = &m->sim;
+    td_simulate_train *tr = j->tr;
+    td_simrun_config *rc = &j->rc;
     /* Sample every step and leave the band limiting and the output rate to
      * the resampler: interpolating between steps would alias whatever the
      * model carries above the output Nyquist frequency. */
-    double step_rate = 1.0 / sim->dt_s;
-    td_simrun_config rc;
-    td_simrun_config_init(&rc, m->speed_rad_s, sim->dt_s, step_rate);
-    rc.settle_s = sim->warmup_s;
-    rc.newton_tol = sim->newton_tol;
-    rc.max_iter = sim->newton_max_iter;
+    j->step_rate = 1.0 / sim->dt_s;
+    td_simrun_config_init(rc, m->speed_rad_s, sim->dt_s, j->step_rate);
+    rc->settle_s = sim->warmup_s;
+    rc->newton_tol = sim->newton_tol;
+    rc->max_iter = sim->newton_max_iter;
     if (sim->ramp) {
         /* Steady at the start speed through the warm-up, then the ramp. */
-        rc.speed_rad_s = isnan(sim->speed_start_rad_s) ? m->speed_rad_s : sim->speed_start_rad_s;
-        rc.speed_end_rad_s = sim->speed_end_rad_s;
-        rc.ramp_rad_s2 = sim->ramp_rad_s2;
-        rc.ramp_start_s = sim->warmup_s;
+        rc->speed_rad_s = isnan(sim->speed_start_rad_s) ? m->speed_rad_s : sim->speed_start_rad_s;
+        rc->speed_end_rad_s = sim->speed_end_rad_s;
+        rc->ramp_rad_s2 = sim->ramp_rad_s2;
+        rc->ramp_start_s = sim->warmup_s;
     }
-    if (toothed) {
-        /* The coupling is a dense 10x10 nonlinear block on a constant
-         * linear train: the integrator's low-rank path factors the train
-         * once and iterates on the 10 coupling forces only. */
-        rc.force = td_simulate_train_force;
-        rc.force_user = tr;
-        rc.jac_pattern = tr->jac;
-        rc.block_dofs = tr->block;
-        rc.block_n = tr->nblock;
-        rc.f_extra_n = tr->f_torque_n;
-        rc.q_start = tr->q_static;
+    if (tr != NULL) {
+        /* The elements (the coupling, the films) are a dense nonlinear
+         * block on a constant linear train: the integrator's low-rank path
+         * factors the train once and iterates on the block's forces only. */
+        rc->force = td_simulate_train_force;
+        rc->force_user = tr;
+        rc->jac_pattern = tr->jac;
+        rc->block_dofs = tr->block;
+        rc->block_n = tr->nblock;
+        rc->f_extra_n = tr->f_torque_n;
+        rc->q_start = tr->q_static;
     }
-    rc.cancel = opts->cancel;
-    if (opts->progress != NULL) {
-        rc.progress = job_step_progress;
-        rc.progress_user = &js;
+    rc->cancel = j->opts->cancel;
+    if (j->opts->progress != NULL) {
+        rc->progress = job_step_progress;
+        rc->progress_user = &j->js;
     }
-    sr = td_simrun_alloc(&rc, md, probes, np, err);
-    if (sr == NULL) {
-        st = err != NULL ? err->code : TD_EINVAL;
-        goto done;
-    }
-    so = td_simout_open(out, ch, ns, step_rate, sim->output_rate_hz, err);
-    if (so == NULL) {
-        st = err != NULL ? err->code : TD_EIO;
-        goto done;
-    }
-    if (toothed) {
+    j->sr = td_simrun_alloc(rc, j->md, j->probes, j->np, err);
+    if (j->sr == NULL)
+        return err != NULL ? err->code : TD_EINVAL;
+    j->so = td_simout_open(j->out, j->ch, j->ns, j->step_rate, sim->output_rate_hz, err);
+    if (j->so == NULL)
+        return err != NULL ? err->code : TD_EIO;
+    if (tr != NULL && tr->toothed) {
         /* The coupling trace at no more than the output rate (it is a
          * plot of the motion, not a signal to resample). */
-        int dec = (int)ceil(step_rate / sim->output_rate_hz - 1e-9);
-        to = td_simulate_trainout_open(out, m, tr, sim->dt_s, dec, err);
-        if (to == NULL) {
-            st = err != NULL ? err->code : TD_EIO;
-            goto done;
+        int dec = (int)ceil(j->step_rate / sim->output_rate_hz - 1e-9);
+        j->to = td_simulate_trainout_open(j->out, m, tr, sim->dt_s, dec, err);
+        if (j->to == NULL)
+            return err != NULL ? err->code : TD_EIO;
+    }
+    return TD_OK;
+}
+
+/* After a failed block of steps: the element's own message when one
+ * failed (naming the bearing), else the diverged state named in the
+ * machine's terms. */
+static td_status job_step_error(job *j, td_status st, td_error *err)
+{
+    if (j->tr != NULL && j->tr->fail_rc != 0)
+        return td_simulate_train_error(j->tr, err);
+    if (st == TD_EDIVERGED && err != NULL) {
+        char what[256];
+        int32_t bad = td_newmark_diverged_dof(td_simrun_integrator(j->sr));
+        if (bad >= 0) {
+            char old[TD_ERROR_MSG_MAX];
+            memcpy(old, err->msg, sizeof old);
+            snprintf(err->msg, sizeof err->msg, "%s: %s [%s]", j->m->path, old,
+                     td_model_dof_describe(j->md, j->m, bad, what, sizeof what));
         }
     }
-    size_t total = (size_t)llround(sim->duration_s * step_rate);
-    job_phase(&js, sim->warmup_s > 0 ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, 0.0);
+    return st;
+}
+
+/* Stage 4: the run, JOB_BLOCK steps at a time between cancellation checks
+ * and output writes. */
+static td_status job_integrate(job *j, td_error *err)
+{
+    const td_machine *m = j->m;
+    const td_simulation *sim = &m->sim;
+    const size_t ns = j->ns, np = j->np;
+    size_t total = (size_t)llround(sim->duration_s * j->step_rate);
+    job_phase(&j->js, sim->warmup_s > 0 ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN, 0.0);
     for (size_t done_n = 0; done_n < total;) {
-        if (job_cancelled(&js)) {
-            st = TD_EINTERRUPT;
-            goto done;
-        }
+        if (job_cancelled(&j->js))
+            return TD_EINTERRUPT;
         size_t n = total - done_n < JOB_BLOCK ? total - done_n : JOB_BLOCK;
-        st = td_simrun_run(sr, block, n, err);
-        js.p.t_s = td_newmark_t(td_simrun_integrator(sr));
+        td_status st = td_simrun_run(j->sr, j->block, n, err);
+        j->js.p.t_s = td_newmark_t(td_simrun_integrator(j->sr));
         if (st == TD_EINTERRUPT)
-            goto done;
-        if (st != TD_OK && tr != NULL && tr->film_fail >= 0)
-            st = td_simulate_train_film_error(tr, m, err);
-        else if (st == TD_EDIVERGED && err != NULL) {
-            /* Name the state that blew up in the machine's own terms. */
-            char what[256];
-            int32_t bad = td_newmark_diverged_dof(td_simrun_integrator(sr));
-            if (bad >= 0) {
-                char old[TD_ERROR_MSG_MAX];
-                memcpy(old, err->msg, sizeof old);
-                snprintf(err->msg, sizeof err->msg, "%s: %s [%s]", m->path, old,
-                         td_model_dof_describe(md, m, bad, what, sizeof what));
-            }
-        }
+            return st;
         if (st != TD_OK)
-            goto done;
+            return job_step_error(j, st, err);
         for (size_t k = 0; k < n; k++) {
-            const double *fr = block + k * np;
-            memcpy(sens + k * ns, fr, ns * sizeof *sens);
+            const double *fr = j->block + k * np;
+            double t = sim->warmup_s + (double)(done_n + k) / j->step_rate;
+            memcpy(j->sens + k * ns, fr, ns * sizeof *j->sens);
             for (size_t i = 0; i < ns; i++)
                 if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
-                    sens[k * ns + i] = keyphasor_value(
-                        &rc, &m->sensors[i], sim->warmup_s + (double)(done_n + k) / step_rate,
-                        1.0 / sim->output_rate_hz);
-            for (size_t j = 0; j < 2 * m->nbearings; j++)
-                td_simulate_range_add(&jr[j], fr[jofs + j]);
-            if (to != NULL) {
-                double t = sim->warmup_s + (double)(done_n + k) / step_rate;
-                st = td_simulate_trainout_push(to, t, fr + ns, fr + ns + TD_COUPLING_NDOF, err);
+                    j->sens[k * ns + i] =
+                        keyphasor_value(&j->rc, &m->sensors[i], t, 1.0 / sim->output_rate_hz);
+            for (size_t b = 0; b < 2 * m->nbearings; b++)
+                td_simulate_range_add(&j->jr[b], fr[j->jofs + b]);
+            if (j->to != NULL) {
+                st = td_simulate_trainout_push(j->to, t, fr + ns, fr + ns + TD_COUPLING_NDOF, err);
                 if (st != TD_OK)
-                    goto done;
+                    return st;
             }
         }
-        st = td_simout_push(so, sens, n, err);
-        if (st != TD_OK)
-            goto done;
+        td_status st2 = td_simout_push(j->so, j->sens, n, err);
+        if (st2 != TD_OK)
+            return st2;
         done_n += n;
     }
+    return TD_OK;
+}
 
-    job_phase(&js, TD_SIMULATE_WRITE, js.p.end_s);
-    /* Static journal positions relative to the pedestals: what proximity
-     * probes read as the average shaft position in the bearing. */
-    const double *qs = td_simrun_static_q(sr);
+/* Stage 5a: the bearings of summary.json: static journal positions
+ * relative to the pedestals (what proximity probes read as the average
+ * shaft position in the bearing), the record's statistics and, for a film
+ * bearing, its coefficients linearised at the static place. */
+static void job_bearings(job *j)
+{
+    const td_machine *m = j->m;
+    const td_model *md = j->md;
+    const double *qs = td_simrun_static_q(j->sr);
     for (size_t b = 0; b < m->nbearings; b++) {
+        td_report_sim_bearing *rb = &j->rb[b];
         double pos[2];
         for (int d = 0; d < 2; d++) {
-            int32_t j = td_model_journal_dof(md, b, d), p = td_model_pedestal_dof(md, b, d);
-            pos[d] = (j >= 0 ? qs[j] : NAN) - (p >= 0 ? qs[p] : 0.0);
+            int32_t jd = td_model_journal_dof(md, b, d), p = td_model_pedestal_dof(md, b, d);
+            pos[d] = (jd >= 0 ? qs[jd] : NAN) - (p >= 0 ? qs[p] : 0.0);
         }
-        const td_simulate_range *y = &jr[2 * b], *z = &jr[2 * b + 1];
-        rb[b].name = m->bearings[b].name;
-        rb[b].model = m->bearings[b].film ? "film" : "linear";
-        rb[b].radial_clearance_m = m->bearings[b].radial_clearance_m;
+        const td_simulate_range *y = &j->jr[2 * b], *z = &j->jr[2 * b + 1];
+        rb->name = m->bearings[b].name;
+        rb->model = m->bearings[b].film ? "film" : "linear";
+        rb->radial_clearance_m = m->bearings[b].radial_clearance_m;
         for (int k = 0; k < 4; k++) {
-            rb[b].k_n_m[k] = m->bearings[b].k_n_m[k / 2][k % 2];
-            rb[b].c_n_s_m[k] = m->bearings[b].c_n_s_m[k / 2][k % 2];
+            rb->k_n_m[k] = m->bearings[b].k_n_m[k / 2][k % 2];
+            rb->c_n_s_m[k] = m->bearings[b].c_n_s_m[k / 2][k % 2];
         }
-        for (size_t i = 0; tr != NULL && i < tr->nfilm; i++)
-            if (tr->film_bearing[i] == b &&
-                td_simulate_train_film_coefficients(tr, i, rb[b].k_n_m, rb[b].c_n_s_m) != TD_OK)
+        for (size_t i = 0; j->tr != NULL && i < j->tr->nel; i++)
+            if (j->tr->el[i].kind == &td_element_film_kind && j->tr->el[i].bearing == b &&
+                td_simulate_train_film_coefficients(j->tr, i, rb->k_n_m, rb->c_n_s_m) != TD_OK)
                 for (int k = 0; k < 4; k++)
-                    rb[b].k_n_m[k] = rb[b].c_n_s_m[k] = NAN;
-        rb[b].static_y_m = pos[0];
-        rb[b].static_z_m = pos[1];
-        rb[b].mean_y_m = td_simulate_range_mean(y);
-        rb[b].mean_z_m = td_simulate_range_mean(z);
-        rb[b].pp_y_m = td_simulate_range_pp(y);
-        rb[b].pp_z_m = td_simulate_range_pp(z);
-        rb[b].amp_y_m = td_simulate_range_amp(y);
-        rb[b].amp_z_m = td_simulate_range_amp(z);
+                    rb->k_n_m[k] = rb->c_n_s_m[k] = NAN;
+        rb->static_y_m = pos[0];
+        rb->static_z_m = pos[1];
+        rb->mean_y_m = td_simulate_range_mean(y);
+        rb->mean_z_m = td_simulate_range_mean(z);
+        rb->pp_y_m = td_simulate_range_pp(y);
+        rb->pp_z_m = td_simulate_range_pp(z);
+        rb->amp_y_m = td_simulate_range_amp(y);
+        rb->amp_z_m = td_simulate_range_amp(z);
     }
+    for (size_t i = 0; i < j->ns; i++) {
+        td_report_sim_sensor *rs = &j->rs[i];
+        rs->name = m->sensors[i].name;
+        rs->kind = td_sensor_kind_name(m->sensors[i].kind);
+        rs->site = td_sensor_site_name(m->sensors[i].site);
+        rs->unit = sensor_unit(m->sensors[i].kind);
+        rs->file = j->files[i];
+        rs->noise_key = td_sensor_noise_key(m->sensors[i].kind);
+        rs->noise_rms_si = m->sensors[i].noise_rms_si;
+    }
+    for (size_t i = 0; i < m->nwarnings; i++)
+        j->warn[i] = m->warnings[i];
+}
+
+/* Stage 5b: the outputs, committed in order: the sensor files, the
+ * coupling trace, summary.json that describes them (a summary.json never
+ * names files that are missing), then the folder. */
+static td_status job_commit(job *j, td_simulate_summary *summary, td_error *err)
+{
+    const td_machine *m = j->m;
+    const td_simulation *sim = &m->sim;
+    job_phase(&j->js, TD_SIMULATE_WRITE, j->js.p.end_s);
+    job_bearings(j);
     td_report_sim_semi semis[TD_TRAINOUT_SEMI];
     size_t nsemis = 0;
-    if (to != NULL) {
+    if (j->to != NULL) {
         td_simulate_range sr_semi[TD_TRAINOUT_SEMI];
         const char *sn[TD_TRAINOUT_SEMI];
-        td_simulate_trainout_semi(to, sr_semi, sn);
+        td_simulate_trainout_semi(j->to, sr_semi, sn);
         for (; nsemis < TD_TRAINOUT_SEMI; nsemis++) {
             semis[nsemis].name = sn[nsemis];
             semis[nsemis].mean_m = td_simulate_range_mean(&sr_semi[nsemis]);
@@ -407,56 +473,42 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
             semis[nsemis].amp_m = td_simulate_range_amp(&sr_semi[nsemis]);
         }
     }
-    for (size_t i = 0; i < ns; i++) {
-        rs[i].name = m->sensors[i].name;
-        rs[i].kind = td_sensor_kind_name(m->sensors[i].kind);
-        rs[i].site = td_sensor_site_name(m->sensors[i].site);
-        rs[i].unit = sensor_unit(m->sensors[i].kind);
-        rs[i].file = files[i];
-        rs[i].noise_key = td_sensor_noise_key(m->sensors[i].kind);
-        rs[i].noise_rms_si = m->sensors[i].noise_rms_si;
-    }
-    for (size_t i = 0; i < m->nwarnings; i++)
-        warn[i] = m->warnings[i];
-
-    const td_newmark *nm = td_simrun_integrator(sr);
+    const td_newmark *nm = td_simrun_integrator(j->sr);
     td_simulate_summary sum = {
-        .n_dof = md->n_dof,
+        .n_dof = j->md->n_dof,
         .steps = td_newmark_total_steps(nm),
         .newton_iterations = td_newmark_total_iterations(nm),
         .factorizations = td_newmark_total_factorizations(nm),
     };
-    /* The sensor files are committed first, then the summary that
-     * describes them: a summary.json never names files that are missing. */
     char path[8192];
-    snprintf(path, sizeof path, "%s/summary.json", out);
-    td_simout *so_commit = so;
-    so = NULL;
-    st = td_simout_commit(so_commit, &sum.output_frames, err);
-    if (st == TD_OK && job_cancelled(&js))
+    snprintf(path, sizeof path, "%s/summary.json", j->out);
+    td_simout *so_commit = j->so;
+    j->so = NULL;
+    td_status st = td_simout_commit(so_commit, &sum.output_frames, err);
+    if (st == TD_OK && job_cancelled(&j->js))
         st = TD_EINTERRUPT;
     if (st != TD_OK)
-        goto done;
-    sum.wall_s = now_s() - t_start;
-    if (to != NULL) {
+        return st;
+    sum.wall_s = now_s() - j->t_start;
+    if (j->to != NULL) {
         td_simulate_trainout_run run = {
             .wall_s = sum.wall_s,
             .simulated_s = sim->warmup_s + sim->duration_s,
             .steps = (long)sum.steps,
             .newton_iterations = (long)sum.newton_iterations,
             .factorizations = (long)sum.factorizations,
-            .coupling_eval_s = tr->eval_s,
-            .coupling_evals = tr->evals,
-            .static_iterations = tr->static_iterations,
-            .journal = jr,
+            .coupling_eval_s = td_simulate_train_eval_s(j->tr, &td_element_toothed_kind),
+            .coupling_evals = j->tr->evals,
+            .static_iterations = j->tr->static_iterations,
+            .journal = j->jr,
         };
-        td_simulate_trainout *to_commit = to;
-        to = NULL;
+        td_simulate_trainout *to_commit = j->to;
+        j->to = NULL;
         st = td_simulate_trainout_commit(to_commit, &run, err);
-        if (st == TD_OK && job_cancelled(&js))
+        if (st == TD_OK && job_cancelled(&j->js))
             st = TD_EINTERRUPT;
         if (st != TD_OK)
-            goto done;
+            return st;
     }
     td_report_sim rep = {
         .machine_name = m->name,
@@ -466,64 +518,95 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
         .duration_s = sim->duration_s,
         .warmup_s = sim->warmup_s,
         .output_rate_hz = sim->output_rate_hz,
-        .sensor_noise_seed = seed,
+        .sensor_noise_seed = j->seed,
         .n_dof = sum.n_dof,
         .steps = sum.steps,
         .newton_iterations = sum.newton_iterations,
         .factorizations = sum.factorizations,
         .output_frames = sum.output_frames,
         .wall_s = sum.wall_s,
-        .nsensors = ns,
-        .sensors = rs,
+        .nsensors = j->ns,
+        .sensors = j->rs,
         .nbearings = m->nbearings,
-        .bearings = rb,
+        .bearings = j->rb,
         .nsemis = nsemis,
         .semis = semis,
         .nwarnings = m->nwarnings,
-        .warnings = warn,
+        .warnings = j->warn,
         .ramp = sim->ramp,
-        .ramp_start_rpm = td_rad_s_to_rpm(rc.speed_rad_s),
-        .ramp_end_rpm = td_rad_s_to_rpm(rc.speed_end_rad_s),
-        .ramp_rpm_per_s = td_rad_s_to_rpm(rc.ramp_rad_s2),
-        .ramp_start_s = rc.ramp_start_s,
+        .ramp_start_rpm = td_rad_s_to_rpm(j->rc.speed_rad_s),
+        .ramp_end_rpm = td_rad_s_to_rpm(j->rc.speed_end_rad_s),
+        .ramp_rpm_per_s = td_rad_s_to_rpm(j->rc.ramp_rad_s2),
+        .ramp_start_s = j->rc.ramp_start_s,
     };
     st = td_report_write_sim_json(&rep, path, err);
     if (st == TD_OK) {
         /* The one switch that makes the run visible (it frees rd). */
-        td_rundir *rd_commit = rd;
-        rd = NULL;
-        st = td_rundir_commit(rd_commit, opts->cancel, err);
+        td_rundir *rd_commit = j->rd;
+        j->rd = NULL;
+        st = td_rundir_commit(rd_commit, j->opts->cancel, err);
     }
     if (st == TD_OK && summary != NULL)
         *summary = sum;
-done:
-    if (st == TD_EINTERRUPT && (js.p.phase == TD_SIMULATE_WARMUP || js.p.phase == TD_SIMULATE_RUN))
-        js.p.phase = js.p.t_s < js.p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN;
+    return st;
+}
+
+/* Whatever a run leaves: the message of an interruption (the phase and
+ * time it reached), the uncommitted outputs removed, everything freed. */
+static td_status job_close(job *j, td_status st, td_error *err)
+{
+    job_state *js = &j->js;
+    if (st == TD_EINTERRUPT && (js->p.phase == TD_SIMULATE_WARMUP || js->p.phase == TD_SIMULATE_RUN))
+        js->p.phase = js->p.t_s < js->p.warmup_s ? TD_SIMULATE_WARMUP : TD_SIMULATE_RUN;
     if (st == TD_EINTERRUPT)
         td_error_set(err, TD_EINTERRUPT,
                      "%s: interrupted during the %s at t = %.6g s of %.6g s; %s left as it was",
-                     m->path, td_simulate_phase_name(js.p.phase), js.p.t_s, js.p.end_s,
-                     opts->out_dir);
-    td_rundir_rename_in_message(rd, err);
-    td_simout_abort(so);
-    td_simulate_trainout_abort(to);
-    td_rundir_abort(rd);
-    td_simrun_free(sr);
-    if (tr != NULL)
-        td_simulate_train_free(tr);
+                     j->m->path, td_simulate_phase_name(js->p.phase), js->p.t_s, js->p.end_s,
+                     j->opts->out_dir);
+    td_rundir_rename_in_message(j->rd, err);
+    td_simout_abort(j->so);
+    td_simulate_trainout_abort(j->to);
+    td_rundir_abort(j->rd);
+    td_simrun_free(j->sr);
+    if (j->tr != NULL)
+        td_simulate_train_free(j->tr);
     else
-        td_model_free(md);
-    free(probes);
-    free(sens);
-    free(ch);
-    free(names);
-    free(files);
-    free(rs);
-    free(rb);
-    free(warn);
-    free(jr);
-    free(block);
+        td_model_free(j->md);
+    free(j->probes);
+    free(j->sens);
+    free(j->ch);
+    free(j->names);
+    free(j->files);
+    free(j->rs);
+    free(j->rb);
+    free(j->warn);
+    free(j->jr);
+    free(j->block);
     return st;
+}
+
+td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
+                          td_simulate_summary *summary, td_error *err)
+{
+    if (m->nsensors == 0)
+        return td_error_set(err, TD_EINVAL, "%s: no [sensor] sections: nothing to write", m->path);
+    job j = {.m = m,
+             .opts = opts,
+             .t_start = now_s(),
+             .js = {.opts = opts,
+                    .p = {.phase = TD_SIMULATE_STATIC,
+                          .warmup_s = m->sim.warmup_s,
+                          .end_s = m->sim.warmup_s + m->sim.duration_s}}};
+    td_status st = job_open(&j, err);
+    if (st == TD_OK)
+        st = job_model(&j, err);
+    if (st == TD_OK)
+        st = job_integrator(&j, err);
+    if (st == TD_OK)
+        st = job_integrate(&j, err);
+    if (st == TD_OK)
+        st = job_commit(&j, summary, err);
+    return job_close(&j, st, err);
 }
 
 static const char *whirl_name(td_whirl w)
@@ -551,14 +634,16 @@ static void to_report_mode(const td_mode *in, size_t id, double mac, td_report_m
     out->stable = !td_modal_unstable(in);
 }
 
-/* The model for modal analysis: the toothed coupling enters as its
- * equivalent linear stiffness (the packets in contact on the loaded flank),
- * any other train as built.  *tr is set when the train owns the model;
- * free with free_modal_model(). */
+/* The model for modal analysis: each force element enters as its
+ * linearisation (the toothed coupling as its equivalent linear stiffness,
+ * the packets in contact on the loaded flank; each film bearing as its
+ * coefficients at the static place, in any train), any other train as
+ * built.  *tr is set when the train owns the model; free with
+ * free_modal_model(). */
 static td_model *modal_model(const td_machine *m, td_simulate_train **tr, td_error *err)
 {
     *tr = NULL;
-    if (m->coupling.kind == TD_COUPLING_TOOTHED) {
+    if (td_simulate_train_needed(m)) {
         *tr = td_simulate_train_alloc(m, TD_TRAIN_LINEAR, err);
         return *tr != NULL ? (*tr)->md : NULL;
     }

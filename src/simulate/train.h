@@ -1,10 +1,14 @@
 /*
- * A rotor train with its toothed-wheel coupling (internal to the simulate
- * module): the finite-element model with the two semi-couplings as rigid
- * bodies on the facing rotor ends, the coupling force model on the 10
- * coupling DOFs as a td_newmark force callback (dense 10x10 Jacobian block),
- * the driving and resisting torques as a constant load, and the static
- * equilibrium under gravity and torque that a run starts from.
+ * A rotor train with its nonlinear force elements (internal to the simulate
+ * module): the finite-element model, and the force elements of
+ * src/simulate/element.h (the toothed-wheel coupling, each film bearing)
+ * as one td_newmark force callback on the union of their DOFs (a dense
+ * block Jacobian, the block the integrator's low-rank path iterates on).
+ * With a toothed coupling the two semi-couplings are rigid bodies on the
+ * facing rotor ends, the driving and resisting torques a constant load;
+ * any other train (a link coupling, none) is the model as built, its
+ * elements the film bearings only.  The static equilibrium under gravity
+ * (and torque) is what a run starts from.
  *
  * Torque (docs/coupling.md, "The train"): the turbine power P at speed
  * Omega is a torque P / Omega.  The coupling carries the share s of it, so
@@ -14,10 +18,13 @@
  * -P / Omega at the driven rotor's last node.  These are external torques
  * on the train, not the coupling's torque pair: the shafts twist as they do
  * in service and the coupling carries s P / Omega through its packets.
+ * A train without the toothed coupling carries no torque (as the linear
+ * model of td_model_build).
  *
  * Ownership: td_simulate_train_alloc allocates everything (model, coupling
- * model, pattern, vectors); td_simulate_train_free (NULL-safe) releases it.
- * The machine is only read during alloc.
+ * model, elements, pattern, vectors); td_simulate_train_free (NULL-safe)
+ * releases it.  The machine is read during alloc, and its path is borrowed
+ * by the elements' messages: it must outlive the train.
  */
 #ifndef TD_SIMULATE_TRAIN_H
 #define TD_SIMULATE_TRAIN_H
@@ -25,6 +32,7 @@
 #include <signal.h>
 #include <stdint.h>
 
+#include "element.h"
 #include "turbodiag/coupling.h"
 #include "turbodiag/error.h"
 #include "turbodiag/fe.h"
@@ -32,90 +40,96 @@
 #include "turbodiag/sparse.h"
 
 typedef enum td_simulate_train_mode {
-    /* The coupling (and any film bearing) is the nonlinear force callback
-     * (time runs). */
+    /* The elements are the nonlinear force callback (time runs). */
     TD_TRAIN_NONLINEAR,
-    /* The coupling is its equivalent linear stiffness
-     * (td_coupling_linear_stiffness) added as a K block, and each film
-     * bearing its coefficients linearised at the static equilibrium of the
-     * NONLINEAR train; no callback (modal analysis, and the reference of
-     * the linearity test). */
+    /* Each element enters the model as its linearisation (kind->linearise:
+     * the coupling's equivalent linear stiffness, each film bearing's
+     * coefficients at the static equilibrium of the NONLINEAR train); no
+     * callback (modal analysis, and the reference of the linearity
+     * test). */
     TD_TRAIN_LINEAR
 } td_simulate_train_mode;
 
 typedef struct td_simulate_train {
     td_model *md;                   /* owned                                  */
-    td_coupling_model *cm;          /* owned                                  */
-    int32_t cdof[TD_COUPLING_NDOF]; /* global DOF of each coupling DOF        */
-    /* The DOFs of the nonlinear forces, the low-rank block of the
-     * integrator: the 10 coupling DOFs (block[i] = cdof[i]), then for each
-     * film bearing its journal (y, z) and, with a pedestal mass, its
-     * pedestal (y, z). */
+    int toothed;                    /* 1: the machine's coupling is toothed   */
+    td_coupling_model *cm;          /* owned; NULL without a toothed coupling */
+    int32_t cdof[TD_COUPLING_NDOF]; /* global DOF of each coupling DOF (toothed) */
+    /* Force elements: the coupling first (toothed), then each film bearing
+     * in the machine's order. */
+    td_element *el;                 /* size nel, owned                        */
+    size_t nel;
+    /* The union of the elements' DOFs, in element order (a DOF shared by
+     * two elements appears once): the low-rank block of the integrator.
+     * With the toothed coupling block[i] = cdof[i] for i < 10. */
     int32_t *block;                 /* size nblock                            */
     int nblock;
-    td_csc *jac;                    /* pattern: dense blocks on the above (NONLINEAR) */
+    td_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
     int32_t *jmap;                  /* jac entry k -> a * nblock + b (block indices) */
     double *jblk_q, *jblk_qd;       /* nblock x nblock scratch of the callback */
-    /* Film bearings (model = film), NONLINEAR mode only. */
-    size_t nfilm;
-    struct td_film **film;          /* size nfilm, owned                      */
-    size_t *film_bearing;           /* bearing index of each                  */
-    int *film_at;                   /* block index of its journal y           */
-    int *film_ped;                  /* 1 if it has pedestal DOFs (at + 2, + 3) */
-    double *film_hmin_m;            /* smallest film thickness at the last call */
-    long film_fail;                 /* film that left its clearance, or -1    */
-    double film_fail_t_s;
+    /* The last callback's failure: fail_rc is the code of the element
+     * fail_el (TD_ELEMENT_RETRY or _FATAL; 0: the last call succeeded) and
+     * fail its message.  Reset at every call. */
+    int fail_rc;
+    long fail_el;
+    td_error fail;
     double *f_torque_n;             /* size n_dof: driving/resisting torques   */
     double *q_static;               /* size n_dof, after td_simulate_train_static */
-    size_t driver, driven;          /* rotor indices                          */
+    size_t driver, driven;          /* rotor indices (toothed)                */
     double omega_rad_s;
     double spin0_rad;               /* notch angle offset: mean static torsion */
-    int32_t pin_dof;                /* torsion DOF held in the static solve    */
+    int32_t pin_dof;                /* torsion DOF held in the static solve, -1: none */
     int static_iterations;
     /* Interruption flag read at every Newton iteration of the static start
      * (td_static_config.cancel); NULL: never.  Borrowed. */
     volatile sig_atomic_t *cancel;
-    /* Statistics of the force callback (time only with timing != 0). */
+    /* Statistics of the force callback: calls, and with timing != 0 the
+     * time in each element (td_element.eval_s). */
     int timing;
     long evals;
-    double eval_s;                  /* in td_coupling_eval                    */
-    double film_s;                  /* in td_film_eval (all films)            */
 } td_simulate_train;
 
-/* Build the train of a machine with kind = TD_COUPLING_TOOTHED.  NULL on
- * failure. */
+/* Build the train of a machine with a toothed coupling or film bearings
+ * (any other machine has no force element: TD_EINVAL).  NULL on failure. */
 td_simulate_train *td_simulate_train_alloc(const td_machine *m, td_simulate_train_mode mode,
                                            td_error *err);
 void td_simulate_train_free(td_simulate_train *tr);
 
-/* td_newmark_force_fn of the coupling and the film bearings (user = the
- * train): gathers the 10 coupling DOFs, calls td_coupling_eval with spin
- * angle Omega t + spin0, adds each film's force on its journal (and the
- * reaction on the pedestal) and scatters F and the Jacobians.  Returns 1
- * when a journal reaches its bore (film_fail, film_fail_t_s say which and
- * when; td_simulate_train_film_error words it). */
+/* 1 if machine m needs a train (a toothed coupling or a film bearing). */
+int td_simulate_train_needed(const td_machine *m);
+
+/* td_newmark_force_fn of the elements (user = the train): gathers each
+ * element's DOFs, calls its eval and sums its force and Jacobians into the
+ * block.  Returns the first non-zero element code (fail_rc, fail_el and
+ * fail say which and why; td_simulate_train_error words it). */
 int td_simulate_train_force(void *user, double t_s, const double *q, const double *qd,
                             double *F, double *dFdq_vals, double *dFdqd_vals);
 
-/* Static equilibrium K q = f_gravity + f_torque + F_coupling(q) into
- * tr->q_static, with the train's free rigid torsion held at pin_dof (the
- * generator end; the net external torque is zero, so the pin carries none).
- * Starts from the linear-coupling solution with the relative twist set to
- * td_coupling_static_twist_rad.  NONLINEAR mode only. */
+/* Static equilibrium K q = f_gravity + f_torque + F(q) into tr->q_static.
+ * With the toothed coupling the train's free rigid torsion is held at
+ * pin_dof (the generator end; the net external torque is zero, so the pin
+ * carries none), and the start is the linear-coupling solution with the
+ * relative twist set to td_coupling_static_twist_rad.  Each element with
+ * a provisional stiffness (kind->start_stiffness) enters the starting
+ * solution with it and is then placed (kind->place).  NONLINEAR mode
+ * only. */
 td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, td_error *err);
 
-/* Film i's eight coefficients at the static state (after
+/* Film element i's eight coefficients at the static state (after
  * td_simulate_train_static): K = -dF/dx and C = -dF/dxd of the journal
  * relative to its pedestal, 2x2 row-major (yy, yz, zy, zz), the paper's
- * eq. 3 form.  TD_ERANGE if the state is outside the bore. */
+ * eq. 3 form.  TD_ERANGE if the state is outside the bore, TD_EINVAL if
+ * element i is no film. */
 td_status td_simulate_train_film_coefficients(const td_simulate_train *tr, size_t i, double K[4],
                                               double C[4]);
 
-/* After a failed step or static solve: if a film journal reached its bore,
- * replace err's message by one naming the bearing, the time and the
- * clearance, and return TD_EDIVERGED; otherwise return err's code. */
-td_status td_simulate_train_film_error(const td_simulate_train *tr, const td_machine *m,
-                                       td_error *err);
+/* After a failed step or static solve: if the last callback failed in an
+ * element, replace err by the element's message (naming the bearing, the
+ * time) and return its code; otherwise return err's code. */
+td_status td_simulate_train_error(const td_simulate_train *tr, td_error *err);
+
+/* Seconds spent in the eval of the elements of one kind (with timing). */
+double td_simulate_train_eval_s(const td_simulate_train *tr, const td_element_kind *kind);
 
 /* The 10 coupling DOFs of a full state vector. */
 void td_simulate_train_gather(const td_simulate_train *tr, const double *x,

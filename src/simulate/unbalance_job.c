@@ -45,17 +45,10 @@ static void unb_model_release(unb_model *um)
 /* Build the (linear) model of machine m at its speed_rad_s. */
 static td_status unb_model_build(unb_model *um, const td_machine *m, td_error *err)
 {
-    if (m->coupling.kind == TD_COUPLING_TOOTHED) {
+    if (td_simulate_train_needed(m)) {
         um->tr = td_simulate_train_alloc(m, TD_TRAIN_LINEAR, err);
         um->md = um->tr != NULL ? um->tr->md : NULL;
     } else {
-        for (size_t b = 0; b < m->nbearings; b++)
-            if (m->bearings[b].film)
-                return td_error_set(err, TD_EINVAL,
-                                    "%s:%d: bearing %s: model = film is linearised in trains "
-                                    "with a toothed coupling; this machine has none, give "
-                                    "model = linear",
-                                    m->path, m->bearings[b].line, m->bearings[b].name);
         um->md = td_model_build(m, err);
     }
     if (um->md == NULL)
