@@ -15,8 +15,9 @@
 #include "simulate/train.h"
 #include "turbodiag/simrun.h"
 
-/* Simulated time of the benchmark run. */
-#define RUN_S 1.0
+/* Simulated time of the benchmark run (default; the first argument
+ * overrides it, e.g. a short run under callgrind). */
+static double run_s = 1.0;
 
 static double now_s(void)
 {
@@ -49,7 +50,7 @@ static int run(int film)
     rc.q_start = tr->q_static;
     td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
     td_simrun *sr = td_simrun_alloc(&rc, tr->md, &pr, 1, &err);
-    size_t ns = (size_t)(RUN_S / dt);
+    size_t ns = (size_t)(run_s / dt);
     double *out = malloc(ns * sizeof *out);
     if (sr == NULL || out == NULL) {
         fprintf(stderr, "bench_train: %s\n", err.msg);
@@ -68,7 +69,7 @@ static int run(int film)
     const char *label = film ? "train K-60 + TWC, film bearings" : "train K-60 + TWC";
     printf("%s %ld DOF (block %d), %.1f s at dt %g s: %.2f s wall per simulated second, "
            "%.1f us/step, %.2f Newton iterations/step, %ld factorization(s)\n",
-           label, (long)tr->md->n_dof, tr->nblock, RUN_S, dt, wall / RUN_S, 1e6 * wall / (double)steps,
+           label, (long)tr->md->n_dof, tr->nblock, run_s, dt, wall / run_s, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,
            td_newmark_total_factorizations(nm));
     double coup_s = td_simulate_train_eval_s(tr, &td_element_toothed_kind);
@@ -85,7 +86,11 @@ static int run(int film)
     return 0;
 }
 
-int main(void)
+int main(int argc, char **argv)
 {
+    if (argc > 1 && !(sscanf(argv[1], "%lf", &run_s) == 1 && run_s > 0)) {
+        fprintf(stderr, "bench_train: usage: bench_train [SIMULATED_S > 0]\n");
+        return 2;
+    }
     return run(0) != 0 || run(1) != 0;
 }

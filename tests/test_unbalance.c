@@ -442,8 +442,10 @@ static void error_bad_range(void **state)
     td_machine_free(m);
 }
 
-/* A film bearing needs the toothed train's linearisation. */
-static void error_film_without_toothed_coupling(void **state)
+/* A film bearing in a train without a toothed coupling (the Jeffcott
+ * rotor) is linearised at each speed like any other (issue 17; it was
+ * refused when the films lived in the coupling's callback). */
+static void film_without_toothed_coupling(void **state)
 {
     (void)state;
     td_error err;
@@ -451,9 +453,10 @@ static void error_film_without_toothed_coupling(void **state)
                                        {"bearing left.diameter_m=0.1"},
                                        {"bearing left.length_m=0.05"},
                                        {"bearing left.viscosity_pa_s=0.02"}};
-    assert_int_equal(run_path(JK_FIXTURE, ovr, 4, 1000, 3000, 11, &err), TD_EINVAL);
-    assert_non_null(strstr(err.msg, "bearing left"));
-    assert_non_null(strstr(err.msg, "toothed coupling"));
+    td_status st = run_path(JK_FIXTURE, ovr, 4, 1000, 3000, 11, &err);
+    if (st != TD_OK)
+        print_error("%s\n", err.msg);
+    assert_int_equal(st, TD_OK);
 }
 
 /* Film bearings are linearised at each speed: 0 rpm has no film. */
@@ -658,7 +661,7 @@ int main(void)
         cmocka_unit_test_setup_teardown(error_no_probe, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test(error_bad_range),
-        cmocka_unit_test(error_film_without_toothed_coupling),
+        cmocka_unit_test(film_without_toothed_coupling),
         cmocka_unit_test(error_film_from_standstill),
     };
     return td_test_main("unbalance", tests, sizeof tests / sizeof tests[0]);

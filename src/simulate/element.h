@@ -86,6 +86,7 @@ typedef struct td_element {
     int ndof;
     int32_t dof[TD_ELEMENT_MAX_DOF]; /* global DOF of each element DOF       */
     int at[TD_ELEMENT_MAX_DOF];      /* its index in the train's block       */
+    int contiguous;                  /* 1: at[a] = at[0] + a (set by the train) */
     size_t bearing;              /* machine bearing index (film bearings)    */
     /* Statistics kept by the train: calls and seconds in eval (timed only
      * when the train's timing is on). */

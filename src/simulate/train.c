@@ -126,6 +126,9 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
                 tr->block[nb++] = e->dof[a];
             e->at[a] = k;
         }
+        e->contiguous = 1;
+        for (int a = 1; a < e->ndof; a++)
+            e->contiguous &= e->at[a] == e->at[0] + a;
     }
     tr->nblock = nb;
     size_t nn = (size_t)nb * (size_t)nb;
@@ -311,6 +314,33 @@ void td_simulate_train_gather(const td_simulate_train *tr, const double *x, doub
         xc[i] = x[tr->cdof[i]];
 }
 
+/* Add an element's dense Jacobians to the block's; an element whose DOFs
+ * are consecutive in the block (every element of today's trains) adds row
+ * by row, which the compiler vectorises. */
+static void add_rows(double *restrict dst, size_t ld, const double *restrict src, int n)
+{
+    for (int a = 0; a < n; a++, dst += ld, src += n)
+        for (int b = 0; b < n; b++)
+            dst[b] += src[b];
+}
+
+static void add_block(td_simulate_train *tr, const td_element *e, const double *J,
+                      const double *Jd)
+{
+    const int nb = tr->nblock, n = e->ndof;
+    if (e->contiguous) {
+        size_t at = (size_t)e->at[0] * (size_t)nb + (size_t)e->at[0];
+        add_rows(tr->jblk_q + at, (size_t)nb, J, n);
+        add_rows(tr->jblk_qd + at, (size_t)nb, Jd, n);
+        return;
+    }
+    for (int a = 0; a < n; a++)
+        for (int b = 0; b < n; b++) {
+            tr->jblk_q[e->at[a] * nb + e->at[b]] += J[a * n + b];
+            tr->jblk_qd[e->at[a] * nb + e->at[b]] += Jd[a * n + b];
+        }
+}
+
 int td_simulate_train_force(void *user, double t_s, const double *q, const double *qd, double *F,
                             double *dFdq_vals, double *dFdqd_vals)
 {
@@ -324,17 +354,18 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
         memset(tr->jblk_q, 0, nn * sizeof *tr->jblk_q);
         memset(tr->jblk_qd, 0, nn * sizeof *tr->jblk_qd);
     }
+    /* With timing on, one clock reading per element: each element's
+     * interval runs from the end of the previous one (its gather and
+     * scatter included, a few per cent of an evaluation). */
+    double t_prev = tr->timing ? now_s() : 0.0;
     for (size_t i = 0; i < tr->nel; i++) {
         td_element *e = &tr->el[i];
         const int n = e->ndof;
         double qe[ND], qde[ND], Fe[ND], J[ND * ND], Jd[ND * ND];
         gather(e, q, qe);
         gather(e, qd, qde);
-        double t0 = tr->timing ? now_s() : 0.0;
         int rc = e->kind->eval(e->self, t_s, qe, qde, Fe, jac ? J : NULL, jac ? Jd : NULL,
                                &tr->fail);
-        if (tr->timing)
-            e->eval_s += now_s() - t0;
         e->evals++;
         if (rc != TD_ELEMENT_OK) {
             tr->fail_rc = rc;
@@ -344,11 +375,12 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
         for (int a = 0; a < n; a++)
             F[e->dof[a]] += Fe[a];
         if (jac)
-            for (int a = 0; a < n; a++)
-                for (int b = 0; b < n; b++) {
-                    tr->jblk_q[e->at[a] * nb + e->at[b]] += J[a * n + b];
-                    tr->jblk_qd[e->at[a] * nb + e->at[b]] += Jd[a * n + b];
-                }
+            add_block(tr, e, J, Jd);
+        if (tr->timing) {
+            double t = now_s();
+            e->eval_s += t - t_prev;
+            t_prev = t;
+        }
     }
     if (jac) {
         int32_t nnz = td_csc_nnz(tr->jac);
@@ -415,22 +447,21 @@ static int any_step_limit(const td_simulate_train *tr)
     return 0;
 }
 
-/* K (+ the pin, with pin_dof >= 0) on the union pattern of K, the force
- * pattern and the pin entry; with provisional != 0 each element's
- * provisional stiffness is added on its DOFs (the coupling's linear
- * stiffness, each film's isotropic spring). */
-static td_csc *pinned_stiffness(const td_simulate_train *tr, double k_pin, int provisional,
-                                td_error *err)
+/* K + the pins (stiffness k_pin at each DOF of pins) on the union pattern
+ * of K, the force pattern and the pins; with provisional != 0 each
+ * element's provisional stiffness is added on its DOFs (the coupling's
+ * linear stiffness, each film's isotropic spring). */
+static td_csc *pinned_stiffness(const td_simulate_train *tr, const int32_t *pins, int npins,
+                                double k_pin, int provisional, td_error *err)
 {
     const td_model *md = tr->md;
     td_csc *pin = NULL;
-    if (tr->pin_dof >= 0) {
-        td_triplet *t = td_triplet_alloc(md->n_dof, md->n_dof, 1, err);
-        if (t == NULL || td_triplet_add(t, tr->pin_dof, tr->pin_dof, k_pin, err) != TD_OK) {
-            td_triplet_free(t);
-            return NULL;
-        }
-        pin = td_csc_from_triplet(t, err);
+    if (npins > 0) {
+        td_triplet *t = td_triplet_alloc(md->n_dof, md->n_dof, npins, err);
+        td_status ts = t != NULL ? TD_OK : TD_ENOMEM;
+        for (int i = 0; i < npins && ts == TD_OK; i++)
+            ts = td_triplet_add(t, pins[i], pins[i], k_pin, err);
+        pin = ts == TD_OK ? td_csc_from_triplet(t, err) : NULL;
         td_triplet_free(t);
         if (pin == NULL)
             return NULL;
@@ -565,6 +596,10 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
                                 m->path, b->line, b->name, td_rad_s_to_rpm(tr->omega_rad_s));
         }
     double k_pin = 0.0;
+    int32_t *pins = malloc((md->nrotors ? md->nrotors : 1) * sizeof *pins);
+    int npins = 0;
+    if (pins == NULL)
+        return td_error_set(err, TD_ENOMEM, "train: out of memory");
     if (tr->cm != NULL) {
         /* The pin is as stiff as the coupling in torsion, which keeps the
          * tangent well conditioned; its value does not change the answer
@@ -573,11 +608,27 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
         double lin[NC * NC];
         td_coupling_linear_stiffness(tr->cm, lin);
         k_pin = lin[(TD_FE_NODE_DOFS + TD_FE_ALPHA) * NC + TD_FE_NODE_DOFS + TD_FE_ALPHA];
+        pins[npins++] = tr->pin_dof;
+    } else {
+        /* Without the toothed coupling the train carries no torque, and
+         * its torsion is uncoupled from the lateral motion in K and in the
+         * films: the static torsion is zero, and each rotor's free rigid
+         * turn (singular in K) is held at its first node by a pin that
+         * carries nothing, as stiff as the shaft there. */
+        for (size_t r = 0; r < md->nrotors; r++) {
+            int32_t d = td_model_node_dof(md, r, 0, TD_FE_ALPHA);
+            const double *kd = td_csc_entry(md->K, d, d);
+            k_pin = fmax(k_pin, kd != NULL ? fabs(*kd) : 0.0);
+            pins[npins++] = d;
+        }
+        if (!(k_pin > 0))
+            k_pin = 1.0;
     }
     td_status st = TD_OK;
     double *P = malloc((size_t)n * sizeof *P);
-    td_csc *klin = pinned_stiffness(tr, k_pin, 1, err);
-    td_csc *kpin = klin != NULL ? pinned_stiffness(tr, k_pin, 0, err) : NULL;
+    td_csc *klin = pinned_stiffness(tr, pins, npins, k_pin, 1, err);
+    td_csc *kpin = klin != NULL ? pinned_stiffness(tr, pins, npins, k_pin, 0, err) : NULL;
+    free(pins);
     td_splu *lu = NULL;
     if (P == NULL) {
         st = td_error_set(err, TD_ENOMEM, "train: out of memory");
