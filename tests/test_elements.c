@@ -319,6 +319,26 @@ static void test_film_ramp_refused(void **state)
     free(err);
 }
 
+/* An oil far too thin to carry B3's load on the link train: the static
+ * solve (each step cut to stay inside the bore) ends with the journal
+ * pressed against it, exit 6 naming the file, line and bearing, and
+ * nothing written. */
+static void test_link_film_too_thin(void **state)
+{
+    (void)state;
+    char cmd[2048], dir[1024];
+    snprintf(dir, sizeof dir, "%s/link-film-thin", td_test_tmpdir());
+    snprintf(cmd, sizeof cmd,
+             "%s -o %s --duration-s 0.01 --set 'bearing B3.viscosity_pa_s=1e-6' %s",
+             td_test_bin("simulate"), dir, FIXTURE);
+    char *err = NULL;
+    assert_int_equal(td_test_run(cmd, NULL, &err), 6);
+    print_message("%s", err);
+    assert_non_null(strstr(err, FIXTURE ":139: bearing B3: no static equilibrium"));
+    assert_true(td_test_count_files(dir) <= 0);
+    free(err);
+}
+
 /* A fatal code (a journal state that is not finite) stops the force
  * callback and the static solve at once (no cut), and the train's message
  * names the file, the line and the bearing; a recoverable one (the journal
@@ -437,6 +457,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_free_motion_is_the_modal_mode),
     cmocka_unit_test(test_link_film_program),
     cmocka_unit_test(test_film_ramp_refused),
+    cmocka_unit_test(test_link_film_too_thin),
     cmocka_unit_test(test_element_codes),
     cmocka_unit_test(test_positive_code_cuts_the_step),
 };
