@@ -15,9 +15,9 @@
 #include "simulate/train.h"
 #include "turbodiag/simrun.h"
 
-/* Simulated time of the benchmark run; an optional first argument sets
- * another (a short run for callgrind). */
-static double RUN_S = 1.0;
+/* Simulated time of the benchmark run (default; the first argument
+ * overrides it, e.g. a short run under callgrind). */
+static double run_s = 1.0;
 
 static double now_s(void)
 {
@@ -50,7 +50,7 @@ static int run(int film)
     rc.q_start = tr->q_static;
     td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
     td_simrun *sr = td_simrun_alloc(&rc, tr->md, &pr, 1, &err);
-    size_t ns = (size_t)(RUN_S / dt);
+    size_t ns = (size_t)(run_s / dt);
     double *out = malloc(ns * sizeof *out);
     if (sr == NULL || out == NULL) {
         fprintf(stderr, "bench_train: %s\n", err.msg);
@@ -58,7 +58,6 @@ static int run(int film)
     }
     tr->timing = 1;
     tr->evals = 0;
-    tr->eval_s = 0;
     double t0 = now_s();
     if (td_simrun_run(sr, out, ns, &err) != TD_OK) {
         fprintf(stderr, "bench_train: %s\n", err.msg);
@@ -70,14 +69,16 @@ static int run(int film)
     const char *label = film ? "train K-60 + TWC, film bearings" : "train K-60 + TWC";
     printf("%s %ld DOF (block %d), %g s at dt %g s: %.2f s wall per simulated second, "
            "%.1f us/step, %.2f Newton iterations/step, %ld factorization(s)\n",
-           label, (long)tr->md->n_dof, tr->nblock, RUN_S, dt, wall / RUN_S, 1e6 * wall / (double)steps,
+           label, (long)tr->md->n_dof, tr->nblock, run_s, dt, wall / run_s, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,
            td_newmark_total_factorizations(nm));
+    double coup_s = td_simulate_train_eval_s(tr, &td_element_toothed_kind);
+    double film_s = td_simulate_train_eval_s(tr, &td_element_film_kind);
     printf("%s: coupling evaluation %ld calls, %.2f us each, %.1f %% of the wall time\n",
-           label, tr->evals, 1e6 * tr->eval_s / (double)tr->evals, 100.0 * tr->eval_s / wall);
+           label, tr->evals, 1e6 * coup_s / (double)tr->evals, 100.0 * coup_s / wall);
     if (film)
         printf("%s: film evaluation (4 bearings) %.2f us per call, %.1f %% of the wall time\n",
-               label, 1e6 * tr->film_s / (double)tr->evals, 100.0 * tr->film_s / wall);
+               label, 1e6 * film_s / (double)tr->evals, 100.0 * film_s / wall);
     free(out);
     td_simrun_free(sr);
     td_simulate_train_free(tr);
@@ -89,8 +90,8 @@ int main(int argc, char **argv)
 {
     if (argc > 1) {
         char *end;
-        RUN_S = strtod(argv[1], &end);
-        if (*end != '\0' || !(RUN_S > 0) || RUN_S > 100) {
+        run_s = strtod(argv[1], &end);
+        if (*end != '\0' || !(run_s > 0) || run_s > 100) {
             fprintf(stderr, "bench_train: simulated seconds must be in (0, 100] (got %s)\n", argv[1]);
             return 2;
         }
