@@ -193,7 +193,12 @@ status=$?
 
 # The objects: "D symbol folder" for what each defines, "U symbol folder
 # object" for what it uses, then the same rules over the uses.
-objs=$(cd "$objects" 2>/dev/null && ls src/*/*.o simulate/*.o diagnose/*.o 2>/dev/null)
+# Only objects whose source still exists (in the tree, or beside the object)
+# count: a build folder keeps the objects of files since moved or removed.
+objs=$(cd "$objects" 2>/dev/null && for o in src/*/*.o simulate/*.o diagnose/*.o; do
+    [ -f "$o" ] || continue
+    if [ -f "$root/${o%.o}.c" ] || [ -f "${o%.o}.c" ]; then echo "$o"; fi
+done)
 if [ -z "$objs" ]; then
     echo "check_layers: no objects under $objects (build first)" >&2
     exit 2
