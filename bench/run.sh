@@ -3,7 +3,11 @@
 #  1. diagnose on a 10-minute 51.2 kHz float WAV beside scipy.signal.welch
 #     (hann, 65536-point segments, 50 % overlap) reading the same file with
 #     python3-soundfile; wall time and peak RSS from /usr/bin/time -v.
-#  2. every bench/*.c micro-benchmark built by make (each prints its lines).
+#  2. every bench/*.c micro-benchmark built by make (each prints its lines);
+#     bench_welch_bare is the streamed spectral stage of diagnose against a
+#     bare libsndfile + FFTW Welch loop on the same file, as a ratio.
+#  3. bench/bench_sweep.sh: 50 K-60 cases of 1.2 s simulated through
+#     simulate sweep and GNU parallel -j 2 (skip with TD_BENCH_SWEEP=0).
 set -eu
 BUILD=${BUILD:-build}
 BIN=${BIN:-bin}
@@ -55,3 +59,8 @@ for b in "$BUILD"/bench/bench_*; do
     echo "== $(basename "$b")"
     "$b"
 done
+
+if [ "${TD_BENCH_SWEEP:-1}" != 0 ]; then
+    echo "== bench_sweep.sh"
+    BIN="$BIN" sh bench/bench_sweep.sh 2
+fi
