@@ -290,12 +290,14 @@ static void waveform_excerpt_is_centred_on_the_largest_peak(void **state)
     snprintf(path, sizeof path, "%s/spike.wav", dir);
     const size_t N = TD_ANALYSIS_WAVE_SAMPLES;
     const size_t n = 200000;
-    const size_t at[4] = {150000, 10, 200000 - 100, 2000};
-    const size_t len[4] = {200000, 200000, 200000, 3000};
-    const size_t want_start[4] = {150000 - N / 2, 0, 200000 - N, 0};
+    /* The fifth peak lies near the end of the second block, so the excerpt
+     * ends in the third, which holds no larger sample. */
+    const size_t at[5] = {150000, 10, 200000 - 100, 2000, 131000};
+    const size_t len[5] = {200000, 200000, 200000, 3000, 200000};
+    const size_t want_start[5] = {150000 - N / 2, 0, 200000 - N, 0, 131000 - N / 2};
     double *x = calloc(n, sizeof *x);
     assert_non_null(x);
-    for (int c = 0; c < 4; c++) {
+    for (int c = 0; c < 5; c++) {
         for (size_t i = 0; i < len[c]; i++)
             x[i] = 0.1 * sin(2 * M_PI * 50.0 * (double)i / 10000.0);
         x[len[c] / 3] = 3.0; /* a smaller spike elsewhere */
@@ -317,6 +319,42 @@ static void waveform_excerpt_is_centred_on_the_largest_peak(void **state)
         td_analysis_result_free(&r);
         assert_null(r.wave_m_s2);
     }
+    free(x);
+    unlink(path);
+    rmdir(dir);
+}
+
+/* The time-domain mean and r.m.s., merged block by block over the
+ * reader's 65536-sample blocks: a sine of 0.001 m/s^2 amplitude on a DC
+ * level of 1000 m/s^2 (a million times larger, the worst case for the
+ * cancellation of a plain sum of squares), 40 whole periods in each of
+ * 8 blocks, in a double WAV (a float one would hold the samples only to
+ * 2^-24 of 1000, 6e-5, far coarser than the sine).  The mean is the offset
+ * and the r.m.s. about it A / sqrt(2), to 1e-12 and 1e-6 relative. */
+static void mean_and_rms_merged_over_blocks_are_exact(void **state)
+{
+    (void)state;
+    const char *dir = td_test_tmpdir();
+    char path[4200];
+    snprintf(path, sizeof path, "%s/offset.wav", dir);
+    const size_t n = 8 * 65536;
+    double *x = malloc(n * sizeof *x);
+    assert_non_null(x);
+    for (size_t i = 0; i < n; i++)
+        x[i] = 1000.0 + 0.001 * sin(2 * M_PI * 40.0 * (double)i / 65536.0);
+    td_error err;
+    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_DOUBLE, 65536.0, 1, x, n,
+                                         &err),
+                     TD_OK);
+    td_analysis_config cfg;
+    td_analysis_config_init(&cfg);
+    cfg.resolution_hz = 16.0;
+    td_analysis_result r;
+    assert_int_equal(td_analysis_run(path, &cfg, &r, &err), TD_OK);
+    assert_int_equal(r.samples, n);
+    td_assert_rel(r.mean_m_s2, 1000.0, 1e-12);
+    td_assert_rel(r.overall_rms_m_s2, 0.001 / sqrt(2.0), 1e-6);
+    td_analysis_result_free(&r);
     free(x);
     unlink(path);
     rmdir(dir);
@@ -526,6 +564,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(brito_recordings_read_and_show_1x),
     cmocka_unit_test(band_above_nyquist_is_unavailable),
     cmocka_unit_test(waveform_excerpt_is_centred_on_the_largest_peak),
+    cmocka_unit_test(mean_and_rms_merged_over_blocks_are_exact),
     cmocka_unit_test(errors_have_messages_exit_codes_and_no_output),
     cmocka_unit_test(long_recording_streams_in_bounded_memory),
 };

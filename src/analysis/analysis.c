@@ -194,7 +194,13 @@ static td_status check_config(const td_analysis_config *cfg, td_error *err)
     return TD_OK;
 }
 
-/* Running mean and variance (Welford), for the time-domain statistics. */
+/* Running mean and variance over the stream, merged block by block (Chan,
+ * Golub and LeVeque 1979, the pairwise update): a block's own sum and sum
+ * of squared deviations are taken around a shift close to the mean (the
+ * running mean so far), which avoids the cancellation of the textbook sum
+ * of squares, and then combined with the totals.  Welford's per-sample
+ * update, used before, is as accurate but divides once per sample in one
+ * dependency chain, which cost a fifth of the streamed stage. */
 typedef struct stats {
     size_t n;
     double mean, m2, peak;
@@ -216,14 +222,55 @@ static void wave_snapshot(stats *s)
     s->nwave = len;
 }
 
-static void stats_push(stats *s, const double *x, size_t n)
+/* Append x[0..n-1] to the excerpt ring (only the last N can stay). */
+static void ring_append(stats *s, const double *x, size_t n)
+{
+    const size_t N = TD_ANALYSIS_WAVE_SAMPLES;
+    if (n > N) {
+        s->n += n - N;
+        x += n - N;
+        n = N;
+    }
+    size_t at = s->n % N, first = N - at < n ? N - at : n;
+    memcpy(s->ring + at, x, first * sizeof *x);
+    memcpy(s->ring, x + first, (n - first) * sizeof *x);
+    s->n += n;
+}
+
+/* Sum of x - shift, of its square and the largest |x|, in four interleaved
+ * chains so that the additions overlap. */
+static void block_moments(const double *restrict x, size_t n, double shift, double *s1,
+                          double *s2, double *amax)
+{
+    double a[4] = {0}, b[4] = {0}, m[4] = {0};
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        for (size_t j = 0; j < 4; j++) {
+            double d = x[i + j] - shift, v = fabs(x[i + j]);
+            a[j] += d;
+            b[j] += d * d;
+            m[j] = v > m[j] ? v : m[j];
+        }
+    }
+    for (; i < n; i++) {
+        double d = x[i] - shift, v = fabs(x[i]);
+        a[0] += d;
+        b[0] += d * d;
+        m[0] = v > m[0] ? v : m[0];
+    }
+    *s1 = (a[0] + a[1]) + (a[2] + a[3]);
+    *s2 = (b[0] + b[1]) + (b[2] + b[3]);
+    double m01 = m[0] > m[1] ? m[0] : m[1], m23 = m[2] > m[3] ? m[2] : m[3];
+    *amax = m01 > m23 ? m01 : m23;
+}
+
+/* The peak and excerpt bookkeeping one sample at a time, for a block that
+ * holds a new largest |x| (rare after the first blocks). */
+static void peaks_per_sample(stats *s, const double *x, size_t n)
 {
     for (size_t i = 0; i < n; i++) {
         s->ring[s->n % TD_ANALYSIS_WAVE_SAMPLES] = x[i];
         s->n++;
-        double d = x[i] - s->mean;
-        s->mean += d / (double)s->n;
-        s->m2 += d * (x[i] - s->mean);
         double a = fabs(x[i]);
         if (a > s->peak || s->n == 1) {
             s->peak = a;
@@ -233,6 +280,40 @@ static void stats_push(stats *s, const double *x, size_t n)
         }
         if (s->n == s->wave_end)
             wave_snapshot(s);
+    }
+}
+
+static void stats_push(stats *s, const double *x, size_t n)
+{
+    if (n == 0)
+        return;
+    double shift = s->n > 0 ? s->mean : x[0], s1, s2, amax;
+    block_moments(x, n, shift, &s1, &s2, &amax);
+    double nb = (double)n, mean_b = shift + s1 / nb, m2_b = s2 - s1 * s1 / nb;
+    if (m2_b < 0.0)
+        m2_b = 0.0;
+    size_t n0 = s->n;
+    if (n0 == 0) {
+        s->mean = mean_b;
+        s->m2 = m2_b;
+    } else {
+        double na = (double)n0, nt = na + nb, delta = mean_b - s->mean;
+        s->mean += delta * nb / nt;
+        s->m2 += m2_b + delta * delta * na * nb / nt;
+    }
+    /* Peak and excerpt: with no new peak in the block only the ring moves,
+     * and the excerpt is taken when its end falls inside the block. */
+    if (n0 == 0 || amax > s->peak) {
+        peaks_per_sample(s, x, n);
+        return;
+    }
+    if (s->wave_end > n0 && s->wave_end <= n0 + n) {
+        size_t k = s->wave_end - n0;
+        ring_append(s, x, k);
+        wave_snapshot(s);
+        ring_append(s, x + k, n - k);
+    } else {
+        ring_append(s, x, n);
     }
 }
 

@@ -277,10 +277,46 @@ static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
     r->block_frames = AUDIO_BLOCK_SAMPLES / (size_t)si->channels;
     if (r->block_frames == 0)
         r->block_frames = 1;
-    r->block = malloc(r->block_frames * (size_t)si->channels * sizeof *r->block);
-    if (!r->block)
+    /* A float file is read as floats: libsndfile then copies the stored
+     * samples without converting them, and the widening to double is done
+     * here in the same pass as the scale and the finiteness check.  The
+     * values are the same as through sf_readf_double (a float widens to
+     * double exactly). */
+    if (sub == SF_FORMAT_FLOAT)
+        r->fblock = malloc(r->block_frames * (size_t)si->channels * sizeof *r->fblock);
+    else
+        r->block = malloc(r->block_frames * (size_t)si->channels * sizeof *r->block);
+    if (!r->block && !r->fblock)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", r->path);
     return TD_OK;
+}
+
+/* x[i] = f[i] * scale for a mono float block; returns the index of the
+ * first sample that is NaN or infinite, or n.  Groups of eight straight-line
+ * conversions (which the compiler packs into vector instructions) and an
+ * integer test of the exponent bits OR-ed over the group keep the loop free
+ * of a branch per sample. */
+static size_t convert_float(double *restrict x, const float *restrict f, size_t n, double scale)
+{
+    const uint32_t exp_mask = UINT32_C(0x7f800000);
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        uint32_t bad = 0;
+        for (size_t j = 0; j < 8; j++) {
+            uint32_t u;
+            memcpy(&u, f + i + j, sizeof u);
+            bad |= (uint32_t)((u & exp_mask) == exp_mask);
+            x[i + j] = (double)f[i + j] * scale;
+        }
+        if (bad)
+            break;
+    }
+    for (; i < n; i++) {
+        if (!isfinite(f[i]))
+            return i;
+        x[i] = (double)f[i] * scale;
+    }
+    return n;
 }
 
 static size_t audio_read(td_recording *r, double *x, size_t n, td_error *err)
@@ -289,7 +325,11 @@ static size_t audio_read(td_recording *r, double *x, size_t n, td_error *err)
     size_t ch = (size_t)r->info.channels, c = (size_t)r->info.channel - 1;
     while (got < n) {
         if (r->block_pos == r->block_len) {
-            sf_count_t k = sf_readf_double((SNDFILE *)r->sf, r->block, (sf_count_t)r->block_frames);
+            sf_count_t k = r->fblock != NULL
+                               ? sf_readf_float((SNDFILE *)r->sf, r->fblock,
+                                                (sf_count_t)r->block_frames)
+                               : sf_readf_double((SNDFILE *)r->sf, r->block,
+                                                 (sf_count_t)r->block_frames);
             if (k <= 0) {
                 int e = sf_error((SNDFILE *)r->sf);
                 /* Only a failing system call is an I/O error; everything
@@ -323,8 +363,25 @@ static size_t audio_read(td_recording *r, double *x, size_t n, td_error *err)
             r->block_len = (size_t)k;
             r->block_pos = 0;
         }
+        if (r->fblock != NULL && ch == 1) {
+            /* The common case (a mono float recording): one pass. */
+            size_t k = r->block_len - r->block_pos;
+            if (k > n - got)
+                k = n - got;
+            size_t bad = convert_float(x + got, r->fblock + r->block_pos, k, r->scale);
+            if (bad < k)
+                return td_error_set(err, TD_ERANGE,
+                                    "%s: sample %lld (channel %d) is NaN or infinite", r->path,
+                                    (long long)r->delivered + (long long)bad, r->info.channel),
+                       0;
+            got += k;
+            r->block_pos += k;
+            r->delivered += (int64_t)k;
+            continue;
+        }
         while (got < n && r->block_pos < r->block_len) {
-            double v = r->block[r->block_pos * ch + c];
+            size_t at = r->block_pos * ch + c;
+            double v = r->fblock != NULL ? (double)r->fblock[at] : r->block[at];
             if (!isfinite(v))
                 return td_error_set(err, TD_ERANGE,
                                     "%s: sample %lld (channel %d) is NaN or infinite", r->path,
@@ -598,6 +655,7 @@ void td_recording_close(td_recording *r)
     td_io_csv_close(r->csv);
     td_io_mat_close(r);
     free(r->block);
+    free(r->fblock);
     free(r->path);
     free(r);
 }

@@ -26,6 +26,8 @@ struct td_recording {
     /* Audio (libsndfile); the handle is kept opaque here. */
     void *sf;
     double *block;         /* block_frames * channels, interleaved */
+    float *fblock;         /* the same for a FLOAT file, read as stored
+                            * (then block is unused) */
     size_t block_frames, block_len, block_pos;
     int64_t promised;      /* frames the header promises, -1 unknown */
     int64_t delivered;     /* frames read so far */

@@ -3,8 +3,8 @@
  * turbodiag that calls FFTW.
  *
  * Samples go into a ring buffer of one segment.  Whenever it is full the
- * segment is copied out in time order, its mean removed, windowed and
- * transformed with a real-to-complex plan made once at allocation, and
+ * segment's mean is removed and it is windowed from the ring straight into
+ * FFTW's input (in time order), then transformed with a real-to-complex plan made once at allocation, and
  * |X_k|^2 is added to a running sum; the oldest `hop` samples are then
  * released.  Because every segment is processed by the same code on the same
  * samples in the same order, the result is independent of how the caller
@@ -186,28 +186,81 @@ void td_welch_reset(td_welch *w)
     w->pushed = 0;
 }
 
-/* Process the full ring as one segment; its oldest sample is at w->pos. */
+/* Sum of x[0..n-1] in four interleaved partial sums: one dependency chain
+ * of additions per sample would cost an add latency (4 cycles) each, four
+ * chains overlap.  The order is fixed, so the result is reproducible. */
+static double sum4(const double *restrict x, size_t n)
+{
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        s0 += x[i];
+        s1 += x[i + 1];
+        s2 += x[i + 2];
+        s3 += x[i + 3];
+    }
+    for (; i < n; i++)
+        s0 += x[i];
+    return (s0 + s1) + (s2 + s3);
+}
+
+/* out[i] = (x[i] - mean) * win[i]: straight-line groups of eight that the
+ * compiler's basic-block vectoriser packs (restrict: no aliasing). */
+static void window_into(double *restrict out, const double *restrict x,
+                        const double *restrict win, double mean, size_t n)
+{
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8)
+        for (size_t j = 0; j < 8; j++)
+            out[i + j] = (x[i + j] - mean) * win[i + j];
+    for (; i < n; i++)
+        out[i] = (x[i] - mean) * win[i];
+}
+
+/* Process the full ring as one segment; its oldest sample is at w->pos.
+ * The window is applied straight from the ring's two runs (oldest part
+ * first) into FFTW's input, so the segment is never copied into time order
+ * first: that copy was the estimator's largest cost after the FFT. */
 static void process_segment(td_welch *w)
 {
     size_t n = w->n, first = n - w->pos;
-    memcpy(w->in, w->ring + w->pos, first * sizeof *w->in);
-    memcpy(w->in + first, w->ring, w->pos * sizeof *w->in);
-
-    double sum = 0.0;
-    for (size_t i = 0; i < n; i++)
-        sum += w->in[i];
-    double mean = sum / (double)n;
-    for (size_t i = 0; i < n; i++)
-        w->in[i] = (w->in[i] - mean) * w->win[i];
+    double mean = (sum4(w->ring + w->pos, first) + sum4(w->ring, w->pos)) / (double)n;
+    window_into(w->in, w->ring + w->pos, w->win, mean, first);
+    window_into(w->in + first, w->ring, w->win + first, mean, w->pos);
 
     fftw_execute(w->plan);
 
-    for (size_t k = 0; k < w->bins; k++) {
-        double re = w->out[k][0], im = w->out[k][1];
-        w->acc[k] += re * re + im * im;
-    }
+    /* fftw_complex is double[2], stored interleaved. */
+    const double *restrict out = (const double *)w->out;
+    double *restrict acc = w->acc;
+    for (size_t k = 0; k < w->bins; k++)
+        acc[k] += out[2 * k] * out[2 * k] + out[2 * k + 1] * out[2 * k + 1];
     w->averages++;
     w->have = n - w->hop;
+}
+
+/* Index of the first non-finite sample of x, or n.  The test looks at the
+ * exponent bits only (all ones for Inf and NaN), as integers OR-ed over
+ * groups of eight, so that it runs without a branch per sample; the exact
+ * index is only searched for when a group holds one. */
+static size_t first_nonfinite(const double *restrict x, size_t n)
+{
+    const uint64_t exp_mask = UINT64_C(0x7ff0000000000000);
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        uint64_t bad = 0;
+        for (size_t j = 0; j < 8; j++) {
+            uint64_t u;
+            memcpy(&u, x + i + j, sizeof u);
+            bad |= (uint64_t)((u & exp_mask) == exp_mask);
+        }
+        if (bad)
+            break;
+    }
+    for (; i < n; i++)
+        if (!isfinite(x[i]))
+            return i;
+    return n;
 }
 
 td_status td_welch_push(td_welch *w, const double *x, size_t n, td_error *err)
@@ -220,12 +273,10 @@ td_status td_welch_push(td_welch *w, const double *x, size_t n, td_error *err)
         return td_error_set(err, TD_EINVAL, "welch: %zu samples pushed from a NULL array", n);
     /* Check the whole chunk first so that a rejected chunk leaves the
      * estimator exactly as it was. */
-    for (size_t i = 0; i < n; i++) {
-        if (!isfinite(x[i]))
-            return td_error_set(err, TD_ERANGE,
-                                "welch: sample %zu of the stream is not finite (%g)",
-                                w->pushed + i, x[i]);
-    }
+    size_t bad = first_nonfinite(x, n);
+    if (bad < n)
+        return td_error_set(err, TD_ERANGE, "welch: sample %zu of the stream is not finite (%g)",
+                            w->pushed + bad, x[bad]);
     while (n > 0) {
         size_t take = w->n - w->have;
         if (take > n)
