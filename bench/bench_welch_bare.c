@@ -28,6 +28,11 @@
  *
  *   build/bench/bench_welch_bare [seconds [resolution_hz [repeats]]]
  *                                (default 600 s, 1 Hz, 3 repeats)
+ *   build/bench/bench_welch_bare --write FILE.wav [seconds]
+ *   build/bench/bench_welch_bare --one bare|diagnose FILE.wav [resolution_hz]
+ * The last two write the recording and run one side once in-process, for
+ * valgrind --tool=callgrind, whose instruction counts do not depend on the
+ * machine's load.
  */
 #define _DEFAULT_SOURCE /* wait4 */
 #include <fftw3.h>
@@ -185,7 +190,7 @@ static run_result library_stage(const char *path, double resolution_hz)
 /* Run one side in a child; its wall time and band level come back through
  * a pipe, its peak RSS from wait4(). */
 static int measure(int library, const char *path, size_t n, double resolution_hz,
-                   run_result *res, double *rss_mb)
+                   run_result *res, double *rss_mb, double *cpu_s)
 {
     int fd[2];
     if (pipe(fd) != 0)
@@ -209,6 +214,11 @@ static int measure(int library, const char *path, size_t n, double resolution_hz
         WEXITSTATUS(status) != 0 || k != (ssize_t)sizeof *res)
         return 1;
     *rss_mb = (double)ru.ru_maxrss / 1024.0;
+    /* The child's CPU time includes writing nothing but its own work (the
+     * recording was written by the parent); the load of the other users
+     * of the machine changes it much less than the wall time. */
+    *cpu_s = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
     return 0;
 }
 
@@ -218,8 +228,35 @@ static int cmp_double(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
+/* One side once, in this process, on an existing file: for callgrind or
+ * perf, which count instructions rather than time. */
+static int one_side(const char *side, const char *path, double resolution_hz)
+{
+    size_t n = 0;
+    td_error err;
+    if (td_welch_segment_for_resolution(RATE_HZ, resolution_hz, &n, &err) != TD_OK) {
+        fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
+        return 1;
+    }
+    int library = strcmp(side, "diagnose") == 0;
+    if (!library && strcmp(side, "bare") != 0) {
+        fprintf(stderr, "bench_welch_bare: --one takes bare or diagnose (got %s)\n", side);
+        return 1;
+    }
+    run_result r = library ? library_stage(path, resolution_hz) : bare_welch(path, n);
+    if (!r.ok)
+        return 1;
+    printf("%s: %.3f s, band 3000-7000 Hz %.6g m/s^2, %zu segments\n", side, r.wall_s,
+           r.band_rms, r.averages);
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
+    if (argc >= 4 && strcmp(argv[1], "--one") == 0)
+        return one_side(argv[2], argv[3], argc > 4 ? atof(argv[4]) : 1.0);
+    if (argc >= 3 && strcmp(argv[1], "--write") == 0)
+        return write_recording(argv[2], argc > 3 ? atof(argv[3]) : 600.0);
     double seconds = argc > 1 ? atof(argv[1]) : 600.0;
     double resolution_hz = argc > 2 ? atof(argv[2]) : 1.0;
     int repeats = argc > 3 ? atoi(argv[3]) : 3;
@@ -241,29 +278,31 @@ int main(int argc, char **argv)
         return 1;
     /* Warm the page cache (and the file system's metadata) for both. */
     run_result warm;
-    double rss;
-    if (measure(0, path, n, resolution_hz, &warm, &rss) != 0) {
+    double rss, cpu;
+    if (measure(0, path, n, resolution_hz, &warm, &rss, &cpu) != 0) {
         unlink(path);
         return 1;
     }
     printf("bench_welch_bare: %.0f s float WAV at %.0f Hz, %zu-point hann segments, 50 %% "
            "overlap, %d repeats\n",
            seconds, RATE_HZ, n, repeats);
-    double ratio[MAX_REPEATS];
+    double ratio[MAX_REPEATS], cpu_ratio[MAX_REPEATS];
     int rc = 0;
     for (int i = 0; i < repeats && rc == 0; i++) {
         run_result b, l;
-        double rb, rl;
-        if (measure(0, path, n, resolution_hz, &b, &rb) != 0 ||
-            measure(1, path, n, resolution_hz, &l, &rl) != 0) {
+        double rb, rl, cb, cl;
+        if (measure(0, path, n, resolution_hz, &b, &rb, &cb) != 0 ||
+            measure(1, path, n, resolution_hz, &l, &rl, &cl) != 0) {
             rc = 1;
             break;
         }
         ratio[i] = l.wall_s / b.wall_s;
-        printf("  run %d: bare loop %.3f s (%.1f MB)  diagnose stage %.3f s (%.1f MB)  "
-               "ratio %.2f  band 3000-7000 Hz %.6g / %.6g m/s^2, %zu / %zu segments\n",
-               i + 1, b.wall_s, rb, l.wall_s, rl, ratio[i], b.band_rms, l.band_rms, b.averages,
-               l.averages);
+        cpu_ratio[i] = cl / cb;
+        printf("  run %d: bare loop %.3f s wall %.3f s CPU (%.1f MB)  diagnose stage %.3f s wall "
+               "%.3f s CPU (%.1f MB)  ratio %.2f wall %.2f CPU  band 3000-7000 Hz %.6g / %.6g "
+               "m/s^2, %zu / %zu segments\n",
+               i + 1, b.wall_s, cb, rb, l.wall_s, cl, rl, ratio[i], cpu_ratio[i], b.band_rms,
+               l.band_rms, b.averages, l.averages);
         /* The library removes each segment's mean and the bare loop does
          * not; a band far from DC must still agree closely. */
         if (b.averages != l.averages || fabs(b.band_rms - l.band_rms) > 1e-4 * b.band_rms) {
@@ -273,9 +312,10 @@ int main(int argc, char **argv)
     }
     if (rc == 0) {
         qsort(ratio, (size_t)repeats, sizeof ratio[0], cmp_double);
-        printf("diagnose streamed stage / bare libsndfile+FFTW Welch: min %.2f median %.2f "
-               "(goal <= 1.3)\n",
-               ratio[0], ratio[repeats / 2]);
+        qsort(cpu_ratio, (size_t)repeats, sizeof cpu_ratio[0], cmp_double);
+        printf("diagnose streamed stage / bare libsndfile+FFTW Welch: wall min %.2f median %.2f, "
+               "CPU min %.2f median %.2f (goal <= 1.3)\n",
+               ratio[0], ratio[repeats / 2], cpu_ratio[0], cpu_ratio[repeats / 2]);
     }
     unlink(path);
     return rc;

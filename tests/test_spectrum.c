@@ -331,6 +331,86 @@ static void streaming_chunks_identical(void **state)
     free(psd);
 }
 
+/* Writing into td_welch_buffer() and committing, in pieces of every size
+ * up to the room given (the way diagnose's reader fills it), gives the
+ * PSD of td_welch_push() bit for bit, for 50 % and 75 % overlap and no
+ * overlap; room never exceeds the free run of the buffer. */
+static void commit_in_place_equals_push(void **state)
+{
+    (void)state;
+    const size_t seg = 1024, n = 20000, bins = seg / 2 + 1;
+    const double overlaps[] = { 0.5, 0.75, 0.0, 0.3 };
+    double *x = xmalloc(n), *ref = xmalloc(bins), *psd = xmalloc(bins);
+    rng_seed(7);
+    for (size_t i = 0; i < n; i++)
+        x[i] = rng_gauss() + 0.3 * sin(0.01 * (double)i) + 2.0;
+    for (size_t o = 0; o < sizeof overlaps / sizeof overlaps[0]; o++) {
+        td_welch *wp = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
+        td_welch *wc = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
+        td_error err;
+        assert_int_equal(td_welch_push(wp, x, n, &err), TD_OK);
+        size_t done = 0, step = 1;
+        while (done < n) {
+            size_t room = 0;
+            double *dst = td_welch_buffer(wc, &room);
+            assert_non_null(dst);
+            assert_true(room >= 1 && room <= seg);
+            size_t k = step < room ? step : room;
+            if (k > n - done)
+                k = n - done;
+            memcpy(dst, x + done, k * sizeof *x);
+            assert_int_equal(td_welch_commit(wc, k, &err), TD_OK);
+            done += k;
+            step = step * 3 % 1500 + 1; /* 1, 4, 13, 40, ... sizes */
+        }
+        assert_int_equal(td_welch_averages(wc), td_welch_averages(wp));
+        assert_int_equal(td_welch_samples_pushed(wc), n);
+        assert_int_equal(td_welch_psd(wp, ref, &err), TD_OK);
+        assert_int_equal(td_welch_psd(wc, psd, &err), TD_OK);
+        assert_memory_equal(psd, ref, bins * sizeof *psd);
+        td_welch_free(wp);
+        td_welch_free(wc);
+    }
+    free(x);
+    free(ref);
+    free(psd);
+}
+
+/* A commit larger than the room is refused; a non-finite sample in a
+ * commit (NaN past the first group of eight, then infinity) is refused with
+ * its stream index and consumes nothing. */
+static void error_commit(void **state)
+{
+    (void)state;
+    td_welch *w = make_welch(1000.0, 64, 0.5, TD_WINDOW_HANN);
+    td_error err;
+    size_t room = 0;
+    double *dst = td_welch_buffer(w, &room);
+    assert_int_equal(room, 64);
+    assert_int_equal(td_welch_commit(w, 65, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "room for 64"));
+    for (size_t i = 0; i < 30; i++)
+        dst[i] = (double)i;
+    assert_int_equal(td_welch_commit(w, 10, &err), TD_OK);
+    dst = td_welch_buffer(w, &room);
+    assert_int_equal(room, 54);
+    for (size_t i = 0; i < 30; i++)
+        dst[i] = (double)i;
+    dst[21] = NAN;
+    assert_int_equal(td_welch_commit(w, 30, &err), TD_ERANGE);
+    assert_non_null(strstr(err.msg, "sample 31 of the stream"));
+    assert_int_equal(td_welch_samples_pushed(w), 10);
+    dst[21] = 0.0;
+    dst[2] = -INFINITY;
+    assert_int_equal(td_welch_commit(w, 30, &err), TD_ERANGE);
+    assert_non_null(strstr(err.msg, "sample 12 of the stream"));
+    assert_int_equal(td_welch_samples_pushed(w), 10);
+    assert_int_equal(td_welch_commit(NULL, 1, &err), TD_EINVAL);
+    assert_null(td_welch_buffer(NULL, &room));
+    assert_int_equal(room, 0);
+    td_welch_free(w);
+}
+
 /* The hop follows the overlap: 0 overlap gives disjoint segments, 0.75 a
  * quarter-segment hop. */
 static void overlap_sets_hop(void **state)
@@ -839,6 +919,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(parseval_one_segment_exact),
     cmocka_unit_test(window_properties),
     cmocka_unit_test(streaming_chunks_identical),
+    cmocka_unit_test(commit_in_place_equals_push),
     cmocka_unit_test(overlap_sets_hop),
     cmocka_unit_test(mean_removal_stops_dc_leak),
     cmocka_unit_test(band_partial_bins_flat),
@@ -859,6 +940,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(error_bad_window_and_null_config),
     cmocka_unit_test(error_input_too_short),
     cmocka_unit_test(error_nonfinite_sample),
+    cmocka_unit_test(error_commit),
     cmocka_unit_test(window_names_and_resolution),
 };
 

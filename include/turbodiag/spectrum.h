@@ -119,6 +119,19 @@ void td_welch_reset(td_welch *w);
 td_status td_welch_push(td_welch *w, const double *x, /* size n */
                         size_t n, td_error *err);
 
+/* The same without a copy, for a producer that can write its samples where
+ * the estimator keeps them (a recording reader): td_welch_buffer() returns
+ * where the next samples go and in *room how many fit there contiguously
+ * (>= 1; it belongs to the estimator and stays valid until the next call
+ * on it); the caller writes up to *room samples there, may read them back,
+ * and td_welch_commit() takes the first n of them, processing a segment
+ * when one is complete.  The result is the same as td_welch_push() of the
+ * same samples, bit for bit.  A commit of more than *room samples is
+ * TD_EINVAL; a non-finite sample is TD_ERANGE with its stream index, and
+ * then none of the n is consumed. */
+double *td_welch_buffer(td_welch *w, size_t *room);
+td_status td_welch_commit(td_welch *w, size_t n, td_error *err);
+
 size_t td_welch_averages(const td_welch *w);        /* segments accumulated  */
 size_t td_welch_bins(const td_welch *w);            /* N/2 + 1               */
 size_t td_welch_segment_samples(const td_welch *w); /* N                     */

@@ -13,8 +13,9 @@
 #include "turbodiag/parse.h"
 #include "turbodiag/units.h"
 
-/* Samples read and pushed per block: large enough to amortise the call
- * overhead, small enough (512 kB) to keep peak memory flat. */
+/* Most samples read per call, straight into the Welch estimator's buffer
+ * (which bounds a read to its free run, half a segment at 50 % overlap):
+ * large enough to amortise the call overhead. */
 #define TD_ANALYSIS_BLOCK 65536
 
 /* A mean above this fraction of the AC r.m.s. is worth a warning: an
@@ -362,12 +363,10 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     wc.window = cfg->window;
     wc.overlap = cfg->overlap;
     td_welch *w = td_welch_alloc(&wc, err);
-    double *block = malloc(TD_ANALYSIS_BLOCK * sizeof *block);
     stats s = {0, 0.0, 0.0, 0.0, malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)),
                malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)), 0, 0};
-    if (w == NULL || block == NULL || s.ring == NULL || s.wave == NULL) {
+    if (w == NULL || s.ring == NULL || s.wave == NULL) {
         td_welch_free(w);
-        free(block);
         free(s.ring);
         free(s.wave);
         td_recording_close(rec);
@@ -378,12 +377,19 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     td_error rerr;
     td_error_clear(&rerr);
     for (;;) {
-        size_t n = td_recording_read(rec, block, TD_ANALYSIS_BLOCK, &rerr);
+        /* The reader writes straight into the estimator's segment buffer,
+         * and the statistics read the samples there: no copy between the
+         * stages. */
+        size_t room = 0;
+        double *block = td_welch_buffer(w, &room);
+        if (room > TD_ANALYSIS_BLOCK)
+            room = TD_ANALYSIS_BLOCK;
+        size_t n = td_recording_read(rec, block, room, &rerr);
         if (n == 0)
             break;
-        /* The estimator reports a non-finite value by its index in this
-         * block; the recording index is what the user needs. */
-        st = td_welch_push(w, block, n, &rerr);
+        /* The estimator reports a non-finite value by its index in the
+         * stream it was given; the message names the recording. */
+        st = td_welch_commit(w, n, &rerr);
         if (st != TD_OK) {
             for (size_t i = 0; i < n; i++) {
                 if (!isfinite(block[i])) {
@@ -396,7 +402,6 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
         }
         stats_push(&s, block, n);
     }
-    free(block);
     /* The recording ended before half an excerpt followed its largest
      * peak: the last samples contain it. */
     if (s.nwave == 0 || s.wave_end > s.n)

@@ -293,29 +293,31 @@ static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
 
 /* x[i] = f[i] * scale for a mono float block; returns the index of the
  * first sample that is NaN or infinite, or n.  Groups of eight straight-line
- * conversions (which the compiler packs into vector instructions) and an
- * integer test of the exponent bits OR-ed over the group keep the loop free
- * of a branch per sample. */
+ * conversions, which the compiler packs into vector instructions, with eight
+ * running sums of the samples: a sum is finite only if all its terms are,
+ * so a finite total proves the block clean without a branch per sample, and
+ * only a block with a bad sample is searched one by one. */
 static size_t convert_float(double *restrict x, const float *restrict f, size_t n, double scale)
 {
-    const uint32_t exp_mask = UINT32_C(0x7f800000);
+    double acc[8] = {0};
     size_t i = 0;
     for (; i + 8 <= n; i += 8) {
-        uint32_t bad = 0;
         for (size_t j = 0; j < 8; j++) {
-            uint32_t u;
-            memcpy(&u, f + i + j, sizeof u);
-            bad |= (uint32_t)((u & exp_mask) == exp_mask);
-            x[i + j] = (double)f[i + j] * scale;
+            double v = (double)f[i + j];
+            acc[j] += v;
+            x[i + j] = v * scale;
         }
-        if (bad)
-            break;
     }
     for (; i < n; i++) {
+        double v = (double)f[i];
+        acc[0] += v;
+        x[i] = v * scale;
+    }
+    if (isfinite(((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))))
+        return n;
+    for (i = 0; i < n; i++)
         if (!isfinite(f[i]))
             return i;
-        x[i] = (double)f[i] * scale;
-    }
     return n;
 }
 

@@ -239,25 +239,24 @@ static void process_segment(td_welch *w)
     w->have = n - w->hop;
 }
 
-/* Index of the first non-finite sample of x, or n.  The test looks at the
- * exponent bits only (all ones for Inf and NaN), as integers OR-ed over
- * groups of eight, so that it runs without a branch per sample; the exact
- * index is only searched for when a group holds one. */
+/* Index of the first non-finite sample of x, or n.  A sum is finite only
+ * if every term is (an infinity or a NaN stays one, whatever is added), so
+ * eight running sums over groups of eight, which the compiler packs into
+ * vector additions without a branch per sample, prove a chunk clean; only
+ * a chunk whose sums are not finite (a bad sample, or finite values beyond
+ * 1e308 that overflowed) is searched sample by sample. */
 static size_t first_nonfinite(const double *restrict x, size_t n)
 {
-    const uint64_t exp_mask = UINT64_C(0x7ff0000000000000);
+    double acc[8] = {0};
     size_t i = 0;
-    for (; i + 8 <= n; i += 8) {
-        uint64_t bad = 0;
-        for (size_t j = 0; j < 8; j++) {
-            uint64_t u;
-            memcpy(&u, x + i + j, sizeof u);
-            bad |= (uint64_t)((u & exp_mask) == exp_mask);
-        }
-        if (bad)
-            break;
-    }
+    for (; i + 8 <= n; i += 8)
+        for (size_t j = 0; j < 8; j++)
+            acc[j] += x[i + j];
     for (; i < n; i++)
+        acc[0] += x[i];
+    if (isfinite(((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7]))))
+        return n;
+    for (i = 0; i < n; i++)
         if (!isfinite(x[i]))
             return i;
     return n;
@@ -297,6 +296,46 @@ td_status td_welch_push(td_welch *w, const double *x, size_t n, td_error *err)
         if (w->have == w->n)
             process_segment(w);
     }
+    return TD_OK;
+}
+
+double *td_welch_buffer(td_welch *w, size_t *room)
+{
+    if (w == NULL) {
+        if (room != NULL)
+            *room = 0;
+        return NULL;
+    }
+    /* Free slots run from pos to the segment's end or the ring's end,
+     * whichever comes first; never zero, since a full ring is processed at
+     * once. */
+    size_t free_slots = w->n - w->have, tail = w->n - w->pos;
+    if (room != NULL)
+        *room = free_slots < tail ? free_slots : tail;
+    return w->ring + w->pos;
+}
+
+td_status td_welch_commit(td_welch *w, size_t n, td_error *err)
+{
+    if (w == NULL)
+        return td_error_set(err, TD_EINVAL, "welch: estimator is NULL");
+    size_t room = 0;
+    const double *x = td_welch_buffer(w, &room);
+    if (n > room)
+        return td_error_set(err, TD_EINVAL,
+                            "welch: %zu samples committed, but the buffer had room for %zu", n,
+                            room);
+    /* The samples sit in free slots, so a rejected commit leaves the
+     * estimator as it was: nothing counts them. */
+    size_t bad = first_nonfinite(x, n);
+    if (bad < n)
+        return td_error_set(err, TD_ERANGE, "welch: sample %zu of the stream is not finite (%g)",
+                            w->pushed + bad, x[bad]);
+    w->pos = (w->pos + n) % w->n;
+    w->have += n;
+    w->pushed += n;
+    if (w->have == w->n)
+        process_segment(w);
     return TD_OK;
 }
 
