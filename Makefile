@@ -25,7 +25,7 @@ CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
 LDLIBS   += $(PKG_LIBS) -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig \
-            -llapack -lblas -lm
+            -llapack -lblas -lm -pthread
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
 LIB_OBJ  := $(LIB_SRC:%.c=$(BUILD)/%.o)

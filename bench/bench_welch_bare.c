@@ -29,7 +29,7 @@
  *   build/bench/bench_welch_bare [seconds [resolution_hz [repeats]]]
  *                                (default 600 s, 1 Hz, 3 repeats)
  *   build/bench/bench_welch_bare --write FILE.wav [seconds]
- *   build/bench/bench_welch_bare --one bare|diagnose FILE.wav [resolution_hz]
+ *   build/bench/bench_welch_bare --one bare|diagnose|diagnose2 FILE.wav [resolution_hz]
  * The last two write the recording and run one side once in-process, for
  * valgrind --tool=callgrind, whose instruction counts do not depend on the
  * machine's load.
@@ -166,12 +166,13 @@ static run_result bare_welch(const char *path, size_t n)
     return res;
 }
 
-static run_result library_stage(const char *path, double resolution_hz)
+static run_result library_stage(const char *path, double resolution_hz, int threads)
 {
     run_result res = {0};
     td_analysis_config cfg;
     td_analysis_config_init(&cfg);
     cfg.resolution_hz = resolution_hz;
+    cfg.threads = threads;
     td_analysis_result out;
     td_error err;
     double t0 = now_s();
@@ -201,7 +202,7 @@ static int measure(int library, const char *path, size_t n, double resolution_hz
         return 1;
     if (pid == 0) {
         close(fd[0]);
-        run_result r = library ? library_stage(path, resolution_hz) : bare_welch(path, n);
+        run_result r = library ? library_stage(path, resolution_hz, library) : bare_welch(path, n);
         ssize_t k = write(fd[1], &r, sizeof r);
         _exit(k == (ssize_t)sizeof r && r.ok ? 0 : 1);
     }
@@ -238,12 +239,13 @@ static int one_side(const char *side, const char *path, double resolution_hz)
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
     }
-    int library = strcmp(side, "diagnose") == 0;
+    int library = strcmp(side, "diagnose") == 0 ? 1 : strcmp(side, "diagnose2") == 0 ? 2 : 0;
     if (!library && strcmp(side, "bare") != 0) {
-        fprintf(stderr, "bench_welch_bare: --one takes bare or diagnose (got %s)\n", side);
+        fprintf(stderr, "bench_welch_bare: --one takes bare, diagnose or diagnose2 (got %s)\n",
+                side);
         return 1;
     }
-    run_result r = library ? library_stage(path, resolution_hz) : bare_welch(path, n);
+    run_result r = library ? library_stage(path, resolution_hz, library) : bare_welch(path, n);
     if (!r.ok)
         return 1;
     printf("%s: %.3f s, band 3000-7000 Hz %.6g m/s^2, %zu segments\n", side, r.wall_s,
@@ -286,36 +288,49 @@ int main(int argc, char **argv)
     printf("bench_welch_bare: %.0f s float WAV at %.0f Hz, %zu-point hann segments, 50 %% "
            "overlap, %d repeats\n",
            seconds, RATE_HZ, n, repeats);
-    double ratio[MAX_REPEATS], cpu_ratio[MAX_REPEATS];
+    /* ratio[t][i]: the stage on t + 1 threads over the bare loop, wall;
+     * cpu_ratio: the same in CPU time (the one-thread stage only: with two
+     * threads the CPU time is the sum over both). */
+    double ratio[2][MAX_REPEATS], cpu_ratio[MAX_REPEATS];
     int rc = 0;
     for (int i = 0; i < repeats && rc == 0; i++) {
-        run_result b, l;
-        double rb, rl, cb, cl;
+        run_result b, l[2];
+        double rb, rl[2], cb, cl[2];
         if (measure(0, path, n, resolution_hz, &b, &rb, &cb) != 0 ||
-            measure(1, path, n, resolution_hz, &l, &rl, &cl) != 0) {
+            measure(1, path, n, resolution_hz, &l[0], &rl[0], &cl[0]) != 0 ||
+            measure(2, path, n, resolution_hz, &l[1], &rl[1], &cl[1]) != 0) {
             rc = 1;
             break;
         }
-        ratio[i] = l.wall_s / b.wall_s;
-        cpu_ratio[i] = cl / cb;
-        printf("  run %d: bare loop %.3f s wall %.3f s CPU (%.1f MB)  diagnose stage %.3f s wall "
-               "%.3f s CPU (%.1f MB)  ratio %.2f wall %.2f CPU  band 3000-7000 Hz %.6g / %.6g "
-               "m/s^2, %zu / %zu segments\n",
-               i + 1, b.wall_s, cb, rb, l.wall_s, cl, rl, ratio[i], cpu_ratio[i], b.band_rms,
-               l.band_rms, b.averages, l.averages);
+        for (int t = 0; t < 2; t++)
+            ratio[t][i] = l[t].wall_s / b.wall_s;
+        cpu_ratio[i] = cl[0] / cb;
+        printf("  run %d: bare loop %.3f s wall %.3f s CPU (%.1f MB); diagnose stage, 1 thread "
+               "%.3f s wall %.3f s CPU (%.1f MB), 2 threads %.3f s wall %.3f s CPU (%.1f MB); "
+               "band 3000-7000 Hz %.6g / %.6g / %.6g m/s^2, %zu segments\n",
+               i + 1, b.wall_s, cb, rb, l[0].wall_s, cl[0], rl[0], l[1].wall_s, cl[1], rl[1],
+               b.band_rms, l[0].band_rms, l[1].band_rms, b.averages);
         /* The library removes each segment's mean and the bare loop does
-         * not; a band far from DC must still agree closely. */
-        if (b.averages != l.averages || fabs(b.band_rms - l.band_rms) > 1e-4 * b.band_rms) {
-            fprintf(stderr, "bench_welch_bare: the two spectra disagree\n");
+         * not; a band far from DC must still agree closely, and the two
+         * library runs exactly. */
+        for (int t = 0; t < 2; t++)
+            if (b.averages != l[t].averages ||
+                fabs(b.band_rms - l[t].band_rms) > 1e-4 * b.band_rms)
+                rc = 1;
+        if (l[0].band_rms != l[1].band_rms)
             rc = 1;
-        }
+        if (rc)
+            fprintf(stderr, "bench_welch_bare: the spectra disagree\n");
     }
     if (rc == 0) {
-        qsort(ratio, (size_t)repeats, sizeof ratio[0], cmp_double);
+        qsort(ratio[0], (size_t)repeats, sizeof ratio[0][0], cmp_double);
+        qsort(ratio[1], (size_t)repeats, sizeof ratio[1][0], cmp_double);
         qsort(cpu_ratio, (size_t)repeats, sizeof cpu_ratio[0], cmp_double);
-        printf("diagnose streamed stage / bare libsndfile+FFTW Welch: wall min %.2f median %.2f, "
-               "CPU min %.2f median %.2f (goal <= 1.3)\n",
-               ratio[0], ratio[repeats / 2], cpu_ratio[0], cpu_ratio[repeats / 2]);
+        printf("diagnose streamed stage / bare libsndfile+FFTW Welch (goal <= 1.3):\n"
+               "  1 thread:  wall min %.2f median %.2f, CPU min %.2f median %.2f\n"
+               "  2 threads: wall min %.2f median %.2f\n",
+               ratio[0][0], ratio[0][repeats / 2], cpu_ratio[0], cpu_ratio[repeats / 2],
+               ratio[1][0], ratio[1][repeats / 2]);
     }
     unlink(path);
     return rc;

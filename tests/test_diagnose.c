@@ -360,6 +360,87 @@ static void mean_and_rms_merged_over_blocks_are_exact(void **state)
     rmdir(dir);
 }
 
+/* The streamed stage on one thread and on two (a reader thread and the
+ * bounded queue) gives the same result bit for bit: spectrum, time-domain
+ * statistics, excerpt, clipping count; over a recording of many queue
+ * blocks and a trailing partial segment, in float and in PCM_16 (whose
+ * clipped samples are counted).  A NaN in the file is refused with the
+ * same message. */
+static void one_and_two_threads_give_the_same_result(void **state)
+{
+    (void)state;
+    const char *dir = td_test_tmpdir();
+    char path[4200];
+    snprintf(path, sizeof path, "%s/threads.wav", dir);
+    const size_t n = 10 * 32768 + 12345;
+    double *x = malloc(n * sizeof *x);
+    assert_non_null(x);
+    rng = (td_test_rng){99};
+    for (size_t i = 0; i < n; i++)
+        x[i] = 0.4 * sin(2 * M_PI * 50.0 * (double)i / 51200.0) + 0.1 * gauss();
+    x[200000] = 1.5; /* clipped in PCM_16 */
+    const td_audio_sample enc[2] = {TD_AUDIO_FLOAT, TD_AUDIO_PCM_16};
+    for (int e = 0; e < 2; e++) {
+        td_error err;
+        assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, enc[e], 51200.0, 1, x, n, &err),
+                         TD_OK);
+        td_analysis_result r[2];
+        for (int t = 0; t < 2; t++) {
+            td_analysis_config cfg;
+            td_analysis_config_init(&cfg);
+            cfg.threads = t + 1;
+            assert_int_equal(td_analysis_run(path, &cfg, &r[t], &err), TD_OK);
+        }
+        assert_int_equal(r[0].samples, n);
+        assert_int_equal(r[1].samples, n);
+        assert_int_equal(r[0].bins, r[1].bins);
+        assert_int_equal(r[0].averages, r[1].averages);
+        assert_memory_equal(r[0].psd, r[1].psd, r[0].bins * sizeof *r[0].psd);
+        assert_memory_equal(r[0].rms, r[1].rms, r[0].bins * sizeof *r[0].rms);
+        assert_true(r[0].mean_m_s2 == r[1].mean_m_s2);
+        assert_true(r[0].overall_rms_m_s2 == r[1].overall_rms_m_s2);
+        assert_true(r[0].peak_abs_m_s2 == r[1].peak_abs_m_s2);
+        assert_int_equal(r[0].wave_start, r[1].wave_start);
+        assert_int_equal(r[0].nwave, r[1].nwave);
+        assert_memory_equal(r[0].wave_m_s2, r[1].wave_m_s2, r[0].nwave * sizeof(double));
+        assert_int_equal(r[0].clipped_samples, r[1].clipped_samples);
+        if (e == 1)
+            assert_true(r[0].clipped_samples >= 1);
+        else
+            assert_int_equal(r[0].clipped_samples, 0);
+        td_analysis_result_free(&r[0]);
+        td_analysis_result_free(&r[1]);
+    }
+    /* The writer refuses a NaN, so the bad file is a CSV, read through
+     * the queue blocks up to the bad row. */
+    snprintf(path, sizeof path, "%s/threads.csv", dir);
+    FILE *f = fopen(path, "w");
+    assert_non_null(f);
+    fputs("time_s,accel_m_s2\n", f);
+    for (size_t i = 0; i < 3 * 32768 + 100; i++) {
+        if (i == 70001)
+            fprintf(f, "%.8f,nan\n", (double)i / 51200.0);
+        else
+            fprintf(f, "%.8f,%.6f\n", (double)i / 51200.0, x[i]);
+    }
+    assert_int_equal(fclose(f), 0);
+    char msg[2][TD_ERROR_MSG_MAX];
+    for (int t = 0; t < 2; t++) {
+        td_analysis_config cfg;
+        td_analysis_config_init(&cfg);
+        cfg.threads = t + 1;
+        td_analysis_result r;
+        td_error err;
+        assert_int_not_equal(td_analysis_run(path, &cfg, &r, &err), TD_OK);
+        snprintf(msg[t], sizeof msg[t], "%s", err.msg);
+    }
+    assert_string_equal(msg[0], msg[1]);
+    assert_non_null(strstr(msg[0], "NaN or infinite"));
+    free(x);
+    unlink(path);
+    rmdir(dir);
+}
+
 static void band_above_nyquist_is_unavailable(void **state)
 {
     (void)state;
@@ -565,6 +646,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(band_above_nyquist_is_unavailable),
     cmocka_unit_test(waveform_excerpt_is_centred_on_the_largest_peak),
     cmocka_unit_test(mean_and_rms_merged_over_blocks_are_exact),
+    cmocka_unit_test(one_and_two_threads_give_the_same_result),
     cmocka_unit_test(errors_have_messages_exit_codes_and_no_output),
     cmocka_unit_test(long_recording_streams_in_bounded_memory),
 };

@@ -4,6 +4,7 @@
 #include "turbodiag/analysis.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -17,6 +18,12 @@
  * (which bounds a read to its free run, half a segment at 50 % overlap):
  * large enough to amortise the call overhead. */
 #define TD_ANALYSIS_BLOCK 65536
+
+/* The two-thread stage's queue: blocks of this many samples (256 kB each),
+ * four of them, so that the reader runs up to three blocks ahead of the
+ * spectrum and the memory is 1 MB whatever the recording's length. */
+#define QUEUE_BLOCK 32768
+#define QUEUE_BLOCKS 4
 
 /* A mean above this fraction of the AC r.m.s. is worth a warning: an
  * AC-coupled accelerometer reads zero mean, so a DC level points to a sensor
@@ -201,10 +208,17 @@ static td_status check_config(const td_analysis_config *cfg, td_error *err)
  * running mean so far), which avoids the cancellation of the textbook sum
  * of squares, and then combined with the totals.  Welford's per-sample
  * update, used before, is as accurate but divides once per sample in one
- * dependency chain, which cost a fifth of the streamed stage. */
+ * dependency chain, which cost a fifth of the streamed stage.  The blocks
+ * are the stream's samples [k B, (k+1) B) with B = STATS_BLOCK, whatever
+ * chunks the stream comes in (a partial one waits in pend), so that the
+ * result does not depend on the chunking, bit for bit. */
+#define STATS_BLOCK TD_ANALYSIS_WAVE_SAMPLES
 typedef struct stats {
-    size_t n;
+    size_t n;              /* samples seen                                 */
     double mean, m2, peak;
+    size_t nm;             /* samples merged into mean and m2              */
+    double *pend;          /* [STATS_BLOCK] the current partial block      */
+    size_t npend;
     /* The waveform excerpt: ring holds the last TD_ANALYSIS_WAVE_SAMPLES
      * samples; when sample index wave_end is reached (half an excerpt
      * after the largest peak so far) the ring is copied into wave.  A
@@ -238,31 +252,100 @@ static void ring_append(stats *s, const double *x, size_t n)
     s->n += n;
 }
 
-/* Sum of x - shift, of its square and the largest |x|, in four interleaved
- * chains so that the additions overlap. */
+/* Sum of x - shift and of its square, in four interleaved chains so that
+ * the additions overlap. */
 static void block_moments(const double *restrict x, size_t n, double shift, double *s1,
-                          double *s2, double *amax)
+                          double *s2)
 {
-    double a[4] = {0}, b[4] = {0}, m[4] = {0};
+    double a0 = 0, a1 = 0, a2 = 0, a3 = 0, b0 = 0, b1 = 0, b2 = 0, b3 = 0;
     size_t i = 0;
     for (; i + 4 <= n; i += 4) {
-        for (size_t j = 0; j < 4; j++) {
-            double d = x[i + j] - shift, v = fabs(x[i + j]);
-            a[j] += d;
-            b[j] += d * d;
-            m[j] = v > m[j] ? v : m[j];
-        }
+        double d0 = x[i] - shift, d1 = x[i + 1] - shift, d2 = x[i + 2] - shift,
+               d3 = x[i + 3] - shift;
+        a0 += d0;
+        a1 += d1;
+        a2 += d2;
+        a3 += d3;
+        b0 += d0 * d0;
+        b1 += d1 * d1;
+        b2 += d2 * d2;
+        b3 += d3 * d3;
     }
     for (; i < n; i++) {
-        double d = x[i] - shift, v = fabs(x[i]);
-        a[0] += d;
-        b[0] += d * d;
-        m[0] = v > m[0] ? v : m[0];
+        double d = x[i] - shift;
+        a0 += d;
+        b0 += d * d;
     }
-    *s1 = (a[0] + a[1]) + (a[2] + a[3]);
-    *s2 = (b[0] + b[1]) + (b[2] + b[3]);
-    double m01 = m[0] > m[1] ? m[0] : m[1], m23 = m[2] > m[3] ? m[2] : m[3];
-    *amax = m01 > m23 ? m01 : m23;
+    *s1 = (a0 + a1) + (a2 + a3);
+    *s2 = (b0 + b1) + (b2 + b3);
+}
+
+/* Largest |x|, four interleaved chains. */
+static double block_absmax(const double *restrict x, size_t n)
+{
+    double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4) {
+        double v0 = fabs(x[i]), v1 = fabs(x[i + 1]), v2 = fabs(x[i + 2]), v3 = fabs(x[i + 3]);
+        m0 = v0 > m0 ? v0 : m0;
+        m1 = v1 > m1 ? v1 : m1;
+        m2 = v2 > m2 ? v2 : m2;
+        m3 = v3 > m3 ? v3 : m3;
+    }
+    for (; i < n; i++) {
+        double v = fabs(x[i]);
+        m0 = v > m0 ? v : m0;
+    }
+    double a = m0 > m1 ? m0 : m1, b = m2 > m3 ? m2 : m3;
+    return a > b ? a : b;
+}
+
+/* Merge the block x[0..n-1] into the running mean and m2. */
+static void moments_merge(stats *s, const double *x, size_t n)
+{
+    double shift = s->nm > 0 ? s->mean : x[0], s1, s2;
+    block_moments(x, n, shift, &s1, &s2);
+    double nb = (double)n, mean_b = shift + s1 / nb, m2_b = s2 - s1 * s1 / nb;
+    if (m2_b < 0.0)
+        m2_b = 0.0;
+    if (s->nm == 0) {
+        s->mean = mean_b;
+        s->m2 = m2_b;
+    } else {
+        double na = (double)s->nm, nt = na + nb, delta = mean_b - s->mean;
+        s->mean += delta * nb / nt;
+        s->m2 += m2_b + delta * delta * na * nb / nt;
+    }
+    s->nm += n;
+}
+
+/* Feed x into the fixed blocks of the stream: complete the partial block,
+ * merge whole blocks straight from x, keep the rest. */
+static void moments_push(stats *s, const double *x, size_t n)
+{
+    if (s->npend > 0) {
+        size_t take = STATS_BLOCK - s->npend < n ? STATS_BLOCK - s->npend : n;
+        memcpy(s->pend + s->npend, x, take * sizeof *x);
+        s->npend += take;
+        x += take;
+        n -= take;
+        if (s->npend < STATS_BLOCK)
+            return;
+        moments_merge(s, s->pend, STATS_BLOCK);
+        s->npend = 0;
+    }
+    for (; n >= STATS_BLOCK; x += STATS_BLOCK, n -= STATS_BLOCK)
+        moments_merge(s, x, STATS_BLOCK);
+    memcpy(s->pend, x, n * sizeof *x);
+    s->npend = n;
+}
+
+/* At the end of the stream: the last, partial block. */
+static void stats_finish(stats *s)
+{
+    if (s->npend > 0)
+        moments_merge(s, s->pend, s->npend);
+    s->npend = 0;
 }
 
 /* The peak and excerpt bookkeeping one sample at a time, for a block that
@@ -288,23 +371,11 @@ static void stats_push(stats *s, const double *x, size_t n)
 {
     if (n == 0)
         return;
-    double shift = s->n > 0 ? s->mean : x[0], s1, s2, amax;
-    block_moments(x, n, shift, &s1, &s2, &amax);
-    double nb = (double)n, mean_b = shift + s1 / nb, m2_b = s2 - s1 * s1 / nb;
-    if (m2_b < 0.0)
-        m2_b = 0.0;
+    moments_push(s, x, n);
     size_t n0 = s->n;
-    if (n0 == 0) {
-        s->mean = mean_b;
-        s->m2 = m2_b;
-    } else {
-        double na = (double)n0, nt = na + nb, delta = mean_b - s->mean;
-        s->mean += delta * nb / nt;
-        s->m2 += m2_b + delta * delta * na * nb / nt;
-    }
     /* Peak and excerpt: with no new peak in the block only the ring moves,
      * and the excerpt is taken when its end falls inside the block. */
-    if (n0 == 0 || amax > s->peak) {
+    if (n0 == 0 || block_absmax(x, n) > s->peak) {
         peaks_per_sample(s, x, n);
         return;
     }
@@ -316,6 +387,161 @@ static void stats_push(stats *s, const double *x, size_t n)
     } else {
         ring_append(s, x, n);
     }
+}
+
+/* The streamed stage on one thread: read, spectrum and statistics in
+ * turn.  The reader writes straight into the estimator's segment buffer,
+ * and the statistics read the samples there: no copy between the stages.
+ * A read or spectrum error is left in rerr. */
+static void stream_one_thread(td_recording *rec, td_welch *w, stats *s, const char *path,
+                              td_error *rerr)
+{
+    for (;;) {
+        size_t room = 0;
+        double *block = td_welch_buffer(w, &room);
+        if (room > TD_ANALYSIS_BLOCK)
+            room = TD_ANALYSIS_BLOCK;
+        size_t n = td_recording_read(rec, block, room, rerr);
+        if (n == 0)
+            break;
+        /* The estimator reports a non-finite value by its index in the
+         * stream it was given; the message names the recording. */
+        if (td_welch_commit(w, n, rerr) != TD_OK) {
+            for (size_t i = 0; i < n; i++) {
+                if (!isfinite(block[i])) {
+                    td_error_set(rerr, TD_ERANGE, "%s: sample %zu is not finite (%g)", path,
+                                 s->n + i, block[i]);
+                    break;
+                }
+            }
+            break;
+        }
+        stats_push(s, block, n);
+    }
+}
+
+/* The two-thread stage: a reader thread fills the queue's blocks in turn
+ * (reading and taking the statistics), the calling thread pushes them into
+ * the estimator in the same order, so the spectrum and the statistics are
+ * those of the one-thread stage exactly. */
+typedef struct stream_queue {
+    pthread_mutex_t lock;
+    pthread_cond_t filled, emptied;
+    double *block[QUEUE_BLOCKS];
+    size_t len[QUEUE_BLOCKS];   /* samples in a filled block                */
+    size_t start[QUEUE_BLOCKS]; /* its first sample's index in the stream   */
+    size_t head, count;         /* next block to push, blocks filled        */
+    int done;                   /* the reader has finished (end or error)   */
+    int stop;                   /* the spectrum failed: the reader quits    */
+    td_recording *rec;
+    stats *s;
+    td_error rerr;              /* the reader's error, read after the join  */
+} stream_queue;
+
+static void *reader_thread(void *arg)
+{
+    stream_queue *q = arg;
+    size_t tail = 0;
+    for (;;) {
+        pthread_mutex_lock(&q->lock);
+        while (q->count == QUEUE_BLOCKS && !q->stop)
+            pthread_cond_wait(&q->emptied, &q->lock);
+        int stop = q->stop;
+        pthread_mutex_unlock(&q->lock);
+        if (stop)
+            break;
+        /* The block at tail is free: only this thread writes it now. */
+        size_t start = q->s->n;
+        size_t n = td_recording_read(q->rec, q->block[tail], QUEUE_BLOCK, &q->rerr);
+        if (n == 0)
+            break;
+        stats_push(q->s, q->block[tail], n);
+        pthread_mutex_lock(&q->lock);
+        q->len[tail] = n;
+        q->start[tail] = start;
+        q->count++;
+        pthread_cond_signal(&q->filled);
+        pthread_mutex_unlock(&q->lock);
+        tail = (tail + 1) % QUEUE_BLOCKS;
+    }
+    pthread_mutex_lock(&q->lock);
+    q->done = 1;
+    pthread_cond_signal(&q->filled);
+    pthread_mutex_unlock(&q->lock);
+    return NULL;
+}
+
+/* 0 when the stage ran (its errors in rerr), -1 when it could not start
+ * (no memory for the queue, no thread): nothing was read then, and the
+ * caller runs the one-thread stage. */
+static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const char *path,
+                              td_error *rerr)
+{
+    stream_queue q;
+    memset(&q, 0, sizeof q);
+    q.rec = rec;
+    q.s = s;
+    td_error_clear(&q.rerr);
+    int ok = 1;
+    for (size_t i = 0; i < QUEUE_BLOCKS; i++) {
+        q.block[i] = malloc(QUEUE_BLOCK * sizeof *q.block[i]);
+        ok = ok && q.block[i] != NULL;
+    }
+    int inited = ok && pthread_mutex_init(&q.lock, NULL) == 0;
+    int cond1 = inited && pthread_cond_init(&q.filled, NULL) == 0;
+    int cond2 = cond1 && pthread_cond_init(&q.emptied, NULL) == 0;
+    pthread_t tid;
+    int started = cond2 && pthread_create(&tid, NULL, reader_thread, &q) == 0;
+    if (started) {
+        td_error werr;
+        td_error_clear(&werr);
+        for (;;) {
+            pthread_mutex_lock(&q.lock);
+            while (q.count == 0 && !q.done)
+                pthread_cond_wait(&q.filled, &q.lock);
+            int have = q.count > 0;
+            pthread_mutex_unlock(&q.lock);
+            if (!have)
+                break;
+            const double *block = q.block[q.head];
+            size_t n = q.len[q.head];
+            if (td_welch_push(w, block, n, &werr) != TD_OK) {
+                for (size_t i = 0; i < n; i++) {
+                    if (!isfinite(block[i])) {
+                        td_error_set(&werr, TD_ERANGE, "%s: sample %zu is not finite (%g)",
+                                     path, q.start[q.head] + i, block[i]);
+                        break;
+                    }
+                }
+                pthread_mutex_lock(&q.lock);
+                q.stop = 1;
+                pthread_cond_signal(&q.emptied);
+                pthread_mutex_unlock(&q.lock);
+                break;
+            }
+            pthread_mutex_lock(&q.lock);
+            q.head = (q.head + 1) % QUEUE_BLOCKS;
+            q.count--;
+            pthread_cond_signal(&q.emptied);
+            pthread_mutex_unlock(&q.lock);
+        }
+        pthread_join(tid, NULL);
+        /* The first error in the stream's order: a spectrum error stopped
+         * the reader at a later block than the one refused. */
+        if (werr.code != TD_OK)
+            *rerr = werr;
+        else if (q.rerr.code != TD_OK)
+            *rerr = q.rerr;
+    }
+    if (cond2)
+        pthread_cond_destroy(&q.emptied);
+    if (cond1)
+        pthread_cond_destroy(&q.filled);
+    if (inited)
+        pthread_mutex_destroy(&q.lock);
+    for (size_t i = 0; i < QUEUE_BLOCKS; i++)
+        free(q.block[i]);
+    return started ? 0 : -1;
 }
 
 /* Stage read + condition + spectrum: stream the recording into the Welch
@@ -363,10 +589,14 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     wc.window = cfg->window;
     wc.overlap = cfg->overlap;
     td_welch *w = td_welch_alloc(&wc, err);
-    stats s = {0, 0.0, 0.0, 0.0, malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)),
-               malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double)), 0, 0};
-    if (w == NULL || s.ring == NULL || s.wave == NULL) {
+    stats s;
+    memset(&s, 0, sizeof s);
+    s.pend = malloc(STATS_BLOCK * sizeof(double));
+    s.ring = malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double));
+    s.wave = malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double));
+    if (w == NULL || s.pend == NULL || s.ring == NULL || s.wave == NULL) {
         td_welch_free(w);
+        free(s.pend);
         free(s.ring);
         free(s.wave);
         td_recording_close(rec);
@@ -376,32 +606,10 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     }
     td_error rerr;
     td_error_clear(&rerr);
-    for (;;) {
-        /* The reader writes straight into the estimator's segment buffer,
-         * and the statistics read the samples there: no copy between the
-         * stages. */
-        size_t room = 0;
-        double *block = td_welch_buffer(w, &room);
-        if (room > TD_ANALYSIS_BLOCK)
-            room = TD_ANALYSIS_BLOCK;
-        size_t n = td_recording_read(rec, block, room, &rerr);
-        if (n == 0)
-            break;
-        /* The estimator reports a non-finite value by its index in the
-         * stream it was given; the message names the recording. */
-        st = td_welch_commit(w, n, &rerr);
-        if (st != TD_OK) {
-            for (size_t i = 0; i < n; i++) {
-                if (!isfinite(block[i])) {
-                    td_error_set(&rerr, TD_ERANGE, "%s: sample %zu is not finite (%g)", path,
-                                 s.n + i, block[i]);
-                    break;
-                }
-            }
-            break;
-        }
-        stats_push(&s, block, n);
-    }
+    if (cfg->threads == 1 || stream_two_threads(rec, w, &s, path, &rerr) != 0)
+        stream_one_thread(rec, w, &s, path, &rerr);
+    stats_finish(&s);
+    free(s.pend);
     /* The recording ended before half an excerpt followed its largest
      * peak: the last samples contain it. */
     if (s.nwave == 0 || s.wave_end > s.n)
