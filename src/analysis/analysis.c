@@ -19,11 +19,14 @@
  * large enough to amortise the call overhead. */
 #define TD_ANALYSIS_BLOCK 65536
 
-/* The two-thread stage's queue: blocks of this many samples (256 kB each),
- * four of them, so that the reader runs up to three blocks ahead of the
- * spectrum and the memory is 1 MB whatever the recording's length. */
+/* The two-thread stage's queue: eight blocks of this many samples (256 kB
+ * each, 2 MB in all whatever the recording's length).  A thread that waits
+ * is woken only when half the queue is ready for it (QUEUE_WAKE blocks), so
+ * that on a loaded machine, where every wake-up costs a scheduling delay,
+ * the two threads hand over four blocks per wake-up, not one. */
 #define QUEUE_BLOCK 32768
-#define QUEUE_BLOCKS 4
+#define QUEUE_BLOCKS 8
+#define QUEUE_WAKE 4
 
 /* A mean above this fraction of the AC r.m.s. is worth a warning: an
  * AC-coupled accelerometer reads zero mean, so a DC level points to a sensor
@@ -252,16 +255,18 @@ static void ring_append(stats *s, const double *x, size_t n)
     s->n += n;
 }
 
-/* Sum of x - shift and of its square, in four interleaved chains so that
- * the additions overlap. */
-static void block_moments(const double *restrict x, size_t n, double shift, double *s1,
-                          double *s2)
+/* Sum of x - shift, of its square, and the largest |x|, in four
+ * interleaved chains so that the additions overlap. */
+static double block_moments(const double *restrict x, size_t n, double shift, double *s1,
+                            double *s2)
 {
     double a0 = 0, a1 = 0, a2 = 0, a3 = 0, b0 = 0, b1 = 0, b2 = 0, b3 = 0;
+    double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
     size_t i = 0;
     for (; i + 4 <= n; i += 4) {
         double d0 = x[i] - shift, d1 = x[i + 1] - shift, d2 = x[i + 2] - shift,
                d3 = x[i + 3] - shift;
+        double v0 = fabs(x[i]), v1 = fabs(x[i + 1]), v2 = fabs(x[i + 2]), v3 = fabs(x[i + 3]);
         a0 += d0;
         a1 += d1;
         a2 += d2;
@@ -270,14 +275,21 @@ static void block_moments(const double *restrict x, size_t n, double shift, doub
         b1 += d1 * d1;
         b2 += d2 * d2;
         b3 += d3 * d3;
+        m0 = v0 > m0 ? v0 : m0;
+        m1 = v1 > m1 ? v1 : m1;
+        m2 = v2 > m2 ? v2 : m2;
+        m3 = v3 > m3 ? v3 : m3;
     }
     for (; i < n; i++) {
-        double d = x[i] - shift;
+        double d = x[i] - shift, v = fabs(x[i]);
         a0 += d;
         b0 += d * d;
+        m0 = v > m0 ? v : m0;
     }
     *s1 = (a0 + a1) + (a2 + a3);
     *s2 = (b0 + b1) + (b2 + b3);
+    double ma = m0 > m1 ? m0 : m1, mb = m2 > m3 ? m2 : m3;
+    return ma > mb ? ma : mb;
 }
 
 /* Largest |x|, four interleaved chains. */
@@ -300,11 +312,12 @@ static double block_absmax(const double *restrict x, size_t n)
     return a > b ? a : b;
 }
 
-/* Merge the block x[0..n-1] into the running mean and m2. */
-static void moments_merge(stats *s, const double *x, size_t n)
+/* Merge the block x[0..n-1] into the running mean and m2; returns its
+ * largest |x|. */
+static double moments_merge(stats *s, const double *x, size_t n)
 {
     double shift = s->nm > 0 ? s->mean : x[0], s1, s2;
-    block_moments(x, n, shift, &s1, &s2);
+    double amax = block_moments(x, n, shift, &s1, &s2);
     double nb = (double)n, mean_b = shift + s1 / nb, m2_b = s2 - s1 * s1 / nb;
     if (m2_b < 0.0)
         m2_b = 0.0;
@@ -317,27 +330,35 @@ static void moments_merge(stats *s, const double *x, size_t n)
         s->m2 += m2_b + delta * delta * na * nb / nt;
     }
     s->nm += n;
+    return amax;
 }
 
 /* Feed x into the fixed blocks of the stream: complete the partial block,
- * merge whole blocks straight from x, keep the rest. */
-static void moments_push(stats *s, const double *x, size_t n)
+ * merge whole blocks straight from x, keep the rest.  Returns the largest
+ * |x| of the chunk. */
+static double moments_push(stats *s, const double *x, size_t n)
 {
+    double amax = 0.0;
     if (s->npend > 0) {
         size_t take = STATS_BLOCK - s->npend < n ? STATS_BLOCK - s->npend : n;
         memcpy(s->pend + s->npend, x, take * sizeof *x);
+        amax = block_absmax(x, take);
         s->npend += take;
         x += take;
         n -= take;
         if (s->npend < STATS_BLOCK)
-            return;
+            return amax;
         moments_merge(s, s->pend, STATS_BLOCK);
         s->npend = 0;
     }
-    for (; n >= STATS_BLOCK; x += STATS_BLOCK, n -= STATS_BLOCK)
-        moments_merge(s, x, STATS_BLOCK);
+    for (; n >= STATS_BLOCK; x += STATS_BLOCK, n -= STATS_BLOCK) {
+        double m = moments_merge(s, x, STATS_BLOCK);
+        amax = m > amax ? m : amax;
+    }
     memcpy(s->pend, x, n * sizeof *x);
     s->npend = n;
+    double m = block_absmax(x, n);
+    return m > amax ? m : amax;
 }
 
 /* At the end of the stream: the last, partial block. */
@@ -371,11 +392,11 @@ static void stats_push(stats *s, const double *x, size_t n)
 {
     if (n == 0)
         return;
-    moments_push(s, x, n);
+    double amax = moments_push(s, x, n);
     size_t n0 = s->n;
     /* Peak and excerpt: with no new peak in the block only the ring moves,
      * and the excerpt is taken when its end falls inside the block. */
-    if (n0 == 0 || block_absmax(x, n) > s->peak) {
+    if (n0 == 0 || amax > s->peak) {
         peaks_per_sample(s, x, n);
         return;
     }
@@ -433,6 +454,7 @@ typedef struct stream_queue {
     size_t head, count;         /* next block to push, blocks filled        */
     int done;                   /* the reader has finished (end or error)   */
     int stop;                   /* the spectrum failed: the reader quits    */
+    int reader_waits, pusher_waits; /* a thread sleeps on its condition    */
     td_recording *rec;
     stats *s;
     td_error rerr;              /* the reader's error, read after the join  */
@@ -444,8 +466,13 @@ static void *reader_thread(void *arg)
     size_t tail = 0;
     for (;;) {
         pthread_mutex_lock(&q->lock);
-        while (q->count == QUEUE_BLOCKS && !q->stop)
-            pthread_cond_wait(&q->emptied, &q->lock);
+        if (q->count == QUEUE_BLOCKS && !q->stop) {
+            /* Full: sleep until QUEUE_WAKE blocks are free again. */
+            q->reader_waits = 1;
+            while (q->count > QUEUE_BLOCKS - QUEUE_WAKE && !q->stop)
+                pthread_cond_wait(&q->emptied, &q->lock);
+            q->reader_waits = 0;
+        }
         int stop = q->stop;
         pthread_mutex_unlock(&q->lock);
         if (stop)
@@ -460,7 +487,8 @@ static void *reader_thread(void *arg)
         q->len[tail] = n;
         q->start[tail] = start;
         q->count++;
-        pthread_cond_signal(&q->filled);
+        if (q->pusher_waits && q->count >= QUEUE_WAKE)
+            pthread_cond_signal(&q->filled);
         pthread_mutex_unlock(&q->lock);
         tail = (tail + 1) % QUEUE_BLOCKS;
     }
@@ -497,8 +525,14 @@ static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const ch
         td_error_clear(&werr);
         for (;;) {
             pthread_mutex_lock(&q.lock);
-            while (q.count == 0 && !q.done)
-                pthread_cond_wait(&q.filled, &q.lock);
+            if (q.count == 0 && !q.done) {
+                /* Empty: sleep until QUEUE_WAKE blocks are ready or the
+                 * reader is done. */
+                q.pusher_waits = 1;
+                while (q.count < QUEUE_WAKE && !q.done)
+                    pthread_cond_wait(&q.filled, &q.lock);
+                q.pusher_waits = 0;
+            }
             int have = q.count > 0;
             pthread_mutex_unlock(&q.lock);
             if (!have)
@@ -522,7 +556,8 @@ static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const ch
             pthread_mutex_lock(&q.lock);
             q.head = (q.head + 1) % QUEUE_BLOCKS;
             q.count--;
-            pthread_cond_signal(&q.emptied);
+            if (q.reader_waits && q.count <= QUEUE_BLOCKS - QUEUE_WAKE)
+                pthread_cond_signal(&q.emptied);
             pthread_mutex_unlock(&q.lock);
         }
         pthread_join(tid, NULL);
