@@ -62,4 +62,6 @@ print("  simulate per case: median %.2f s, min %.2f s, max %.2f s wall (%.2f s p
       % (statistics.median(walls), min(walls), max(walls), statistics.median(walls) / sim[0]))
 print("  cases x wall per case / %d jobs = %.1f s; sweep overhead (writing, starting, "
       "waiting) %.1f s" % (jobs, ideal, wall - ideal))
+print("  CPU time of the whole sweep %.1f s (%.2f s per case); on %d free cores it would take "
+      "%.1f s wall" % (cpu, cpu / n, jobs, cpu / jobs))
 PY
