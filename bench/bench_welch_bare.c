@@ -20,11 +20,13 @@
  *
  * Each measurement runs in a child process (fork), so that its peak
  * resident set is its own (wait4's rusage) and the page cache is the only
- * thing the runs share.  The file is read once beforehand so that both
- * sides read it from the page cache.  The two sides alternate, `repeats`
- * times; the ratio of each pair and the min and median of the ratios are
- * printed: on a shared machine the other users' load changes between
- * runs, much less within one pair.
+ * thing the runs share.  The file is read once beforehand so that every
+ * side reads it from the page cache.  The bare loop and the stage on one
+ * and on two threads run in turn, `repeats` times, in a rotating order;
+ * the ratio of each run to its bare loop, wall and CPU time, and the min
+ * and median of the ratios are printed: on a shared machine the other
+ * users' load changes between runs, less within one repeat, and the CPU
+ * time of one thread much less than its wall time.
  *
  *   build/bench/bench_welch_bare [seconds [resolution_hz [repeats]]]
  *                                (default 600 s, 1 Hz, 3 repeats)
@@ -296,12 +298,20 @@ int main(int argc, char **argv)
     for (int i = 0; i < repeats && rc == 0; i++) {
         run_result b, l[2];
         double rb, rl[2], cb, cl[2];
-        if (measure(0, path, n, resolution_hz, &b, &rb, &cb) != 0 ||
-            measure(1, path, n, resolution_hz, &l[0], &rl[0], &cl[0]) != 0 ||
-            measure(2, path, n, resolution_hz, &l[1], &rl[1], &cl[1]) != 0) {
-            rc = 1;
-            break;
+        /* The order of the three sides rotates from one repeat to the
+         * next, so that a drift of the machine's load, or whatever favours
+         * the first or the last of a sequence, does not always fall on the
+         * same side. */
+        for (int k = 0; k < 3 && rc == 0; k++) {
+            int side = (i + k) % 3;
+            if (side == 0)
+                rc = measure(0, path, n, resolution_hz, &b, &rb, &cb);
+            else
+                rc = measure(side, path, n, resolution_hz, &l[side - 1], &rl[side - 1],
+                             &cl[side - 1]);
         }
+        if (rc != 0)
+            break;
         for (int t = 0; t < 2; t++)
             ratio[t][i] = l[t].wall_s / b.wall_s;
         cpu_ratio[i] = cl[0] / cb;
