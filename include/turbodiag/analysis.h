@@ -93,10 +93,11 @@ typedef struct td_analysis_config {
     const char *variable;        /* MAT: variable to read; NULL: the only one */
     const char *rate_variable;   /* MAT: scalar holding the rate; NULL        */
     /* Threads of the streamed stage: 1 reads, takes the statistics and
-     * computes the spectrum in turn; 2 (and 0, the default) reads and takes
-     * the statistics on a second thread, handing blocks to the spectrum
-     * through a bounded queue of four 256 kB blocks (memory stays flat).  Both give the same result bit for bit; if the second
-     * thread cannot be started the stage runs on one. */
+     * computes the spectrum in turn; any other value (0, the default, or 2)
+     * reads and takes the statistics on a second thread, which hands blocks
+     * to the spectrum through a bounded queue of eight 256 kB blocks
+     * (memory stays flat).  Both give the same result bit for bit; if the
+     * second thread cannot be started the stage runs on one. */
     int threads;
 } td_analysis_config;
 
