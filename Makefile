@@ -25,7 +25,7 @@ CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
 # Libraries without a pkg-config file (also listed in turbodiag.pc).
-SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm
+SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm -pthread
 LDLIBS   += $(PKG_LIBS) $(SYS_LIBS)
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
