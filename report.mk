@@ -14,7 +14,7 @@ PAGE_JS         := $(REPORT_ASSETS)/report.js
 PAGE_CSS        := $(REPORT_ASSETS)/page.css
 CAMPBELL_JS     := src/simout/assets/campbell.js
 REPORT_ASSET_H  := $(BUILD)/gen/td_report_assets.h
-CAMPBELL_ASSET_H := $(BUILD)/gen/td_campbell_assets.h
+CAMPBELL_ASSET_H := $(BUILD)/gen/td_modal_campbell_assets.h
 
 # One npm ci for both files: the CSS is made by the JS file's rule.
 $(UPLOT_JS): $(REPORT_ASSETS)/package.json $(REPORT_ASSETS)/package-lock.json
@@ -30,9 +30,9 @@ $(REPORT_ASSET_H): $(UPLOT_JS) $(UPLOT_CSS) $(PAGE_CSS) $(PAGE_JS) tools/embed.s
 	    td_report_uplot_css=$(UPLOT_CSS) td_report_page_css=$(PAGE_CSS) \
 	    td_report_page_js=$(PAGE_JS)
 $(CAMPBELL_ASSET_H): $(UPLOT_JS) $(UPLOT_CSS) $(PAGE_CSS) $(CAMPBELL_JS) tools/embed.sh
-	sh tools/embed.sh $@ TD_CAMPBELL_HAVE_ASSETS td_campbell_uplot_js=$(UPLOT_JS) \
-	    td_campbell_uplot_css=$(UPLOT_CSS) td_campbell_page_css=$(PAGE_CSS) \
-	    td_campbell_page_js=$(CAMPBELL_JS)
+	sh tools/embed.sh $@ TD_CAMPBELL_HAVE_ASSETS td_modal_campbell_uplot_js=$(UPLOT_JS) \
+	    td_modal_campbell_uplot_css=$(UPLOT_CSS) td_modal_campbell_page_css=$(PAGE_CSS) \
+	    td_modal_campbell_page_js=$(CAMPBELL_JS)
 
 $(BUILD)/src/report/html.o: $(REPORT_ASSET_H)
 $(BUILD)/src/report/html.o: CPPFLAGS += -I$(BUILD)/gen

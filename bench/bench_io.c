@@ -39,7 +39,7 @@ static int read_through(const char *path, const char *label, size_t want)
 {
     td_error err;
     double t0 = now_s();
-    td_recording *r = td_recording_open(path, NULL, &err);
+    td_io_recording *r = td_io_recording_open(path, NULL, &err);
     if (!r) {
         fprintf(stderr, "%s\n", err.msg);
         return 1;
@@ -47,12 +47,12 @@ static int read_through(const char *path, const char *label, size_t want)
     static double x[CHUNK];
     size_t total = 0, k;
     double sum2 = 0;
-    while ((k = td_recording_read(r, x, CHUNK, &err)) > 0) {
+    while ((k = td_io_recording_read(r, x, CHUNK, &err)) > 0) {
         for (size_t i = 0; i < k; i++)
             sum2 += x[i] * x[i];
         total += k;
     }
-    td_recording_close(r);
+    td_io_recording_close(r);
     if (err.code != TD_OK || total != want) {
         fprintf(stderr, "%s: %s (read %zu of %zu)\n", label, err.msg, total, want);
         return 1;
@@ -73,7 +73,7 @@ int main(int argc, char **argv)
     snprintf(csv, sizeof csv, "%s/bench_io.%ld.csv", tmp, (long)getpid());
 
     td_error err;
-    td_wavout *w = td_wavout_open(wav, RATE_HZ, 1, &err);
+    td_io_wavout *w = td_io_wavout_open(wav, RATE_HZ, 1, &err);
     FILE *f = fopen(csv, "w");
     if (!w || !f) {
         fprintf(stderr, "%s\n", w ? "cannot write CSV" : err.msg);
@@ -87,13 +87,13 @@ int main(int argc, char **argv)
             x[j] = signal_at(i + j);
             fprintf(f, "%.9f,%.9g\n", (double)(i + j) / RATE_HZ, x[j]);
         }
-        if (td_wavout_write(w, x, k, &err) != TD_OK) {
+        if (td_io_wavout_write(w, x, k, &err) != TD_OK) {
             fprintf(stderr, "%s\n", err.msg);
             return 1;
         }
     }
     fclose(f);
-    if (td_wavout_commit(w, &err) != TD_OK) {
+    if (td_io_wavout_commit(w, &err) != TD_OK) {
         fprintf(stderr, "%s\n", err.msg);
         return 1;
     }

@@ -24,11 +24,11 @@ static double now_s(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static double solve_s(const td_model *md, td_modal_method method, size_t nm)
+static double solve_s(const td_fe_model *md, td_modal_method method, size_t nm)
 {
     td_error err;
     td_modal *w = td_modal_alloc_method(md, method, &err);
-    td_mode *modes = calloc(nm, sizeof *modes);
+    td_modal_mode *modes = calloc(nm, sizeof *modes);
     size_t n = 0;
     double t0 = now_s();
     if (w == NULL || td_modal_solve(w, 314.159, modes, nm, &n, &err) != TD_OK) {
@@ -63,10 +63,10 @@ int main(void)
            "%zu 1X crossings\n",
            sum.modes_requested, sum.method, now_s() - t0, sum.ncritical);
     remove(path);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     printf("K-60 train, %d DOFs, 16 modes at 3000 rpm: dense %.3f s, sparse %.3f s\n",
            md->n_dof, solve_s(md, TD_MODAL_DENSE, 16), solve_s(md, TD_MODAL_SPARSE, 16));
-    td_model_free(md);
+    td_fe_model_free(md);
     td_machine_free(m);
     static const char *const elems[] = {"12", "24", "36", "48", "96"};
     for (size_t i = 0; i < sizeof elems / sizeof elems[0]; i++) {
@@ -75,14 +75,14 @@ int main(void)
         /* A section line adds to the fixture's one: a longer shaft. */
         td_machine_override ov[1] = {{set}};
         td_machine *r = td_machine_load("fixtures/ross-reference-rotor.ini", ov, 1, &err);
-        td_model *rm = r ? td_model_build(r, &err) : NULL;
+        td_fe_model *rm = r ? td_fe_model_build(r, &err) : NULL;
         if (rm == NULL) {
             fprintf(stderr, "bench_modal: %s\n", err.msg);
             return 1;
         }
         printf("ROSS rotor, %3d DOFs, 16 modes: dense %.4f s, sparse %.4f s\n", rm->n_dof,
                solve_s(rm, TD_MODAL_DENSE, 16), solve_s(rm, TD_MODAL_SPARSE, 16));
-        td_model_free(rm);
+        td_fe_model_free(rm);
         td_machine_free(r);
     }
     return 0;

@@ -36,11 +36,11 @@ static double rng_unit(void)
 /* Assemble a banded SPD matrix from random SPD 10 x 10 element blocks
  * B B' + diag, scaled by s; skew != 0 instead adds a skew-symmetric
  * gyroscopic-like block pattern scaled by skew. */
-static td_csc *assemble(int nel, double s, double diag, double skew)
+static td_sparse_csc *assemble(int nel, double s, double diag, double skew)
 {
     enum { NE = 2 * DOF_PER_NODE };
     int32_t n = (nel + 1) * DOF_PER_NODE;
-    td_triplet *t = td_triplet_alloc(n, n, (size_t)nel * NE * NE, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(n, n, (size_t)nel * NE * NE, NULL);
     for (int e = 0; e < nel; e++) {
         double b[NE * NE], blk[NE * NE];
         int32_t idx[NE];
@@ -57,10 +57,10 @@ static td_csc *assemble(int nel, double s, double diag, double skew)
                     v = (r < c ? 1.0 : r > c ? -1.0 : 0.0) * fabs(b[r * NE + c]) * skew;
                 blk[r * NE + c] = s * (v + (r == c ? diag : 0.0));
             }
-        td_triplet_add_block(t, idx, idx, NE, NE, blk, NULL);
+        td_sparse_triplet_add_block(t, idx, idx, NE, NE, blk, NULL);
     }
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
     return a;
 }
 
@@ -95,22 +95,22 @@ static int run_case(const char *label, int nel, long nsteps, int nonlinear)
     td_error err;
     /* Magnitudes of a steel rotor: mass ~ 10 kg per element, stiffness
      * ~ 1e8 N/m, modal damping ~ 1e3 N s/m, gyroscopic ~ Omega I_p. */
-    td_csc *M = assemble(nel, 10.0, 1.0, 0.0);
-    td_csc *K = assemble(nel, 1e8, 1.0, 0.0);
-    td_csc *C = assemble(nel, 1e2, 1.0, 0.0);
-    td_csc *G = assemble(nel, 1.0, 0.0, 50.0);
-    const td_csc *parts[2] = {C, G};
+    td_sparse_csc *M = assemble(nel, 10.0, 1.0, 0.0);
+    td_sparse_csc *K = assemble(nel, 1e8, 1.0, 0.0);
+    td_sparse_csc *C = assemble(nel, 1e2, 1.0, 0.0);
+    td_sparse_csc *G = assemble(nel, 1.0, 0.0, 50.0);
+    const td_sparse_csc *parts[2] = {C, G};
     const double coef[2] = {1.0, 1.0};
-    td_csc *D = td_csc_union_pattern(parts, 2, &err);
-    td_csc_lincomb_into(D, parts, coef, 2);
+    td_sparse_csc *D = td_sparse_csc_union_pattern(parts, 2, &err);
+    td_sparse_csc_lincomb_into(D, parts, coef, 2);
     int32_t n = M->n_rows;
 
     struct bearings br = {{0, 1, n - DOF_PER_NODE, n - DOF_PER_NODE + 1}, 1e14};
-    td_triplet *jt = td_triplet_alloc(n, n, 4, NULL);
+    td_sparse_triplet *jt = td_sparse_triplet_alloc(n, n, 4, NULL);
     for (int k = 0; k < 4; k++)
-        td_triplet_add(jt, br.dof[k], br.dof[k], 1.0, NULL);
-    td_csc *J = td_csc_from_triplet(jt, NULL);
-    td_triplet_free(jt);
+        td_sparse_triplet_add(jt, br.dof[k], br.dof[k], 1.0, NULL);
+    td_sparse_csc *J = td_sparse_csc_from_triplet(jt, NULL);
+    td_sparse_triplet_free(jt);
 
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, DT_S);
@@ -152,12 +152,12 @@ static int run_case(const char *label, int nel, long nsteps, int nonlinear)
     td_newmark_free(nm);
     free(q);
     free(v);
-    td_csc_free(M);
-    td_csc_free(K);
-    td_csc_free(C);
-    td_csc_free(G);
-    td_csc_free(D);
-    td_csc_free(J);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(C);
+    td_sparse_csc_free(G);
+    td_sparse_csc_free(D);
+    td_sparse_csc_free(J);
     return 0;
 }
 

@@ -1,5 +1,5 @@
 /*
- * Benchmark of the multichannel cross-spectrum (td_welch_cross) that
+ * Benchmark of the multichannel cross-spectrum (td_spectrum_welch_cross) that
  * diagnose phase uses: C channels of a 51.2 kHz recording streamed in
  * 4096-frame chunks through a 51200-sample (1 Hz) segment, for 1, 4 and 8
  * channels.  Prints the push time, the real-time factor per channel count
@@ -32,17 +32,17 @@ static double now_s(void)
 
 static int run(size_t channels, double seconds)
 {
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, SEGMENT);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, SEGMENT);
     td_error err;
-    td_welch_cross *w = td_welch_cross_alloc(&cfg, channels, &err);
+    td_spectrum_welch_cross *w = td_spectrum_welch_cross_alloc(&cfg, channels, &err);
     if (w == NULL) {
         fprintf(stderr, "bench_phase: %s\n", err.msg);
         return 1;
     }
     double *fr = malloc(CHUNK * channels * sizeof *fr);
     if (fr == NULL) {
-        td_welch_cross_free(w);
+        td_spectrum_welch_cross_free(w);
         return 1;
     }
     size_t total = (size_t)(seconds * FS_HZ);
@@ -61,7 +61,7 @@ static int run(size_t channels, double seconds)
             }
         }
         double t1 = now_s();
-        if (td_welch_cross_push(w, fr, m, &err) != TD_OK) {
+        if (td_spectrum_welch_cross_push(w, fr, m, &err) != TD_OK) {
             fprintf(stderr, "bench_phase: %s\n", err.msg);
             break;
         }
@@ -71,9 +71,9 @@ static int run(size_t channels, double seconds)
     getrusage(RUSAGE_SELF, &ru);
     printf("cross-spectrum %zu channels: %.0f s at 51.2 kHz, push %.3f s, %.0fx real time, "
            "%zu averages, peak RSS %.1f MB\n",
-           channels, seconds, t_push, seconds / t_push, td_welch_cross_averages(w),
+           channels, seconds, t_push, seconds / t_push, td_spectrum_welch_cross_averages(w),
            (double)ru.ru_maxrss / 1024.0);
-    td_welch_cross_free(w);
+    td_spectrum_welch_cross_free(w);
     free(fr);
     return 0;
 }

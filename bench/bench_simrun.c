@@ -25,7 +25,7 @@ int main(void)
 {
     td_error err;
     td_machine *m = td_machine_load("fixtures/k60.ini", NULL, 0, &err);
-    td_model *md = m != NULL ? td_model_build(m, &err) : NULL;
+    td_fe_model *md = m != NULL ? td_fe_model_build(m, &err) : NULL;
     if (md == NULL) {
         fprintf(stderr, "bench_simrun: %s\n", err.msg);
         td_machine_free(m);
@@ -61,7 +61,7 @@ int main(void)
     free(out);
     free(pr);
     td_simrun_free(sr);
-    td_model_free(md);
+    td_fe_model_free(md);
     td_machine_free(m);
     return 0;
 }

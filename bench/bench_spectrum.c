@@ -4,7 +4,7 @@
  * the fly in 4096-sample chunks (the way bin/diagnose reads a recording), so
  * that the only large memory is the estimator's own.
  *
- * Prints, per segment length: the time spent in td_welch_push (signal
+ * Prints, per segment length: the time spent in td_spectrum_welch_push (signal
  * generation excluded), the throughput, the real-time factor, the band RMS
  * over the paper's bands and the process's peak resident memory.
  *
@@ -79,22 +79,22 @@ static double now_s(void)
 
 static int run(size_t segment, bool measure, double seconds)
 {
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, segment);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, segment);
     cfg.measure_plan = measure;
     td_error err;
     double t0 = now_s();
-    td_welch *w = td_welch_alloc(&cfg, &err);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, &err);
     double t_plan = now_s() - t0;
     if (w == NULL) {
         fprintf(stderr, "bench_spectrum: %s\n", err.msg);
         return 1;
     }
-    size_t total = (size_t)(seconds * FS_HZ), bins = td_welch_bins(w);
+    size_t total = (size_t)(seconds * FS_HZ), bins = td_spectrum_welch_bins(w);
     double *x = malloc(CHUNK * sizeof *x), *psd = malloc(bins * sizeof *psd);
     if (x == NULL || psd == NULL) {
         fprintf(stderr, "bench_spectrum: out of memory\n");
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         free(x);
         free(psd);
         return 1;
@@ -106,31 +106,31 @@ static int run(size_t segment, bool measure, double seconds)
         size_t m = total - done < CHUNK ? total - done : CHUNK;
         source_fill(&src, x, m);
         double t1 = now_s();
-        if (td_welch_push(w, x, m, &err) != TD_OK) {
+        if (td_spectrum_welch_push(w, x, m, &err) != TD_OK) {
             fprintf(stderr, "bench_spectrum: %s\n", err.msg);
             break;
         }
         t_push += now_s() - t1;
     }
     int rc = 0;
-    if (td_welch_psd(w, psd, &err) != TD_OK) {
+    if (td_spectrum_welch_psd(w, psd, &err) != TD_OK) {
         fprintf(stderr, "bench_spectrum: %s\n", err.msg);
         rc = 1;
     } else {
-        double df = td_welch_resolution_hz(w);
+        double df = td_spectrum_welch_resolution_hz(w);
         struct rusage ru;
         getrusage(RUSAGE_SELF, &ru);
         printf("segment %6zu (%-8s) plan %.3f s  push %.3f s  %.1f Msamples/s  "
                "%.0fx real time  %zu averages  band 3000-7000 %.4f  3180-4100 %.4f  "
                "6000-6500 %.4f m/s^2  peak RSS %.1f MB\n",
                segment, measure ? "measure" : "estimate", t_plan, t_push,
-               (double)total / t_push / 1e6, seconds / t_push, td_welch_averages(w),
+               (double)total / t_push / 1e6, seconds / t_push, td_spectrum_welch_averages(w),
                td_spectrum_band_rms(psd, bins, df, 3000.0, 7000.0),
                td_spectrum_band_rms(psd, bins, df, 3180.0, 4100.0),
                td_spectrum_band_rms(psd, bins, df, 6000.0, 6500.0),
                (double)ru.ru_maxrss / 1024.0);
     }
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
     free(x);
     free(psd);
     return rc;

@@ -32,7 +32,7 @@ int main(void)
     }
     const double w0 = clock_s(CLOCK_MONOTONIC), c0 = clock_s(CLOCK_PROCESS_CPUTIME_ID);
     td_unbalance_result *r = NULL;
-    td_status st = td_unbalance_machine(m, td_rpm_to_rad_s(500.0), td_rpm_to_rad_s(4000.0), 71,
+    td_status st = td_simulate_unbalance_machine(m, td_rpm_to_rad_s(500.0), td_rpm_to_rad_s(4000.0), 71,
                                         &r, &err);
     const double wall = clock_s(CLOCK_MONOTONIC) - w0;
     const double cpu = clock_s(CLOCK_PROCESS_CPUTIME_ID) - c0;

@@ -70,7 +70,7 @@ static double now_s(void)
 static int write_recording(const char *path, double seconds)
 {
     td_error err;
-    td_wavout *w = td_wavout_open(path, RATE_HZ, 1, &err);
+    td_io_wavout *w = td_io_wavout_open(path, RATE_HZ, 1, &err);
     if (w == NULL) {
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
@@ -91,13 +91,13 @@ static int write_recording(const char *path, double seconds)
                        0.7 * sin(two_pi * 3950.0 * t) + 0.7 * sin(two_pi * 4050.0 * t) +
                        0.7 * u;
         }
-        if (td_wavout_write(w, block, n, &err) != TD_OK) {
+        if (td_io_wavout_write(w, block, n, &err) != TD_OK) {
             fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
-            td_wavout_abort(w);
+            td_io_wavout_abort(w);
             return 1;
         }
     }
-    if (td_wavout_commit(w, &err) != TD_OK) {
+    if (td_io_wavout_commit(w, &err) != TD_OK) {
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
     }
@@ -237,7 +237,7 @@ static int one_side(const char *side, const char *path, double resolution_hz)
 {
     size_t n = 0;
     td_error err;
-    if (td_welch_segment_for_resolution(RATE_HZ, resolution_hz, &n, &err) != TD_OK) {
+    if (td_spectrum_welch_segment_for_resolution(RATE_HZ, resolution_hz, &n, &err) != TD_OK) {
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
     }
@@ -271,7 +271,7 @@ int main(int argc, char **argv)
     }
     size_t n = 0;
     td_error err;
-    if (td_welch_segment_for_resolution(RATE_HZ, resolution_hz, &n, &err) != TD_OK) {
+    if (td_spectrum_welch_segment_for_resolution(RATE_HZ, resolution_hz, &n, &err) != TD_OK) {
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
     }

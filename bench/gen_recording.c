@@ -31,7 +31,7 @@ int main(int argc, char **argv)
     double fs = argc > 3 ? atof(argv[3]) : 51200.0;
     const double two_pi = 6.283185307179586;
     td_error err;
-    td_wavout *w = td_wavout_open(argv[1], fs, 1, &err);
+    td_io_wavout *w = td_io_wavout_open(argv[1], fs, 1, &err);
     if (w == NULL) {
         fprintf(stderr, "gen_recording: %s\n", err.msg);
         return 1;
@@ -47,13 +47,13 @@ int main(int argc, char **argv)
                        0.7 * sin(two_pi * 3950.0 * t) + 0.7 * sin(two_pi * 4050.0 * t) +
                        0.2 * sqrt(-2.0 * log(u)) * cos(two_pi * v);
         }
-        if (td_wavout_write(w, block, n, &err) != TD_OK) {
+        if (td_io_wavout_write(w, block, n, &err) != TD_OK) {
             fprintf(stderr, "gen_recording: %s\n", err.msg);
-            td_wavout_abort(w);
+            td_io_wavout_abort(w);
             return 1;
         }
     }
-    if (td_wavout_commit(w, &err) != TD_OK) {
+    if (td_io_wavout_commit(w, &err) != TD_OK) {
         fprintf(stderr, "gen_recording: %s\n", err.msg);
         return 1;
     }

@@ -138,13 +138,13 @@ int diag_cmd_analyze(int argc, char **argv)
     while ((c = getopt_long(argc, argv, ":h", long_opts, NULL)) != -1) {
         int in_opt = diag_input_option(&in, c, optarg);
         if (in_opt < 0)
-            return td_status_exit_code(TD_EUSAGE);
+            return td_error_exit_code(TD_EUSAGE);
         if (in_opt > 0)
             continue;
         /* Report outputs (issue 6), handled in outputs.c. */
         int out_opt = diag_outputs_option(&outs, c, optarg);
         if (out_opt < 0)
-            return td_status_exit_code(TD_EUSAGE);
+            return td_error_exit_code(TD_EUSAGE);
         if (out_opt > 0)
             continue;
         switch (c) {
@@ -161,14 +161,14 @@ int diag_cmd_analyze(int argc, char **argv)
             break;
         case OPT_K_SIGMA:
             if (diag_opt_number("k-sigma", optarg, 0.1, 100, &pcfg.stats_cfg.k_sigma) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_BASELINE:
             baseline_path = optarg;
             break;
         case OPT_BASELINE_TOL:
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             pcfg.rules.baseline_speed_tolerance = v / 100.0;
             break;
         case OPT_RULE: {
@@ -180,7 +180,7 @@ int diag_cmd_analyze(int argc, char **argv)
         case OPT_VZONES: {
             double z[3];
             if (diag_opt_numbers("velocity-zones", optarg, ',', 3, "AB,BC,CD in mm/s", z) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             pcfg.severity.velocity_ab_m_s = 1e-3 * z[0];
             pcfg.severity.velocity_bc_m_s = 1e-3 * z[1];
             pcfg.severity.velocity_cd_m_s = 1e-3 * z[2];
@@ -201,7 +201,7 @@ int diag_cmd_analyze(int argc, char **argv)
     const char *path = argv[optind];
 
     if (diag_input_finish(&in) != 0)
-        return td_status_exit_code(TD_EUSAGE);
+        return td_error_exit_code(TD_EUSAGE);
     pcfg.analysis = in.cfg;
     pcfg.calibration = in.cal;
 

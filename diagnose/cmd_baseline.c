@@ -68,12 +68,12 @@ int diag_cmd_baseline(int argc, char **argv)
         case OPT_OUT: out = optarg; break;
         case OPT_CHANNEL:
             if (diag_opt_whole("channel", optarg, 1, 1024, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.channel = (int)whole;
             break;
         case OPT_SCALE:
             if (diag_opt_number("scale", optarg, 1e-300, 1e300, &scale) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_UNITS:
             if (strcmp(optarg, "g") == 0)
@@ -85,16 +85,16 @@ int diag_cmd_baseline(int argc, char **argv)
             break;
         case OPT_RES:
             if (diag_opt_number("resolution", optarg, 1e-6, 1e6, &cfg.resolution_hz) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_SPEED:
             if (diag_opt_number("speed-rpm", optarg, 1e-3, 1e6, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.speed_hz = td_rpm_to_hz(v);
             break;
         case OPT_PACKETS:
             if (diag_opt_whole("packets", optarg, 2, 10000, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.packets = (unsigned)whole;
             break;
         case OPT_BAND:
@@ -103,7 +103,7 @@ int diag_cmd_baseline(int argc, char **argv)
             break;
         case OPT_TOL:
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             tol = v / 100.0;
             break;
         case 'h':

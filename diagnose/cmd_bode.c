@@ -145,7 +145,7 @@ int diag_cmd_bode(int argc, char **argv)
                 hi = w > hi ? w : hi;
             }
         m = td_machine_load(machine, NULL, 0, &err);
-        st = m != NULL ? td_unbalance_machine(m, lo, hi, BODE_PREDICT_SPEEDS, &ur, &err)
+        st = m != NULL ? td_simulate_unbalance_machine(m, lo, hi, BODE_PREDICT_SPEEDS, &ur, &err)
                        : err.code;
         if (st != TD_OK) {
             td_machine_free(m);

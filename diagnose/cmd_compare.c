@@ -108,12 +108,12 @@ int diag_cmd_compare(int argc, char **argv)
     while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         if ((r = diag_input_option(&common, c, optarg)) != 0) {
             if (r < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         if ((r = diag_outputs_option(&outs, c, optarg)) != 0) {
             if (r < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         if (c >= OPT_SIDE && c < OPT_SIDE + 2 * (int)NSIDE_OPTS) {
@@ -139,12 +139,12 @@ int diag_cmd_compare(int argc, char **argv)
         }
         case OPT_TOL_BINS:
             if (diag_opt_number("line-tol-bins", optarg, 0, 1e6, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             ccfg.line_tol_bins = v;
             break;
         case OPT_TOL_REL:
             if (diag_opt_number("line-tol-rel", optarg, 0, 1, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             ccfg.line_tol_rel = v;
             break;
         case 'h':
@@ -180,9 +180,9 @@ int diag_cmd_compare(int argc, char **argv)
         in[side] = common;
         for (size_t i = 0; i < nside[side]; i++)
             if (diag_input_option(&in[side], side_args[side][i].opt, side_args[side][i].arg) < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
         if (diag_input_finish(&in[side]) != 0)
-            return td_status_exit_code(TD_EUSAGE);
+            return td_error_exit_code(TD_EUSAGE);
     }
 
     /* Another program's database given as --history is refused before any

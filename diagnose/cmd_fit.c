@@ -64,17 +64,17 @@ int diag_cmd_fit(int argc, char **argv)
             break;
         case O_RES:
             if (diag_opt_number("resolution", optarg, 1e-3, 1e4, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.analysis.resolution_hz = v;
             break;
         case O_SPEED:
             if (diag_opt_number("speed-rpm", optarg, 1, 1e6, &v) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.analysis.speed_hz = v / 60.0;
             break;
         case O_PACKETS:
             if (diag_opt_whole("packets", optarg, 1, 10000, &w) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             cfg.analysis.packets = (unsigned)w;
             break;
         case O_JSON:

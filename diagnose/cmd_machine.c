@@ -69,7 +69,7 @@ int diag_cmd_machine(int argc, char **argv)
     while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
         if ((r = diag_input_option(&in, c, optarg)) != 0) {
             if (r < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         switch (c) {
@@ -90,7 +90,7 @@ int diag_cmd_machine(int argc, char **argv)
             break;
         case OPT_TOL:
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &pct) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             pcfg.rules.baseline_speed_tolerance = pct / 100.0;
             break;
         case 'h':
@@ -107,7 +107,7 @@ int diag_cmd_machine(int argc, char **argv)
         return diag_usage_error("machine needs a recording, a folder or one recording per "
                                 "sensor");
     if (diag_input_finish(&in) != 0)
-        return td_status_exit_code(TD_EUSAGE);
+        return td_error_exit_code(TD_EUSAGE);
     pcfg.analysis = in.cfg;
     pcfg.calibration = in.cal;
     if (td_pipeline_config_finish(&pcfg, &err) != TD_OK)

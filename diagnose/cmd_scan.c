@@ -223,7 +223,7 @@ static void child_run(const scan_opts *o, const char *path, int fd)
     if (have_res)
         td_pipeline_result_free(&run);
     free(line);
-    _exit(bad ? 7 : td_status_exit_code(st));
+    _exit(bad ? 7 : td_error_exit_code(st));
 }
 
 typedef struct running {
@@ -305,7 +305,7 @@ static void finish_job(scan_job *j, running *r, int wstatus)
         scan_msg msg;
         memcpy(&msg, r->buf, sizeof msg);
         j->ok = msg.status == TD_OK;
-        j->exit_code = td_status_exit_code((td_status)msg.status);
+        j->exit_code = td_error_exit_code((td_status)msg.status);
         memcpy(j->verdict, msg.verdict, sizeof j->verdict);
         memcpy(j->levels, msg.levels, sizeof j->levels);
         memcpy(j->zone, msg.zone, sizeof j->zone);
@@ -328,7 +328,7 @@ static void finish_job(scan_job *j, running *r, int wstatus)
             snprintf(m, sizeof m, "analysis process ended without a result (status %d)",
                      WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : -1);
         j->ok = false;
-        j->exit_code = td_status_exit_code(TD_EINTERNAL);
+        j->exit_code = td_error_exit_code(TD_EINTERNAL);
         j->message = strdup(m);
         td_error e;
         td_error_set(&e, TD_EINTERNAL, "%s", m);
@@ -443,7 +443,7 @@ static void fail_job(scan_job *j, td_status code, const char *message)
 {
     j->done = true;
     j->ok = false;
-    j->exit_code = td_status_exit_code(code);
+    j->exit_code = td_error_exit_code(code);
     j->message = strdup(message);
     td_error e;
     td_error_set(&e, code, "%s", message);
@@ -559,18 +559,18 @@ int diag_cmd_scan(int argc, char **argv)
     while ((c = getopt_long(argc, argv, ":hj:", opts, NULL)) != -1) {
         if ((r = diag_input_option(&o.in, c, optarg)) != 0) {
             if (r < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         if ((r = diag_outputs_option(&o.outs, c, optarg)) != 0) {
             if (r < 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         switch (c) {
         case 'j':
             if (diag_opt_whole("j", optarg, 0, 4096, &whole) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             jobs_max = (long)whole;
             break;
         case OPT_BASELINE:
@@ -590,7 +590,7 @@ int diag_cmd_scan(int argc, char **argv)
         case OPT_BASELINE_TOL: {
             double pct;
             if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &pct) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             o.pcfg.rules.baseline_speed_tolerance = pct / 100.0;
             break;
         }
@@ -619,7 +619,7 @@ int diag_cmd_scan(int argc, char **argv)
         return diag_usage_error("scan takes each recording's time from its file; drop "
                                 "--recorded-at");
     if (diag_input_finish(&o.in) != 0)
-        return td_status_exit_code(TD_EUSAGE);
+        return td_error_exit_code(TD_EUSAGE);
     o.pcfg.analysis = o.in.cfg;
     o.pcfg.calibration = o.in.cal;
     {

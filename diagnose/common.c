@@ -27,7 +27,7 @@ int diag_usage_error(const char *fmt, ...)
         fprintf(stderr, "\n(see diagnose %s --help)\n", diag_subcommand_name);
     else
         fputs("\n(see diagnose --help)\n", stderr);
-    return td_status_exit_code(TD_EUSAGE);
+    return td_error_exit_code(TD_EUSAGE);
 }
 
 /* "-j" or "--speed-rpm": the spelling the user typed. */
@@ -99,9 +99,9 @@ int diag_fail(const td_error *err)
     /* A message quotes file names and values from outside: its control
      * characters are escaped so that one message stays one line. */
     char msg[4 * TD_ERROR_MSG_MAX + 1];
-    td_report_escape_text(msg, sizeof msg, err->msg[0] ? err->msg : td_status_str(err->code));
+    td_report_escape_text(msg, sizeof msg, err->msg[0] ? err->msg : td_error_str(err->code));
     fprintf(stderr, "diagnose: %s\n", msg);
-    return td_status_exit_code(err->code);
+    return td_error_exit_code(err->code);
 }
 
 int diag_check_paths(const td_ofile_role outputs[], size_t n_out, const td_ofile_role inputs[],

@@ -74,7 +74,7 @@ static td_status read_probe(const char *path, const char *sel, int channel, doub
 {
     /* scale_to_m already gives metres: the unit is fixed, not read from
      * the header. */
-    td_recording_opts opts = {
+    td_io_recording_opts opts = {
         .channel = channel, .rate_hz = rate_hz, .scale = scale_to_m, .unit = "m"};
     /* A selector that is a whole number is a channel (of an audio file, or
      * the n-th data column of a CSV); anything else a CSV column name. */
@@ -87,19 +87,19 @@ static td_status read_probe(const char *path, const char *sel, int channel, doub
             opts.channel = 0;
         }
     }
-    td_recording *r = td_recording_open(path, &opts, err);
+    td_io_recording *r = td_io_recording_open(path, &opts, err);
     if (r == NULL)
         return err != NULL ? err->code : TD_EIO;
-    *fs_hz = td_recording_get_info(r)->sample_rate_hz;
+    *fs_hz = td_io_recording_get_info(r)->sample_rate_hz;
     size_t got = 0;
     td_error_clear(err);
     while (got < cap) {
-        size_t k = td_recording_read(r, x + got, cap - got, err);
+        size_t k = td_io_recording_read(r, x + got, cap - got, err);
         if (k == 0)
             break;
         got += k;
     }
-    td_recording_close(r);
+    td_io_recording_close(r);
     if (err != NULL && err->code != TD_OK)
         return err->code;
     *n = got;
@@ -129,7 +129,7 @@ int diag_cmd_orbit(int argc, char **argv)
             break;
         case OPT_SCALE:
             if (diag_opt_number("scale", optarg, 1e-300, 1e300, &scale) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_UNITS:
             if (strcmp(optarg, "um") == 0)
@@ -143,12 +143,12 @@ int diag_cmd_orbit(int argc, char **argv)
             break;
         case OPT_RATE:
             if (diag_opt_number("rate", optarg, 1e-9, 1e9, &rate) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_ANGLES: {
             double ab[2];
             if (diag_opt_numbers("probe-angles", optarg, ',', 2, "A,B in degrees", ab) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             if (!(fabs(ab[0]) <= 360.0 && fabs(ab[1]) <= 360.0))
                 return diag_usage_error("--probe-angles: a probe's angle is within +-360 "
                                         "degrees (got \"%s\")",
@@ -162,20 +162,20 @@ int diag_cmd_orbit(int argc, char **argv)
             break;
         case OPT_SPEED:
             if (diag_opt_number("speed-rpm", optarg, 1e-3, 1e6, &rpm) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_CLEARANCE:
             if (diag_opt_number("clearance-um", optarg, 1e-3, 1e6, &clearance_um) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_SECONDS:
             if (diag_opt_number("seconds", optarg, 1e-3, 3600, &seconds) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_ZONES: {
             double z[3];
             if (diag_opt_numbers("zones", optarg, ',', 3, "AB,BC,CD", z) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             sev.shaft_ab_m_sqrt_rpm = z[0] / TD_UM_PER_M;
             sev.shaft_bc_m_sqrt_rpm = z[1] / TD_UM_PER_M;
             sev.shaft_cd_m_sqrt_rpm = z[2] / TD_UM_PER_M;
@@ -218,12 +218,12 @@ int diag_cmd_orbit(int argc, char **argv)
     /* The rate is known only once the file is open: read the first probe
      * into a buffer sized from --seconds at the highest rate accepted, then
      * trim.  A first open tells the rate. */
-    td_recording_opts probe = {.channel = 1, .rate_hz = rate};
-    td_recording *r0 = td_recording_open(path, &probe, &err);
+    td_io_recording_opts probe = {.channel = 1, .rate_hz = rate};
+    td_io_recording *r0 = td_io_recording_open(path, &probe, &err);
     if (r0 == NULL)
         return diag_fail(&err);
-    double fs = td_recording_get_info(r0)->sample_rate_hz;
-    td_recording_close(r0);
+    double fs = td_io_recording_get_info(r0)->sample_rate_hz;
+    td_io_recording_close(r0);
     size_t cap = (size_t)ceil(seconds * fs);
     double *x = malloc(cap * sizeof *x), *y = malloc(cap * sizeof *y);
     if (x == NULL || y == NULL) {

@@ -162,9 +162,9 @@ int diag_input_option(diag_input *in, int c, const char *arg)
     case DIAG_OPT_IN_FULL_SCALE:
         return diag_opt_number("full-scale-v", arg, 1e-9, 1e9, &in->full_scale) != 0 ? -1 : 1;
     case DIAG_OPT_IN_UNITS: {
-        td_quantity q;
+        td_io_quantity q;
         double f;
-        if (td_unit_parse(arg, &q, &f, &err) != TD_OK)
+        if (td_io_unit_parse(arg, &q, &f, &err) != TD_OK)
             return diag_usage_error("--units: %s", err.msg), -1;
         in->cal.units = arg;
         in->units_given = true;
@@ -227,9 +227,9 @@ int diag_input_finish(diag_input *in)
     }
     /* The unit goes to the reader (which reads a CSV header's unit when
      * none is given); the caller takes the unit used from the result. */
-    td_quantity q = TD_QUANTITY_ACCELERATION;
+    td_io_quantity q = TD_QUANTITY_ACCELERATION;
     double to_si = 1.0;
-    (void)td_unit_parse(in->cal.units, &q, &to_si, NULL);
+    (void)td_io_unit_parse(in->cal.units, &q, &to_si, NULL);
     in->cal.scale_to_si = in->cal.scale * to_si;
     in->cfg.scale = in->cal.scale;
     in->cfg.unit = in->units_given || in->sensitivity > 0.0 ? in->cal.units : NULL;

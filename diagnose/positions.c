@@ -112,26 +112,26 @@ int diag_cmd_positions(int argc, char **argv)
         }
         case OPT_CLEARANCE:
             if (diag_opt_number("clearance-um", optarg, 1e-3, 1e6, &clearance_um) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_COUPLING:
             coupling = optarg;
             break;
         case OPT_WATCH:
             if (diag_opt_number("watch", optarg, 1e-6, 100, &watch) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_ALERT:
             if (diag_opt_number("alert", optarg, 1e-6, 100, &alert) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_WATCH_UM:
             if (diag_opt_number("watch-um", optarg, 1e-3, 1e6, &watch_um) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_ALERT_UM:
             if (diag_opt_number("alert-um", optarg, 1e-3, 1e6, &alert_um) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             break;
         case OPT_ABSOLUTE:
             cfg.absolute_eccentricity = true;
@@ -210,7 +210,7 @@ int diag_cmd_positions(int argc, char **argv)
     if (td_positions_config_check(&cfg, &err) != TD_OK)
         return diag_usage_error("%s", err.msg);
     const char *path = argv[optind];
-    td_positions *data = td_io_positions_read_csv(path, &err);
+    td_positions *data = td_positions_read_csv(path, &err);
     if (data == NULL)
         return diag_fail(&err);
     td_positions_result res;

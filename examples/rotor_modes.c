@@ -36,7 +36,7 @@
 
 #define MAX_MODES 6
 
-static const char *whirl_name(td_whirl w)
+static const char *whirl_name(td_modal_whirl w)
 {
     switch (w) {
     case TD_WHIRL_FORWARD: return "forward";
@@ -48,7 +48,7 @@ static const char *whirl_name(td_whirl w)
 }
 
 /* Solve and print the modes at one speed; 0 when they are consistent. */
-static int solve_at(td_modal *modal, double speed_rad_s, td_mode *modes, size_t *n)
+static int solve_at(td_modal *modal, double speed_rad_s, td_modal_mode *modes, size_t *n)
 {
     td_error err;
     if (td_modal_solve(modal, speed_rad_s, modes, MAX_MODES, n, &err) != TD_OK) {
@@ -61,7 +61,7 @@ static int solve_at(td_modal *modal, double speed_rad_s, td_mode *modes, size_t 
     printf("  %-4s %12s %14s %10s %9s  %s\n", "mode", "damped_hz", "undamped_hz", "zeta",
            "log_dec", "whirl");
     for (size_t k = 0; k < *n; k++) {
-        const td_mode *m = &modes[k];
+        const td_modal_mode *m = &modes[k];
         printf("  %-4zu %12.4f %14.4f %10.5f %9.4f  %s\n", k + 1, m->freq_hz, m->undamped_hz,
                m->damping_ratio, m->log_dec, whirl_name(m->whirl));
         if (!(m->freq_hz > 0.0 && m->freq_hz <= m->undamped_hz * (1.0 + 1e-12)) ||
@@ -89,7 +89,7 @@ int main(int argc, char **argv)
         return 2;
     }
     /* 2. The finite-element model; it keeps no pointer to the machine. */
-    td_model *model = td_model_build(machine, &err);
+    td_fe_model *model = td_fe_model_build(machine, &err);
     double running_rad_s = machine->speed_rad_s;
     printf("%s: %s, %d degrees of freedom\n", argv[1], machine->name,
            model ? (int)model->n_dof : 0);
@@ -100,13 +100,13 @@ int main(int argc, char **argv)
     }
     /* 3. The modal workspace copies the matrices: the model can go. */
     td_modal *modal = td_modal_alloc(model, &err);
-    td_model_free(model);
+    td_fe_model_free(model);
     if (modal == NULL) {
         fprintf(stderr, "rotor_modes: %s\n", err.msg);
         return 2;
     }
 
-    td_mode still[MAX_MODES], running[MAX_MODES];
+    td_modal_mode still[MAX_MODES], running[MAX_MODES];
     size_t nstill = 0, nrunning = 0;
     int rc_still = solve_at(modal, 0.0, still, &nstill);
     int rc_running = rc_still < 0 ? -1 : solve_at(modal, running_rad_s, running, &nrunning);

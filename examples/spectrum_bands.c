@@ -68,9 +68,9 @@ int main(void)
 
     /* 1. Configure and allocate the estimator once: 8192-sample Hann
      *    segments (3.125 Hz bins) with 50 % overlap, the defaults. */
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, 8192);
-    td_welch *w = td_welch_alloc(&cfg, &err);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, 8192);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, &err);
     if (w == NULL) {
         fprintf(stderr, "spectrum_bands: %s\n", err.msg);
         return 1;
@@ -87,29 +87,29 @@ int main(void)
             chunk[k] = TONE_AMPLITUDE_M_S2 * sin(TD_TWO_PI * TONE_HZ * t_s) +
                        NOISE_RMS_M_S2 * gauss();
         }
-        if (td_welch_push(w, chunk, m, &err) != TD_OK) {
+        if (td_spectrum_welch_push(w, chunk, m, &err) != TD_OK) {
             fprintf(stderr, "spectrum_bands: %s\n", err.msg);
-            td_welch_free(w);
+            td_spectrum_welch_free(w);
             return 1;
         }
     }
 
     /* 3. Read the PSD ((m/s^2)^2/Hz) and the amplitude spectrum (m/s^2 per
-     *    line) into arrays of td_welch_bins() values that we own. */
-    size_t bins = td_welch_bins(w);
-    double df_hz = td_welch_resolution_hz(w);
+     *    line) into arrays of td_spectrum_welch_bins() values that we own. */
+    size_t bins = td_spectrum_welch_bins(w);
+    double df_hz = td_spectrum_welch_resolution_hz(w);
     double *psd = malloc(bins * sizeof *psd);
     double *rms = malloc(bins * sizeof *rms);
-    if (psd == NULL || rms == NULL || td_welch_psd(w, psd, &err) != TD_OK ||
-        td_welch_rms(w, rms, &err) != TD_OK) {
+    if (psd == NULL || rms == NULL || td_spectrum_welch_psd(w, psd, &err) != TD_OK ||
+        td_spectrum_welch_rms(w, rms, &err) != TD_OK) {
         fprintf(stderr, "spectrum_bands: %s\n", psd && rms ? err.msg : "out of memory");
         free(psd);
         free(rms);
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         return 1;
     }
-    printf("%zu averages of %zu samples, %zu bins of %.3f Hz\n", td_welch_averages(w),
-           td_welch_segment_samples(w), bins, df_hz);
+    printf("%zu averages of %zu samples, %zu bins of %.3f Hz\n", td_spectrum_welch_averages(w),
+           td_spectrum_welch_segment_samples(w), bins, df_hz);
 
     /* 4. Band levels: the r.m.s. in a band, partial edge bins included. */
     static const struct {
@@ -146,7 +146,7 @@ int main(void)
 
     free(psd);
     free(rms);
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
     printf("%s\n", ok ? "spectrum_bands: all checks passed" : "spectrum_bands: CHECK FAILED");
     return ok ? 0 : 1;
 }

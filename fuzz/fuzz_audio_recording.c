@@ -1,6 +1,6 @@
 /*
  * libFuzzer target: the recording path through libsndfile
- * (td_recording_open / td_recording_read on arbitrary bytes in a ".wav"
+ * (td_io_recording_open / td_io_recording_read on arbitrary bytes in a ".wav"
  * file: libsndfile detects the container from the content, so WAV, RF64,
  * W64, FLAC, AIFF and the rest are all reached; what it does not recognise
  * and looks like text goes to the CSV reader).  What is tested is our
@@ -27,18 +27,18 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const char *path = fuzz_write_input("td-fuzz-audio", ".wav", data, size);
     td_error err;
     td_error_clear(&err);
-    td_recording *r = td_recording_open(path, NULL, &err);
+    td_io_recording *r = td_io_recording_open(path, NULL, &err);
     if (r == NULL) {
         fuzz_check_error(&err, path);
         return 0;
     }
-    const td_recording_info *info = td_recording_get_info(r);
+    const td_io_recording_info *info = td_io_recording_get_info(r);
     if (!(info->sample_rate_hz > 0) || !isfinite(info->sample_rate_hz) || info->channels < 1 ||
         info->channel < 1 || info->channel > info->channels)
         abort();
     static double x[FUZZ_READ_CHUNK];
     size_t total = 0, n;
-    while (total < FUZZ_MAX_SAMPLES && (n = td_recording_read(r, x, FUZZ_READ_CHUNK, &err)) > 0) {
+    while (total < FUZZ_MAX_SAMPLES && (n = td_io_recording_read(r, x, FUZZ_READ_CHUNK, &err)) > 0) {
         for (size_t i = 0; i < n; i++)
             if (!isfinite(x[i]))
                 abort();
@@ -48,8 +48,8 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
      * delivered, so the clip count is checked on clean reads only. */
     if (err.code != TD_OK)
         fuzz_check_error(&err, path);
-    else if (td_recording_clipped(r) > total)
+    else if (td_io_recording_clipped(r) > total)
         abort();
-    td_recording_close(r);
+    td_io_recording_close(r);
     return 0;
 }

@@ -27,11 +27,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         const td_rotor *r = &m->rotors[i];
         if (r->material >= m->nmaterials)
             abort();
-        size_t nodes = td_rotor_nodes(r);
-        if (nodes != td_rotor_elements(r) + 1 || !(td_rotor_length_m(r) > 0))
+        size_t nodes = td_machine_rotor_nodes(r);
+        if (nodes != td_machine_rotor_elements(r) + 1 || !(td_machine_rotor_length_m(r) > 0))
             abort();
         for (size_t e = 0; e + 1 < nodes; e++)
-            if (td_rotor_element_section(r, e) >= r->nsections)
+            if (td_machine_rotor_element_section(r, e) >= r->nsections)
                 abort();
         for (size_t k = 0; k < r->ndisks; k++)
             if (r->disks[k].node >= nodes)
@@ -39,12 +39,12 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         for (size_t k = 0; k < r->nunbalances; k++)
             if (r->unbalances[k].node >= nodes)
                 abort();
-        if (!isfinite(td_rotor_shaft_mass_kg(r, &m->materials[r->material])))
+        if (!isfinite(td_machine_rotor_shaft_mass_kg(r, &m->materials[r->material])))
             abort();
     }
     for (size_t i = 0; i < m->nbearings; i++)
         if (m->bearings[i].rotor >= m->nrotors ||
-            m->bearings[i].node >= td_rotor_nodes(&m->rotors[m->bearings[i].rotor]))
+            m->bearings[i].node >= td_machine_rotor_nodes(&m->rotors[m->bearings[i].rotor]))
             abort();
     td_machine_free(m);
     return 0;

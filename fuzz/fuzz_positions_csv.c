@@ -1,6 +1,6 @@
 /*
  * libFuzzer target: the shaft-position CSV reader
- * (td_io_positions_read_csv), then the analysis of what it read, since the
+ * (td_positions_read_csv), then the analysis of what it read, since the
  * analysis is what consumes the reader's output.
  */
 #include "fuzz_common.h"
@@ -16,7 +16,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     const char *path = fuzz_write_input("td-fuzz-pos", ".csv", data, size);
     td_error err;
     td_error_clear(&err);
-    td_positions *p = td_io_positions_read_csv(path, &err);
+    td_positions *p = td_positions_read_csv(path, &err);
     if (p == NULL) {
         fuzz_check_error(&err, path);
         return 0;

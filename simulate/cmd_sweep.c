@@ -28,8 +28,8 @@ static const char sweep_usage[] =
 
 static int sweep_fail(const td_error *err)
 {
-    fprintf(stderr, "simulate sweep: %s\n", err->msg[0] ? err->msg : td_status_str(err->code));
-    return td_status_exit_code(err->code);
+    fprintf(stderr, "simulate sweep: %s\n", err->msg[0] ? err->msg : td_error_str(err->code));
+    return td_error_exit_code(err->code);
 }
 
 int simulate_cmd_sweep(int argc, char **argv)
@@ -49,7 +49,7 @@ int simulate_cmd_sweep(int argc, char **argv)
             if (td_parse_long(optarg, strlen(optarg), 1, 4096, &jobs) != 0) {
                 fprintf(stderr, "simulate sweep: -j takes a whole number of jobs from 1 to 4096 "
                                 "(got \"%s\")\n", optarg);
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             }
             break;
         case 'r':
@@ -62,16 +62,16 @@ int simulate_cmd_sweep(int argc, char **argv)
             return 0;
         case ':':
             fprintf(stderr, "simulate sweep: option %s needs a value\n", argv[optind - 1]);
-            return td_status_exit_code(TD_EUSAGE);
+            return td_error_exit_code(TD_EUSAGE);
         default:
             fprintf(stderr, "simulate sweep: unknown option %s\n(see simulate sweep --help)\n",
                     argv[optind - 1]);
-            return td_status_exit_code(TD_EUSAGE);
+            return td_error_exit_code(TD_EUSAGE);
         }
     }
     if (optind != argc - 1) {
         fprintf(stderr, "simulate sweep: give one SWEEP.ini\n(see simulate sweep --help)\n");
-        return td_status_exit_code(TD_EUSAGE);
+        return td_error_exit_code(TD_EUSAGE);
     }
     if (jobs < 1)
         jobs = 1;

@@ -111,7 +111,7 @@ static int usage_error(const char *fmt, ...)
     vfprintf(stderr, fmt, ap);
     va_end(ap);
     fputs("\n(see simulate --help)\n", stderr);
-    return td_status_exit_code(TD_EUSAGE);
+    return td_error_exit_code(TD_EUSAGE);
 }
 
 static void end_progress(void);
@@ -119,8 +119,8 @@ static void end_progress(void);
 static int fail(const td_error *err)
 {
     end_progress();
-    fprintf(stderr, "simulate: %s\n", err->msg[0] ? err->msg : td_status_str(err->code));
-    return td_status_exit_code(err->code);
+    fprintf(stderr, "simulate: %s\n", err->msg[0] ? err->msg : td_error_str(err->code));
+    return td_error_exit_code(err->code);
 }
 
 /* Fastest speed a Campbell diagram may reach, as the machine file's
@@ -182,7 +182,7 @@ static void on_signal(int sig)
     (void)sig;
     interrupted = 1;
     if (exit_at_once)
-        _exit(td_status_exit_code(TD_EINTERRUPT));
+        _exit(td_error_exit_code(TD_EINTERRUPT));
 }
 
 static void modal_progress(void *user, const td_simulate_progress *p)
@@ -280,12 +280,12 @@ int main(int argc, char **argv)
             break;
         case OPT_CAMPBELL:
             if (parse_speed_grid("--campbell", optarg, &c_lo, &c_hi, &c_steps) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             campbell = 1;
             break;
         case OPT_UNBALANCE:
             if (parse_speed_grid("--unbalance-response", optarg, &c_lo, &c_hi, &c_steps) != 0)
-                return td_status_exit_code(TD_EUSAGE);
+                return td_error_exit_code(TD_EUSAGE);
             unbalance = 1;
             break;
         case OPT_OPERATING:

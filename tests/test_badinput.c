@@ -39,10 +39,10 @@
 #endif
 
 /* Exit statuses, from the one status table. */
-#define EXIT_USAGE td_status_exit_code(TD_EUSAGE)
-#define EXIT_INVAL td_status_exit_code(TD_EINVAL)
-#define EXIT_DATA td_status_exit_code(TD_EFORMAT) /* also ERANGE, ESHORT */
-#define EXIT_SIM td_status_exit_code(TD_EDIVERGED)
+#define EXIT_USAGE td_error_exit_code(TD_EUSAGE)
+#define EXIT_INVAL td_error_exit_code(TD_EINVAL)
+#define EXIT_DATA td_error_exit_code(TD_EFORMAT) /* also ERANGE, ESHORT */
+#define EXIT_SIM td_error_exit_code(TD_EDIVERGED)
 
 /* ------------------------------------------------------------------ */
 /* Scratch directories and inputs                                     */
@@ -355,7 +355,7 @@ static void truncated_flac(void **state)
         x[i] = signal_at(i);
     td_error err;
     const char *p = in_path("cut.flac");
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_FLAC, TD_AUDIO_PCM_16, 4096.0, 1, x, N, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_FLAC, TD_AUDIO_PCM_16, 4096.0, 1, x, N, &err),
                      TD_OK);
     free(x);
     struct stat st;
@@ -829,7 +829,7 @@ static void sigterm_and_sigint_leave_no_partial_file(void **state)
         x[i] = signal_at(i);
     td_error err;
     const char *rec = in_path("long.wav");
-    assert_int_equal(td_audio_write_file(rec, TD_AUDIO_WAV, TD_AUDIO_FLOAT, RATE, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(rec, TD_AUDIO_WAV, TD_AUDIO_FLOAT, RATE, 1, x, n, &err),
                      TD_OK);
     free(x);
     /* Lines of the spectrum CSV at 0.1 Hz: a header and fs/(2 df) + 1 bins. */

@@ -367,7 +367,7 @@ static void write_run(const char *path, double d1, double d2, double d3, double 
         x[i] = v + 0.02 * td_test_gauss(&rng);
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, n, &err),
                      TD_OK);
     free(x);
 }

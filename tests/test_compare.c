@@ -56,7 +56,7 @@ static void write_case(const char *path, double fs, int fretting, double unit, u
         x[i] = v / unit;
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
                      TD_OK);
     free(x);
 }

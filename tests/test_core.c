@@ -30,12 +30,12 @@ static void error_set_formats_and_returns_code(void **state)
 static void status_table_is_complete(void **state)
 {
     (void)state;
-    assert_int_equal(td_status_exit_code(TD_OK), 0);
+    assert_int_equal(td_error_exit_code(TD_OK), 0);
     for (int c = 1; c < TD_STATUS_COUNT; c++) {
-        assert_true(td_status_exit_code((td_status)c) > 0);
-        assert_true(strlen(td_status_str((td_status)c)) > 0);
+        assert_true(td_error_exit_code((td_status)c) > 0);
+        assert_true(strlen(td_error_str((td_status)c)) > 0);
     }
-    assert_int_equal(td_status_exit_code((td_status)999), td_status_exit_code(TD_EINTERNAL));
+    assert_int_equal(td_error_exit_code((td_status)999), td_error_exit_code(TD_EINTERNAL));
 }
 
 static void parse_double_is_strict(void **state)

@@ -82,7 +82,7 @@ static void sine_band_levels_are_calibrated(void **state)
     snprintf(path, sizeof path, "%s/tone.wav", dir);
     double *x = make_signal();
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, N_SAMPLES,
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, N_SAMPLES,
                                          &err),
                      TD_OK);
     free(x);
@@ -137,8 +137,8 @@ static void every_format_gives_the_same_levels(void **state)
     double *x = make_signal();
     struct {
         const char *name;
-        td_audio_container c;
-        td_audio_sample s;
+        td_io_audio_container c;
+        td_io_audio_sample s;
     } fmts[] = {
         {"f.wav", TD_AUDIO_WAV, TD_AUDIO_FLOAT},   {"i16.wav", TD_AUDIO_WAV, TD_AUDIO_PCM_16},
         {"i24.wav", TD_AUDIO_WAV, TD_AUDIO_PCM_24}, {"i32.wav", TD_AUDIO_WAV, TD_AUDIO_PCM_32},
@@ -153,7 +153,7 @@ static void every_format_gives_the_same_levels(void **state)
     for (size_t i = 0; i < nf; i++) {
         snprintf(path, sizeof path, "%s/%s", dir, fmts[i].name);
         td_error err;
-        assert_int_equal(td_audio_write_file(path, fmts[i].c, fmts[i].s, FS, 1, x, N_SAMPLES, &err),
+        assert_int_equal(td_io_audio_write_file(path, fmts[i].c, fmts[i].s, FS, 1, x, N_SAMPLES, &err),
                          TD_OK);
         snprintf(args, sizeof args, "%s", path);
         json_t *doc = run_json(args, &rc, NULL);
@@ -218,7 +218,7 @@ static void channel_selects_the_channel(void **state)
         x[2 * i + 1] = 0.5 * sin(2 * M_PI * 6200.0 * t); /* damage band */
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_PCM_24, FS, 2, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_PCM_24, FS, 2, x, n, &err),
                      TD_OK);
     free(x);
     int rc;
@@ -233,7 +233,7 @@ static void channel_selects_the_channel(void **state)
     snprintf(args, sizeof args, "--channel 3 %s", path);
     char *stderr_text = NULL;
     doc = run_json(args, &rc, &stderr_text);
-    assert_int_equal(rc, td_status_exit_code(TD_EINVAL));
+    assert_int_equal(rc, td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(stderr_text, "channel"));
     free(stderr_text);
     unlink(path);
@@ -303,7 +303,7 @@ static void waveform_excerpt_is_centred_on_the_largest_peak(void **state)
         x[len[c] / 3] = 3.0; /* a smaller spike elsewhere */
         x[at[c]] = -5.0;
         td_error err;
-        assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 10000.0, 1, x,
+        assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 10000.0, 1, x,
                                              len[c], &err),
                          TD_OK);
         td_analysis_config cfg;
@@ -343,7 +343,7 @@ static void mean_and_rms_merged_over_blocks_are_exact(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = 1000.0 + 0.001 * sin(2 * M_PI * 40.0 * (double)i / 65536.0);
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_DOUBLE, 65536.0, 1, x, n,
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_DOUBLE, 65536.0, 1, x, n,
                                          &err),
                      TD_OK);
     td_analysis_config cfg;
@@ -379,10 +379,10 @@ static void one_and_two_threads_give_the_same_result(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = 0.4 * sin(2 * M_PI * 50.0 * (double)i / 51200.0) + 0.1 * gauss();
     x[200000] = 1.5; /* clipped in PCM_16 */
-    const td_audio_sample enc[2] = {TD_AUDIO_FLOAT, TD_AUDIO_PCM_16};
+    const td_io_audio_sample enc[2] = {TD_AUDIO_FLOAT, TD_AUDIO_PCM_16};
     for (int e = 0; e < 2; e++) {
         td_error err;
-        assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, enc[e], 51200.0, 1, x, n, &err),
+        assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, enc[e], 51200.0, 1, x, n, &err),
                          TD_OK);
         td_analysis_result r[2];
         for (int t = 0; t < 2; t++) {
@@ -452,7 +452,7 @@ static void band_above_nyquist_is_unavailable(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = 0.1 * sin(2 * M_PI * 100.0 * (double)i / 10000.0);
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 10000.0, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 10000.0, 1, x, n, &err),
                      TD_OK);
     free(x);
     int rc;
@@ -510,12 +510,12 @@ static void errors_have_messages_exit_codes_and_no_output(void **state)
     expect_failure("--overlap 1.5 x.wav", 1, "overlap");
 
     snprintf(args, sizeof args, "--json %s %s/missing.wav", q, dir);
-    expect_failure(args, td_status_exit_code(TD_EIO), "missing.wav");
+    expect_failure(args, td_error_exit_code(TD_EIO), "missing.wav");
 
     snprintf(p, sizeof p, "%s/empty.csv", dir);
     fclose(fopen(p, "w"));
     snprintf(args, sizeof args, "--json %s %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_ESHORT), "empty.csv");
+    expect_failure(args, td_error_exit_code(TD_ESHORT), "empty.csv");
     unlink(p);
 
     /* Non-numeric field: line and column named. */
@@ -526,7 +526,7 @@ static void errors_have_messages_exit_codes_and_no_output(void **state)
         fprintf(f, "%.6f,%s\n", i / 1000.0, i == 50 ? "abc" : "0.5");
     fclose(f);
     snprintf(args, sizeof args, "--json %s --resolution 100 %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_EFORMAT), "bad.csv:52");
+    expect_failure(args, td_error_exit_code(TD_EFORMAT), "bad.csv:52");
     unlink(p);
 
     /* Time going backwards: the row is named. */
@@ -536,7 +536,7 @@ static void errors_have_messages_exit_codes_and_no_output(void **state)
         fprintf(f, "%.6f,0.5\n", i == 60 ? 0.0585 : i / 1000.0);
     fclose(f);
     snprintf(args, sizeof args, "--json %s --resolution 100 %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_EFORMAT), "back.csv:61");
+    expect_failure(args, td_error_exit_code(TD_EFORMAT), "back.csv:61");
     unlink(p);
 
     /* NaN in a float WAV: the sample index is named. */
@@ -545,7 +545,7 @@ static void errors_have_messages_exit_codes_and_no_output(void **state)
     for (int i = 0; i < 4096; i++)
         x[i] = 0.1 * sin(i * 0.1);
     td_error err;
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 4096.0, 1, x, 4096, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 4096.0, 1, x, 4096, &err),
                      TD_OK);
     /* Patch sample 1000 to a NaN bit pattern in the data chunk (float32
      * little-endian after a 44+ byte header: find it by value). */
@@ -571,24 +571,24 @@ static void errors_have_messages_exit_codes_and_no_output(void **state)
         free(buf);
     }
     snprintf(args, sizeof args, "--json %s --resolution 10 %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_ERANGE), "sample 1000");
+    expect_failure(args, td_error_exit_code(TD_ERANGE), "sample 1000");
     unlink(p);
 
     /* Shorter than one segment. */
     snprintf(p, sizeof p, "%s/short.wav", dir);
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 51200.0, 1, x, 4096, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 51200.0, 1, x, 4096, &err),
                      TD_OK);
     snprintf(args, sizeof args, "--json %s %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_ESHORT), "shorter than one spectrum segment");
+    expect_failure(args, td_error_exit_code(TD_ESHORT), "shorter than one spectrum segment");
     unlink(p);
 
     /* Truncated WAV: the header promises more than the file holds. */
     snprintf(p, sizeof p, "%s/trunc.wav", dir);
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 4096.0, 1, x, 4096, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 4096.0, 1, x, 4096, &err),
                      TD_OK);
     assert_int_equal(truncate(p, 44 + 2 * 2000), 0);
     snprintf(args, sizeof args, "--json %s --resolution 10 %s", q, p);
-    expect_failure(args, td_status_exit_code(TD_EFORMAT), "truncated");
+    expect_failure(args, td_error_exit_code(TD_EFORMAT), "truncated");
     unlink(p);
 
     /* No output file was created by any failing run. */
@@ -613,7 +613,7 @@ static void long_recording_streams_in_bounded_memory(void **state)
     snprintf(path, sizeof path, "%s/long.wav", dir);
     const size_t frames = (size_t)(600.0 * FS);
     td_error err;
-    td_wavout *w = td_wavout_open_format(path, TD_AUDIO_WAV, TD_AUDIO_PCM_16, FS, 1, &err);
+    td_io_wavout *w = td_io_wavout_open_format(path, TD_AUDIO_WAV, TD_AUDIO_PCM_16, FS, 1, &err);
     assert_non_null(w);
     double block[8192];
     rng.state = 7;
@@ -621,9 +621,9 @@ static void long_recording_streams_in_bounded_memory(void **state)
         size_t n = frames - done < 8192 ? frames - done : 8192;
         for (size_t i = 0; i < n; i++)
             block[i] = 0.1 * sin(2 * M_PI * 4000.0 * (double)(done + i) / FS) + 0.01 * gauss();
-        assert_int_equal(td_wavout_write(w, block, n, &err), TD_OK);
+        assert_int_equal(td_io_wavout_write(w, block, n, &err), TD_OK);
     }
-    assert_int_equal(td_wavout_commit(w, &err), TD_OK);
+    assert_int_equal(td_io_wavout_commit(w, &err), TD_OK);
     snprintf(cmd, sizeof cmd, "%s --json - %s", td_test_bin("diagnose"), path);
     struct rusage before, after;
     getrusage(RUSAGE_CHILDREN, &before);

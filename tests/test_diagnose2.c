@@ -61,7 +61,7 @@ static void write_signal(const char *path, uint64_t seed, double damage_rms)
                0.05 * gauss() + damage_rms * sqrt(2.0) * sin(TWO_PI * 6250.0 * t);
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, NS, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, NS, &err),
                      TD_OK);
     free(x);
 }
@@ -259,7 +259,7 @@ static void velocity_and_zone(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = a * sin(TWO_PI * 50.0 * (double)i / FS);
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_DOUBLE, FS, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_DOUBLE, FS, 1, x, n, &err),
                      TD_OK);
     free(x);
     json_t *doc = diagnose(path);

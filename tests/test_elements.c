@@ -64,14 +64,14 @@ static void test_link_film_static(void **state)
     assert_null(tr->cm);
     assert_int_equal(tr->nel, 4);
     assert_int_equal(tr->nblock, 16);
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     int32_t n = md->n_dof;
     double *F = malloc((size_t)n * sizeof *F), *qd = calloc((size_t)n, sizeof *qd);
     assert_int_equal(td_simulate_train_force(tr, 0.0, tr->q_static, qd, F, NULL, NULL), 0);
     double weight = 0, film_z = 0;
     for (size_t r = 0; r < md->nrotors; r++)
         for (size_t k = 0; k < md->rotors[r].nodes; k++)
-            weight -= md->f_gravity_n[td_model_node_dof(md, r, k, TD_FE_W)];
+            weight -= md->f_gravity_n[td_fe_model_node_dof(md, r, k, TD_FE_W)];
     for (size_t i = 0; i < tr->nel; i++) {
         const td_element *e = &tr->el[i];
         assert_ptr_equal(e->kind, &td_element_film_kind);
@@ -185,7 +185,7 @@ static void test_free_motion_is_the_modal_mode(void **state)
     assert_non_null(lin);
     td_modal *mo = td_modal_alloc(lin->md, &err);
     assert_non_null(mo);
-    td_mode modes[2];
+    td_modal_mode modes[2];
     size_t nm = 0;
     assert_int_equal(td_modal_solve(mo, m->speed_rad_s, modes, 2, &nm, &err), TD_OK);
     td_assert_rel(modes[0].freq_hz, f_hz, 1e-9);
@@ -195,7 +195,7 @@ static void test_free_motion_is_the_modal_mode(void **state)
     const double complex lam = -zeta * 2.0 * PI * fn_hz + I * 2.0 * PI * f_hz;
 
     td_simulate_train *tr = static_train(m);
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     assert_int_equal(md->n_dof, n);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, m->sim.dt_s);
@@ -205,11 +205,11 @@ static void test_free_motion_is_the_modal_mode(void **state)
     cfg.jac_pattern = tr->jac;
     cfg.block_dofs = tr->block;
     cfg.block_n = tr->nblock;
-    const td_csc *parts[2] = {md->C, md->G};
+    const td_sparse_csc *parts[2] = {md->C, md->G};
     const double coef[2] = {1.0, m->speed_rad_s};
-    td_csc *D = td_csc_union_pattern(parts, 2, &err);
+    td_sparse_csc *D = td_sparse_csc_union_pattern(parts, 2, &err);
     assert_non_null(D);
-    td_csc_lincomb_into(D, parts, coef, 2);
+    td_sparse_csc_lincomb_into(D, parts, coef, 2);
     td_newmark *nmk = td_newmark_alloc(&cfg, md->M, D, md->K, &err);
     if (nmk == NULL)
         print_error("%s\n", err.msg);
@@ -251,7 +251,7 @@ static void test_free_motion_is_the_modal_mode(void **state)
     assert_true(2.0 * PI * 0.001 * f_hz * FOLLOW_S > FREE_TOL);
     free(q), free(qd), free(re), free(im);
     td_newmark_free(nmk);
-    td_csc_free(D);
+    td_sparse_csc_free(D);
     td_modal_free(mo);
     td_simulate_train_free(lin);
     td_simulate_train_free(tr);
@@ -362,13 +362,13 @@ static void test_element_codes(void **state)
     print_message("fatal: %s\n", err.msg);
     assert_non_null(strstr(err.msg, FIXTURE ":"));
     assert_non_null(strstr(err.msg, "bearing B2: the journal state is not finite at t = 0.25 s"));
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     sc.force = td_simulate_train_force;
     sc.force_user = tr;
     sc.jac_pattern = tr->jac;
     int it = -1;
-    assert_int_equal(td_static_solve(&sc, tr->md->K, tr->md->f_gravity_n, q, &it, &err),
+    assert_int_equal(td_newmark_static_solve(&sc, tr->md->K, tr->md->f_gravity_n, q, &it, &err),
                      TD_EINVAL);
     assert_int_equal(it, 0);
     assert_int_equal(td_simulate_train_error(tr, &err), TD_EDIVERGED);
@@ -419,21 +419,21 @@ static void test_positive_code_cuts_the_step(void **state)
 {
     (void)state;
     td_error err;
-    td_triplet *t = td_triplet_alloc(1, 1, 1, &err);
-    assert_int_equal(td_triplet_add(t, 0, 0, 1.0, &err), TD_OK);
-    td_csc *K = td_csc_from_triplet(t, &err);
-    td_csc *J = td_csc_from_triplet(t, &err);
-    td_triplet_free(t);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(1, 1, 1, &err);
+    assert_int_equal(td_sparse_triplet_add(t, 0, 0, 1.0, &err), TD_OK);
+    td_sparse_csc *K = td_sparse_csc_from_triplet(t, &err);
+    td_sparse_csc *J = td_sparse_csc_from_triplet(t, &err);
+    td_sparse_triplet_free(t);
     const double P = 10.0;
     wall wl = {.w = 1.0, .code = TD_ELEMENT_RETRY};
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     sc.force = wall_force;
     sc.force_user = &wl;
     sc.jac_pattern = J;
     double q = 0.0;
     int it = 0;
-    td_status st = td_static_solve(&sc, K, &P, &q, &it, &err);
+    td_status st = td_newmark_static_solve(&sc, K, &P, &q, &it, &err);
     if (st != TD_OK)
         print_error("%s\n", err.msg);
     assert_int_equal(st, TD_OK);
@@ -444,11 +444,11 @@ static void test_positive_code_cuts_the_step(void **state)
     assert_true(wl.outside_calls >= 3); /* 5, 2.5, 1.25 at least */
     wl = (wall){.w = 1.0, .code = TD_ELEMENT_FATAL};
     q = 0.0;
-    assert_int_equal(td_static_solve(&sc, K, &P, &q, &it, &err), TD_EINVAL);
+    assert_int_equal(td_newmark_static_solve(&sc, K, &P, &q, &it, &err), TD_EINVAL);
     assert_int_equal(wl.outside_calls, 1);
     assert_non_null(strstr(err.msg, "force callback failed (returned -1)"));
-    td_csc_free(K);
-    td_csc_free(J);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(J);
 }
 
 static const struct CMUnitTest tests[] = {

@@ -129,14 +129,14 @@ static td_machine *train_machine(void)
 
 /* Lowest frequencies of one kind, skipping the twin of each lateral pair
  * (the two bending planes of a round beam). */
-static size_t modes_of_kind(const td_machine *m, td_mode_kind kind, double *f, size_t nf)
+static size_t modes_of_kind(const td_machine *m, td_modal_mode_kind kind, double *f, size_t nf)
 {
     td_error err;
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     td_modal *w = td_modal_alloc(md, &err);
     assert_non_null(w);
-    td_mode *modes = calloc(MAX_MODES, sizeof *modes);
+    td_modal_mode *modes = calloc(MAX_MODES, sizeof *modes);
     size_t n = 0, k = 0;
     assert_int_equal(td_modal_solve(w, 0, modes, MAX_MODES, &n, &err), TD_OK);
     for (size_t i = 0; i < n && k < nf; i++) {
@@ -149,13 +149,13 @@ static size_t modes_of_kind(const td_machine *m, td_mode_kind kind, double *f, s
                 j++;
             assert_true(j < n);
             td_assert_rel(modes[j].freq_hz, modes[i].freq_hz, 1e-6);
-            modes[j].kind = (td_mode_kind)-1;
+            modes[j].kind = (td_modal_mode_kind)-1;
         }
         f[k++] = modes[i].freq_hz;
     }
     free(modes);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     return k;
 }
 
@@ -415,7 +415,7 @@ static void element_matrices_properties(void **state)
 
 /* ---- assembly ---- */
 
-static double entry(const td_csc *a, int32_t i, int32_t j)
+static double entry(const td_sparse_csc *a, int32_t i, int32_t j)
 {
     for (int32_t p = a->Ap[j]; p < a->Ap[j + 1]; p++)
         if (a->Ai[p] == i)
@@ -423,10 +423,10 @@ static double entry(const td_csc *a, int32_t i, int32_t j)
     return 0;
 }
 
-static double max_abs(const td_csc *a)
+static double max_abs(const td_sparse_csc *a)
 {
     double s = 0;
-    for (int32_t p = 0; p < td_csc_nnz(a); p++)
+    for (int32_t p = 0; p < td_sparse_csc_nnz(a); p++)
         s = fmax(s, fabs(a->Ax[p]));
     return s;
 }
@@ -436,7 +436,7 @@ static void assembly_symmetry_and_mass(void **state)
     (void)state;
     td_error err;
     td_machine *m = train_machine();
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     /* 7 + 8 nodes, two pedestals. */
     assert_int_equal(md->n_dof, 15 * 5 + 4);
@@ -458,11 +458,11 @@ static void assembly_symmetry_and_mass(void **state)
         double *u = calloc((size_t)n, sizeof(double)), *mu = calloc((size_t)n, sizeof(double));
         for (size_t r = 0; r < md->nrotors; r++)
             for (size_t i = 0; i < md->rotors[r].nodes; i++)
-                u[td_model_node_dof(md, r, i, dir ? TD_FE_W : TD_FE_V)] = 1;
+                u[td_fe_model_node_dof(md, r, i, dir ? TD_FE_W : TD_FE_V)] = 1;
         for (size_t k = 0; k < md->nbearings; k++)
-            if (td_model_pedestal_dof(md, k, dir) >= 0)
-                u[td_model_pedestal_dof(md, k, dir)] = 1;
-        td_csc_matvec(md->M, u, mu);
+            if (td_fe_model_pedestal_dof(md, k, dir) >= 0)
+                u[td_fe_model_pedestal_dof(md, k, dir)] = 1;
+        td_sparse_csc_matvec(md->M, u, mu);
         double e = 0;
         for (int i = 0; i < n; i++)
             e += u[i] * mu[i];
@@ -477,15 +477,15 @@ static void assembly_symmetry_and_mass(void **state)
     double fz = 0, fy = 0;
     for (size_t r = 0; r < md->nrotors; r++)
         for (size_t i = 0; i < md->rotors[r].nodes; i++) {
-            fz += md->f_gravity_n[td_model_node_dof(md, r, i, TD_FE_W)];
-            fy += md->f_gravity_n[td_model_node_dof(md, r, i, TD_FE_V)];
+            fz += md->f_gravity_n[td_fe_model_node_dof(md, r, i, TD_FE_W)];
+            fy += md->f_gravity_n[td_fe_model_node_dof(md, r, i, TD_FE_V)];
         }
     for (size_t k = 0; k < md->nbearings; k++)
-        if (td_model_pedestal_dof(md, k, 1) >= 0)
-            fz += md->f_gravity_n[td_model_pedestal_dof(md, k, 1)];
+        if (td_fe_model_pedestal_dof(md, k, 1) >= 0)
+            fz += md->f_gravity_n[td_fe_model_pedestal_dof(md, k, 1)];
     td_assert_rel(fz, -9.81 * total, 1e-12);
     td_assert_near(fy, 0, 1e-9);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -496,11 +496,11 @@ static void assembly_couplings_bearings_unbalance(void **state)
     td_machine *m = train_machine();
     m->bearings[0].k_n_m[0][1] = 5e7;
     m->bearings[0].k_n_m[1][0] = -2e7;
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     /* Bearing 1 (pedestal): journal-pedestal coupling with row = force. */
-    int32_t jy = td_model_journal_dof(md, 0, 0), jz = td_model_journal_dof(md, 0, 1);
-    int32_t py = td_model_pedestal_dof(md, 0, 0), pz = td_model_pedestal_dof(md, 0, 1);
+    int32_t jy = td_fe_model_journal_dof(md, 0, 0), jz = td_fe_model_journal_dof(md, 0, 1);
+    int32_t py = td_fe_model_pedestal_dof(md, 0, 0), pz = td_fe_model_pedestal_dof(md, 0, 1);
     assert_true(py >= 75 && pz == py + 1);
     td_assert_near(entry(md->K, jy, pz), -5e7, 1e-6);
     td_assert_near(entry(md->K, jz, py), 2e7, 1e-6);
@@ -509,49 +509,49 @@ static void assembly_couplings_bearings_unbalance(void **state)
     td_assert_near(entry(md->M, pz, pz), 300, 1e-12);
     td_assert_near(entry(md->C, py, jy), -1e5, 1e-9);
     /* Bearing 2 is tied to ground: no pedestal DOF. */
-    assert_int_equal(td_model_pedestal_dof(md, 1, 0), -1);
-    assert_int_equal(td_model_journal_dof(md, 1, 0), td_model_node_dof(md, 0, 6, TD_FE_V));
+    assert_int_equal(td_fe_model_pedestal_dof(md, 1, 0), -1);
+    assert_int_equal(td_fe_model_journal_dof(md, 1, 0), td_fe_model_node_dof(md, 0, 6, TD_FE_V));
     /* Link coupling: last HPR node to first MLPR node. */
-    int32_t a = td_model_node_dof(md, 0, 6, TD_FE_W), b = td_model_node_dof(md, 1, 0, TD_FE_W);
+    int32_t a = td_fe_model_node_dof(md, 0, 6, TD_FE_W), b = td_fe_model_node_dof(md, 1, 0, TD_FE_W);
     td_assert_near(entry(md->K, a, b), -5e9, 1e-3);
-    a = td_model_node_dof(md, 0, 6, TD_FE_ALPHA);
-    b = td_model_node_dof(md, 1, 0, TD_FE_ALPHA);
+    a = td_fe_model_node_dof(md, 0, 6, TD_FE_ALPHA);
+    b = td_fe_model_node_dof(md, 1, 0, TD_FE_ALPHA);
     td_assert_near(entry(md->K, a, b), -2e7, 1e-6);
-    a = td_model_node_dof(md, 0, 6, TD_FE_GAMMA);
-    b = td_model_node_dof(md, 1, 0, TD_FE_GAMMA);
+    a = td_fe_model_node_dof(md, 0, 6, TD_FE_GAMMA);
+    b = td_fe_model_node_dof(md, 1, 0, TD_FE_GAMMA);
     td_assert_near(entry(md->K, a, b), -1e8, 1e-6);
     /* Disk gyroscopics: +Ip at (beta, gamma) of the disk node, on top of the
      * shaft's own share. */
-    td_model *bare = NULL;
+    td_fe_model *bare = NULL;
     td_machine *m2 = train_machine();
     m2->rotors[0].ndisks = 0;
-    bare = td_model_build(m2, &err);
-    int32_t db = td_model_node_dof(md, 0, 3, TD_FE_BETA), dg = td_model_node_dof(md, 0, 3, TD_FE_GAMMA);
+    bare = td_fe_model_build(m2, &err);
+    int32_t db = td_fe_model_node_dof(md, 0, 3, TD_FE_BETA), dg = td_fe_model_node_dof(md, 0, 3, TD_FE_GAMMA);
     td_assert_near(entry(md->G, db, dg) - entry(bare->G, db, dg), 60, 1e-9);
     td_assert_near(entry(md->M, db, db) - entry(bare->M, db, db), 30, 1e-9);
-    int32_t dal = td_model_node_dof(md, 0, 3, TD_FE_ALPHA);
+    int32_t dal = td_fe_model_node_dof(md, 0, 3, TD_FE_ALPHA);
     td_assert_near(entry(md->M, dal, dal) - entry(bare->M, dal, dal), 60, 1e-9);
     /* Rayleigh damping on rotor 0 only: C - bearing parts = a M + b K there. */
-    int32_t s0 = td_model_node_dof(md, 0, 3, TD_FE_V), s1 = td_model_node_dof(md, 0, 4, TD_FE_GAMMA);
+    int32_t s0 = td_fe_model_node_dof(md, 0, 3, TD_FE_V), s1 = td_fe_model_node_dof(md, 0, 4, TD_FE_GAMMA);
     td_assert_rel(entry(bare->C, s0, s1),
                   0.5 * entry(bare->M, s0, s1) + 2e-5 * entry(bare->K, s0, s1), 1e-12);
-    int32_t t0 = td_model_node_dof(md, 1, 4, TD_FE_V), t1 = td_model_node_dof(md, 1, 5, TD_FE_V);
+    int32_t t0 = td_fe_model_node_dof(md, 1, 4, TD_FE_V), t1 = td_fe_model_node_dof(md, 1, 5, TD_FE_V);
     td_assert_near(entry(md->C, t0, t1), 0, 0);
     /* Unbalance 0.01 kg m at 30 deg: F = Omega^2 me (cos(Wt+p), sin(Wt+p)). */
-    int32_t uv = td_model_node_dof(md, 0, 3, TD_FE_V), uw = td_model_node_dof(md, 0, 3, TD_FE_W);
+    int32_t uv = td_fe_model_node_dof(md, 0, 3, TD_FE_V), uw = td_fe_model_node_dof(md, 0, 3, TD_FE_W);
     td_assert_near(md->f_unbalance_cos[uv], 0.01 * cos(PI / 6), 1e-15);
     td_assert_near(md->f_unbalance_cos[uw], 0.01 * sin(PI / 6), 1e-15);
     td_assert_near(md->f_unbalance_sin[uv], -0.01 * sin(PI / 6), 1e-15);
     td_assert_near(md->f_unbalance_sin[uw], 0.01 * cos(PI / 6), 1e-15);
     /* Node positions and lookups. */
-    td_assert_near(td_model_node_x_m(md, 1, 4), 2.0, 1e-12);
-    td_assert_near(td_model_node_x_m(md, 1, 7), 3.2, 1e-12);
-    assert_int_equal(td_model_node_at(md, 1, 2.4), 5);
-    assert_int_equal(td_model_node_at(md, 1, 2.45), -1);
-    assert_int_equal(td_model_node_dof(md, 2, 0, TD_FE_V), -1);
-    assert_true(isnan(td_model_node_x_m(md, 0, 7)));
-    td_model_free(bare);
-    td_model_free(md);
+    td_assert_near(td_fe_model_node_x_m(md, 1, 4), 2.0, 1e-12);
+    td_assert_near(td_fe_model_node_x_m(md, 1, 7), 3.2, 1e-12);
+    assert_int_equal(td_fe_model_node_at(md, 1, 2.4), 5);
+    assert_int_equal(td_fe_model_node_at(md, 1, 2.45), -1);
+    assert_int_equal(td_fe_model_node_dof(md, 2, 0, TD_FE_V), -1);
+    assert_true(isnan(td_fe_model_node_x_m(md, 0, 7)));
+    td_fe_model_free(bare);
+    td_fe_model_free(md);
     free_machine(m2);
     free_machine(m);
 }
@@ -563,31 +563,31 @@ static void free_rotor_has_rigid_body_modes(void **state)
     (void)state;
     td_error err;
     td_machine *m = beam_machine(6.0, 0.3, 0.0, 12, 0);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     const int n = md->n_dof;
     double *u = calloc((size_t)n, sizeof(double)), *ku = calloc((size_t)n, sizeof(double));
     double km = max_abs(md->K);
     for (int r = 0; r < 5; r++) {
         memset(u, 0, (size_t)n * sizeof(double));
         for (size_t i = 0; i < md->rotors[0].nodes; i++) {
-            double x = td_model_node_x_m(md, 0, i);
+            double x = td_fe_model_node_x_m(md, 0, i);
             if (r < 3)
-                u[td_model_node_dof(md, 0, i, (td_fe_dir)r)] = 1;
+                u[td_fe_model_node_dof(md, 0, i, (td_fe_dir)r)] = 1;
             else if (r == 3) {
-                u[td_model_node_dof(md, 0, i, TD_FE_V)] = x;
-                u[td_model_node_dof(md, 0, i, TD_FE_GAMMA)] = 1;
+                u[td_fe_model_node_dof(md, 0, i, TD_FE_V)] = x;
+                u[td_fe_model_node_dof(md, 0, i, TD_FE_GAMMA)] = 1;
             } else {
-                u[td_model_node_dof(md, 0, i, TD_FE_W)] = -x;
-                u[td_model_node_dof(md, 0, i, TD_FE_BETA)] = 1;
+                u[td_fe_model_node_dof(md, 0, i, TD_FE_W)] = -x;
+                u[td_fe_model_node_dof(md, 0, i, TD_FE_BETA)] = 1;
             }
         }
-        td_csc_matvec(md->K, u, ku);
+        td_sparse_csc_matvec(md->K, u, ku);
         for (int i = 0; i < n; i++)
             td_assert_near(ku[i], 0, 1e-12 * km);
     }
     free(u);
     free(ku);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -596,26 +596,26 @@ static void rigid_body_and_blocks_while_open(void **state)
     (void)state;
     td_error err;
     td_machine *m = beam_machine(1.0, 0.2, 0.0, 4, 0);
-    td_model *md = td_model_begin(m, &err);
+    td_fe_model *md = td_fe_model_begin(m, &err);
     assert_non_null(md);
     assert_null(md->M);
-    assert_int_equal(td_model_add_rigid_body(md, 0, 4, 241, 40, 20, 9.81, &err), TD_OK);
-    int32_t d[2] = {td_model_node_dof(md, 0, 0, TD_FE_V), td_model_node_dof(md, 0, 4, TD_FE_V)};
+    assert_int_equal(td_fe_model_add_rigid_body(md, 0, 4, 241, 40, 20, 9.81, &err), TD_OK);
+    int32_t d[2] = {td_fe_model_node_dof(md, 0, 0, TD_FE_V), td_fe_model_node_dof(md, 0, 4, TD_FE_V)};
     const double blk[4] = {1e6, -1e6, -1e6, 1e6};
-    assert_int_equal(td_model_add_block(md, TD_MODEL_K, d, 2, blk, &err), TD_OK);
-    assert_int_equal(td_model_add_rigid_body(md, 0, 5, 1, 1, 1, 0, &err), TD_EINVAL);
-    assert_int_equal(td_model_add_rigid_body(md, 0, 1, -1, 1, 1, 0, &err), TD_EINVAL);
-    assert_int_equal(td_model_finish(md, &err), TD_OK);
+    assert_int_equal(td_fe_model_add_block(md, TD_MODEL_K, d, 2, blk, &err), TD_OK);
+    assert_int_equal(td_fe_model_add_rigid_body(md, 0, 5, 1, 1, 1, 0, &err), TD_EINVAL);
+    assert_int_equal(td_fe_model_add_rigid_body(md, 0, 1, -1, 1, 1, 0, &err), TD_EINVAL);
+    assert_int_equal(td_fe_model_finish(md, &err), TD_OK);
     /* The machine has gravity off; the body brings its own weight. */
-    td_assert_near(md->f_gravity_n[td_model_node_dof(md, 0, 4, TD_FE_W)], -241 * 9.81, 1e-9);
+    td_assert_near(md->f_gravity_n[td_fe_model_node_dof(md, 0, 4, TD_FE_W)], -241 * 9.81, 1e-9);
     td_assert_near(entry(md->M, d[1], d[1]) - entry(md->M, d[0], d[0]), 241, 1e-9);
     td_assert_near(entry(md->K, d[0], d[1]), -1e6, 1e-9);
     /* Closed: further additions are a usage error. */
-    assert_int_equal(td_model_add_rigid_body(md, 0, 1, 1, 1, 1, 0, &err), TD_EUSAGE);
-    assert_int_equal(td_model_add_block(md, TD_MODEL_M, d, 2, blk, &err), TD_EUSAGE);
-    assert_int_equal(td_model_finish(md, &err), TD_EUSAGE);
-    td_model_free(md);
-    td_model_free(NULL);
+    assert_int_equal(td_fe_model_add_rigid_body(md, 0, 1, 1, 1, 1, 0, &err), TD_EUSAGE);
+    assert_int_equal(td_fe_model_add_block(md, TD_MODEL_M, d, 2, blk, &err), TD_EUSAGE);
+    assert_int_equal(td_fe_model_finish(md, &err), TD_EUSAGE);
+    td_fe_model_free(md);
+    td_fe_model_free(NULL);
     free_machine(m);
 }
 
@@ -627,7 +627,7 @@ static void disk_off_node_is_rejected(void **state)
     m->rotors[0].ndisks = 1;
     m->rotors[0].disks = calloc(1, sizeof(td_disk));
     m->rotors[0].disks[0] = (td_disk){.position_m = 0.3, .mass_kg = 10, .line = 7};
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "beam.ini:7: disk at position_m 0.3"));
     free_machine(m);
@@ -639,7 +639,7 @@ static void bearing_on_missing_rotor_is_rejected(void **state)
     td_error err;
     td_machine *m = beam_machine(1.0, 0.2, 0.0, 4, 2);
     m->bearings[1].rotor = 3;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "beam.ini:11: bearing"));
     free_machine(m);
@@ -651,7 +651,7 @@ static void bad_material_index_is_rejected(void **state)
     td_error err;
     td_machine *m = beam_machine(1.0, 0.2, 0.0, 4, 0);
     m->rotors[0].material = 2;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "material index 2"));
     free_machine(m);
@@ -663,7 +663,7 @@ static void zero_elements_is_rejected(void **state)
     td_error err;
     td_machine *m = beam_machine(1.0, 0.2, 0.0, 4, 0);
     m->rotors[0].sections[0].elements = 0;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "beam.ini:2: section elements must be >= 1"));
     free_machine(m);
@@ -675,7 +675,7 @@ static void bad_section_is_rejected(void **state)
     td_error err;
     td_machine *m = beam_machine(1.0, 0.2, 0.0, 4, 0);
     m->rotors[0].sections[0].inner_diameter_m = 0.25;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "beam.ini:2: rotor beam: shaft element needs"));
     free_machine(m);
@@ -688,7 +688,7 @@ static void link_to_same_rotor_is_rejected(void **state)
     td_machine *m = train_machine();
     m->coupling.driven = 0;
     m->coupling.line = 40;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "train.ini:40: coupling"));
     free_machine(m);
@@ -700,7 +700,7 @@ static void negative_pedestal_mass_is_rejected(void **state)
     td_error err;
     td_machine *m = train_machine();
     m->bearings[2].pedestal_mass_kg = -5;
-    assert_null(td_model_build(m, &err));
+    assert_null(td_fe_model_build(m, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "train.ini:22: bearing B3 pedestal_mass_kg"));
     free_machine(m);
@@ -710,11 +710,11 @@ static void empty_machine_is_rejected(void **state)
 {
     (void)state;
     td_error err;
-    assert_null(td_model_build(NULL, &err));
+    assert_null(td_fe_model_build(NULL, &err));
     assert_int_equal(err.code, TD_EINVAL);
     td_machine m;
     memset(&m, 0, sizeof m);
-    assert_null(td_model_build(&m, &err));
+    assert_null(td_fe_model_build(&m, &err));
     assert_non_null(strstr(err.msg, "machine has no rotors"));
 }
 

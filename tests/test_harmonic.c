@@ -1,5 +1,5 @@
 /*
- * Linear unbalance response: the Newmark transient (src/integrate), started
+ * Linear unbalance response: the Newmark transient (src/newmark), started
  * from rest, must settle on the harmonic solution of td_modal (dense
  * complex solve) within 1 % of the response amplitude.
  *
@@ -29,7 +29,7 @@
 #define MATCH_REL_TOL 0.01
 
 typedef struct load_ctx {
-    const td_model *md;
+    const td_fe_model *md;
 } load_ctx;
 
 static int unbalance_load(void *user, double t_s, double *P)
@@ -103,7 +103,7 @@ static void transient_settles_on_harmonic_solution(void **state)
     (void)state;
     td_error err;
     td_machine *m = rotor_machine();
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     const int32_t n = md->n_dof;
 
@@ -114,11 +114,11 @@ static void transient_settles_on_harmonic_solution(void **state)
     assert_int_equal(td_modal_unbalance_response(w, SPEED_RAD_S, xr, xi, &err), TD_OK);
 
     /* D = C + Omega G on the union pattern. */
-    const td_csc *cg[2] = {md->C, md->G};
-    td_csc *D = td_csc_union_pattern(cg, 2, &err);
+    const td_sparse_csc *cg[2] = {md->C, md->G};
+    td_sparse_csc *D = td_sparse_csc_union_pattern(cg, 2, &err);
     assert_non_null(D);
     const double coef[2] = {1.0, SPEED_RAD_S};
-    td_csc_lincomb_into(D, cg, coef, 2);
+    td_sparse_csc_lincomb_into(D, cg, coef, 2);
 
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, DT_S);
@@ -133,8 +133,8 @@ static void transient_settles_on_harmonic_solution(void **state)
     const long per_rev = lround(2 * PI / SPEED_RAD_S / DT_S);
     /* Compare over the last revolution, at every DOF of the disk node and
      * the pedestal, relative to the largest harmonic amplitude. */
-    int32_t probe[4] = {td_model_node_dof(md, 0, 6, TD_FE_V), td_model_node_dof(md, 0, 6, TD_FE_W),
-                        td_model_pedestal_dof(md, 1, 0), td_model_pedestal_dof(md, 1, 1)};
+    int32_t probe[4] = {td_fe_model_node_dof(md, 0, 6, TD_FE_V), td_fe_model_node_dof(md, 0, 6, TD_FE_W),
+                        td_fe_model_pedestal_dof(md, 1, 0), td_fe_model_pedestal_dof(md, 1, 1)};
     double err_max[4] = {0}, amp[4];
     for (int k = 0; k < 4; k++)
         amp[k] = hypot(xr[probe[k]], xi[probe[k]]);
@@ -157,11 +157,11 @@ static void transient_settles_on_harmonic_solution(void **state)
     }
     free(zero);
     td_newmark_free(nm);
-    td_csc_free(D);
+    td_sparse_csc_free(D);
     free(xr);
     free(xi);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -181,22 +181,22 @@ static void harmonic_at_zero_frequency_is_static(void **state)
         m->bearings[b].k_n_m[0][0] = m->bearings[b].k_n_m[1][1] = 1e16;
         m->bearings[b].pedestal_mass_kg = 0;
     }
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     /* Torsion is free between the "pins": hold it with a soft spring on
      * one alpha DOF so that K is regular (no effect on bending). */
-    int32_t a0 = td_model_node_dof(md, 0, 0, TD_FE_ALPHA);
-    td_model_free(md);
-    md = td_model_begin(m, &err);
+    int32_t a0 = td_fe_model_node_dof(md, 0, 0, TD_FE_ALPHA);
+    td_fe_model_free(md);
+    md = td_fe_model_begin(m, &err);
     const double kt = 1.0;
-    assert_int_equal(td_model_add_block(md, TD_MODEL_K, &a0, 1, &kt, &err), TD_OK);
-    assert_int_equal(td_model_finish(md, &err), TD_OK);
+    assert_int_equal(td_fe_model_add_block(md, TD_MODEL_K, &a0, 1, &kt, &err), TD_OK);
+    assert_int_equal(td_fe_model_finish(md, &err), TD_OK);
     td_modal *w = td_modal_alloc(md, &err);
     const int32_t n = md->n_dof;
     double *f = calloc((size_t)n, sizeof(double)), *xr = calloc((size_t)n, sizeof(double)),
            *xi = calloc((size_t)n, sizeof(double));
     const double P = 1e5;
-    int32_t mid = td_model_node_dof(md, 0, 6, TD_FE_W);
+    int32_t mid = td_fe_model_node_dof(md, 0, 6, TD_FE_W);
     f[mid] = P;
     assert_int_equal(td_modal_harmonic(w, 0, 0, f, NULL, xr, xi, &err), TD_OK);
     double E = 210e9, G = 81.2e9, L = 6.0, d = 0.3, A = PI / 4 * d * d, I = PI / 64 * pow(d, 4);
@@ -208,7 +208,7 @@ static void harmonic_at_zero_frequency_is_static(void **state)
     free(xr);
     free(xi);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 

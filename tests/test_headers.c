@@ -229,11 +229,48 @@ static void each_public_header_compiles_alone_in_cxx(void **state)
     compile_alone("c++", "-std=c++11 -Wall -Wextra -Wpedantic -Werror", "cc");
 }
 
+/* Every function a public header X.h declares is named td_X_...
+ * (tools/check_names.sh): the tree passes, and a planted header that
+ * declares a function of another prefix fails with its file and line. */
+static void public_functions_carry_their_module_prefix(void **state)
+{
+    (void)state;
+    char *out = NULL, *err = NULL;
+    int rc = td_test_run("sh tools/check_names.sh", &out, &err);
+    if (rc != 0)
+        fail_msg("check_names failed on the tree:\n%s%s", out ? out : "", err ? err : "");
+    free(out);
+    free(err);
+
+    const char *dir = td_test_scratch_dir();
+    char cmd[4096];
+    snprintf(cmd, sizeof cmd,
+             "mkdir -p '%s/include/turbodiag' && "
+             "printf '%%s\\n' '#include <stddef.h>' '/* td_welch_alloc(x) in a comment */' "
+             "'static inline int td_spectrum_ok(void) { return td_other(); }' "
+             "'size_t td_spectrum_bins(const void *w);' 'int' 'td_welch_push(double *x,' "
+             "'                 size_t n);' > '%s/include/turbodiag/spectrum.h' && "
+             "sh tools/check_names.sh '%s'",
+             dir, dir, dir);
+    rc = td_test_run(cmd, &out, &err);
+    assert_int_equal(rc, 1);
+    assert_non_null(out);
+    assert_non_null(strstr(out, "include/turbodiag/spectrum.h:6: function td_welch_push is not "
+                                "named td_spectrum_..."));
+    assert_null(strstr(out, "td_welch_alloc"));
+    assert_null(strstr(out, "td_other"));
+    assert_null(strstr(out, "td_spectrum_bins"));
+    free(out);
+    free(err);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(umbrella_includes_every_public_header),
         cmocka_unit_test(public_headers_include_only_public_and_c_headers),
+        cmocka_unit_test_setup_teardown(public_functions_carry_their_module_prefix,
+                                        td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(each_public_header_compiles_alone_in_c11,
                                         td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(each_public_header_compiles_alone_in_cxx,

@@ -398,7 +398,7 @@ static void command_line_history_and_trend(void **state)
             x[i] = amp[k] * sin(2 * M_PI * 6250.0 * (double)i / 25600.0) +
                    0.1 * sin(2 * M_PI * 4000.0 * (double)i / 25600.0);
         td_error err;
-        assert_int_equal(td_audio_write_file(recs[k], TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x,
+        assert_int_equal(td_io_audio_write_file(recs[k], TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x,
                                              n, &err),
                          TD_OK);
         free(x);
@@ -525,7 +525,7 @@ static void write_tone_wav(const char *path)
         x[i] = 0.1 * sin(2 * M_PI * 4000.0 * (double)i / 25600.0);
     td_error err;
     assert_int_equal(
-        td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n, &err), TD_OK);
+        td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n, &err), TD_OK);
     free(x);
 }
 

@@ -41,27 +41,27 @@ static void write_text(const char *path, const char *text)
 }
 
 /* Open path, read every sample; the info is copied out before close. */
-static size_t read_all(const char *path, const td_recording_opts *o, double *x, size_t cap,
-                       td_recording_info *info, char *unit, size_t ucap)
+static size_t read_all(const char *path, const td_io_recording_opts *o, double *x, size_t cap,
+                       td_io_recording_info *info, char *unit, size_t ucap)
 {
     td_error err;
-    td_recording *r = td_recording_open(path, o, &err);
+    td_io_recording *r = td_io_recording_open(path, o, &err);
     if (r == NULL)
         fprintf(stderr, "open: %s\n", err.msg);
     assert_non_null(r);
-    *info = *td_recording_get_info(r);
+    *info = *td_io_recording_get_info(r);
     snprintf(unit, ucap, "%s", info->unit);
     size_t n = 0, k;
-    while ((k = td_recording_read(r, x + n, cap - n, &err)) > 0)
+    while ((k = td_io_recording_read(r, x + n, cap - n, &err)) > 0)
         n += k;
     assert_int_equal(err.code, TD_OK);
-    td_recording_close(r);
+    td_io_recording_close(r);
     return n;
 }
 
 /* A header form: four samples at 1 kHz of 1, 2, 3, 4 in the header's unit. */
 static void header_form(const char *header, int t_decimals, double t_unit, double want_si,
-                        td_quantity q, const char *want_unit)
+                        td_io_quantity q, const char *want_unit)
 {
     const char *p = tmp_path("form.csv");
     FILE *f = fopen(p, "w");
@@ -73,7 +73,7 @@ static void header_form(const char *header, int t_decimals, double t_unit, doubl
     }
     fclose(f);
     double x[8];
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     size_t n = read_all(p, NULL, x, 8, &info, unit, sizeof unit);
     assert_int_equal(n, 4);
@@ -130,9 +130,9 @@ static void header_unit_overridden_by_option(void **state)
     (void)state;
     const char *p = tmp_path("over.csv");
     write_text(p, "time,Accel [g]\n0,1\n0.001,2\n0.002,3\n");
-    td_recording_opts o = {.unit = "m/s2"};
+    td_io_recording_opts o = {.unit = "m/s2"};
     double x[4];
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, &o, x, 4, &info, unit, sizeof unit), 3);
     assert_string_equal(unit, "m/s2");
@@ -146,7 +146,7 @@ static void header_unknown_unit_is_refused(void **state)
     const char *p = tmp_path("volt.csv");
     write_text(p, "time,Accel [V]\n0,1\n0.001,2\n");
     td_error err;
-    assert_null(td_recording_open(p, NULL, &err));
+    assert_null(td_io_recording_open(p, NULL, &err));
     assert_int_equal(err.code, TD_EFORMAT);
     assert_non_null(strstr(err.msg, "volt.csv:1: column 2 (Accel [V]): unit \"V\" not understood"));
 }
@@ -157,7 +157,7 @@ static void decimal_comma(void **state)
     const char *p = tmp_path("comma.csv");
     write_text(p, "Zeit [s];Beschl [m/s2]\n0,000;1,5\n0,001;-2,25\n0,002;0,125\n");
     double x[4];
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, NULL, x, 4, &info, unit, sizeof unit), 3);
     td_assert_rel(info.sample_rate_hz, 1000.0, 1e-9);
@@ -175,17 +175,17 @@ static void comment_lines(void **state)
     write_text(p, "# exported by DAQ 3.1\n# sensor: B2 housing\ntime,accel\n0,1\n"
                   "  # a note\n0.001,2\n0.002,x\n");
     td_error err;
-    td_recording *r = td_recording_open(p, NULL, &err);
+    td_io_recording *r = td_io_recording_open(p, NULL, &err);
     assert_non_null(r);
     double x[4];
-    size_t n = td_recording_read(r, x, 4, &err);
+    size_t n = td_io_recording_read(r, x, 4, &err);
     assert_int_equal(n, 0);
     assert_int_equal(err.code, TD_EFORMAT);
     assert_non_null(strstr(err.msg, "comments.csv:7: column 2 (accel)"));
-    td_recording_close(r);
+    td_io_recording_close(r);
 
     write_text(p, "# exported by DAQ 3.1\ntime,accel\n0,1\n# note\n0.001,2\n0.002,3\n");
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, NULL, x, 4, &info, unit, sizeof unit), 3);
     td_assert_near(x[2], 3.0, 0.0);
@@ -206,7 +206,7 @@ static void iso_time_column(void **state)
     }
     fclose(f);
     double x[64];
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, NULL, x, 64, &info, unit, sizeof unit), 64);
     /* The stamps are exact to the microsecond: the rate is exactly 8 kHz. */
@@ -219,7 +219,7 @@ static void iso_time_column(void **state)
                   "2026-03-01T12:00:00.000250Z,3\n2026-03-01T12:00:00.000500Z,4\n");
     td_error err;
     /* Within the probed rows, so refused at open. */
-    assert_null(td_recording_open(p, NULL, &err));
+    assert_null(td_io_recording_open(p, NULL, &err));
     assert_non_null(strstr(err.msg, "iso.csv:5: gap in the time stamps"));
 }
 
@@ -271,7 +271,7 @@ static void velocity_and_displacement_match_acceleration(void **state)
     td_severity_config_default(&sc);
     td_analysis_result r[3];
     const char *paths[3] = {pa, pv, pd};
-    const td_quantity qs[3] = {TD_QUANTITY_ACCELERATION, TD_QUANTITY_VELOCITY,
+    const td_io_quantity qs[3] = {TD_QUANTITY_ACCELERATION, TD_QUANTITY_VELOCITY,
                                TD_QUANTITY_DISPLACEMENT};
     td_severity_result z[3];
     td_error err;
@@ -280,7 +280,7 @@ static void velocity_and_displacement_match_acceleration(void **state)
         assert_int_equal(r[i].quantity, qs[i]);
         assert_int_equal(td_severity_velocity(&sc, r[i].velocity_rms_m_s, &z[i], &err), TD_OK);
         printf("  %-12s velocity %.6f mm/s (analytic %.6f), zone %d, mesh 4 kHz %.4f m/s2\n",
-               td_quantity_name(qs[i]), 1e3 * r[i].velocity_rms_m_s, 1e3 * want, (int)z[i].zone,
+               td_io_quantity_name(qs[i]), 1e3 * r[i].velocity_rms_m_s, 1e3 * want, (int)z[i].zone,
                r[i].overall_rms_m_s2);
         td_assert_rel(r[i].velocity_rms_m_s, want, 0.01);
         td_assert_rel(r[i].velocity_rms_m_s, r[0].velocity_rms_m_s, 0.01);
@@ -365,7 +365,7 @@ static void units_option_names_every_unit(void **state)
     (void)state;
     static const struct {
         const char *name;
-        td_quantity q;
+        td_io_quantity q;
         double f;
     } u[] = {{"m/s2", TD_QUANTITY_ACCELERATION, 1.0},
              {"g", TD_QUANTITY_ACCELERATION, TD_STANDARD_GRAVITY_M_S2},
@@ -376,16 +376,16 @@ static void units_option_names_every_unit(void **state)
              {"um", TD_QUANTITY_DISPLACEMENT, 1e-6},
              {"mil", TD_QUANTITY_DISPLACEMENT, 25.4e-6}};
     for (size_t i = 0; i < sizeof u / sizeof u[0]; i++) {
-        td_quantity q;
+        td_io_quantity q;
         double f;
-        assert_int_equal(td_unit_parse(u[i].name, &q, &f, NULL), TD_OK);
+        assert_int_equal(td_io_unit_parse(u[i].name, &q, &f, NULL), TD_OK);
         assert_int_equal(q, u[i].q);
         td_assert_rel(f, u[i].f, 1e-15);
     }
     td_error err;
-    td_quantity q;
+    td_io_quantity q;
     double f;
-    assert_int_equal(td_unit_parse("M", &q, &f, &err), TD_EUSAGE);
+    assert_int_equal(td_io_unit_parse("M", &q, &f, &err), TD_EUSAGE);
     assert_non_null(strstr(err.msg, "mm/s"));
 }
 
@@ -438,7 +438,7 @@ static void stdin_wav_equals_file(void **state)
         x[i] = 0.3 * sin(TD_TWO_PI * 50 * t) + 0.02 * sin(TD_TWO_PI * 4000 * t);
     }
     const char *p = tmp_path("rec.wav");
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_24, 25600, 1, x, n, NULL),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_24, 25600, 1, x, n, NULL),
                      TD_OK);
     free(x);
     stdin_equals_file(p);
@@ -491,9 +491,9 @@ static void cwru_mat(enum mat_ft ver, const char *name)
         printf("  %s: libmatio cannot write this version here\n", name);
         skip();
     }
-    td_recording_opts o = {.variable = "X097_DE_time", .rate_hz = 12000};
+    td_io_recording_opts o = {.variable = "X097_DE_time", .rate_hz = 12000};
     double *x = malloc(n * sizeof *x);
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, &o, x, n, &info, unit, sizeof unit), n);
     td_assert_near(info.sample_rate_hz, 12000.0, 0.0);
@@ -506,14 +506,14 @@ static void cwru_mat(enum mat_ft ver, const char *name)
 
     /* Two vectors: the message lists the variables to choose from. */
     td_error err;
-    td_recording_opts none = {.rate_hz = 12000};
-    assert_null(td_recording_open(p, &none, &err));
+    td_io_recording_opts none = {.rate_hz = 12000};
+    assert_null(td_io_recording_open(p, &none, &err));
     assert_non_null(strstr(err.msg, "--variable"));
     assert_non_null(strstr(err.msg, "X097_DE_time (double 24000x1)"));
     assert_non_null(strstr(err.msg, "X097RPM (double 1x1)"));
     /* No rate: X097RPM is no rate, so it must be given. */
-    td_recording_opts norate = {.variable = "X097_DE_time"};
-    assert_null(td_recording_open(p, &norate, &err));
+    td_io_recording_opts norate = {.variable = "X097_DE_time"};
+    assert_null(td_io_recording_open(p, &norate, &err));
     assert_non_null(strstr(err.msg, "--rate"));
 
     /* The program reads it. */
@@ -558,14 +558,14 @@ static void mat_rate_variable(void **state)
     Mat_Close(mat);
     /* One vector, one scalar named like a rate: nothing to choose. */
     double x[100];
-    td_recording_info info;
+    td_io_recording_info info;
     char unit[16];
     assert_int_equal(read_all(p, NULL, x, 100, &info, unit, sizeof unit), 100);
     td_assert_near(info.sample_rate_hz, 5000.0, 0.0);
     td_assert_near(x[99], 99.0, 0.0);
-    td_recording_opts o = {.rate_variable = "vib"};
+    td_io_recording_opts o = {.rate_variable = "vib"};
     td_error err;
-    assert_null(td_recording_open(p, &o, &err));
+    assert_null(td_io_recording_open(p, &o, &err));
     assert_non_null(strstr(err.msg, "\"vib\" is not a numeric scalar"));
 }
 
@@ -594,7 +594,7 @@ static int count_lines(const char *s)
 static void message_ini_machine_file(void **state)
 {
     (void)state;
-    char *e = run_err("fixtures/k60.ini", td_status_exit_code(TD_EFORMAT));
+    char *e = run_err("fixtures/k60.ini", td_error_exit_code(TD_EFORMAT));
     assert_non_null(strstr(e, "k60.ini: not a recording: it looks like an INI file (a machine "
                               "description? give it with --machine)"));
     assert_null(strstr(e, "malformed quoted field"));
@@ -606,11 +606,11 @@ static void message_stereo_wav_to_positions(void **state)
     (void)state;
     double x[8] = {0};
     const char *p = tmp_path("stereo.wav");
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 1000, 2, x, 4, NULL),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 1000, 2, x, 4, NULL),
                      TD_OK);
     char args[4400];
     snprintf(args, sizeof args, "positions '%s'", p);
-    char *e = run_err(args, td_status_exit_code(TD_EFORMAT));
+    char *e = run_err(args, td_error_exit_code(TD_EFORMAT));
     assert_non_null(strstr(e, "stereo.wav: not a positions table: it is a 2-channel WAV FLOAT "
                               "audio recording"));
     assert_non_null(strstr(e, "diagnose orbit"));
@@ -638,7 +638,7 @@ static void message_sqlite_json_html(void **state)
     for (size_t i = 0; i < 3; i++) {
         char args[4400];
         snprintf(args, sizeof args, "'%s'", tmp_path(k[i].name));
-        char *e = run_err(args, td_status_exit_code(TD_EFORMAT));
+        char *e = run_err(args, td_error_exit_code(TD_EFORMAT));
         assert_non_null(strstr(e, k[i].want));
         free(e);
     }
@@ -649,17 +649,17 @@ static void message_channel_zero_once(void **state)
     (void)state;
     double x[8] = {0};
     const char *p = tmp_path("st.wav");
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 1000, 2, x, 4, NULL),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 1000, 2, x, 4, NULL),
                      TD_OK);
     char args[4400];
     snprintf(args, sizeof args, "orbit --x 0 --y 2 '%s'", p);
-    char *e = run_err(args, td_status_exit_code(TD_EINVAL));
+    char *e = run_err(args, td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(e, "channel 0 out of range: channels are numbered from 1 to 2"));
     assert_null(strstr(e, "only applies to CSV"));
     assert_int_equal(count_lines(e), 1);
     free(e);
     snprintf(args, sizeof args, "--channel 0 '%s'", p);
-    e = run_err(args, td_status_exit_code(TD_EUSAGE));
+    e = run_err(args, td_error_exit_code(TD_EUSAGE));
     assert_non_null(strstr(e, "--channel needs a whole number from 1 to 1024 (got \"0\")"));
     free(e);
 }

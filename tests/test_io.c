@@ -65,10 +65,10 @@ static const char *write_text(const char *name, const char *text)
 
 /* Read everything in chunks of `chunk` samples; *n gets the count.  On an
  * error the partial array is freed and NULL returned with err set. */
-static double *read_all(const char *path, const td_recording_opts *o, size_t chunk, size_t *n,
+static double *read_all(const char *path, const td_io_recording_opts *o, size_t chunk, size_t *n,
                         td_error *err)
 {
-    td_recording *r = td_recording_open(path, o, err);
+    td_io_recording *r = td_io_recording_open(path, o, err);
     if (!r)
         return NULL;
     size_t cap = 1024, len = 0;
@@ -81,12 +81,12 @@ static double *read_all(const char *path, const td_recording_opts *o, size_t chu
             x = realloc(x, cap * sizeof *x);
             assert_non_null(x);
         }
-        size_t k = td_recording_read(r, x + len, chunk, err);
+        size_t k = td_io_recording_read(r, x + len, chunk, err);
         if (k == 0)
             break;
         len += k;
     }
-    td_recording_close(r);
+    td_io_recording_close(r);
     if (err->code != TD_OK) {
         free(x);
         return NULL;
@@ -97,12 +97,12 @@ static double *read_all(const char *path, const td_recording_opts *o, size_t chu
 
 /* Open must fail with this code and a message containing every fragment
  * (NULL-terminated list). */
-static void expect_open_error(const char *path, const td_recording_opts *o, td_status code,
+static void expect_open_error(const char *path, const td_io_recording_opts *o, td_status code,
                               const char *frag1, const char *frag2)
 {
     td_error err;
     td_error_clear(&err);
-    td_recording *r = td_recording_open(path, o, &err);
+    td_io_recording *r = td_io_recording_open(path, o, &err);
     if (r)
         fail_msg("open of %s succeeded, expected \"%s\"", path, frag1);
     if (err.code != code)
@@ -114,16 +114,16 @@ static void expect_open_error(const char *path, const td_recording_opts *o, td_s
 }
 
 /* Open succeeds, reading fails with this code and message fragments. */
-static void expect_read_error(const char *path, const td_recording_opts *o, td_status code,
+static void expect_read_error(const char *path, const td_io_recording_opts *o, td_status code,
                               const char *frag1, const char *frag2)
 {
     td_error err;
     td_error_clear(&err);
     size_t n = 0;
-    td_recording *r = td_recording_open(path, o, &err);
+    td_io_recording *r = td_io_recording_open(path, o, &err);
     if (!r)
         fail_msg("open failed: %s", err.msg);
-    td_recording_close(r);
+    td_io_recording_close(r);
     double *x = read_all(path, o, 100, &n, &err);
     if (x)
         fail_msg("reading %s succeeded, expected \"%s\"", path, frag1);
@@ -138,8 +138,8 @@ static void expect_read_error(const char *path, const td_recording_opts *o, td_s
 /* ---- round trips ------------------------------------------------------- */
 
 static const struct fmt_case {
-    td_audio_container c;
-    td_audio_sample s;
+    td_io_audio_container c;
+    td_io_audio_sample s;
     const char *ext;
     const char *name;
     int bits;
@@ -175,15 +175,15 @@ static void every_format_round_trips_within_quantisation(void **state)
         snprintf(path, sizeof path, "%s", tmp_path(name));
         td_error err;
         td_error_clear(&err);
-        assert_int_equal(td_audio_write_file(path, fc->c, fc->s, SIG_RATE_HZ, SIG_CHANNELS, x,
+        assert_int_equal(td_io_audio_write_file(path, fc->c, fc->s, SIG_RATE_HZ, SIG_CHANNELS, x,
                                              SIG_FRAMES, &err),
                          TD_OK);
         for (int ch = 1; ch <= SIG_CHANNELS; ch++) {
-            td_recording_opts o = {.channel = ch};
-            td_recording *r = td_recording_open(path, &o, &err);
+            td_io_recording_opts o = {.channel = ch};
+            td_io_recording *r = td_io_recording_open(path, &o, &err);
             if (!r)
                 fail_msg("%s: %s", fc->name, err.msg);
-            const td_recording_info *in = td_recording_get_info(r);
+            const td_io_recording_info *in = td_io_recording_get_info(r);
             assert_string_equal(in->format, fc->name);
             td_assert_near(in->sample_rate_hz, SIG_RATE_HZ, 0);
             assert_int_equal(in->frames, SIG_FRAMES);
@@ -192,10 +192,10 @@ static void every_format_round_trips_within_quantisation(void **state)
             assert_int_equal(in->integer_pcm, fc->bits > 0);
             assert_int_equal(in->bits, fc->bits);
             double y[SIG_FRAMES + 1];
-            assert_int_equal(td_recording_read(r, y, SIG_FRAMES + 1, &err), SIG_FRAMES);
-            assert_int_equal(td_recording_read(r, y, 1, &err), 0);
+            assert_int_equal(td_io_recording_read(r, y, SIG_FRAMES + 1, &err), SIG_FRAMES);
+            assert_int_equal(td_io_recording_read(r, y, 1, &err), 0);
             assert_int_equal(err.code, TD_OK);
-            assert_int_equal(td_recording_clipped(r), 0);
+            assert_int_equal(td_io_recording_clipped(r), 0);
             double maxerr = 0, bound = 0;
             for (size_t i = 0; i < SIG_FRAMES; i++) {
                 double want = x[2 * i + (size_t)(ch - 1)];
@@ -213,7 +213,7 @@ static void every_format_round_trips_within_quantisation(void **state)
             }
             if (ch == 1)
                 print_message("  %-13s max error %.3g (bound %.3g)\n", fc->name, maxerr, bound);
-            td_recording_close(r);
+            td_io_recording_close(r);
         }
     }
     free(x);
@@ -236,14 +236,14 @@ static void csv_round_trips_and_chunking_does_not_matter(void **state)
     char wavp[4200];
     snprintf(wavp, sizeof wavp, "%s", tmp_path("sig24.wav"));
     td_error err;
-    assert_int_equal(td_audio_write_file(wavp, TD_AUDIO_WAV, TD_AUDIO_PCM_24, SIG_RATE_HZ, 2, x,
+    assert_int_equal(td_io_audio_write_file(wavp, TD_AUDIO_WAV, TD_AUDIO_PCM_24, SIG_RATE_HZ, 2, x,
                                          SIG_FRAMES, &err),
                      TD_OK);
     for (int ch = 1; ch <= 2; ch++) {
-        td_recording_opts o = {.channel = ch};
-        td_recording *r = td_recording_open(p, &o, &err);
+        td_io_recording_opts o = {.channel = ch};
+        td_io_recording *r = td_io_recording_open(p, &o, &err);
         assert_non_null(r);
-        const td_recording_info *in = td_recording_get_info(r);
+        const td_io_recording_info *in = td_io_recording_get_info(r);
         assert_string_equal(in->format, "CSV");
         td_assert_near(in->sample_rate_hz, SIG_RATE_HZ, 0);
         assert_int_equal(in->frames, -1);
@@ -251,7 +251,7 @@ static void csv_round_trips_and_chunking_does_not_matter(void **state)
         assert_int_equal(in->time_column, 1);
         assert_int_equal(in->column, ch + 1);
         assert_string_equal(in->column_name, ch == 1 ? "a" : "b");
-        td_recording_close(r);
+        td_io_recording_close(r);
         size_t n1 = 0, n2 = 0;
         double *all = read_all(p, &o, SIG_FRAMES + 10, &n1, &err);
         assert_non_null(all);
@@ -285,7 +285,7 @@ static void scale_multiplies_every_value(void **state)
 {
     (void)state;
     const char *p = write_text("scale.csv", "t,v\n0,1.5\n0.001,-2\n0.002,0.25\n");
-    td_recording_opts o = {.scale = 9.81};
+    td_io_recording_opts o = {.scale = 9.81};
     size_t n = 0;
     td_error err;
     double *y = read_all(p, &o, 10, &n, &err);
@@ -295,10 +295,10 @@ static void scale_multiplies_every_value(void **state)
     td_assert_near(y[1], -2 * 9.81, 1e-15);
     td_assert_near(y[2], 0.25 * 9.81, 1e-15);
     free(y);
-    td_recording *r = td_recording_open(p, &o, &err);
-    td_assert_near(td_recording_get_info(r)->sample_rate_hz, 1000, 0);
-    td_assert_near(td_recording_get_info(r)->scale, 9.81, 0);
-    td_recording_close(r);
+    td_io_recording *r = td_io_recording_open(p, &o, &err);
+    td_assert_near(td_io_recording_get_info(r)->sample_rate_hz, 1000, 0);
+    td_assert_near(td_io_recording_get_info(r)->scale, 9.81, 0);
+    td_io_recording_close(r);
 }
 
 /* Samples written beyond full scale are clipped by the writer and counted
@@ -309,17 +309,17 @@ static void clipped_samples_are_counted(void **state)
     const double x[] = {0.1, 1.2, 1.0, -1.0, -3.0, 0.99999, 0.5, 0.99, 2.0};
     const char *p = tmp_path("clip.wav");
     td_error err;
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 1000, 1, x, 9, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 1000, 1, x, 9, &err),
                      TD_OK);
-    td_recording *r = td_recording_open(p, NULL, &err);
+    td_io_recording *r = td_io_recording_open(p, NULL, &err);
     assert_non_null(r);
     double y[9];
-    assert_int_equal(td_recording_read(r, y, 9, &err), 9);
+    assert_int_equal(td_io_recording_read(r, y, 9, &err), 9);
     /* 1.2, 1.0, 0.99999 (rounds to 32768 -> 32767), 2.0 at +FS; -1, -3 at -FS. */
-    assert_int_equal(td_recording_clipped(r), 6);
+    assert_int_equal(td_io_recording_clipped(r), 6);
     td_assert_near(y[1], 32767.0 / 32768.0, 0);
     td_assert_near(y[4], -1.0, 0);
-    td_recording_close(r);
+    td_io_recording_close(r);
 }
 
 /* ---- CSV conventions --------------------------------------------------- */
@@ -329,21 +329,21 @@ static void csv_semicolon_crlf_bom_and_header_names(void **state)
     (void)state;
     const char *p = write_text("semi.csv", "\xEF\xBB\xBF" "Time;Accel X;Accel Y\r\n"
                                            "0.000;1;10\r\n\r\n0.010;2;20\r\n0.020;3;30");
-    td_recording_opts o = {.column = "accel y"};
+    td_io_recording_opts o = {.column = "accel y"};
     td_error err;
-    td_recording *r = td_recording_open(p, &o, &err);
+    td_io_recording *r = td_io_recording_open(p, &o, &err);
     if (!r)
         fail_msg("%s", err.msg);
-    const td_recording_info *in = td_recording_get_info(r);
+    const td_io_recording_info *in = td_io_recording_get_info(r);
     td_assert_near(in->sample_rate_hz, 100, 0);
     assert_string_equal(in->column_name, "Accel Y");
     assert_int_equal(in->column, 3);
     assert_int_equal(in->channel, 2);
     double y[4];
-    assert_int_equal(td_recording_read(r, y, 4, &err), 3);
+    assert_int_equal(td_io_recording_read(r, y, 4, &err), 3);
     td_assert_near(y[0], 10, 0);
     td_assert_near(y[2], 30, 0);
-    td_recording_close(r);
+    td_io_recording_close(r);
     /* By index. */
     o.column = "2";
     size_t n = 0;
@@ -360,39 +360,39 @@ static void csv_headerless_time_and_given_rate(void **state)
     td_error err;
     /* Two columns, no header, no rate: column 1 is time. */
     const char *p = write_text("nohdr.tsv", "0.0\t5\n0.5\t6\n1.0\t7\n");
-    td_recording *r = td_recording_open(p, NULL, &err);
+    td_io_recording *r = td_io_recording_open(p, NULL, &err);
     assert_non_null(r);
-    td_assert_near(td_recording_get_info(r)->sample_rate_hz, 2, 0);
-    assert_null(td_recording_get_info(r)->column_name);
-    assert_int_equal(td_recording_get_info(r)->column, 2);
-    td_recording_close(r);
+    td_assert_near(td_io_recording_get_info(r)->sample_rate_hz, 2, 0);
+    assert_null(td_io_recording_get_info(r)->column_name);
+    assert_int_equal(td_io_recording_get_info(r)->column, 2);
+    td_io_recording_close(r);
     /* One column with a rate. */
     p = write_text("one.txt", "5\n6\n7\n8\n");
-    td_recording_opts o = {.rate_hz = 51200};
-    r = td_recording_open(p, &o, &err);
+    td_io_recording_opts o = {.rate_hz = 51200};
+    r = td_io_recording_open(p, &o, &err);
     assert_non_null(r);
-    td_assert_near(td_recording_get_info(r)->sample_rate_hz, 51200, 0);
+    td_assert_near(td_io_recording_get_info(r)->sample_rate_hz, 51200, 0);
     double y[8];
-    assert_int_equal(td_recording_read(r, y, 8, &err), 4);
+    assert_int_equal(td_io_recording_read(r, y, 8, &err), 4);
     td_assert_near(y[3], 8, 0);
-    td_recording_close(r);
+    td_io_recording_close(r);
     /* Rate given, headerless with an increasing first column: it is
      * skipped as time (not checked: the gap does not matter). */
     p = write_text("rate2.csv", "0,5\n1,6\n2,7\n9,8\n");
-    r = td_recording_open(p, &o, &err);
+    r = td_io_recording_open(p, &o, &err);
     assert_non_null(r);
-    assert_int_equal(td_recording_get_info(r)->column, 2);
-    assert_int_equal(td_recording_get_info(r)->time_column, 0);
-    assert_int_equal(td_recording_read(r, y, 8, &err), 4);
+    assert_int_equal(td_io_recording_get_info(r)->column, 2);
+    assert_int_equal(td_io_recording_get_info(r)->time_column, 0);
+    assert_int_equal(td_io_recording_read(r, y, 8, &err), 4);
     td_assert_near(y[0], 5, 0);
-    td_recording_close(r);
+    td_io_recording_close(r);
     /* Rate given, headerless, first column not time: it is channel 1. */
     p = write_text("rate3.csv", "3,5\n1,6\n2,7\n");
-    r = td_recording_open(p, &o, &err);
+    r = td_io_recording_open(p, &o, &err);
     assert_non_null(r);
-    assert_int_equal(td_recording_get_info(r)->column, 1);
-    assert_int_equal(td_recording_get_info(r)->channels, 2);
-    td_recording_close(r);
+    assert_int_equal(td_io_recording_get_info(r)->column, 1);
+    assert_int_equal(td_io_recording_get_info(r)->channels, 2);
+    td_io_recording_close(r);
 }
 
 /* Printed time stamps are rounded: at 25 kHz with 7 decimals (Brito) and
@@ -416,11 +416,11 @@ static void csv_rounded_time_stamps_pass(void **state)
         fclose(f);
         size_t got = 0;
         td_error err;
-        td_recording *r = td_recording_open(p, NULL, &err);
+        td_io_recording *r = td_io_recording_open(p, NULL, &err);
         if (!r)
             fail_msg("rate %g, %d decimals: %s", cases[k].rate, cases[k].decimals, err.msg);
-        td_assert_near(td_recording_get_info(r)->sample_rate_hz, cases[k].rate, 0);
-        td_recording_close(r);
+        td_assert_near(td_io_recording_get_info(r)->sample_rate_hz, cases[k].rate, 0);
+        td_io_recording_close(r);
         double *y = read_all(p, NULL, 512, &got, &err);
         if (!y)
             fail_msg("rate %g: %s", cases[k].rate, err.msg);
@@ -442,22 +442,22 @@ static void brito_csv_and_wav_agree(void **state)
     snprintf(wav, sizeof wav, "%s/brito_test17_healthy_s1.wav",
              td_test_brito_dir());
     td_error err;
-    td_recording *rc = td_recording_open(csv, NULL, &err);
+    td_io_recording *rc = td_io_recording_open(csv, NULL, &err);
     if (!rc)
         fail_msg("%s", err.msg);
-    td_recording *rw = td_recording_open(wav, NULL, &err);
+    td_io_recording *rw = td_io_recording_open(wav, NULL, &err);
     if (!rw)
         fail_msg("%s", err.msg);
-    td_assert_near(td_recording_get_info(rc)->sample_rate_hz, 25000, 0);
-    td_assert_near(td_recording_get_info(rw)->sample_rate_hz, 25000, 0);
-    assert_string_equal(td_recording_get_info(rw)->format, "WAV FLOAT");
-    assert_string_equal(td_recording_get_info(rc)->column_name, "accel_unknown");
-    assert_int_equal(td_recording_get_info(rw)->frames, 25000);
+    td_assert_near(td_io_recording_get_info(rc)->sample_rate_hz, 25000, 0);
+    td_assert_near(td_io_recording_get_info(rw)->sample_rate_hz, 25000, 0);
+    assert_string_equal(td_io_recording_get_info(rw)->format, "WAV FLOAT");
+    assert_string_equal(td_io_recording_get_info(rc)->column_name, "accel_unknown");
+    assert_int_equal(td_io_recording_get_info(rw)->frames, 25000);
     double a[1000], b[1000];
     size_t total = 0, na;
     double maxrel = 0;
-    while ((na = td_recording_read(rc, a, 1000, &err)) > 0) {
-        assert_int_equal(td_recording_read(rw, b, na, &err), na);
+    while ((na = td_io_recording_read(rc, a, 1000, &err)) > 0) {
+        assert_int_equal(td_io_recording_read(rw, b, na, &err), na);
         for (size_t i = 0; i < na; i++) {
             double e = fabs(a[i] - b[i]);
             double digit7 = a[i] != 0 ? pow(10.0, floor(log10(fabs(a[i]))) - 6) : 1e-30;
@@ -470,12 +470,12 @@ static void brito_csv_and_wav_agree(void **state)
     }
     assert_int_equal(err.code, TD_OK);
     assert_int_equal(total, 25000);
-    assert_int_equal(td_recording_read(rw, b, 10, &err), 0);
+    assert_int_equal(td_io_recording_read(rw, b, 10, &err), 0);
     assert_int_equal(err.code, TD_OK);
     print_message("  brito CSV vs WAV: max relative difference %.3g (7 printed digits)\n",
                   maxrel);
-    td_recording_close(rc);
-    td_recording_close(rw);
+    td_io_recording_close(rc);
+    td_io_recording_close(rw);
 }
 
 /* ---- writer ------------------------------------------------------------ */
@@ -487,41 +487,41 @@ static void wavout_commits_whole_files_and_aborts_cleanly(void **state)
     snprintf(dir, sizeof dir, "%s", td_test_tmpdir());
     snprintf(path, sizeof path, "%s/sim.wav", dir);
     td_error err;
-    td_wavout *w = td_wavout_open(path, 2000, 2, &err);
+    td_io_wavout *w = td_io_wavout_open(path, 2000, 2, &err);
     assert_non_null(w);
     const float fx[6] = {1e-6f, -2e-6f, 3.5f, -4.5f, 100.25f, 0};
-    assert_int_equal(td_wavout_write_float(w, fx, 3, &err), TD_OK);
+    assert_int_equal(td_io_wavout_write_float(w, fx, 3, &err), TD_OK);
     const double dx[2] = {7.0, -8.0};
-    assert_int_equal(td_wavout_write(w, dx, 1, &err), TD_OK);
+    assert_int_equal(td_io_wavout_write(w, dx, 1, &err), TD_OK);
     assert_int_equal(access(path, F_OK), -1); /* only the temporary so far */
-    assert_int_equal(td_wavout_commit(w, &err), TD_OK);
+    assert_int_equal(td_io_wavout_commit(w, &err), TD_OK);
     assert_int_equal(td_test_count_files(dir), 1);
-    td_recording_opts o = {.channel = 2};
-    td_recording *r = td_recording_open(path, &o, &err);
+    td_io_recording_opts o = {.channel = 2};
+    td_io_recording *r = td_io_recording_open(path, &o, &err);
     assert_non_null(r);
-    assert_string_equal(td_recording_get_info(r)->format, "WAV FLOAT");
-    assert_int_equal(td_recording_get_info(r)->frames, 4);
+    assert_string_equal(td_io_recording_get_info(r)->format, "WAV FLOAT");
+    assert_int_equal(td_io_recording_get_info(r)->frames, 4);
     double y[4];
-    assert_int_equal(td_recording_read(r, y, 4, &err), 4);
+    assert_int_equal(td_io_recording_read(r, y, 4, &err), 4);
     /* SI values unscaled, exact in float32. */
     td_assert_near(y[0], (double)-2e-6f, 0);
     td_assert_near(y[2], 0, 0);
     td_assert_near(y[3], -8, 0);
-    td_recording_close(r);
+    td_io_recording_close(r);
 
     /* Abort leaves nothing behind; a NaN is refused naming frame and channel. */
     snprintf(path, sizeof path, "%s/aborted.wav", dir);
-    w = td_wavout_open(path, 2000, 2, &err);
+    w = td_io_wavout_open(path, 2000, 2, &err);
     assert_non_null(w);
     const double bad[4] = {1, 2, 3, NAN};
-    assert_int_equal(td_wavout_write(w, bad, 2, &err), TD_ERANGE);
+    assert_int_equal(td_io_wavout_write(w, bad, 2, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "frame 1 channel 2"));
-    td_wavout_abort(w);
+    td_io_wavout_abort(w);
     assert_int_equal(td_test_count_files(dir), 1);
-    td_wavout_abort(NULL);
-    assert_null(td_wavout_open(path, 0, 1, &err));
+    td_io_wavout_abort(NULL);
+    assert_null(td_io_wavout_open(path, 0, 1, &err));
     assert_int_equal(err.code, TD_EINVAL);
-    assert_null(td_wavout_open(path, 1000, 0, &err));
+    assert_null(td_io_wavout_open(path, 1000, 0, &err));
     assert_int_equal(err.code, TD_EINVAL);
 }
 
@@ -582,11 +582,11 @@ static void error_nan_in_wav(void **state)
 {
     (void)state;
     /* Written as float32 through libsndfile directly would refuse the NaN in
-     * td_wavout, so patch the data bytes of a float WAV: the last sample. */
+     * td_io_wavout, so patch the data bytes of a float WAV: the last sample. */
     const double x[4] = {0.5, 0.25, 0.125, 1.0};
     const char *p = tmp_path("nan.wav");
     td_error err;
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 100, 1, x, 4, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 100, 1, x, 4, &err),
                      TD_OK);
     FILE *f = fopen(p, "r+b");
     assert_non_null(f);
@@ -622,9 +622,9 @@ static void error_channel_out_of_range(void **state)
     double x[8] = {0};
     const char *p = tmp_path("stereo.wav");
     td_error err;
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 100, 2, x, 4, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_16, 100, 2, x, 4, &err),
                      TD_OK);
-    td_recording_opts o = {.channel = 3};
+    td_io_recording_opts o = {.channel = 3};
     expect_open_error(p, &o, TD_EINVAL, "stereo.wav: channel 3 out of range: the file has 2 channels",
                       NULL);
     o.channel = -1;
@@ -637,7 +637,7 @@ static void error_channel_out_of_range(void **state)
 static void error_column_not_found(void **state)
 {
     (void)state;
-    td_recording_opts o = {.column = "accel_z"};
+    td_io_recording_opts o = {.column = "accel_z"};
     const char *p = write_text("col.csv", "time_s,accel_x,accel_y\n0,1,2\n1,3,4\n");
     expect_open_error(p, &o, TD_EINVAL, "col.csv: no column named \"accel_z\"",
                       "columns: time_s, accel_x, accel_y");
@@ -651,7 +651,7 @@ static void error_bad_rate(void **state)
 {
     (void)state;
     const char *p = write_text("rate.csv", "1\n2\n3\n");
-    td_recording_opts o = {.rate_hz = -5};
+    td_io_recording_opts o = {.rate_hz = -5};
     expect_open_error(p, &o, TD_EINVAL, "sample rate must be > 0 Hz (got -5)", NULL);
     o.rate_hz = NAN;
     expect_open_error(p, &o, TD_EINVAL, "sample rate must be > 0 Hz", NULL);
@@ -659,12 +659,12 @@ static void error_bad_rate(void **state)
     expect_open_error(p, NULL, TD_EINVAL, "rate.csv: no time column", NULL);
     double r = 0;
     td_error err;
-    assert_int_equal(td_recording_parse_rate("0", &r, &err), TD_EUSAGE);
+    assert_int_equal(td_io_recording_parse_rate("0", &r, &err), TD_EUSAGE);
     assert_non_null(strstr(err.msg, "must be > 0"));
-    assert_int_equal(td_recording_parse_rate("-25000", &r, &err), TD_EUSAGE);
-    assert_int_equal(td_recording_parse_rate("25k", &r, &err), TD_EUSAGE);
+    assert_int_equal(td_io_recording_parse_rate("-25000", &r, &err), TD_EUSAGE);
+    assert_int_equal(td_io_recording_parse_rate("25k", &r, &err), TD_EUSAGE);
     assert_non_null(strstr(err.msg, "not a number"));
-    assert_int_equal(td_recording_parse_rate("51200", &r, &err), TD_OK);
+    assert_int_equal(td_io_recording_parse_rate("51200", &r, &err), TD_OK);
     td_assert_near(r, 51200, 0);
 }
 
@@ -674,7 +674,7 @@ static void error_truncated_audio(void **state)
 {
     (void)state;
     static const struct {
-        td_audio_container c;
+        td_io_audio_container c;
         const char *ext;
     } cs[] = {{TD_AUDIO_WAV, "wav"}, {TD_AUDIO_WAVEX, "wav"}, {TD_AUDIO_RF64, "rf64"},
               {TD_AUDIO_W64, "w64"}};
@@ -687,7 +687,7 @@ static void error_truncated_audio(void **state)
         char p[4200];
         snprintf(p, sizeof p, "%s", tmp_path(name));
         td_error err;
-        assert_int_equal(td_audio_write_file(p, cs[k].c, TD_AUDIO_PCM_16, 1000, 1, x, 2000, &err),
+        assert_int_equal(td_io_audio_write_file(p, cs[k].c, TD_AUDIO_PCM_16, 1000, 1, x, 2000, &err),
                          TD_OK);
         /* Cut 1000 data bytes (500 frames) off the end. */
         FILE *f = fopen(p, "rb");
@@ -706,11 +706,11 @@ static void error_non_utf8_header(void **state)
                       TD_EFORMAT, "latin1.csv:1: header field 2 is not valid UTF-8", "0xB2");
     /* Valid UTF-8 is fine. */
     td_error err;
-    td_recording *r =
-        td_recording_open(write_text("utf8.csv", "time_s,a m/s\xC2\xB2\n0,1\n1,2\n"), NULL, &err);
+    td_io_recording *r =
+        td_io_recording_open(write_text("utf8.csv", "time_s,a m/s\xC2\xB2\n0,1\n1,2\n"), NULL, &err);
     assert_non_null(r);
-    assert_string_equal(td_recording_get_info(r)->column_name, "a m/s\xC2\xB2");
-    td_recording_close(r);
+    assert_string_equal(td_io_recording_get_info(r)->column_name, "a m/s\xC2\xB2");
+    td_io_recording_close(r);
 }
 
 /* Non-uniform time, each refused with its line, in the probe or later. */
@@ -788,11 +788,11 @@ static void error_coarse_time_stamps(void **state)
     fclose(f);
     expect_open_error(p, NULL, TD_EFORMAT, "coarse.csv:3: duplicate time stamp 0 s",
                       "printed too coarsely");
-    td_recording_opts o = {.rate_hz = 25000};
+    td_io_recording_opts o = {.rate_hz = 25000};
     td_error err;
-    td_recording *r = td_recording_open(p, &o, &err);
+    td_io_recording *r = td_io_recording_open(p, &o, &err);
     assert_non_null(r); /* with a rate the stamps are ignored */
-    td_recording_close(r);
+    td_io_recording_close(r);
 }
 
 static void error_column_option_on_audio(void **state)
@@ -801,9 +801,9 @@ static void error_column_option_on_audio(void **state)
     double x[4] = {0};
     const char *p = tmp_path("mono.wav");
     td_error err;
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 100, 1, x, 4, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 100, 1, x, 4, &err),
                      TD_OK);
-    td_recording_opts o = {.column = "2"};
+    td_io_recording_opts o = {.column = "2"};
     expect_open_error(p, &o, TD_EINVAL, "only applies to CSV", NULL);
 }
 
@@ -813,19 +813,19 @@ static void format_is_detected_by_content(void **state)
 {
     (void)state;
     td_error err;
-    td_recording *r = td_recording_open(write_text("rec.dat", "t,v\n0,1\n0.5,2\n"), NULL, &err);
+    td_io_recording *r = td_io_recording_open(write_text("rec.dat", "t,v\n0,1\n0.5,2\n"), NULL, &err);
     assert_non_null(r);
-    assert_string_equal(td_recording_get_info(r)->format, "CSV");
-    td_recording_close(r);
+    assert_string_equal(td_io_recording_get_info(r)->format, "CSV");
+    td_io_recording_close(r);
     const double x[4] = {0.1, 0.2, 0.3, 0.4};
     const char *p = tmp_path("really_a_wav.csv");
-    assert_int_equal(td_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_24, 500, 1, x, 4, &err),
+    assert_int_equal(td_io_audio_write_file(p, TD_AUDIO_WAV, TD_AUDIO_PCM_24, 500, 1, x, 4, &err),
                      TD_OK);
-    r = td_recording_open(p, NULL, &err);
+    r = td_io_recording_open(p, NULL, &err);
     assert_non_null(r);
-    assert_string_equal(td_recording_get_info(r)->format, "WAV PCM_24");
-    td_assert_near(td_recording_get_info(r)->sample_rate_hz, 500, 0);
-    td_recording_close(r);
+    assert_string_equal(td_io_recording_get_info(r)->format, "WAV PCM_24");
+    td_assert_near(td_io_recording_get_info(r)->sample_rate_hz, 500, 0);
+    td_io_recording_close(r);
 }
 
 static const struct CMUnitTest tests[] = {

@@ -125,7 +125,7 @@ static void simulation_file_includes_report(void **state)
 static void new_simulation_file_includes_rules(void **state)
 {
     (void)state;
-    expect_forbidden("src/integrate/planted.c", "  #  include \"turbodiag/rules.h\"",
+    expect_forbidden("src/newmark/planted.c", "  #  include \"turbodiag/rules.h\"",
                      "turbodiag/rules.h", "of the other wing");
 }
 
@@ -164,16 +164,16 @@ static void diagnosis_header_includes_simulator(void **state)
 static void core_includes_higher_layer(void **state)
 {
     (void)state;
-    expect_forbidden("src/core/parse.c", "#include \"turbodiag/machine.h\"",
+    expect_forbidden("src/parse/parse.c", "#include \"turbodiag/machine.h\"",
                      "turbodiag/machine.h",
-                     "layer core (src/core) may not include model (src/machine), a higher layer");
+                     "layer core (src/parse) may not include model (src/machine), a higher layer");
 }
 
 static void base_includes_model(void **state)
 {
     (void)state;
     expect_forbidden("src/io/recording.c", "#include \"turbodiag/unbalance.h\"",
-                     "turbodiag/unbalance.h", "layer base (src/io) may not include model (src/modal)");
+                     "turbodiag/unbalance.h", "layer base (src/io) may not include model (src/unbalance)");
 }
 
 static void model_includes_simulation(void **state)
@@ -181,7 +181,7 @@ static void model_includes_simulation(void **state)
     (void)state;
     expect_forbidden("src/machine/machine.c", "#include \"turbodiag/newmark.h\"",
                      "turbodiag/newmark.h",
-                     "layer model (src/machine) may not include simulation (src/integrate)");
+                     "layer model (src/machine) may not include simulation (src/newmark)");
 }
 
 static void private_header_of_higher_module(void **state)

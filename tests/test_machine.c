@@ -202,17 +202,17 @@ static void k60_fixture_loads(void **state)
     double mh = section_mass(h, rho), ml = section_mass(l, rho);
     assert_true(mh > 8000 && mh < 12000);
     assert_true(ml > 25000 && ml < 40000);
-    td_assert_rel(td_rotor_shaft_mass_kg(h, &m->materials[h->material]), mh, 1e-12);
-    td_assert_rel(td_rotor_shaft_mass_kg(l, &m->materials[l->material]), ml, 1e-12);
+    td_assert_rel(td_machine_rotor_shaft_mass_kg(h, &m->materials[h->material]), mh, 1e-12);
+    td_assert_rel(td_machine_rotor_shaft_mass_kg(l, &m->materials[l->material]), ml, 1e-12);
     /* With the disks the MLPR stays within the range too. */
     double disks = 0;
     for (size_t i = 0; i < l->ndisks; i++)
         disks += l->disks[i].mass_kg;
     assert_true(ml + disks < 40000);
     /* Mesh: 20-40 elements per rotor. */
-    assert_true(td_rotor_elements(h) >= 20 && td_rotor_elements(h) <= 40);
-    assert_true(td_rotor_elements(l) >= 20 && td_rotor_elements(l) <= 40);
-    assert_int_equal(td_rotor_nodes(h), td_rotor_elements(h) + 1);
+    assert_true(td_machine_rotor_elements(h) >= 20 && td_machine_rotor_elements(h) <= 40);
+    assert_true(td_machine_rotor_elements(l) >= 20 && td_machine_rotor_elements(l) <= 40);
+    assert_int_equal(td_machine_rotor_nodes(h), td_machine_rotor_elements(h) + 1);
 
     /* Paper's coefficients at every bearing; journals 0.300 x 0.300 m
      * around each bearing's node. */
@@ -228,8 +228,8 @@ static void k60_fixture_loads(void **state)
         td_assert_near(b->radial_clearance_m, 350e-6, 0);
         assert_true(b->pedestal_mass_kg >= 1000 && b->pedestal_mass_kg <= 10000);
         const td_rotor *r = &m->rotors[b->rotor];
-        td_assert_near(td_rotor_node_x_m(r, b->node), b->position_m, TD_NODE_TOL_M);
-        size_t sec = td_rotor_element_section(r, b->node);
+        td_assert_near(td_machine_rotor_node_x_m(r, b->node), b->position_m, TD_NODE_TOL_M);
+        size_t sec = td_machine_rotor_element_section(r, b->node);
         td_assert_near(r->sections[sec].outer_diameter_m, 0.300, 0);
         td_assert_near(r->sections[sec].length_m, 0.300, 0);
     }
@@ -345,39 +345,39 @@ static void node_lookup_properties(void **state)
             len += secs[i].length_m;
             ne += (size_t)secs[i].elements;
         }
-        assert_int_equal(td_rotor_nodes(&r), ne + 1);
-        td_assert_rel(td_rotor_length_m(&r), len, 1e-14);
-        td_assert_near(td_rotor_node_x_m(&r, 0), 0.0, 0.0);
-        td_assert_rel(td_rotor_node_x_m(&r, ne), len, 1e-14);
+        assert_int_equal(td_machine_rotor_nodes(&r), ne + 1);
+        td_assert_rel(td_machine_rotor_length_m(&r), len, 1e-14);
+        td_assert_near(td_machine_rotor_node_x_m(&r, 0), 0.0, 0.0);
+        td_assert_rel(td_machine_rotor_node_x_m(&r, ne), len, 1e-14);
         for (size_t k = 0; k <= ne; k++) {
-            double x = td_rotor_node_x_m(&r, k);
+            double x = td_machine_rotor_node_x_m(&r, k);
             if (k > 0)
-                assert_true(x > td_rotor_node_x_m(&r, k - 1));
-            assert_int_equal(td_rotor_node_at(&r, x, NULL, NULL), (long)k);
-            assert_int_equal(td_rotor_node_at(&r, x + 0.99e-3, NULL, NULL), (long)k);
-            assert_int_equal(td_rotor_node_at(&r, x - 0.99e-3, NULL, NULL), (long)k);
+                assert_true(x > td_machine_rotor_node_x_m(&r, k - 1));
+            assert_int_equal(td_machine_rotor_node_at(&r, x, NULL, NULL), (long)k);
+            assert_int_equal(td_machine_rotor_node_at(&r, x + 0.99e-3, NULL, NULL), (long)k);
+            assert_int_equal(td_machine_rotor_node_at(&r, x - 0.99e-3, NULL, NULL), (long)k);
             if (k < ne) {
-                double x1 = td_rotor_node_x_m(&r, k + 1);
+                double x1 = td_machine_rotor_node_x_m(&r, k + 1);
                 double below = 0, above = 0;
-                assert_int_equal(td_rotor_node_at(&r, 0.5 * (x + x1), &below, &above), -1);
+                assert_int_equal(td_machine_rotor_node_at(&r, 0.5 * (x + x1), &below, &above), -1);
                 td_assert_near(below, x, 0.0);
                 td_assert_near(above, x1, 0.0);
-                assert_int_equal(td_rotor_node_at(&r, x + 1.01e-3, NULL, NULL), -1);
+                assert_int_equal(td_machine_rotor_node_at(&r, x + 1.01e-3, NULL, NULL), -1);
             }
         }
         /* Outside the rotor there is no node on one side. */
         double below = 0, above = 0;
-        assert_int_equal(td_rotor_node_at(&r, -0.5, &below, &above), -1);
+        assert_int_equal(td_machine_rotor_node_at(&r, -0.5, &below, &above), -1);
         assert_true(isnan(below));
         td_assert_near(above, 0.0, 0.0);
-        assert_int_equal(td_rotor_node_at(&r, len + 0.5, &below, &above), -1);
+        assert_int_equal(td_machine_rotor_node_at(&r, len + 0.5, &below, &above), -1);
         assert_true(isnan(above));
         /* Every element belongs to a section, in order. */
         size_t e = 0;
         for (size_t i = 0; i < r.nsections; i++)
             for (int j = 0; j < secs[i].elements; j++)
-                assert_int_equal(td_rotor_element_section(&r, e++), i);
-        assert_int_equal(td_rotor_element_section(&r, e), r.nsections);
+                assert_int_equal(td_machine_rotor_element_section(&r, e++), i);
+        assert_int_equal(td_machine_rotor_element_section(&r, e), r.nsections);
     }
 }
 
@@ -430,8 +430,8 @@ static void base_loads_with_defaults(void **state)
     td_assert_near(m->sim.dt_s, 1e-5, 0);
     td_assert_near(m->sim.newton_tol, 1e-8, 0);
     assert_int_equal(m->sensors[0].node, 0);
-    assert_string_equal(td_sensor_kind_name(m->sensors[0].kind), "displacement");
-    assert_string_equal(td_sensor_site_name(m->sensors[0].site), "journal");
+    assert_string_equal(td_machine_sensor_kind_name(m->sensors[0].kind), "displacement");
+    assert_string_equal(td_machine_sensor_site_name(m->sensors[0].site), "journal");
     assert_int_equal(m->nwarnings, 0);
     td_machine_free(m);
 }
@@ -729,8 +729,8 @@ static void warnings_are_collected(void **state)
     m = load_edit_ok(NULL, "[simulation]\ndt_s = 2e-3\noutput_rate_hz = 500");
     assert_int_equal(m->nwarnings, 1);
     assert_non_null(strstr(m->warnings[0], "gives 10.0 steps per revolution"));
-    assert_false(td_simulation_resolves(&m->sim, 50.0));
-    assert_true(td_simulation_resolves(&m->sim, 25.0));
+    assert_false(td_machine_simulation_resolves(&m->sim, 50.0));
+    assert_true(td_machine_simulation_resolves(&m->sim, 25.0));
     /* The list is bounded and counts what it drops. */
     for (int i = 0; i < TD_MACHINE_WARNINGS_MAX + 3; i++)
         td_machine_add_warning(m, "extra %d", i);

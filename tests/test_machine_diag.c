@@ -52,7 +52,7 @@ static void write_four(const char *path, const double a1[NCH], const double p1[N
     }
     td_error err;
     assert_int_equal(
-        td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, NCH, x, n, &err), TD_OK);
+        td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, NCH, x, n, &err), TD_OK);
     free(x);
 }
 
@@ -223,7 +223,7 @@ static void test_channels_mismatch(void **state)
     write_four(four, healthy_a1, zero, healthy_a2, zero, 0.05, 6);
     double x[1024] = {0};
     td_error err;
-    assert_int_equal(td_audio_write_file(one, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, 1024, &err),
+    assert_int_equal(td_io_audio_write_file(one, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 1, x, 1024, &err),
                      TD_OK);
     const char *recs[1] = {four};
     td_pipeline_machine *mr = td_pipeline_machine_plan(NULL, recs, 1, one, &err);

@@ -72,7 +72,7 @@ static void test_subcommand_usage_error_points_to_its_help(void **state)
     for (size_t i = 0; i < N_SUB; i++) {
         char args[64], hint[64], unknown[64], *out = NULL, *err = NULL;
         snprintf(args, sizeof args, "%s --no-such-option", subcommands[i]);
-        assert_int_equal(run("diagnose", args, &out, &err), td_status_exit_code(TD_EUSAGE));
+        assert_int_equal(run("diagnose", args, &out, &err), td_error_exit_code(TD_EUSAGE));
         snprintf(hint, sizeof hint, "(see diagnose %s --help)\n", subcommands[i]);
         snprintf(unknown, sizeof unknown, "diagnose: %s: unknown option --no-such-option\n",
                  subcommands[i]);
@@ -95,7 +95,7 @@ static void test_default_analysis_points_to_diagnose_help(void **state)
     (void)state;
     char *err = NULL;
     assert_int_equal(run("diagnose", "--no-such-option", NULL, &err),
-                     td_status_exit_code(TD_EUSAGE));
+                     td_error_exit_code(TD_EUSAGE));
     assert_string_equal(err, "diagnose: unknown option --no-such-option\n(see diagnose --help)\n");
     free(err);
 }
@@ -107,7 +107,7 @@ static void test_bad_number_in_subcommand_one_message(void **state)
     (void)state;
     char *err = NULL;
     assert_int_equal(run("diagnose", "scan --speed-rpm abc nothing.wav", NULL, &err),
-                     td_status_exit_code(TD_EUSAGE));
+                     td_error_exit_code(TD_EUSAGE));
     assert_string_equal(err, "diagnose: --speed-rpm needs a number in [0.001, 1e+06]: \"abc\" "
                              "is not a number\n(see diagnose scan --help)\n");
     free(err);
@@ -119,13 +119,13 @@ static void test_missing_value_is_its_own_message(void **state)
     (void)state;
     char *err = NULL;
     assert_int_equal(run("diagnose", "positions --since", NULL, &err),
-                     td_status_exit_code(TD_EUSAGE));
+                     td_error_exit_code(TD_EUSAGE));
     assert_string_equal(err, "diagnose: option --since needs a value\n"
                              "(see diagnose positions --help)\n");
     free(err);
     err = NULL;
     assert_int_equal(run("diagnose", "orbit --units", NULL, &err),
-                     td_status_exit_code(TD_EUSAGE));
+                     td_error_exit_code(TD_EUSAGE));
     assert_string_equal(err, "diagnose: option --units needs a value\n"
                              "(see diagnose orbit --help)\n");
     free(err);
@@ -137,7 +137,7 @@ static void test_simulate_sweep_points_to_its_help(void **state)
     (void)state;
     char *err = NULL;
     assert_int_equal(run("simulate", "sweep --no-such-option", NULL, &err),
-                     td_status_exit_code(TD_EUSAGE));
+                     td_error_exit_code(TD_EUSAGE));
     assert_non_null(strstr(err, "(see simulate sweep --help)\n"));
     assert_int_equal(count(err, "(see "), 1);
     free(err);

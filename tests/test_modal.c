@@ -71,18 +71,18 @@ static void free_machine(td_machine *m)
     free(m);
 }
 
-static size_t solve(const ross_case *bc, double rpm, td_mode *modes)
+static size_t solve(const ross_case *bc, double rpm, td_modal_mode *modes)
 {
     td_error err;
     td_machine *m = ross_machine(bc);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     td_modal *w = td_modal_alloc(md, &err);
     assert_non_null(w);
     size_t n = 0;
     assert_int_equal(td_modal_solve(w, rpm * RPM_TO_RAD_S, modes, MAX_MODES, &n, &err), TD_OK);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
     return n;
 }
@@ -93,7 +93,7 @@ typedef struct ross_ref {
 } ross_ref;
 
 /* The k-th lateral mode must match ROSS's k-th entry. */
-static void check_against(const td_mode *m, size_t n, const ross_ref *ref, size_t nref,
+static void check_against(const td_modal_mode *m, size_t n, const ross_ref *ref, size_t nref,
                           int check_zeta)
 {
     size_t k = 0;
@@ -115,7 +115,7 @@ static void check_against(const td_mode *m, size_t n, const ross_ref *ref, size_
 }
 
 /* Torsional modes are not restrained by the bearings; the disk's Ip enters. */
-static void check_torsion(const td_mode *m, size_t n)
+static void check_torsion(const td_modal_mode *m, size_t n)
 {
     const double ref[2] = {268.78, 287.76};
     size_t k = 0;
@@ -129,7 +129,7 @@ static void ross_isotropic_bearings(void **state)
 {
     (void)state;
     ross_case bc = {{{1e9, 0}, {0, 1e9}}, {{0, 0}, {0, 0}}};
-    td_mode m[MAX_MODES];
+    td_modal_mode m[MAX_MODES];
     const ross_ref at0[6] = {{13.2426, 0, 0},  {13.2426, 0, 0},  {63.0331, 0, 0},
                              {63.0331, 0, 0},  {119.2623, 0, 0}, {119.2623, 0, 0}};
     const ross_ref at3000[6] = {{13.1964, 0, 'B'}, {13.2890, 0, 'F'}, {59.6773, 0, 'B'},
@@ -146,7 +146,7 @@ static void ross_paper_bearings(void **state)
 {
     (void)state;
     ross_case bc = {{{100e6, 50e6}, {-20e6, 300e6}}, {{50e3, 0}, {0, 50e3}}};
-    td_mode m[MAX_MODES];
+    td_modal_mode m[MAX_MODES];
     const ross_ref at0[6] = {{12.5719, 0.00211, 0}, {13.0456, 0.00029, 0},
                              {50.2394, 0.0345, 0},  {58.9362, 0.0060, 0},
                              {80.7180, 0.0751, 0},  {104.6079, 0.0201, 0}};
@@ -168,7 +168,7 @@ static void frequency_is_damped(void **state)
 {
     (void)state;
     ross_case bc = {{{100e6, 50e6}, {-20e6, 300e6}}, {{50e3, 0}, {0, 50e3}}};
-    td_mode m[MAX_MODES];
+    td_modal_mode m[MAX_MODES];
     size_t n = solve(&bc, 0, m);
     assert_true(n > 4);
     td_assert_rel(m[4].freq_hz, 80.7180, 1e-4);
@@ -186,11 +186,11 @@ static void free_rotor_rigid_modes_left_out(void **state)
     td_error err;
     td_machine *m = ross_machine(&bc);
     m->nbearings = 0;
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     td_modal *w = td_modal_alloc(md, &err);
     assert_non_null(w);
-    td_mode modes[80];
+    td_modal_mode modes[80];
     size_t n = 0;
     assert_int_equal(td_modal_solve(w, 0, modes, 80, &n, &err), TD_OK);
     assert_int_equal((int)n, md->n_dof - 5);
@@ -198,7 +198,7 @@ static void free_rotor_rigid_modes_left_out(void **state)
     for (size_t i = 0; i < n; i++)
         td_assert_near(modes[i].damping_ratio, 0, 1e-6);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -211,22 +211,22 @@ static void campbell_critical_speed_is_fixed_point(void **state)
     ross_case bc = {{{1e9, 0}, {0, 1e9}}, {{0, 0}, {0, 0}}};
     td_error err;
     td_machine *m = ross_machine(&bc);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     td_modal *w = td_modal_alloc(md, &err);
     assert_non_null(w);
     enum { NS = 25, NM = 12 };
     double speeds[NS];
     for (int i = 0; i < NS; i++)
         speeds[i] = 250.0 * i * RPM_TO_RAD_S;
-    td_mode *table = calloc(NS * NM, sizeof *table);
+    td_modal_mode *table = calloc(NS * NM, sizeof *table);
     size_t counts[NS];
-    assert_int_equal(td_modal_campbell(w, speeds, NS, NM, table, counts, &err), TD_OK);
+    assert_int_equal(td_modal_campbell_run(w, speeds, NS, NM, table, counts, &err), TD_OK);
     double crit[8];
     size_t nc = td_modal_critical_speeds(speeds, NS, NM, table, counts, 1.0, crit, 8);
     assert_true(nc >= 1);
     /* The first forward mode sits near 13.2 Hz = 795 rpm. */
     td_assert_rel(crit[0] / RPM_TO_RAD_S, 795.0, 0.01);
-    td_mode modes[MAX_MODES];
+    td_modal_mode modes[MAX_MODES];
     size_t n = 0;
     assert_int_equal(td_modal_solve(w, crit[0], modes, MAX_MODES, &n, &err), TD_OK);
     size_t i = 0;
@@ -238,7 +238,7 @@ static void campbell_critical_speed_is_fixed_point(void **state)
         assert_true(crit[k] >= crit[k - 1]);
     free(table);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -248,9 +248,9 @@ static void mode_shape_normalised(void **state)
     ross_case bc = {{{1e9, 0}, {0, 1e9}}, {{0, 0}, {0, 0}}};
     td_error err;
     td_machine *m = ross_machine(&bc);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     td_modal *w = td_modal_alloc(md, &err);
-    td_mode modes[MAX_MODES];
+    td_modal_mode modes[MAX_MODES];
     size_t n = 0;
     assert_int_equal(td_modal_solve(w, 3000 * RPM_TO_RAD_S, modes, MAX_MODES, &n, &err), TD_OK);
     double *re = calloc((size_t)md->n_dof, sizeof(double));
@@ -261,14 +261,14 @@ static void mode_shape_normalised(void **state)
         amax = fmax(amax, hypot(re[i], im[i]));
     td_assert_near(amax, 1.0, 1e-12);
     /* Forward circular whirl at the disk: w = -i v. */
-    int32_t dv = td_model_node_dof(md, 0, 6, TD_FE_V), dw = td_model_node_dof(md, 0, 6, TD_FE_W);
+    int32_t dv = td_fe_model_node_dof(md, 0, 6, TD_FE_V), dw = td_fe_model_node_dof(md, 0, 6, TD_FE_W);
     td_assert_near(re[dw], im[dv], 1e-6);
     td_assert_near(im[dw], -re[dv], 1e-6);
     assert_int_equal(td_modal_shape(w, n, re, im, &err), TD_ERANGE);
     free(re);
     free(im);
     td_modal_free(w);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 
@@ -281,14 +281,14 @@ static void modal_rejects_bad_arguments(void **state)
     ross_case bc = {{{1e9, 0}, {0, 1e9}}, {{0, 0}, {0, 0}}};
     td_machine *m = ross_machine(&bc);
     /* An open (unfinished) model has no matrices yet. */
-    td_model *open = td_model_begin(m, &err);
+    td_fe_model *open = td_fe_model_begin(m, &err);
     assert_non_null(open);
     assert_null(td_modal_alloc(open, &err));
     assert_int_equal(err.code, TD_EUSAGE);
-    td_model_free(open);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model_free(open);
+    td_fe_model *md = td_fe_model_build(m, &err);
     td_modal *w = td_modal_alloc(md, &err);
-    td_mode modes[4];
+    td_modal_mode modes[4];
     size_t n = 99;
     assert_int_equal(td_modal_solve(w, NAN, modes, 4, &n, &err), TD_EINVAL);
     assert_int_equal(n, 0);
@@ -296,7 +296,7 @@ static void modal_rejects_bad_arguments(void **state)
     assert_int_equal(n, 4);
     td_modal_free(w);
     td_modal_free(NULL);
-    td_model_free(md);
+    td_fe_model_free(md);
     free_machine(m);
 }
 

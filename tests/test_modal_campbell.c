@@ -36,13 +36,13 @@ static void compare_solvers(const char *ini, const td_machine_override *ov, size
     td_error err;
     td_machine *m = td_machine_load(ini, ov, nov, &err);
     assert_non_null(m);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     assert_non_null(md);
     td_modal *d = td_modal_alloc_method(md, TD_MODAL_DENSE, &err);
     td_modal *s = td_modal_alloc_method(md, TD_MODAL_SPARSE, &err);
     assert_non_null(d);
     assert_non_null(s);
-    td_mode *a = calloc(want, sizeof *a), *b = calloc(want, sizeof *b);
+    td_modal_mode *a = calloc(want, sizeof *a), *b = calloc(want, sizeof *b);
     size_t na = 0, nb = 0;
     assert_int_equal(td_modal_solve(d, rpm * RPM, a, want, &na, &err), TD_OK);
     assert_int_equal(td_modal_solve(s, rpm * RPM, b, want, &nb, &err), TD_OK);
@@ -68,7 +68,7 @@ static void compare_solvers(const char *ini, const td_machine_override *ov, size
     free(b);
     td_modal_free(d);
     td_modal_free(s);
-    td_model_free(md);
+    td_fe_model_free(md);
     td_machine_free(m);
 }
 
@@ -103,7 +103,7 @@ static void method_by_size(void **state)
     const char *ini[2] = {"fixtures/ross-reference-rotor.ini", "fixtures/k60.ini"};
     for (int i = 0; i < 2; i++) {
         td_machine *m = td_machine_load(ini[i], NULL, 0, &err);
-        td_model *md = td_model_build(m, &err);
+        td_fe_model *md = td_fe_model_build(m, &err);
         assert_non_null(md);
         td_modal *w = td_modal_alloc(md, &err);
         assert_non_null(w);
@@ -111,7 +111,7 @@ static void method_by_size(void **state)
                                                     ? TD_MODAL_SPARSE
                                                     : TD_MODAL_DENSE);
         td_modal_free(w);
-        td_model_free(md);
+        td_fe_model_free(md);
         td_machine_free(m);
     }
 }
@@ -137,14 +137,14 @@ typedef struct ross_solver {
     double lambda;      /* cross-coupling q = lambda * c * Omega, see below */
     double c_n_s_m;
     td_machine *m;
-    td_model *md;
+    td_fe_model *md;
     td_modal *w;
 } ross_solver;
 
 static void ross_solver_drop(ross_solver *rs)
 {
     td_modal_free(rs->w);
-    td_model_free(rs->md);
+    td_fe_model_free(rs->md);
     td_machine_free(rs->m);
     rs->w = NULL;
     rs->md = NULL;
@@ -158,7 +158,7 @@ static void ross_solver_drop(ross_solver *rs)
  * journal bearing).  It feeds forward whirl; the first forward mode of
  * frequency w_f goes unstable where q exceeds c w_f, about Omega = w_f /
  * lambda (oil whip at twice the first critical). */
-static td_status ross_solve(void *user, double speed, const td_modal **solved, td_mode *modes,
+static td_status ross_solve(void *user, double speed, const td_modal **solved, td_modal_mode *modes,
                             size_t max_modes, size_t *n, td_error *err)
 {
     ross_solver *rs = user;
@@ -187,7 +187,7 @@ static td_status ross_solve(void *user, double speed, const td_modal **solved, t
         }
     }
     rs->m = td_machine_load(rs->ini, ov, nov, err);
-    rs->md = rs->m ? td_model_build(rs->m, err) : NULL;
+    rs->md = rs->m ? td_fe_model_build(rs->m, err) : NULL;
     rs->w = rs->md ? td_modal_alloc_method(rs->md, rs->method, err) : NULL;
     if (rs->w == NULL)
         return err->code;
@@ -195,21 +195,21 @@ static td_status ross_solve(void *user, double speed, const td_modal **solved, t
     return td_modal_solve(rs->w, speed, modes, max_modes, n, err);
 }
 
-static td_campbell *ross_campbell(ross_solver *rs, double lo_rpm, double hi_rpm, size_t ns,
+static td_modal_campbell *ross_campbell(ross_solver *rs, double lo_rpm, double hi_rpm, size_t ns,
                                   size_t nm)
 {
     td_error err;
-    td_campbell *c = NULL;
-    td_mode *modes = calloc(nm, sizeof *modes);
+    td_modal_campbell *c = NULL;
+    td_modal_mode *modes = calloc(nm, sizeof *modes);
     for (size_t s = 0; s < ns; s++) {
         double sp = (lo_rpm + (hi_rpm - lo_rpm) * (double)s / (double)(ns - 1)) * RPM;
         const td_modal *w = NULL;
         size_t n = 0;
         assert_int_equal(ross_solve(rs, sp, &w, modes, nm, &n, &err), TD_OK);
         if (c == NULL)
-            c = td_campbell_alloc(td_modal_n_dof(w), &err);
+            c = td_modal_campbell_alloc(td_modal_n_dof(w), &err);
         assert_non_null(c);
-        assert_int_equal(td_campbell_add(c, sp, w, modes, n, &err), TD_OK);
+        assert_int_equal(td_modal_campbell_add(c, sp, w, modes, n, &err), TD_OK);
     }
     free(modes);
     return c;
@@ -225,40 +225,40 @@ static void ross_campbell_tracks_match_ross(void **state)
     (void)state;
     ross_solver rs = {.ini = "fixtures/ross-reference-rotor.ini", .method = TD_MODAL_SPARSE};
     const size_t ns = 13;
-    td_campbell *c = ross_campbell(&rs, 0, 3000, ns, 16);
+    td_modal_campbell *c = ross_campbell(&rs, 0, 3000, ns, 16);
     const double f0[6] = {13.2426, 13.2426, 63.0331, 63.0331, 119.2623, 119.2623};
     const double f3000[6] = {13.1964, 13.2890, 59.6773, 66.2009, 118.9028, 119.6221};
-    const td_whirl w3000[6] = {TD_WHIRL_BACKWARD, TD_WHIRL_FORWARD, TD_WHIRL_BACKWARD,
+    const td_modal_whirl w3000[6] = {TD_WHIRL_BACKWARD, TD_WHIRL_FORWARD, TD_WHIRL_BACKWARD,
                                TD_WHIRL_FORWARD,  TD_WHIRL_BACKWARD, TD_WHIRL_FORWARD};
     /* The lateral tracks alive at 3000 rpm, by frequency there. */
-    size_t nt = td_campbell_ntracks(c), got = 0;
+    size_t nt = td_modal_campbell_ntracks(c), got = 0;
     int *matched = calloc(nt, sizeof *matched);
     for (size_t k = 0; k < 6; k++) {
         for (size_t t = 0; t < nt; t++) {
-            const td_mode *m = td_campbell_mode(c, ns - 1, t);
+            const td_modal_mode *m = td_modal_campbell_mode(c, ns - 1, t);
             if (!m || m->kind != TD_MODE_LATERAL || fabs(m->freq_hz / f3000[k] - 1) > FREQ_REL_TOL)
                 continue;
             if (m->whirl != w3000[k] || matched[t])
                 continue;
             matched[t] = 1;
             got++;
-            const td_mode *m0 = td_campbell_mode(c, 0, t);
+            const td_modal_mode *m0 = td_modal_campbell_mode(c, 0, t);
             assert_non_null(m0);
             td_assert_rel(m0->freq_hz, f0[k], FREQ_REL_TOL);
             for (size_t s = 1; s < ns; s++) {
-                const td_mode *ms = td_campbell_mode(c, s, t);
+                const td_modal_mode *ms = td_modal_campbell_mode(c, s, t);
                 assert_non_null(ms);
                 assert_int_equal(ms->whirl, w3000[k]);
                 assert_int_equal(ms->kind, TD_MODE_LATERAL);
                 if (s >= 2)
-                    assert_true(td_campbell_mac(c, s, t) > 0.99);
+                    assert_true(td_modal_campbell_mac(c, s, t) > 0.99);
             }
             break;
         }
     }
     assert_int_equal(got, 6);
     free(matched);
-    td_campbell_free(c);
+    td_modal_campbell_free(c);
     ross_solver_drop(&rs);
 }
 
@@ -271,16 +271,16 @@ static void ross_crossings_are_fixed_points(void **state)
 {
     (void)state;
     ross_solver rs = {.ini = "fixtures/ross-reference-rotor.ini", .method = TD_MODAL_DENSE};
-    td_campbell *c = ross_campbell(&rs, 0, 6000, 25, 12);
-    td_campbell_crossing x[64], x2[64];
-    size_t n = td_campbell_crossings(c, 1.0, x, 64);
+    td_modal_campbell *c = ross_campbell(&rs, 0, 6000, 25, 12);
+    td_modal_campbell_crossing x[64], x2[64];
+    size_t n = td_modal_campbell_crossings(c, 1.0, x, 64);
     assert_true(n >= 2);
     assert_int_equal(x[0].mode.whirl, TD_WHIRL_BACKWARD);
     assert_int_equal(x[1].mode.whirl, TD_WHIRL_FORWARD);
     td_assert_rel(x[0].speed_rad_s / RPM, 13.2 * 60, 0.01);
     td_assert_rel(x[1].speed_rad_s / RPM, 13.2 * 60, 0.01);
     td_error err;
-    td_mode modes[12];
+    td_modal_mode modes[12];
     for (size_t i = 0; i < n; i++) {
         assert_true(i == 0 || x[i].speed_rad_s >= x[i - 1].speed_rad_s);
         if (x[i].mode.kind != TD_MODE_LATERAL)
@@ -294,11 +294,11 @@ static void ross_crossings_are_fixed_points(void **state)
                 best = modes[k].freq_hz;
         td_assert_rel(best, f1x, 0.005);
     }
-    size_t n2 = td_campbell_crossings(c, 2.0, x2, 64);
+    size_t n2 = td_modal_campbell_crossings(c, 2.0, x2, 64);
     assert_true(n2 >= 2);
     td_assert_rel(x2[1].speed_rad_s, x[1].speed_rad_s / 2, 0.01);
     assert_int_equal(x2[1].track, x[1].track);
-    td_campbell_free(c);
+    td_modal_campbell_free(c);
     ross_solver_drop(&rs);
 }
 
@@ -307,7 +307,7 @@ static void ross_crossings_are_fixed_points(void **state)
 static double dense_first_forward_zeta(ross_solver *rs, double speed)
 {
     td_error err;
-    td_mode modes[12];
+    td_modal_mode modes[12];
     const td_modal *w = NULL;
     size_t n = 0;
     assert_int_equal(ross_solve(rs, speed, &w, modes, 12, &n, &err), TD_OK);
@@ -330,9 +330,9 @@ static void instability_onset_matches_dense_bisection(void **state)
                       .method = TD_MODAL_SPARSE,
                       .lambda = 0.5,
                       .c_n_s_m = 2e5};
-    td_campbell *c = ross_campbell(&rs, 200, 4000, 19, 12);
-    td_campbell_onset on[8];
-    size_t n = td_campbell_onsets(c, on, 8);
+    td_modal_campbell *c = ross_campbell(&rs, 200, 4000, 19, 12);
+    td_modal_campbell_onset on[8];
+    size_t n = td_modal_campbell_onsets(c, on, 8);
     assert_int_equal(n, 1);
     print_message("onset bracket %.1f-%.1f rpm: %.4f Hz, %s, forward share %.4f\n",
                   on[0].lo_rad_s / RPM, on[0].hi_rad_s / RPM, on[0].mode.freq_hz,
@@ -343,7 +343,7 @@ static void instability_onset_matches_dense_bisection(void **state)
     td_assert_rel(on[0].mode.freq_hz, 13.3, 0.02);
     double lo = on[0].lo_rad_s, hi = on[0].hi_rad_s;
     td_error err;
-    assert_int_equal(td_campbell_refine_onset(c, &on[0], ross_solve, &rs, 12, 1e-4, &err), TD_OK);
+    assert_int_equal(td_modal_campbell_refine_onset(c, &on[0], ross_solve, &rs, 12, 1e-4, &err), TD_OK);
     assert_true(on[0].refined);
     /* The oracle: plain bisection on the dense solver's first forward mode. */
     ross_solver rd = rs;
@@ -366,7 +366,7 @@ static void instability_onset_matches_dense_bisection(void **state)
                   on[0].speed_rad_s / RPM, oracle / RPM,
                   on[0].mode.freq_hz * 2 * 3.14159265358979323846 / rs.lambda / RPM);
     td_assert_rel(on[0].speed_rad_s, oracle, ONSET_REL_TOL);
-    td_campbell_free(c);
+    td_modal_campbell_free(c);
     ross_solver_drop(&rs);
     ross_solver_drop(&rd);
 }
@@ -375,24 +375,24 @@ static void campbell_rejects_bad_input(void **state)
 {
     (void)state;
     td_error err;
-    assert_null(td_campbell_alloc(0, &err));
+    assert_null(td_modal_campbell_alloc(0, &err));
     assert_int_equal(err.code, TD_EUSAGE);
     ross_solver rs = {.ini = "fixtures/ross-reference-rotor.ini", .method = TD_MODAL_DENSE};
-    td_mode modes[4];
+    td_modal_mode modes[4];
     const td_modal *w = NULL;
     size_t n = 0;
     assert_int_equal(ross_solve(&rs, 100, &w, modes, 4, &n, &err), TD_OK);
-    td_campbell *c = td_campbell_alloc(td_modal_n_dof(w), &err);
-    assert_int_equal(td_campbell_add(c, 100, w, modes, n, &err), TD_OK);
+    td_modal_campbell *c = td_modal_campbell_alloc(td_modal_n_dof(w), &err);
+    assert_int_equal(td_modal_campbell_add(c, 100, w, modes, n, &err), TD_OK);
     /* Speeds must increase. */
-    assert_int_equal(td_campbell_add(c, 100, w, modes, n, &err), TD_EINVAL);
-    td_campbell *c2 = td_campbell_alloc(td_modal_n_dof(w) + 1, &err);
-    assert_int_equal(td_campbell_add(c2, 100, w, modes, n, &err), TD_EINVAL);
-    assert_null(td_campbell_mode(c, 5, 0));
-    assert_true(isnan(td_campbell_mac(c, 0, 0)));
-    td_campbell_free(c);
-    td_campbell_free(c2);
-    td_campbell_free(NULL);
+    assert_int_equal(td_modal_campbell_add(c, 100, w, modes, n, &err), TD_EINVAL);
+    td_modal_campbell *c2 = td_modal_campbell_alloc(td_modal_n_dof(w) + 1, &err);
+    assert_int_equal(td_modal_campbell_add(c2, 100, w, modes, n, &err), TD_EINVAL);
+    assert_null(td_modal_campbell_mode(c, 5, 0));
+    assert_true(isnan(td_modal_campbell_mac(c, 0, 0)));
+    td_modal_campbell_free(c);
+    td_modal_campbell_free(c2);
+    td_modal_campbell_free(NULL);
     ross_solver_drop(&rs);
 }
 

@@ -22,24 +22,24 @@ static uint64_t rng_next(void)
 static double rng_unit(void) { return (double)(rng_next() >> 11) * 0x1.0p-52 - 1.0; }
 
 /* CSC from a dense column-major n x n array, storing only nonzeros. */
-static td_csc *from_dense(int32_t n, const double *d)
+static td_sparse_csc *from_dense(int32_t n, const double *d)
 {
-    td_triplet *t = td_triplet_alloc(n, n, 0, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(n, n, 0, NULL);
     for (int32_t c = 0; c < n; c++)
         for (int32_t r = 0; r < n; r++)
             if (d[c * n + r] != 0.0)
-                assert_int_equal(td_triplet_add(t, r, c, d[c * n + r], NULL), TD_OK);
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
+                assert_int_equal(td_sparse_triplet_add(t, r, c, d[c * n + r], NULL), TD_OK);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
     assert_non_null(a);
     return a;
 }
 
-static td_csc *diag1(double v) { return from_dense(1, &v); }
+static td_sparse_csc *diag1(double v) { return from_dense(1, &v); }
 
-static double quad(const td_csc *a, const double *x, double *w)
+static double quad(const td_sparse_csc *a, const double *x, double *w)
 {
-    td_csc_matvec(a, x, w);
+    td_sparse_csc_matvec(a, x, w);
     double s = 0;
     for (int32_t i = 0; i < a->n_rows; i++)
         s += x[i] * w[i];
@@ -47,7 +47,7 @@ static double quad(const td_csc *a, const double *x, double *w)
 }
 
 /* Spring-mass chain, fixed at one end: masses m_i, springs k_i, tridiagonal K. */
-static void chain(int32_t n, td_csc **M, td_csc **K)
+static void chain(int32_t n, td_sparse_csc **M, td_sparse_csc **K)
 {
     double *m = calloc((size_t)n * n, sizeof *m), *k = calloc((size_t)n * n, sizeof *k);
     for (int32_t i = 0; i < n; i++) {
@@ -71,7 +71,7 @@ static void linear_undamped_conserves_energy(void **state)
 {
     (void)state;
     enum { N = 5 };
-    td_csc *M, *K;
+    td_sparse_csc *M, *K;
     chain(N, &M, &K);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 2e-3);
@@ -94,8 +94,8 @@ static void linear_undamped_conserves_energy(void **state)
     assert_int_equal(td_newmark_total_steps(nm), 100000);
     assert_int_equal(td_newmark_total_factorizations(nm), 1); /* linear: once */
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
 }
 
 /* Damped SDOF free vibration m q'' + c q' + k q = 0, exact solution. */
@@ -107,7 +107,7 @@ static double sdof_exact(double t, double wn, double zeta, double q0)
 
 static double sdof_error(double dt, double wn, double zeta)
 {
-    td_csc *M = diag1(1.0), *D = diag1(2 * zeta * wn), *K = diag1(wn * wn);
+    td_sparse_csc *M = diag1(1.0), *D = diag1(2 * zeta * wn), *K = diag1(wn * wn);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, dt);
     td_newmark *nm = td_newmark_alloc(&cfg, M, D, K, NULL);
@@ -121,9 +121,9 @@ static double sdof_error(double dt, double wn, double zeta)
         maxe = fmax(maxe, fabs(td_newmark_q(nm)[0] - sdof_exact(td_newmark_t(nm), wn, zeta, q0)));
     }
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(D);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(D);
+    td_sparse_csc_free(K);
     return maxe;
 }
 
@@ -157,7 +157,7 @@ static void damped_forced_sdof_steady_state(void **state)
     const double m = 2.0, k = 2.0 * pow(2 * PI * 5.0, 2), zeta = 0.1;
     const double c = 2 * zeta * sqrt(k * m), W = 2 * PI * 4.0;
     struct harmonic h = {10.0, W};
-    td_csc *M = diag1(m), *D = diag1(c), *K = diag1(k);
+    td_sparse_csc *M = diag1(m), *D = diag1(c), *K = diag1(k);
     const int per_period = 400;
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 2 * PI / W / per_period);
@@ -188,9 +188,9 @@ static void damped_forced_sdof_steady_state(void **state)
     td_assert_rel(hypot(a, b), X, 0.005);
     td_assert_rel(atan2(b, a), phi, 0.005);
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(D);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(D);
+    td_sparse_csc_free(K);
 }
 
 /* Duffing spring: F = -k3 q^3 (plus, for the 2-DOF check, a cubic damper
@@ -243,7 +243,7 @@ static int coupling_diag_only(void *user, double t, const double *q, const doubl
     return 0;
 }
 
-static td_csc *full_pattern(int32_t n)
+static td_sparse_csc *full_pattern(int32_t n)
 {
     double d[4] = {1, 1, 1, 1};
     return from_dense(n, d);
@@ -256,7 +256,7 @@ static void duffing_converges_and_conserves_energy(void **state)
     /* Hardening spring: at q = 1 the cubic term is 50 times the linear one
      * and the tangent stiffness 151, so omega dt <= sqrt(151) * 0.01 = 0.12. */
     struct duffing d = {.k3 = 50.0, .n = 1};
-    td_csc *M = diag1(m), *K = diag1(k), *J = diag1(1.0);
+    td_sparse_csc *M = diag1(m), *K = diag1(k), *J = diag1(1.0);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 1e-2);
     /* The residual's round-off floor is about eps * 4/dt^2 |q| / |K q| ~ 1e-11
@@ -301,16 +301,16 @@ static void duffing_converges_and_conserves_energy(void **state)
     assert_true(maxdev < 3e-3);
     assert_true(fabs(elast - efirst) / e0 < 1e-4);
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(K);
-    td_csc_free(J);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(J);
 }
 
 static void jacobian_matches_finite_differences(void **state)
 {
     (void)state;
     struct duffing d = {.k3 = 3.0, .c3 = 0.7, .n = 2};
-    td_csc *J = full_pattern(2);
+    td_sparse_csc *J = full_pattern(2);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 1e-3);
     cfg.force = duffing_force;
@@ -331,14 +331,14 @@ static void jacobian_matches_finite_differences(void **state)
     /* A derivative outside the declared pattern counts as a zero analytic
      * entry: a diagonal-only pattern misses the coupling terms. */
     double dg[4] = {1, 0, 0, 1};
-    td_csc *Jd = from_dense(2, dg);
+    td_sparse_csc *Jd = from_dense(2, dg);
     cfg.force = coupling_diag_only;
     cfg.jac_pattern = Jd;
     assert_int_equal(td_newmark_check_jacobian(&cfg, 2, 0.0, q, qd, &e, &wi, &wj, NULL), TD_OK);
     td_assert_near(e, 1.0, 1e-6);
     assert_true(wi != wj);
-    td_csc_free(Jd);
-    td_csc_free(J);
+    td_sparse_csc_free(Jd);
+    td_sparse_csc_free(J);
 }
 
 /* A linear spring and damper supplied through the force callback (constant
@@ -371,8 +371,8 @@ static void callback_force_matches_assembled_matrices(void **state)
         ksum[e] = k[e] + XK[e];
         dsum[e] = d[e] + XD[e];
     }
-    td_csc *M = from_dense(2, m), *K = from_dense(2, k), *D = from_dense(2, d);
-    td_csc *K2 = from_dense(2, ksum), *D2 = from_dense(2, dsum), *J = full_pattern(2);
+    td_sparse_csc *M = from_dense(2, m), *K = from_dense(2, k), *D = from_dense(2, d);
+    td_sparse_csc *K2 = from_dense(2, ksum), *D2 = from_dense(2, dsum), *J = full_pattern(2);
     td_newmark_config cl, cn;
     td_newmark_config_init(&cl, 2e-3);
     cn = cl;
@@ -405,12 +405,12 @@ static void callback_force_matches_assembled_matrices(void **state)
     assert_int_equal(td_newmark_total_factorizations(nl), 1);
     td_newmark_free(lin);
     td_newmark_free(nl);
-    td_csc_free(M);
-    td_csc_free(K);
-    td_csc_free(D);
-    td_csc_free(K2);
-    td_csc_free(D2);
-    td_csc_free(J);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(D);
+    td_sparse_csc_free(K2);
+    td_sparse_csc_free(D2);
+    td_sparse_csc_free(J);
 }
 
 /* max_iter = 1 with a very stiff cubic and a coarse step cannot converge. */
@@ -418,7 +418,7 @@ static void nonconvergence_is_reported(void **state)
 {
     (void)state;
     struct duffing d = {.k3 = 1e6, .n = 1};
-    td_csc *M = diag1(1.0), *K = diag1(1.0), *J = diag1(1.0);
+    td_sparse_csc *M = diag1(1.0), *K = diag1(1.0), *J = diag1(1.0);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 0.1);
     cfg.max_iter = 1;
@@ -437,16 +437,16 @@ static void nonconvergence_is_reported(void **state)
     td_assert_near(td_newmark_q(nm)[0], 1.0, 0.0);
     td_assert_near(td_newmark_t(nm), 0.0, 0.0);
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(K);
-    td_csc_free(J);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(J);
 }
 
 /* Negative stiffness: q grows like exp(t sqrt(k/m)) and passes q_limit. */
 static void divergence_is_reported(void **state)
 {
     (void)state;
-    td_csc *M = diag1(1.0), *K = diag1(-100.0);
+    td_sparse_csc *M = diag1(1.0), *K = diag1(-100.0);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 1e-3);
     cfg.q_limit = 1e3;
@@ -470,14 +470,14 @@ static void divergence_is_reported(void **state)
     assert_non_null(strstr(err.msg, "diverged at DOF 0: q = "));
     assert_true(fabs(td_newmark_q(nm)[0]) <= 1e3);
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
 }
 
 static void bad_configuration_is_rejected(void **state)
 {
     (void)state;
-    td_csc *M = diag1(1.0), *K = full_pattern(2);
+    td_sparse_csc *M = diag1(1.0), *K = full_pattern(2);
     td_newmark_config cfg;
     td_newmark_config_init(&cfg, 0.0);
     td_error err;
@@ -491,8 +491,8 @@ static void bad_configuration_is_rejected(void **state)
     assert_int_equal(td_newmark_step(nm, &err), TD_EUSAGE);
     td_newmark_free(nm);
     td_newmark_free(NULL);
-    td_csc_free(M);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
 }
 
 /* A load set by the caller (no callback) and a linear static solve agree
@@ -502,24 +502,24 @@ static void static_linear_equals_direct_solve_and_starts_at_rest(void **state)
     (void)state;
     enum { N = 6 };
     rng_state = 7;
-    td_csc *M, *K;
+    td_sparse_csc *M, *K;
     chain(N, &M, &K);
     double P[N], q[N] = {0}, x[N];
     for (int i = 0; i < N; i++)
         P[i] = -9.81 * (1.0 + 0.5 * i) * (1 + 0.1 * rng_unit()); /* gravity-like */
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     int iters = -1;
     td_error err;
-    assert_int_equal(td_static_solve(&sc, K, P, q, &iters, &err), TD_OK);
+    assert_int_equal(td_newmark_static_solve(&sc, K, P, q, &iters, &err), TD_OK);
     assert_int_equal(iters, 1);
     memcpy(x, P, sizeof x);
-    td_splu *lu = td_splu_alloc(K, NULL);
-    assert_int_equal(td_splu_factor(lu, K, NULL), TD_OK);
-    assert_int_equal(td_splu_solve(lu, x, NULL), TD_OK);
+    td_sparse_lu *lu = td_sparse_lu_alloc(K, NULL);
+    assert_int_equal(td_sparse_lu_factor(lu, K, NULL), TD_OK);
+    assert_int_equal(td_sparse_lu_solve(lu, x, NULL), TD_OK);
     for (int i = 0; i < N; i++)
         td_assert_near(q[i], x[i], 1e-12 * fabs(x[i]));
-    td_splu_free(lu);
+    td_sparse_lu_free(lu);
 
     /* From static equilibrium under the same constant load nothing moves. */
     td_newmark_config cfg;
@@ -536,8 +536,8 @@ static void static_linear_equals_direct_solve_and_starts_at_rest(void **state)
     for (int i = 0; i < N; i++)
         td_assert_near(td_newmark_q(nm)[i], q[i], 1e-9 * fabs(q[i]));
     td_newmark_free(nm);
-    td_csc_free(M);
-    td_csc_free(K);
+    td_sparse_csc_free(M);
+    td_sparse_csc_free(K);
 }
 
 /* k q + k3 q^3 = P with k = 1, k3 = 2, P = 3 has the root q = 1. */
@@ -545,33 +545,33 @@ static void static_duffing_finds_known_root(void **state)
 {
     (void)state;
     struct duffing d = {.k3 = 2.0, .n = 1};
-    td_csc *K = diag1(1.0), *J = diag1(1.0);
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_sparse_csc *K = diag1(1.0), *J = diag1(1.0);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     sc.force = duffing_force;
     sc.force_user = &d;
     sc.jac_pattern = J;
     double P = 3.0, q = 0.0;
     int iters = 0;
     td_error err;
-    assert_int_equal(td_static_solve(&sc, K, &P, &q, &iters, &err), TD_OK);
+    assert_int_equal(td_newmark_static_solve(&sc, K, &P, &q, &iters, &err), TD_OK);
     print_message("static Duffing: q = %.15g after %d iterations\n", q, iters);
     td_assert_near(q, 1.0, 1e-10);
     assert_true(iters >= 3 && iters <= 12);
     /* Too few iterations are reported. */
     sc.max_iter = 2;
     q = 0.0;
-    assert_int_equal(td_static_solve(&sc, K, &P, &q, &iters, &err), TD_ENOTCONV);
+    assert_int_equal(td_newmark_static_solve(&sc, K, &P, &q, &iters, &err), TD_ENOTCONV);
     assert_non_null(strstr(err.msg, "after 2 iterations"));
-    td_csc_free(K);
-    td_csc_free(J);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(J);
 }
 
 /* A saturating restoring force F = -atan(q / w) (a regularised friction
  * or stop, w = 1e-3) on a weak spring k = 1e-3 under P = 0.5: from
  * q0 = 0.01, where the force is nearly flat, a full Newton step jumps to
  * q = -0.088 and the next to q = +16 (the iteration runs away); the
- * backtracking of td_static_solve halves the steps that do not lower the
+ * backtracking of td_newmark_static_solve halves the steps that do not lower the
  * residual and reaches the root w tan(P - k q). */
 static int saturating_force(void *user, double t, const double *q, const double *qd, double *F,
                             double *dFdq, double *dFdqd)
@@ -587,19 +587,19 @@ static int saturating_force(void *user, double t, const double *q, const double 
 static void static_backtracking_tames_a_saturating_force(void **state)
 {
     (void)state;
-    td_csc *K = diag1(1e-3), *J = diag1(1.0);
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_sparse_csc *K = diag1(1e-3), *J = diag1(1.0);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     sc.force = saturating_force;
     sc.jac_pattern = J;
     double P = 0.5, q = 0.01;
     int iters = 0;
     td_error err;
-    assert_int_equal(td_static_solve(&sc, K, &P, &q, &iters, &err), TD_OK);
+    assert_int_equal(td_newmark_static_solve(&sc, K, &P, &q, &iters, &err), TD_OK);
     print_message("static saturating force: q = %.12g after %d iterations\n", q, iters);
     td_assert_near(q, 1e-3 * tan(P - 1e-3 * q), 1e-12);
-    td_csc_free(K);
-    td_csc_free(J);
+    td_sparse_csc_free(K);
+    td_sparse_csc_free(J);
 }
 
 static void static_singular_stiffness_is_reported(void **state)
@@ -607,14 +607,14 @@ static void static_singular_stiffness_is_reported(void **state)
     (void)state;
     /* A free-free two-mass system (rigid-body mode) has a singular K. */
     double k[4] = {1, -1, -1, 1};
-    td_csc *K = from_dense(2, k);
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_sparse_csc *K = from_dense(2, k);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     double P[2] = {1, -1}, q[2] = {0, 0};
     td_error err;
-    assert_int_equal(td_static_solve(&sc, K, P, q, NULL, &err), TD_ESINGULAR);
+    assert_int_equal(td_newmark_static_solve(&sc, K, P, q, NULL, &err), TD_ESINGULAR);
     assert_non_null(strstr(err.msg, "tangent stiffness"));
-    td_csc_free(K);
+    td_sparse_csc_free(K);
 }
 
 static const struct CMUnitTest tests[] = {

@@ -1,6 +1,6 @@
 /*
  * Phase across channels (src/phase) and the cross-spectrum it rests on
- * (td_welch_cross, src/spectrum).
+ * (td_spectrum_welch_cross, src/spectrum).
  *
  * The synthetic recording: a shaft at 24.7 Hz (not on a bin of the 0.5 Hz
  * grid, so the window's scalloping and phase response are exercised),
@@ -101,65 +101,65 @@ static void test_cross_matches_welch(void **state)
         fr[2 * i] = x0[i] = td_test_gauss(&rng);
         fr[2 * i + 1] = td_test_gauss(&rng);
     }
-    td_welch_config wc;
-    td_welch_config_init(&wc, 1000.0, seg);
+    td_spectrum_welch_config wc;
+    td_spectrum_welch_config_init(&wc, 1000.0, seg);
     td_error err;
-    td_welch *w = td_welch_alloc(&wc, &err);
-    td_welch_cross *a = td_welch_cross_alloc(&wc, 2, &err), *b = td_welch_cross_alloc(&wc, 2, &err);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&wc, &err);
+    td_spectrum_welch_cross *a = td_spectrum_welch_cross_alloc(&wc, 2, &err), *b = td_spectrum_welch_cross_alloc(&wc, 2, &err);
     assert_non_null(w);
     assert_non_null(a);
     assert_non_null(b);
-    assert_int_equal(td_welch_push(w, x0, n, &err), TD_OK);
-    assert_int_equal(td_welch_cross_push(a, fr, n, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_push(w, x0, n, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_push(a, fr, n, &err), TD_OK);
     for (size_t i = 0; i < n; i += 777)
-        assert_int_equal(td_welch_cross_push(b, fr + 2 * i, (n - i < 777 ? n - i : 777), &err),
+        assert_int_equal(td_spectrum_welch_cross_push(b, fr + 2 * i, (n - i < 777 ? n - i : 777), &err),
                          TD_OK);
-    size_t bins = td_welch_bins(w);
-    assert_int_equal(td_welch_cross_bins(a), bins);
-    assert_int_equal(td_welch_cross_averages(a), td_welch_averages(w));
+    size_t bins = td_spectrum_welch_bins(w);
+    assert_int_equal(td_spectrum_welch_cross_bins(a), bins);
+    assert_int_equal(td_spectrum_welch_cross_averages(a), td_spectrum_welch_averages(w));
     double *psd = malloc(bins * sizeof *psd), *re = malloc(bins * sizeof *re),
            *im = malloc(bins * sizeof *im), *re2 = malloc(bins * sizeof *re2),
            *im2 = malloc(bins * sizeof *im2), *coh = malloc(bins * sizeof *coh);
-    assert_int_equal(td_welch_psd(w, psd, &err), TD_OK);
-    assert_int_equal(td_welch_cross_csd(a, 0, 0, re, im, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_csd(a, 0, 0, re, im, &err), TD_OK);
     for (size_t k = 0; k < bins; k++) {
         td_assert_rel(re[k], psd[k], 1e-12);
         assert_true(im[k] == 0.0);
     }
-    assert_int_equal(td_welch_cross_csd(a, 0, 1, re, im, &err), TD_OK);
-    assert_int_equal(td_welch_cross_csd(b, 0, 1, re2, im2, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_csd(a, 0, 1, re, im, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_csd(b, 0, 1, re2, im2, &err), TD_OK);
     for (size_t k = 0; k < bins; k++) {
         assert_true(re[k] == re2[k] && im[k] == im2[k]);
     }
-    assert_int_equal(td_welch_cross_csd(a, 1, 0, re2, im2, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_csd(a, 1, 0, re2, im2, &err), TD_OK);
     for (size_t k = 0; k < bins; k++)
         assert_true(re2[k] == re[k] && im2[k] == -im[k]);
     /* Independent noise: E[gamma^2] = 1 / n_avg for n_avg independent
      * averages; the 50 % overlapped ones are correlated, so it is bounded
      * by 1 / independent segments. */
-    assert_int_equal(td_welch_cross_coherence(a, 0, 1, coh, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_coherence(a, 0, 1, coh, &err), TD_OK);
     double mean = 0.0;
     for (size_t k = 1; k + 1 < bins; k++)
         mean += coh[k];
     mean /= (double)(bins - 2);
-    assert_true(mean < 1.5 / (double)td_welch_cross_independent_segments(a));
-    assert_true(mean > 0.5 / (double)td_welch_cross_averages(a));
-    assert_int_equal(td_welch_cross_coherence(a, 0, 0, coh, &err), TD_OK);
+    assert_true(mean < 1.5 / (double)td_spectrum_welch_cross_independent_segments(a));
+    assert_true(mean > 0.5 / (double)td_spectrum_welch_cross_averages(a));
+    assert_int_equal(td_spectrum_welch_cross_coherence(a, 0, 0, coh, &err), TD_OK);
     for (size_t k = 1; k + 1 < bins; k++)
         td_assert_near(coh[k], 1.0, 1e-12);
     /* Errors. */
-    assert_int_equal(td_welch_cross_csd(a, 0, 2, re, im, &err), TD_EINVAL);
+    assert_int_equal(td_spectrum_welch_cross_csd(a, 0, 2, re, im, &err), TD_EINVAL);
     fr[5] = NAN;
-    td_welch_cross_reset(a);
-    assert_int_equal(td_welch_cross_push(a, fr, n, &err), TD_ERANGE);
+    td_spectrum_welch_cross_reset(a);
+    assert_int_equal(td_spectrum_welch_cross_push(a, fr, n, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "channel 2"));
-    assert_int_equal(td_welch_cross_csd(a, 0, 1, re, im, &err), TD_ESHORT);
-    assert_null(td_welch_cross_alloc(&wc, 0, &err));
+    assert_int_equal(td_spectrum_welch_cross_csd(a, 0, 1, re, im, &err), TD_ESHORT);
+    assert_null(td_spectrum_welch_cross_alloc(&wc, 0, &err));
     assert_int_equal(err.code, TD_EINVAL);
-    td_welch_free(w);
-    td_welch_cross_free(a);
-    td_welch_cross_free(b);
-    td_welch_cross_free(NULL);
+    td_spectrum_welch_free(w);
+    td_spectrum_welch_cross_free(a);
+    td_spectrum_welch_cross_free(b);
+    td_spectrum_welch_cross_free(NULL);
     free(fr), free(x0), free(psd), free(re), free(im), free(re2), free(im2), free(coh);
 }
 
@@ -188,18 +188,18 @@ static void test_cross_matches_scipy(void **state)
                {30, 0.0002789227531043035, -5.208094320050536e-05, 0.05999383985186441},
                {61, 6.871126514824995e-05, 8.5212814391198e-06, 0.06747187699896273},
                {128, 1.051256140539728e-05, 0.0, 0.009867705622816974}};
-    td_welch_config wc;
-    td_welch_config_init(&wc, 1000.0, 256);
+    td_spectrum_welch_config wc;
+    td_spectrum_welch_config_init(&wc, 1000.0, 256);
     td_error err;
-    td_welch_cross *w = td_welch_cross_alloc(&wc, 2, &err);
+    td_spectrum_welch_cross *w = td_spectrum_welch_cross_alloc(&wc, 2, &err);
     assert_non_null(w);
-    assert_int_equal(td_welch_cross_push(w, fr, N, &err), TD_OK);
-    assert_int_equal(td_welch_cross_averages(w), 38);
-    size_t bins = td_welch_cross_bins(w);
+    assert_int_equal(td_spectrum_welch_cross_push(w, fr, N, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_averages(w), 38);
+    size_t bins = td_spectrum_welch_cross_bins(w);
     double *re = malloc(bins * sizeof *re), *im = malloc(bins * sizeof *im),
            *coh = malloc(bins * sizeof *coh);
-    assert_int_equal(td_welch_cross_csd(w, 0, 1, re, im, &err), TD_OK);
-    assert_int_equal(td_welch_cross_coherence(w, 0, 1, coh, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_csd(w, 0, 1, re, im, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_cross_coherence(w, 0, 1, coh, &err), TD_OK);
     for (size_t j = 0; j < sizeof ref / sizeof ref[0]; j++) {
         size_t k = ref[j].k;
         double mag = hypot(ref[j].re, ref[j].im);
@@ -211,7 +211,7 @@ static void test_cross_matches_scipy(void **state)
      * and with the noise): 0.8 rad = 45.8 degrees within 1.5. */
     double lag = -atan2(im[10], re[10]) * 180.0 / PI;
     td_assert_near(lag, 0.8 * 180.0 / PI, 1.5);
-    td_welch_cross_free(w);
+    td_spectrum_welch_cross_free(w);
     free(fr), free(re), free(im), free(coh);
 }
 
@@ -434,7 +434,7 @@ static void test_phase_cli(void **state)
     snprintf(wav, sizeof wav, "%s/train.wav", dir);
     snprintf(out, sizeof out, "%s/phase.json", dir);
     td_error err;
-    assert_int_equal(td_audio_write_file(wav, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 4, fr, NS, &err),
+    assert_int_equal(td_io_audio_write_file(wav, TD_AUDIO_WAV, TD_AUDIO_FLOAT, FS, 4, fr, NS, &err),
                      TD_OK);
     snprintf(cmd, sizeof cmd, "%s phase --keyphasor '%s:4' '%s:1' '%s:2' '%s:3' --json '%s'",
              td_test_bin("diagnose"), wav, wav, wav, wav, out);

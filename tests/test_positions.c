@@ -19,7 +19,7 @@
 static td_positions *load_table1(void)
 {
     td_error err;
-    td_positions *p = td_io_positions_read_csv(TABLE1, &err);
+    td_positions *p = td_positions_read_csv(TABLE1, &err);
     if (p == NULL)
         fail_msg("%s", err.msg);
     return p;
@@ -278,7 +278,7 @@ static void wide_layout_reads(void **state)
                                   "# a comment row\n"
                                   "86400;1;2;;;15;16\n");
     td_error err;
-    td_positions *p = td_io_positions_read_csv(path, &err);
+    td_positions *p = td_positions_read_csv(path, &err);
     if (p == NULL)
         fail_msg("%s", err.msg);
     assert_false(p->time_is_date);
@@ -305,7 +305,7 @@ static void bad_number_names_file_line_column(void **state)
                                              "2005-01-10,1,-135,268\n"
                                              "2005-01-10,2,-151,abc\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_int_equal(err.code, TD_EFORMAT);
     assert_non_null(strstr(err.msg, "bad.csv:3:"));
     assert_non_null(strstr(err.msg, "y_um"));
@@ -317,11 +317,11 @@ static void missing_column_is_named(void **state)
     (void)state;
     const char *path = write_file("nocol.csv", "time,bearing,x_um\n2005-01-10,1,-135\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_non_null(strstr(err.msg, "nocol.csv:1:"));
     assert_non_null(strstr(err.msg, "y_um"));
     path = write_file("notime.csv", "when,bearing,x_um,y_um\n1,1,1,1\n");
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_non_null(strstr(err.msg, "no time column"));
 }
 
@@ -332,7 +332,7 @@ static void mixed_times_are_refused(void **state)
                                                "2005-01-10,1,1,1\n"
                                                "3600,1,1,1\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_non_null(strstr(err.msg, "mixed.csv:3:"));
     assert_non_null(strstr(err.msg, "seconds"));
 }
@@ -342,7 +342,7 @@ static void bad_date_is_refused(void **state)
     (void)state;
     const char *path = write_file("date.csv", "time,bearing,x_um,y_um\n2005-13-10,1,1,1\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_non_null(strstr(err.msg, "date.csv:2: column time"));
 }
 
@@ -351,7 +351,7 @@ static void field_count_is_checked(void **state)
     (void)state;
     const char *path = write_file("count.csv", "time,bearing,x_um,y_um\n2005-01-10,1,1\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_non_null(strstr(err.msg, "count.csv:2: 3 fields"));
 }
 
@@ -360,9 +360,9 @@ static void empty_file_is_refused(void **state)
     (void)state;
     const char *path = write_file("empty.csv", "time,bearing,x_um,y_um\n");
     td_error err;
-    assert_null(td_io_positions_read_csv(path, &err));
+    assert_null(td_positions_read_csv(path, &err));
     assert_int_equal(err.code, TD_ESHORT);
-    assert_null(td_io_positions_read_csv("/nonexistent/x.csv", &err));
+    assert_null(td_positions_read_csv("/nonexistent/x.csv", &err));
     assert_int_equal(err.code, TD_EIO);
 }
 

@@ -602,13 +602,13 @@ static size_t load_brito(const char *name, double *x)
     char path[4096];
     snprintf(path, sizeof path, "%s/%s", td_test_brito_dir(), name);
     td_error err = {0};
-    td_recording *rec = td_recording_open(path, NULL, &err);
+    td_io_recording *rec = td_io_recording_open(path, NULL, &err);
     if (rec == NULL)
         return 0;
     size_t n = 0, got;
-    while (n < BRITO_MAX && (got = td_recording_read(rec, x + n, BRITO_MAX - n, &err)) > 0)
+    while (n < BRITO_MAX && (got = td_io_recording_read(rec, x + n, BRITO_MAX - n, &err)) > 0)
         n += got;
-    td_recording_close(rec);
+    td_io_recording_close(rec);
     return err.code == TD_OK ? n : 0;
 }
 

@@ -4,7 +4,7 @@
  * keyphasor's pulses against the programmed speed; a simulated run-up of
  * ROSS's reference rotor through its first critical (fixtures/
  * ross-runup.ini) analysed by bin/diagnose bode against the steady
- * unbalance response of the same machine (td_unbalance_machine, src/modal/
+ * unbalance response of the same machine (td_simulate_unbalance_machine, src/modal/
  * unbalance.c); and one test per error path of the new keys and options.
  */
 #define _POSIX_C_SOURCE 200809L
@@ -86,7 +86,7 @@ static void test_ramp_load_is_unbalance_inertia(void **state)
     td_error_clear(&e);
     td_machine *m = td_machine_load(RUNUP_INI, NULL, 0, &e);
     assert_non_null(m);
-    td_model *md = td_model_build(m, &e);
+    td_fe_model *md = td_fe_model_build(m, &e);
     assert_non_null(md);
     td_simrun_config c;
     td_simrun_config_init(&c, td_rpm_to_rad_s(500), 5e-4, 2000.0);
@@ -121,7 +121,7 @@ static void test_ramp_load_is_unbalance_inertia(void **state)
     }
     free(P);
     td_simrun_free(sr);
-    td_model_free(md);
+    td_fe_model_free(md);
     td_machine_free(m);
 }
 
@@ -188,7 +188,7 @@ static void test_runup_ross_bode(void **state)
     td_machine *m = td_machine_load(RUNUP_INI, NULL, 0, &e);
     assert_non_null(m);
     td_unbalance_result *ur = NULL;
-    assert_int_equal(td_unbalance_machine(m, td_rpm_to_rad_s(500), td_rpm_to_rad_s(1100), 121,
+    assert_int_equal(td_simulate_unbalance_machine(m, td_rpm_to_rad_s(500), td_rpm_to_rad_s(1100), 121,
                                           &ur, &e),
                      TD_OK);
     assert_int_equal(ur->probes[0].npeaks, 1);
@@ -299,7 +299,7 @@ static void test_runup_noisy_probe(void **state)
     td_error_clear(&e);
     td_machine *m = td_machine_load(RUNUP_INI, NULL, 0, &e);
     td_unbalance_result *ur = NULL;
-    assert_int_equal(td_unbalance_machine(m, td_rpm_to_rad_s(500), td_rpm_to_rad_s(1100), 61,
+    assert_int_equal(td_simulate_unbalance_machine(m, td_rpm_to_rad_s(500), td_rpm_to_rad_s(1100), 61,
                                           &ur, &e),
                      TD_OK);
     json_t *doc = load_json(json);

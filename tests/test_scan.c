@@ -33,7 +33,7 @@ static void write_rec(const char *name, double dmg)
                1e-3 * sin(2 * M_PI * 1234.5 * t);
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n,
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n,
                                          &err),
                      TD_OK);
     free(x);

@@ -38,11 +38,11 @@ static double *run(const char *dir, double (*f)(double t), size_t n, size_t *nou
     assert_int_equal(td_simout_commit(so, &frames, &err), TD_OK);
     char path[4200];
     snprintf(path, sizeof path, "%s/s.wav", dir);
-    td_recording *r = td_recording_open(path, NULL, &err);
+    td_io_recording *r = td_io_recording_open(path, NULL, &err);
     assert_non_null(r);
     double *y = malloc((frames + 1) * sizeof *y);
-    size_t got = td_recording_read(r, y, frames + 1, &err);
-    td_recording_close(r);
+    size_t got = td_io_recording_read(r, y, frames + 1, &err);
+    td_io_recording_close(r);
     assert_int_equal(got, frames);
     *nout = frames;
     return y;
@@ -217,12 +217,12 @@ static void run_noise(const char *dir, const td_simout_channel *ch, size_t nch,
     for (size_t c = 0; c < nch; c++) {
         char path[4300];
         snprintf(path, sizeof path, "%s/%s.wav", dir, ch[c].name);
-        td_recording *r = td_recording_open(path, NULL, &err);
+        td_io_recording *r = td_io_recording_open(path, NULL, &err);
         assert_non_null(r);
         y[c] = malloc((NOISE_FRAMES + 1) * sizeof *y[c]);
         assert_non_null(y[c]);
-        assert_int_equal(td_recording_read(r, y[c], NOISE_FRAMES + 1, &err), NOISE_FRAMES);
-        td_recording_close(r);
+        assert_int_equal(td_io_recording_read(r, y[c], NOISE_FRAMES + 1, &err), NOISE_FRAMES);
+        td_io_recording_close(r);
     }
 }
 
@@ -257,17 +257,17 @@ static void noise_has_its_rms_and_a_flat_spectrum(void **state)
     td_assert_rel(rms, rms_want, 0.02);
     td_assert_near(mean, 0.0, 4.0 * rms_want / sqrt((double)NOISE_FRAMES));
 
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_OUT, 1024);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_OUT, 1024);
     td_error err;
-    td_welch *w = td_welch_alloc(&cfg, &err);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, &err);
     assert_non_null(w);
-    assert_int_equal(td_welch_push(w, y, NOISE_FRAMES, &err), TD_OK);
-    size_t bins = td_welch_bins(w);
+    assert_int_equal(td_spectrum_welch_push(w, y, NOISE_FRAMES, &err), TD_OK);
+    size_t bins = td_spectrum_welch_bins(w);
     double *psd = malloc(bins * sizeof *psd);
     assert_non_null(psd);
-    assert_int_equal(td_welch_psd(w, psd, &err), TD_OK);
-    double df = td_welch_resolution_hz(w), level = rms_want * rms_want / (FS_OUT / 2.0);
+    assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_OK);
+    double df = td_spectrum_welch_resolution_hz(w), level = rms_want * rms_want / (FS_OUT / 2.0);
     const double lo0 = 100.0, width = (FS_OUT / 2.0 - lo0) / 16.0;
     for (int b = 0; b < 16; b++) {
         double lo = lo0 + b * width, hi = lo + width;
@@ -276,7 +276,7 @@ static void noise_has_its_rms_and_a_flat_spectrum(void **state)
     }
     /* The whole band holds the whole variance. */
     td_assert_rel(td_spectrum_band_rms(psd, bins, df, 0.0, FS_OUT / 2.0), rms_want, 0.03);
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
     free(psd);
     free(y);
     rm_dir(dir);

@@ -10,13 +10,13 @@
 
 #include "turbodiag/simrun.h"
 
-static td_csc *diag2(double a, double b)
+static td_sparse_csc *diag2(double a, double b)
 {
-    td_triplet *t = td_triplet_alloc(2, 2, 0, NULL);
-    td_triplet_add(t, 0, 0, a, NULL);
-    td_triplet_add(t, 1, 1, b, NULL);
-    td_csc *m = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(2, 2, 0, NULL);
+    td_sparse_triplet_add(t, 0, 0, a, NULL);
+    td_sparse_triplet_add(t, 1, 1, b, NULL);
+    td_sparse_csc *m = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
     return m;
 }
 
@@ -26,7 +26,7 @@ static td_csc *diag2(double a, double b)
 static const double JEF_M = 10.0, JEF_K = 1e6, JEF_ZETA = 0.05, JEF_ME = 1e-4, JEF_G = 9.81;
 
 struct jeffcott {
-    td_model md;
+    td_fe_model md;
     double fg[2], fc[2], fs[2];
 };
 
@@ -48,9 +48,9 @@ static void jeffcott_init(struct jeffcott *j)
 
 static void jeffcott_free(struct jeffcott *j)
 {
-    td_csc_free(j->md.M);
-    td_csc_free(j->md.K);
-    td_csc_free(j->md.C);
+    td_sparse_csc_free(j->md.M);
+    td_sparse_csc_free(j->md.K);
+    td_sparse_csc_free(j->md.C);
 }
 
 /* Samples at 5 kHz with dt = 1e-5 s (20 steps per sample) and at 51.2 kHz
@@ -144,7 +144,7 @@ static void k60_fixture_runs(void **state)
     td_machine *m = td_machine_load("fixtures/k60.ini", NULL, 0, &err);
     if (m == NULL)
         fail_msg("%s", err.msg);
-    td_model *md = td_model_build(m, &err);
+    td_fe_model *md = td_fe_model_build(m, &err);
     if (md == NULL)
         fail_msg("%s", err.msg);
     td_simrun_probe *pr = calloc(m->nsensors, sizeof *pr);
@@ -157,7 +157,7 @@ static void k60_fixture_runs(void **state)
     if (sr == NULL)
         fail_msg("%s", err.msg);
     for (size_t b = 0; b < md->nbearings; b++) {
-        int32_t dz = td_model_journal_dof(md, b, 1);
+        int32_t dz = td_fe_model_journal_dof(md, b, 1);
         assert_true(td_simrun_static_q(sr)[dz] < 0);
     }
     enum { NS = 512 }; /* 10 ms at 51.2 kHz */
@@ -167,11 +167,11 @@ static void k60_fixture_runs(void **state)
         assert_true(isfinite(out[k]));
     print_message("K-60: %ld DOF, %ld steps, static journal sag B1 %.3g m\n", (long)md->n_dof,
                   td_newmark_total_steps(td_simrun_integrator(sr)),
-                  td_simrun_static_q(sr)[td_model_journal_dof(md, 0, 1)]);
+                  td_simrun_static_q(sr)[td_fe_model_journal_dof(md, 0, 1)]);
     free(out);
     free(pr);
     td_simrun_free(sr);
-    td_model_free(md);
+    td_fe_model_free(md);
     td_machine_free(m);
 }
 

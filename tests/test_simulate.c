@@ -217,7 +217,7 @@ static void divergence_leaves_nothing(void **state)
     snprintf(cmd, sizeof cmd, "%s --duration-s 2 -o %s %s", td_test_bin("simulate"), dir, ini);
     char *err = NULL;
     int rc = td_test_run(cmd, NULL, &err);
-    assert_int_equal(rc, td_status_exit_code(TD_EDIVERGED));
+    assert_int_equal(rc, td_error_exit_code(TD_EDIVERGED));
     assert_non_null(strstr(err, "step "));
     assert_non_null(strstr(err, "diverged at DOF"));
     /* ... and names the state in the machine's terms. */
@@ -227,7 +227,7 @@ static void divergence_leaves_nothing(void **state)
     /* Into an existing folder: it stays empty. */
     assert_int_equal(mkdir(dir, 0777), 0);
     rc = td_test_run(cmd, NULL, NULL);
-    assert_int_equal(rc, td_status_exit_code(TD_EDIVERGED));
+    assert_int_equal(rc, td_error_exit_code(TD_EDIVERGED));
     assert_int_equal(td_test_count_files(dir), 0);
     rmdir(dir);
     unlink(ini);
@@ -261,7 +261,7 @@ static void sigterm_leaves_nothing(void **state)
     int status = 0;
     waitpid(pid, &status, 0);
     assert_true(WIFEXITED(status));
-    assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+    assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EINTERRUPT));
     assert_int_equal(td_test_count_files(dir), 0);
     unlink(log);
     rmdir(dir);
@@ -282,7 +282,7 @@ static void usage_errors(void **state)
     free(err);
     snprintf(cmd, sizeof cmd, "%s --modal --set 'bearing B1.kzz_n_m=-3e7' fixtures/k60.ini",
              td_test_bin("simulate"));
-    assert_int_equal(td_test_run(cmd, NULL, &err), td_status_exit_code(TD_ERANGE));
+    assert_int_equal(td_test_run(cmd, NULL, &err), td_error_exit_code(TD_ERANGE));
     assert_non_null(strstr(err, "kzz_n_m must be > 0 (got -3e+07)"));
     free(err);
 }

@@ -326,10 +326,10 @@ static void full_disk_leaves_the_previous_run(void **state)
         waitpid(pid, &status, 0);
         assert_true(WIFEXITED(status));
         char *msg = td_test_slurp(log, NULL);
-        if (WEXITSTATUS(status) != td_status_exit_code(TD_EIO))
+        if (WEXITSTATUS(status) != td_error_exit_code(TD_EIO))
             fprintf(stderr, "limit %lu: exit %d: %s\n", (unsigned long)limits[i],
                     WEXITSTATUS(status), msg);
-        assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EIO));
+        assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EIO));
         assert_non_null(strstr(msg, strerror(EFBIG)));
         assert_null(strstr(msg, "No Error"));
         assert_null(strstr(msg, ".tmp."));  /* names DIR/FILE, not the temporary */
@@ -367,7 +367,7 @@ static void wav_write_failure_gives_the_reason(void **state)
         if (x == NULL)
             _exit(124);
         td_error err;
-        td_status st = td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 51200, 1, x, n,
+        td_status st = td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 51200, 1, x, n,
                                            &err);
         free(x);
         FILE *f = fopen(log, "w");
@@ -411,7 +411,7 @@ static void sigterm_in_phase(const char *extra, double delay_s, const char *phas
     char *msg = td_test_slurp(log, NULL);
     fprintf(stderr, "SIGTERM in the %s: exit after %.3f s: %s", phase, took, msg);
     assert_true(WIFEXITED(status));
-    assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+    assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EINTERRUPT));
     assert_true(took < td_test_signal_bound_s());
     char want[64];
     snprintf(want, sizeof want, "interrupted during the %s", phase);
@@ -474,7 +474,7 @@ static void sigterm_in_static_start_exits_8_fast(void **state)
         char *msg = td_test_slurp(log, NULL);
         fprintf(stderr, "pending SIGTERM, %s: exit after %.3f s: %s", fixtures[f], took, msg);
         assert_true(WIFEXITED(status));
-        assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+        assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EINTERRUPT));
         assert_true(took < td_test_signal_bound_s());
         assert_non_null(strstr(msg, "interrupted during the static start"));
         free(msg);
@@ -562,7 +562,7 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
         fprintf(stderr, "SIGTERM in %s: exit after %.3f s\n", job == 0 ? "--modal" : "--campbell",
                 took);
         assert_true(WIFEXITED(status));
-        assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+        assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EINTERRUPT));
         assert_true(took < td_test_signal_bound_s());
         unlink(log);
         assert_int_equal(td_test_count_files(tmp), 0);
@@ -619,7 +619,7 @@ static void progress_on_a_terminal(void **state)
     close(master);
     buf[got] = '\0';
     assert_true(WIFEXITED(status));
-    assert_int_equal(WEXITSTATUS(status), td_status_exit_code(TD_EINTERRUPT));
+    assert_int_equal(WEXITSTATUS(status), td_error_exit_code(TD_EINTERRUPT));
     assert_non_null(strstr(buf, "\rsimulate: integration: "));
     assert_non_null(strstr(buf, " of 60 s simulated, "));
     assert_non_null(strstr(buf, " s/s, "));
@@ -659,7 +659,7 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
     write_file(ini, orig);
     snap_take(d, &before);
     snprintf(args, sizeof args, RUN_A " -o '%s' '%s'", d, ini);
-    assert_int_equal(run_sim(args, &err), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, &err), td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(err, "holds the input"));
     assert_non_null(strstr(err, "k60.ini"));
     free(err);
@@ -671,11 +671,11 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
 
     /* The same through a trailing slash and a relative-looking path. */
     snprintf(args, sizeof args, RUN_A " -o '%s/' '%s'", d, ini);
-    assert_int_equal(run_sim(args, NULL), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, NULL), td_error_exit_code(TD_EINVAL));
 
     /* The input given as DIR. */
     snprintf(args, sizeof args, RUN_A " -o '%s' '%s'", ini, ini);
-    assert_int_equal(run_sim(args, &err), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, &err), td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(err, "is the input"));
     free(err);
     snap_take(d, &after);
@@ -689,7 +689,7 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
     snprintf(hl, sizeof hl, "%s/other-name.txt", d);
     assert_int_equal(link(ini, hl), 0);
     snprintf(args, sizeof args, RUN_A " -o '%s' '%s'", d, ini);
-    assert_int_equal(run_sim(args, &err), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, &err), td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(err, "holds the input"));
     assert_non_null(strstr(err, "other-name.txt"));
     free(err);
@@ -702,7 +702,7 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
     write_file(note, "my notes\n");
     snap_take(d, &before);
     snprintf(args, sizeof args, RUN_A " -o '%s' fixtures/k60.ini", d);
-    assert_int_equal(run_sim(args, &err), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, &err), td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(err, "did not write (notes.txt)"));
     free(err);
     snap_take(d, &after);
@@ -713,7 +713,7 @@ static void output_folder_with_input_or_foreign_files_is_refused(void **state)
     assert_int_equal(run_sim(args, NULL), 0); /* empty now: accepted */
     write_file(note, "my notes\n");
     snap_take(d, &before);
-    assert_int_equal(run_sim(args, &err), td_status_exit_code(TD_EINVAL));
+    assert_int_equal(run_sim(args, &err), td_error_exit_code(TD_EINVAL));
     assert_non_null(strstr(err, "notes.txt"));
     free(err);
     snap_take(d, &after);
@@ -774,7 +774,7 @@ static void impossible_simulation_keys_refused_at_load(void **state)
     char tmp[PATH_LEN], dir[PATH_LEN], args[3 * PATH_LEN], ini[PATH_LEN + 16], *err = NULL;
     snprintf(tmp, sizeof tmp, "%s", t0);
     snprintf(dir, sizeof dir, "%s/out", tmp);
-    const int data = td_status_exit_code(TD_ERANGE);
+    const int data = td_error_exit_code(TD_ERANGE);
     struct {
         const char *set, *want1, *want2;
     } cases[] = {

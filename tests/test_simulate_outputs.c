@@ -168,14 +168,14 @@ static double *read_wav(const char *dir, const char *name, size_t *n)
     char path[8400];
     snprintf(path, sizeof path, "%s/%s.wav", dir, name);
     td_error err;
-    td_recording *r = td_recording_open(path, NULL, &err);
+    td_io_recording *r = td_io_recording_open(path, NULL, &err);
     if (r == NULL)
         fail_msg("%s", err.msg);
-    size_t cap = (size_t)td_recording_get_info(r)->frames + 1;
+    size_t cap = (size_t)td_io_recording_get_info(r)->frames + 1;
     double *y = malloc(cap * sizeof *y);
     assert_non_null(y);
-    *n = td_recording_read(r, y, cap, &err);
-    td_recording_close(r);
+    *n = td_io_recording_read(r, y, cap, &err);
+    td_io_recording_close(r);
     return y;
 }
 

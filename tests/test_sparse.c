@@ -24,9 +24,9 @@ static int32_t rng_index(int32_t n) { return (int32_t)(rng_next() % (uint64_t)n)
 
 /* A random n_rows x n_cols matrix with about `per_col` entries per column,
  * with deliberate duplicates; its dense sum goes to dense (column-major). */
-static td_csc *random_csc(int32_t nr, int32_t nc, int per_col, double *dense)
+static td_sparse_csc *random_csc(int32_t nr, int32_t nc, int per_col, double *dense)
 {
-    td_triplet *t = td_triplet_alloc(nr, nc, 4, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(nr, nc, 4, NULL);
     assert_non_null(t);
     if (dense != NULL)
         memset(dense, 0, (size_t)nr * (size_t)nc * sizeof *dense);
@@ -36,18 +36,18 @@ static td_csc *random_csc(int32_t nr, int32_t nc, int per_col, double *dense)
             double v = rng_unit();
             int reps = 1 + (int)(rng_next() % 3); /* up to 3 copies, summed */
             for (int q = 0; q < reps; q++) {
-                assert_int_equal(td_triplet_add(t, r, c, v, NULL), TD_OK);
+                assert_int_equal(td_sparse_triplet_add(t, r, c, v, NULL), TD_OK);
                 if (dense != NULL)
                     dense[(size_t)c * (size_t)nr + (size_t)r] += v;
             }
         }
-    td_csc *a = td_csc_from_triplet(t, NULL);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
     assert_non_null(a);
-    td_triplet_free(t);
+    td_sparse_triplet_free(t);
     return a;
 }
 
-static void assert_sorted_unique(const td_csc *a)
+static void assert_sorted_unique(const td_sparse_csc *a)
 {
     for (int32_t c = 0; c < a->n_cols; c++)
         for (int32_t k = a->Ap[c] + 1; k < a->Ap[c + 1]; k++)
@@ -61,19 +61,19 @@ static void triplets_sum_duplicates_and_sort_rows(void **state)
     int32_t nr = 37, nc = 23;
     double *want = malloc((size_t)nr * nc * sizeof *want);
     double *got = malloc((size_t)nr * nc * sizeof *got);
-    td_csc *a = random_csc(nr, nc, 6, want);
+    td_sparse_csc *a = random_csc(nr, nc, 6, want);
     assert_sorted_unique(a);
-    td_csc_to_dense(a, got);
+    td_sparse_csc_to_dense(a, got);
     for (int32_t k = 0; k < nr * nc; k++)
         td_assert_near(got[k], want[k], 1e-15);
     /* Copies are deep and equal. */
-    td_csc *b = td_csc_copy(a, NULL);
+    td_sparse_csc *b = td_sparse_csc_copy(a, NULL);
     assert_non_null(b);
-    assert_int_equal(td_csc_nnz(b), td_csc_nnz(a));
-    assert_memory_equal(b->Ai, a->Ai, (size_t)td_csc_nnz(a) * sizeof *a->Ai);
+    assert_int_equal(td_sparse_csc_nnz(b), td_sparse_csc_nnz(a));
+    assert_memory_equal(b->Ai, a->Ai, (size_t)td_sparse_csc_nnz(a) * sizeof *a->Ai);
     assert_true(b->Ax != a->Ax);
-    td_csc_free(b);
-    td_csc_free(a);
+    td_sparse_csc_free(b);
+    td_sparse_csc_free(a);
     free(want);
     free(got);
 }
@@ -81,42 +81,42 @@ static void triplets_sum_duplicates_and_sort_rows(void **state)
 static void triplet_block_and_zero_entries(void **state)
 {
     (void)state;
-    td_triplet *t = td_triplet_alloc(4, 4, 0, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(4, 4, 0, NULL);
     const int32_t idx[2] = {3, 1};
     const double blk[4] = {1, 2, 3, 4}; /* row-major: (3,3)=1 (3,1)=2 (1,3)=3 (1,1)=4 */
-    assert_int_equal(td_triplet_add_block(t, idx, idx, 2, 2, blk, NULL), TD_OK);
-    assert_int_equal(td_triplet_add_block(t, idx, idx, 2, 2, blk, NULL), TD_OK);
+    assert_int_equal(td_sparse_triplet_add_block(t, idx, idx, 2, 2, blk, NULL), TD_OK);
+    assert_int_equal(td_sparse_triplet_add_block(t, idx, idx, 2, 2, blk, NULL), TD_OK);
     /* An explicit zero stays in the pattern. */
-    assert_int_equal(td_triplet_add(t, 0, 2, 0.0, NULL), TD_OK);
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    assert_int_equal(td_csc_nnz(a), 5);
-    td_assert_near(*td_csc_entry(a, 3, 3), 2.0, 0.0);
-    td_assert_near(*td_csc_entry(a, 3, 1), 4.0, 0.0);
-    td_assert_near(*td_csc_entry(a, 1, 3), 6.0, 0.0);
-    td_assert_near(*td_csc_entry(a, 1, 1), 8.0, 0.0);
-    assert_non_null(td_csc_entry(a, 0, 2));
-    assert_null(td_csc_entry(a, 2, 2));
-    assert_null(td_csc_entry(a, 4, 0));
-    td_csc_free(a);
-    td_triplet_free(t);
+    assert_int_equal(td_sparse_triplet_add(t, 0, 2, 0.0, NULL), TD_OK);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    assert_int_equal(td_sparse_csc_nnz(a), 5);
+    td_assert_near(*td_sparse_csc_entry(a, 3, 3), 2.0, 0.0);
+    td_assert_near(*td_sparse_csc_entry(a, 3, 1), 4.0, 0.0);
+    td_assert_near(*td_sparse_csc_entry(a, 1, 3), 6.0, 0.0);
+    td_assert_near(*td_sparse_csc_entry(a, 1, 1), 8.0, 0.0);
+    assert_non_null(td_sparse_csc_entry(a, 0, 2));
+    assert_null(td_sparse_csc_entry(a, 2, 2));
+    assert_null(td_sparse_csc_entry(a, 4, 0));
+    td_sparse_csc_free(a);
+    td_sparse_triplet_free(t);
 }
 
 static void triplet_rejects_bad_entries(void **state)
 {
     (void)state;
     td_error err;
-    td_triplet *t = td_triplet_alloc(3, 2, 0, NULL);
-    assert_int_equal(td_triplet_add(t, 3, 0, 1.0, &err), TD_ERANGE);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(3, 2, 0, NULL);
+    assert_int_equal(td_sparse_triplet_add(t, 3, 0, 1.0, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "(3,0) outside the 3 x 2"));
-    assert_int_equal(td_triplet_add(t, 0, 0, NAN, &err), TD_EINVAL);
+    assert_int_equal(td_sparse_triplet_add(t, 0, 0, NAN, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "not finite"));
     /* A block with one bad index adds nothing. */
     const int32_t ri[2] = {0, 1}, cj[2] = {0, -1};
     const double blk[4] = {1, 1, 1, 1};
-    assert_int_equal(td_triplet_add_block(t, ri, cj, 2, 2, blk, &err), TD_ERANGE);
+    assert_int_equal(td_sparse_triplet_add_block(t, ri, cj, 2, 2, blk, &err), TD_ERANGE);
     assert_int_equal((int)t->nnz, 0);
-    td_triplet_free(t);
-    assert_null(td_triplet_alloc(-1, 2, 0, &err));
+    td_sparse_triplet_free(t);
+    assert_null(td_sparse_triplet_alloc(-1, 2, 0, &err));
     assert_int_equal(err.code, TD_EINVAL);
 }
 
@@ -126,11 +126,11 @@ static void matvec_matches_dense(void **state)
     rng_state = 2;
     int32_t nr = 29, nc = 31;
     double *d = malloc((size_t)nr * nc * sizeof *d);
-    td_csc *a = random_csc(nr, nc, 4, d);
+    td_sparse_csc *a = random_csc(nr, nc, 4, d);
     double x[31], y[29], y2[29];
     for (int c = 0; c < nc; c++)
         x[c] = rng_unit();
-    td_csc_matvec(a, x, y);
+    td_sparse_csc_matvec(a, x, y);
     for (int r = 0; r < nr; r++) {
         double s = 0;
         for (int c = 0; c < nc; c++)
@@ -138,10 +138,10 @@ static void matvec_matches_dense(void **state)
         td_assert_near(y[r], s, 1e-13);
         y2[r] = 1.0;
     }
-    td_csc_matvec_add(a, -2.5, x, y2);
+    td_sparse_csc_matvec_add(a, -2.5, x, y2);
     for (int r = 0; r < nr; r++)
         td_assert_near(y2[r], 1.0 - 2.5 * y[r], 1e-13);
-    td_csc_free(a);
+    td_sparse_csc_free(a);
     free(d);
 }
 
@@ -151,13 +151,13 @@ static void union_pattern_and_lincomb_match_dense(void **state)
     rng_state = 3;
     enum { N = 40, NM = 3 };
     double *dd[NM];
-    td_csc *m[NM];
+    td_sparse_csc *m[NM];
     for (int k = 0; k < NM; k++) {
         dd[k] = malloc((size_t)N * N * sizeof(double));
         m[k] = random_csc(N, N, 2 + k, dd[k]);
     }
-    const td_csc *const mats[NM] = {m[0], m[1], m[2]};
-    td_csc *u = td_csc_union_pattern(mats, NM, NULL);
+    const td_sparse_csc *const mats[NM] = {m[0], m[1], m[2]};
+    td_sparse_csc *u = td_sparse_csc_union_pattern(mats, NM, NULL);
     assert_non_null(u);
     assert_sorted_unique(u);
     /* Every stored entry of every summand is in the union, and the union
@@ -167,15 +167,15 @@ static void union_pattern_and_lincomb_match_dense(void **state)
         for (int32_t r = 0; r < N; r++) {
             int in_any = 0;
             for (int k = 0; k < NM; k++)
-                in_any |= td_csc_entry(m[k], r, c) != NULL;
-            assert_int_equal(in_any, td_csc_entry(u, r, c) != NULL);
+                in_any |= td_sparse_csc_entry(m[k], r, c) != NULL;
+            assert_int_equal(in_any, td_sparse_csc_entry(u, r, c) != NULL);
             count += in_any;
         }
-    assert_int_equal(count, td_csc_nnz(u));
+    assert_int_equal(count, td_sparse_csc_nnz(u));
     const double coef[NM] = {4.0e6, -0.5, 1.25};
-    td_csc_lincomb_into(u, mats, coef, NM);
+    td_sparse_csc_lincomb_into(u, mats, coef, NM);
     double *got = malloc((size_t)N * N * sizeof *got);
-    td_csc_to_dense(u, got);
+    td_sparse_csc_to_dense(u, got);
     for (size_t e = 0; e < (size_t)N * N; e++) {
         double want = 0;
         for (int k = 0; k < NM; k++)
@@ -184,14 +184,14 @@ static void union_pattern_and_lincomb_match_dense(void **state)
     }
     /* A second combination overwrites the first completely. */
     const double coef2[NM] = {0.0, 1.0, 0.0};
-    td_csc_lincomb_into(u, mats, coef2, NM);
-    td_csc_to_dense(u, got);
+    td_sparse_csc_lincomb_into(u, mats, coef2, NM);
+    td_sparse_csc_to_dense(u, got);
     for (size_t e = 0; e < (size_t)N * N; e++)
         td_assert_near(got[e], dd[1][e], 1e-15);
     free(got);
-    td_csc_free(u);
+    td_sparse_csc_free(u);
     for (int k = 0; k < NM; k++) {
-        td_csc_free(m[k]);
+        td_sparse_csc_free(m[k]);
         free(dd[k]);
     }
 }
@@ -200,27 +200,27 @@ static void union_rejects_mismatched_sizes(void **state)
 {
     (void)state;
     td_error err;
-    td_csc *a = random_csc(3, 3, 1, NULL), *b = random_csc(3, 4, 1, NULL);
-    const td_csc *const mats[2] = {a, b};
-    assert_null(td_csc_union_pattern(mats, 2, &err));
+    td_sparse_csc *a = random_csc(3, 3, 1, NULL), *b = random_csc(3, 4, 1, NULL);
+    const td_sparse_csc *const mats[2] = {a, b};
+    assert_null(td_sparse_csc_union_pattern(mats, 2, &err));
     assert_int_equal(err.code, TD_EINVAL);
     assert_non_null(strstr(err.msg, "matrix 1"));
-    td_csc_free(a);
-    td_csc_free(b);
+    td_sparse_csc_free(a);
+    td_sparse_csc_free(b);
 }
 
 /* Random sparse nonsymmetric matrix made well conditioned by a dominant
  * diagonal (|a_ii| > sum of the column's off-diagonal magnitudes). */
-static td_csc *random_dominant(int32_t n, int per_col, double diag)
+static td_sparse_csc *random_dominant(int32_t n, int per_col, double diag)
 {
-    td_triplet *t = td_triplet_alloc(n, n, 0, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(n, n, 0, NULL);
     for (int32_t c = 0; c < n; c++) {
         for (int k = 0; k < per_col; k++)
-            td_triplet_add(t, rng_index(n), c, rng_unit() / per_col, NULL);
-        td_triplet_add(t, c, c, diag * (rng_unit() < 0 ? -1.0 : 1.0) * (2.0 + rng_unit()), NULL);
+            td_sparse_triplet_add(t, rng_index(n), c, rng_unit() / per_col, NULL);
+        td_sparse_triplet_add(t, c, c, diag * (rng_unit() < 0 ? -1.0 : 1.0) * (2.0 + rng_unit()), NULL);
     }
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
     return a;
 }
 
@@ -240,30 +240,30 @@ static void splu_solves_manufactured_system(void **state)
     rng_state = 4;
     enum { N = 300 };
     td_error err;
-    td_csc *a = random_dominant(N, 5, 1.5);
+    td_sparse_csc *a = random_dominant(N, 5, 1.5);
     double x[N], b[N];
     for (int k = 0; k < N; k++)
         x[k] = rng_unit();
-    td_csc_matvec(a, x, b);
-    td_splu *lu = td_splu_alloc(a, &err);
+    td_sparse_csc_matvec(a, x, b);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
     assert_non_null(lu);
-    assert_int_equal(td_splu_rcond(lu), 0.0);
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-    assert_true(td_splu_rcond(lu) > 1e-3);
-    assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+    assert_int_equal(td_sparse_lu_rcond(lu), 0.0);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    assert_true(td_sparse_lu_rcond(lu) > 1e-3);
+    assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
     assert_true(rel_err(b, x, N) < 1e-10);
 
     /* New values on the same pattern: refactor and solve again. */
-    for (int32_t k = 0; k < td_csc_nnz(a); k++)
+    for (int32_t k = 0; k < td_sparse_csc_nnz(a); k++)
         a->Ax[k] *= 1.0 + 0.3 * rng_unit();
     for (int k = 0; k < N; k++)
         x[k] = rng_unit();
-    td_csc_matvec(a, x, b);
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-    assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+    td_sparse_csc_matvec(a, x, b);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
     assert_true(rel_err(b, x, N) < 1e-10);
-    td_splu_free(lu);
-    td_csc_free(a);
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(a);
 }
 
 /* Repeated solves with one factorization (the time integrator's use): the
@@ -279,55 +279,55 @@ static void splu_repeated_and_transposed_solves(void **state)
     enum { N = 200 };
     td_error err;
     for (int reducible = 0; reducible < 2; reducible++) {
-        td_csc *a = random_dominant(N, 4, 1.5);
+        td_sparse_csc *a = random_dominant(N, 4, 1.5);
         if (reducible) {
             /* Keep only the entries on or above the block diagonal of two
              * halves: the lower-left block is empty, so BTF splits it. */
-            td_triplet *t = td_triplet_alloc(N, N, 0, NULL);
+            td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
             for (int32_t c = 0; c < N; c++)
                 for (int32_t k = a->Ap[c]; k < a->Ap[c + 1]; k++)
                     if (!(a->Ai[k] >= N / 2 && c < N / 2))
-                        td_triplet_add(t, a->Ai[k], c, a->Ax[k], NULL);
-            td_csc_free(a);
-            a = td_csc_from_triplet(t, NULL);
-            td_triplet_free(t);
+                        td_sparse_triplet_add(t, a->Ai[k], c, a->Ax[k], NULL);
+            td_sparse_csc_free(a);
+            a = td_sparse_csc_from_triplet(t, NULL);
+            td_sparse_triplet_free(t);
         }
-        td_csc *at = td_csc_transpose(a, &err);
+        td_sparse_csc *at = td_sparse_csc_transpose(a, &err);
         assert_non_null(at);
-        td_splu *lu = td_splu_alloc(a, &err);
+        td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
         assert_non_null(lu);
-        assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
+        assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
         double x[N], b[N], first[N];
         for (int k = 0; k < N; k++)
             x[k] = rng_unit();
-        td_csc_matvec(a, x, b);
+        td_sparse_csc_matvec(a, x, b);
         double b0[N];
         memcpy(b0, b, sizeof b);
         for (int rep = 0; rep < 3; rep++) {
             memcpy(b, b0, sizeof b);
-            assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+            assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
             assert_true(rel_err(b, x, N) < 1e-10);
             if (rep == 0)
                 memcpy(first, b, sizeof b);
             else
                 assert_true(rel_err(b, first, N) < 1e-13);
         }
-        td_csc_matvec(at, x, b);
-        assert_int_equal(td_splu_solve_t(lu, b, &err), TD_OK);
+        td_sparse_csc_matvec(at, x, b);
+        assert_int_equal(td_sparse_lu_solve_t(lu, b, &err), TD_OK);
         assert_true(rel_err(b, x, N) < 1e-10);
         /* New values: the copied factors are those of the new matrix. */
-        for (int32_t k = 0; k < td_csc_nnz(a); k++)
+        for (int32_t k = 0; k < td_sparse_csc_nnz(a); k++)
             a->Ax[k] *= 1.0 + 0.3 * rng_unit();
-        assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-        td_csc_matvec(a, x, b0);
+        assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+        td_sparse_csc_matvec(a, x, b0);
         for (int rep = 0; rep < 3; rep++) {
             memcpy(b, b0, sizeof b);
-            assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+            assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
             assert_true(rel_err(b, x, N) < 1e-10);
         }
-        td_splu_free(lu);
-        td_csc_free(at);
-        td_csc_free(a);
+        td_sparse_lu_free(lu);
+        td_sparse_csc_free(at);
+        td_sparse_csc_free(a);
     }
 }
 
@@ -339,25 +339,25 @@ static void splu_refactor_falls_back_on_poor_pivots(void **state)
 {
     (void)state;
     td_error err;
-    td_triplet *t = td_triplet_alloc(2, 2, 0, NULL);
-    td_triplet_add(t, 0, 0, 2.0, NULL);
-    td_triplet_add(t, 1, 0, 1.0, NULL);
-    td_triplet_add(t, 0, 1, 1.0, NULL);
-    td_triplet_add(t, 1, 1, 2.0, NULL);
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
-    td_splu *lu = td_splu_alloc(a, &err);
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-    *td_csc_entry(a, 0, 0) = 1e-14;
-    *td_csc_entry(a, 1, 1) = 1.0;
+    td_sparse_triplet *t = td_sparse_triplet_alloc(2, 2, 0, NULL);
+    td_sparse_triplet_add(t, 0, 0, 2.0, NULL);
+    td_sparse_triplet_add(t, 1, 0, 1.0, NULL);
+    td_sparse_triplet_add(t, 0, 1, 1.0, NULL);
+    td_sparse_triplet_add(t, 1, 1, 2.0, NULL);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    *td_sparse_csc_entry(a, 0, 0) = 1e-14;
+    *td_sparse_csc_entry(a, 1, 1) = 1.0;
     const double x[2] = {0.3, -0.7};
     double b[2];
-    td_csc_matvec(a, x, b);
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-    assert_int_equal(td_splu_solve(lu, b, &err), TD_OK);
+    td_sparse_csc_matvec(a, x, b);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
     assert_true(rel_err(b, x, 2) < 1e-12);
-    td_splu_free(lu);
-    td_csc_free(a);
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(a);
 }
 
 static void splu_reports_singular_matrix(void **state)
@@ -365,27 +365,27 @@ static void splu_reports_singular_matrix(void **state)
     (void)state;
     td_error err;
     /* [[1 2 0],[2 4 0],[0 0 1]]: elimination leaves an exact zero pivot. */
-    td_triplet *t = td_triplet_alloc(3, 3, 0, NULL);
-    td_triplet_add(t, 0, 0, 1.0, NULL);
-    td_triplet_add(t, 1, 0, 2.0, NULL);
-    td_triplet_add(t, 0, 1, 2.0, NULL);
-    td_triplet_add(t, 1, 1, 4.0, NULL);
-    td_triplet_add(t, 2, 2, 1.0, NULL);
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
-    td_splu *lu = td_splu_alloc(a, &err);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(3, 3, 0, NULL);
+    td_sparse_triplet_add(t, 0, 0, 1.0, NULL);
+    td_sparse_triplet_add(t, 1, 0, 2.0, NULL);
+    td_sparse_triplet_add(t, 0, 1, 2.0, NULL);
+    td_sparse_triplet_add(t, 1, 1, 4.0, NULL);
+    td_sparse_triplet_add(t, 2, 2, 1.0, NULL);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
     assert_non_null(lu);
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_ESINGULAR);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_ESINGULAR);
     assert_non_null(strstr(err.msg, "singular"));
     assert_non_null(strstr(err.msg, "3 x 3"));
     double b[3] = {1, 1, 1};
-    assert_int_equal(td_splu_solve(lu, b, &err), TD_EUSAGE);
-    assert_true(td_splu_rcond(lu) == 0.0);
+    assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_EUSAGE);
+    assert_true(td_sparse_lu_rcond(lu) == 0.0);
     /* Regular values on the same pattern recover. */
-    *td_csc_entry(a, 1, 1) = 5.0;
-    assert_int_equal(td_splu_factor(lu, a, &err), TD_OK);
-    td_splu_free(lu);
-    td_csc_free(a);
+    *td_sparse_csc_entry(a, 1, 1) = 5.0;
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(a);
 }
 
 static void splu_rejects_other_pattern_and_shape(void **state)
@@ -393,19 +393,19 @@ static void splu_rejects_other_pattern_and_shape(void **state)
     (void)state;
     td_error err;
     rng_state = 5;
-    td_csc *a = random_dominant(10, 2, 2.0);
-    td_csc *b = random_dominant(10, 3, 2.0);
-    td_splu *lu = td_splu_alloc(a, &err);
-    assert_int_equal(td_splu_factor(lu, b, &err), TD_EINVAL);
+    td_sparse_csc *a = random_dominant(10, 2, 2.0);
+    td_sparse_csc *b = random_dominant(10, 3, 2.0);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
+    assert_int_equal(td_sparse_lu_factor(lu, b, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "pattern differs"));
-    td_splu_free(lu);
-    td_csc *r = random_csc(4, 5, 1, NULL);
-    assert_null(td_splu_alloc(r, &err));
+    td_sparse_lu_free(lu);
+    td_sparse_csc *r = random_csc(4, 5, 1, NULL);
+    assert_null(td_sparse_lu_alloc(r, &err));
     assert_int_equal(err.code, TD_EINVAL);
-    td_splu_free(NULL);
-    td_csc_free(r);
-    td_csc_free(a);
-    td_csc_free(b);
+    td_sparse_lu_free(NULL);
+    td_sparse_csc_free(r);
+    td_sparse_csc_free(a);
+    td_sparse_csc_free(b);
 }
 
 static const struct CMUnitTest tests[] = {

@@ -46,16 +46,16 @@ static double *xmalloc(size_t n)
     return p;
 }
 
-static td_welch *make_welch(double fs, size_t seg, double overlap, td_spectrum_window win)
+static td_spectrum_welch *make_welch(double fs, size_t seg, double overlap, td_spectrum_window win)
 {
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, fs, seg);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, fs, seg);
     cfg.overlap = overlap;
     cfg.window = win;
     td_error err;
-    td_welch *w = td_welch_alloc(&cfg, &err);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, &err);
     if (w == NULL)
-        print_error("td_welch_alloc: %s\n", err.msg);
+        print_error("td_spectrum_welch_alloc: %s\n", err.msg);
     assert_non_null(w);
     return w;
 }
@@ -68,16 +68,16 @@ static void fill_sine(double *x, size_t n, double fs, double f, double rms, doub
 }
 
 /* Spectrum of a whole array pushed at once; psd and/or rms may be NULL. */
-static td_welch *analyse(const double *x, size_t n, double fs, size_t seg,
+static td_spectrum_welch *analyse(const double *x, size_t n, double fs, size_t seg,
                          td_spectrum_window win, double *psd, double *rms)
 {
-    td_welch *w = make_welch(fs, seg, 0.5, win);
+    td_spectrum_welch *w = make_welch(fs, seg, 0.5, win);
     td_error err;
-    assert_int_equal(td_welch_push(w, x, n, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_push(w, x, n, &err), TD_OK);
     if (psd != NULL)
-        assert_int_equal(td_welch_psd(w, psd, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_OK);
     if (rms != NULL)
-        assert_int_equal(td_welch_rms(w, rms, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_rms(w, rms, &err), TD_OK);
     return w;
 }
 
@@ -97,8 +97,8 @@ static void sine_band_rms(void **state)
         double *x = xmalloc(n), *psd = xmalloc(bins);
         fill_sine(x, n, FS_HZ, f, rms, 0.3);
         for (size_t wi = 0; wi < N_WINDOWS; wi++) {
-            td_welch *w = analyse(x, n, FS_HZ, seg, all_windows[wi], psd, NULL);
-            assert_int_equal(td_welch_averages(w), 15);
+            td_spectrum_welch *w = analyse(x, n, FS_HZ, seg, all_windows[wi], psd, NULL);
+            assert_int_equal(td_spectrum_welch_averages(w), 15);
             double paper = td_spectrum_band_rms(psd, bins, df, 3000.0, 7000.0);
             double mesh = td_spectrum_band_rms(psd, bins, df, 3180.0, 4100.0);
             if (all_windows[wi] != TD_WINDOW_RECT) {
@@ -126,7 +126,7 @@ static void sine_band_rms(void **state)
                 double tail = (df / (6000.0 - f) - df / (6500.0 - f)) / (PI * PI);
                 td_assert_rel(damage, rms * sqrt(tail), 0.25);
             }
-            td_welch_free(w);
+            td_spectrum_welch_free(w);
         }
         free(x);
         free(psd);
@@ -153,7 +153,7 @@ static void sine_peak_interpolation(void **state)
             fill_sine(x, n, FS_HZ, f, rms, 1.1);
             for (size_t wi = 0; wi < N_WINDOWS; wi++) {
                 td_spectrum_window win = all_windows[wi];
-                td_welch *w = analyse(x, n, FS_HZ, seg, win, NULL, amp);
+                td_spectrum_welch *w = analyse(x, n, FS_HZ, seg, win, NULL, amp);
                 td_spectrum_peak pk;
                 assert_int_equal(td_spectrum_peaks(amp, bins, df, win, &pk, 1), 1);
                 double ferr = fabs(pk.freq_hz - f) / df;
@@ -174,7 +174,7 @@ static void sine_peak_interpolation(void **state)
                 td_assert_rel(pk.rms, rms, amp_tol[wi]);
                 if (win == TD_WINDOW_HANN)
                     assert_true(ferr <= 1e-6);
-                td_welch_free(w);
+                td_spectrum_welch_free(w);
             }
         }
         free(x);
@@ -200,8 +200,8 @@ static void parseval_white_noise(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = sigma * rng_gauss();
     for (size_t wi = 0; wi < N_WINDOWS; wi++) {
-        td_welch *w = analyse(x, n, fs, seg, all_windows[wi], psd, NULL);
-        size_t used = td_welch_samples_used(w);
+        td_spectrum_welch *w = analyse(x, n, fs, seg, all_windows[wi], psd, NULL);
+        size_t used = td_spectrum_welch_samples_used(w);
         double mean = 0.0, var = 0.0;
         for (size_t i = 0; i < used; i++)
             mean += x[i];
@@ -209,12 +209,12 @@ static void parseval_white_noise(void **state)
         for (size_t i = 0; i < used; i++)
             var += (x[i] - mean) * (x[i] - mean);
         var /= (double)used;
-        double df = td_welch_resolution_hz(w), total = 0.0;
+        double df = td_spectrum_welch_resolution_hz(w), total = 0.0;
         for (size_t k = 0; k < bins; k++)
             total += psd[k] * df;
         print_message("%-7s Parseval: sum psd df / variance - 1 = %+.2e (%zu averages)\n",
                       td_spectrum_window_name(all_windows[wi]), total / var - 1.0,
-                      td_welch_averages(w));
+                      td_spectrum_welch_averages(w));
         td_assert_rel(total, var, 0.005);
         /* Removing each segment's mean takes away 1/N of the white-noise
          * power on average, the larger part of the difference above. */
@@ -224,7 +224,7 @@ static void parseval_white_noise(void **state)
         /* White noise is flat at 2 sigma^2 / fs: the mean over 3 .. 250 Hz. */
         double level = td_spectrum_band_power(psd, bins, df, 3.0, 250.0) / 247.0;
         td_assert_rel(level, 2.0 * sigma * sigma / fs, 0.01);
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
     }
     free(x);
     free(psd);
@@ -259,13 +259,13 @@ static void parseval_one_segment_exact(void **state)
             num += (x[i] - mean) * wv * (x[i] - mean) * wv;
             den += wv * wv;
         }
-        td_welch *w = analyse(x, seg, fs, seg, all_windows[wi], psd, NULL);
-        assert_int_equal(td_welch_averages(w), 1);
+        td_spectrum_welch *w = analyse(x, seg, fs, seg, all_windows[wi], psd, NULL);
+        assert_int_equal(td_spectrum_welch_averages(w), 1);
         double total = 0.0;
         for (size_t k = 0; k < bins; k++)
-            total += psd[k] * td_welch_resolution_hz(w);
+            total += psd[k] * td_spectrum_welch_resolution_hz(w);
         td_assert_rel(total, num / den, 1e-12);
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
     }
     free(x);
     free(psd);
@@ -277,13 +277,13 @@ static void window_properties(void **state)
     (void)state;
     const double enbw[N_WINDOWS] = { 1.5, 3.7702, 1.0 }; /* flat top: scipy's 3.7702 */
     for (size_t wi = 0; wi < N_WINDOWS; wi++) {
-        td_welch *w = make_welch(FS_HZ, 4096, 0.5, all_windows[wi]);
-        td_assert_rel(td_welch_coherent_gain(w),
+        td_spectrum_welch *w = make_welch(FS_HZ, 4096, 0.5, all_windows[wi]);
+        td_assert_rel(td_spectrum_welch_coherent_gain(w),
                       td_spectrum_window_coherent_gain(all_windows[wi]), 1e-12);
-        td_assert_rel(td_welch_enbw_bins(w), td_spectrum_window_enbw_bins(all_windows[wi]),
+        td_assert_rel(td_spectrum_welch_enbw_bins(w), td_spectrum_window_enbw_bins(all_windows[wi]),
                       1e-12);
-        td_assert_rel(td_welch_enbw_bins(w), enbw[wi], 1e-4);
-        td_welch_free(w);
+        td_assert_rel(td_spectrum_welch_enbw_bins(w), enbw[wi], 1e-4);
+        td_spectrum_welch_free(w);
     }
     td_assert_near(td_spectrum_window_coherent_gain(TD_WINDOW_HANN), 0.5, 0.0);
     td_assert_near(td_spectrum_window_mainlobe_halfwidth_bins(TD_WINDOW_HANN), 2.0, 0.0);
@@ -305,35 +305,35 @@ static void streaming_chunks_identical(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = rng_gauss() + 0.3 * sin(0.01 * (double)i);
     for (size_t c = 0; c < sizeof chunks / sizeof chunks[0]; c++) {
-        td_welch *w = make_welch(FS_HZ, seg, 0.5, TD_WINDOW_HANN);
+        td_spectrum_welch *w = make_welch(FS_HZ, seg, 0.5, TD_WINDOW_HANN);
         td_error err;
         for (size_t i = 0; i < n; i += chunks[c]) {
             size_t m = n - i < chunks[c] ? n - i : chunks[c];
-            assert_int_equal(td_welch_push(w, x + i, m, &err), TD_OK);
+            assert_int_equal(td_spectrum_welch_push(w, x + i, m, &err), TD_OK);
         }
         /* floor((20000 - 1024) / 512) + 1 segments; 32 samples left over. */
-        assert_int_equal(td_welch_averages(w), 38);
-        assert_int_equal(td_welch_samples_used(w), 37 * 512 + 1024);
-        assert_int_equal(td_welch_samples_pushed(w), n);
-        assert_int_equal(td_welch_psd(w, c == 0 ? ref : psd, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_averages(w), 38);
+        assert_int_equal(td_spectrum_welch_samples_used(w), 37 * 512 + 1024);
+        assert_int_equal(td_spectrum_welch_samples_pushed(w), n);
+        assert_int_equal(td_spectrum_welch_psd(w, c == 0 ? ref : psd, &err), TD_OK);
         if (c > 0)
             assert_memory_equal(psd, ref, bins * sizeof *psd);
         /* After a reset the same data gives the same spectrum again. */
-        td_welch_reset(w);
-        assert_int_equal(td_welch_averages(w), 0);
-        assert_int_equal(td_welch_push(w, x, n, &err), TD_OK);
-        assert_int_equal(td_welch_psd(w, psd, &err), TD_OK);
+        td_spectrum_welch_reset(w);
+        assert_int_equal(td_spectrum_welch_averages(w), 0);
+        assert_int_equal(td_spectrum_welch_push(w, x, n, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_OK);
         assert_memory_equal(psd, ref, bins * sizeof *psd);
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
     }
     free(x);
     free(ref);
     free(psd);
 }
 
-/* Writing into td_welch_buffer() and committing, in pieces of every size
+/* Writing into td_spectrum_welch_buffer() and committing, in pieces of every size
  * up to the room given (the way diagnose's reader fills it), gives the
- * PSD of td_welch_push() bit for bit, for 50 % and 75 % overlap and no
+ * PSD of td_spectrum_welch_push() bit for bit, for 50 % and 75 % overlap and no
  * overlap; room never exceeds the free run of the buffer. */
 static void commit_in_place_equals_push(void **state)
 {
@@ -345,31 +345,31 @@ static void commit_in_place_equals_push(void **state)
     for (size_t i = 0; i < n; i++)
         x[i] = rng_gauss() + 0.3 * sin(0.01 * (double)i) + 2.0;
     for (size_t o = 0; o < sizeof overlaps / sizeof overlaps[0]; o++) {
-        td_welch *wp = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
-        td_welch *wc = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
+        td_spectrum_welch *wp = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
+        td_spectrum_welch *wc = make_welch(FS_HZ, seg, overlaps[o], TD_WINDOW_HANN);
         td_error err;
-        assert_int_equal(td_welch_push(wp, x, n, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_push(wp, x, n, &err), TD_OK);
         size_t done = 0, step = 1;
         while (done < n) {
             size_t room = 0;
-            double *dst = td_welch_buffer(wc, &room);
+            double *dst = td_spectrum_welch_buffer(wc, &room);
             assert_non_null(dst);
             assert_true(room >= 1 && room <= seg);
             size_t k = step < room ? step : room;
             if (k > n - done)
                 k = n - done;
             memcpy(dst, x + done, k * sizeof *x);
-            assert_int_equal(td_welch_commit(wc, k, &err), TD_OK);
+            assert_int_equal(td_spectrum_welch_commit(wc, k, &err), TD_OK);
             done += k;
             step = step * 3 % 1500 + 1; /* 1, 4, 13, 40, ... sizes */
         }
-        assert_int_equal(td_welch_averages(wc), td_welch_averages(wp));
-        assert_int_equal(td_welch_samples_pushed(wc), n);
-        assert_int_equal(td_welch_psd(wp, ref, &err), TD_OK);
-        assert_int_equal(td_welch_psd(wc, psd, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_averages(wc), td_spectrum_welch_averages(wp));
+        assert_int_equal(td_spectrum_welch_samples_pushed(wc), n);
+        assert_int_equal(td_spectrum_welch_psd(wp, ref, &err), TD_OK);
+        assert_int_equal(td_spectrum_welch_psd(wc, psd, &err), TD_OK);
         assert_memory_equal(psd, ref, bins * sizeof *psd);
-        td_welch_free(wp);
-        td_welch_free(wc);
+        td_spectrum_welch_free(wp);
+        td_spectrum_welch_free(wc);
     }
     free(x);
     free(ref);
@@ -382,33 +382,33 @@ static void commit_in_place_equals_push(void **state)
 static void error_commit(void **state)
 {
     (void)state;
-    td_welch *w = make_welch(1000.0, 64, 0.5, TD_WINDOW_HANN);
+    td_spectrum_welch *w = make_welch(1000.0, 64, 0.5, TD_WINDOW_HANN);
     td_error err;
     size_t room = 0;
-    double *dst = td_welch_buffer(w, &room);
+    double *dst = td_spectrum_welch_buffer(w, &room);
     assert_int_equal(room, 64);
-    assert_int_equal(td_welch_commit(w, 65, &err), TD_EINVAL);
+    assert_int_equal(td_spectrum_welch_commit(w, 65, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "room for 64"));
     for (size_t i = 0; i < 30; i++)
         dst[i] = (double)i;
-    assert_int_equal(td_welch_commit(w, 10, &err), TD_OK);
-    dst = td_welch_buffer(w, &room);
+    assert_int_equal(td_spectrum_welch_commit(w, 10, &err), TD_OK);
+    dst = td_spectrum_welch_buffer(w, &room);
     assert_int_equal(room, 54);
     for (size_t i = 0; i < 30; i++)
         dst[i] = (double)i;
     dst[21] = NAN;
-    assert_int_equal(td_welch_commit(w, 30, &err), TD_ERANGE);
+    assert_int_equal(td_spectrum_welch_commit(w, 30, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "sample 31 of the stream"));
-    assert_int_equal(td_welch_samples_pushed(w), 10);
+    assert_int_equal(td_spectrum_welch_samples_pushed(w), 10);
     dst[21] = 0.0;
     dst[2] = -INFINITY;
-    assert_int_equal(td_welch_commit(w, 30, &err), TD_ERANGE);
+    assert_int_equal(td_spectrum_welch_commit(w, 30, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "sample 12 of the stream"));
-    assert_int_equal(td_welch_samples_pushed(w), 10);
-    assert_int_equal(td_welch_commit(NULL, 1, &err), TD_EINVAL);
-    assert_null(td_welch_buffer(NULL, &room));
+    assert_int_equal(td_spectrum_welch_samples_pushed(w), 10);
+    assert_int_equal(td_spectrum_welch_commit(NULL, 1, &err), TD_EINVAL);
+    assert_null(td_spectrum_welch_buffer(NULL, &room));
     assert_int_equal(room, 0);
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
 }
 
 /* The hop follows the overlap: 0 overlap gives disjoint segments, 0.75 a
@@ -422,11 +422,11 @@ static void overlap_sets_hop(void **state)
     for (size_t i = 0; i < 10000; i++)
         x[i] = (double)(i % 17);
     for (size_t i = 0; i < 3; i++) {
-        td_welch *w = make_welch(1000.0, 1000, overlaps[i], TD_WINDOW_HANN);
-        assert_int_equal(td_welch_hop_samples(w), hops[i]);
-        assert_int_equal(td_welch_push(w, x, 10000, NULL), TD_OK);
-        assert_int_equal(td_welch_averages(w), (10000 - 1000) / hops[i] + 1);
-        td_welch_free(w);
+        td_spectrum_welch *w = make_welch(1000.0, 1000, overlaps[i], TD_WINDOW_HANN);
+        assert_int_equal(td_spectrum_welch_hop_samples(w), hops[i]);
+        assert_int_equal(td_spectrum_welch_push(w, x, 10000, NULL), TD_OK);
+        assert_int_equal(td_spectrum_welch_averages(w), (10000 - 1000) / hops[i] + 1);
+        td_spectrum_welch_free(w);
     }
     free(x);
 }
@@ -447,8 +447,8 @@ static void mean_removal_stops_dc_leak(void **state)
         xo[i] = x[i] + 1000.0;
     }
     for (size_t wi = 0; wi < N_WINDOWS; wi++) {
-        td_welch *a = analyse(x, n, FS_HZ, seg, all_windows[wi], p, NULL);
-        td_welch *b = analyse(xo, n, FS_HZ, seg, all_windows[wi], po, NULL);
+        td_spectrum_welch *a = analyse(x, n, FS_HZ, seg, all_windows[wi], p, NULL);
+        td_spectrum_welch *b = analyse(xo, n, FS_HZ, seg, all_windows[wi], po, NULL);
         size_t lobe = (size_t)td_spectrum_window_mainlobe_halfwidth_bins(all_windows[wi]);
         double worst = 0.0;
         for (size_t k = lobe; k < bins; k++)
@@ -457,8 +457,8 @@ static void mean_removal_stops_dc_leak(void **state)
         /* Without mean removal the DC of 1000 would put ~1e6 times the
          * noise power into the lobe; here even bin 0 stays at noise level. */
         assert_true(po[0] < 100.0 * p[lobe]);
-        td_welch_free(a);
-        td_welch_free(b);
+        td_spectrum_welch_free(a);
+        td_spectrum_welch_free(b);
     }
     free(x);
     free(xo);
@@ -554,13 +554,13 @@ static void velocity_from_acceleration(void **state)
         for (size_t wi = 0; wi < N_WINDOWS; wi++) {
             if (fi == 1 && all_windows[wi] == TD_WINDOW_RECT)
                 continue;
-            td_welch *w = analyse(x, n, FS_HZ, seg, all_windows[wi], psd, NULL);
-            double v = td_spectrum_velocity_rms_m_s(psd, bins, td_welch_resolution_hz(w), 10.0,
+            td_spectrum_welch *w = analyse(x, n, FS_HZ, seg, all_windows[wi], psd, NULL);
+            double v = td_spectrum_velocity_rms_m_s(psd, bins, td_spectrum_welch_resolution_hz(w), 10.0,
                                                     1000.0);
             print_message("%-7s %.1f Hz velocity RMS error %+.2e\n",
                           td_spectrum_window_name(all_windows[wi]), f, v / want - 1.0);
             td_assert_rel(v, want, 0.005);
-            td_welch_free(w);
+            td_spectrum_welch_free(w);
         }
     }
     free(x);
@@ -577,21 +577,21 @@ static void measured_plan_same_spectrum(void **state)
     rng_seed(8);
     for (size_t i = 0; i < n; i++)
         x[i] = rng_gauss();
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, seg);
-    td_welch *we = td_welch_alloc(&cfg, NULL);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, seg);
+    td_spectrum_welch *we = td_spectrum_welch_alloc(&cfg, NULL);
     cfg.measure_plan = true;
-    td_welch *wm = td_welch_alloc(&cfg, NULL);
+    td_spectrum_welch *wm = td_spectrum_welch_alloc(&cfg, NULL);
     assert_non_null(we);
     assert_non_null(wm);
-    assert_int_equal(td_welch_push(we, x, n, NULL), TD_OK);
-    assert_int_equal(td_welch_push(wm, x, n, NULL), TD_OK);
-    assert_int_equal(td_welch_psd(we, pe, NULL), TD_OK);
-    assert_int_equal(td_welch_psd(wm, pm, NULL), TD_OK);
+    assert_int_equal(td_spectrum_welch_push(we, x, n, NULL), TD_OK);
+    assert_int_equal(td_spectrum_welch_push(wm, x, n, NULL), TD_OK);
+    assert_int_equal(td_spectrum_welch_psd(we, pe, NULL), TD_OK);
+    assert_int_equal(td_spectrum_welch_psd(wm, pm, NULL), TD_OK);
     for (size_t k = 0; k < bins; k++)
         td_assert_rel(pm[k], pe[k], 1e-9);
-    td_welch_free(we);
-    td_welch_free(wm);
+    td_spectrum_welch_free(we);
+    td_spectrum_welch_free(wm);
     free(x);
     free(pe);
     free(pm);
@@ -614,8 +614,8 @@ static void peaks_three_tones(void **state)
         for (int j = 0; j < 3; j++)
             x[i] += sqrt(2.0) * a[j] * sin(2.0 * PI * f[j] * t + j);
     }
-    td_welch *w = analyse(x, n, FS_HZ, seg, TD_WINDOW_HANN, NULL, amp);
-    double df = td_welch_resolution_hz(w);
+    td_spectrum_welch *w = analyse(x, n, FS_HZ, seg, TD_WINDOW_HANN, NULL, amp);
+    double df = td_spectrum_welch_resolution_hz(w);
     td_spectrum_peak pk[5];
     assert_int_equal(td_spectrum_peaks(amp, bins, df, TD_WINDOW_HANN, pk, 5), 5);
     for (int j = 0; j < 3; j++) {
@@ -625,7 +625,7 @@ static void peaks_three_tones(void **state)
     }
     assert_true(pk[3].rms < 0.01 * a[2]);
     assert_true(pk[3].rms >= pk[4].rms);
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
     free(x);
     free(amp);
 }
@@ -645,7 +645,7 @@ static void peaks_mainlobe_exclusion(void **state)
             x[i] = sin(2.0 * PI * 300.0 * df * t) +
                    0.3 * sin(2.0 * PI * (300.0 + sep_bins[c]) * df * t);
         }
-        td_welch *w = analyse(x, n, FS_HZ, seg, TD_WINDOW_HANN, NULL, amp);
+        td_spectrum_welch *w = analyse(x, n, FS_HZ, seg, TD_WINDOW_HANN, NULL, amp);
         size_t second = 300 + (size_t)sep_bins[c]; /* a local max of its own */
         assert_true(amp[second] > amp[second - 1] && amp[second] > amp[second + 1]);
         /* Away from the tones only round-off remains, whose local maxima
@@ -660,7 +660,7 @@ static void peaks_mainlobe_exclusion(void **state)
             assert_int_equal(pk[1].bin, 306);
             td_assert_rel(pk[1].rms, 0.3 / sqrt(2.0), 0.02);
         }
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
     }
     free(x);
     free(amp);
@@ -773,11 +773,11 @@ static void regrid_invalid_grid(void **state)
 
 /* ---------------------------------------------------------- error paths */
 
-static void expect_config_error(const td_welch_config *cfg, const char *needle)
+static void expect_config_error(const td_spectrum_welch_config *cfg, const char *needle)
 {
     td_error err;
     td_error_clear(&err);
-    assert_null(td_welch_alloc(cfg, &err));
+    assert_null(td_spectrum_welch_alloc(cfg, &err));
     assert_int_equal(err.code, TD_EINVAL);
     if (strstr(err.msg, needle) == NULL)
         print_error("message \"%s\" lacks \"%s\"\n", err.msg, needle);
@@ -787,32 +787,32 @@ static void expect_config_error(const td_welch_config *cfg, const char *needle)
 static void error_segment_too_small(void **state)
 {
     (void)state;
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, 1);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, 1);
     expect_config_error(&cfg, "segment_samples must be in 2 ..");
     cfg.segment_samples = 0;
     expect_config_error(&cfg, "(got 0)");
     /* The smallest valid segment works. */
     cfg.segment_samples = 2;
-    td_welch *w = td_welch_alloc(&cfg, NULL);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, NULL);
     assert_non_null(w);
-    assert_int_equal(td_welch_bins(w), 2);
-    td_welch_free(w);
+    assert_int_equal(td_spectrum_welch_bins(w), 2);
+    td_spectrum_welch_free(w);
 }
 
 static void error_segment_odd(void **state)
 {
     (void)state;
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, 17067);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, 17067);
     expect_config_error(&cfg, "must be even");
 }
 
 static void error_overlap_out_of_range(void **state)
 {
     (void)state;
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, 1024);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, 1024);
     cfg.overlap = 1.0;
     expect_config_error(&cfg, "overlap must be a fraction in [0, 1) (got 1)");
     cfg.overlap = -0.1;
@@ -821,17 +821,17 @@ static void error_overlap_out_of_range(void **state)
     expect_config_error(&cfg, "overlap");
     /* Just below 1 is accepted with a hop of one sample. */
     cfg.overlap = 0.9999999;
-    td_welch *w = td_welch_alloc(&cfg, NULL);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&cfg, NULL);
     assert_non_null(w);
-    assert_int_equal(td_welch_hop_samples(w), 1);
-    td_welch_free(w);
+    assert_int_equal(td_spectrum_welch_hop_samples(w), 1);
+    td_spectrum_welch_free(w);
 }
 
 static void error_rate_not_positive(void **state)
 {
     (void)state;
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, 0.0, 1024);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, 0.0, 1024);
     expect_config_error(&cfg, "sample_rate_hz must be finite and > 0 (got 0)");
     cfg.sample_rate_hz = -51200.0;
     expect_config_error(&cfg, "(got -51200)");
@@ -842,8 +842,8 @@ static void error_rate_not_positive(void **state)
 static void error_bad_window_and_null_config(void **state)
 {
     (void)state;
-    td_welch_config cfg;
-    td_welch_config_init(&cfg, FS_HZ, 1024);
+    td_spectrum_welch_config cfg;
+    td_spectrum_welch_config_init(&cfg, FS_HZ, 1024);
     cfg.window = (td_spectrum_window)7;
     expect_config_error(&cfg, "window");
     expect_config_error(NULL, "NULL");
@@ -852,23 +852,23 @@ static void error_bad_window_and_null_config(void **state)
 static void error_input_too_short(void **state)
 {
     (void)state;
-    td_welch *w = make_welch(FS_HZ, 51200, 0.5, TD_WINDOW_HANN);
-    double *x = xmalloc(51199), *psd = xmalloc(td_welch_bins(w));
+    td_spectrum_welch *w = make_welch(FS_HZ, 51200, 0.5, TD_WINDOW_HANN);
+    double *x = xmalloc(51199), *psd = xmalloc(td_spectrum_welch_bins(w));
     for (size_t i = 0; i < 51199; i++)
         x[i] = 1.0;
     td_error err;
-    assert_int_equal(td_welch_push(w, x, 51199, &err), TD_OK);
-    assert_int_equal(td_welch_averages(w), 0);
-    assert_int_equal(td_welch_samples_used(w), 0);
-    assert_int_equal(td_welch_psd(w, psd, &err), TD_ESHORT);
+    assert_int_equal(td_spectrum_welch_push(w, x, 51199, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_averages(w), 0);
+    assert_int_equal(td_spectrum_welch_samples_used(w), 0);
+    assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_ESHORT);
     assert_non_null(strstr(err.msg, "got 51199 samples"));
-    assert_int_equal(td_welch_rms(w, psd, &err), TD_ESHORT);
+    assert_int_equal(td_spectrum_welch_rms(w, psd, &err), TD_ESHORT);
     /* One more sample completes the first segment. */
-    assert_int_equal(td_welch_push(w, x, 1, &err), TD_OK);
-    assert_int_equal(td_welch_averages(w), 1);
-    assert_int_equal(td_welch_samples_used(w), 51200);
-    assert_int_equal(td_welch_psd(w, psd, &err), TD_OK);
-    td_welch_free(w);
+    assert_int_equal(td_spectrum_welch_push(w, x, 1, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_averages(w), 1);
+    assert_int_equal(td_spectrum_welch_samples_used(w), 51200);
+    assert_int_equal(td_spectrum_welch_psd(w, psd, &err), TD_OK);
+    td_spectrum_welch_free(w);
     free(x);
     free(psd);
 }
@@ -876,19 +876,19 @@ static void error_input_too_short(void **state)
 static void error_nonfinite_sample(void **state)
 {
     (void)state;
-    td_welch *w = make_welch(1000.0, 8, 0.5, TD_WINDOW_HANN);
+    td_spectrum_welch *w = make_welch(1000.0, 8, 0.5, TD_WINDOW_HANN);
     double x[10] = { 1, 2, 3, 4, 5, 6, 7, 8, 9, 10 };
     td_error err;
-    assert_int_equal(td_welch_push(w, x, 5, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_push(w, x, 5, &err), TD_OK);
     x[3] = NAN;
-    assert_int_equal(td_welch_push(w, x, 10, &err), TD_ERANGE);
+    assert_int_equal(td_spectrum_welch_push(w, x, 10, &err), TD_ERANGE);
     assert_non_null(strstr(err.msg, "sample 8 of the stream"));
     /* The rejected chunk was not consumed. */
-    assert_int_equal(td_welch_samples_pushed(w), 5);
-    assert_int_equal(td_welch_push(w, NULL, 3, &err), TD_EINVAL);
-    assert_int_equal(td_welch_push(w, NULL, 0, &err), TD_OK);
-    td_welch_free(w);
-    td_welch_free(NULL);
+    assert_int_equal(td_spectrum_welch_samples_pushed(w), 5);
+    assert_int_equal(td_spectrum_welch_push(w, NULL, 3, &err), TD_EINVAL);
+    assert_int_equal(td_spectrum_welch_push(w, NULL, 0, &err), TD_OK);
+    td_spectrum_welch_free(w);
+    td_spectrum_welch_free(NULL);
 }
 
 static void window_names_and_resolution(void **state)
@@ -903,12 +903,12 @@ static void window_names_and_resolution(void **state)
     assert_string_equal(td_spectrum_window_name(TD_WINDOW_RECT), "rect");
 
     size_t seg = 0;
-    assert_int_equal(td_welch_segment_for_resolution(FS_HZ, 1.0, &seg, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_segment_for_resolution(FS_HZ, 1.0, &seg, &err), TD_OK);
     assert_int_equal(seg, 51200);
-    assert_int_equal(td_welch_segment_for_resolution(FS_HZ, 3.0, &seg, &err), TD_OK);
+    assert_int_equal(td_spectrum_welch_segment_for_resolution(FS_HZ, 3.0, &seg, &err), TD_OK);
     assert_int_equal(seg, 17066); /* 17066.7 rounded to even */
-    assert_int_equal(td_welch_segment_for_resolution(FS_HZ, 0.0, &seg, &err), TD_EINVAL);
-    assert_int_equal(td_welch_segment_for_resolution(FS_HZ, 1e6, &seg, &err), TD_EINVAL);
+    assert_int_equal(td_spectrum_welch_segment_for_resolution(FS_HZ, 0.0, &seg, &err), TD_EINVAL);
+    assert_int_equal(td_spectrum_welch_segment_for_resolution(FS_HZ, 1e6, &seg, &err), TD_EINVAL);
     assert_non_null(strstr(err.msg, "resolution_hz 1e+06"));
 }
 

@@ -39,8 +39,8 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define EXIT_USAGE td_status_exit_code(TD_EUSAGE)
-#define EXIT_DATA td_status_exit_code(TD_EFORMAT)
+#define EXIT_USAGE td_error_exit_code(TD_EUSAGE)
+#define EXIT_DATA td_error_exit_code(TD_EFORMAT)
 
 static char in_dir[4096], out_dir[4096];
 
@@ -402,7 +402,7 @@ static td_rules_level coupling_level_cfg(double dx_um, int fractions)
              dx_um);
     write_text(p, text);
     td_error err;
-    td_positions *ps = td_io_positions_read_csv(p, &err);
+    td_positions *ps = td_positions_read_csv(p, &err);
     assert_non_null(ps);
     td_positions_config cfg;
     td_positions_config_default(&cfg);

@@ -51,7 +51,7 @@ static td_machine *load(const char *const *sets, size_t n)
 static double train_jacobian_error(td_simulate_train *tr, double t, double *q, double *qd,
                                    const int32_t *dofs, int nd, double hq, double hqd)
 {
-    int32_t n = tr->md->n_dof, nnz = td_csc_nnz(tr->jac);
+    int32_t n = tr->md->n_dof, nnz = td_sparse_csc_nnz(tr->jac);
     double *F = malloc((size_t)n * sizeof *F), *Fp = malloc((size_t)n * sizeof *Fp);
     double *Fm = malloc((size_t)n * sizeof *Fm);
     double *jq = malloc((size_t)nnz * sizeof *jq), *jqd = malloc((size_t)nnz * sizeof *jqd);
@@ -61,7 +61,7 @@ static double train_jacobian_error(td_simulate_train *tr, double t, double *q, d
     for (int pass = 0; pass < 2; pass++) {
         double *x = pass == 0 ? q : qd, *vals = pass == 0 ? jq : jqd;
         double h = pass == 0 ? hq : hqd;
-        td_csc_to_dense(&(td_csc){n, n, tr->jac->Ap, tr->jac->Ai, vals}, dense);
+        td_sparse_csc_to_dense(&(td_sparse_csc){n, n, tr->jac->Ap, tr->jac->Ai, vals}, dense);
         for (int c = 0; c < nd; c++) {
             int32_t j = dofs[c];
             double x0 = x[j], scale = 0, maxerr = 0;
@@ -152,7 +152,7 @@ static void test_film_train_jacobian(void **state)
 }
 
 /* Damped modes of a model; returns the count. */
-static size_t modes_of(const td_model *md, double speed, td_mode *modes, size_t max)
+static size_t modes_of(const td_fe_model *md, double speed, td_modal_mode *modes, size_t max)
 {
     td_error err;
     td_modal *mo = td_modal_alloc(md, &err);
@@ -177,7 +177,7 @@ static void linearised_train_matches_linear_train(const char *const *sets, size_
     assert_non_null(nl);
     assert_non_null(lin);
     assert_int_equal(td_simulate_train_static(nl, m, &err), TD_OK);
-    int32_t n = nl->md->n_dof, nnz = td_csc_nnz(nl->jac);
+    int32_t n = nl->md->n_dof, nnz = td_sparse_csc_nnz(nl->jac);
     double *F = malloc((size_t)n * sizeof *F), *qd = calloc((size_t)n, sizeof *qd);
     double *jq = malloc((size_t)nnz * sizeof *jq), *jqd = malloc((size_t)nnz * sizeof *jqd);
     assert_int_equal(td_simulate_train_force(nl, 0.0, nl->q_static, qd, F, jq, jqd), 0);
@@ -191,22 +191,22 @@ static void linearised_train_matches_linear_train(const char *const *sets, size_
     /* The linearised model: the same train with -dF/dq and -dF/dq' as
      * blocks (the semi-couplings as in train.c). */
     const td_coupling *c = &m->coupling;
-    td_model *md = td_model_begin(m, &err);
+    td_fe_model *md = td_fe_model_begin(m, &err);
     assert_non_null(md);
     size_t last = md->rotors[c->driver].nodes - 1;
-    assert_int_equal(td_model_add_rigid_body(md, c->driver, last, c->half_mass_kg,
+    assert_int_equal(td_fe_model_add_rigid_body(md, c->driver, last, c->half_mass_kg,
                                              c->half_polar_kg_m2, c->half_diametral_kg_m2,
                                              m->gravity_m_s2, &err),
                      TD_OK);
-    assert_int_equal(td_model_add_rigid_body(md, c->driven, 0, c->half_mass_kg,
+    assert_int_equal(td_fe_model_add_rigid_body(md, c->driven, 0, c->half_mass_kg,
                                              c->half_polar_kg_m2, c->half_diametral_kg_m2,
                                              m->gravity_m_s2, &err),
                      TD_OK);
-    assert_int_equal(td_model_add_block(md, TD_MODEL_K, nl->block, nblk, K, &err), TD_OK);
-    assert_int_equal(td_model_add_block(md, TD_MODEL_C, nl->block, nblk, C, &err), TD_OK);
-    assert_int_equal(td_model_finish(md, &err), TD_OK);
+    assert_int_equal(td_fe_model_add_block(md, TD_MODEL_K, nl->block, nblk, K, &err), TD_OK);
+    assert_int_equal(td_fe_model_add_block(md, TD_MODEL_C, nl->block, nblk, C, &err), TD_OK);
+    assert_int_equal(td_fe_model_finish(md, &err), TD_OK);
     enum { NM = 24 };
-    td_mode a[NM], b[NM];
+    td_modal_mode a[NM], b[NM];
     size_t na = modes_of(md, m->speed_rad_s, a, NM), nb = modes_of(lin->md, m->speed_rad_s, b, NM);
     assert_int_equal(na, nb);
     double worst = 0;
@@ -218,7 +218,7 @@ static void linearised_train_matches_linear_train(const char *const *sets, size_
     assert_true(na >= 10);
     assert_true(worst < 5e-3);
     free(F), free(qd), free(jq), free(jqd), free(K), free(C);
-    td_model_free(md);
+    td_fe_model_free(md);
     td_simulate_train_free(nl);
     td_simulate_train_free(lin);
     td_machine_free(m);
@@ -398,7 +398,7 @@ static void diss_step(void *user, const td_simulate_train *tr, double t, const d
         pc += d->st[k].power_w;
         d->min_coupling_w = fmin(d->min_coupling_w, d->st[k].power_w);
     }
-    td_csc_matvec(tr->md->C, qd, d->w);
+    td_sparse_csc_matvec(tr->md->C, qd, d->w);
     double pd = 0;
     for (int32_t i = 0; i < tr->md->n_dof; i++)
         pd += qd[i] * d->w[i];

@@ -60,20 +60,20 @@ static void test_film_static_balance(void **state)
     (void)state;
     td_machine *m = load_film(NULL);
     td_simulate_train *tr = static_train(m);
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     int32_t n = md->n_dof;
     double *F = malloc((size_t)n * sizeof *F), *qd = calloc((size_t)n, sizeof *qd);
     assert_int_equal(td_simulate_train_force(tr, 0.0, tr->q_static, qd, F, NULL, NULL), 0);
     double weight = 0, film_z = 0;
     for (size_t r = 0; r < md->nrotors; r++)
         for (size_t k = 0; k < md->rotors[r].nodes; k++)
-            weight -= md->f_gravity_n[td_model_node_dof(md, r, k, TD_FE_W)];
+            weight -= md->f_gravity_n[td_fe_model_node_dof(md, r, k, TD_FE_W)];
     for (size_t i = 0; i < tr->nel; i++) {
         if (tr->el[i].kind != &td_element_film_kind)
             continue;
         size_t b = tr->el[i].bearing;
-        int32_t jy = td_model_journal_dof(md, b, 0), jz = td_model_journal_dof(md, b, 1);
-        int32_t py = td_model_pedestal_dof(md, b, 0), pz = td_model_pedestal_dof(md, b, 1);
+        int32_t jy = td_fe_model_journal_dof(md, b, 0), jz = td_fe_model_journal_dof(md, b, 1);
+        int32_t py = td_fe_model_pedestal_dof(md, b, 0), pz = td_fe_model_pedestal_dof(md, b, 1);
         film_z += F[jz];
         double x[2] = {tr->q_static[jy] - tr->q_static[py], tr->q_static[jz] - tr->q_static[pz]};
         double W[2] = {-F[jy], -F[jz]}, xe[2];

@@ -14,20 +14,20 @@
  * that the block-to-global mapping is exercised. */
 static const int32_t BLOCK[2] = {6, 2};
 
-static td_csc *from_dense(int32_t n, const double *d)
+static td_sparse_csc *from_dense(int32_t n, const double *d)
 {
-    td_triplet *t = td_triplet_alloc(n, n, 16, NULL);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(n, n, 16, NULL);
     for (int32_t i = 0; i < n; i++)
         for (int32_t j = 0; j < n; j++)
             if (d[i * n + j] != 0)
-                td_triplet_add(t, i, j, d[i * n + j], NULL);
-    td_csc *a = td_csc_from_triplet(t, NULL);
-    td_triplet_free(t);
+                td_sparse_triplet_add(t, i, j, d[i * n + j], NULL);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
     return a;
 }
 
 /* Grounded spring-mass chain with unequal masses and light damping. */
-static void chain(td_csc **M, td_csc **D, td_csc **K)
+static void chain(td_sparse_csc **M, td_sparse_csc **D, td_sparse_csc **K)
 {
     double m[N * N] = {0}, d[N * N] = {0}, k[N * N] = {0};
     for (int i = 0; i < N; i++) {
@@ -79,7 +79,7 @@ static int nl_force(void *user, double t, const double *q, const double *qd, dou
     return 0;
 }
 
-static td_csc *block_pattern(void)
+static td_sparse_csc *block_pattern(void)
 {
     double d[N * N] = {0};
     d[2 * N + 2] = d[2 * N + 6] = d[6 * N + 2] = d[6 * N + 6] = 1.0;
@@ -87,7 +87,7 @@ static td_csc *block_pattern(void)
 }
 
 typedef struct sys {
-    td_csc *M, *D, *K, *jp;
+    td_sparse_csc *M, *D, *K, *jp;
     nl p;
 } sys;
 
@@ -102,10 +102,10 @@ static void sys_init(sys *s)
 
 static void sys_free(sys *s)
 {
-    td_csc_free(s->M);
-    td_csc_free(s->D);
-    td_csc_free(s->K);
-    td_csc_free(s->jp);
+    td_sparse_csc_free(s->M);
+    td_sparse_csc_free(s->D);
+    td_sparse_csc_free(s->K);
+    td_sparse_csc_free(s->jp);
 }
 
 static td_newmark *make(sys *s, int lowrank, td_error *err)

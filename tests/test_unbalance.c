@@ -87,7 +87,7 @@ static td_unbalance_result *jk_run(const char *set, double lo_rpm, double hi_rpm
     if (m == NULL)
         fail_msg("%s", err.msg);
     td_unbalance_result *r = NULL;
-    td_status st = td_unbalance_machine(m, td_rpm_to_rad_s(lo_rpm), td_rpm_to_rad_s(hi_rpm), n,
+    td_status st = td_simulate_unbalance_machine(m, td_rpm_to_rad_s(lo_rpm), td_rpm_to_rad_s(hi_rpm), n,
                                         &r, &err);
     td_machine_free(m);
     if (st != TD_OK)
@@ -275,7 +275,7 @@ static void separation_margin_table(void **state)
     const double run = td_rpm_to_rad_s(3000.0);
     static const struct {
         double crit_rpm, af;
-        td_api684_side side;
+        td_unbalance_api684_side side;
         double sm_pct, req_pct;
         int meets;
     } cases[] = {
@@ -299,32 +299,32 @@ static void separation_margin_table(void **state)
         {3000.0, 8.0, TD_API684_INSIDE, 0.0, 17.0 * (1.0 - 1.0 / 6.5), 0},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
-        td_api684_margin m;
-        td_api684_separation(td_rpm_to_rad_s(cases[i].crit_rpm), cases[i].af, run, run, &m);
+        td_unbalance_api684_margin m;
+        td_unbalance_api684_separation(td_rpm_to_rad_s(cases[i].crit_rpm), cases[i].af, run, run, &m);
         assert_int_equal(m.side, cases[i].side);
         td_assert_near(m.separation_margin_pct, cases[i].sm_pct, 1e-9);
         td_assert_near(m.required_margin_pct, cases[i].req_pct, 1e-9);
         assert_int_equal(m.meets, cases[i].meets);
     }
     /* An operating range: margins from its nearer end. */
-    td_api684_margin m;
-    td_api684_separation(td_rpm_to_rad_s(2000.0), 5.0, td_rpm_to_rad_s(2500.0),
+    td_unbalance_api684_margin m;
+    td_unbalance_api684_separation(td_rpm_to_rad_s(2000.0), 5.0, td_rpm_to_rad_s(2500.0),
                          td_rpm_to_rad_s(3600.0), &m);
     assert_int_equal(m.side, TD_API684_BELOW);
     td_assert_near(m.separation_margin_pct, 20.0, 1e-9);
-    td_api684_separation(td_rpm_to_rad_s(4320.0), 5.0, td_rpm_to_rad_s(2500.0),
+    td_unbalance_api684_separation(td_rpm_to_rad_s(4320.0), 5.0, td_rpm_to_rad_s(2500.0),
                          td_rpm_to_rad_s(3600.0), &m);
     assert_int_equal(m.side, TD_API684_ABOVE);
     td_assert_near(m.separation_margin_pct, 20.0, 1e-9);
     /* Unknown AF, or no operating speed: no verdict. */
-    td_api684_separation(td_rpm_to_rad_s(2000.0), NAN, run, run, &m);
+    td_unbalance_api684_separation(td_rpm_to_rad_s(2000.0), NAN, run, run, &m);
     assert_int_equal(m.meets, -1);
     assert_true(isnan(m.required_margin_pct));
-    td_api684_separation(td_rpm_to_rad_s(2000.0), 10.0, 0.0, 0.0, &m);
+    td_unbalance_api684_separation(td_rpm_to_rad_s(2000.0), 10.0, 0.0, 0.0, &m);
     assert_int_equal(m.side, TD_API684_NO_SPEED);
     assert_true(isnan(m.separation_margin_pct));
     assert_int_equal(m.meets, -1);
-    td_api684_separation(td_rpm_to_rad_s(2000.0), 2.0, 0.0, 0.0, &m);
+    td_unbalance_api684_separation(td_rpm_to_rad_s(2000.0), 2.0, 0.0, 0.0, &m);
     assert_int_equal(m.meets, 1); /* critically damped needs no margin */
 }
 
@@ -398,7 +398,7 @@ static td_status run_path(const char *path, const td_machine_override *ovr, size
         fail_msg("%s", err->msg);
     td_unbalance_result *r = NULL;
     td_status st =
-        td_unbalance_machine(m, td_rpm_to_rad_s(lo_rpm), td_rpm_to_rad_s(hi_rpm), n, &r, err);
+        td_simulate_unbalance_machine(m, td_rpm_to_rad_s(lo_rpm), td_rpm_to_rad_s(hi_rpm), n, &r, err);
     assert_true((st == TD_OK) == (r != NULL));
     td_unbalance_result_free(r);
     td_machine_free(m);
@@ -436,7 +436,7 @@ static void error_bad_range(void **state)
     td_machine *m = td_machine_load(JK_FIXTURE, NULL, 0, &err);
     assert_non_null(m);
     td_unbalance_result *r = NULL;
-    assert_int_equal(td_unbalance_machine_range(m, 100.0, 300.0, 11, 300.0, 200.0, &r, &err),
+    assert_int_equal(td_simulate_unbalance_machine_range(m, 100.0, 300.0, 11, 300.0, 200.0, &r, &err),
                      TD_EINVAL);
     assert_null(r);
     assert_non_null(strstr(err.msg, "operating range"));

@@ -39,7 +39,7 @@ static const char *in_dir(const char *name)
 static void write_wav(const char *path, const double *x, size_t n, double fs)
 {
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
                      TD_OK);
 }
 

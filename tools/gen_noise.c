@@ -132,23 +132,23 @@ int main(int argc, char **argv)
         x[i] *= g;
 
     td_error err;
-    td_wavout *w = td_wavout_open(argv[1], fs, 1, &err);
+    td_io_wavout *w = td_io_wavout_open(argv[1], fs, 1, &err);
     if (w == NULL) {
         fprintf(stderr, "gen_noise: %s\n", err.msg);
         free(x);
-        return td_status_exit_code(err.code);
+        return td_error_exit_code(err.code);
     }
-    if (td_wavout_write(w, x, n, &err) != TD_OK) {
+    if (td_io_wavout_write(w, x, n, &err) != TD_OK) {
         fprintf(stderr, "gen_noise: %s\n", err.msg);
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         free(x);
-        return td_status_exit_code(err.code);
+        return td_error_exit_code(err.code);
     }
     free(x);
     /* Commit frees w whatever happens. */
-    if (td_wavout_commit(w, &err) != TD_OK) {
+    if (td_io_wavout_commit(w, &err) != TD_OK) {
         fprintf(stderr, "gen_noise: %s\n", err.msg);
-        return td_status_exit_code(err.code);
+        return td_error_exit_code(err.code);
     }
     return 0;
 }

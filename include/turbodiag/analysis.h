@@ -91,7 +91,7 @@ typedef struct td_analysis_config {
                                     the user named it ("m/s2" or "g"); the
                                     baseline check compares it               */
     /* Units and MAT inputs (docs/diagnose.md "Units").  unit: the values' unit after
-     * scale (td_unit_parse names: m/s2, g, m/s, mm/s, in/s, m, mm, um, mil),
+     * scale (td_io_unit_parse names: m/s2, g, m/s, mm/s, in/s, m, mm, um, mil),
      * which then is not in scale; NULL takes it from the CSV header, else
      * m/s2.  A velocity or displacement is differentiated to acceleration
      * in the frequency domain, so that every feature below is of the
@@ -167,7 +167,7 @@ typedef struct td_analysis_result {
     size_t samples;
     double duration_s;
     int channel, channels;
-    td_quantity quantity;        /* what the recording holds                 */
+    td_io_quantity quantity;        /* what the recording holds                 */
     char unit[16];               /* its unit ("g", "mm/s", "um", ...)        */
     double unit_to_si;           /* value x scale x unit_to_si = SI          */
     char unit_source[8];         /* "option", "header" or "default"          */

@@ -70,10 +70,10 @@ void td_error_prefix(td_error *err, const char *fmt, ...)
     ;
 
 /* Constant description of a status code (never NULL). */
-const char *td_status_str(td_status code);
+const char *td_error_str(td_status code);
 
 /* Program exit status for a status code, per the table above. */
-int td_status_exit_code(td_status code);
+int td_error_exit_code(td_status code);
 
 #ifdef __cplusplus
 }

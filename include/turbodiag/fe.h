@@ -28,12 +28,12 @@
  * Building a model happens in two steps so that other modules (the toothed
  * coupling) can add their own rigid bodies and springs before the matrices
  * are compressed:
- *     td_model *md = td_model_begin(machine, &err);   allocates
- *     td_model_add_rigid_body(md, ...); td_model_add_block(md, ...);
- *     td_model_finish(md, &err);                      builds M, K, C, G
+ *     td_fe_model *md = td_fe_model_begin(machine, &err);   allocates
+ *     td_fe_model_add_rigid_body(md, ...); td_fe_model_add_block(md, ...);
+ *     td_fe_model_finish(md, &err);                      builds M, K, C, G
  *     ... use md->M etc. ...
- *     td_model_free(md);                              frees everything
- * td_model_build() does begin + finish in one call.  The model does not keep
+ *     td_fe_model_free(md);                              frees everything
+ * td_fe_model_build() does begin + finish in one call.  The model does not keep
  * a pointer to the machine.
  */
 #ifndef TURBODIAG_FE_H
@@ -62,7 +62,7 @@ typedef enum td_fe_dir {
 } td_fe_dir;
 
 /* Position tolerance when a disk, unbalance or bearing is placed on a node:
- * the same 1 mm as td_rotor_node_at() in machine.h. */
+ * the same 1 mm as td_machine_rotor_node_at() in machine.h. */
 #define TD_FE_NODE_TOL_M 1e-3
 
 /* One uniform (possibly hollow) circular shaft element. */
@@ -100,86 +100,86 @@ td_status td_fe_shaft_matrices(const td_fe_beam *b,
 void td_fe_shaft_gravity(const td_fe_beam *b, double gravity_m_s2,
                          double fe[TD_FE_ELEM_DOFS]);
 
-/* Which matrix td_model_add_block() adds to. */
-typedef enum td_model_matrix {
+/* Which matrix td_fe_model_add_block() adds to. */
+typedef enum td_fe_model_matrix {
     TD_MODEL_M,
     TD_MODEL_K,
     TD_MODEL_C,
     TD_MODEL_G                      /* per unit spin speed                   */
-} td_model_matrix;
+} td_fe_model_matrix;
 
-typedef struct td_model_rotor {
+typedef struct td_fe_model_rotor {
     int32_t first_dof;              /* DOF of node 0, direction v            */
     size_t nodes;                   /* elements + 1                          */
     double *node_x_m;               /* size nodes, from the first node       */
     double shaft_mass_kg;           /* rho A L summed over the elements      */
-} td_model_rotor;
+} td_fe_model_rotor;
 
-typedef struct td_model_assembly td_model_assembly;
+typedef struct td_fe_model_assembly td_fe_model_assembly;
 
-typedef struct td_model {
+typedef struct td_fe_model {
     int32_t n_dof;
     size_t nrotors;
-    td_model_rotor *rotors;         /* size nrotors                          */
+    td_fe_model_rotor *rotors;         /* size nrotors                          */
     size_t nbearings;
     size_t *bearing_rotor;          /* size nbearings                        */
     size_t *bearing_node;           /* size nbearings, node on its rotor     */
     int32_t *pedestal_dof;          /* size nbearings, y DOF (z = +1), or -1
                                        when the bearing is tied to ground    */
-    /* Assembled matrices, n_dof x n_dof; NULL until td_model_finish(). */
-    td_csc *M, *K, *C, *G;
+    /* Assembled matrices, n_dof x n_dof; NULL until td_fe_model_finish(). */
+    td_sparse_csc *M, *K, *C, *G;
     double *f_gravity_n;            /* size n_dof, static load               */
     double *f_unbalance_cos;        /* size n_dof, kg m, see header comment  */
     double *f_unbalance_sin;        /* size n_dof, kg m                      */
     double rigid_mass_kg;           /* disks and rigid bodies added          */
     double pedestal_mass_kg;        /* sum over pedestals                    */
-    td_model_assembly *assembly;    /* triplets while open, NULL after finish */
-} td_model;
+    td_fe_model_assembly *assembly;    /* triplets while open, NULL after finish */
+} td_fe_model;
 
 /* Begin a model: shaft elements, disks, bearings, pedestals, the linear
  * link coupling (TD_COUPLING_LINK), Rayleigh shaft damping, gravity and
  * unbalance.  A toothed coupling is left to its own module.  NULL on
  * failure, err naming the file:line of the offending entry. */
-td_model *td_model_begin(const td_machine *m, td_error *err);
+td_fe_model *td_fe_model_begin(const td_machine *m, td_error *err);
 
 /* Add a rigid body (disk, semi-coupling) at a rotor node: mass on v and w,
  * polar inertia on alpha and in G, diametral inertia on beta and gamma, and
  * its weight (gravity_m_s2 along -z, 0 for none).  Only while open. */
-td_status td_model_add_rigid_body(td_model *md, size_t rotor, size_t node, double mass_kg,
+td_status td_fe_model_add_rigid_body(td_fe_model *md, size_t rotor, size_t node, double mass_kg,
                                   double polar_kg_m2, double diametral_kg_m2,
                                   double gravity_m_s2, td_error *err);
 
 /* Add a dense block (row-major n x n) on the given DOFs to one matrix.
  * Only while open. */
-td_status td_model_add_block(td_model *md, td_model_matrix which,
+td_status td_fe_model_add_block(td_fe_model *md, td_fe_model_matrix which,
                              const int32_t dofs[], /* size n */
                              int n, const double *blk, /* size n*n */
                              td_error *err);
 
 /* Compress the matrices into CSC; the model is closed afterwards. */
-td_status td_model_finish(td_model *md, td_error *err);
+td_status td_fe_model_finish(td_fe_model *md, td_error *err);
 
-/* td_model_begin + td_model_finish. */
-td_model *td_model_build(const td_machine *m, td_error *err);
+/* td_fe_model_begin + td_fe_model_finish. */
+td_fe_model *td_fe_model_build(const td_machine *m, td_error *err);
 
-void td_model_free(td_model *md);
+void td_fe_model_free(td_fe_model *md);
 
 /* Describe a global DOF for messages, using the machine's names, e.g.
  * "rotor HPR node 12 (x = 1.4 m) beta" or "pedestal of bearing B2, z".
  * Writes into buf (size n), always NUL-terminated; returns buf. */
-const char *td_model_dof_describe(const td_model *md, const td_machine *m, int32_t dof, char *buf,
+const char *td_fe_model_dof_describe(const td_fe_model *md, const td_machine *m, int32_t dof, char *buf,
                                   size_t n);
 
 /* DOF of rotor r, node i, direction d; -1 if out of range. */
-int32_t td_model_node_dof(const td_model *md, size_t rotor, size_t node, td_fe_dir d);
+int32_t td_fe_model_node_dof(const td_fe_model *md, size_t rotor, size_t node, td_fe_dir d);
 /* Pedestal DOF of a bearing, direction 0 = y, 1 = z; -1 if none. */
-int32_t td_model_pedestal_dof(const td_model *md, size_t bearing, int direction);
+int32_t td_fe_model_pedestal_dof(const td_fe_model *md, size_t bearing, int direction);
 /* Journal (rotor node) DOF of a bearing, direction 0 = y, 1 = z; -1 if none. */
-int32_t td_model_journal_dof(const td_model *md, size_t bearing, int direction);
+int32_t td_fe_model_journal_dof(const td_fe_model *md, size_t bearing, int direction);
 /* Axial position of a node from its rotor's first node (NaN if none). */
-double td_model_node_x_m(const td_model *md, size_t rotor, size_t node);
+double td_fe_model_node_x_m(const td_fe_model *md, size_t rotor, size_t node);
 /* Node of a rotor at x within TD_FE_NODE_TOL_M, or -1. */
-long td_model_node_at(const td_model *md, size_t rotor, double x_m);
+long td_fe_model_node_at(const td_fe_model *md, size_t rotor, double x_m);
 
 #ifdef __cplusplus
 }

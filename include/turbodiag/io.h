@@ -4,11 +4,11 @@
  * WAV and the other libsndfile containers.
  *
  * Reader life cycle:
- *     td_recording *r = td_recording_open(path, &opts, &err);   (caller owns r)
- *     const td_recording_info *info = td_recording_get_info(r);  (owned by r)
- *     while ((n = td_recording_read(r, x, cap, &err)) > 0) ...    (x: caller's)
+ *     td_io_recording *r = td_io_recording_open(path, &opts, &err);   (caller owns r)
+ *     const td_io_recording_info *info = td_io_recording_get_info(r);  (owned by r)
+ *     while ((n = td_io_recording_read(r, x, cap, &err)) > 0) ...    (x: caller's)
  *     if (err.code != TD_OK) ...                                  (error, not end)
- *     td_recording_close(r);                                      (NULL-safe)
+ *     td_io_recording_close(r);                                      (NULL-safe)
  * Memory does not grow with the length of the recording: audio is read in
  * fixed blocks, CSV one row at a time.
  *
@@ -31,7 +31,7 @@
  *    stream): from a regular file, or from standard input through a copy of
  *    the probed bytes.  With ';' or tab as delimiter, ',' is a decimal mark.
  *  - Units in headers: "Accel [g]", "a (m/s^2)", "accel_g", "t (ms)"
- *    (td_unit_parse, td_unit_parse_time); a time column in ms or us is
+ *    (td_io_unit_parse, td_io_unit_parse_time); a time column in ms or us is
  *    scaled to s.  A bracketed unit not understood is an error.
  *  - ISO 8601 stamps in the time column, differenced as whole seconds and
  *    nanoseconds (the fraction's digits parsed as an integer).
@@ -61,9 +61,9 @@
  *    is not the time column (1 = the first).  Only the time and data columns
  *    are parsed; every row must have as many fields as the first row.
  *
- * Writer life cycle: td_wavout_open*() -> td_wavout_write*() many times ->
- * exactly one of td_wavout_commit() (the file appears whole, renamed from a
- * temporary beside it) or td_wavout_abort() (the temporary is removed).
+ * Writer life cycle: td_io_wavout_open*() -> td_io_wavout_write*() many times ->
+ * exactly one of td_io_wavout_commit() (the file appears whole, renamed from a
+ * temporary beside it) or td_io_wavout_abort() (the temporary is removed).
  * Both free the writer.
  */
 #ifndef TURBODIAG_IO_H
@@ -83,35 +83,35 @@ extern "C" {
  * stamps printed to 1 % of the step, and only ~100 kB of work. */
 #define TD_RECORDING_PROBE_ROWS 4096
 
-typedef struct td_recording td_recording;
+typedef struct td_io_recording td_io_recording;
 
 /* The physical quantity a recording holds.  The analysis works on
  * acceleration and converts the others in the frequency domain (README
  * "Units"); a displacement is never read as an acceleration. */
-typedef enum td_quantity {
+typedef enum td_io_quantity {
     TD_QUANTITY_UNKNOWN = 0,
     TD_QUANTITY_ACCELERATION,
     TD_QUANTITY_VELOCITY,
     TD_QUANTITY_DISPLACEMENT
-} td_quantity;
+} td_io_quantity;
 
 /* "acceleration", "velocity", "displacement" or "unknown". */
-const char *td_quantity_name(td_quantity q);
+const char *td_io_quantity_name(td_io_quantity q);
 
 /* The SI unit of a quantity as reports print it: "m/s2", "m/s", "m". */
-const char *td_quantity_si_unit(td_quantity q);
+const char *td_io_quantity_si_unit(td_io_quantity q);
 
 /* Parse a unit of vibration: m/s2 (m/s^2), g; m/s, mm/s, in/s (ips);
  * m, mm, um (micron), mil (mils).  Case-insensitive except that "m" and "mm"
  * are units of length and "M" is refused.  Sets *q and *to_si (value x
  * to_si = SI), and returns TD_OK, or TD_EUSAGE with a message listing the
  * units understood. */
-td_status td_unit_parse(const char *name, td_quantity *q, double *to_si, td_error *err);
+td_status td_io_unit_parse(const char *name, td_io_quantity *q, double *to_si, td_error *err);
 
 /* Time units of a CSV time column: s, ms, us; *to_s is the factor. */
-int td_unit_parse_time(const char *name, size_t len, double *to_s);
+int td_io_unit_parse_time(const char *name, size_t len, double *to_s);
 
-typedef struct td_recording_opts {
+typedef struct td_io_recording_opts {
     int channel;        /* 1-based channel (CSV: n-th non-time column when
                            column is NULL); 0 means 1                       */
     const char *column; /* CSV: header name or 1-based column index as text;
@@ -121,7 +121,7 @@ typedef struct td_recording_opts {
                            negative or non-finite is an error               */
     char delimiter;     /* CSV: ',', ';', '\t', or 0 to detect              */
     double scale;       /* factor into engineering units; 0 means 1         */
-    const char *unit;   /* unit of the values after scale (td_unit_parse);
+    const char *unit;   /* unit of the values after scale (td_io_unit_parse);
                            NULL: from the CSV header, else m/s2; "": raw
                            values, no unit read or applied               */
     const char *variable;      /* MAT: the variable to read; NULL: the only
@@ -129,9 +129,9 @@ typedef struct td_recording_opts {
     const char *rate_variable; /* MAT: scalar variable with the rate; NULL:
                                   opts.rate_hz, else one named fs, Fs,
                                   rate, sample_rate, sr...               */
-} td_recording_opts;
+} td_io_recording_opts;
 
-typedef struct td_recording_info {
+typedef struct td_io_recording_info {
     const char *path;          /* as given to open                          */
     const char *format;        /* "WAV PCM_16", "FLAC PCM_24", "CSV", ...   */
     double sample_rate_hz;
@@ -148,88 +148,88 @@ typedef struct td_recording_info {
     int time_column;           /* 1-based time column used, 0 if none       */
     double time_start_s;       /* first time stamp (0 without time column)  */
     /* Units (every format): */
-    td_quantity quantity;      /* what the values are                       */
+    td_io_quantity quantity;      /* what the values are                       */
     char unit[16];             /* their unit as named ("g", "mm/s", ...)    */
     double unit_to_si;         /* included in scale: raw x scale is SI      */
     const char *unit_source;   /* "option", "header" or "default"           */
     double time_unit_to_s;     /* CSV: factor of the time column (1, 1e-3..)*/
     int iso_time;              /* CSV: the time column holds ISO 8601 stamps*/
-} td_recording_info;
+} td_io_recording_info;
 
 /* Open a recording and select one channel.  opts may be NULL (defaults).
  * Returns NULL with err set: TD_EIO (missing/unreadable), TD_EFORMAT
  * (unrecognised, malformed), TD_ESHORT (empty, header only), TD_EINVAL
  * (bad options: channel or column out of range, bad rate or scale). */
-td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
+td_io_recording *td_io_recording_open(const char *path, const td_io_recording_opts *opts,
                                 td_error *err);
 
 /* Information about the open recording (owned by r, valid until close). */
-const td_recording_info *td_recording_get_info(const td_recording *r);
+const td_io_recording_info *td_io_recording_get_info(const td_io_recording *r);
 
 /* Read the next up to n samples of the selected channel into x (size n,
  * caller's), each multiplied by scale.  Returns the number stored; 0 at the
  * end (or when n is 0), or 0 on error with err->code != TD_OK (the caller
  * must look: a truncated file is "truncated at sample N of M").  After an error every
  * further call fails the same way. */
-size_t td_recording_read(td_recording *r, double *x, size_t n, td_error *err);
+size_t td_io_recording_read(td_io_recording *r, double *x, size_t n, td_error *err);
 
 /* Samples read so far that sit at integer full scale (likely clipped in the
  * recorder).  A warning for the caller, not an error; 0 for float and CSV. */
-size_t td_recording_clipped(const td_recording *r);
+size_t td_io_recording_clipped(const td_io_recording *r);
 
-void td_recording_close(td_recording *r);
+void td_io_recording_close(td_io_recording *r);
 
 /* Parse a command-line sample rate: a finite number > 0.  0 on success. */
-td_status td_recording_parse_rate(const char *text, double *rate_hz, td_error *err);
+td_status td_io_recording_parse_rate(const char *text, double *rate_hz, td_error *err);
 
 /* ---- Writer ------------------------------------------------------------ */
 
-typedef enum td_audio_container {
+typedef enum td_io_audio_container {
     TD_AUDIO_WAV,
     TD_AUDIO_WAVEX,
     TD_AUDIO_RF64,
     TD_AUDIO_W64,
     TD_AUDIO_FLAC
-} td_audio_container;
+} td_io_audio_container;
 
-typedef enum td_audio_sample {
+typedef enum td_io_audio_sample {
     TD_AUDIO_PCM_16,
     TD_AUDIO_PCM_24,
     TD_AUDIO_PCM_32,
     TD_AUDIO_FLOAT,
     TD_AUDIO_DOUBLE
-} td_audio_sample;
+} td_io_audio_sample;
 
-typedef struct td_wavout td_wavout;
+typedef struct td_io_wavout td_io_wavout;
 
 /* Float32 WAV, values stored unscaled (SI units).  NULL on failure. */
-td_wavout *td_wavout_open(const char *path, double sample_rate_hz, int channels,
+td_io_wavout *td_io_wavout_open(const char *path, double sample_rate_hz, int channels,
                           td_error *err);
 
 /* Any container/sample pair libsndfile can write (FLAC: PCM_16/24 only).
  * Integer samples: values in [-1, 1) are rounded to the nearest step of
  * 2^-(bits-1) and clipped at full scale, so that reading back gives each
  * value within half a step. */
-td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
-                                 td_audio_sample sample, double sample_rate_hz,
+td_io_wavout *td_io_wavout_open_format(const char *path, td_io_audio_container container,
+                                 td_io_audio_sample sample, double sample_rate_hz,
                                  int channels, td_error *err);
 
 /* Append frames (interleaved, size frames*channels).  Non-finite values are
  * refused (TD_ERANGE, naming the frame and channel). */
-td_status td_wavout_write(td_wavout *w, const double *interleaved, size_t frames,
+td_status td_io_wavout_write(td_io_wavout *w, const double *interleaved, size_t frames,
                           td_error *err);
-td_status td_wavout_write_float(td_wavout *w, const float *interleaved, size_t frames,
+td_status td_io_wavout_write_float(td_io_wavout *w, const float *interleaved, size_t frames,
                                 td_error *err);
 
 /* Finish the header and rename onto the final path; frees w. */
-td_status td_wavout_commit(td_wavout *w, td_error *err);
+td_status td_io_wavout_commit(td_io_wavout *w, td_error *err);
 
 /* Remove the temporary; frees w.  NULL-safe. */
-void td_wavout_abort(td_wavout *w);
+void td_io_wavout_abort(td_io_wavout *w);
 
 /* Write a whole file in one call (tests and tools). */
-td_status td_audio_write_file(const char *path, td_audio_container container,
-                              td_audio_sample sample, double sample_rate_hz, int channels,
+td_status td_io_audio_write_file(const char *path, td_io_audio_container container,
+                              td_io_audio_sample sample, double sample_rate_hz, int channels,
                               const double *interleaved, size_t frames, td_error *err);
 
 #ifdef __cplusplus

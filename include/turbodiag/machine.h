@@ -396,27 +396,27 @@ td_machine *td_machine_load(const char *path, const td_machine_override *overrid
 void td_machine_free(td_machine *m);
 
 /* Total length and node count of a rotor (nodes = elements + 1). */
-double td_rotor_length_m(const td_rotor *r);
-size_t td_rotor_nodes(const td_rotor *r);
+double td_machine_rotor_length_m(const td_rotor *r);
+size_t td_machine_rotor_nodes(const td_rotor *r);
 
 /* Axial position of node i (0-based) of a rotor, from its first node. */
-double td_rotor_node_x_m(const td_rotor *r, size_t node);
+double td_machine_rotor_node_x_m(const td_rotor *r, size_t node);
 
 /* Node index at position x within TD_NODE_TOL_M (1 mm), or -1 (then
  * *below and *above, if not NULL, get the nearest node positions either
  * side; NAN where there is no node on that side). */
-long td_rotor_node_at(const td_rotor *r, double x_m, double *below, double *above);
+long td_machine_rotor_node_at(const td_rotor *r, double x_m, double *below, double *above);
 
 /* Number of shaft elements (sum over the sections). */
-size_t td_rotor_elements(const td_rotor *r);
+size_t td_machine_rotor_elements(const td_rotor *r);
 
 /* Index into r->sections of the section that holds element e (0-based);
  * r->nsections if e is out of range. */
-size_t td_rotor_element_section(const td_rotor *r, size_t element);
+size_t td_machine_rotor_element_section(const td_rotor *r, size_t element);
 
 /* Mass of the shaft alone, sum of rho pi/4 (D^2 - d^2) L over the sections
  * (disks and couplings excluded). */
-double td_rotor_shaft_mass_kg(const td_rotor *r, const td_material *mat);
+double td_machine_rotor_shaft_mass_kg(const td_rotor *r, const td_material *mat);
 
 /* Index of the rotor, bearing or sensor with that name, or -1. */
 long td_machine_find_rotor(const td_machine *m, const char *name);
@@ -425,11 +425,11 @@ long td_machine_find_sensor(const td_machine *m, const char *name);
 
 /* Keyword of a sensor kind ("displacement", "velocity", "acceleration")
  * and site ("pedestal", "journal", "node"), as written in the file. */
-const char *td_sensor_kind_name(td_sensor_kind kind);
-const char *td_sensor_site_name(td_sensor_site site);
+const char *td_machine_sensor_kind_name(td_sensor_kind kind);
+const char *td_machine_sensor_site_name(td_sensor_site site);
 /* The noise key of a sensor kind, with the unit of its value:
  * "noise_rms_m", "noise_rms_m_s" or "noise_rms_m_s2". */
-const char *td_sensor_noise_key(td_sensor_kind kind);
+const char *td_machine_sensor_noise_key(td_sensor_kind kind);
 
 /* Output samples a keyphasor pulse must last at the top speed: simulate
  * smooths each edge over one output sample (standard deviation) to keep
@@ -448,7 +448,7 @@ const char *td_sensor_noise_key(td_sensor_kind kind);
  * of freq_hz.  The finite-element model calls this with its highest
  * natural frequency of interest (the loader cannot know it) and adds a
  * warning with td_machine_add_warning() when it is false. */
-bool td_simulation_resolves(const td_simulation *sim, double freq_hz);
+bool td_machine_simulation_resolves(const td_simulation *sim, double freq_hz);
 
 /* Append a warning (printf-style) to m->warnings; beyond
  * TD_MACHINE_WARNINGS_MAX it only counts m->nwarnings_dropped. */

@@ -70,45 +70,45 @@ typedef enum td_modal_method {
     TD_MODAL_SPARSE                 /* ARPACK shift-invert, KLU              */
 } td_modal_method;
 
-typedef enum td_whirl {
+typedef enum td_modal_whirl {
     TD_WHIRL_FORWARD,               /* every shaft node precesses with the spin */
     TD_WHIRL_BACKWARD,              /* every shaft node precesses against it */
     TD_WHIRL_MIXED,                 /* some of each, or all orbits planar    */
     TD_WHIRL_NONE                   /* torsional mode: no lateral orbit      */
-} td_whirl;
+} td_modal_whirl;
 
-typedef enum td_mode_kind {
+typedef enum td_modal_mode_kind {
     TD_MODE_LATERAL,
     TD_MODE_TORSIONAL               /* most kinetic energy in the alpha DOFs */
-} td_mode_kind;
+} td_modal_mode_kind;
 
-typedef struct td_mode {
+typedef struct td_modal_mode {
     double freq_hz;                 /* damped, Im lambda / 2 pi              */
     double undamped_hz;             /* |lambda| / 2 pi                       */
     double damping_ratio;           /* -Re lambda / |lambda|                 */
     double eig_re_1_s;              /* Re lambda                             */
     double eig_im_rad_s;            /* Im lambda (> 0)                       */
     double log_dec;                 /* 2 pi zeta / sqrt(1 - zeta^2)          */
-    td_whirl whirl;
+    td_modal_whirl whirl;
     /* Share of the shaft nodes' orbit size (|v|^2 + |w|^2 summed) on nodes
      * that whirl forward, among nodes whose orbit is not planar; 1 for a
      * forward mode, 0 for a backward one, NAN when every orbit is planar. */
     double forward_share;
-    td_mode_kind kind;
+    td_modal_mode_kind kind;
     double torsional_share;         /* kinetic energy fraction in alpha DOFs */
-} td_mode;
+} td_modal_mode;
 
 typedef struct td_modal td_modal;
 
 /* 1 when the mode grows (damping ratio < -TD_MODAL_NEUTRAL_ZETA). */
-int td_modal_unstable(const td_mode *m);
+int td_modal_unstable(const td_modal_mode *m);
 
 /* Workspace for the model with the method chosen by its size
  * (TD_MODAL_AUTO).  NULL on failure. */
-td_modal *td_modal_alloc(const td_model *model, td_error *err);
+td_modal *td_modal_alloc(const td_fe_model *model, td_error *err);
 /* Workspace with a given method: TD_MODAL_DENSE or TD_MODAL_SPARSE force
  * one (the test oracle and the benchmark compare them). */
-td_modal *td_modal_alloc_method(const td_model *model, td_modal_method method, td_error *err);
+td_modal *td_modal_alloc_method(const td_fe_model *model, td_modal_method method, td_error *err);
 void td_modal_free(td_modal *modal);
 
 /* Number of DOFs of the model the workspace was made for. */
@@ -127,7 +127,7 @@ const char *td_modal_method_name(td_modal_method m);
  * of the last mode returned, so a lower-frequency mode it could miss would
  * need a damping ratio above 0.74.  TD_ESINGULAR if M is not positive
  * definite, TD_ENOTCONV if the eigen iteration fails. */
-td_status td_modal_solve(td_modal *modal, double speed_rad_s, td_mode *modes, size_t max_modes,
+td_status td_modal_solve(td_modal *modal, double speed_rad_s, td_modal_mode *modes, size_t max_modes,
                          size_t *n_modes, td_error *err);
 
 /* Logarithmic decrement of a damping ratio: 2 pi zeta / sqrt(1 - zeta^2),
@@ -143,8 +143,8 @@ td_status td_modal_shape(const td_modal *modal, size_t k, double *re, double *im
 /* Campbell diagram: td_modal_solve at every speed, the lowest nmodes modes
  * written row by row into table (size nspeeds * nmodes); counts[s] (size
  * nspeeds) gets how many were found at speed s. */
-td_status td_modal_campbell(td_modal *modal, const double speeds_rad_s[], size_t nspeeds,
-                            size_t nmodes, td_mode *table, size_t counts[], td_error *err);
+td_status td_modal_campbell_run(td_modal *modal, const double speeds_rad_s[], size_t nspeeds,
+                            size_t nmodes, td_modal_mode *table, size_t counts[], td_error *err);
 
 /* Critical speeds where the k-th forward lateral mode (k-th in frequency
  * order among forward lateral modes at each speed) crosses the line
@@ -152,14 +152,14 @@ td_status td_modal_campbell(td_modal *modal, const double speeds_rad_s[], size_t
  * speeds.  Writes at most max_out speeds in increasing order into
  * crit_rad_s and returns how many were found. */
 size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, size_t nmodes,
-                                const td_mode *table, const size_t counts[], double harmonic,
+                                const td_modal_mode *table, const size_t counts[], double harmonic,
                                 double *crit_rad_s, size_t max_out);
 
 /*
  * Campbell diagram with modes tracked across speeds.  The caller solves at
  * each speed in increasing order (with one workspace, or with a new model
  * per speed when the bearings change with it: the DOF numbering must stay
- * the same) and hands the modes of each solve to td_campbell_add, which
+ * the same) and hands the modes of each solve to td_modal_campbell_add, which
  * assigns them to tracks by the modal assurance criterion between the
  * shapes at consecutive speeds,
  *     MAC(a, b) = |a^H b|^2 / ((a^H a) (b^H b)),
@@ -169,7 +169,7 @@ size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, siz
  * recognition between two grid speeds).  Track ids are 0-based, in the
  * frequency order of the first speed, then in order of appearance.
  *
- * Ownership: td_campbell_alloc allocates, td_campbell_free frees (NULL-
+ * Ownership: td_modal_campbell_alloc allocates, td_modal_campbell_free frees (NULL-
  * safe); the shapes are copied, the workspaces may be freed after each add.
  */
 /* More than half of one shape's norm projects on the other: with one-to-one
@@ -177,58 +177,58 @@ size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, siz
  * draw a Campbell diagram a mode's own MAC between neighbours is near 1. */
 #define TD_CAMPBELL_MAC_MIN 0.5
 
-typedef struct td_campbell td_campbell;
+typedef struct td_modal_campbell td_modal_campbell;
 
-td_campbell *td_campbell_alloc(int n_dof, td_error *err);
-void td_campbell_free(td_campbell *c);
+td_modal_campbell *td_modal_campbell_alloc(int n_dof, td_error *err);
+void td_modal_campbell_free(td_modal_campbell *c);
 
 /* The modes of the last td_modal_solve on `solved` (modes[0..n-1], as it
  * wrote them) at speed_rad_s, above the speed of the previous add. */
-td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *solved,
-                          const td_mode *modes, size_t n, td_error *err);
+td_status td_modal_campbell_add(td_modal_campbell *c, double speed_rad_s, const td_modal *solved,
+                          const td_modal_mode *modes, size_t n, td_error *err);
 
-size_t td_campbell_nspeeds(const td_campbell *c);
-size_t td_campbell_ntracks(const td_campbell *c);
-double td_campbell_speed(const td_campbell *c, size_t s);
+size_t td_modal_campbell_nspeeds(const td_modal_campbell *c);
+size_t td_modal_campbell_ntracks(const td_modal_campbell *c);
+double td_modal_campbell_speed(const td_modal_campbell *c, size_t s);
 /* Track t at speed s, or NULL if the track has no mode there. */
-const td_mode *td_campbell_mode(const td_campbell *c, size_t s, size_t t);
+const td_modal_mode *td_modal_campbell_mode(const td_modal_campbell *c, size_t s, size_t t);
 /* MAC of track t between speeds s - 1 and s; NAN where it starts. */
-double td_campbell_mac(const td_campbell *c, size_t s, size_t t);
+double td_modal_campbell_mac(const td_modal_campbell *c, size_t s, size_t t);
 
-typedef struct td_campbell_crossing {
+typedef struct td_modal_campbell_crossing {
     double speed_rad_s;             /* where f = order * speed / 2 pi        */
     double order;                   /* 1 for 1X                              */
     size_t track;
-    td_mode mode;                   /* interpolated to the crossing          */
-} td_campbell_crossing;
+    td_modal_mode mode;                   /* interpolated to the crossing          */
+} td_modal_campbell_crossing;
 
 /* Where each track crosses the line f = order * speed / 2 pi, linearly
  * interpolated between the grid speeds (frequency, damping and forward
  * share alike; the whirl of the nearer grid speed).  Every track counts:
  * forward, backward, mixed and torsional; the caller filters.  Writes at
  * most max_out in increasing speed, returns how many were written. */
-size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_crossing *out,
+size_t td_modal_campbell_crossings(const td_modal_campbell *c, double order, td_modal_campbell_crossing *out,
                              size_t max_out);
 
-typedef struct td_campbell_onset {
+typedef struct td_modal_campbell_onset {
     size_t track;
     double speed_rad_s;             /* damping ratio crosses zero            */
     double lo_rad_s, hi_rad_s;      /* bracket: stable at lo, unstable at hi */
-    td_mode mode;                   /* at the onset (interpolated)           */
+    td_modal_mode mode;                   /* at the onset (interpolated)           */
     int refined;                    /* 1 once bisected on the solver         */
-} td_campbell_onset;
+} td_modal_campbell_onset;
 
 /* Where a track goes from stable to unstable (td_modal_unstable) between
  * consecutive speeds (the onset of instability), and a track already
  * unstable at the first speed (bracket lo = hi = that speed).
  * Linear interpolation of the damping ratio; returns how many written. */
-size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t max_out);
+size_t td_modal_campbell_onsets(const td_modal_campbell *c, td_modal_campbell_onset *out, size_t max_out);
 
-/* Solves at one speed for td_campbell_refine_onset: the max_modes lowest
+/* Solves at one speed for td_modal_campbell_refine_onset: the max_modes lowest
  * modes into modes, *n of them, and *solved the workspace that holds their
  * shapes (valid until the next call). */
-typedef td_status (*td_campbell_solver)(void *user, double speed_rad_s, const td_modal **solved,
-                                        td_mode *modes, size_t max_modes, size_t *n,
+typedef td_status (*td_modal_campbell_solver)(void *user, double speed_rad_s, const td_modal **solved,
+                                        td_modal_mode *modes, size_t max_modes, size_t *n,
                                         td_error *err);
 
 /* Bisection of an onset bracket on the solver: at the middle speed the mode
@@ -236,8 +236,8 @@ typedef td_status (*td_campbell_solver)(void *user, double speed_rad_s, const td
  * followed; the bracket halves until its width is below rel_tol times the
  * speed, then the damping is interpolated in the last bracket.  Sets
  * o->refined.  An onset with lo == hi is left as it is. */
-td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
-                                   td_campbell_solver solve, void *user, size_t max_modes,
+td_status td_modal_campbell_refine_onset(const td_modal_campbell *c, td_modal_campbell_onset *o,
+                                   td_modal_campbell_solver solve, void *user, size_t max_modes,
                                    double rel_tol, td_error *err);
 
 /* Harmonic response: solve (K - w^2 M + i w (C + Omega G)) X = F for the

@@ -3,7 +3,7 @@
  * by the Newmark-beta method with Newton-Raphson iteration (paper eq. 10-14),
  * and the static equilibrium  K q = P + F(q)  by Newton's method.
  *
- * M, D (= C + Omega G, assembled by the caller) and K are sparse (td_csc).
+ * M, D (= C + Omega G, assembled by the caller) and K are sparse (td_sparse_csc).
  * The nonlinear force F (bearings, coupling) comes from an optional callback
  * together with its Jacobians dF/dq and dF/dq' on a sparsity pattern declared
  * once at alloc, so that the effective matrix
@@ -77,7 +77,7 @@ typedef struct td_newmark_config {
     /* Pattern (values ignored, n x n) of dF/dq and dF/dq'; NULL: the force
      * declares no Jacobian and Newton uses Keff without it (a fixed-point
      * iteration, slower to converge). */
-    const td_csc *jac_pattern;
+    const td_sparse_csc *jac_pattern;
     /* Optional load callback, called with t + dt before each step and with t
      * in td_newmark_set_state.  NULL: the caller writes the load vector
      * returned by td_newmark_load (initially zero) before those calls. */
@@ -118,8 +118,8 @@ typedef struct td_newmark td_newmark;
 /* Check cfg, build the union pattern of M, D, K and the Jacobian, analyse it
  * and (for a linear system) factor Keff.  D may be NULL (no damping).  M, D,
  * K must be square of one size.  NULL on failure. */
-td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, const td_csc *D,
-                             const td_csc *K, td_error *err);
+td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_sparse_csc *M, const td_sparse_csc *D,
+                             const td_sparse_csc *K, td_error *err);
 void td_newmark_free(td_newmark *nm);
 
 /* Re-read the values of M, D, K (same patterns) and refactor Keff. */
@@ -176,7 +176,7 @@ td_status td_newmark_check_jacobian(const td_newmark_config *cfg, int32_t n, dou
                                     int32_t *worst_i, int32_t *worst_j, td_error *err);
 
 /* Static equilibrium  K q = P + F(t_s, q, 0)  by Newton's method. */
-typedef struct td_static_config {
+typedef struct td_newmark_static_config {
     double tol;          /* ||R|| <= tol (||P|| + ||F|| + ||K q||), default 1e-10 */
     int max_iter;        /* default 50                                         */
     double t_s;          /* time passed to the force callback                  */
@@ -188,7 +188,7 @@ typedef struct td_static_config {
      * TD_EINVAL. */
     td_newmark_force_fn force;
     void *force_user;
-    const td_csc *jac_pattern;   /* as in td_newmark_config                    */
+    const td_sparse_csc *jac_pattern;   /* as in td_newmark_config                    */
     /* Optional: the share lambda in (0, 1] of the Newton step dq (size n)
      * to take from q, called with force_user before every update.  A force
      * that exists only in part of the space (an oil film inside its
@@ -199,15 +199,15 @@ typedef struct td_static_config {
      * it is non-zero the solve stops with TD_EINTERRUPT (the caller sets it
      * from a signal handler; the library installs none).  NULL: never. */
     volatile sig_atomic_t *cancel;
-} td_static_config;
+} td_newmark_static_config;
 
-void td_static_config_init(td_static_config *cfg);
+void td_newmark_static_config_init(td_newmark_static_config *cfg);
 
 /* Solve for q (size n): on entry the initial guess, on return the
  * equilibrium.  *iterations (may be NULL) receives the Newton iterations.
  * TD_ENOTCONV if max_iter is exhausted, TD_ESINGULAR for a singular
  * tangent stiffness, TD_EINTERRUPT when cfg->cancel was set.  Allocates and frees its own workspace. */
-td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const double *P,
+td_status td_newmark_static_solve(const td_newmark_static_config *cfg, const td_sparse_csc *K, const double *P,
                           double *q, int *iterations, td_error *err);
 
 #ifdef __cplusplus

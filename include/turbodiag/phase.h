@@ -4,7 +4,7 @@
  * misalignment (1X near 180 degrees apart across a coupling) and unbalance
  * (1X in phase, the pattern of the mode).
  *
- *  - Relative phase, from the Welch cross-spectrum (td_welch_cross,
+ *  - Relative phase, from the Welch cross-spectrum (td_spectrum_welch_cross,
  *    src/spectrum): the lag of every channel behind the reference channel
  *    (channel 0) at each order line, with the magnitude-squared coherence
  *    at that line and the random error of the phase from Bendat & Piersol.

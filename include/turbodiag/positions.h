@@ -3,7 +3,7 @@
  * their bearings, read by proximity probes, over weeks and months.
  *
  * Data: td_positions holds readings (time, bearing, x, y in m).  The CSV
- * reader td_io_positions_read_csv() (src/positions/positions_csv.c) converts the
+ * reader td_positions_read_csv() (src/positions/positions_csv.c) converts the
  * file's micrometres to metres; td_positions_add() builds a set in code.
  * Times are seconds: either as given in the file, or for ISO 8601 dates and
  * datetimes seconds since 1970-01-01T00:00:00Z (a UTC offset in the text is
@@ -20,7 +20,7 @@
  * differential movement of the two coupling bearings is judged against the
  * clearance.
  *
- * Ownership: td_positions_alloc() / td_io_positions_read_csv() allocate a
+ * Ownership: td_positions_alloc() / td_positions_read_csv() allocate a
  * td_positions, td_positions_free() frees it (NULL-safe).  Results are
  * plain caller-owned structs of fixed size; nothing else is allocated.
  */
@@ -95,7 +95,7 @@ int td_positions_parse_time(const char *s, size_t len, double *t_s, bool *is_dat
  *   wide:  time,B1_x_um,B1_y_um,B2_x_um,...  one row per time
  * Rows whose first field starts with '#' are comments.  Errors name
  * file:line and the column.  Implemented in src/io. */
-td_positions *td_io_positions_read_csv(const char *path, td_error *err);
+td_positions *td_positions_read_csv(const char *path, td_error *err);
 
 /* Thresholds and choices; every default and why:
  *  clearance_m = 350e-6: the radial clearance of the paper's "lemon"

@@ -7,7 +7,7 @@
  *                                      + F(t, q, q')
  * with Newmark-beta (turbodiag/newmark.h), and sample probes at a fixed rate.
  *
- * Only these fields of td_model are read: n_dof, M, K, C, G (C and G may be
+ * Only these fields of td_fe_model are read: n_dof, M, K, C, G (C and G may be
  * NULL), f_gravity_n, f_unbalance_cos, f_unbalance_sin (NULL: zero).  The
  * model must outlive the run object; its matrices are read at alloc (D =
  * C + Omega G is copied) and M, K on every step.
@@ -42,7 +42,7 @@ typedef struct td_simrun_probe {
 /* Map a machine sensor onto the model's DOFs: a pedestal sensor reads the
  * housing (ground, i.e. 0, when the bearing has no pedestal mass), a journal
  * sensor the journal relative to its pedestal, a node sensor the rotor node. */
-td_status td_simrun_probe_from_sensor(const td_model *md, const td_sensor *s,
+td_status td_simrun_probe_from_sensor(const td_fe_model *md, const td_sensor *s,
                                       td_simrun_probe *p, td_error *err);
 
 typedef struct td_simrun_config {
@@ -60,7 +60,7 @@ typedef struct td_simrun_config {
      * Jacobian pattern, as in td_newmark_config. */
     td_newmark_force_fn force;
     void *force_user;
-    const td_csc *jac_pattern;
+    const td_sparse_csc *jac_pattern;
     double newton_tol;      /* default as td_newmark_config_init              */
     int max_iter;           /* default as td_newmark_config_init              */
     double q_limit;         /* default as td_newmark_config_init              */
@@ -117,7 +117,7 @@ typedef struct td_simrun td_simrun;
 
 /* Check the configuration, solve the static equilibrium and set up the
  * integrator.  probes (size nprobes >= 1) are copied.  NULL on failure. */
-td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
+td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_fe_model *md,
                            const td_simrun_probe *probes, size_t nprobes, td_error *err);
 void td_simrun_free(td_simrun *sr);
 

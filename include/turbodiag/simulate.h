@@ -120,19 +120,19 @@ typedef struct td_simulate_modal_summary {
  * the peaks and API 684 margins from its running speed.  Allocates *out;
  * free with td_unbalance_result_free (NULL-safe).  TD_EINVAL (message
  * naming the file) without unbalance or without a displacement sensor. */
-td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
+td_status td_simulate_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err);
 
 /* The same with the margins taken from an operating range
  * [min_operating_rad_s, max_operating_rad_s] instead of the running speed
  * (a variable-speed machine: N_min and N_mcs of API 617); TD_EINVAL unless
  * 0 < min <= max. */
-td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+td_status td_simulate_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                      size_t nspeeds, double min_operating_rad_s,
                                      double max_operating_rad_s, td_unbalance_result **out,
                                      td_error *err);
 
-/* simulate --unbalance-response: td_unbalance_machine (above) written as JSON to json_path and/or as CSV to csv_path (each
+/* simulate --unbalance-response: td_simulate_unbalance_machine (above) written as JSON to json_path and/or as CSV to csv_path (each
  * NULL: not written, "-": standard output; both NULL: JSON on standard
  * output).  Nothing is written unless the whole computation succeeds.
  * opts (may be NULL; out_dir unused) as for td_simulate_modal: progress
@@ -143,7 +143,7 @@ td_status td_simulate_unbalance(const td_machine *m, double lo_rad_s, double hi_
                                 const td_simulate_opts *opts, td_error *err);
 
 /* The same with an operating range for the margins (as
- * td_unbalance_machine_range). */
+ * td_simulate_unbalance_machine_range). */
 td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                       size_t nspeeds, double min_operating_rad_s,
                                       double max_operating_rad_s, const char *json_path,

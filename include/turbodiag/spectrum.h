@@ -16,13 +16,13 @@
  * PSD is in (m/s^2)^2/Hz and the amplitude spectrum and the band RMS are in
  * m/s^2; td_spectrum_velocity_rms_m_s() expects an acceleration PSD.
  *
- * Ownership.  td_welch_alloc() allocates the estimator with its FFTW plan and
- * every buffer; td_welch_free() releases all of it (NULL-safe).  All output
+ * Ownership.  td_spectrum_welch_alloc() allocates the estimator with its FFTW plan and
+ * every buffer; td_spectrum_welch_free() releases all of it (NULL-safe).  All output
  * arrays (psd, rms, peaks, label text) are caller-allocated.  No function
  * keeps state outside the objects it is given.
  *
- * Threads.  FFTW's planner is not thread-safe, so td_welch_alloc() and
- * td_welch_free() (which create and destroy the plan) must be serialised by
+ * Threads.  FFTW's planner is not thread-safe, so td_spectrum_welch_alloc() and
+ * td_spectrum_welch_free() (which create and destroy the plan) must be serialised by
  * the caller, or the program must call fftw_make_planner_thread_safe() from
  * libfftw3_threads once at start-up.  Pushing data into and reading from
  * distinct estimators from different threads is safe: execution of a plan
@@ -73,12 +73,12 @@ double td_spectrum_window_mainlobe_halfwidth_bins(td_spectrum_window window);
 
 /* ---------------------------------------------------------- Welch estimator */
 
-/* Overlap between successive segments used by td_welch_config_init(): 50 %
+/* Overlap between successive segments used by td_spectrum_welch_config_init(): 50 %
  * is the usual choice for the Hann window (scipy's default), where it
  * recovers nearly all the statistical stability lost to the taper. */
 #define TD_WELCH_DEFAULT_OVERLAP 0.5
 
-typedef struct td_welch_config {
+typedef struct td_spectrum_welch_config {
     double sample_rate_hz;       /* > 0                                        */
     size_t segment_samples;      /* FFT length N, even, >= 2; df = fs / N      */
     double overlap;              /* fraction of N shared by neighbours, [0, 1);
@@ -87,28 +87,28 @@ typedef struct td_welch_config {
     bool measure_plan;           /* false: FFTW_ESTIMATE (fast start-up);
                                     true: FFTW_MEASURE (slower planning, can
                                     be faster per segment for long runs)      */
-} td_welch_config;
+} td_spectrum_welch_config;
 
 /* Fill cfg with the defaults: hann, 50 % overlap, FFTW_ESTIMATE. */
-void td_welch_config_init(td_welch_config *cfg, double sample_rate_hz,
+void td_spectrum_welch_config_init(td_spectrum_welch_config *cfg, double sample_rate_hz,
                           size_t segment_samples);
 
 /* Segment length for a requested resolution: the even N nearest to
  * fs / resolution, i.e. 2 * round(fs / (2 resolution)).  TD_EINVAL if
  * either value is not finite and > 0 or N would be < 2 or absurdly large. */
-td_status td_welch_segment_for_resolution(double sample_rate_hz, double resolution_hz,
+td_status td_spectrum_welch_segment_for_resolution(double sample_rate_hz, double resolution_hz,
                                           size_t *segment_samples, td_error *err);
 
-typedef struct td_welch td_welch;
+typedef struct td_spectrum_welch td_spectrum_welch;
 
 /* Validate cfg, allocate every buffer and make the FFTW r2c plan.  Returns
  * NULL with TD_EINVAL (bad config, message names the field and value) or
  * TD_ENOMEM.  Nothing is allocated afterwards. */
-td_welch *td_welch_alloc(const td_welch_config *cfg, td_error *err);
-void td_welch_free(td_welch *w);                      /* NULL-safe */
+td_spectrum_welch *td_spectrum_welch_alloc(const td_spectrum_welch_config *cfg, td_error *err);
+void td_spectrum_welch_free(td_spectrum_welch *w);                      /* NULL-safe */
 
 /* Forget all data (keeps the plan and buffers). */
-void td_welch_reset(td_welch *w);
+void td_spectrum_welch_reset(td_spectrum_welch *w);
 
 /* Stream n samples (any chunk size, including 0).  Every time N samples are
  * buffered one segment is processed: its mean is removed, it is windowed and
@@ -116,37 +116,37 @@ void td_welch_reset(td_welch *w);
  * The result does not depend on how the stream is chunked (bitwise).
  * A non-finite sample is rejected with TD_ERANGE naming its index in the
  * stream, and then none of this chunk is consumed. */
-td_status td_welch_push(td_welch *w, const double *x, /* size n */
+td_status td_spectrum_welch_push(td_spectrum_welch *w, const double *x, /* size n */
                         size_t n, td_error *err);
 
 /* The same without a copy, for a producer that can write its samples where
- * the estimator keeps them (a recording reader): td_welch_buffer() returns
+ * the estimator keeps them (a recording reader): td_spectrum_welch_buffer() returns
  * where the next samples go and in *room how many fit there contiguously
  * (>= 1; it belongs to the estimator and stays valid until the next call
  * on it); the caller writes up to *room samples there, may read them back,
- * and td_welch_commit() takes the first n of them, processing a segment
- * when one is complete.  The result is the same as td_welch_push() of the
+ * and td_spectrum_welch_commit() takes the first n of them, processing a segment
+ * when one is complete.  The result is the same as td_spectrum_welch_push() of the
  * same samples, bit for bit.  A commit of more than *room samples is
  * TD_EINVAL; a non-finite sample is TD_ERANGE with its stream index, and
  * then none of the n is consumed. */
-double *td_welch_buffer(td_welch *w, size_t *room);
-td_status td_welch_commit(td_welch *w, size_t n, td_error *err);
+double *td_spectrum_welch_buffer(td_spectrum_welch *w, size_t *room);
+td_status td_spectrum_welch_commit(td_spectrum_welch *w, size_t n, td_error *err);
 
-size_t td_welch_averages(const td_welch *w);        /* segments accumulated  */
-size_t td_welch_bins(const td_welch *w);            /* N/2 + 1               */
-size_t td_welch_segment_samples(const td_welch *w); /* N                     */
-size_t td_welch_hop_samples(const td_welch *w);
-double td_welch_resolution_hz(const td_welch *w);   /* fs / N                */
-double td_welch_sample_rate_hz(const td_welch *w);
+size_t td_spectrum_welch_averages(const td_spectrum_welch *w);        /* segments accumulated  */
+size_t td_spectrum_welch_bins(const td_spectrum_welch *w);            /* N/2 + 1               */
+size_t td_spectrum_welch_segment_samples(const td_spectrum_welch *w); /* N                     */
+size_t td_spectrum_welch_hop_samples(const td_spectrum_welch *w);
+double td_spectrum_welch_resolution_hz(const td_spectrum_welch *w);   /* fs / N                */
+double td_spectrum_welch_sample_rate_hz(const td_spectrum_welch *w);
 /* Samples pushed so far, and those that fell into at least one complete
  * segment: (averages-1) hop + N.  The rest, a trailing partial segment, is
  * not part of the estimate (dropped, as in scipy.signal.welch). */
-size_t td_welch_samples_pushed(const td_welch *w);
-size_t td_welch_samples_used(const td_welch *w);
+size_t td_spectrum_welch_samples_pushed(const td_spectrum_welch *w);
+size_t td_spectrum_welch_samples_used(const td_spectrum_welch *w);
 /* Properties of the window actually used (exact discrete sums for this N):
  * coherent gain sum(w)/N and ENBW N sum(w^2)/sum(w)^2 in bins. */
-double td_welch_coherent_gain(const td_welch *w);
-double td_welch_enbw_bins(const td_welch *w);
+double td_spectrum_welch_coherent_gain(const td_spectrum_welch *w);
+double td_spectrum_welch_enbw_bins(const td_spectrum_welch *w);
 
 /* One-sided PSD averaged over the segments, (unit)^2/Hz:
  *   psd[k] = c_k mean|X_k|^2 / (fs sum w^2),  c_k = 2, but 1 at DC and Nyquist,
@@ -155,57 +155,57 @@ double td_welch_enbw_bins(const td_welch *w);
  * with scaling="density", detrend="constant".  TD_ESHORT if no complete
  * segment has been pushed yet (averages == 0): the message gives N and the
  * samples received, so the caller can report the input as too short. */
-td_status td_welch_psd(const td_welch *w, double *psd, /* size td_welch_bins() */
+td_status td_spectrum_welch_psd(const td_spectrum_welch *w, double *psd, /* size td_spectrum_welch_bins() */
                        td_error *err);
 /* Amplitude spectrum as RMS per line, (unit), coherent-gain corrected:
  *   rms[k] = sqrt(c_k mean|X_k|^2) / sum w,
  * so a sine of RMS A on a bin reads A there (off-bin it reads less by the
  * window's scalloping; td_spectrum_peaks() corrects that).  rms^2 equals
  * psd * ENBW_hz.  TD_ESHORT as above. */
-td_status td_welch_rms(const td_welch *w, double *rms, /* size td_welch_bins() */
+td_status td_spectrum_welch_rms(const td_spectrum_welch *w, double *rms, /* size td_spectrum_welch_bins() */
                        td_error *err);
 
 /* ------------------------------------------------------- cross-spectrum */
 
-/* Channels of one td_welch_cross estimator: the cross-spectra of every pair
+/* Channels of one td_spectrum_welch_cross estimator: the cross-spectra of every pair
  * are kept, (C (C + 1) / 2) x bins complex sums, 9 MB for 8 channels of
  * 64 k-sample segments. */
 #define TD_WELCH_CROSS_MAX_CHANNELS 32
 
 /* Multichannel Welch cross-spectral density estimator: the same segments,
- * mean removal, window and one-sided scaling as td_welch (the auto-spectrum
- * S_ii of a channel is bit for bit what td_welch_psd gives for it alone).
- * Allocated with its FFTW plan and buffers by td_welch_cross_alloc() (cfg
- * as for td_welch, channels 1 .. TD_WELCH_CROSS_MAX_CHANNELS), released by
- * td_welch_cross_free() (NULL-safe).  Memory does not grow with the length
- * of the stream.  The thread rules of td_welch apply. */
-typedef struct td_welch_cross td_welch_cross;
+ * mean removal, window and one-sided scaling as td_spectrum_welch (the auto-spectrum
+ * S_ii of a channel is bit for bit what td_spectrum_welch_psd gives for it alone).
+ * Allocated with its FFTW plan and buffers by td_spectrum_welch_cross_alloc() (cfg
+ * as for td_spectrum_welch, channels 1 .. TD_WELCH_CROSS_MAX_CHANNELS), released by
+ * td_spectrum_welch_cross_free() (NULL-safe).  Memory does not grow with the length
+ * of the stream.  The thread rules of td_spectrum_welch apply. */
+typedef struct td_spectrum_welch_cross td_spectrum_welch_cross;
 
-td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels,
+td_spectrum_welch_cross *td_spectrum_welch_cross_alloc(const td_spectrum_welch_config *cfg, size_t channels,
                                      td_error *err);
-void td_welch_cross_free(td_welch_cross *w);
-void td_welch_cross_reset(td_welch_cross *w);
+void td_spectrum_welch_cross_free(td_spectrum_welch_cross *w);
+void td_spectrum_welch_cross_reset(td_spectrum_welch_cross *w);
 
 /* Stream n frames, interleaved (frames[f * channels + c]), any chunking.
  * A non-finite sample is refused with TD_ERANGE naming the frame and the
  * 1-based channel; none of the chunk is consumed then. */
-td_status td_welch_cross_push(td_welch_cross *w, const double *frames, /* n * channels */
+td_status td_spectrum_welch_cross_push(td_spectrum_welch_cross *w, const double *frames, /* n * channels */
                               size_t n, td_error *err);
 
-size_t td_welch_cross_averages(const td_welch_cross *w);
-size_t td_welch_cross_bins(const td_welch_cross *w);
-size_t td_welch_cross_channels(const td_welch_cross *w);
-size_t td_welch_cross_segment_samples(const td_welch_cross *w);
-size_t td_welch_cross_samples_pushed(const td_welch_cross *w);
-double td_welch_cross_resolution_hz(const td_welch_cross *w);
-double td_welch_cross_enbw_bins(const td_welch_cross *w);
+size_t td_spectrum_welch_cross_averages(const td_spectrum_welch_cross *w);
+size_t td_spectrum_welch_cross_bins(const td_spectrum_welch_cross *w);
+size_t td_spectrum_welch_cross_channels(const td_spectrum_welch_cross *w);
+size_t td_spectrum_welch_cross_segment_samples(const td_spectrum_welch_cross *w);
+size_t td_spectrum_welch_cross_samples_pushed(const td_spectrum_welch_cross *w);
+double td_spectrum_welch_cross_resolution_hz(const td_spectrum_welch_cross *w);
+double td_spectrum_welch_cross_enbw_bins(const td_spectrum_welch_cross *w);
 /* Non-overlapping segments in the samples used (>= 1 once averages > 0):
  * the conservative count of independent averages n_d for the error
  * formulas of Bendat & Piersol (overlapped Hann segments are correlated). */
-size_t td_welch_cross_independent_segments(const td_welch_cross *w);
+size_t td_spectrum_welch_cross_independent_segments(const td_spectrum_welch_cross *w);
 
 /* One-sided cross-spectral density of channels i and j (0-based),
- *   S_ij[k] = c_k mean(conj(X_ik) X_jk) / (fs sum w^2),  c_k as in td_welch_psd,
+ *   S_ij[k] = c_k mean(conj(X_ik) X_jk) / (fs sum w^2),  c_k as in td_spectrum_welch_psd,
  * in (unit_i unit_j)/Hz, real and imaginary parts into re and im (size
  * bins).  S_ii is the PSD; S_ji = conj(S_ij).
  * Phase convention: for x_i = A cos(2 pi f t - phi_i) and x_j = B cos(2 pi f t
@@ -213,7 +213,7 @@ size_t td_welch_cross_independent_segments(const td_welch_cross *w);
  * channel j behind channel i is -arg S_ij (the convention of turbodiag/
  * order.h and Bode plots: lag grows with the angle from the reference to
  * the positive peak).  TD_ESHORT before the first complete segment. */
-td_status td_welch_cross_csd(const td_welch_cross *w, size_t i, size_t j,
+td_status td_spectrum_welch_cross_csd(const td_spectrum_welch_cross *w, size_t i, size_t j,
                              double *re, /* size bins */ double *im, /* size bins */
                              td_error *err);
 /* Magnitude-squared coherence gamma^2_ij[k] = |S_ij|^2 / (S_ii S_jj), in
@@ -221,7 +221,7 @@ td_status td_welch_cross_csd(const td_welch_cross *w, size_t i, size_t j,
  * it is 1 everywhere: it only means something over many averages (its bias
  * is about (1 - gamma^2)^2 / n_d, Bendat & Piersol, Random Data, 4th ed.,
  * section 9.2.3). */
-td_status td_welch_cross_coherence(const td_welch_cross *w, size_t i, size_t j,
+td_status td_spectrum_welch_cross_coherence(const td_spectrum_welch_cross *w, size_t i, size_t j,
                                    double *coh, /* size bins */ td_error *err);
 
 /* ------------------------------------------------- frequency-domain tools */
@@ -270,7 +270,7 @@ typedef struct td_spectrum_peak {
 } td_spectrum_peak;
 
 /* The largest local maxima of an amplitude (RMS-per-line) spectrum such as
- * td_welch_rms() returns, at most max_peaks of them, largest first, written
+ * td_spectrum_welch_rms() returns, at most max_peaks of them, largest first, written
  * to peaks[].  Returns how many were found (0 .. max_peaks).
  *
  * A local maximum is a bin k in 1 .. bins-2 with rms[k-1] < rms[k] >= rms[k+1].

@@ -2,7 +2,7 @@
  * Steady unbalance (1X) response over a speed range, its peaks, and the
  * API 684 figures of each peak: amplification factor by the half-power
  * method and the separation margin from the operating speed with the
- * margin API 617 / API 684 require (src/modal/unbalance.c; README,
+ * margin API 617 / API 684 require (src/unbalance/unbalance.c; README,
  * "Unbalance response").
  *
  * A probe reads the motion of a (y, z) pair of DOFs of the model, possibly
@@ -80,15 +80,15 @@ double td_unbalance_phase_lag_rad(const td_unbalance_point *p, int d);
 void td_unbalance_ellipse_of(const td_unbalance_point *p, td_unbalance_ellipse *e);
 
 /* Where the peak lies against the operating speed. */
-typedef enum td_api684_side {
+typedef enum td_unbalance_api684_side {
     TD_API684_BELOW,                /* below the minimum operating speed     */
     TD_API684_ABOVE,                /* above the maximum continuous speed    */
     TD_API684_INSIDE,               /* within the operating range            */
     TD_API684_NO_SPEED              /* no operating speed (<= 0) to compare  */
-} td_api684_side;
+} td_unbalance_api684_side;
 
-typedef struct td_api684_margin {
-    td_api684_side side;
+typedef struct td_unbalance_api684_margin {
+    td_unbalance_api684_side side;
     double separation_margin_pct;   /* actual, >= 0 (0 inside the range);
                                        NAN without an operating speed (<= 0) */
     double required_margin_pct;     /* NAN when af is NAN, or AF >= 2.5
@@ -96,7 +96,7 @@ typedef struct td_api684_margin {
                                        AF < 2.5                              */
     int meets;                      /* 1 yes, 0 no, -1 unknown (af or the
                                        margin NAN)                           */
-} td_api684_margin;
+} td_unbalance_api684_margin;
 
 /* Separation margin of a peak at crit_rad_s with amplification factor af
  * from the operating range [min_rad_s, max_rad_s] (a constant-speed
@@ -109,8 +109,8 @@ typedef struct td_api684_margin {
  *           AF >= 2.5 above: min(26, 10 + 17 (1 - 1 / (AF - 1.5)))
  * A peak inside the range with AF >= 2.5 meets nothing (required > 0,
  * actual 0). */
-void td_api684_separation(double crit_rad_s, double af, double min_rad_s, double max_rad_s,
-                          td_api684_margin *out);
+void td_unbalance_api684_separation(double crit_rad_s, double af, double min_rad_s, double max_rad_s,
+                          td_unbalance_api684_margin *out);
 
 /* A peak of one probe's reading, located finer than the grid. */
 typedef struct td_unbalance_peak {
@@ -123,7 +123,7 @@ typedef struct td_unbalance_peak {
      * response intervenes. */
     double half_power_lo_rad_s, half_power_hi_rad_s;
     double amplification_factor;    /* N_c / (N_2 - N_1), NAN if either is  */
-    td_api684_margin margin;
+    td_unbalance_api684_margin margin;
 } td_unbalance_peak;
 
 typedef struct td_unbalance_config {
@@ -133,7 +133,7 @@ typedef struct td_unbalance_config {
     /* Operating range for the separation margins (rad/s). */
     double min_operating_rad_s, max_operating_rad_s;
     /* Maxima of the grid amplitude below this (m) are not peaks: the
-     * numerical floor of the solve (td_unbalance_machine sets it to
+     * numerical floor of the solve (td_simulate_unbalance_machine sets it to
      * TD_UNBALANCE_FLOOR_REL times the largest amplitude of the sweep).
      * Default 0. */
     double floor_m;
@@ -235,8 +235,8 @@ typedef struct td_unbalance_result {
 /* Most peaks kept per probe. */
 #define TD_UNBALANCE_MAX_PEAKS 32
 
-/* Free a result (src/modal/unbalance.c); NULL-safe.  The whole-machine
- * response that allocates one, td_unbalance_machine(), needs the train's
+/* Free a result (src/unbalance/unbalance.c); NULL-safe.  The whole-machine
+ * response that allocates one, td_simulate_unbalance_machine(), needs the train's
  * static equilibrium and is the simulator's (turbodiag/simulate.h). */
 void td_unbalance_result_free(td_unbalance_result *r);
 

@@ -414,20 +414,20 @@ static void stats_push(stats *s, const double *x, size_t n)
  * turn.  The reader writes straight into the estimator's segment buffer,
  * and the statistics read the samples there: no copy between the stages.
  * A read or spectrum error is left in rerr. */
-static void stream_one_thread(td_recording *rec, td_welch *w, stats *s, const char *path,
+static void stream_one_thread(td_io_recording *rec, td_spectrum_welch *w, stats *s, const char *path,
                               td_error *rerr)
 {
     for (;;) {
         size_t room = 0;
-        double *block = td_welch_buffer(w, &room);
+        double *block = td_spectrum_welch_buffer(w, &room);
         if (room > TD_ANALYSIS_BLOCK)
             room = TD_ANALYSIS_BLOCK;
-        size_t n = td_recording_read(rec, block, room, rerr);
+        size_t n = td_io_recording_read(rec, block, room, rerr);
         if (n == 0)
             break;
         /* The estimator reports a non-finite value by its index in the
          * stream it was given; the message names the recording. */
-        if (td_welch_commit(w, n, rerr) != TD_OK) {
+        if (td_spectrum_welch_commit(w, n, rerr) != TD_OK) {
             for (size_t i = 0; i < n; i++) {
                 if (!isfinite(block[i])) {
                     td_error_set(rerr, TD_ERANGE, "%s: sample %zu is not finite (%g)", path,
@@ -455,7 +455,7 @@ typedef struct stream_queue {
     int done;                   /* the reader has finished (end or error)   */
     int stop;                   /* the spectrum failed: the reader quits    */
     int reader_waits, pusher_waits; /* a thread sleeps on its condition    */
-    td_recording *rec;
+    td_io_recording *rec;
     stats *s;
     td_error rerr;              /* the reader's error, read after the join  */
 } stream_queue;
@@ -479,7 +479,7 @@ static void *reader_thread(void *arg)
             break;
         /* The block at tail is free: only this thread writes it now. */
         size_t start = q->s->n;
-        size_t n = td_recording_read(q->rec, q->block[tail], QUEUE_BLOCK, &q->rerr);
+        size_t n = td_io_recording_read(q->rec, q->block[tail], QUEUE_BLOCK, &q->rerr);
         if (n == 0)
             break;
         stats_push(q->s, q->block[tail], n);
@@ -502,7 +502,7 @@ static void *reader_thread(void *arg)
 /* 0 when the stage ran (its errors in rerr), -1 when it could not start
  * (no memory for the queue, no thread): nothing was read then, and the
  * caller runs the one-thread stage. */
-static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const char *path,
+static int stream_two_threads(td_io_recording *rec, td_spectrum_welch *w, stats *s, const char *path,
                               td_error *rerr)
 {
     stream_queue q;
@@ -539,7 +539,7 @@ static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const ch
                 break;
             const double *block = q.block[q.head];
             size_t n = q.len[q.head];
-            if (td_welch_push(w, block, n, &werr) != TD_OK) {
+            if (td_spectrum_welch_push(w, block, n, &werr) != TD_OK) {
                 for (size_t i = 0; i < n; i++) {
                     if (!isfinite(block[i])) {
                         td_error_set(&werr, TD_ERANGE, "%s: sample %zu is not finite (%g)",
@@ -582,9 +582,9 @@ static int stream_two_threads(td_recording *rec, td_welch *w, stats *s, const ch
 /* Stage read + condition + spectrum: stream the recording into the Welch
  * estimator, keeping only the running statistics. */
 static td_status stream_recording(const char *path, const td_analysis_config *cfg,
-                                  td_analysis_result *out, td_welch **welch_out, td_error *err)
+                                  td_analysis_result *out, td_spectrum_welch **welch_out, td_error *err)
 {
-    td_recording_opts opts = {
+    td_io_recording_opts opts = {
         .channel = cfg->channel,
         .column = cfg->column,
         .rate_hz = cfg->rate_hz,
@@ -594,10 +594,10 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
         .variable = cfg->variable,
         .rate_variable = cfg->rate_variable,
     };
-    td_recording *rec = td_recording_open(path, &opts, err);
+    td_io_recording *rec = td_io_recording_open(path, &opts, err);
     if (rec == NULL)
         return err != NULL ? err->code : TD_EIO;
-    const td_recording_info *info = td_recording_get_info(rec);
+    const td_io_recording_info *info = td_io_recording_get_info(rec);
     snprintf(out->path, sizeof out->path, "%s", path);
     snprintf(out->format, sizeof out->format, "%s", info->format);
     if (info->column_name != NULL)
@@ -613,28 +613,28 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     snprintf(out->unit_source, sizeof out->unit_source, "%s", info->unit_source);
 
     size_t segment = 0;
-    td_status st = td_welch_segment_for_resolution(info->sample_rate_hz, cfg->resolution_hz,
+    td_status st = td_spectrum_welch_segment_for_resolution(info->sample_rate_hz, cfg->resolution_hz,
                                                    &segment, err);
     if (st != TD_OK) {
-        td_recording_close(rec);
+        td_io_recording_close(rec);
         return st;
     }
-    td_welch_config wc;
-    td_welch_config_init(&wc, info->sample_rate_hz, segment);
+    td_spectrum_welch_config wc;
+    td_spectrum_welch_config_init(&wc, info->sample_rate_hz, segment);
     wc.window = cfg->window;
     wc.overlap = cfg->overlap;
-    td_welch *w = td_welch_alloc(&wc, err);
+    td_spectrum_welch *w = td_spectrum_welch_alloc(&wc, err);
     stats s;
     memset(&s, 0, sizeof s);
     s.pend = malloc(STATS_BLOCK * sizeof(double));
     s.ring = malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double));
     s.wave = malloc(TD_ANALYSIS_WAVE_SAMPLES * sizeof(double));
     if (w == NULL || s.pend == NULL || s.ring == NULL || s.wave == NULL) {
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         free(s.pend);
         free(s.ring);
         free(s.wave);
-        td_recording_close(rec);
+        td_io_recording_close(rec);
         if (w == NULL)
             return err != NULL ? err->code : TD_EINVAL;
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
@@ -655,10 +655,10 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     out->wave_start = s.n - s.nwave;
     if (s.wave_end <= s.n)
         out->wave_start = s.wave_end - s.nwave;
-    out->clipped_samples = td_recording_clipped(rec);
-    td_recording_close(rec);
+    out->clipped_samples = td_io_recording_clipped(rec);
+    td_io_recording_close(rec);
     if (rerr.code != TD_OK) {
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         if (err != NULL)
             *err = rerr;
         return rerr.code;
@@ -677,11 +677,11 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
         out->peak_abs_m_s2 = NAN;
     }
     if (s.n == 0) {
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         return td_error_set(err, TD_ESHORT, "%s: the recording holds no samples", path);
     }
-    if (td_welch_averages(w) == 0) {
-        td_welch_free(w);
+    if (td_spectrum_welch_averages(w) == 0) {
+        td_spectrum_welch_free(w);
         return td_error_set(err, TD_ESHORT,
                             "%s: %zu samples are shorter than one spectrum segment of %zu "
                             "samples (%.3g Hz resolution at %g Hz); give a coarser --resolution",
@@ -730,23 +730,23 @@ static void differentiate_to_acceleration(td_analysis_result *out)
 }
 
 /* Stage spectrum: fetch PSD and amplitude spectrum from the estimator. */
-static td_status take_spectrum(td_welch *w, const td_analysis_config *cfg,
+static td_status take_spectrum(td_spectrum_welch *w, const td_analysis_config *cfg,
                                td_analysis_result *out, td_error *err)
 {
     out->window = cfg->window;
-    out->segment_samples = td_welch_segment_samples(w);
-    out->resolution_hz = td_welch_resolution_hz(w);
-    out->averages = td_welch_averages(w);
+    out->segment_samples = td_spectrum_welch_segment_samples(w);
+    out->resolution_hz = td_spectrum_welch_resolution_hz(w);
+    out->averages = td_spectrum_welch_averages(w);
     out->overlap = cfg->overlap;
-    out->samples_used = td_welch_samples_used(w);
-    out->bins = td_welch_bins(w);
+    out->samples_used = td_spectrum_welch_samples_used(w);
+    out->bins = td_spectrum_welch_bins(w);
     out->psd = malloc(out->bins * sizeof *out->psd);
     out->rms = malloc(out->bins * sizeof *out->rms);
     if (out->psd == NULL || out->rms == NULL)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory for the spectrum", out->path);
-    td_status st = td_welch_psd(w, out->psd, err);
+    td_status st = td_spectrum_welch_psd(w, out->psd, err);
     if (st == TD_OK)
-        st = td_welch_rms(w, out->rms, err);
+        st = td_spectrum_welch_rms(w, out->rms, err);
     if (st == TD_OK && out->quantity != TD_QUANTITY_ACCELERATION)
         differentiate_to_acceleration(out);
     return st;
@@ -1244,7 +1244,7 @@ td_status td_analysis_run(const char *path, const td_analysis_config *cfg,
     td_status st = check_config(cfg, err);
     if (st != TD_OK)
         return st;
-    td_welch *w = NULL;
+    td_spectrum_welch *w = NULL;
     st = stream_recording(path, cfg, out, &w, err);
     if (st != TD_OK) {
         td_analysis_result_free(out);
@@ -1252,7 +1252,7 @@ td_status td_analysis_run(const char *path, const td_analysis_config *cfg,
     }
     condition_warnings(out);
     st = take_spectrum(w, cfg, out, err);
-    td_welch_free(w);
+    td_spectrum_welch_free(w);
     if (st != TD_OK) {
         td_analysis_result_free(out);
         return st;

@@ -2,7 +2,7 @@
  * Global assembly of a rotor train: shaft elements, rigid disks, bearings
  * between journal and pedestal (or ground), pedestal masses, the linear link
  * coupling, Rayleigh shaft damping, gravity and unbalance.  Matrices are
- * collected as triplets and compressed to CSC by td_model_finish().
+ * collected as triplets and compressed to CSC by td_fe_model_finish().
  */
 #include <math.h>
 #include <stdio.h>
@@ -12,8 +12,8 @@
 #include "turbodiag/fe.h"
 #include "turbodiag/units.h"
 
-struct td_model_assembly {
-    td_triplet *t[4];               /* indexed by td_model_matrix            */
+struct td_fe_model_assembly {
+    td_sparse_triplet *t[4];               /* indexed by td_fe_model_matrix            */
 };
 
 /* Where a machine entry came from, for error messages. */
@@ -22,17 +22,17 @@ static const char *src_name(const td_machine *m)
     return m->path[0] ? m->path : "machine";
 }
 
-static void model_free_assembly(td_model *md)
+static void model_free_assembly(td_fe_model *md)
 {
     if (!md->assembly)
         return;
     for (int k = 0; k < 4; k++)
-        td_triplet_free(md->assembly->t[k]);
+        td_sparse_triplet_free(md->assembly->t[k]);
     free(md->assembly);
     md->assembly = NULL;
 }
 
-void td_model_free(td_model *md)
+void td_fe_model_free(td_fe_model *md)
 {
     if (!md)
         return;
@@ -44,17 +44,17 @@ void td_model_free(td_model *md)
     free(md->bearing_rotor);
     free(md->bearing_node);
     free(md->pedestal_dof);
-    td_csc_free(md->M);
-    td_csc_free(md->K);
-    td_csc_free(md->C);
-    td_csc_free(md->G);
+    td_sparse_csc_free(md->M);
+    td_sparse_csc_free(md->K);
+    td_sparse_csc_free(md->C);
+    td_sparse_csc_free(md->G);
     free(md->f_gravity_n);
     free(md->f_unbalance_cos);
     free(md->f_unbalance_sin);
     free(md);
 }
 
-int32_t td_model_node_dof(const td_model *md, size_t rotor, size_t node, td_fe_dir d)
+int32_t td_fe_model_node_dof(const td_fe_model *md, size_t rotor, size_t node, td_fe_dir d)
 {
     if (!md || rotor >= md->nrotors || node >= md->rotors[rotor].nodes || (int)d < 0 ||
         (int)d >= TD_FE_NODE_DOFS)
@@ -62,7 +62,7 @@ int32_t td_model_node_dof(const td_model *md, size_t rotor, size_t node, td_fe_d
     return md->rotors[rotor].first_dof + (int32_t)(node * TD_FE_NODE_DOFS) + (int32_t)d;
 }
 
-const char *td_model_dof_describe(const td_model *md, const td_machine *m, int32_t dof, char *buf,
+const char *td_fe_model_dof_describe(const td_fe_model *md, const td_machine *m, int32_t dof, char *buf,
                                   size_t n)
 {
     static const char *const dir_names[TD_FE_NODE_DOFS] = {"v (y)", "w (z)", "alpha (torsion)",
@@ -73,7 +73,7 @@ const char *td_model_dof_describe(const td_model *md, const td_machine *m, int32
     if (md == NULL || dof < 0 || dof >= md->n_dof)
         return buf;
     for (size_t r = 0; r < md->nrotors; r++) {
-        const td_model_rotor *ro = &md->rotors[r];
+        const td_fe_model_rotor *ro = &md->rotors[r];
         int32_t rel = dof - ro->first_dof;
         if (rel >= 0 && rel < (int32_t)(ro->nodes * TD_FE_NODE_DOFS)) {
             size_t node = (size_t)rel / TD_FE_NODE_DOFS;
@@ -94,7 +94,7 @@ const char *td_model_dof_describe(const td_model *md, const td_machine *m, int32
     return buf;
 }
 
-int32_t td_model_pedestal_dof(const td_model *md, size_t bearing, int direction)
+int32_t td_fe_model_pedestal_dof(const td_fe_model *md, size_t bearing, int direction)
 {
     if (!md || bearing >= md->nbearings || direction < 0 || direction > 1 ||
         md->pedestal_dof[bearing] < 0)
@@ -102,22 +102,22 @@ int32_t td_model_pedestal_dof(const td_model *md, size_t bearing, int direction)
     return md->pedestal_dof[bearing] + direction;
 }
 
-int32_t td_model_journal_dof(const td_model *md, size_t bearing, int direction)
+int32_t td_fe_model_journal_dof(const td_fe_model *md, size_t bearing, int direction)
 {
     if (!md || bearing >= md->nbearings || direction < 0 || direction > 1)
         return -1;
-    return td_model_node_dof(md, md->bearing_rotor[bearing], md->bearing_node[bearing],
+    return td_fe_model_node_dof(md, md->bearing_rotor[bearing], md->bearing_node[bearing],
                              direction == 0 ? TD_FE_V : TD_FE_W);
 }
 
-double td_model_node_x_m(const td_model *md, size_t rotor, size_t node)
+double td_fe_model_node_x_m(const td_fe_model *md, size_t rotor, size_t node)
 {
     if (!md || rotor >= md->nrotors || node >= md->rotors[rotor].nodes)
         return NAN;
     return md->rotors[rotor].node_x_m[node];
 }
 
-static long node_at(const td_model_rotor *r, double x_m)
+static long node_at(const td_fe_model_rotor *r, double x_m)
 {
     long best = -1;
     double dbest = TD_FE_NODE_TOL_M;
@@ -131,22 +131,22 @@ static long node_at(const td_model_rotor *r, double x_m)
     return best;
 }
 
-long td_model_node_at(const td_model *md, size_t rotor, double x_m)
+long td_fe_model_node_at(const td_fe_model *md, size_t rotor, double x_m)
 {
     if (!md || rotor >= md->nrotors || !isfinite(x_m))
         return -1;
     return node_at(&md->rotors[rotor], x_m);
 }
 
-static td_status open_check(const td_model *md, td_error *err)
+static td_status open_check(const td_fe_model *md, td_error *err)
 {
     if (!md || !md->assembly)
         return td_error_set(err, TD_EUSAGE, "model is already finished (or NULL): "
-                                            "add bodies and blocks before td_model_finish");
+                                            "add bodies and blocks before td_fe_model_finish");
     return TD_OK;
 }
 
-td_status td_model_add_block(td_model *md, td_model_matrix which, const int32_t dofs[], int n,
+td_status td_fe_model_add_block(td_fe_model *md, td_fe_model_matrix which, const int32_t dofs[], int n,
                              const double *blk, td_error *err)
 {
     td_status st = open_check(md, err);
@@ -154,10 +154,10 @@ td_status td_model_add_block(td_model *md, td_model_matrix which, const int32_t 
         return st;
     if ((int)which < 0 || (int)which > 3)
         return td_error_set(err, TD_EINVAL, "unknown model matrix %d", (int)which);
-    return td_triplet_add_block(md->assembly->t[which], dofs, dofs, n, n, blk, err);
+    return td_sparse_triplet_add_block(md->assembly->t[which], dofs, dofs, n, n, blk, err);
 }
 
-td_status td_model_add_rigid_body(td_model *md, size_t rotor, size_t node, double mass_kg,
+td_status td_fe_model_add_rigid_body(td_fe_model *md, size_t rotor, size_t node, double mass_kg,
                                   double polar_kg_m2, double diametral_kg_m2,
                                   double gravity_m_s2, td_error *err)
 {
@@ -173,18 +173,18 @@ td_status td_model_add_rigid_body(td_model *md, size_t rotor, size_t node, doubl
                             "rigid body on rotor %zu node %zu: mass and inertias must be >= 0 "
                             "(got %g kg, %g, %g kg m^2)",
                             rotor, node, mass_kg, polar_kg_m2, diametral_kg_m2);
-    int32_t d0 = td_model_node_dof(md, rotor, node, TD_FE_V);
-    td_triplet *tm = md->assembly->t[TD_MODEL_M], *tg = md->assembly->t[TD_MODEL_G];
+    int32_t d0 = td_fe_model_node_dof(md, rotor, node, TD_FE_V);
+    td_sparse_triplet *tm = md->assembly->t[TD_MODEL_M], *tg = md->assembly->t[TD_MODEL_G];
     const double diag[TD_FE_NODE_DOFS] = {mass_kg, mass_kg, polar_kg_m2, diametral_kg_m2,
                                           diametral_kg_m2};
     for (int d = 0; d < TD_FE_NODE_DOFS && st == TD_OK; d++)
-        st = td_triplet_add(tm, d0 + d, d0 + d, diag[d], err);
+        st = td_sparse_triplet_add(tm, d0 + d, d0 + d, diag[d], err);
     /* Spin about +x: I_d beta'' + Omega I_p gamma' = M_y and
      * I_d gamma'' - Omega I_p beta' = M_z. */
     if (st == TD_OK)
-        st = td_triplet_add(tg, d0 + TD_FE_BETA, d0 + TD_FE_GAMMA, polar_kg_m2, err);
+        st = td_sparse_triplet_add(tg, d0 + TD_FE_BETA, d0 + TD_FE_GAMMA, polar_kg_m2, err);
     if (st == TD_OK)
-        st = td_triplet_add(tg, d0 + TD_FE_GAMMA, d0 + TD_FE_BETA, -polar_kg_m2, err);
+        st = td_sparse_triplet_add(tg, d0 + TD_FE_GAMMA, d0 + TD_FE_BETA, -polar_kg_m2, err);
     if (st != TD_OK)
         return st;
     md->f_gravity_n[d0 + TD_FE_W] -= mass_kg * gravity_m_s2;
@@ -229,14 +229,14 @@ static td_status check_rotor(const td_machine *m, size_t r, size_t *nodes, td_er
  * the matrices and the fill of their factorization.  A matrix whose values
  * change later (the speed in C + Omega G) changes only entries that are
  * not structurally zero. */
-static td_status add_element_block(td_triplet *t, const int32_t dofs[TD_FE_ELEM_DOFS],
+static td_status add_element_block(td_sparse_triplet *t, const int32_t dofs[TD_FE_ELEM_DOFS],
                                    const double *blk, td_error *err)
 {
     for (int a = 0; a < TD_FE_ELEM_DOFS; a++)
         for (int c = 0; c < TD_FE_ELEM_DOFS; c++) {
             double v = blk[a * TD_FE_ELEM_DOFS + c];
             if (v != 0.0) {
-                td_status st = td_triplet_add(t, dofs[a], dofs[c], v, err);
+                td_status st = td_sparse_triplet_add(t, dofs[a], dofs[c], v, err);
                 if (st != TD_OK)
                     return st;
             }
@@ -244,11 +244,11 @@ static td_status add_element_block(td_triplet *t, const int32_t dofs[TD_FE_ELEM_
     return TD_OK;
 }
 
-static td_status add_shafts(td_model *md, const td_machine *m, size_t r, td_error *err)
+static td_status add_shafts(td_fe_model *md, const td_machine *m, size_t r, td_error *err)
 {
     const td_rotor *ro = &m->rotors[r];
     const td_material *mat = &m->materials[ro->material];
-    td_model_rotor *mr = &md->rotors[r];
+    td_fe_model_rotor *mr = &md->rotors[r];
     double me[TD_FE_ELEM_DOFS * TD_FE_ELEM_DOFS], ke[TD_FE_ELEM_DOFS * TD_FE_ELEM_DOFS];
     double ge[TD_FE_ELEM_DOFS * TD_FE_ELEM_DOFS], ce[TD_FE_ELEM_DOFS * TD_FE_ELEM_DOFS];
     double fg[TD_FE_ELEM_DOFS];
@@ -274,7 +274,7 @@ static td_status add_shafts(td_model *md, const td_machine *m, size_t r, td_erro
         for (int e = 0; e < se->elements; e++, node++) {
             for (int k = 0; k < TD_FE_ELEM_DOFS; k++)
                 dofs[k] = mr->first_dof + (int32_t)(node * TD_FE_NODE_DOFS) + k;
-            td_triplet *const *t = md->assembly->t;
+            td_sparse_triplet *const *t = md->assembly->t;
             if ((st = add_element_block(t[TD_MODEL_M], dofs, me, err)) != TD_OK ||
                 (st = add_element_block(t[TD_MODEL_K], dofs, ke, err)) != TD_OK ||
                 (st = add_element_block(t[TD_MODEL_G], dofs, ge, err)) != TD_OK)
@@ -292,7 +292,7 @@ static td_status add_shafts(td_model *md, const td_machine *m, size_t r, td_erro
     return TD_OK;
 }
 
-static td_status locate(const td_model *md, const td_machine *m, size_t r, double x_m, int line,
+static td_status locate(const td_fe_model *md, const td_machine *m, size_t r, double x_m, int line,
                         const char *what, size_t *node, td_error *err)
 {
     long n = node_at(&md->rotors[r], x_m);
@@ -306,7 +306,7 @@ static td_status locate(const td_model *md, const td_machine *m, size_t r, doubl
     return TD_OK;
 }
 
-static td_status add_disks_unbalance(td_model *md, const td_machine *m, size_t r, td_error *err)
+static td_status add_disks_unbalance(td_fe_model *md, const td_machine *m, size_t r, td_error *err)
 {
     const td_rotor *ro = &m->rotors[r];
     td_status st;
@@ -315,7 +315,7 @@ static td_status add_disks_unbalance(td_model *md, const td_machine *m, size_t r
         size_t node;
         if ((st = locate(md, m, r, d->position_m, d->line, "disk", &node, err)) != TD_OK)
             return st;
-        if ((st = td_model_add_rigid_body(md, r, node, d->mass_kg, d->polar_kg_m2,
+        if ((st = td_fe_model_add_rigid_body(md, r, node, d->mass_kg, d->polar_kg_m2,
                                           d->diametral_kg_m2, m->gravity_m_s2, err)) != TD_OK) {
             td_error_prefix(err, "%s:%d: ", src_name(m), d->line);
             return st;
@@ -331,8 +331,8 @@ static td_status add_disks_unbalance(td_model *md, const td_machine *m, size_t r
                                                 "finite",
                                 src_name(m), u->line);
         /* F_y = me Omega^2 cos(Omega t + phi), F_z = me Omega^2 sin(Omega t + phi). */
-        int32_t dv = td_model_node_dof(md, r, node, TD_FE_V);
-        int32_t dw = td_model_node_dof(md, r, node, TD_FE_W);
+        int32_t dv = td_fe_model_node_dof(md, r, node, TD_FE_V);
+        int32_t dw = td_fe_model_node_dof(md, r, node, TD_FE_W);
         double c = cos(u->phase_rad), s = sin(u->phase_rad);
         md->f_unbalance_cos[dv] += u->magnitude_kg_m * c;
         md->f_unbalance_cos[dw] += u->magnitude_kg_m * s;
@@ -342,40 +342,40 @@ static td_status add_disks_unbalance(td_model *md, const td_machine *m, size_t r
     return TD_OK;
 }
 
-static td_status add_bearing(td_model *md, const td_machine *m, size_t k, td_error *err)
+static td_status add_bearing(td_fe_model *md, const td_machine *m, size_t k, td_error *err)
 {
     const td_bearing *b = &m->bearings[k];
-    td_triplet *const *t = md->assembly->t;
-    int32_t j[2] = {td_model_journal_dof(md, k, 0), td_model_journal_dof(md, k, 1)};
-    int32_t p[2] = {td_model_pedestal_dof(md, k, 0), td_model_pedestal_dof(md, k, 1)};
+    td_sparse_triplet *const *t = md->assembly->t;
+    int32_t j[2] = {td_fe_model_journal_dof(md, k, 0), td_fe_model_journal_dof(md, k, 1)};
+    int32_t p[2] = {td_fe_model_pedestal_dof(md, k, 0), td_fe_model_pedestal_dof(md, k, 1)};
     td_status st = TD_OK;
     /* Oil-film force on the journal: -Kb (u_j - u_p) - Cb (u_j' - u_p');
      * the reaction acts on the pedestal.  A film bearing (model = film)
      * gets no coefficients here: its force is the caller's nonlinear
-     * callback, or the caller's linearisation added with td_model_add_block. */
+     * callback, or the caller's linearisation added with td_fe_model_add_block. */
     for (int a = 0; a < 2 && st == TD_OK && !b->film; a++) {
         for (int c = 0; c < 2 && st == TD_OK; c++) {
             double kk = b->k_n_m[a][c], cc = b->c_n_s_m[a][c];
-            st = td_triplet_add(t[TD_MODEL_K], j[a], j[c], kk, err);
+            st = td_sparse_triplet_add(t[TD_MODEL_K], j[a], j[c], kk, err);
             if (st == TD_OK)
-                st = td_triplet_add(t[TD_MODEL_C], j[a], j[c], cc, err);
+                st = td_sparse_triplet_add(t[TD_MODEL_C], j[a], j[c], cc, err);
             if (p[0] >= 0 && st == TD_OK) {
-                if ((st = td_triplet_add(t[TD_MODEL_K], j[a], p[c], -kk, err)) == TD_OK &&
-                    (st = td_triplet_add(t[TD_MODEL_K], p[a], j[c], -kk, err)) == TD_OK &&
-                    (st = td_triplet_add(t[TD_MODEL_K], p[a], p[c], kk, err)) == TD_OK &&
-                    (st = td_triplet_add(t[TD_MODEL_C], j[a], p[c], -cc, err)) == TD_OK &&
-                    (st = td_triplet_add(t[TD_MODEL_C], p[a], j[c], -cc, err)) == TD_OK)
-                    st = td_triplet_add(t[TD_MODEL_C], p[a], p[c], cc, err);
+                if ((st = td_sparse_triplet_add(t[TD_MODEL_K], j[a], p[c], -kk, err)) == TD_OK &&
+                    (st = td_sparse_triplet_add(t[TD_MODEL_K], p[a], j[c], -kk, err)) == TD_OK &&
+                    (st = td_sparse_triplet_add(t[TD_MODEL_K], p[a], p[c], kk, err)) == TD_OK &&
+                    (st = td_sparse_triplet_add(t[TD_MODEL_C], j[a], p[c], -cc, err)) == TD_OK &&
+                    (st = td_sparse_triplet_add(t[TD_MODEL_C], p[a], j[c], -cc, err)) == TD_OK)
+                    st = td_sparse_triplet_add(t[TD_MODEL_C], p[a], p[c], cc, err);
             }
         }
     }
     if (p[0] >= 0) {
         for (int a = 0; a < 2 && st == TD_OK; a++) {
-            if ((st = td_triplet_add(t[TD_MODEL_M], p[a], p[a], b->pedestal_mass_kg, err)) ==
+            if ((st = td_sparse_triplet_add(t[TD_MODEL_M], p[a], p[a], b->pedestal_mass_kg, err)) ==
                     TD_OK &&
-                (st = td_triplet_add(t[TD_MODEL_K], p[a], p[a], b->pedestal_k_n_m[a], err)) ==
+                (st = td_sparse_triplet_add(t[TD_MODEL_K], p[a], p[a], b->pedestal_k_n_m[a], err)) ==
                     TD_OK)
-                st = td_triplet_add(t[TD_MODEL_C], p[a], p[a], b->pedestal_c_n_s_m[a], err);
+                st = td_sparse_triplet_add(t[TD_MODEL_C], p[a], p[a], b->pedestal_c_n_s_m[a], err);
         }
         md->f_gravity_n[p[1]] -= b->pedestal_mass_kg * m->gravity_m_s2;
         md->pedestal_mass_kg += b->pedestal_mass_kg;
@@ -383,7 +383,7 @@ static td_status add_bearing(td_model *md, const td_machine *m, size_t k, td_err
     return st;
 }
 
-static td_status add_link(td_model *md, const td_machine *m, td_error *err)
+static td_status add_link(td_fe_model *md, const td_machine *m, td_error *err)
 {
     const td_coupling *cp = &m->coupling;
     if (cp->kind != TD_COUPLING_LINK)
@@ -403,10 +403,10 @@ static td_status add_link(td_model *md, const td_machine *m, td_error *err)
                                         cp->link_angular_n_m_rad};
     td_status st = TD_OK;
     for (int d = 0; d < TD_FE_NODE_DOFS && st == TD_OK; d++) {
-        int32_t dofs[2] = {td_model_node_dof(md, cp->driver, last, (td_fe_dir)d),
-                           td_model_node_dof(md, cp->driven, 0, (td_fe_dir)d)};
+        int32_t dofs[2] = {td_fe_model_node_dof(md, cp->driver, last, (td_fe_dir)d),
+                           td_fe_model_node_dof(md, cp->driven, 0, (td_fe_dir)d)};
         const double blk[4] = {kd[d], -kd[d], -kd[d], kd[d]};
-        st = td_triplet_add_block(md->assembly->t[TD_MODEL_K], dofs, dofs, 2, 2, blk, err);
+        st = td_sparse_triplet_add_block(md->assembly->t[TD_MODEL_K], dofs, dofs, 2, 2, blk, err);
     }
     return st;
 }
@@ -440,7 +440,7 @@ static td_status check_bearing(const td_machine *m, size_t k, td_error *err)
 }
 
 /* Allocate the DOF map and vectors; place bearings. */
-static td_status model_layout(td_model *md, const td_machine *m, td_error *err)
+static td_status model_layout(td_fe_model *md, const td_machine *m, td_error *err)
 {
     md->nrotors = m->nrotors;
     md->rotors = calloc(m->nrotors, sizeof *md->rotors);
@@ -489,7 +489,7 @@ static td_status model_layout(td_model *md, const td_machine *m, td_error *err)
     return TD_OK;
 }
 
-td_model *td_model_begin(const td_machine *m, td_error *err)
+td_fe_model *td_fe_model_begin(const td_machine *m, td_error *err)
 {
     if (!m || m->nrotors == 0 || !m->rotors) {
         td_error_set(err, TD_EINVAL, "%s: machine has no rotors", m ? src_name(m) : "machine");
@@ -500,7 +500,7 @@ td_model *td_model_begin(const td_machine *m, td_error *err)
                      m->gravity_m_s2);
         return NULL;
     }
-    td_model *md = calloc(1, sizeof *md);
+    td_fe_model *md = calloc(1, sizeof *md);
     if (!md) {
         td_error_set(err, TD_ENOMEM, "model: out of memory");
         return NULL;
@@ -517,7 +517,7 @@ td_model *td_model_begin(const td_machine *m, td_error *err)
      * torsion; 120 per element is a generous first guess. */
     size_t cap = (size_t)md->n_dof / TD_FE_NODE_DOFS * 120 + 64;
     for (int k = 0; k < 4; k++)
-        if (!(md->assembly->t[k] = td_triplet_alloc(md->n_dof, md->n_dof, cap, err)))
+        if (!(md->assembly->t[k] = td_sparse_triplet_alloc(md->n_dof, md->n_dof, cap, err)))
             goto fail;
     for (size_t r = 0; r < m->nrotors; r++)
         if ((st = add_shafts(md, m, r, err)) != TD_OK)
@@ -538,21 +538,21 @@ td_model *td_model_begin(const td_machine *m, td_error *err)
         goto fail;
     return md;
 fail:
-    td_model_free(md);
+    td_fe_model_free(md);
     return NULL;
 }
 
-td_status td_model_finish(td_model *md, td_error *err)
+td_status td_fe_model_finish(td_fe_model *md, td_error *err)
 {
     td_status st = open_check(md, err);
     if (st != TD_OK)
         return st;
-    td_csc **out[4] = {&md->M, &md->K, &md->C, &md->G};
+    td_sparse_csc **out[4] = {&md->M, &md->K, &md->C, &md->G};
     for (int k = 0; k < 4; k++) {
-        *out[k] = td_csc_from_triplet(md->assembly->t[k], err);
+        *out[k] = td_sparse_csc_from_triplet(md->assembly->t[k], err);
         if (!*out[k]) {
             for (int q = 0; q < k; q++) {
-                td_csc_free(*out[q]);
+                td_sparse_csc_free(*out[q]);
                 *out[q] = NULL;
             }
             return err && err->code != TD_OK ? err->code : TD_ENOMEM;
@@ -562,13 +562,13 @@ td_status td_model_finish(td_model *md, td_error *err)
     return TD_OK;
 }
 
-td_model *td_model_build(const td_machine *m, td_error *err)
+td_fe_model *td_fe_model_build(const td_machine *m, td_error *err)
 {
-    td_model *md = td_model_begin(m, err);
+    td_fe_model *md = td_fe_model_begin(m, err);
     if (!md)
         return NULL;
-    if (td_model_finish(md, err) != TD_OK) {
-        td_model_free(md);
+    if (td_fe_model_finish(md, err) != TD_OK) {
+        td_fe_model_free(md);
         return NULL;
     }
     return md;

@@ -125,13 +125,13 @@ static td_status part_spread(const td_fit_config *cfg, const td_analysis_result 
     if (parts < 2)
         return TD_OK;
     size_t per = meas->samples / parts;
-    td_recording_opts ro = {.channel = cfg->analysis.channel, .column = cfg->analysis.column,
+    td_io_recording_opts ro = {.channel = cfg->analysis.channel, .column = cfg->analysis.column,
                             .rate_hz = cfg->analysis.rate_hz,
                             .delimiter = cfg->analysis.delimiter};
-    td_recording *rec = td_recording_open(cfg->recording, &ro, err);
+    td_io_recording *rec = td_io_recording_open(cfg->recording, &ro, err);
     if (rec == NULL)
         return err->code;
-    double rate = td_recording_get_info(rec)->sample_rate_hz;
+    double rate = td_io_recording_get_info(rec)->sample_rate_hz;
     const char *tmpdir = cfg->tmp_dir ? cfg->tmp_dir : getenv("TMPDIR");
     if (tmpdir == NULL || tmpdir[0] == '\0')
         tmpdir = "/tmp";
@@ -146,7 +146,7 @@ static td_status part_spread(const td_fit_config *cfg, const td_analysis_result 
     for (size_t p = 0; p < parts && st == TD_OK; p++) {
         char path[4200];
         snprintf(path, sizeof path, "%s/td-fit-part-%ld-%zu.wav", tmpdir, (long)getpid(), p);
-        td_wavout *w = td_wavout_open(path, rate, 1, err);
+        td_io_wavout *w = td_io_wavout_open(path, rate, 1, err);
         if (w == NULL) {
             st = err->code;
             break;
@@ -154,21 +154,21 @@ static td_status part_spread(const td_fit_config *cfg, const td_analysis_result 
         size_t left = per;
         while (left > 0 && st == TD_OK) {
             size_t want = left < 4096 ? left : 4096;
-            size_t got = td_recording_read(rec, buf, want, err);
+            size_t got = td_io_recording_read(rec, buf, want, err);
             if (got == 0) {
                 st = err->code != TD_OK ? err->code
                                         : td_error_set(err, TD_ESHORT, "%s: ended early",
                                                        cfg->recording);
                 break;
             }
-            st = td_wavout_write(w, buf, got, err);
+            st = td_io_wavout_write(w, buf, got, err);
             left -= got;
         }
         if (st != TD_OK) {
-            td_wavout_abort(w);
+            td_io_wavout_abort(w);
             break;
         }
-        if ((st = td_wavout_commit(w, err)) != TD_OK)
+        if ((st = td_io_wavout_commit(w, err)) != TD_OK)
             break;
         td_analysis_result pr;
         memset(&pr, 0, sizeof pr);
@@ -188,7 +188,7 @@ static td_status part_spread(const td_fit_config *cfg, const td_analysis_result 
                 cnt[i]++;
             }
     }
-    td_recording_close(rec);
+    td_io_recording_close(rec);
     if (st != TD_OK)
         return st;
     for (size_t i = 0; i < MAX_FEATURES; i++)
@@ -212,14 +212,14 @@ typedef struct positions {
 static td_status column_mean(const char *path, const char *col, double *mean, double *sd,
                              double *dur_s, td_error *err)
 {
-    td_recording_opts o = {.column = col};
-    td_recording *r = td_recording_open(path, &o, err);
+    td_io_recording_opts o = {.column = col};
+    td_io_recording *r = td_io_recording_open(path, &o, err);
     if (r == NULL)
         return err->code;
     double buf[4096], s = 0, s2 = 0;
     size_t n = 0, got;
     double first = NAN;
-    while ((got = td_recording_read(r, buf, 4096, err)) > 0) {
+    while ((got = td_io_recording_read(r, buf, 4096, err)) > 0) {
         for (size_t i = 0; i < got; i++) {
             if (isnan(first))
                 first = buf[i];
@@ -231,8 +231,8 @@ static td_status column_mean(const char *path, const char *col, double *mean, do
         n += got;
     }
     td_status st = err->code;
-    double rate = td_recording_get_info(r)->sample_rate_hz;
-    td_recording_close(r);
+    double rate = td_io_recording_get_info(r)->sample_rate_hz;
+    td_io_recording_close(r);
     if (st != TD_OK)
         return st;
     if (n < 2)

@@ -277,9 +277,9 @@ static void split_header(const char *s, size_t len, const char **base, size_t *b
         for (size_t j = 0; j < ul; j++)
             ubuf[j] = s[i + 1 + j] == '_' ? '/' : s[i + 1 + j];
         ubuf[ul] = '\0';
-        td_quantity q;
+        td_io_quantity q;
         double f;
-        if (td_io_unit_lookup(ubuf, ul, &q, &f) == 0 || td_unit_parse_time(ubuf, ul, &f) == 0) {
+        if (td_io_unit_lookup(ubuf, ul, &q, &f) == 0 || td_io_unit_parse_time(ubuf, ul, &f) == 0) {
             *blen = i;
             return;
         }
@@ -296,7 +296,7 @@ static int is_time_header(const char *s, size_t len, double *to_s)
     int ex;
     split_header(s, len, &b, &bl, u, sizeof u, &ex);
     *to_s = 1.0;
-    if (u[0] != '\0' && td_unit_parse_time(u, strlen(u), to_s) != 0)
+    if (u[0] != '\0' && td_io_unit_parse_time(u, strlen(u), to_s) != 0)
         return 0;
     for (size_t i = 0; i < sizeof time_names / sizeof time_names[0]; i++)
         if (strlen(time_names[i]) == bl && strncasecmp(b, time_names[i], bl) == 0)
@@ -477,7 +477,7 @@ static td_status resolve_column(const char *path, const char *want, const td_csv
 }
 
 /* The probe: header, time column, step.  Leaves the data rows to pass 2. */
-static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *opts, td_error *err)
+static td_status probe(td_io_recording *r, td_io_csv *c, const td_io_recording_opts *opts, td_error *err)
 {
     const char *path = r->path;
     td_csvtab_row row;
@@ -718,7 +718,7 @@ static td_status probe(td_recording *r, td_io_csv *c, const td_recording_opts *o
         char u[32];
         int ex;
         split_header(names[c->data_col], strlen(names[c->data_col]), &b, &bl, u, sizeof u, &ex);
-        td_quantity q;
+        td_io_quantity q;
         double f;
         if (u[0] != '\0' && td_io_unit_lookup(u, strlen(u), &q, &f) == 0) {
             r->info.quantity = q;
@@ -752,7 +752,7 @@ done:
     return s;
 }
 
-td_status td_io_csv_open(td_recording *r, const td_recording_opts *opts, td_error *err)
+td_status td_io_csv_open(td_io_recording *r, const td_io_recording_opts *opts, td_error *err)
 {
     const char *path = r->path;
     struct stat st;
@@ -798,7 +798,7 @@ td_status td_io_csv_open(td_recording *r, const td_recording_opts *opts, td_erro
     return TD_OK;
 }
 
-size_t td_io_csv_read(td_recording *r, double *x, size_t n, td_error *err)
+size_t td_io_csv_read(td_io_recording *r, double *x, size_t n, td_error *err)
 {
     td_io_csv *c = r->csv;
     const char *path = r->path;

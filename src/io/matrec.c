@@ -161,7 +161,7 @@ static td_status read_scalar(mat_t *mat, const char *path, const char *name, dou
     return s;
 }
 
-td_status td_io_mat_open(td_recording *r, const td_recording_opts *opts, td_error *err)
+td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, td_error *err)
 {
     const char *path = r->path;
     r->info.frames = -1;
@@ -297,7 +297,7 @@ out:
     return s;
 }
 
-size_t td_io_mat_read(td_recording *r, double *x, size_t n, td_error *err)
+size_t td_io_mat_read(td_io_recording *r, double *x, size_t n, td_error *err)
 {
     mat_t *mat = r->mat;
     matvar_t *mv = r->matvar;
@@ -339,7 +339,7 @@ size_t td_io_mat_read(td_recording *r, double *x, size_t n, td_error *err)
     return got;
 }
 
-void td_io_mat_close(td_recording *r)
+void td_io_mat_close(td_io_recording *r)
 {
     if (r->matvar)
         Mat_VarFree(r->matvar);

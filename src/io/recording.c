@@ -212,8 +212,8 @@ static td_status unopened_error(const char *path, const unsigned char *head, siz
                         path, why);
 }
 
-static td_status audio_open(td_recording *r, SNDFILE *sf, const SF_INFO *si,
-                            const td_recording_opts *opts, td_error *err)
+static td_status audio_open(td_io_recording *r, SNDFILE *sf, const SF_INFO *si,
+                            const td_io_recording_opts *opts, td_error *err)
 {
     r->sf = sf;
     int channel = opts->channel ? opts->channel : 1;
@@ -321,7 +321,7 @@ static size_t convert_float(double *restrict x, const float *restrict f, size_t 
     return n;
 }
 
-static size_t audio_read(td_recording *r, double *x, size_t n, td_error *err)
+static size_t audio_read(td_io_recording *r, double *x, size_t n, td_error *err)
 {
     size_t got = 0;
     size_t ch = (size_t)r->info.channels, c = (size_t)r->info.channel - 1;
@@ -474,9 +474,9 @@ static td_status sniff_stdin(unsigned char *head, size_t cap, size_t *n, td_erro
     return s;
 }
 
-td_recording *td_recording_open(const char *path, const td_recording_opts *opts, td_error *err)
+td_io_recording *td_io_recording_open(const char *path, const td_io_recording_opts *opts, td_error *err)
 {
-    static const td_recording_opts defaults = {0};
+    static const td_io_recording_opts defaults = {0};
     if (!opts)
         opts = &defaults;
     if (!path)
@@ -520,7 +520,7 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
     if (nhead == 0)
         return td_error_set(err, TD_ESHORT, "%s: empty file", shown), NULL;
 
-    td_recording *r = calloc(1, sizeof *r);
+    td_io_recording *r = calloc(1, sizeof *r);
     if (!r)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", shown), NULL;
     td_error_clear(&r->sticky);
@@ -541,8 +541,8 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
         r->info.unit_to_si = 1.0;
         r->info.unit_source = "option";
     } else if (opts->unit) {
-        if (td_unit_parse(opts->unit, &r->info.quantity, &r->info.unit_to_si, err) != TD_OK) {
-            td_recording_close(r);
+        if (td_io_unit_parse(opts->unit, &r->info.quantity, &r->info.unit_to_si, err) != TD_OK) {
+            td_io_recording_close(r);
             return NULL;
         }
         snprintf(r->info.unit, sizeof r->info.unit, "%s", opts->unit);
@@ -616,7 +616,7 @@ td_recording *td_recording_open(const char *path, const td_recording_opts *opts,
     }
 opened:
     if (s != TD_OK) {
-        td_recording_close(r);
+        td_io_recording_close(r);
         return NULL;
     }
     r->scale = base_scale * r->info.unit_to_si;
@@ -624,16 +624,16 @@ opened:
     return r;
 }
 
-const td_recording_info *td_recording_get_info(const td_recording *r)
+const td_io_recording_info *td_io_recording_get_info(const td_io_recording *r)
 {
     return r ? &r->info : NULL;
 }
 
-size_t td_recording_read(td_recording *r, double *x, size_t n, td_error *err)
+size_t td_io_recording_read(td_io_recording *r, double *x, size_t n, td_error *err)
 {
     td_error_clear(err);
     if (!r || (!x && n > 0))
-        return td_error_set(err, TD_EINVAL, "td_recording_read: NULL argument"), 0;
+        return td_error_set(err, TD_EINVAL, "td_io_recording_read: NULL argument"), 0;
     if (r->sticky.code == TD_OK && n > 0) {
         size_t got = r->csv   ? td_io_csv_read(r, x, n, &r->sticky)
                      : r->mat ? td_io_mat_read(r, x, n, &r->sticky)
@@ -646,9 +646,9 @@ size_t td_recording_read(td_recording *r, double *x, size_t n, td_error *err)
     return 0;
 }
 
-size_t td_recording_clipped(const td_recording *r) { return r ? r->clipped : 0; }
+size_t td_io_recording_clipped(const td_io_recording *r) { return r ? r->clipped : 0; }
 
-void td_recording_close(td_recording *r)
+void td_io_recording_close(td_io_recording *r)
 {
     if (!r)
         return;
@@ -665,7 +665,7 @@ void td_recording_close(td_recording *r)
 /* Rates above this are not vibration recordings: a typo, not a choice. */
 #define RATE_MAX_HZ 1e9
 
-td_status td_recording_parse_rate(const char *text, double *rate_hz, td_error *err)
+td_status td_io_recording_parse_rate(const char *text, double *rate_hz, td_error *err)
 {
     double v = 0;
     if (!text || td_parse_double(text, strlen(text), &v) != 0)

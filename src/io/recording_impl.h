@@ -1,5 +1,5 @@
 /*
- * Internal: the parts of a td_recording shared by the audio reader
+ * Internal: the parts of a td_io_recording shared by the audio reader
  * (src/io/recording.c, libsndfile) and the CSV reader (src/io/csvrec.c).
  */
 #ifndef TD_IO_RECORDING_IMPL_H
@@ -15,8 +15,8 @@
 
 typedef struct td_io_csv td_io_csv;
 
-struct td_recording {
-    td_recording_info info;
+struct td_io_recording {
+    td_io_recording_info info;
     char *path;
     char format[TD_IO_FORMAT_NAME_MAX];
     double scale;
@@ -44,8 +44,8 @@ struct td_recording {
 };
 
 /* Fill r->info / r->csv for a CSV file.  TD_OK or an error (err set). */
-td_status td_io_csv_open(td_recording *r, const td_recording_opts *opts, td_error *err);
-size_t td_io_csv_read(td_recording *r, double *x, size_t n, td_error *err);
+td_status td_io_csv_open(td_io_recording *r, const td_io_recording_opts *opts, td_error *err);
+size_t td_io_csv_read(td_io_recording *r, double *x, size_t n, td_error *err);
 void td_io_csv_close(td_io_csv *c);
 
 /* Frames that the header of a RIFF/RF64/W64 file promises (the data chunk
@@ -56,13 +56,13 @@ int64_t td_io_probe_promised_frames(const char *path, int bytes_per_frame);
  * as stored, unsigned 32 bits), or -1 when there is no such chunk. */
 int64_t td_io_probe_wav_rate(const char *path);
 
-/* Unit by name (exact length len), see td_unit_parse: 0, or -1. */
-int td_io_unit_lookup(const char *name, size_t len, td_quantity *q, double *to_si);
+/* Unit by name (exact length len), see td_io_unit_parse: 0, or -1. */
+int td_io_unit_lookup(const char *name, size_t len, td_io_quantity *q, double *to_si);
 
 /* MAT files (src/io/matrec.c, libmatio): 1 when head looks like one. */
 int td_io_mat_sniff(const unsigned char *head, size_t n);
-td_status td_io_mat_open(td_recording *r, const td_recording_opts *opts, td_error *err);
-size_t td_io_mat_read(td_recording *r, double *x, size_t n, td_error *err);
-void td_io_mat_close(td_recording *r);
+td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, td_error *err);
+size_t td_io_mat_read(td_io_recording *r, double *x, size_t n, td_error *err);
+void td_io_mat_close(td_io_recording *r);
 
 #endif

@@ -14,7 +14,7 @@
 
 static const struct {
     const char *name;
-    td_quantity q;
+    td_io_quantity q;
     double to_si;
 } unit_table[] = {
     {"m/s2", TD_QUANTITY_ACCELERATION, 1.0},
@@ -38,7 +38,7 @@ static const struct {
     {"mils", TD_QUANTITY_DISPLACEMENT, 1e-3 * M_PER_INCH},
 };
 
-const char *td_quantity_name(td_quantity q)
+const char *td_io_quantity_name(td_io_quantity q)
 {
     switch (q) {
     case TD_QUANTITY_ACCELERATION:
@@ -52,7 +52,7 @@ const char *td_quantity_name(td_quantity q)
     }
 }
 
-const char *td_quantity_si_unit(td_quantity q)
+const char *td_io_quantity_si_unit(td_io_quantity q)
 {
     switch (q) {
     case TD_QUANTITY_ACCELERATION:
@@ -66,7 +66,7 @@ const char *td_quantity_si_unit(td_quantity q)
     }
 }
 
-int td_io_unit_lookup(const char *name, size_t len, td_quantity *q, double *to_si)
+int td_io_unit_lookup(const char *name, size_t len, td_io_quantity *q, double *to_si)
 {
     for (size_t i = 0; i < sizeof unit_table / sizeof unit_table[0]; i++) {
         const char *u = unit_table[i].name;
@@ -84,7 +84,7 @@ int td_io_unit_lookup(const char *name, size_t len, td_quantity *q, double *to_s
     return -1;
 }
 
-td_status td_unit_parse(const char *name, td_quantity *q, double *to_si, td_error *err)
+td_status td_io_unit_parse(const char *name, td_io_quantity *q, double *to_si, td_error *err)
 {
     if (name && td_io_unit_lookup(name, strlen(name), q, to_si) == 0)
         return TD_OK;
@@ -94,7 +94,7 @@ td_status td_unit_parse(const char *name, td_quantity *q, double *to_si, td_erro
                         name ? name : "(null)");
 }
 
-int td_unit_parse_time(const char *name, size_t len, double *to_s)
+int td_io_unit_parse_time(const char *name, size_t len, double *to_s)
 {
     static const struct {
         const char *n;

@@ -26,7 +26,7 @@
 /* libsndfile's limit on channels per file. */
 #define WAVOUT_MAX_CHANNELS 1024
 
-struct td_wavout {
+struct td_io_wavout {
     td_ofile *of;
     FILE *fp;
     int write_errno;  /* errno of the first failed write, 0 while none */
@@ -40,7 +40,7 @@ struct td_wavout {
 
 static sf_count_t vio_len(void *user)
 {
-    FILE *f = ((td_wavout *)user)->fp;
+    FILE *f = ((td_io_wavout *)user)->fp;
     off_t here = ftello(f);
     if (here < 0 || fseeko(f, 0, SEEK_END) != 0)
         return -1;
@@ -52,7 +52,7 @@ static sf_count_t vio_len(void *user)
 
 static sf_count_t vio_seek(sf_count_t offset, int whence, void *user)
 {
-    FILE *f = ((td_wavout *)user)->fp;
+    FILE *f = ((td_io_wavout *)user)->fp;
     if (fseeko(f, (off_t)offset, whence) != 0)
         return -1;
     return (sf_count_t)ftello(f);
@@ -60,23 +60,23 @@ static sf_count_t vio_seek(sf_count_t offset, int whence, void *user)
 
 static sf_count_t vio_read(void *ptr, sf_count_t count, void *user)
 {
-    return (sf_count_t)fread(ptr, 1, (size_t)count, ((td_wavout *)user)->fp);
+    return (sf_count_t)fread(ptr, 1, (size_t)count, ((td_io_wavout *)user)->fp);
 }
 
 /* libsndfile reports a short write as "No Error."; the reason is kept here
  * for the message. */
 static sf_count_t vio_write(const void *ptr, sf_count_t count, void *user)
 {
-    td_wavout *w = user;
+    td_io_wavout *w = user;
     size_t n = fwrite(ptr, 1, (size_t)count, w->fp);
     if (n < (size_t)count && w->write_errno == 0)
         w->write_errno = errno != 0 ? errno : EIO;
     return (sf_count_t)n;
 }
 
-static sf_count_t vio_tell(void *user) { return (sf_count_t)ftello(((td_wavout *)user)->fp); }
+static sf_count_t vio_tell(void *user) { return (sf_count_t)ftello(((td_io_wavout *)user)->fp); }
 
-static int container_code(td_audio_container c)
+static int container_code(td_io_audio_container c)
 {
     switch (c) {
     case TD_AUDIO_WAV: return SF_FORMAT_WAV;
@@ -88,7 +88,7 @@ static int container_code(td_audio_container c)
     return 0;
 }
 
-static int sample_code(td_audio_sample s, int *bits)
+static int sample_code(td_io_audio_sample s, int *bits)
 {
     *bits = 0;
     switch (s) {
@@ -101,8 +101,8 @@ static int sample_code(td_audio_sample s, int *bits)
     return 0;
 }
 
-td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
-                                 td_audio_sample sample, double sample_rate_hz, int channels,
+td_io_wavout *td_io_wavout_open_format(const char *path, td_io_audio_container container,
+                                 td_io_audio_sample sample, double sample_rate_hz, int channels,
                                  td_error *err)
 {
     if (!path)
@@ -133,7 +133,7 @@ td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
                                             "this sample format",
                             path),
                NULL;
-    td_wavout *w = calloc(1, sizeof *w);
+    td_io_wavout *w = calloc(1, sizeof *w);
     if (!w)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path), NULL;
     w->channels = channels;
@@ -141,12 +141,12 @@ td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
     w->path = strdup(path);
     w->scratch = malloc(WAVOUT_BLOCK_SAMPLES * sizeof *w->scratch);
     if (!w->path || !w->scratch) {
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path), NULL;
     }
     w->of = td_ofile_open(path, err);
     if (!w->of) {
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         return NULL;
     }
     w->fp = td_ofile_stream(w->of);
@@ -154,7 +154,7 @@ td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
     w->sf = sf_open_virtual(&vio, SFM_WRITE, &si, w);
     if (!w->sf) {
         td_error_set(err, TD_EIO, "%s: cannot start the audio file: %s", path, sf_strerror(NULL));
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         return NULL;
     }
     /* Integer codes are computed here (see the top of the file). */
@@ -163,15 +163,15 @@ td_wavout *td_wavout_open_format(const char *path, td_audio_container container,
     return w;
 }
 
-td_wavout *td_wavout_open(const char *path, double sample_rate_hz, int channels, td_error *err)
+td_io_wavout *td_io_wavout_open(const char *path, double sample_rate_hz, int channels, td_error *err)
 {
-    return td_wavout_open_format(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, sample_rate_hz, channels,
+    return td_io_wavout_open_format(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, sample_rate_hz, channels,
                                  err);
 }
 
 /* Convert and write n samples (a whole number of frames) from src[i*stride]
  * where get() reads either doubles or floats. */
-static td_status write_block(td_wavout *w, const double *d, const float *f, size_t first_frame,
+static td_status write_block(td_io_wavout *w, const double *d, const float *f, size_t first_frame,
                              size_t nframes, td_error *err)
 {
     size_t ch = (size_t)w->channels;
@@ -196,11 +196,11 @@ static td_status write_block(td_wavout *w, const double *d, const float *f, size
     return TD_OK;
 }
 
-static td_status write_any(td_wavout *w, const double *d, const float *f, size_t frames,
+static td_status write_any(td_io_wavout *w, const double *d, const float *f, size_t frames,
                            td_error *err)
 {
     if (!w || (!d && !f && frames > 0))
-        return td_error_set(err, TD_EINVAL, "td_wavout_write: NULL argument");
+        return td_error_set(err, TD_EINVAL, "td_io_wavout_write: NULL argument");
     size_t ch = (size_t)w->channels;
     size_t per = WAVOUT_BLOCK_SAMPLES / ch;
     if (per == 0)
@@ -217,21 +217,21 @@ static td_status write_any(td_wavout *w, const double *d, const float *f, size_t
     return TD_OK;
 }
 
-td_status td_wavout_write(td_wavout *w, const double *interleaved, size_t frames, td_error *err)
+td_status td_io_wavout_write(td_io_wavout *w, const double *interleaved, size_t frames, td_error *err)
 {
     return write_any(w, interleaved, NULL, frames, err);
 }
 
-td_status td_wavout_write_float(td_wavout *w, const float *interleaved, size_t frames,
+td_status td_io_wavout_write_float(td_io_wavout *w, const float *interleaved, size_t frames,
                                 td_error *err)
 {
     return write_any(w, NULL, interleaved, frames, err);
 }
 
-td_status td_wavout_commit(td_wavout *w, td_error *err)
+td_status td_io_wavout_commit(td_io_wavout *w, td_error *err)
 {
     if (!w)
-        return td_error_set(err, TD_EINVAL, "td_wavout_commit: NULL writer");
+        return td_error_set(err, TD_EINVAL, "td_io_wavout_commit: NULL writer");
     /* sf_close rewrites the header with the final sizes. */
     int e = sf_close(w->sf);
     w->sf = NULL;
@@ -240,16 +240,16 @@ td_status td_wavout_commit(td_wavout *w, td_error *err)
                      w->write_errno ? strerror(w->write_errno)
                      : e            ? sf_error_number(e)
                                     : strerror(errno));
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         return TD_EIO;
     }
     td_status s = td_ofile_commit(w->of, err);
     w->of = NULL;
-    td_wavout_abort(w);
+    td_io_wavout_abort(w);
     return s;
 }
 
-void td_wavout_abort(td_wavout *w)
+void td_io_wavout_abort(td_io_wavout *w)
 {
     if (!w)
         return;
@@ -261,17 +261,17 @@ void td_wavout_abort(td_wavout *w)
     free(w);
 }
 
-td_status td_audio_write_file(const char *path, td_audio_container container,
-                              td_audio_sample sample, double sample_rate_hz, int channels,
+td_status td_io_audio_write_file(const char *path, td_io_audio_container container,
+                              td_io_audio_sample sample, double sample_rate_hz, int channels,
                               const double *interleaved, size_t frames, td_error *err)
 {
-    td_wavout *w = td_wavout_open_format(path, container, sample, sample_rate_hz, channels, err);
+    td_io_wavout *w = td_io_wavout_open_format(path, container, sample, sample_rate_hz, channels, err);
     if (!w)
         return err ? err->code : TD_EIO;
-    td_status s = td_wavout_write(w, interleaved, frames, err);
+    td_status s = td_io_wavout_write(w, interleaved, frames, err);
     if (s != TD_OK) {
-        td_wavout_abort(w);
+        td_io_wavout_abort(w);
         return s;
     }
-    return td_wavout_commit(w, err);
+    return td_io_wavout_commit(w, err);
 }

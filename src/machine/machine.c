@@ -128,7 +128,7 @@ void td_machine_add_warning(td_machine *m, const char *fmt, ...)
     m->nwarnings++;
 }
 
-bool td_simulation_resolves(const td_simulation *sim, double freq_hz)
+bool td_machine_simulation_resolves(const td_simulation *sim, double freq_hz)
 {
     return sim->dt_s * freq_hz * TD_STEPS_PER_PERIOD_MIN <= 1.0;
 }
@@ -662,7 +662,7 @@ static long find_bearing_n(const td_machine *m, const char *name, size_t len)
 }
 
 /* The noise rows are in td_sensor_kind order in the table. */
-const char *td_sensor_noise_key(td_sensor_kind kind)
+const char *td_machine_sensor_noise_key(td_sensor_kind kind)
 {
     size_t n = 0, k = 0;
     const td_machine_key *t = td_machine_keys(&n);
@@ -672,7 +672,7 @@ const char *td_sensor_noise_key(td_sensor_kind kind)
     return "noise_rms";
 }
 
-const char *td_sensor_kind_name(td_sensor_kind kind)
+const char *td_machine_sensor_kind_name(td_sensor_kind kind)
 {
     switch (kind) {
     case TD_SENSOR_DISPLACEMENT:
@@ -687,7 +687,7 @@ const char *td_sensor_kind_name(td_sensor_kind kind)
     return "unknown";
 }
 
-const char *td_sensor_site_name(td_sensor_site site)
+const char *td_machine_sensor_site_name(td_sensor_site site)
 {
     switch (site) {
     case TD_SITE_PEDESTAL:
@@ -730,12 +730,12 @@ static td_status load_material(loader *ld, td_machine_raw_section *s, td_materia
 static td_status on_node(const loader *ld, const td_machine_raw_entry *e, const td_rotor *r,
                          const char *what, double x, size_t *node)
 {
-    double len = td_rotor_length_m(r);
+    double len = td_machine_rotor_length_m(r);
     if (x < -TD_NODE_TOL_M || x > len + TD_NODE_TOL_M)
         return FAIL_E(ld, e, TD_ERANGE, "%s position %g m is outside rotor %s (0 to %g m)", what,
                       x, r->name, len);
     double below = NAN, above = NAN;
-    long k = td_rotor_node_at(r, x, &below, &above);
+    long k = td_machine_rotor_node_at(r, x, &below, &above);
     if (k < 0)
         return FAIL_E(ld, e, TD_ERANGE,
                       "%s position %g m is not on a node of rotor %s: the nearest nodes are at "
@@ -989,13 +989,13 @@ static td_status load_sensor_noise(loader *ld, td_machine_raw_section *s, td_sen
             return FAIL_E(ld, e, TD_EFORMAT,
                           "sensor %s has kind %s: its noise key is %s, not %s (the unit in "
                           "the key is the unit of the value)",
-                          x->name, td_sensor_kind_name(x->kind), td_sensor_noise_key(x->kind),
+                          x->name, td_machine_sensor_kind_name(x->kind), td_machine_sensor_noise_key(x->kind),
                           e->key);
         kind++;
     }
     if (x->kind == TD_SENSOR_KEYPHASOR)
         return TD_OK;
-    return read_key(ld, s, x, td_sensor_noise_key(x->kind), false);
+    return read_key(ld, s, x, td_machine_sensor_noise_key(x->kind), false);
 }
 
 /* A keyphasor's angle, width and height; those keys on another kind are
@@ -1015,7 +1015,7 @@ static td_status load_sensor_keyphasor(loader *ld, td_machine_raw_section *s, td
             if (e != NULL)
                 return FAIL_E(ld, e, TD_EFORMAT,
                               "sensor %s has kind %s: %s belongs to kind = keyphasor", x->name,
-                              td_sensor_kind_name(x->kind), e->key);
+                              td_machine_sensor_kind_name(x->kind), e->key);
         }
         return TD_OK;
     }
@@ -1613,14 +1613,14 @@ static void timing_warnings(loader *ld, const td_machine_raw_section *sim_sec)
     /* The highest frequency this dt_s resolves to that accuracy, named in
      * the warnings so that the user sees what the run can show. */
     double f_max = 1.0 / (TD_STEPS_PER_PERIOD_MIN * m->sim.dt_s);
-    if (!td_simulation_resolves(&m->sim, f_rot))
+    if (!td_machine_simulation_resolves(&m->sim, f_rot))
         warn_at(ld, line, NULL,
                 "simulation dt_s %g gives %.1f steps per revolution; at least %d are needed "
                 "for 1 %% period accuracy, so the run resolves only frequencies up to %g Hz",
                 m->sim.dt_s, 1.0 / (m->sim.dt_s * f_rot), TD_STEPS_PER_PERIOD_MIN, f_max);
     if (m->coupling.kind == TD_COUPLING_TOOTHED) {
         double f_mesh = f_rot * m->coupling.packets;
-        if (!td_simulation_resolves(&m->sim, f_mesh))
+        if (!td_machine_simulation_resolves(&m->sim, f_mesh))
             warn_at(ld, line, NULL,
                     "simulation dt_s %g gives %.1f steps per packet-passing period (%g Hz); at "
                     "least %d are needed for 1 %% period accuracy, so the run resolves only "

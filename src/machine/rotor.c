@@ -5,7 +5,7 @@
 #include "turbodiag/units.h"
 
 
-size_t td_rotor_elements(const td_rotor *r)
+size_t td_machine_rotor_elements(const td_rotor *r)
 {
     size_t n = 0;
     for (size_t i = 0; i < r->nsections; i++)
@@ -13,12 +13,12 @@ size_t td_rotor_elements(const td_rotor *r)
     return n;
 }
 
-size_t td_rotor_nodes(const td_rotor *r)
+size_t td_machine_rotor_nodes(const td_rotor *r)
 {
-    return r->nsections == 0 ? 0 : td_rotor_elements(r) + 1;
+    return r->nsections == 0 ? 0 : td_machine_rotor_elements(r) + 1;
 }
 
-double td_rotor_length_m(const td_rotor *r)
+double td_machine_rotor_length_m(const td_rotor *r)
 {
     double len = 0.0;
     for (size_t i = 0; i < r->nsections; i++)
@@ -26,7 +26,7 @@ double td_rotor_length_m(const td_rotor *r)
     return len;
 }
 
-double td_rotor_node_x_m(const td_rotor *r, size_t node)
+double td_machine_rotor_node_x_m(const td_rotor *r, size_t node)
 {
     /* Node k of a section with n equal elements sits at start + k L / n;
      * the node shared by two sections is computed from the earlier one so
@@ -44,13 +44,13 @@ double td_rotor_node_x_m(const td_rotor *r, size_t node)
     return start;
 }
 
-long td_rotor_node_at(const td_rotor *r, double x_m, double *below, double *above)
+long td_machine_rotor_node_at(const td_rotor *r, double x_m, double *below, double *above)
 {
-    size_t n = td_rotor_nodes(r);
+    size_t n = td_machine_rotor_nodes(r);
     long best = -1;
     double best_d = INFINITY, lo = NAN, hi = NAN;
     for (size_t i = 0; i < n; i++) {
-        double xi = td_rotor_node_x_m(r, i);
+        double xi = td_machine_rotor_node_x_m(r, i);
         double d = fabs(xi - x_m);
         if (d < best_d) {
             best_d = d;
@@ -70,7 +70,7 @@ long td_rotor_node_at(const td_rotor *r, double x_m, double *below, double *abov
     return -1;
 }
 
-size_t td_rotor_element_section(const td_rotor *r, size_t element)
+size_t td_machine_rotor_element_section(const td_rotor *r, size_t element)
 {
     size_t first = 0;
     for (size_t i = 0; i < r->nsections; i++) {
@@ -81,7 +81,7 @@ size_t td_rotor_element_section(const td_rotor *r, size_t element)
     return r->nsections;
 }
 
-double td_rotor_shaft_mass_kg(const td_rotor *r, const td_material *mat)
+double td_machine_rotor_shaft_mass_kg(const td_rotor *r, const td_material *mat)
 {
     double m = 0.0;
     for (size_t i = 0; i < r->nsections; i++) {

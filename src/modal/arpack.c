@@ -12,7 +12,7 @@
  * applied without forming any 2n x 2n matrix: for u = [u1; u2]
  *     P(sigma) x = -(M (u2 + sigma u1) + D u1),   P(sigma) = K + sigma D + sigma^2 M,
  *     OP u = [x; u1 + sigma x],
- * one sparse LU solve (KLU through td_splu) per product.  P is real for a
+ * one sparse LU solve (KLU through td_sparse_lu) per product.  P is real for a
  * real shift, so the real nonsymmetric driver (dnaupd/dneupd, regular mode
  * on OP) serves and every solve is a real one.
  *
@@ -38,9 +38,9 @@
 
 struct td_modal_arpack {
     int n;                          /* DOFs; the state has 2n               */
-    const td_csc *M, *K, *C, *G;    /* the model's matrices, not owned       */
-    td_csc *P;                      /* union pattern, K + sigma D + sigma^2 M */
-    td_splu *lu;
+    const td_sparse_csc *M, *K, *C, *G;    /* the model's matrices, not owned       */
+    td_sparse_csc *P;                      /* union pattern, K + sigma D + sigma^2 M */
+    td_sparse_lu *lu;
     double *t;                      /* size n, scratch                       */
     /* ARPACK buffers, grown to the largest ncv asked for so far. */
     int cap_ncv;
@@ -53,8 +53,8 @@ void td_modal_arpack_free(td_modal_arpack *ar)
 {
     if (ar == NULL)
         return;
-    td_splu_free(ar->lu);
-    td_csc_free(ar->P);
+    td_sparse_lu_free(ar->lu);
+    td_sparse_csc_free(ar->P);
     free(ar->t);
     free(ar->resid);
     free(ar->v);
@@ -68,8 +68,8 @@ void td_modal_arpack_free(td_modal_arpack *ar)
     free(ar);
 }
 
-td_modal_arpack *td_modal_arpack_alloc(const td_csc *M, const td_csc *K, const td_csc *C,
-                                       const td_csc *G, td_error *err)
+td_modal_arpack *td_modal_arpack_alloc(const td_sparse_csc *M, const td_sparse_csc *K, const td_sparse_csc *C,
+                                       const td_sparse_csc *G, td_error *err)
 {
     td_modal_arpack *ar = calloc(1, sizeof *ar);
     if (ar == NULL) {
@@ -82,8 +82,8 @@ td_modal_arpack *td_modal_arpack_alloc(const td_csc *M, const td_csc *K, const t
     ar->C = C;
     ar->G = G;
     ar->speed = ar->sigma = NAN;
-    const td_csc *mats[4] = {K, C, G, M};
-    ar->P = td_csc_union_pattern(mats, 4, err);
+    const td_sparse_csc *mats[4] = {K, C, G, M};
+    ar->P = td_sparse_csc_union_pattern(mats, 4, err);
     ar->t = malloc((size_t)ar->n * sizeof *ar->t);
     if (ar->P == NULL || ar->t == NULL) {
         if (ar->P != NULL)
@@ -91,7 +91,7 @@ td_modal_arpack *td_modal_arpack_alloc(const td_csc *M, const td_csc *K, const t
         td_modal_arpack_free(ar);
         return NULL;
     }
-    ar->lu = td_splu_alloc(ar->P, err);
+    ar->lu = td_sparse_lu_alloc(ar->P, err);
     if (ar->lu == NULL) {
         td_modal_arpack_free(ar);
         return NULL;
@@ -143,11 +143,11 @@ static td_status apply_op(td_modal_arpack *ar, const double *u, double *out, td_
     /* y is scratch until the end: u2 + sigma u1. */
     for (int i = 0; i < n; i++)
         y[i] = u2[i] + sg * u1[i];
-    td_csc_matvec(ar->M, y, ar->t);
-    td_csc_matvec_add(ar->C, 1.0, u1, ar->t);
+    td_sparse_csc_matvec(ar->M, y, ar->t);
+    td_sparse_csc_matvec_add(ar->C, 1.0, u1, ar->t);
     if (ar->speed != 0.0)
-        td_csc_matvec_add(ar->G, ar->speed, u1, ar->t);
-    td_status st = td_splu_solve(ar->lu, ar->t, err);
+        td_sparse_csc_matvec_add(ar->G, ar->speed, u1, ar->t);
+    td_status st = td_sparse_lu_solve(ar->lu, ar->t, err);
     if (st != TD_OK)
         return st;
     for (int i = 0; i < n; i++) {
@@ -161,11 +161,11 @@ static td_status factor_at(td_modal_arpack *ar, double speed, double sigma, td_e
 {
     if (speed == ar->speed && sigma == ar->sigma)
         return TD_OK;
-    const td_csc *mats[4] = {ar->K, ar->C, ar->G, ar->M};
+    const td_sparse_csc *mats[4] = {ar->K, ar->C, ar->G, ar->M};
     const double coef[4] = {1.0, sigma, sigma * speed, sigma * sigma};
-    td_csc_lincomb_into(ar->P, mats, coef, 4);
+    td_sparse_csc_lincomb_into(ar->P, mats, coef, 4);
     ar->speed = ar->sigma = NAN;
-    td_status st = td_splu_factor(ar->lu, ar->P, err);
+    td_status st = td_sparse_lu_factor(ar->lu, ar->P, err);
     if (st != TD_OK)
         return st;
     ar->speed = speed;

@@ -19,26 +19,26 @@
 typedef struct cb_speed {
     double speed_rad_s;
     size_t n;                       /* modes at this speed                   */
-    td_mode *modes;                 /* size n                                */
+    td_modal_mode *modes;                 /* size n                                */
     size_t *track;                  /* size n, track of each mode            */
     double *mac;                    /* size n, MAC with its predecessor      */
     double *re, *im;                /* n_dof x n shapes                      */
 } cb_speed;
 
-struct td_campbell {
+struct td_modal_campbell {
     int n_dof;
     size_t nspeeds, cap;
     cb_speed *sp;
     size_t ntracks;
 };
 
-td_campbell *td_campbell_alloc(int n_dof, td_error *err)
+td_modal_campbell *td_modal_campbell_alloc(int n_dof, td_error *err)
 {
     if (n_dof < 1) {
         td_error_set(err, TD_EUSAGE, "campbell: n_dof must be >= 1 (got %d)", n_dof);
         return NULL;
     }
-    td_campbell *c = calloc(1, sizeof *c);
+    td_modal_campbell *c = calloc(1, sizeof *c);
     if (c == NULL) {
         td_error_set(err, TD_ENOMEM, "campbell: out of memory");
         return NULL;
@@ -56,7 +56,7 @@ static void speed_free(cb_speed *p)
     free(p->im);
 }
 
-void td_campbell_free(td_campbell *c)
+void td_modal_campbell_free(td_modal_campbell *c)
 {
     if (c == NULL)
         return;
@@ -66,9 +66,9 @@ void td_campbell_free(td_campbell *c)
     free(c);
 }
 
-size_t td_campbell_nspeeds(const td_campbell *c) { return c ? c->nspeeds : 0; }
-size_t td_campbell_ntracks(const td_campbell *c) { return c ? c->ntracks : 0; }
-double td_campbell_speed(const td_campbell *c, size_t s)
+size_t td_modal_campbell_nspeeds(const td_modal_campbell *c) { return c ? c->nspeeds : 0; }
+size_t td_modal_campbell_ntracks(const td_modal_campbell *c) { return c ? c->ntracks : 0; }
+double td_modal_campbell_speed(const td_modal_campbell *c, size_t s)
 {
     return c && s < c->nspeeds ? c->sp[s].speed_rad_s : NAN;
 }
@@ -81,7 +81,7 @@ static size_t find_track(const cb_speed *p, size_t t)
     return (size_t)-1;
 }
 
-const td_mode *td_campbell_mode(const td_campbell *c, size_t s, size_t t)
+const td_modal_mode *td_modal_campbell_mode(const td_modal_campbell *c, size_t s, size_t t)
 {
     if (!c || s >= c->nspeeds)
         return NULL;
@@ -89,7 +89,7 @@ const td_mode *td_campbell_mode(const td_campbell *c, size_t s, size_t t)
     return k == (size_t)-1 ? NULL : &c->sp[s].modes[k];
 }
 
-double td_campbell_mac(const td_campbell *c, size_t s, size_t t)
+double td_modal_campbell_mac(const td_modal_campbell *c, size_t s, size_t t)
 {
     if (!c || s >= c->nspeeds)
         return NAN;
@@ -135,8 +135,8 @@ static double plane_mac(const double *a1r, const double *a1i, const double *a2r,
     return creal(nb) > 0 ? v / creal(nb) : 0.0;
 }
 
-td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *solved,
-                          const td_mode *modes, size_t n, td_error *err)
+td_status td_modal_campbell_add(td_modal_campbell *c, double speed_rad_s, const td_modal *solved,
+                          const td_modal_mode *modes, size_t n, td_error *err)
 {
     if (!c || (!modes && n > 0) || (!solved && n > 0))
         return td_error_set(err, TD_EUSAGE, "campbell: NULL tracker, workspace or modes");
@@ -239,9 +239,9 @@ td_status td_campbell_add(td_campbell *c, double speed_rad_s, const td_modal *so
 }
 
 /* a + u (b - a) for every continuous field of a mode. */
-static td_mode lerp_mode(const td_mode *a, const td_mode *b, double u)
+static td_modal_mode lerp_mode(const td_modal_mode *a, const td_modal_mode *b, double u)
 {
-    td_mode m = u < 0.5 ? *a : *b;
+    td_modal_mode m = u < 0.5 ? *a : *b;
 #define LERP(f) m.f = a->f + u * (b->f - a->f)
     LERP(freq_hz);
     LERP(undamped_hz);
@@ -257,12 +257,12 @@ static td_mode lerp_mode(const td_mode *a, const td_mode *b, double u)
 
 static int by_speed_crossing(const void *x, const void *y)
 {
-    double a = ((const td_campbell_crossing *)x)->speed_rad_s;
-    double b = ((const td_campbell_crossing *)y)->speed_rad_s;
+    double a = ((const td_modal_campbell_crossing *)x)->speed_rad_s;
+    double b = ((const td_modal_campbell_crossing *)y)->speed_rad_s;
     return (a > b) - (a < b);
 }
 
-size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_crossing *out,
+size_t td_modal_campbell_crossings(const td_modal_campbell *c, double order, td_modal_campbell_crossing *out,
                              size_t max_out)
 {
     size_t found = 0;
@@ -270,7 +270,7 @@ size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_cro
         return 0;
     for (size_t t = 0; t < c->ntracks; t++)
         for (size_t s = 0; s + 1 < c->nspeeds && found < max_out; s++) {
-            const td_mode *a = td_campbell_mode(c, s, t), *b = td_campbell_mode(c, s + 1, t);
+            const td_modal_mode *a = td_modal_campbell_mode(c, s, t), *b = td_modal_campbell_mode(c, s + 1, t);
             if (!a || !b)
                 continue;
             double s0 = c->sp[s].speed_rad_s, s1 = c->sp[s + 1].speed_rad_s;
@@ -280,7 +280,7 @@ size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_cro
              * speed (g1 == 0 belongs to this interval, g0 == 0 to the last). */
             if ((g0 > 0 && g1 <= 0) || (g0 < 0 && g1 >= 0)) {
                 double u = g0 / (g0 - g1);
-                td_campbell_crossing *x = &out[found++];
+                td_modal_campbell_crossing *x = &out[found++];
                 x->speed_rad_s = s0 + u * (s1 - s0);
                 x->order = order;
                 x->track = t;
@@ -293,24 +293,24 @@ size_t td_campbell_crossings(const td_campbell *c, double order, td_campbell_cro
 
 static int by_speed_onset(const void *x, const void *y)
 {
-    double a = ((const td_campbell_onset *)x)->speed_rad_s;
-    double b = ((const td_campbell_onset *)y)->speed_rad_s;
+    double a = ((const td_modal_campbell_onset *)x)->speed_rad_s;
+    double b = ((const td_modal_campbell_onset *)y)->speed_rad_s;
     return (a > b) - (a < b);
 }
 
-size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t max_out)
+size_t td_modal_campbell_onsets(const td_modal_campbell *c, td_modal_campbell_onset *out, size_t max_out)
 {
     size_t found = 0;
     if (!c || !out || c->nspeeds < 1)
         return 0;
     for (size_t t = 0; t < c->ntracks && found < max_out; t++) {
-        const td_mode *first = NULL;
+        const td_modal_mode *first = NULL;
         size_t s_first = 0;
         for (size_t s = 0; s < c->nspeeds && !first; s++)
-            if ((first = td_campbell_mode(c, s, t)) != NULL)
+            if ((first = td_modal_campbell_mode(c, s, t)) != NULL)
                 s_first = s;
         if (first && s_first == 0 && td_modal_unstable(first)) {
-            td_campbell_onset *o = &out[found++];
+            td_modal_campbell_onset *o = &out[found++];
             o->track = t;
             o->speed_rad_s = o->lo_rad_s = o->hi_rad_s = c->sp[0].speed_rad_s;
             o->mode = *first;
@@ -318,11 +318,11 @@ size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t m
             continue;
         }
         for (size_t s = 0; s + 1 < c->nspeeds && found < max_out; s++) {
-            const td_mode *a = td_campbell_mode(c, s, t), *b = td_campbell_mode(c, s + 1, t);
+            const td_modal_mode *a = td_modal_campbell_mode(c, s, t), *b = td_modal_campbell_mode(c, s + 1, t);
             if (!a || !b || td_modal_unstable(a) || !td_modal_unstable(b))
                 continue;
             double u = fmin(fmax(a->damping_ratio / (a->damping_ratio - b->damping_ratio), 0), 1);
-            td_campbell_onset *o = &out[found++];
+            td_modal_campbell_onset *o = &out[found++];
             o->track = t;
             o->lo_rad_s = c->sp[s].speed_rad_s;
             o->hi_rad_s = c->sp[s + 1].speed_rad_s;
@@ -336,9 +336,9 @@ size_t td_campbell_onsets(const td_campbell *c, td_campbell_onset *out, size_t m
 }
 
 /* The mode of a fresh solve that best matches a reference shape. */
-static td_status follow(const td_campbell *c, double speed, const double *rr, const double *ri,
-                        td_campbell_solver solve, void *user, td_mode *modes, size_t max_modes,
-                        double *sr, double *si, td_mode *got, td_error *err)
+static td_status follow(const td_modal_campbell *c, double speed, const double *rr, const double *ri,
+                        td_modal_campbell_solver solve, void *user, td_modal_mode *modes, size_t max_modes,
+                        double *sr, double *si, td_modal_mode *got, td_error *err)
 {
     const td_modal *w = NULL;
     size_t n = 0;
@@ -366,8 +366,8 @@ static td_status follow(const td_campbell *c, double speed, const double *rr, co
     return td_modal_shape(w, bk, sr, si, err);
 }
 
-td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
-                                   td_campbell_solver solve, void *user, size_t max_modes,
+td_status td_modal_campbell_refine_onset(const td_modal_campbell *c, td_modal_campbell_onset *o,
+                                   td_modal_campbell_solver solve, void *user, size_t max_modes,
                                    double rel_tol, td_error *err)
 {
     if (!c || !o || !solve || max_modes == 0 || !(rel_tol > 0))
@@ -377,13 +377,13 @@ td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
     size_t s_lo = 0;
     while (s_lo < c->nspeeds && c->sp[s_lo].speed_rad_s != o->lo_rad_s)
         s_lo++;
-    const td_mode *lo_mode = td_campbell_mode(c, s_lo, o->track);
+    const td_modal_mode *lo_mode = td_modal_campbell_mode(c, s_lo, o->track);
     if (s_lo == c->nspeeds || lo_mode == NULL)
         return td_error_set(err, TD_EUSAGE, "campbell: onset bracket not on the diagram's grid");
     const size_t nd = (size_t)c->n_dof;
     size_t k = find_track(&c->sp[s_lo], o->track);
     double *buf = malloc(4 * nd * sizeof *buf);
-    td_mode *modes = malloc(max_modes * sizeof *modes);
+    td_modal_mode *modes = malloc(max_modes * sizeof *modes);
     if (!buf || !modes) {
         free(buf);
         free(modes);
@@ -393,11 +393,11 @@ td_status td_campbell_refine_onset(const td_campbell *c, td_campbell_onset *o,
     memcpy(rr, c->sp[s_lo].re + k * nd, nd * sizeof *rr);
     memcpy(ri, c->sp[s_lo].im + k * nd, nd * sizeof *ri);
     double lo = o->lo_rad_s, hi = o->hi_rad_s;
-    td_mode mlo = *lo_mode, mhi = mlo;
+    td_modal_mode mlo = *lo_mode, mhi = mlo;
     td_status st = follow(c, hi, rr, ri, solve, user, modes, max_modes, sr, si, &mhi, err);
     for (int it = 0; st == TD_OK && it < BISECT_MAX_STEPS && hi - lo > rel_tol * hi; it++) {
         double mid = 0.5 * (lo + hi);
-        td_mode mm;
+        td_modal_mode mm;
         st = follow(c, mid, rr, ri, solve, user, modes, max_modes, sr, si, &mm, err);
         if (st != TD_OK)
             break;

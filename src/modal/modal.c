@@ -56,7 +56,7 @@ double td_modal_log_dec(double z)
     return 2.0 * TD_PI * z / sqrt(1.0 - z * z);
 }
 
-int td_modal_unstable(const td_mode *m)
+int td_modal_unstable(const td_modal_mode *m)
 {
     return m->damping_ratio < -TD_MODAL_NEUTRAL_ZETA;
 }
@@ -75,10 +75,10 @@ void td_modal_free(td_modal *w)
 {
     if (!w)
         return;
-    td_csc_free(w->Msp);
-    td_csc_free(w->Ksp);
-    td_csc_free(w->Csp);
-    td_csc_free(w->Gsp);
+    td_sparse_csc_free(w->Msp);
+    td_sparse_csc_free(w->Ksp);
+    td_sparse_csc_free(w->Csp);
+    td_sparse_csc_free(w->Gsp);
     free(w->M);
     free(w->K);
     free(w->C);
@@ -130,25 +130,25 @@ td_modal_method td_modal_last_method(const td_modal *w)
     return w ? w->last_method : TD_MODAL_AUTO;
 }
 
-static td_status dense_from(const td_csc *a, int n, double **out, td_error *err)
+static td_status dense_from(const td_sparse_csc *a, int n, double **out, td_error *err)
 {
     if (!a || a->n_rows != n || a->n_cols != n)
         return td_error_set(err, TD_EUSAGE, "modal: model matrices missing or not %d x %d "
-                                            "(call td_model_finish first)",
+                                            "(call td_fe_model_finish first)",
                             n, n);
     *out = calloc((size_t)n * (size_t)n, sizeof(double));
     if (!*out)
         return td_error_set(err, TD_ENOMEM, "modal: out of memory for a %d x %d matrix", n, n);
-    td_csc_to_dense(a, *out);
+    td_sparse_csc_to_dense(a, *out);
     return TD_OK;
 }
 
-td_modal *td_modal_alloc(const td_model *md, td_error *err)
+td_modal *td_modal_alloc(const td_fe_model *md, td_error *err)
 {
     return td_modal_alloc_method(md, TD_MODAL_AUTO, err);
 }
 
-td_modal *td_modal_alloc_method(const td_model *md, td_modal_method method, td_error *err)
+td_modal *td_modal_alloc_method(const td_fe_model *md, td_modal_method method, td_error *err)
 {
     if (!md || md->n_dof < 1) {
         td_error_set(err, TD_EUSAGE, "modal: model is NULL or empty");
@@ -169,10 +169,10 @@ td_modal *td_modal_alloc_method(const td_model *md, td_modal_method method, td_e
     if (dense_from(md->M, n, &w->M, err) != TD_OK || dense_from(md->K, n, &w->K, err) != TD_OK ||
         dense_from(md->C, n, &w->C, err) != TD_OK || dense_from(md->G, n, &w->G, err) != TD_OK)
         goto fail;
-    w->Msp = td_csc_copy(md->M, err);
-    w->Ksp = td_csc_copy(md->K, err);
-    w->Csp = td_csc_copy(md->C, err);
-    w->Gsp = td_csc_copy(md->G, err);
+    w->Msp = td_sparse_csc_copy(md->M, err);
+    w->Ksp = td_sparse_csc_copy(md->K, err);
+    w->Csp = td_sparse_csc_copy(md->C, err);
+    w->Gsp = td_sparse_csc_copy(md->G, err);
     if (!w->Msp || !w->Ksp || !w->Csp || !w->Gsp)
         goto fail;
     w->is_alpha = calloc((size_t)n, 1);
@@ -197,9 +197,9 @@ td_modal *td_modal_alloc_method(const td_model *md, td_modal_method method, td_e
     size_t k = 0;
     for (size_t r = 0; r < md->nrotors; r++)
         for (size_t i = 0; i < md->rotors[r].nodes; i++, k++) {
-            w->node_v[k] = td_model_node_dof(md, r, i, TD_FE_V);
-            w->node_w[k] = td_model_node_dof(md, r, i, TD_FE_W);
-            w->is_alpha[td_model_node_dof(md, r, i, TD_FE_ALPHA)] = 1;
+            w->node_v[k] = td_fe_model_node_dof(md, r, i, TD_FE_V);
+            w->node_w[k] = td_fe_model_node_dof(md, r, i, TD_FE_W);
+            w->is_alpha[td_fe_model_node_dof(md, r, i, TD_FE_ALPHA)] = 1;
         }
     memcpy(w->fc, md->f_unbalance_cos, (size_t)n * sizeof(double));
     memcpy(w->fs, md->f_unbalance_sin, (size_t)n * sizeof(double));
@@ -321,7 +321,7 @@ static int by_imag(const void *a, const void *b)
  * weight whirling the other way is below the same noise fraction.  A mode
  * mixed only at nodes that barely move thus reads as nearly all forward,
  * and the share says how mixed a mixed mode is. */
-static void classify_whirl(const td_modal *w, const double *re, const double *im, td_mode *md)
+static void classify_whirl(const td_modal *w, const double *re, const double *im, td_modal_mode *md)
 {
     const double tol = TD_MODAL_WHIRL_PLANAR_KAPPA;
     double wf = 0, wb = 0, amax = 0;
@@ -353,14 +353,14 @@ static void classify_whirl(const td_modal *w, const double *re, const double *im
                                                         : TD_WHIRL_MIXED;
 }
 
-static void classify(td_modal *w, const double *re, const double *im, td_mode *md)
+static void classify(td_modal *w, const double *re, const double *im, td_modal_mode *md)
 {
     const int n = w->n;
     classify_whirl(w, re, im, md);
     /* Kinetic energy split: Re(conj(q_j) (M q)_j) summed over alpha DOFs. */
     double *mr = w->tmp, *mi = w->tmp + n;
-    td_csc_matvec(w->Msp, re, mr);
-    td_csc_matvec(w->Msp, im, mi);
+    td_sparse_csc_matvec(w->Msp, re, mr);
+    td_sparse_csc_matvec(w->Msp, im, mi);
     double et = 0, ea = 0;
     for (int i = 0; i < n; i++) {
         double e = re[i] * mr[i] + im[i] * mi[i];
@@ -400,7 +400,7 @@ static void normalise(double *re, double *im, int n)
     }
 }
 
-static void fill_mode(td_modal *w, size_t k, td_mode *m)
+static void fill_mode(td_modal *w, size_t k, td_modal_mode *m)
 {
     double lr = w->lam_re[k], li = w->lam_im[k], mag = hypot(lr, li);
     m->eig_re_1_s = lr;
@@ -576,7 +576,7 @@ static td_status solve_sparse(td_modal *w, double speed_rad_s, size_t max_modes,
     }
 }
 
-td_status td_modal_solve(td_modal *w, double speed_rad_s, td_mode *modes, size_t max_modes,
+td_status td_modal_solve(td_modal *w, double speed_rad_s, td_modal_mode *modes, size_t max_modes,
                          size_t *n_modes, td_error *err)
 {
     if (n_modes)
@@ -619,8 +619,8 @@ td_status td_modal_shape(const td_modal *w, size_t k, double *re, double *im, td
     return TD_OK;
 }
 
-td_status td_modal_campbell(td_modal *w, const double speeds_rad_s[], size_t nspeeds,
-                            size_t nmodes, td_mode *table, size_t counts[], td_error *err)
+td_status td_modal_campbell_run(td_modal *w, const double speeds_rad_s[], size_t nspeeds,
+                            size_t nmodes, td_modal_mode *table, size_t counts[], td_error *err)
 {
     if (!w || !speeds_rad_s || !table || !counts || nmodes == 0)
         return td_error_set(err, TD_EUSAGE, "modal: NULL argument or nmodes == 0 for Campbell");
@@ -636,7 +636,7 @@ td_status td_modal_campbell(td_modal *w, const double speeds_rad_s[], size_t nsp
 }
 
 /* k-th forward lateral mode of one Campbell row, or NULL. */
-static const td_mode *kth_forward(const td_mode *row, size_t count, size_t k)
+static const td_modal_mode *kth_forward(const td_modal_mode *row, size_t count, size_t k)
 {
     for (size_t i = 0; i < count; i++)
         if (row[i].whirl == TD_WHIRL_FORWARD && row[i].kind == TD_MODE_LATERAL && k-- == 0)
@@ -651,7 +651,7 @@ static int cmp_double(const void *a, const void *b)
 }
 
 size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, size_t nmodes,
-                                const td_mode *table, const size_t counts[], double harmonic,
+                                const td_modal_mode *table, const size_t counts[], double harmonic,
                                 double *crit_rad_s, size_t max_out)
 {
     size_t found = 0;
@@ -659,8 +659,8 @@ size_t td_modal_critical_speeds(const double speeds_rad_s[], size_t nspeeds, siz
         return 0;
     for (size_t k = 0; k < nmodes; k++) {
         for (size_t i = 0; i + 1 < nspeeds; i++) {
-            const td_mode *a = kth_forward(table + i * nmodes, counts[i], k);
-            const td_mode *b = kth_forward(table + (i + 1) * nmodes, counts[i + 1], k);
+            const td_modal_mode *a = kth_forward(table + i * nmodes, counts[i], k);
+            const td_modal_mode *b = kth_forward(table + (i + 1) * nmodes, counts[i + 1], k);
             if (!a || !b)
                 continue;
             double s0 = speeds_rad_s[i], s1 = speeds_rad_s[i + 1];

@@ -22,8 +22,8 @@ typedef struct td_modal_root {
 /* ARPACK shift-invert solver (arpack.c, the only user of ARPACK) on the
  * model's sparse matrices, which it reads but does not own. */
 typedef struct td_modal_arpack td_modal_arpack;
-td_modal_arpack *td_modal_arpack_alloc(const td_csc *M, const td_csc *K, const td_csc *C,
-                                       const td_csc *G, td_error *err);
+td_modal_arpack *td_modal_arpack_alloc(const td_sparse_csc *M, const td_sparse_csc *K, const td_sparse_csc *C,
+                                       const td_sparse_csc *G, td_error *err);
 void td_modal_arpack_free(td_modal_arpack *ar);
 /* The nev roots s of (M s^2 + (C + Omega G) s + K) x = 0 nearest the real
  * shift sigma: *nconv (<= nev + 1) values lam_re + i lam_im and their x
@@ -38,7 +38,7 @@ struct td_modal {
     td_modal_method method;         /* DENSE or SPARSE, chosen at alloc      */
     td_modal_method last_method;    /* what the last solve used              */
     int method_auto;                /* chosen by size: may fall back to dense */
-    td_csc *Msp, *Ksp, *Csp, *Gsp;  /* copies of the model's sparse matrices */
+    td_sparse_csc *Msp, *Ksp, *Csp, *Gsp;  /* copies of the model's sparse matrices */
     double *M, *K, *C, *G;          /* n x n, copies of the model            */
     /* Dense eigen workspace, made by the first dense solve. */
     int dense_ready;

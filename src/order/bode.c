@@ -23,15 +23,15 @@ static td_status read_channel(const char *path, int channel, double rate_hz, dou
 {
     *x = NULL;
     *n = 0;
-    td_recording_opts o;
+    td_io_recording_opts o;
     memset(&o, 0, sizeof o);
     o.channel = channel;
     o.rate_hz = rate_hz;
     o.unit = ""; /* raw: the caller scales probes and keyphasor itself */
-    td_recording *r = td_recording_open(path, &o, err);
+    td_io_recording *r = td_io_recording_open(path, &o, err);
     if (r == NULL)
         return err != NULL ? err->code : TD_EIO;
-    const td_recording_info *info = td_recording_get_info(r);
+    const td_io_recording_info *info = td_io_recording_get_info(r);
     *rate_out = info->sample_rate_hz;
     *t0_s = info->time_start_s;
     size_t cap = 0;
@@ -47,7 +47,7 @@ static td_status read_channel(const char *path, int channel, double rate_hz, dou
             *x = nx;
             cap = nc;
         }
-        size_t got = td_recording_read(r, *x + *n, BODE_READ_BLOCK, err);
+        size_t got = td_io_recording_read(r, *x + *n, BODE_READ_BLOCK, err);
         if (got == 0) {
             if (err != NULL && err->code != TD_OK)
                 st = err->code;
@@ -55,7 +55,7 @@ static td_status read_channel(const char *path, int channel, double rate_hz, dou
         }
         *n += got;
     }
-    td_recording_close(r);
+    td_io_recording_close(r);
     if (st != TD_OK) {
         free(*x);
         *x = NULL;

@@ -197,22 +197,22 @@ static td_status keyphasor(const td_phase_config *cfg, const double *kp, size_t 
 }
 
 /* The cross-spectrum of all channels, streamed in interleaved blocks. */
-static td_welch_cross *cross_spectrum(const td_phase_config *cfg, const double *const *x,
+static td_spectrum_welch_cross *cross_spectrum(const td_phase_config *cfg, const double *const *x,
                                       size_t nch, size_t n, double rate, td_error *err)
 {
     size_t seg;
-    if (td_welch_segment_for_resolution(rate, cfg->resolution_hz, &seg, err) != TD_OK)
+    if (td_spectrum_welch_segment_for_resolution(rate, cfg->resolution_hz, &seg, err) != TD_OK)
         return NULL;
-    td_welch_config wc;
-    td_welch_config_init(&wc, rate, seg);
+    td_spectrum_welch_config wc;
+    td_spectrum_welch_config_init(&wc, rate, seg);
     wc.overlap = cfg->overlap;
     wc.window = cfg->window;
-    td_welch_cross *w = td_welch_cross_alloc(&wc, nch, err);
+    td_spectrum_welch_cross *w = td_spectrum_welch_cross_alloc(&wc, nch, err);
     if (w == NULL)
         return NULL;
     double *buf = malloc(PHASE_BLOCK * nch * sizeof *buf);
     if (buf == NULL) {
-        td_welch_cross_free(w);
+        td_spectrum_welch_cross_free(w);
         td_error_set(err, TD_ENOMEM, "phase: out of memory");
         return NULL;
     }
@@ -221,19 +221,19 @@ static td_welch_cross *cross_spectrum(const td_phase_config *cfg, const double *
         for (size_t f = 0; f < m; f++)
             for (size_t c = 0; c < nch; c++)
                 buf[f * nch + c] = x[c][i0 + f];
-        if (td_welch_cross_push(w, buf, m, err) != TD_OK) {
+        if (td_spectrum_welch_cross_push(w, buf, m, err) != TD_OK) {
             free(buf);
-            td_welch_cross_free(w);
+            td_spectrum_welch_cross_free(w);
             return NULL;
         }
     }
     free(buf);
-    if (td_welch_cross_averages(w) == 0) {
+    if (td_spectrum_welch_cross_averages(w) == 0) {
         td_error_set(err, TD_ESHORT,
                      "phase: %zu samples at %g Hz are shorter than one %zu-sample segment "
                      "(resolution %g Hz)",
                      n, rate, seg, cfg->resolution_hz);
-        td_welch_cross_free(w);
+        td_spectrum_welch_cross_free(w);
         return NULL;
     }
     return w;
@@ -300,7 +300,7 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
 
     double *pulses = NULL, *psd = NULL, *re = NULL, *im = NULL, *coh = NULL, *scratch = NULL;
     td_order_point *pts = NULL;
-    td_welch_cross *w = NULL;
+    td_spectrum_welch_cross *w = NULL;
     if (kp != NULL) {
         st = keyphasor(cfg, kp, n, rate_hz, &pulses, out, err);
         if (st != TD_OK)
@@ -311,11 +311,11 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
         st = err != NULL ? err->code : TD_EINVAL;
         goto done;
     }
-    size_t bins = td_welch_cross_bins(w);
-    double df = td_welch_cross_resolution_hz(w), enbw = td_welch_cross_enbw_bins(w);
+    size_t bins = td_spectrum_welch_cross_bins(w);
+    double df = td_spectrum_welch_cross_resolution_hz(w), enbw = td_spectrum_welch_cross_enbw_bins(w);
     out->resolution_hz = df;
-    out->averages = td_welch_cross_averages(w);
-    out->independent_segments = td_welch_cross_independent_segments(w);
+    out->averages = td_spectrum_welch_cross_averages(w);
+    out->independent_segments = td_spectrum_welch_cross_independent_segments(w);
     size_t nd = out->independent_segments;
     psd = malloc(nch * bins * sizeof *psd);
     re = malloc(bins * sizeof *re);
@@ -327,7 +327,7 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
         goto done;
     }
     for (size_t c = 0; c < nch; c++) {
-        st = td_welch_cross_csd(w, c, c, psd + c * bins, im, err);
+        st = td_spectrum_welch_cross_csd(w, c, c, psd + c * bins, im, err);
         if (st != TD_OK)
             goto done;
     }
@@ -345,9 +345,9 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
         reach = guard + 8;
     for (size_t c = 0; c < nch; c++) {
         if (c > 0) {
-            st = td_welch_cross_csd(w, 0, c, re, im, err);
+            st = td_spectrum_welch_cross_csd(w, 0, c, re, im, err);
             if (st == TD_OK)
-                st = td_welch_cross_coherence(w, 0, c, coh, err);
+                st = td_spectrum_welch_cross_coherence(w, 0, c, coh, err);
             if (st != TD_OK)
                 goto done;
         }
@@ -489,7 +489,7 @@ td_status td_phase_run(const td_phase_config *cfg, const double *const *x, size_
     }
     st = TD_OK;
 done:
-    td_welch_cross_free(w);
+    td_spectrum_welch_cross_free(w);
     free(pulses);
     free(psd);
     free(re);
@@ -506,14 +506,14 @@ static td_status load(const char *path, int channel, double rate_hz, double **x,
 {
     *x = NULL;
     *n = 0;
-    td_recording_opts o;
+    td_io_recording_opts o;
     memset(&o, 0, sizeof o);
     o.channel = channel;
     o.rate_hz = rate_hz;
-    td_recording *r = td_recording_open(path, &o, err);
+    td_io_recording *r = td_io_recording_open(path, &o, err);
     if (r == NULL)
         return err != NULL ? err->code : TD_EIO;
-    *rate_out = td_recording_get_info(r)->sample_rate_hz;
+    *rate_out = td_io_recording_get_info(r)->sample_rate_hz;
     size_t cap = 0;
     td_status st = TD_OK;
     for (;;) {
@@ -528,7 +528,7 @@ static td_status load(const char *path, int channel, double rate_hz, double **x,
             *x = nx;
             cap = nc;
         }
-        size_t got = td_recording_read(r, *x + *n, PHASE_READ_BLOCK, err);
+        size_t got = td_io_recording_read(r, *x + *n, PHASE_READ_BLOCK, err);
         if (got == 0) {
             if (err != NULL && err->code != TD_OK)
                 st = err->code;
@@ -536,7 +536,7 @@ static td_status load(const char *path, int channel, double rate_hz, double **x,
         }
         *n += got;
     }
-    td_recording_close(r);
+    td_io_recording_close(r);
     if (st != TD_OK) {
         free(*x);
         *x = NULL;

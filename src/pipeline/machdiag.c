@@ -74,11 +74,11 @@ static bool is_dir(const char *p)
 
 static int channels_of(const char *path, td_error *err)
 {
-    td_recording *r = td_recording_open(path, NULL, err);
+    td_io_recording *r = td_io_recording_open(path, NULL, err);
     if (r == NULL)
         return -1;
-    int n = td_recording_get_info(r)->channels;
-    td_recording_close(r);
+    int n = td_io_recording_get_info(r)->channels;
+    td_io_recording_close(r);
     return n;
 }
 
@@ -242,7 +242,7 @@ td_pipeline_machine *td_pipeline_machine_plan(const char *ini, const char *const
         msensor *s = &mr->s[i];
         snprintf(s->name, sizeof s->name, "%s", x->name);
         snprintf(s->kind, sizeof s->kind, "%s",
-                 x->kind == TD_SENSOR_KEYPHASOR ? "keyphasor" : td_sensor_kind_name(x->kind));
+                 x->kind == TD_SENSOR_KEYPHASOR ? "keyphasor" : td_machine_sensor_kind_name(x->kind));
         s->bearing_index = -1;
         if (x->site != TD_SITE_NODE) {
             s->bearing_index = (long)x->target;

@@ -105,9 +105,9 @@ td_status td_pipeline_config_finish(td_pipeline_config *cfg, td_error *err)
 {
     td_report_calibration *cal = &cfg->calibration;
     const char *units = cal->units != NULL ? cal->units : "m/s2";
-    td_quantity q = TD_QUANTITY_ACCELERATION;
+    td_io_quantity q = TD_QUANTITY_ACCELERATION;
     double to_si = 1.0;
-    if (td_unit_parse(units, &q, &to_si, err) != TD_OK)
+    if (td_io_unit_parse(units, &q, &to_si, err) != TD_OK)
         return err != NULL ? err->code : TD_EINVAL;
     if (!(cal->scale > 0.0) || !isfinite(cal->scale))
         return td_error_set(err, TD_EINVAL, "scale must be finite and > 0 (got %g)", cal->scale);

@@ -212,15 +212,15 @@ static int not_a_table(const char *path, td_error *err)
         return 1;
     }
     td_error rerr;
-    td_recording *r = td_recording_open(path, NULL, &rerr);
+    td_io_recording *r = td_io_recording_open(path, NULL, &rerr);
     if (r != NULL) {
-        const td_recording_info *info = td_recording_get_info(r);
+        const td_io_recording_info *info = td_io_recording_get_info(r);
         td_error_set(err, TD_EFORMAT,
                      "%s: not a positions table: it is a %d-channel %s audio recording (probe "
                      "waveforms? `diagnose orbit` reads those); positions reads a CSV of shaft "
                      "centre positions: time, bearing, x_um, y_um",
                      path, info->channels, info->format);
-        td_recording_close(r);
+        td_io_recording_close(r);
         return 1;
     }
     td_error_set(err, TD_EFORMAT,
@@ -230,7 +230,7 @@ static int not_a_table(const char *path, td_error *err)
     return 1;
 }
 
-td_positions *td_io_positions_read_csv(const char *path, td_error *err)
+td_positions *td_positions_read_csv(const char *path, td_error *err)
 {
     if (path == NULL) {
         td_error_set(err, TD_EINVAL, "positions: path is NULL");

@@ -66,7 +66,7 @@ static json_t *analysis_json(const td_analysis_result *r)
     /* What the values are and where their unit came from (option, CSV
      * header, default); a velocity or displacement was differentiated to
      * acceleration in the frequency domain for every m_s2 level. */
-    json_object_set_new(rec, "quantity", json_string(td_quantity_name(r->quantity)));
+    json_object_set_new(rec, "quantity", json_string(td_io_quantity_name(r->quantity)));
     json_object_set_new(rec, "unit_source",
                         json_string(r->unit_source[0] ? r->unit_source : "default"));
     json_object_set_new(rec, "rms_native_si", real_or_null(r->native_rms_si));
@@ -493,13 +493,13 @@ td_status td_report_write_json_error_line(const char *recording_path, const td_e
 {
     json_t *doc = json_pack("{s:s, s:o, s:s, s:s, s:i, s:s}", "tool", "turbodiag diagnose",
                             "recording", json_pack("{s:o}", "path", string_lossy(recording_path)),
-                            "status", "error", "error_code", td_status_str(failure->code),
-                            "exit_status", td_status_exit_code(failure->code), "error",
+                            "status", "error", "error_code", td_error_str(failure->code),
+                            "exit_status", td_error_exit_code(failure->code), "error",
                             failure->msg);
     if (doc == NULL) /* a message that is not UTF-8 */
         doc = json_pack("{s:s, s:o, s:s, s:i}", "tool", "turbodiag diagnose", "recording",
                         json_pack("{s:o}", "path", string_lossy(recording_path)), "status",
-                        "error", "exit_status", td_status_exit_code(failure->code));
+                        "error", "exit_status", td_error_exit_code(failure->code));
     return dump_line(doc, out, err);
 }
 

@@ -67,7 +67,7 @@ static void header(FILE *f, const td_report *rep)
             fputc('\n', f);
         } else { /* a velocity or displacement: the r.m.s. of its derivative */
             fprintf(f, "overall:    %.4g m/s2 r.m.s. (from a %s recording)\n",
-                    r->overall_rms_m_s2, td_quantity_name(r->quantity));
+                    r->overall_rms_m_s2, td_io_quantity_name(r->quantity));
         }
         if (isfinite(r->velocity_rms_m_s))
             fprintf(f, "velocity:   %.4g mm/s r.m.s. (10-1000 Hz)\n", 1e3 * r->velocity_rms_m_s);

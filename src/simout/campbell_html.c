@@ -5,7 +5,7 @@
  *
  * uPlot, the pages' style (src/report/assets/page.css, shared with the
  * condition report) and the page script (src/simout/assets/campbell.js)
- * are embedded at build time: report.mk generates td_campbell_assets.h
+ * are embedded at build time: report.mk generates td_modal_campbell_assets.h
  * with tools/embed.sh.  Without that header the page still carries the
  * tables.
  */
@@ -19,8 +19,8 @@
 #include "core/html.h"
 
 #if defined(__has_include)
-#if __has_include("td_campbell_assets.h")
-#include "td_campbell_assets.h"
+#if __has_include("td_modal_campbell_assets.h")
+#include "td_modal_campbell_assets.h"
 #endif
 #endif
 
@@ -78,9 +78,9 @@ static void campbell_page(FILE *f, const td_simout_campbell *c, const char *mach
     }
     fputs("</title>\n<style>\n", f);
 #ifdef TD_CAMPBELL_HAVE_ASSETS
-    put_bytes(f, td_campbell_uplot_css, td_campbell_uplot_css_len);
+    put_bytes(f, td_modal_campbell_uplot_css, td_modal_campbell_uplot_css_len);
     fputs("\n", f);
-    put_bytes(f, td_campbell_page_css, td_campbell_page_css_len);
+    put_bytes(f, td_modal_campbell_page_css, td_modal_campbell_page_css_len);
 #endif
     fputs("\n</style>\n</head>\n<body>\n<h1>Campbell diagram", f);
     if (machine_name != NULL && machine_name[0]) {
@@ -139,7 +139,7 @@ static void campbell_page(FILE *f, const td_simout_campbell *c, const char *mach
           "--campbell. Charts: uPlot (MIT licence), embedded.</p>\n<script>\n",
           f);
 #ifdef TD_CAMPBELL_HAVE_ASSETS
-    put_bytes(f, td_campbell_uplot_js, td_campbell_uplot_js_len);
+    put_bytes(f, td_modal_campbell_uplot_js, td_modal_campbell_uplot_js_len);
 #endif
     fputs("\n</script>\n<script>\nvar CB={rpm:", f);
     put_array(f, c->speeds_rpm, c->nspeeds, 1.0);
@@ -182,7 +182,7 @@ static void campbell_page(FILE *f, const td_simout_campbell *c, const char *mach
     fputs("};\n", f);
 #ifdef TD_CAMPBELL_HAVE_ASSETS
     /* The drawing script, src/simout/assets/campbell.js. */
-    put_bytes(f, td_campbell_page_js, td_campbell_page_js_len);
+    put_bytes(f, td_modal_campbell_page_js, td_modal_campbell_page_js_len);
 #endif
     fputs("</script>\n</body>\n</html>\n", f);
 }

@@ -197,7 +197,7 @@ static const char *whirl_word(const td_unbalance_ellipse *e)
     return e->whirl > 0 ? "forward" : e->whirl < 0 ? "backward" : "straight";
 }
 
-static const char *api_side_word(td_api684_side s)
+static const char *api_side_word(td_unbalance_api684_side s)
 {
     switch (s) {
     case TD_API684_BELOW: return "below_operating_speed";

@@ -104,7 +104,7 @@ struct td_simout {
     float *frame;           /* nch, one output frame with its noise         */
     double *noise_rms;      /* nch, per channel (channel unit)              */
     noise_gen *gen;         /* nch                                         */
-    td_wavout **wav;        /* nch                                         */
+    td_io_wavout **wav;        /* nch                                         */
     td_ofile *csv;
     size_t primed;          /* input frames of priming pushed              */
     size_t prime_frames;    /* how many                                    */
@@ -176,7 +176,7 @@ td_simout *td_simout_open(const char *dir, const td_simout_channel *channels, si
     char path[8192];
     for (size_t c = 0; c < nchannels; c++) {
         snprintf(path, sizeof path, "%s/%s.wav", dir, channels[c].name);
-        so->wav[c] = td_wavout_open(path, out_rate_hz, 1, err);
+        so->wav[c] = td_io_wavout_open(path, out_rate_hz, 1, err);
         if (so->wav[c] == NULL) {
             td_simout_abort(so);
             return NULL;
@@ -233,7 +233,7 @@ static td_status emit(td_simout *so, long nframes, td_error *err)
             return td_error_set(err, TD_EIO, "%s: write failed: %s",
                                 td_ofile_final_path(so->csv), strerror(errno));
         for (size_t c = 0; c < so->nch; c++) {
-            td_status st = td_wavout_write_float(so->wav[c], so->frame + c, 1, err);
+            td_status st = td_io_wavout_write_float(so->wav[c], so->frame + c, 1, err);
             if (st != TD_OK)
                 return st;
         }
@@ -311,7 +311,7 @@ td_status td_simout_commit(td_simout *so, size_t *frames_written, td_error *err)
     if (frames_written != NULL)
         *frames_written = so->written;
     for (size_t c = 0; c < so->nch && st == TD_OK; c++) {
-        st = td_wavout_commit(so->wav[c], err);
+        st = td_io_wavout_commit(so->wav[c], err);
         so->wav[c] = NULL;
     }
     if (st == TD_OK) {
@@ -328,7 +328,7 @@ void td_simout_abort(td_simout *so)
         return;
     if (so->wav != NULL)
         for (size_t c = 0; c < so->nch; c++)
-            td_wavout_abort(so->wav[c]);
+            td_io_wavout_abort(so->wav[c]);
     td_ofile_abort(so->csv);
     if (so->src != NULL)
         src_delete(so->src);

@@ -21,7 +21,7 @@
  *                         journal at its bore): the outputs are undefined,
  *                         and the caller may cut its step and try again
  *                         (the static Newton solve halves the step back
- *                         towards the last iterate, see td_static_solve);
+ *                         towards the last iterate, see td_newmark_static_solve);
  *                         where no cut is possible (a fixed time step) it
  *                         fails like a fatal code;
  *   TD_ELEMENT_FATAL (<0) the element cannot be evaluated at all (a state

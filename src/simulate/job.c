@@ -159,7 +159,7 @@ typedef struct job {
     double t_start;
     td_rundir *rd;
     const char *out;
-    td_model *md;               /* owned by tr when there is one            */
+    td_fe_model *md;               /* owned by tr when there is one            */
     td_simulate_train *tr;      /* with a toothed coupling or film bearings */
     td_simulate_trainout *to;   /* with a toothed coupling                  */
     td_simrun *sr;
@@ -250,15 +250,15 @@ static td_status job_model(job *j, td_error *err)
                 j->probes[k].kind = kind == 0 ? TD_SENSOR_DISPLACEMENT : TD_SENSOR_VELOCITY;
             }
     } else {
-        j->md = td_model_build(m, err);
+        j->md = td_fe_model_build(m, err);
         if (j->md == NULL)
             return err != NULL ? err->code : TD_EINVAL;
     }
-    const td_model *md = j->md;
+    const td_fe_model *md = j->md;
     for (size_t b = 0, k = j->jofs; b < m->nbearings; b++)
         for (int d = 0; d < 2; d++, k++) {
-            j->probes[k].dof = td_model_journal_dof(md, b, d);
-            j->probes[k].ref_dof = td_model_pedestal_dof(md, b, d);
+            j->probes[k].dof = td_fe_model_journal_dof(md, b, d);
+            j->probes[k].ref_dof = td_fe_model_pedestal_dof(md, b, d);
             j->probes[k].kind = TD_SENSOR_DISPLACEMENT;
             td_simulate_range_init(&j->jr[2 * b + (size_t)d]);
         }
@@ -349,7 +349,7 @@ static td_status job_step_error(job *j, td_status st, td_error *err)
             char old[TD_ERROR_MSG_MAX];
             memcpy(old, err->msg, sizeof old);
             snprintf(err->msg, sizeof err->msg, "%s: %s [%s]", j->m->path, old,
-                     td_model_dof_describe(j->md, j->m, bad, what, sizeof what));
+                     td_fe_model_dof_describe(j->md, j->m, bad, what, sizeof what));
         }
     }
     return st;
@@ -405,13 +405,13 @@ static td_status job_integrate(job *j, td_error *err)
 static void job_bearings(job *j)
 {
     const td_machine *m = j->m;
-    const td_model *md = j->md;
+    const td_fe_model *md = j->md;
     const double *qs = td_simrun_static_q(j->sr);
     for (size_t b = 0; b < m->nbearings; b++) {
         td_simout_run_bearing *rb = &j->rb[b];
         double pos[2];
         for (int d = 0; d < 2; d++) {
-            int32_t jd = td_model_journal_dof(md, b, d), p = td_model_pedestal_dof(md, b, d);
+            int32_t jd = td_fe_model_journal_dof(md, b, d), p = td_fe_model_pedestal_dof(md, b, d);
             pos[d] = (jd >= 0 ? qs[jd] : NAN) - (p >= 0 ? qs[p] : 0.0);
         }
         const td_simulate_range *y = &j->jr[2 * b], *z = &j->jr[2 * b + 1];
@@ -439,11 +439,11 @@ static void job_bearings(job *j)
     for (size_t i = 0; i < j->ns; i++) {
         td_simout_run_sensor *rs = &j->rs[i];
         rs->name = m->sensors[i].name;
-        rs->kind = td_sensor_kind_name(m->sensors[i].kind);
-        rs->site = td_sensor_site_name(m->sensors[i].site);
+        rs->kind = td_machine_sensor_kind_name(m->sensors[i].kind);
+        rs->site = td_machine_sensor_site_name(m->sensors[i].site);
         rs->unit = sensor_unit(m->sensors[i].kind);
         rs->file = j->files[i];
-        rs->noise_key = td_sensor_noise_key(m->sensors[i].kind);
+        rs->noise_key = td_machine_sensor_noise_key(m->sensors[i].kind);
         rs->noise_rms_si = m->sensors[i].noise_rms_si;
     }
     for (size_t i = 0; i < m->nwarnings; i++)
@@ -570,7 +570,7 @@ static td_status job_close(job *j, td_status st, td_error *err)
     if (j->tr != NULL)
         td_simulate_train_free(j->tr);
     else
-        td_model_free(j->md);
+        td_fe_model_free(j->md);
     free(j->probes);
     free(j->sens);
     free(j->ch);
@@ -608,7 +608,7 @@ td_status td_simulate_run(const td_machine *m, const td_simulate_opts *opts,
     return job_close(&j, st, err);
 }
 
-static const char *whirl_name(td_whirl w)
+static const char *whirl_name(td_modal_whirl w)
 {
     switch (w) {
     case TD_WHIRL_FORWARD: return "forward";
@@ -619,7 +619,7 @@ static const char *whirl_name(td_whirl w)
     return "mixed";
 }
 
-static void to_report_mode(const td_mode *in, size_t id, double mac, td_simout_mode *out)
+static void to_report_mode(const td_modal_mode *in, size_t id, double mac, td_simout_mode *out)
 {
     out->id = id;
     out->freq_hz = in->freq_hz;
@@ -639,22 +639,22 @@ static void to_report_mode(const td_mode *in, size_t id, double mac, td_simout_m
  * coefficients at the static place, in any train), any other train as
  * built.  *tr is set when the train owns the model; free with
  * free_modal_model(). */
-static td_model *modal_model(const td_machine *m, td_simulate_train **tr, td_error *err)
+static td_fe_model *modal_model(const td_machine *m, td_simulate_train **tr, td_error *err)
 {
     *tr = NULL;
     if (td_simulate_train_needed(m)) {
         *tr = td_simulate_train_alloc(m, TD_TRAIN_LINEAR, err);
         return *tr != NULL ? (*tr)->md : NULL;
     }
-    return td_model_build(m, err);
+    return td_fe_model_build(m, err);
 }
 
-static void free_modal_model(td_model *md, td_simulate_train *tr)
+static void free_modal_model(td_fe_model *md, td_simulate_train *tr)
 {
     if (tr != NULL)
         td_simulate_train_free(tr);
     else
-        td_model_free(md);
+        td_fe_model_free(md);
 }
 
 #if defined(__GNUC__)
@@ -670,7 +670,7 @@ static void add_warning(td_simulate_modal_summary *sum, const char *fmt, ...)
     va_end(ap);
 }
 
-static const char *mode_kind_name(const td_mode *md)
+static const char *mode_kind_name(const td_modal_mode *md)
 {
     return md->kind == TD_MODE_TORSIONAL ? "torsional" : "lateral";
 }
@@ -705,12 +705,12 @@ td_status td_simulate_modal(const td_machine *m, double speed_rad_s,
     size_t want = mopts != NULL && mopts->nmodes > 0 ? mopts->nmodes : TD_SIMULATE_MODAL_MODES;
     td_modal_method method = mopts != NULL ? (td_modal_method)mopts->method : TD_MODAL_AUTO;
     td_simulate_train *tr = NULL;
-    td_model *md = modal_model(m, &tr, err);
+    td_fe_model *md = modal_model(m, &tr, err);
     if (md == NULL)
         return err != NULL ? err->code : TD_EINVAL;
     td_modal *mo = td_modal_alloc_method(md, method, err);
     td_status st = mo != NULL ? TD_OK : (err != NULL ? err->code : TD_EINVAL);
-    td_mode *modes = calloc(want, sizeof *modes);
+    td_modal_mode *modes = calloc(want, sizeof *modes);
     td_simout_mode *rm = calloc(want, sizeof *rm);
     const char *wp[TD_SIMULATE_MAX_WARNINGS];
     size_t n = 0;
@@ -791,7 +791,7 @@ typedef struct campbell_solver {
     td_modal_method method;
     int per_speed;
     td_simulate_train *tr;
-    td_model *md;
+    td_fe_model *md;
     td_modal *mo;
     const char *method_used;
 } campbell_solver;
@@ -807,7 +807,7 @@ static void campbell_solver_drop(campbell_solver *cs)
 }
 
 static td_status campbell_solve(void *user, double speed_rad_s, const td_modal **solved,
-                                td_mode *modes, size_t max_modes, size_t *n, td_error *err)
+                                td_modal_mode *modes, size_t max_modes, size_t *n, td_error *err)
 {
     campbell_solver *cs = user;
     td_status cst = modal_cancelled(cs->m, cs->opts, "Campbell diagram", err);
@@ -864,12 +864,12 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     };
     modal_phase(opts, TD_SIMULATE_MODAL);
     td_status st = TD_OK;
-    td_campbell *cb = NULL;
+    td_modal_campbell *cb = NULL;
     double *rpm = malloc(nsteps * sizeof *rpm);
-    td_mode *modes = calloc(want, sizeof *modes);
-    td_campbell_crossing *cx = calloc(JOB_MAX_CRITICAL, sizeof *cx);
+    td_modal_mode *modes = calloc(want, sizeof *modes);
+    td_modal_campbell_crossing *cx = calloc(JOB_MAX_CRITICAL, sizeof *cx);
     td_simout_critical *rc = calloc(JOB_MAX_CRITICAL, sizeof *rc);
-    td_campbell_onset on[JOB_MAX_ONSETS];
+    td_modal_campbell_onset on[JOB_MAX_ONSETS];
     td_simout_onset ro[JOB_MAX_ONSETS];
     td_simout_mode *rt = NULL;
     size_t nc = 0, non = 0;
@@ -886,12 +886,12 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
         size_t n = 0;
         st = campbell_solve(&cs, speed, &w, modes, want, &n, err);
         if (st == TD_OK && cb == NULL) {
-            cb = td_campbell_alloc(td_modal_n_dof(w), err);
+            cb = td_modal_campbell_alloc(td_modal_n_dof(w), err);
             if (cb == NULL)
                 st = err != NULL ? err->code : TD_ENOMEM;
         }
         if (st == TD_OK)
-            st = td_campbell_add(cb, speed, w, modes, n, err);
+            st = td_modal_campbell_add(cb, speed, w, modes, n, err);
         if (n < sum->modes_found)
             sum->modes_found = n;
     }
@@ -903,7 +903,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
                     want, sum->modes_found);
     /* Crossings of every order line by every track. */
     for (size_t o = 0; o < norders && nc < JOB_MAX_CRITICAL; o++)
-        nc += td_campbell_crossings(cb, orders[o], cx + nc, JOB_MAX_CRITICAL - nc);
+        nc += td_modal_campbell_crossings(cb, orders[o], cx + nc, JOB_MAX_CRITICAL - nc);
     for (size_t i = 0; i < nc; i++) {
         rc[i].speed_rpm = td_rad_s_to_rpm(cx[i].speed_rad_s);
         rc[i].order = cx[i].order;
@@ -918,10 +918,10 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
         }
     sum->ncritical = nc;
     /* Onsets of instability, bisected on the solver. */
-    non = td_campbell_onsets(cb, on, JOB_MAX_ONSETS);
+    non = td_modal_campbell_onsets(cb, on, JOB_MAX_ONSETS);
     for (size_t i = 0; i < non && st == TD_OK; i++) {
         if (mopts == NULL || mopts->refine_onsets)
-            st = td_campbell_refine_onset(cb, &on[i], campbell_solve, &cs, want,
+            st = td_modal_campbell_refine_onset(cb, &on[i], campbell_solve, &cs, want,
                                           JOB_ONSET_REL_TOL, err);
         ro[i].speed_rpm = td_rad_s_to_rpm(on[i].speed_rad_s);
         ro[i].bracket_lo_rpm = td_rad_s_to_rpm(on[i].lo_rad_s);
@@ -949,7 +949,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     if (st != TD_OK)
         goto done;
     sum->nonsets = non;
-    const size_t nt = td_campbell_ntracks(cb);
+    const size_t nt = td_modal_campbell_ntracks(cb);
     rt = calloc(nsteps * (nt ? nt : 1), sizeof *rt);
     if (rt == NULL) {
         st = td_error_set(err, TD_ENOMEM, "campbell: out of memory");
@@ -957,9 +957,9 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
     }
     for (size_t s = 0; s < nsteps; s++)
         for (size_t t = 0; t < nt; t++) {
-            const td_mode *md = td_campbell_mode(cb, s, t);
+            const td_modal_mode *md = td_modal_campbell_mode(cb, s, t);
             if (md != NULL)
-                to_report_mode(md, t + 1, td_campbell_mac(cb, s, t), &rt[s * nt + t]);
+                to_report_mode(md, t + 1, td_modal_campbell_mac(cb, s, t), &rt[s * nt + t]);
             else
                 rt[s * nt + t].freq_hz = NAN;
         }
@@ -981,7 +981,7 @@ td_status td_simulate_campbell(const td_machine *m, double lo_rad_s, double hi_r
 done:
     sum->wall_s = now_s() - t0;
     campbell_solver_drop(&cs);
-    td_campbell_free(cb);
+    td_modal_campbell_free(cb);
     free(rpm);
     free(modes);
     free(cx);

@@ -28,9 +28,9 @@ void td_simulate_train_free(td_simulate_train *tr)
     for (size_t i = 0; tr->el != NULL && i < tr->nel; i++)
         td_element_free(&tr->el[i]);
     free(tr->el);
-    td_model_free(tr->md);
+    td_fe_model_free(tr->md);
     td_coupling_free(tr->cm);
-    td_csc_free(tr->jac);
+    td_sparse_csc_free(tr->jac);
     free(tr->jmap);
     free(tr->block);
     free(tr->jblk_q);
@@ -52,16 +52,16 @@ int td_simulate_train_needed(const td_machine *m)
 
 /* Spread torque T about x evenly over the nodes of a rotor's disks (its
  * blade rows), or put it on the middle node of a rotor without disks. */
-static void spread_torque(const td_machine *m, const td_model *md, size_t r, double T,
+static void spread_torque(const td_machine *m, const td_fe_model *md, size_t r, double T,
                           double *f)
 {
     const td_rotor *ro = &m->rotors[r];
     if (ro->ndisks == 0) {
-        f[td_model_node_dof(md, r, md->rotors[r].nodes / 2, TD_FE_ALPHA)] += T;
+        f[td_fe_model_node_dof(md, r, md->rotors[r].nodes / 2, TD_FE_ALPHA)] += T;
         return;
     }
     for (size_t k = 0; k < ro->ndisks; k++)
-        f[td_model_node_dof(md, r, ro->disks[k].node, TD_FE_ALPHA)] += T / (double)ro->ndisks;
+        f[td_fe_model_node_dof(md, r, ro->disks[k].node, TD_FE_ALPHA)] += T / (double)ro->ndisks;
 }
 
 /* The element DOFs of a full state vector, and back. */
@@ -81,7 +81,7 @@ static void scatter(const td_element *e, const double *xe, double *x)
  * union of their DOFs as the block and each element's place in it. */
 static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_error *err)
 {
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     size_t cap = (size_t)tr->toothed;
     for (size_t b = 0; b < m->nbearings; b++)
         cap += m->bearings[b].film;
@@ -101,8 +101,8 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
             continue;
         int32_t j[2], p[2];
         for (int d = 0; d < 2; d++) {
-            j[d] = td_model_journal_dof(md, b, d);
-            p[d] = td_model_pedestal_dof(md, b, d);
+            j[d] = td_fe_model_journal_dof(md, b, d);
+            p[d] = td_fe_model_pedestal_dof(md, b, d);
         }
         if ((st = td_element_film_init(&tr->el[tr->nel], m, b, j, p, tr->omega_rad_s, err)) !=
             TD_OK)
@@ -143,29 +143,29 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
  * of its entries into the dense block scratch. */
 static td_status setup_pattern(td_simulate_train *tr, td_error *err)
 {
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     const int nb = tr->nblock;
     int32_t cap = 0;
     for (size_t i = 0; i < tr->nel; i++)
         cap += tr->el[i].ndof * tr->el[i].ndof;
-    td_triplet *t = td_triplet_alloc(md->n_dof, md->n_dof, cap, err);
+    td_sparse_triplet *t = td_sparse_triplet_alloc(md->n_dof, md->n_dof, cap, err);
     double ones[ND * ND];
     for (int k = 0; k < ND * ND; k++)
         ones[k] = 1.0;
     td_status ts = t != NULL ? TD_OK : (err != NULL ? err->code : TD_ENOMEM);
     for (size_t i = 0; i < tr->nel && ts == TD_OK; i++) {
         const td_element *e = &tr->el[i];
-        ts = td_triplet_add_block(t, e->dof, e->dof, e->ndof, e->ndof, ones, err);
+        ts = td_sparse_triplet_add_block(t, e->dof, e->dof, e->ndof, e->ndof, ones, err);
     }
     if (ts != TD_OK) {
-        td_triplet_free(t);
+        td_sparse_triplet_free(t);
         return ts;
     }
-    tr->jac = td_csc_from_triplet(t, err);
-    td_triplet_free(t);
+    tr->jac = td_sparse_csc_from_triplet(t, err);
+    td_sparse_triplet_free(t);
     if (tr->jac == NULL)
         return err != NULL ? err->code : TD_ENOMEM;
-    int32_t nnz = td_csc_nnz(tr->jac);
+    int32_t nnz = td_sparse_csc_nnz(tr->jac);
     tr->jmap = malloc((size_t)(nnz ? nnz : 1) * sizeof *tr->jmap);
     if (tr->jmap == NULL)
         return td_error_set(err, TD_ENOMEM, "train: out of memory");
@@ -222,9 +222,9 @@ static td_status add_linearised(td_simulate_train *tr, const td_machine *m, td_e
             break;
         }
         const int n = e->ndof;
-        st = td_model_add_block(tr->md, TD_MODEL_K, e->dof, n, K, err);
+        st = td_fe_model_add_block(tr->md, TD_MODEL_K, e->dof, n, K, err);
         if (st == TD_OK && !all_zero(C, n * n))
-            st = td_model_add_block(tr->md, TD_MODEL_C, e->dof, n, C, err);
+            st = td_fe_model_add_block(tr->md, TD_MODEL_C, e->dof, n, C, err);
     }
     if (st != TD_OK && nl != NULL)
         td_error_prefix(err, "modal: linearising the film bearings: ");
@@ -252,10 +252,10 @@ td_simulate_train *td_simulate_train_alloc(const td_machine *m, td_simulate_trai
     tr->omega_rad_s = m->speed_rad_s;
     tr->pin_dof = -1;
     tr->fail_el = -1;
-    tr->md = td_model_begin(m, err);
+    tr->md = td_fe_model_begin(m, err);
     if (tr->md == NULL)
         goto fail;
-    td_model *md = tr->md;
+    td_fe_model *md = tr->md;
     if (tr->toothed) {
         tr->driver = c->driver;
         tr->driven = c->driven;
@@ -264,16 +264,16 @@ td_simulate_train *td_simulate_train_alloc(const td_machine *m, td_simulate_trai
             goto fail;
         size_t last = md->rotors[c->driver].nodes - 1;
         for (int d = 0; d < TD_FE_NODE_DOFS; d++) {
-            tr->cdof[d] = td_model_node_dof(md, c->driver, last, (td_fe_dir)d);
-            tr->cdof[TD_FE_NODE_DOFS + d] = td_model_node_dof(md, c->driven, 0, (td_fe_dir)d);
+            tr->cdof[d] = td_fe_model_node_dof(md, c->driver, last, (td_fe_dir)d);
+            tr->cdof[TD_FE_NODE_DOFS + d] = td_fe_model_node_dof(md, c->driven, 0, (td_fe_dir)d);
         }
         /* The semi-couplings are rigid bodies on the facing rotor ends:
          * mass, polar and diametral inertia with their gyroscopic terms,
          * and weight (appendix C; the same blocks as
          * td_coupling_half_blocks). */
-        if (td_model_add_rigid_body(md, c->driver, last, c->half_mass_kg, c->half_polar_kg_m2,
+        if (td_fe_model_add_rigid_body(md, c->driver, last, c->half_mass_kg, c->half_polar_kg_m2,
                                     c->half_diametral_kg_m2, m->gravity_m_s2, err) != TD_OK ||
-            td_model_add_rigid_body(md, c->driven, 0, c->half_mass_kg, c->half_polar_kg_m2,
+            td_fe_model_add_rigid_body(md, c->driven, 0, c->half_mass_kg, c->half_polar_kg_m2,
                                     c->half_diametral_kg_m2, m->gravity_m_s2, err) != TD_OK)
             goto fail;
     }
@@ -281,7 +281,7 @@ td_simulate_train *td_simulate_train_alloc(const td_machine *m, td_simulate_trai
         goto fail;
     if (mode == TD_TRAIN_LINEAR && add_linearised(tr, m, err) != TD_OK)
         goto fail;
-    if (td_model_finish(md, err) != TD_OK)
+    if (td_fe_model_finish(md, err) != TD_OK)
         goto fail;
     size_t n = (size_t)md->n_dof;
     tr->f_torque_n = calloc(n, sizeof *tr->f_torque_n);
@@ -292,7 +292,7 @@ td_simulate_train *td_simulate_train_alloc(const td_machine *m, td_simulate_trai
     }
     if (tr->toothed) {
         size_t gen = md->rotors[c->driven].nodes - 1;
-        tr->pin_dof = td_model_node_dof(md, c->driven, gen, TD_FE_ALPHA);
+        tr->pin_dof = td_fe_model_node_dof(md, c->driven, gen, TD_FE_ALPHA);
         if (m->speed_rad_s > 0) {
             double T = c->power_w / m->speed_rad_s, s = c->torque_share;
             spread_torque(m, md, c->driver, s * T, tr->f_torque_n);
@@ -383,7 +383,7 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
         }
     }
     if (jac) {
-        int32_t nnz = td_csc_nnz(tr->jac);
+        int32_t nnz = td_sparse_csc_nnz(tr->jac);
         for (int32_t k = 0; k < nnz; k++) {
             if (dFdq_vals != NULL)
                 dFdq_vals[k] = tr->jblk_q[tr->jmap[k]];
@@ -422,7 +422,7 @@ td_status td_simulate_train_film_coefficients(const td_simulate_train *tr, size_
     return td_element_film_coefficients(&tr->el[i], q, K, C);
 }
 
-/* td_static_config.step_limit: the smallest of the elements' limits. */
+/* td_newmark_static_config.step_limit: the smallest of the elements' limits. */
 static double train_step_limit(void *user, const double *q, const double *dq)
 {
     const td_simulate_train *tr = user;
@@ -451,27 +451,27 @@ static int any_step_limit(const td_simulate_train *tr)
  * of K, the force pattern and the pins; with provisional != 0 each
  * element's provisional stiffness is added on its DOFs (the coupling's
  * linear stiffness, each film's isotropic spring). */
-static td_csc *pinned_stiffness(const td_simulate_train *tr, const int32_t *pins, int npins,
+static td_sparse_csc *pinned_stiffness(const td_simulate_train *tr, const int32_t *pins, int npins,
                                 double k_pin, int provisional, td_error *err)
 {
-    const td_model *md = tr->md;
-    td_csc *pin = NULL;
+    const td_fe_model *md = tr->md;
+    td_sparse_csc *pin = NULL;
     if (npins > 0) {
-        td_triplet *t = td_triplet_alloc(md->n_dof, md->n_dof, npins, err);
+        td_sparse_triplet *t = td_sparse_triplet_alloc(md->n_dof, md->n_dof, npins, err);
         td_status ts = t != NULL ? TD_OK : TD_ENOMEM;
         for (int i = 0; i < npins && ts == TD_OK; i++)
-            ts = td_triplet_add(t, pins[i], pins[i], k_pin, err);
-        pin = ts == TD_OK ? td_csc_from_triplet(t, err) : NULL;
-        td_triplet_free(t);
+            ts = td_sparse_triplet_add(t, pins[i], pins[i], k_pin, err);
+        pin = ts == TD_OK ? td_sparse_csc_from_triplet(t, err) : NULL;
+        td_sparse_triplet_free(t);
         if (pin == NULL)
             return NULL;
     }
-    const td_csc *mats[3] = {md->K, pin != NULL ? pin : tr->jac, tr->jac};
+    const td_sparse_csc *mats[3] = {md->K, pin != NULL ? pin : tr->jac, tr->jac};
     const int nm = pin != NULL ? 3 : 2;
-    td_csc *k = td_csc_union_pattern(mats, nm, err);
+    td_sparse_csc *k = td_sparse_csc_union_pattern(mats, nm, err);
     if (k != NULL) {
         const double coef[2] = {1.0, 1.0};
-        td_csc_lincomb_into(k, mats, coef, pin != NULL ? 2 : 1);
+        td_sparse_csc_lincomb_into(k, mats, coef, pin != NULL ? 2 : 1);
         for (size_t i = 0; provisional && i < tr->nel; i++) {
             const td_element *e = &tr->el[i];
             if (e->kind->start_stiffness == NULL)
@@ -480,10 +480,10 @@ static td_csc *pinned_stiffness(const td_simulate_train *tr, const int32_t *pins
             e->kind->start_stiffness(e->self, blk);
             for (int r = 0; r < e->ndof; r++)
                 for (int c = 0; c < e->ndof; c++)
-                    *td_csc_entry(k, e->dof[r], e->dof[c]) += blk[r * e->ndof + c];
+                    *td_sparse_csc_entry(k, e->dof[r], e->dof[c]) += blk[r * e->ndof + c];
         }
     }
-    td_csc_free(pin);
+    td_sparse_csc_free(pin);
     return k;
 }
 
@@ -552,15 +552,15 @@ static int film_pressed(const td_simulate_train *tr, const td_machine *m, td_err
 #define TRAIN_REG_WIDEN 10.0
 #define TRAIN_REG_STAGES 3
 
-static td_status static_with_continuation(td_simulate_train *tr, const td_static_config *sc,
-                                          const td_csc *kpin, const double *P, td_error *err)
+static td_status static_with_continuation(td_simulate_train *tr, const td_newmark_static_config *sc,
+                                          const td_sparse_csc *kpin, const double *P, td_error *err)
 {
     const int32_t n = tr->md->n_dof;
     double *q0 = malloc((size_t)n * sizeof *q0);
     if (q0 == NULL)
         return td_error_set(err, TD_ENOMEM, "train: out of memory");
     memcpy(q0, tr->q_static, (size_t)n * sizeof *q0);
-    td_status st = td_static_solve(sc, kpin, P, tr->q_static, &tr->static_iterations, err);
+    td_status st = td_newmark_static_solve(sc, kpin, P, tr->q_static, &tr->static_iterations, err);
     if (st == TD_ENOTCONV && tr->cm != NULL && tr->fail_rc == 0) {
         const double v_reg = td_coupling_friction_reg_m_s(tr->cm);
         memcpy(tr->q_static, q0, (size_t)n * sizeof *q0);
@@ -569,7 +569,7 @@ static td_status static_with_continuation(td_simulate_train *tr, const td_static
             double w = v_reg * pow(TRAIN_REG_WIDEN, k);
             int it = 0;
             if ((st = td_coupling_set_friction_reg(tr->cm, w, err)) == TD_OK)
-                st = td_static_solve(sc, kpin, P, tr->q_static, &it, err);
+                st = td_newmark_static_solve(sc, kpin, P, tr->q_static, &it, err);
             total += it;
             if (st != TD_OK)
                 break;
@@ -583,7 +583,7 @@ static td_status static_with_continuation(td_simulate_train *tr, const td_static
 
 td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, td_error *err)
 {
-    const td_model *md = tr->md;
+    const td_fe_model *md = tr->md;
     int32_t n = md->n_dof;
     if (tr->jac == NULL)
         return td_error_set(err, TD_EUSAGE, "train: static solve needs the nonlinear train");
@@ -616,8 +616,8 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
          * turn (singular in K) is held at its first node by a pin that
          * carries nothing, as stiff as the shaft there. */
         for (size_t r = 0; r < md->nrotors; r++) {
-            int32_t d = td_model_node_dof(md, r, 0, TD_FE_ALPHA);
-            const double *kd = td_csc_entry(md->K, d, d);
+            int32_t d = td_fe_model_node_dof(md, r, 0, TD_FE_ALPHA);
+            const double *kd = td_sparse_csc_entry(md->K, d, d);
             k_pin = fmax(k_pin, kd != NULL ? fabs(*kd) : 0.0);
             pins[npins++] = d;
         }
@@ -626,10 +626,10 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
     }
     td_status st = TD_OK;
     double *P = malloc((size_t)n * sizeof *P);
-    td_csc *klin = pinned_stiffness(tr, pins, npins, k_pin, 1, err);
-    td_csc *kpin = klin != NULL ? pinned_stiffness(tr, pins, npins, k_pin, 0, err) : NULL;
+    td_sparse_csc *klin = pinned_stiffness(tr, pins, npins, k_pin, 1, err);
+    td_sparse_csc *kpin = klin != NULL ? pinned_stiffness(tr, pins, npins, k_pin, 0, err) : NULL;
     free(pins);
-    td_splu *lu = NULL;
+    td_sparse_lu *lu = NULL;
     if (P == NULL) {
         st = td_error_set(err, TD_ENOMEM, "train: out of memory");
         goto done;
@@ -645,10 +645,10 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
      * then set to the one that puts every packet on its loaded flank: a
      * rigid turn of the driver rotor, which its free torsion allows at no
      * cost). */
-    lu = td_splu_alloc(klin, err);
+    lu = td_sparse_lu_alloc(klin, err);
     memcpy(tr->q_static, P, (size_t)n * sizeof *P);
-    if (lu == NULL || td_splu_factor(lu, klin, err) != TD_OK ||
-        td_splu_solve(lu, tr->q_static, err) != TD_OK) {
+    if (lu == NULL || td_sparse_lu_factor(lu, klin, err) != TD_OK ||
+        td_sparse_lu_solve(lu, tr->q_static, err) != TD_OK) {
         st = err != NULL ? err->code : TD_ESINGULAR;
         td_error_prefix(err, "train: static start: ");
         goto done;
@@ -658,15 +658,15 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
         double a2 = tr->q_static[tr->cdof[TD_FE_NODE_DOFS + TD_FE_ALPHA]];
         double shift = (a2 - a1) - td_coupling_static_twist_rad(tr->cm);
         for (size_t i = 0; i < md->rotors[tr->driver].nodes; i++)
-            tr->q_static[td_model_node_dof(md, tr->driver, i, TD_FE_ALPHA)] += shift;
+            tr->q_static[td_fe_model_node_dof(md, tr->driver, i, TD_FE_ALPHA)] += shift;
         /* The notches turn with the mean torsion of the two halves. */
         tr->spin0_rad = 0.5 * (tr->q_static[tr->cdof[TD_FE_ALPHA]] +
                                tr->q_static[tr->cdof[TD_FE_NODE_DOFS + TD_FE_ALPHA]]);
     }
     if ((st = place_elements(tr, err)) != TD_OK)
         goto done;
-    td_static_config sc;
-    td_static_config_init(&sc);
+    td_newmark_static_config sc;
+    td_newmark_static_config_init(&sc);
     sc.force = td_simulate_train_force;
     sc.force_user = tr;
     sc.jac_pattern = tr->jac;
@@ -681,9 +681,9 @@ td_status td_simulate_train_static(td_simulate_train *tr, const td_machine *m, t
     else if (st != TD_OK && !film_pressed(tr, m, err))
         td_error_prefix(err, "train: static equilibrium under gravity and torque: ");
 done:
-    td_splu_free(lu);
-    td_csc_free(klin);
-    td_csc_free(kpin);
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(klin);
+    td_sparse_csc_free(kpin);
     free(P);
     return st;
 }

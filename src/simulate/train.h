@@ -19,7 +19,7 @@
  * on the train, not the coupling's torque pair: the shafts twist as they do
  * in service and the coupling carries s P / Omega through its packets.
  * A train without the toothed coupling carries no torque (as the linear
- * model of td_model_build).
+ * model of td_fe_model_build).
  *
  * Ownership: td_simulate_train_alloc allocates everything (model, coupling
  * model, elements, pattern, vectors); td_simulate_train_free (NULL-safe)
@@ -51,7 +51,7 @@ typedef enum td_simulate_train_mode {
 } td_simulate_train_mode;
 
 typedef struct td_simulate_train {
-    td_model *md;                   /* owned                                  */
+    td_fe_model *md;                   /* owned                                  */
     int toothed;                    /* 1: the machine's coupling is toothed   */
     td_coupling_model *cm;          /* owned; NULL without a toothed coupling */
     int32_t cdof[TD_COUPLING_NDOF]; /* global DOF of each coupling DOF (toothed) */
@@ -64,7 +64,7 @@ typedef struct td_simulate_train {
      * With the toothed coupling block[i] = cdof[i] for i < 10. */
     int32_t *block;                 /* size nblock                            */
     int nblock;
-    td_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
+    td_sparse_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
     int32_t *jmap;                  /* jac entry k -> a * nblock + b (block indices) */
     double *jblk_q, *jblk_qd;       /* nblock x nblock scratch of the callback */
     /* The last callback's failure: fail_rc is the code of the element
@@ -81,7 +81,7 @@ typedef struct td_simulate_train {
     int32_t pin_dof;                /* torsion DOF held in the static solve, -1: none */
     int static_iterations;
     /* Interruption flag read at every Newton iteration of the static start
-     * (td_static_config.cancel); NULL: never.  Borrowed. */
+     * (td_newmark_static_config.cancel); NULL: never.  Borrowed. */
     volatile sig_atomic_t *cancel;
     /* Statistics of the force callback: calls, and with timing != 0 the
      * time in each element (td_element.eval_s). */

@@ -204,12 +204,12 @@ static td_status write_bearings(td_simulate_trainout *to, const td_simulate_rang
 {
     FILE *f = td_ofile_stream(of);
     const double *qs = to->tr->q_static;
-    const td_model *md = to->tr->md;
+    const td_fe_model *md = to->tr->md;
     fprintf(f, "bearing,static_y_m,static_z_m,mean_y_m,mean_z_m,pp_y_m,pp_z_m,amp_y_m,amp_z_m\n");
     for (size_t b = 0; b < to->m->nbearings; b++) {
         double s[2];
         for (int d = 0; d < 2; d++) {
-            int32_t j = td_model_journal_dof(md, b, d), p = td_model_pedestal_dof(md, b, d);
+            int32_t j = td_fe_model_journal_dof(md, b, d), p = td_fe_model_pedestal_dof(md, b, d);
             s[d] = (j >= 0 ? qs[j] : NAN) - (p >= 0 ? qs[p] : 0.0);
         }
         const td_simulate_range *y = &journal[2 * b], *z = &journal[2 * b + 1];

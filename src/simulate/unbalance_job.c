@@ -27,7 +27,7 @@ typedef struct unb_model {
     const td_machine *m;
     int per_speed;
     td_simulate_train *tr;          /* owner of md with a toothed coupling  */
-    td_model *md;
+    td_fe_model *md;
     td_modal *mo;
 } unb_model;
 
@@ -37,7 +37,7 @@ static void unb_model_release(unb_model *um)
     if (um->tr != NULL)
         td_simulate_train_free(um->tr);
     else
-        td_model_free(um->md);
+        td_fe_model_free(um->md);
     um->mo = NULL;
     um->tr = NULL;
     um->md = NULL;
@@ -50,7 +50,7 @@ static td_status unb_model_build(unb_model *um, const td_machine *m, td_error *e
         um->tr = td_simulate_train_alloc(m, TD_TRAIN_LINEAR, err);
         um->md = um->tr != NULL ? um->tr->md : NULL;
     } else {
-        um->md = td_model_build(m, err);
+        um->md = td_fe_model_build(m, err);
     }
     if (um->md == NULL)
         return err != NULL && err->code != TD_OK ? err->code : TD_EINVAL;
@@ -89,7 +89,7 @@ static void describe_site(const td_machine *m, const td_sensor *s, char *buf, si
     switch (s->site) {
     case TD_SITE_PEDESTAL:
     case TD_SITE_JOURNAL:
-        snprintf(buf, n, "%s %s", td_sensor_site_name(s->site), m->bearings[s->target].name);
+        snprintf(buf, n, "%s %s", td_machine_sensor_site_name(s->site), m->bearings[s->target].name);
         return;
     case TD_SITE_NODE:
         snprintf(buf, n, "node %s %.6g", m->rotors[s->target].name, s->position_m);
@@ -98,16 +98,16 @@ static void describe_site(const td_machine *m, const td_sensor *s, char *buf, si
     snprintf(buf, n, "?");
 }
 
-td_status td_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
+td_status td_simulate_unbalance_machine(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                size_t nspeeds, td_unbalance_result **out, td_error *err)
 {
     if (m == NULL)
         return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine");
-    return td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
+    return td_simulate_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, m->speed_rad_s,
                                       m->speed_rad_s, out, err);
 }
 
-td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
+td_status td_simulate_unbalance_machine_range(const td_machine *m, double lo_rad_s, double hi_rad_s,
                                      size_t nspeeds, double min_operating_rad_s,
                                      double max_operating_rad_s, td_unbalance_result **out,
                                      td_error *err)
@@ -116,7 +116,7 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
         return td_error_set(err, TD_EUSAGE, "unbalance response: NULL machine or output");
     *out = NULL;
     /* The machine's own speed may be 0 (described at standstill): then
-     * there is no margin to give, which td_api684_separation reports. */
+     * there is no margin to give, which td_unbalance_api684_separation reports. */
     const int own = min_operating_rad_s == m->speed_rad_s && max_operating_rad_s == m->speed_rad_s;
     if (!own && !(min_operating_rad_s > 0.0 && max_operating_rad_s >= min_operating_rad_s &&
                   isfinite(max_operating_rad_s)))
@@ -229,7 +229,7 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
         td_unbalance_probe_result *o = &res->probes[p];
         snprintf(o->name, sizeof o->name, "%s", sen->name);
         describe_site(m, sen, o->at, sizeof o->at);
-        o->site = td_sensor_site_name(sen->site);
+        o->site = td_machine_sensor_site_name(sen->site);
         o->direction = sen->direction;
         o->points = calloc(nspeeds, sizeof *o->points);
         o->peaks = calloc(TD_UNBALANCE_MAX_PEAKS, sizeof *o->peaks);
@@ -282,8 +282,8 @@ td_status td_unbalance_machine_range(const td_machine *m, double lo_rad_s, doubl
                 snprintf(res->nodes[j].rotor, sizeof res->nodes[j].rotor, "%s",
                          m->rotors[r].name);
                 res->nodes[j].x_m = um.md->rotors[r].node_x_m[i];
-                node_pr[j].dof[0] = td_model_node_dof(um.md, r, i, TD_FE_V);
-                node_pr[j].dof[1] = td_model_node_dof(um.md, r, i, TD_FE_W);
+                node_pr[j].dof[0] = td_fe_model_node_dof(um.md, r, i, TD_FE_V);
+                node_pr[j].dof[1] = td_fe_model_node_dof(um.md, r, i, TD_FE_W);
                 node_pr[j].ref_dof[0] = node_pr[j].ref_dof[1] = -1;
             }
         res->nnodes = nn;
@@ -365,7 +365,7 @@ td_status td_simulate_unbalance_range(const td_machine *m, double lo_rad_s, doub
                             "one of them a file");
     td_unbalance_result *res = NULL;
     job_report_phase(opts, TD_SIMULATE_MODAL);
-    td_status st = td_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, min_operating_rad_s,
+    td_status st = td_simulate_unbalance_machine_range(m, lo_rad_s, hi_rad_s, nspeeds, min_operating_rad_s,
                                               max_operating_rad_s, &res, err);
     if (st != TD_OK)
         return st;

@@ -17,14 +17,14 @@
  * room for a few appends before the first growth. */
 #define TRIPLET_MIN_CAP 16
 
-td_triplet *td_triplet_alloc(int32_t n_rows, int32_t n_cols, size_t cap_hint, td_error *err)
+td_sparse_triplet *td_sparse_triplet_alloc(int32_t n_rows, int32_t n_cols, size_t cap_hint, td_error *err)
 {
     if (n_rows < 0 || n_cols < 0) {
         td_error_set(err, TD_EINVAL, "triplet: matrix size must be >= 0 (got %ld x %ld)",
                      (long)n_rows, (long)n_cols);
         return NULL;
     }
-    td_triplet *t = calloc(1, sizeof *t);
+    td_sparse_triplet *t = calloc(1, sizeof *t);
     size_t cap = cap_hint < TRIPLET_MIN_CAP ? TRIPLET_MIN_CAP : cap_hint;
     if (t != NULL) {
         t->i = malloc(cap * sizeof *t->i);
@@ -32,7 +32,7 @@ td_triplet *td_triplet_alloc(int32_t n_rows, int32_t n_cols, size_t cap_hint, td
         t->x = malloc(cap * sizeof *t->x);
     }
     if (t == NULL || t->i == NULL || t->j == NULL || t->x == NULL) {
-        td_triplet_free(t);
+        td_sparse_triplet_free(t);
         td_error_set(err, TD_ENOMEM, "triplet: out of memory for %zu entries", cap);
         return NULL;
     }
@@ -42,7 +42,7 @@ td_triplet *td_triplet_alloc(int32_t n_rows, int32_t n_cols, size_t cap_hint, td
     return t;
 }
 
-void td_triplet_free(td_triplet *t)
+void td_sparse_triplet_free(td_sparse_triplet *t)
 {
     if (t == NULL)
         return;
@@ -53,7 +53,7 @@ void td_triplet_free(td_triplet *t)
 }
 
 /* Make room for `extra` more entries, doubling the capacity. */
-static td_status triplet_reserve(td_triplet *t, size_t extra, td_error *err)
+static td_status triplet_reserve(td_sparse_triplet *t, size_t extra, td_error *err)
 {
     if (t->nnz + extra <= t->cap)
         return TD_OK;
@@ -78,7 +78,7 @@ static td_status triplet_reserve(td_triplet *t, size_t extra, td_error *err)
     return TD_OK;
 }
 
-static td_status triplet_check(const td_triplet *t, int32_t i, int32_t j, double x, td_error *err)
+static td_status triplet_check(const td_sparse_triplet *t, int32_t i, int32_t j, double x, td_error *err)
 {
     if (i < 0 || i >= t->n_rows || j < 0 || j >= t->n_cols)
         return td_error_set(err, TD_ERANGE,
@@ -90,7 +90,7 @@ static td_status triplet_check(const td_triplet *t, int32_t i, int32_t j, double
     return TD_OK;
 }
 
-td_status td_triplet_add(td_triplet *t, int32_t i, int32_t j, double x, td_error *err)
+td_status td_sparse_triplet_add(td_sparse_triplet *t, int32_t i, int32_t j, double x, td_error *err)
 {
     td_status s = triplet_check(t, i, j, x, err);
     if (s == TD_OK)
@@ -104,7 +104,7 @@ td_status td_triplet_add(td_triplet *t, int32_t i, int32_t j, double x, td_error
     return TD_OK;
 }
 
-td_status td_triplet_add_block(td_triplet *t, const int32_t ri[], const int32_t cj[], int nr,
+td_status td_sparse_triplet_add_block(td_sparse_triplet *t, const int32_t ri[], const int32_t cj[], int nr,
                                int nc, const double *blk, td_error *err)
 {
     if (nr < 0 || nc < 0)
@@ -132,9 +132,9 @@ td_status td_triplet_add_block(td_triplet *t, const int32_t ri[], const int32_t 
 }
 
 /* An empty CSC of the given size with room for nnz entries. */
-static td_csc *csc_alloc(int32_t n_rows, int32_t n_cols, size_t nnz, td_error *err)
+static td_sparse_csc *csc_alloc(int32_t n_rows, int32_t n_cols, size_t nnz, td_error *err)
 {
-    td_csc *a = calloc(1, sizeof *a);
+    td_sparse_csc *a = calloc(1, sizeof *a);
     /* malloc(0) may return NULL; keep at least one element. */
     size_t cap = nnz > 0 ? nnz : 1;
     if (a != NULL) {
@@ -143,7 +143,7 @@ static td_csc *csc_alloc(int32_t n_rows, int32_t n_cols, size_t nnz, td_error *e
         a->Ax = malloc(cap * sizeof *a->Ax);
     }
     if (a == NULL || a->Ap == NULL || a->Ai == NULL || a->Ax == NULL) {
-        td_csc_free(a);
+        td_sparse_csc_free(a);
         td_error_set(err, TD_ENOMEM, "csc: out of memory for a %ld x %ld matrix with %zu entries",
                      (long)n_rows, (long)n_cols, nnz);
         return NULL;
@@ -153,7 +153,7 @@ static td_csc *csc_alloc(int32_t n_rows, int32_t n_cols, size_t nnz, td_error *e
     return a;
 }
 
-void td_csc_free(td_csc *a)
+void td_sparse_csc_free(td_sparse_csc *a)
 {
     if (a == NULL)
         return;
@@ -163,7 +163,7 @@ void td_csc_free(td_csc *a)
     free(a);
 }
 
-td_csc *td_csc_from_triplet(const td_triplet *t, td_error *err)
+td_sparse_csc *td_sparse_csc_from_triplet(const td_sparse_triplet *t, td_error *err)
 {
     if (t->nnz > (size_t)INT32_MAX) {
         td_error_set(err, TD_ERANGE, "csc: %zu entries exceed the int32 index range", t->nnz);
@@ -171,7 +171,7 @@ td_csc *td_csc_from_triplet(const td_triplet *t, td_error *err)
     }
     size_t nz = t->nnz;
     int32_t nr = t->n_rows, nc = t->n_cols;
-    td_csc *a = csc_alloc(nr, nc, nz, err);
+    td_sparse_csc *a = csc_alloc(nr, nc, nz, err);
     int32_t *rp = calloc((size_t)nr + 1, sizeof *rp);
     int32_t *pos = malloc(((size_t)(nr > nc ? nr : nc) + 1) * sizeof *pos);
     int32_t *tj = malloc((nz > 0 ? nz : 1) * sizeof *tj);
@@ -180,7 +180,7 @@ td_csc *td_csc_from_triplet(const td_triplet *t, td_error *err)
     if (a == NULL || rp == NULL || pos == NULL || tj == NULL || tx == NULL || ti == NULL) {
         if (a != NULL)
             td_error_set(err, TD_ENOMEM, "csc: out of memory converting %zu triplets", nz);
-        td_csc_free(a);
+        td_sparse_csc_free(a);
         a = NULL;
         goto done;
     }
@@ -232,10 +232,10 @@ done:
     return a;
 }
 
-td_csc *td_csc_copy(const td_csc *a, td_error *err)
+td_sparse_csc *td_sparse_csc_copy(const td_sparse_csc *a, td_error *err)
 {
-    size_t nz = (size_t)td_csc_nnz(a);
-    td_csc *b = csc_alloc(a->n_rows, a->n_cols, nz, err);
+    size_t nz = (size_t)td_sparse_csc_nnz(a);
+    td_sparse_csc *b = csc_alloc(a->n_rows, a->n_cols, nz, err);
     if (b == NULL)
         return NULL;
     memcpy(b->Ap, a->Ap, ((size_t)a->n_cols + 1) * sizeof *b->Ap);
@@ -244,13 +244,13 @@ td_csc *td_csc_copy(const td_csc *a, td_error *err)
     return b;
 }
 
-void td_csc_matvec(const td_csc *a, const double *x, double *y)
+void td_sparse_csc_matvec(const td_sparse_csc *a, const double *x, double *y)
 {
     memset(y, 0, (size_t)a->n_rows * sizeof *y);
-    td_csc_matvec_add(a, 1.0, x, y);
+    td_sparse_csc_matvec_add(a, 1.0, x, y);
 }
 
-void td_csc_matvec_add(const td_csc *a, double alpha, const double *x, double *y)
+void td_sparse_csc_matvec_add(const td_sparse_csc *a, double alpha, const double *x, double *y)
 {
     const int32_t *Ap = a->Ap, *Ai = a->Ai;
     const double *Ax = a->Ax;
@@ -261,7 +261,7 @@ void td_csc_matvec_add(const td_csc *a, double alpha, const double *x, double *y
     }
 }
 
-void td_csc_matvec_t_add(const td_csc *a, double alpha, const double *x, double *y)
+void td_sparse_csc_matvec_t_add(const td_sparse_csc *a, double alpha, const double *x, double *y)
 {
     const int32_t *Ap = a->Ap, *Ai = a->Ai;
     const double *Ax = a->Ax;
@@ -273,17 +273,17 @@ void td_csc_matvec_t_add(const td_csc *a, double alpha, const double *x, double 
     }
 }
 
-td_csc *td_csc_transpose(const td_csc *a, td_error *err)
+td_sparse_csc *td_sparse_csc_transpose(const td_sparse_csc *a, td_error *err)
 {
-    int32_t nnz = td_csc_nnz(a);
-    td_csc *t = calloc(1, sizeof *t);
+    int32_t nnz = td_sparse_csc_nnz(a);
+    td_sparse_csc *t = calloc(1, sizeof *t);
     if (t != NULL) {
         t->Ap = calloc((size_t)a->n_rows + 1, sizeof *t->Ap);
         t->Ai = malloc(((size_t)nnz + 1) * sizeof *t->Ai);
         t->Ax = malloc(((size_t)nnz + 1) * sizeof *t->Ax);
     }
     if (t == NULL || t->Ap == NULL || t->Ai == NULL || t->Ax == NULL) {
-        td_csc_free(t);
+        td_sparse_csc_free(t);
         td_error_set(err, TD_ENOMEM, "sparse: out of memory for a transpose");
         return NULL;
     }
@@ -297,7 +297,7 @@ td_csc *td_csc_transpose(const td_csc *a, td_error *err)
         t->Ap[r + 1] += t->Ap[r];
     int32_t *next = malloc(((size_t)a->n_rows + 1) * sizeof *next);
     if (next == NULL) {
-        td_csc_free(t);
+        td_sparse_csc_free(t);
         td_error_set(err, TD_ENOMEM, "sparse: out of memory for a transpose");
         return NULL;
     }
@@ -312,9 +312,9 @@ td_csc *td_csc_transpose(const td_csc *a, td_error *err)
     return t;
 }
 
-void td_csc_transpose_values(const td_csc *a, td_csc *at)
+void td_sparse_csc_transpose_values(const td_sparse_csc *a, td_sparse_csc *at)
 {
-    /* The same walk as td_csc_transpose, with the row pointers as cursors:
+    /* The same walk as td_sparse_csc_transpose, with the row pointers as cursors:
      * entries land where they did then. */
     int32_t n = a->n_rows;
     for (int32_t c = 0; c < a->n_cols; c++)
@@ -335,7 +335,7 @@ static int cmp_i32(const void *pa, const void *pb)
     return (a > b) - (a < b);
 }
 
-td_csc *td_csc_union_pattern(const td_csc *const mats[], size_t n, td_error *err)
+td_sparse_csc *td_sparse_csc_union_pattern(const td_sparse_csc *const mats[], size_t n, td_error *err)
 {
     if (n == 0 || mats[0] == NULL) {
         td_error_set(err, TD_EINVAL, "csc union: need at least one matrix");
@@ -350,7 +350,7 @@ td_csc *td_csc_union_pattern(const td_csc *const mats[], size_t n, td_error *err
                          mats[m] == NULL ? "NULL" : "of another size", (long)nr, (long)nc);
             return NULL;
         }
-        total += (size_t)td_csc_nnz(mats[m]);
+        total += (size_t)td_sparse_csc_nnz(mats[m]);
     }
     if (total > (size_t)INT32_MAX) {
         td_error_set(err, TD_ERANGE, "csc union: %zu entries exceed the int32 index range",
@@ -359,12 +359,12 @@ td_csc *td_csc_union_pattern(const td_csc *const mats[], size_t n, td_error *err
     }
     /* Allocate for the sum of all patterns (an upper bound); the unused tail
      * costs a little memory and saves a second counting pass. */
-    td_csc *u = csc_alloc(nr, nc, total, err);
+    td_sparse_csc *u = csc_alloc(nr, nc, total, err);
     int32_t *mark = malloc(((size_t)nr > 0 ? (size_t)nr : 1) * sizeof *mark);
     if (u == NULL || mark == NULL) {
         if (u != NULL)
             td_error_set(err, TD_ENOMEM, "csc union: out of memory");
-        td_csc_free(u);
+        td_sparse_csc_free(u);
         free(mark);
         return NULL;
     }
@@ -374,7 +374,7 @@ td_csc *td_csc_union_pattern(const td_csc *const mats[], size_t n, td_error *err
     for (int32_t c = 0; c < nc; c++) {
         u->Ap[c] = w;
         for (size_t m = 0; m < n; m++) {
-            const td_csc *a = mats[m];
+            const td_sparse_csc *a = mats[m];
             for (int32_t k = a->Ap[c]; k < a->Ap[c + 1]; k++) {
                 int32_t r = a->Ai[k];
                 if (mark[r] != c) {
@@ -392,15 +392,15 @@ td_csc *td_csc_union_pattern(const td_csc *const mats[], size_t n, td_error *err
     return u;
 }
 
-void td_csc_lincomb_into(td_csc *out, const td_csc *const mats[], const double coef[], size_t n)
+void td_sparse_csc_lincomb_into(td_sparse_csc *out, const td_sparse_csc *const mats[], const double coef[], size_t n)
 {
-    int32_t nz = td_csc_nnz(out);
+    int32_t nz = td_sparse_csc_nnz(out);
     for (int32_t k = 0; k < nz; k++)
         out->Ax[k] = 0.0;
     /* Each column of a summand is a sorted subset of out's column, so one
      * forward walk per column finds every position. */
     for (size_t m = 0; m < n; m++) {
-        const td_csc *a = mats[m];
+        const td_sparse_csc *a = mats[m];
         double s = coef[m];
         for (int32_t c = 0; c < out->n_cols; c++) {
             int32_t p = out->Ap[c];
@@ -413,7 +413,7 @@ void td_csc_lincomb_into(td_csc *out, const td_csc *const mats[], const double c
     }
 }
 
-double *td_csc_entry(td_csc *a, int32_t i, int32_t j)
+double *td_sparse_csc_entry(td_sparse_csc *a, int32_t i, int32_t j)
 {
     if (i < 0 || i >= a->n_rows || j < 0 || j >= a->n_cols)
         return NULL;
@@ -428,7 +428,7 @@ double *td_csc_entry(td_csc *a, int32_t i, int32_t j)
     return (lo < a->Ap[j + 1] && a->Ai[lo] == i) ? &a->Ax[lo] : NULL;
 }
 
-void td_csc_to_dense(const td_csc *a, double *dense)
+void td_sparse_csc_to_dense(const td_sparse_csc *a, double *dense)
 {
     size_t nr = (size_t)a->n_rows;
     memset(dense, 0, nr * (size_t)a->n_cols * sizeof *dense);

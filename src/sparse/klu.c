@@ -5,7 +5,7 @@
  * klu_factor (numeric factorization with partial pivoting, allocates the
  * Numeric object) and klu_refactor (same pivot sequence, new values, no
  * allocation).  A time integrator refactors the same pattern many times, so
- * td_splu_factor refactors whenever it can and only falls back to a full
+ * td_sparse_lu_factor refactors whenever it can and only falls back to a full
  * factorization, with fresh pivoting, when the refactored pivots have
  * degraded (see REFACTOR_RCOND_DROP).
  */
@@ -17,7 +17,7 @@
 
 #include <klu.h>
 
-/* KLU's 32-bit interface takes int arrays; td_csc stores int32_t. */
+/* KLU's 32-bit interface takes int arrays; td_sparse_csc stores int32_t. */
 _Static_assert(sizeof(int) == sizeof(int32_t), "KLU int must be 32 bits");
 
 /* A refactorization reuses the pivot order chosen for earlier values.  If
@@ -67,7 +67,7 @@ typedef struct tri_factors {
     double *eLx, *eUx, *eRs;
 } tri_factors;
 
-struct td_splu {
+struct td_sparse_lu {
     int n;
     int nnz;
     int *Ap, *Ai;              /* copy of the analysed pattern, to check calls */
@@ -80,21 +80,21 @@ struct td_splu {
     tri_factors tf;
 };
 
-td_splu *td_splu_alloc(const td_csc *a, td_error *err)
+td_sparse_lu *td_sparse_lu_alloc(const td_sparse_csc *a, td_error *err)
 {
     if (a->n_rows != a->n_cols || a->n_rows < 1) {
         td_error_set(err, TD_EINVAL, "sparse LU: matrix must be square and non-empty (got %ld x %ld)",
                      (long)a->n_rows, (long)a->n_cols);
         return NULL;
     }
-    td_splu *lu = calloc(1, sizeof *lu);
-    int n = a->n_cols, nz = td_csc_nnz(a);
+    td_sparse_lu *lu = calloc(1, sizeof *lu);
+    int n = a->n_cols, nz = td_sparse_csc_nnz(a);
     if (lu != NULL) {
         lu->Ap = malloc(((size_t)n + 1) * sizeof *lu->Ap);
         lu->Ai = malloc(((size_t)nz > 0 ? (size_t)nz : 1) * sizeof *lu->Ai);
     }
     if (lu == NULL || lu->Ap == NULL || lu->Ai == NULL) {
-        td_splu_free(lu);
+        td_sparse_lu_free(lu);
         td_error_set(err, TD_ENOMEM, "sparse LU: out of memory for a %d x %d pattern", n, n);
         return NULL;
     }
@@ -108,7 +108,7 @@ td_splu *td_splu_alloc(const td_csc *a, td_error *err)
         td_status code = lu->common.status == KLU_OUT_OF_MEMORY ? TD_ENOMEM : TD_EINVAL;
         td_error_set(err, code, "sparse LU: symbolic analysis of the %d x %d pattern failed (KLU status %d)",
                      n, n, lu->common.status);
-        td_splu_free(lu);
+        td_sparse_lu_free(lu);
         return NULL;
     }
     return lu;
@@ -139,7 +139,7 @@ static void tri_free(tri_factors *t)
 
 /* Copy the current factors into lu->tf.  0 when they cannot be used (off-
  * diagonal blocks, or out of memory: klu_solve then serves every solve). */
-static int tri_extract(td_splu *lu)
+static int tri_extract(td_sparse_lu *lu)
 {
     tri_factors *t = &lu->tf;
     klu_numeric *nu = lu->numeric;
@@ -250,7 +250,7 @@ static void tri_solve(tri_factors *t, int n, double *b)
         b[Q[k]] = x[k];
 }
 
-void td_splu_free(td_splu *lu)
+void td_sparse_lu_free(td_sparse_lu *lu)
 {
     if (lu == NULL)
         return;
@@ -265,7 +265,7 @@ void td_splu_free(td_splu *lu)
 }
 
 /* Message for a failed KLU numeric call. */
-static td_status factor_error(td_splu *lu, td_error *err)
+static td_status factor_error(td_sparse_lu *lu, td_error *err)
 {
     if (lu->common.status == KLU_SINGULAR)
         return td_error_set(err, TD_ESINGULAR,
@@ -279,7 +279,7 @@ static td_status factor_error(td_splu *lu, td_error *err)
 }
 
 /* Full factorization with fresh pivoting. */
-static td_status full_factor(td_splu *lu, const td_csc *a, td_error *err)
+static td_status full_factor(td_sparse_lu *lu, const td_sparse_csc *a, td_error *err)
 {
     if (lu->numeric != NULL)
         klu_free_numeric(&lu->numeric, &lu->common);
@@ -291,9 +291,9 @@ static td_status full_factor(td_splu *lu, const td_csc *a, td_error *err)
     return TD_OK;
 }
 
-td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err)
+td_status td_sparse_lu_factor(td_sparse_lu *lu, const td_sparse_csc *a, td_error *err)
 {
-    if (a->n_cols != lu->n || a->n_rows != lu->n || td_csc_nnz(a) != lu->nnz ||
+    if (a->n_cols != lu->n || a->n_rows != lu->n || td_sparse_csc_nnz(a) != lu->nnz ||
         memcmp(a->Ap, lu->Ap, ((size_t)lu->n + 1) * sizeof *lu->Ap) != 0 ||
         memcmp(a->Ai, lu->Ai, (size_t)lu->nnz * sizeof *lu->Ai) != 0)
         return td_error_set(err, TD_EINVAL,
@@ -315,7 +315,7 @@ td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err)
             s = full_factor(lu, a, err);
     }
     if (s != TD_OK) {
-        /* Leave no half-defined factors behind for td_splu_solve. */
+        /* Leave no half-defined factors behind for td_sparse_lu_solve. */
         if (lu->numeric != NULL)
             klu_free_numeric(&lu->numeric, &lu->common);
         return s;
@@ -330,7 +330,7 @@ td_status td_splu_factor(td_splu *lu, const td_csc *a, td_error *err)
     return TD_OK;
 }
 
-td_status td_splu_solve(td_splu *lu, double *b, td_error *err)
+td_status td_sparse_lu_solve(td_sparse_lu *lu, double *b, td_error *err)
 {
     if (lu->numeric == NULL)
         return td_error_set(err, TD_EUSAGE,
@@ -347,7 +347,7 @@ td_status td_splu_solve(td_splu *lu, double *b, td_error *err)
     return TD_OK;
 }
 
-td_status td_splu_solve_t(td_splu *lu, double *b, td_error *err)
+td_status td_sparse_lu_solve_t(td_sparse_lu *lu, double *b, td_error *err)
 {
     if (lu->numeric == NULL)
         return td_error_set(err, TD_EUSAGE,
@@ -359,7 +359,7 @@ td_status td_splu_solve_t(td_splu *lu, double *b, td_error *err)
     return TD_OK;
 }
 
-double td_splu_rcond(const td_splu *lu)
+double td_sparse_lu_rcond(const td_sparse_lu *lu)
 {
     return lu->numeric != NULL ? lu->rcond : 0.0;
 }

@@ -7,7 +7,7 @@
  * order, its mean removed, windowed and transformed with one r2c plan made
  * at allocation; then conj(X_i) X_j is added to a running sum for every
  * pair i <= j (the auto-spectra are the pairs i == i).  The segmenting is
- * that of td_welch, so the auto-spectrum of a channel equals its td_welch
+ * that of td_spectrum_welch, so the auto-spectrum of a channel equals its td_spectrum_welch
  * PSD and, as there, the result does not depend on the chunking.
  */
 #include "turbodiag/spectrum.h"
@@ -22,7 +22,7 @@
 /* Same bound as the single-channel estimator (welch.c). */
 #define CROSS_MAX_SEGMENT ((size_t)1 << 24)
 
-struct td_welch_cross {
+struct td_spectrum_welch_cross {
     double fs_hz;
     size_t n, hop, bins, nch, npairs;
     double sum_w, sum_w2;
@@ -42,7 +42,7 @@ static size_t pair_index(size_t nch, size_t i, size_t j)
     return i * nch - i * (i - 1) / 2 + (j - i);
 }
 
-void td_welch_cross_free(td_welch_cross *w)
+void td_spectrum_welch_cross_free(td_spectrum_welch_cross *w)
 {
     if (w == NULL)
         return;
@@ -57,7 +57,7 @@ void td_welch_cross_free(td_welch_cross *w)
     free(w);
 }
 
-void td_welch_cross_reset(td_welch_cross *w)
+void td_spectrum_welch_cross_reset(td_spectrum_welch_cross *w)
 {
     if (w == NULL)
         return;
@@ -65,10 +65,10 @@ void td_welch_cross_reset(td_welch_cross *w)
     w->pos = w->have = w->averages = w->pushed = 0;
 }
 
-td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels,
+td_spectrum_welch_cross *td_spectrum_welch_cross_alloc(const td_spectrum_welch_config *cfg, size_t channels,
                                      td_error *err)
 {
-    /* The same rules as td_welch's configuration check (welch.c), repeated
+    /* The same rules as td_spectrum_welch's configuration check (welch.c), repeated
      * here rather than making a throw-away single-channel plan for it. */
     if (cfg == NULL) {
         td_error_set(err, TD_EINVAL, "cross-spectrum: configuration is NULL");
@@ -103,7 +103,7 @@ td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels
         return NULL;
     }
     size_t n = cfg->segment_samples;
-    td_welch_cross *w = calloc(1, sizeof *w);
+    td_spectrum_welch_cross *w = calloc(1, sizeof *w);
     if (w == NULL) {
         td_error_set(err, TD_ENOMEM, "cross-spectrum: out of memory");
         return NULL;
@@ -125,7 +125,7 @@ td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels
     w->out = fftw_alloc_complex(w->bins);
     if (w->win == NULL || w->ring == NULL || w->spec == NULL || w->acc == NULL ||
         w->in == NULL || w->out == NULL) {
-        td_welch_cross_free(w);
+        td_spectrum_welch_cross_free(w);
         td_error_set(err, TD_ENOMEM,
                      "cross-spectrum: out of memory for %zu channels of %zu-sample segments",
                      channels, n);
@@ -135,15 +135,15 @@ td_welch_cross *td_welch_cross_alloc(const td_welch_config *cfg, size_t channels
     unsigned flags = (cfg->measure_plan ? FFTW_MEASURE : FFTW_ESTIMATE) | FFTW_DESTROY_INPUT;
     w->plan = fftw_plan_dft_r2c_1d((int)n, w->in, w->out, flags);
     if (w->plan == NULL) {
-        td_welch_cross_free(w);
+        td_spectrum_welch_cross_free(w);
         td_error_set(err, TD_EINTERNAL, "cross-spectrum: FFTW could not plan %zu points", n);
         return NULL;
     }
-    td_welch_cross_reset(w);
+    td_spectrum_welch_cross_reset(w);
     return w;
 }
 
-static void process_segment(td_welch_cross *w)
+static void process_segment(td_spectrum_welch_cross *w)
 {
     size_t n = w->n, c = w->nch, b = w->bins;
     for (size_t ch = 0; ch < c; ch++) {
@@ -181,7 +181,7 @@ static void process_segment(td_welch_cross *w)
     w->have = n - w->hop;
 }
 
-td_status td_welch_cross_push(td_welch_cross *w, const double *frames, size_t n,
+td_status td_spectrum_welch_cross_push(td_spectrum_welch_cross *w, const double *frames, size_t n,
                               td_error *err)
 {
     if (w == NULL)
@@ -206,20 +206,20 @@ td_status td_welch_cross_push(td_welch_cross *w, const double *frames, size_t n,
     return TD_OK;
 }
 
-size_t td_welch_cross_averages(const td_welch_cross *w) { return w ? w->averages : 0; }
-size_t td_welch_cross_bins(const td_welch_cross *w) { return w ? w->bins : 0; }
-size_t td_welch_cross_channels(const td_welch_cross *w) { return w ? w->nch : 0; }
-size_t td_welch_cross_segment_samples(const td_welch_cross *w) { return w ? w->n : 0; }
-size_t td_welch_cross_samples_pushed(const td_welch_cross *w) { return w ? w->pushed : 0; }
-double td_welch_cross_resolution_hz(const td_welch_cross *w)
+size_t td_spectrum_welch_cross_averages(const td_spectrum_welch_cross *w) { return w ? w->averages : 0; }
+size_t td_spectrum_welch_cross_bins(const td_spectrum_welch_cross *w) { return w ? w->bins : 0; }
+size_t td_spectrum_welch_cross_channels(const td_spectrum_welch_cross *w) { return w ? w->nch : 0; }
+size_t td_spectrum_welch_cross_segment_samples(const td_spectrum_welch_cross *w) { return w ? w->n : 0; }
+size_t td_spectrum_welch_cross_samples_pushed(const td_spectrum_welch_cross *w) { return w ? w->pushed : 0; }
+double td_spectrum_welch_cross_resolution_hz(const td_spectrum_welch_cross *w)
 {
     return w ? w->fs_hz / (double)w->n : NAN;
 }
-double td_welch_cross_enbw_bins(const td_welch_cross *w)
+double td_spectrum_welch_cross_enbw_bins(const td_spectrum_welch_cross *w)
 {
     return w ? (double)w->n * w->sum_w2 / (w->sum_w * w->sum_w) : NAN;
 }
-size_t td_welch_cross_independent_segments(const td_welch_cross *w)
+size_t td_spectrum_welch_cross_independent_segments(const td_spectrum_welch_cross *w)
 {
     if (w == NULL || w->averages == 0)
         return 0;
@@ -228,7 +228,7 @@ size_t td_welch_cross_independent_segments(const td_welch_cross *w)
     return k > 0 ? k : 1;
 }
 
-td_status td_welch_cross_csd(const td_welch_cross *w, size_t i, size_t j, double *re,
+td_status td_spectrum_welch_cross_csd(const td_spectrum_welch_cross *w, size_t i, size_t j, double *re,
                              double *im, td_error *err)
 {
     if (w == NULL || re == NULL || im == NULL)
@@ -260,7 +260,7 @@ td_status td_welch_cross_csd(const td_welch_cross *w, size_t i, size_t j, double
     return TD_OK;
 }
 
-td_status td_welch_cross_coherence(const td_welch_cross *w, size_t i, size_t j,
+td_status td_spectrum_welch_cross_coherence(const td_spectrum_welch_cross *w, size_t i, size_t j,
                                    double *coh, td_error *err)
 {
     if (w == NULL || coh == NULL)

@@ -25,7 +25,7 @@
  * memory to ~700 MB even for absurd requests, and it fits FFTW's int sizes. */
 #define WELCH_MAX_SEGMENT ((size_t)1 << 24)
 
-struct td_welch {
+struct td_spectrum_welch {
     double fs_hz;
     size_t n;              /* segment length                                */
     size_t hop;            /* samples between segment starts                */
@@ -47,7 +47,7 @@ struct td_welch {
     size_t pushed;
 };
 
-void td_welch_config_init(td_welch_config *cfg, double sample_rate_hz,
+void td_spectrum_welch_config_init(td_spectrum_welch_config *cfg, double sample_rate_hz,
                           size_t segment_samples)
 {
     if (cfg == NULL)
@@ -60,7 +60,7 @@ void td_welch_config_init(td_welch_config *cfg, double sample_rate_hz,
     cfg->measure_plan = false;
 }
 
-td_status td_welch_segment_for_resolution(double sample_rate_hz, double resolution_hz,
+td_status td_spectrum_welch_segment_for_resolution(double sample_rate_hz, double resolution_hz,
                                           size_t *segment_samples, td_error *err)
 {
     if (!isfinite(sample_rate_hz) || sample_rate_hz <= 0.0)
@@ -83,7 +83,7 @@ td_status td_welch_segment_for_resolution(double sample_rate_hz, double resoluti
     return TD_OK;
 }
 
-static td_status check_config(const td_welch_config *cfg, td_error *err)
+static td_status check_config(const td_spectrum_welch_config *cfg, td_error *err)
 {
     if (cfg == NULL)
         return td_error_set(err, TD_EINVAL, "welch: configuration is NULL");
@@ -112,12 +112,12 @@ static td_status check_config(const td_welch_config *cfg, td_error *err)
     return TD_OK;
 }
 
-td_welch *td_welch_alloc(const td_welch_config *cfg, td_error *err)
+td_spectrum_welch *td_spectrum_welch_alloc(const td_spectrum_welch_config *cfg, td_error *err)
 {
     if (check_config(cfg, err) != TD_OK)
         return NULL;
     size_t n = cfg->segment_samples;
-    td_welch *w = calloc(1, sizeof *w);
+    td_spectrum_welch *w = calloc(1, sizeof *w);
     if (w == NULL) {
         td_error_set(err, TD_ENOMEM, "welch: out of memory for the estimator");
         return NULL;
@@ -140,7 +140,7 @@ td_welch *td_welch_alloc(const td_welch_config *cfg, td_error *err)
     w->out = fftw_alloc_complex(w->bins);
     if (w->win == NULL || w->ring == NULL || w->acc == NULL || w->in == NULL ||
         w->out == NULL) {
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         td_error_set(err, TD_ENOMEM, "welch: out of memory for %zu-sample segments", n);
         return NULL;
     }
@@ -153,15 +153,15 @@ td_welch *td_welch_alloc(const td_welch_config *cfg, td_error *err)
     unsigned flags = (cfg->measure_plan ? FFTW_MEASURE : FFTW_ESTIMATE) | FFTW_DESTROY_INPUT;
     w->plan = fftw_plan_dft_r2c_1d((int)n, w->in, w->out, flags);
     if (w->plan == NULL) {
-        td_welch_free(w);
+        td_spectrum_welch_free(w);
         td_error_set(err, TD_EINTERNAL, "welch: FFTW could not plan a %zu-point transform", n);
         return NULL;
     }
-    td_welch_reset(w);
+    td_spectrum_welch_reset(w);
     return w;
 }
 
-void td_welch_free(td_welch *w)
+void td_spectrum_welch_free(td_spectrum_welch *w)
 {
     if (w == NULL)
         return;
@@ -175,7 +175,7 @@ void td_welch_free(td_welch *w)
     free(w);
 }
 
-void td_welch_reset(td_welch *w)
+void td_spectrum_welch_reset(td_spectrum_welch *w)
 {
     if (w == NULL)
         return;
@@ -221,7 +221,7 @@ static void window_into(double *restrict out, const double *restrict x,
  * The window is applied straight from the ring's two runs (oldest part
  * first) into FFTW's input, so the segment is never copied into time order
  * first: that copy was the estimator's largest cost after the FFT. */
-static void process_segment(td_welch *w)
+static void process_segment(td_spectrum_welch *w)
 {
     size_t n = w->n, first = n - w->pos;
     double mean = (sum4(w->ring + w->pos, first) + sum4(w->ring, w->pos)) / (double)n;
@@ -262,7 +262,7 @@ static size_t first_nonfinite(const double *restrict x, size_t n)
     return n;
 }
 
-td_status td_welch_push(td_welch *w, const double *x, size_t n, td_error *err)
+td_status td_spectrum_welch_push(td_spectrum_welch *w, const double *x, size_t n, td_error *err)
 {
     if (w == NULL)
         return td_error_set(err, TD_EINVAL, "welch: estimator is NULL");
@@ -299,7 +299,7 @@ td_status td_welch_push(td_welch *w, const double *x, size_t n, td_error *err)
     return TD_OK;
 }
 
-double *td_welch_buffer(td_welch *w, size_t *room)
+double *td_spectrum_welch_buffer(td_spectrum_welch *w, size_t *room)
 {
     if (w == NULL) {
         if (room != NULL)
@@ -315,12 +315,12 @@ double *td_welch_buffer(td_welch *w, size_t *room)
     return w->ring + w->pos;
 }
 
-td_status td_welch_commit(td_welch *w, size_t n, td_error *err)
+td_status td_spectrum_welch_commit(td_spectrum_welch *w, size_t n, td_error *err)
 {
     if (w == NULL)
         return td_error_set(err, TD_EINVAL, "welch: estimator is NULL");
     size_t room = 0;
-    const double *x = td_welch_buffer(w, &room);
+    const double *x = td_spectrum_welch_buffer(w, &room);
     if (n > room)
         return td_error_set(err, TD_EINVAL,
                             "welch: %zu samples committed, but the buffer had room for %zu", n,
@@ -339,36 +339,36 @@ td_status td_welch_commit(td_welch *w, size_t n, td_error *err)
     return TD_OK;
 }
 
-size_t td_welch_averages(const td_welch *w) { return w != NULL ? w->averages : 0; }
-size_t td_welch_bins(const td_welch *w) { return w != NULL ? w->bins : 0; }
-size_t td_welch_segment_samples(const td_welch *w) { return w != NULL ? w->n : 0; }
-size_t td_welch_hop_samples(const td_welch *w) { return w != NULL ? w->hop : 0; }
-double td_welch_sample_rate_hz(const td_welch *w) { return w != NULL ? w->fs_hz : NAN; }
-size_t td_welch_samples_pushed(const td_welch *w) { return w != NULL ? w->pushed : 0; }
+size_t td_spectrum_welch_averages(const td_spectrum_welch *w) { return w != NULL ? w->averages : 0; }
+size_t td_spectrum_welch_bins(const td_spectrum_welch *w) { return w != NULL ? w->bins : 0; }
+size_t td_spectrum_welch_segment_samples(const td_spectrum_welch *w) { return w != NULL ? w->n : 0; }
+size_t td_spectrum_welch_hop_samples(const td_spectrum_welch *w) { return w != NULL ? w->hop : 0; }
+double td_spectrum_welch_sample_rate_hz(const td_spectrum_welch *w) { return w != NULL ? w->fs_hz : NAN; }
+size_t td_spectrum_welch_samples_pushed(const td_spectrum_welch *w) { return w != NULL ? w->pushed : 0; }
 
-double td_welch_resolution_hz(const td_welch *w)
+double td_spectrum_welch_resolution_hz(const td_spectrum_welch *w)
 {
     return w != NULL ? w->fs_hz / (double)w->n : NAN;
 }
 
-size_t td_welch_samples_used(const td_welch *w)
+size_t td_spectrum_welch_samples_used(const td_spectrum_welch *w)
 {
     if (w == NULL || w->averages == 0)
         return 0;
     return (w->averages - 1) * w->hop + w->n;
 }
 
-double td_welch_coherent_gain(const td_welch *w)
+double td_spectrum_welch_coherent_gain(const td_spectrum_welch *w)
 {
     return w != NULL ? w->sum_w / (double)w->n : NAN;
 }
 
-double td_welch_enbw_bins(const td_welch *w)
+double td_spectrum_welch_enbw_bins(const td_spectrum_welch *w)
 {
     return w != NULL ? (double)w->n * w->sum_w2 / (w->sum_w * w->sum_w) : NAN;
 }
 
-static td_status check_ready(const td_welch *w, const double *out, td_error *err)
+static td_status check_ready(const td_spectrum_welch *w, const double *out, td_error *err)
 {
     if (w == NULL)
         return td_error_set(err, TD_EINVAL, "welch: estimator is NULL");
@@ -383,12 +383,12 @@ static td_status check_ready(const td_welch *w, const double *out, td_error *err
 }
 
 /* One-sided factor: every bin but DC and Nyquist folds in its negative twin. */
-static double one_sided_factor(const td_welch *w, size_t k)
+static double one_sided_factor(const td_spectrum_welch *w, size_t k)
 {
     return (k == 0 || k == w->bins - 1) ? 1.0 : 2.0;
 }
 
-td_status td_welch_psd(const td_welch *w, double *psd, td_error *err)
+td_status td_spectrum_welch_psd(const td_spectrum_welch *w, double *psd, td_error *err)
 {
     td_status s = check_ready(w, psd, err);
     if (s != TD_OK)
@@ -399,7 +399,7 @@ td_status td_welch_psd(const td_welch *w, double *psd, td_error *err)
     return TD_OK;
 }
 
-td_status td_welch_rms(const td_welch *w, double *rms, td_error *err)
+td_status td_spectrum_welch_rms(const td_spectrum_welch *w, double *rms, td_error *err)
 {
     td_status s = check_ready(w, rms, err);
     if (s != TD_OK)

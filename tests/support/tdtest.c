@@ -218,7 +218,7 @@ void td_test_write_mesh_case(const char *path, int fretting, uint64_t seed)
                (fretting ? 0.15 * sin(two_pi * 6250.0 * t) : 0.0);
     }
     td_error err;
-    assert_int_equal(td_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
+    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, fs, 1, x, n, &err),
                      TD_OK);
     free(x);
 }

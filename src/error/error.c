@@ -51,14 +51,14 @@ void td_error_prefix(td_error *err, const char *fmt, ...)
     snprintf(err->msg, sizeof err->msg, "%s%s", prefix, old);
 }
 
-const char *td_status_str(td_status code)
+const char *td_error_str(td_status code)
 {
     if ((int)code < 0 || code >= TD_STATUS_COUNT)
         return "unknown status";
     return status_text[code];
 }
 
-int td_status_exit_code(td_status code)
+int td_error_exit_code(td_status code)
 {
     if ((int)code < 0 || code >= TD_STATUS_COUNT)
         return status_exit[TD_EINTERNAL];

@@ -93,8 +93,8 @@ void td_unbalance_ellipse_of(const td_unbalance_point *p, td_unbalance_ellipse *
         e->whirl = rf > rb ? 1 : -1;
 }
 
-void td_api684_separation(double crit_rad_s, double af, double min_rad_s, double max_rad_s,
-                          td_api684_margin *out)
+void td_unbalance_api684_separation(double crit_rad_s, double af, double min_rad_s, double max_rad_s,
+                          td_unbalance_api684_margin *out)
 {
     const double nc = crit_rad_s;
     if (!(min_rad_s > 0.0) || !(max_rad_s >= min_rad_s) || !isfinite(max_rad_s)) {
@@ -490,7 +490,7 @@ td_status td_unbalance_find_peaks(td_unbalance_work *u, const td_unbalance_confi
             return st;
         double width = pk->half_power_hi_rad_s - pk->half_power_lo_rad_s;
         pk->amplification_factor = width > 0.0 ? pk->speed_rad_s / width : NAN;
-        td_api684_separation(pk->speed_rad_s, pk->amplification_factor,
+        td_unbalance_api684_separation(pk->speed_rad_s, pk->amplification_factor,
                              cfg->min_operating_rad_s, cfg->max_operating_rad_s, &pk->margin);
         (*npeaks)++;
     }

@@ -21,7 +21,7 @@
 /* Smallest backtracking share of a Newton step (ten halvings). */
 #define STATIC_MIN_LAMBDA (1.0 / 1024.0)
 
-void td_static_config_init(td_static_config *cfg)
+void td_newmark_static_config_init(td_newmark_static_config *cfg)
 {
     memset(cfg, 0, sizeof *cfg);
     cfg->tol = STATIC_DEFAULT_TOL;
@@ -36,7 +36,7 @@ static double norm2(const double *x, int32_t n)
     return sqrt(s);
 }
 
-td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const double *P,
+td_status td_newmark_static_solve(const td_newmark_static_config *cfg, const td_sparse_csc *K, const double *P,
                           double *q, int *iterations, td_error *err)
 {
     if (iterations != NULL)
@@ -49,22 +49,22 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
     if (K->n_cols != n || n < 1)
         return td_error_set(err, TD_EINVAL, "static solve: K must be square and non-empty (got %ld x %ld)",
                             (long)K->n_rows, (long)K->n_cols);
-    const td_csc *jp = cfg->force != NULL ? cfg->jac_pattern : NULL;
+    const td_sparse_csc *jp = cfg->force != NULL ? cfg->jac_pattern : NULL;
     if (jp != NULL && (jp->n_rows != n || jp->n_cols != n))
         return td_error_set(err, TD_EINVAL, "static solve: jac_pattern is %ld x %ld, expected %ld x %ld",
                             (long)jp->n_rows, (long)jp->n_cols, (long)n, (long)n);
 
     td_status s = TD_OK;
-    const td_csc *mats[2] = {K, jp};
-    td_csc *kt = td_csc_union_pattern(mats, jp != NULL ? 2 : 1, err);
-    int32_t nj = jp != NULL ? td_csc_nnz(jp) : 0;
+    const td_sparse_csc *mats[2] = {K, jp};
+    td_sparse_csc *kt = td_sparse_csc_union_pattern(mats, jp != NULL ? 2 : 1, err);
+    int32_t nj = jp != NULL ? td_sparse_csc_nnz(jp) : 0;
     size_t un = (size_t)n, ujn = nj > 0 ? (size_t)nj : 1;
     double *F = calloc(un, sizeof *F), *R = calloc(un, sizeof *R), *w = calloc(un, sizeof *w);
     double *qd = calloc(un, sizeof *qd);
     double *q_old = calloc(un, sizeof *q_old), *dq = calloc(un, sizeof *dq);
     double *jq = calloc(ujn, sizeof *jq), *jqd = calloc(ujn, sizeof *jqd);
     int32_t *jmap = calloc(ujn, sizeof *jmap);
-    td_splu *lu = NULL;
+    td_sparse_lu *lu = NULL;
     if (kt == NULL) {
         s = err != NULL ? err->code : TD_ENOMEM;
         goto done;
@@ -75,8 +75,8 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
     }
     for (int32_t c = 0; jp != NULL && c < n; c++)
         for (int32_t k = jp->Ap[c]; k < jp->Ap[c + 1]; k++)
-            jmap[k] = (int32_t)(td_csc_entry(kt, jp->Ai[k], c) - kt->Ax);
-    lu = td_splu_alloc(kt, err);
+            jmap[k] = (int32_t)(td_sparse_csc_entry(kt, jp->Ai[k], c) - kt->Ax);
+    lu = td_sparse_lu_alloc(kt, err);
     if (lu == NULL) {
         s = err != NULL ? err->code : TD_ENOMEM;
         goto done;
@@ -112,7 +112,7 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
                 goto done;
             }
         }
-        td_csc_matvec(K, q, w);
+        td_sparse_csc_matvec(K, q, w);
         double scale = norm2(P, n) + norm2(F, n) + norm2(w, n);
         for (int32_t i = 0; i < n; i++)
             R[i] = P[i] + F[i] - w[i];
@@ -147,19 +147,19 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
         lam_bt = 1.0;
         /* Tangent stiffness K - dF/dq; a linear problem factors once. */
         if (!factored || nj > 0) {
-            const td_csc *one[1] = {K};
+            const td_sparse_csc *one[1] = {K};
             const double coef[1] = {1.0};
-            td_csc_lincomb_into(kt, one, coef, 1);
+            td_sparse_csc_lincomb_into(kt, one, coef, 1);
             for (int32_t k = 0; k < nj; k++)
                 kt->Ax[jmap[k]] -= jq[k];
-            s = td_splu_factor(lu, kt, err);
+            s = td_sparse_lu_factor(lu, kt, err);
             if (s != TD_OK) {
                 td_error_prefix(err, "static solve: iteration %d: tangent stiffness: ", it);
                 goto done;
             }
             factored = 1;
         }
-        s = td_splu_solve(lu, R, err);
+        s = td_sparse_lu_solve(lu, R, err);
         if (s != TD_OK)
             goto done;
         double lambda = 1.0;
@@ -181,8 +181,8 @@ td_status td_static_solve(const td_static_config *cfg, const td_csc *K, const do
             *iterations = it + 1;
     }
 done:
-    td_splu_free(lu);
-    td_csc_free(kt);
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(kt);
     free(F);
     free(R);
     free(w);
@@ -196,7 +196,7 @@ done:
 }
 
 /* One Jacobian compared column by column with central differences. */
-static void compare_jacobian(const td_csc *jp, const double *jvals, const double *fd, int32_t n,
+static void compare_jacobian(const td_sparse_csc *jp, const double *jvals, const double *fd, int32_t n,
                              double *max_rel, int32_t *wi, int32_t *wj)
 {
     /* fd is dense column-major; entries outside the pattern have analytic
@@ -204,7 +204,7 @@ static void compare_jacobian(const td_csc *jp, const double *jvals, const double
     double scale = 0;
     for (size_t e = 0; e < (size_t)n * (size_t)n; e++)
         scale = fmax(scale, fabs(fd[e]));
-    for (int32_t k = 0; jp != NULL && k < td_csc_nnz(jp); k++)
+    for (int32_t k = 0; jp != NULL && k < td_sparse_csc_nnz(jp); k++)
         scale = fmax(scale, fabs(jvals[k]));
     if (scale == 0)
         return;
@@ -231,8 +231,8 @@ td_status td_newmark_check_jacobian(const td_newmark_config *cfg, int32_t n, dou
     *max_rel_err = 0;
     if (cfg->force == NULL || n < 1)
         return td_error_set(err, TD_EINVAL, "jacobian check: needs a force callback and n >= 1");
-    const td_csc *jp = cfg->jac_pattern;
-    int32_t nj = jp != NULL ? td_csc_nnz(jp) : 0;
+    const td_sparse_csc *jp = cfg->jac_pattern;
+    int32_t nj = jp != NULL ? td_sparse_csc_nnz(jp) : 0;
     size_t un = (size_t)n, ujn = nj > 0 ? (size_t)nj : 1;
     double *jq = calloc(ujn, sizeof *jq), *jqd = calloc(ujn, sizeof *jqd);
     double *fdq = calloc(un * un, sizeof *fdq), *fdqd = calloc(un * un, sizeof *fdqd);

@@ -39,22 +39,22 @@
 struct td_newmark {
     int32_t n;
     td_newmark_config cfg;
-    const td_csc *M, *D, *K;          /* borrowed                           */
-    td_csc *Mt, *Dt;                  /* transposes, for the per-step RHS   */
+    const td_sparse_csc *M, *D, *K;          /* borrowed                           */
+    td_sparse_csc *Mt, *Dt;                  /* transposes, for the per-step RHS   */
     /* M^T and D^T on the union of their patterns (NULL without D), so that
      * the per-step right-hand side M w1 + D w2 is one pass over one index
      * array instead of two. */
-    td_csc *MDt_m, *MDt_d;
+    td_sparse_csc *MDt_m, *MDt_d;
     double c0, c1, c2, c3, c4, c5;    /* Newmark coefficients, see top      */
-    td_csc *keff;                     /* union pattern of M, D, K, J        */
+    td_sparse_csc *keff;                     /* union pattern of M, D, K, J        */
     double *kbase;                    /* c0 M + c1 D + K on keff's pattern  */
     int32_t nj;                       /* stored entries of jac_pattern      */
     int32_t *jmap;                    /* jac entry k -> index in keff->Ax   */
     double *jq, *jqd;                 /* Jacobian values of this iterate    */
     double *jq_f, *jqd_f;             /* Jacobian values Keff was built on  */
     int keff_valid;                   /* lu holds Keff for jq_f, jqd_f      */
-    td_splu *lu;                      /* Keff                               */
-    td_splu *mlu;                     /* M, for the initial acceleration    */
+    td_sparse_lu *lu;                      /* Keff                               */
+    td_sparse_lu *mlu;                     /* M, for the initial acceleration    */
     double *q, *v, *a;                /* state at t                         */
     double *qt, *vt, *at;             /* trial state at t + dt              */
     double *P, *F, *R, *w;            /* load, force, residual, scratch     */
@@ -165,12 +165,12 @@ static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n, td_e
 static void fill_md_union(td_newmark *nm)
 {
     const double one = 1.0;
-    const td_csc *m = nm->Mt, *d = nm->Dt;
-    td_csc_lincomb_into(nm->MDt_m, &m, &one, 1);
-    td_csc_lincomb_into(nm->MDt_d, &d, &one, 1);
+    const td_sparse_csc *m = nm->Mt, *d = nm->Dt;
+    td_sparse_csc_lincomb_into(nm->MDt_m, &m, &one, 1);
+    td_sparse_csc_lincomb_into(nm->MDt_d, &d, &one, 1);
 }
 
-static td_status check_square(const char *name, const td_csc *a, int32_t n, td_error *err)
+static td_status check_square(const char *name, const td_sparse_csc *a, int32_t n, td_error *err)
 {
     if (a->n_rows != n || a->n_cols != n)
         return td_error_set(err, TD_EINVAL, "newmark: %s is %ld x %ld, expected %ld x %ld", name,
@@ -181,20 +181,20 @@ static td_status check_square(const char *name, const td_csc *a, int32_t n, td_e
 /* kbase = c0 M + c1 D + K on keff's pattern. */
 static void build_base(td_newmark *nm)
 {
-    const td_csc *mats[3] = {nm->M, nm->K, nm->D};
+    const td_sparse_csc *mats[3] = {nm->M, nm->K, nm->D};
     const double coef[3] = {nm->c0, 1.0, nm->c1};
-    td_csc_lincomb_into(nm->keff, mats, coef, nm->D != NULL ? 3 : 2);
-    memcpy(nm->kbase, nm->keff->Ax, (size_t)td_csc_nnz(nm->keff) * sizeof *nm->kbase);
+    td_sparse_csc_lincomb_into(nm->keff, mats, coef, nm->D != NULL ? 3 : 2);
+    memcpy(nm->kbase, nm->keff->Ax, (size_t)td_sparse_csc_nnz(nm->keff) * sizeof *nm->kbase);
 }
 
 /* Factor Keff = kbase - J (J from jq, jqd) and remember which J it holds. */
 static td_status factor_keff(td_newmark *nm, td_error *err)
 {
-    memcpy(nm->keff->Ax, nm->kbase, (size_t)td_csc_nnz(nm->keff) * sizeof *nm->kbase);
+    memcpy(nm->keff->Ax, nm->kbase, (size_t)td_sparse_csc_nnz(nm->keff) * sizeof *nm->kbase);
     for (int32_t k = 0; k < nm->nj; k++)
         nm->keff->Ax[nm->jmap[k]] -= nm->jq[k] + nm->c1 * nm->jqd[k];
     nm->keff_valid = 0;
-    td_status s = td_splu_factor(nm->lu, nm->keff, err);
+    td_status s = td_sparse_lu_factor(nm->lu, nm->keff, err);
     if (s != TD_OK) {
         td_error_prefix(err, "newmark: effective stiffness matrix: ");
         return s;
@@ -223,7 +223,7 @@ static td_status factor_lowrank(td_newmark *nm, td_error *err)
     for (int32_t a = 0; a < nb && s == TD_OK; a++) {
         memset(z, 0, (size_t)n * sizeof *z);
         z[nm->bd[a]] = 1.0;
-        s = td_splu_solve_t(nm->lu, z, err);
+        s = td_sparse_lu_solve_t(nm->lu, z, err);
         for (int32_t i = 0; i < n; i++)
             nm->W[(size_t)i * (size_t)nb + (size_t)a] = z[i];
         for (int32_t b = 0; b < nb; b++)
@@ -291,7 +291,7 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
         nm->bd[b] = d;
         nm->bpos[d] = b;
     }
-    const td_csc *jp = c->jac_pattern;
+    const td_sparse_csc *jp = c->jac_pattern;
     for (int32_t col = 0; col < n; col++)
         for (int32_t k = jp->Ap[col]; k < jp->Ap[col + 1]; k++) {
             int32_t a = nm->bpos[jp->Ai[k]], b = nm->bpos[col];
@@ -306,8 +306,8 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     return TD_OK;
 }
 
-td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, const td_csc *D,
-                             const td_csc *K, td_error *err)
+td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_sparse_csc *M, const td_sparse_csc *D,
+                             const td_sparse_csc *K, td_error *err)
 {
     if (check_config(cfg, err) != TD_OK)
         return NULL;
@@ -332,16 +332,16 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, cons
         nm->cfg.jac_pattern = NULL; /* a linear system has no Jacobian */
     nm->M = M;
     nm->D = D;
-    nm->Mt = td_csc_transpose(M, err);
+    nm->Mt = td_sparse_csc_transpose(M, err);
     if (nm->Mt == NULL) {
         td_newmark_free(nm);
         return NULL;
     }
     if (D != NULL) {
-        nm->Dt = td_csc_transpose(D, err);
-        const td_csc *both[2] = {nm->Mt, nm->Dt};
-        nm->MDt_m = nm->Dt != NULL ? td_csc_union_pattern(both, 2, err) : NULL;
-        nm->MDt_d = nm->MDt_m != NULL ? td_csc_copy(nm->MDt_m, err) : NULL;
+        nm->Dt = td_sparse_csc_transpose(D, err);
+        const td_sparse_csc *both[2] = {nm->Mt, nm->Dt};
+        nm->MDt_m = nm->Dt != NULL ? td_sparse_csc_union_pattern(both, 2, err) : NULL;
+        nm->MDt_d = nm->MDt_m != NULL ? td_sparse_csc_copy(nm->MDt_m, err) : NULL;
         if (nm->MDt_d == NULL) {
             td_newmark_free(nm);
             return NULL;
@@ -357,7 +357,7 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, cons
     nm->c4 = g / b - 1.0;
     nm->c5 = dt * (g / (2.0 * b) - 1.0);
 
-    const td_csc *mats[4];
+    const td_sparse_csc *mats[4];
     size_t nmats = 0;
     mats[nmats++] = M;
     mats[nmats++] = K;
@@ -365,11 +365,11 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, cons
         mats[nmats++] = D;
     if (nm->cfg.jac_pattern != NULL)
         mats[nmats++] = nm->cfg.jac_pattern;
-    nm->keff = td_csc_union_pattern(mats, nmats, err);
+    nm->keff = td_sparse_csc_union_pattern(mats, nmats, err);
     if (nm->keff == NULL)
         goto fail;
-    size_t nnz = (size_t)td_csc_nnz(nm->keff), un = (size_t)n;
-    nm->nj = nm->cfg.jac_pattern != NULL ? td_csc_nnz(nm->cfg.jac_pattern) : 0;
+    size_t nnz = (size_t)td_sparse_csc_nnz(nm->keff), un = (size_t)n;
+    nm->nj = nm->cfg.jac_pattern != NULL ? td_sparse_csc_nnz(nm->cfg.jac_pattern) : 0;
     size_t nj = nm->nj > 0 ? (size_t)nm->nj : 1;
     nm->kbase = malloc(nnz * sizeof *nm->kbase);
     nm->jmap = malloc(nj * sizeof *nm->jmap);
@@ -389,15 +389,15 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_csc *M, cons
         goto fail;
     }
     if (nm->nj > 0) {
-        const td_csc *jp = nm->cfg.jac_pattern;
+        const td_sparse_csc *jp = nm->cfg.jac_pattern;
         for (int32_t c = 0; c < n; c++)
             for (int32_t k = jp->Ap[c]; k < jp->Ap[c + 1]; k++)
-                nm->jmap[k] = (int32_t)(td_csc_entry(nm->keff, jp->Ai[k], c) - nm->keff->Ax);
+                nm->jmap[k] = (int32_t)(td_sparse_csc_entry(nm->keff, jp->Ai[k], c) - nm->keff->Ax);
     }
-    nm->lu = td_splu_alloc(nm->keff, err);
+    nm->lu = td_sparse_lu_alloc(nm->keff, err);
     if (nm->lu == NULL)
         goto fail;
-    nm->mlu = td_splu_alloc(M, err);
+    nm->mlu = td_sparse_lu_alloc(M, err);
     if (nm->mlu == NULL)
         goto fail;
     if (setup_lowrank(nm, err) != TD_OK)
@@ -418,13 +418,13 @@ void td_newmark_free(td_newmark *nm)
 {
     if (nm == NULL)
         return;
-    td_splu_free(nm->lu);
-    td_splu_free(nm->mlu);
-    td_csc_free(nm->Mt);
-    td_csc_free(nm->Dt);
-    td_csc_free(nm->MDt_m);
-    td_csc_free(nm->MDt_d);
-    td_csc_free(nm->keff);
+    td_sparse_lu_free(nm->lu);
+    td_sparse_lu_free(nm->mlu);
+    td_sparse_csc_free(nm->Mt);
+    td_sparse_csc_free(nm->Dt);
+    td_sparse_csc_free(nm->MDt_m);
+    td_sparse_csc_free(nm->MDt_d);
+    td_sparse_csc_free(nm->keff);
     free(nm->kbase);
     free(nm->jmap);
     free(nm->jq);
@@ -444,9 +444,9 @@ void td_newmark_free(td_newmark *nm)
 
 td_status td_newmark_matrices_changed(td_newmark *nm, td_error *err)
 {
-    td_csc_transpose_values(nm->M, nm->Mt);
+    td_sparse_csc_transpose_values(nm->M, nm->Mt);
     if (nm->D != NULL) {
-        td_csc_transpose_values(nm->D, nm->Dt);
+        td_sparse_csc_transpose_values(nm->D, nm->Dt);
         fill_md_union(nm);
     }
     build_base(nm);
@@ -547,11 +547,11 @@ td_status td_newmark_set_state(td_newmark *nm, double t_s, const double *q, cons
     for (int32_t i = 0; i < n; i++)
         nm->at[i] = nm->P[i] + nm->F[i];
     if (nm->D != NULL)
-        td_csc_matvec_add(nm->D, -1.0, qd, nm->at);
-    td_csc_matvec_add(nm->K, -1.0, q, nm->at);
-    s = td_splu_factor(nm->mlu, nm->M, err);
+        td_sparse_csc_matvec_add(nm->D, -1.0, qd, nm->at);
+    td_sparse_csc_matvec_add(nm->K, -1.0, q, nm->at);
+    s = td_sparse_lu_factor(nm->mlu, nm->M, err);
     if (s == TD_OK)
-        s = td_splu_solve(nm->mlu, nm->at, err);
+        s = td_sparse_lu_solve(nm->mlu, nm->at, err);
     if (s != TD_OK) {
         td_error_prefix(err, "newmark: initial acceleration from the mass matrix: ");
         return s;
@@ -638,7 +638,7 @@ static void linear_rhs(td_newmark *nm, double *restrict b)
         for (int32_t i = 0; i < n; i++)
             w1[i] = c0 * q[i] + c2 * v[i] + c3 * a[i];
         memcpy(b, P, (size_t)n * sizeof *b);
-        td_csc_matvec_t_add(nm->Mt, 1.0, w1, b);
+        td_sparse_csc_matvec_t_add(nm->Mt, 1.0, w1, b);
         return;
     }
     for (int32_t i = 0; i < n; i++) {
@@ -661,7 +661,7 @@ static void linear_rhs(td_newmark *nm, double *restrict b)
 static td_status linear_step(td_newmark *nm, int *suspect, td_error *err)
 {
     linear_rhs(nm, nm->qt);
-    td_status s = td_splu_solve(nm->lu, nm->qt, err);
+    td_status s = td_sparse_lu_solve(nm->lu, nm->qt, err);
     if (s != TD_OK)
         return s;
     *suspect = trial_rates_suspect(nm);
@@ -828,7 +828,7 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
      * which then becomes the trial state (the arrays trade places). */
     for (int32_t b = 0; b < nb; b++)
         nm->rhs[nm->bd[b]] += nm->phi[b];
-    s = td_splu_solve(nm->lu, nm->rhs, err);
+    s = td_sparse_lu_solve(nm->lu, nm->rhs, err);
     if (s != TD_OK)
         return s;
     double *tmp = nm->qt;
@@ -850,7 +850,7 @@ static td_status newton_step(td_newmark *nm, long step, double t1, td_error *err
      * their size sets the round-off level of the residual and belongs in
      * its scale, or the relative residual would be undefined wherever the
      * motion passes through equilibrium with all forces near zero. */
-    td_csc_matvec(nm->M, nm->v, nm->w);
+    td_sparse_csc_matvec(nm->M, nm->v, nm->w);
     const double momentum_scale = nm->c2 * norm2(nm->w, n);
     for (int it = 0;; it++) {
         trial_rates(nm);
@@ -860,12 +860,12 @@ static td_status newton_step(td_newmark *nm, long step, double t1, td_error *err
         double scale = momentum_scale + norm2(nm->P, n) + norm2(nm->F, n);
         for (int32_t i = 0; i < n; i++)
             nm->R[i] = nm->P[i] + nm->F[i];
-        const td_csc *mats[3] = {nm->M, nm->K, nm->D};
+        const td_sparse_csc *mats[3] = {nm->M, nm->K, nm->D};
         const double *vecs[3] = {nm->at, nm->qt, nm->vt};
         for (int m = 0; m < 3; m++) {
             if (mats[m] == NULL)
                 continue;
-            td_csc_matvec(mats[m], vecs[m], nm->w);
+            td_sparse_csc_matvec(mats[m], vecs[m], nm->w);
             scale += norm2(nm->w, n);
             for (int32_t i = 0; i < n; i++)
                 nm->R[i] -= nm->w[i];
@@ -899,7 +899,7 @@ static td_status newton_step(td_newmark *nm, long step, double t1, td_error *err
                 return s;
             }
         }
-        s = td_splu_solve(nm->lu, nm->R, err);
+        s = td_sparse_lu_solve(nm->lu, nm->R, err);
         if (s != TD_OK)
             return s;
         for (int32_t i = 0; i < n; i++)

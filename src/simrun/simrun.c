@@ -1,5 +1,5 @@
 /*
- * Constant-speed time response of a td_model, see turbodiag/simrun.h.
+ * Constant-speed time response of a td_fe_model, see turbodiag/simrun.h.
  */
 #include "turbodiag/simrun.h"
 
@@ -14,10 +14,10 @@
 
 struct td_simrun {
     td_simrun_config cfg;
-    const td_model *md;
+    const td_fe_model *md;
     int32_t n;
-    td_csc *D;                  /* C + Omega G                             */
-    const td_csc *dparts[2];    /* C and G (what D is made of), for a ramp */
+    td_sparse_csc *D;                  /* C + Omega G                             */
+    const td_sparse_csc *dparts[2];    /* C and G (what D is made of), for a ramp */
     double dcoef[2];
     size_t ndparts;
     int gpart;                  /* index of G in dparts, -1 without G      */
@@ -45,7 +45,7 @@ void td_simrun_config_init(td_simrun_config *cfg, double speed_rad_s, double dt_
     cfg->q_limit = nc.q_limit;
 }
 
-td_status td_simrun_probe_from_sensor(const td_model *md, const td_sensor *s,
+td_status td_simrun_probe_from_sensor(const td_fe_model *md, const td_sensor *s,
                                       td_simrun_probe *p, td_error *err)
 {
     if (s->direction != 0 && s->direction != 1)
@@ -57,26 +57,26 @@ td_status td_simrun_probe_from_sensor(const td_model *md, const td_sensor *s,
     case TD_SITE_PEDESTAL:
         if (s->target >= md->nbearings)
             break;
-        p->dof = td_model_pedestal_dof(md, s->target, s->direction);
+        p->dof = td_fe_model_pedestal_dof(md, s->target, s->direction);
         return TD_OK;
     case TD_SITE_JOURNAL:
         if (s->target >= md->nbearings)
             break;
-        p->dof = td_model_journal_dof(md, s->target, s->direction);
-        p->ref_dof = td_model_pedestal_dof(md, s->target, s->direction);
+        p->dof = td_fe_model_journal_dof(md, s->target, s->direction);
+        p->ref_dof = td_fe_model_pedestal_dof(md, s->target, s->direction);
         if (p->dof < 0)
             break;
         return TD_OK;
     case TD_SITE_NODE:
         if (s->target >= md->nrotors)
             break;
-        p->dof = td_model_node_dof(md, s->target, s->node, s->direction == 0 ? TD_FE_V : TD_FE_W);
+        p->dof = td_fe_model_node_dof(md, s->target, s->node, s->direction == 0 ? TD_FE_V : TD_FE_W);
         if (p->dof < 0)
             break;
         return TD_OK;
     }
     return td_error_set(err, TD_EINVAL, "sensor %s (line %d): its %s target %zu is not in the model",
-                        s->name, s->line, td_sensor_site_name(s->site), s->target);
+                        s->name, s->line, td_machine_sensor_site_name(s->site), s->target);
 }
 
 /* Length of the ramp (0 without one). */
@@ -125,7 +125,7 @@ double td_simrun_angle_rad(const td_simrun_config *c, double t_s)
 static int simrun_load(void *user, double t_s, double *P)
 {
     const td_simrun *sr = user;
-    const td_model *md = sr->md;
+    const td_fe_model *md = sr->md;
     double w = td_simrun_speed_rad_s(&sr->cfg, t_s), w2 = w * w;
     double wd = td_simrun_accel_rad_s2(&sr->cfg, t_s);
     double phi = td_simrun_angle_rad(&sr->cfg, t_s), cp = cos(phi), sp = sin(phi);
@@ -174,7 +174,7 @@ static td_status check_config(const td_simrun_config *c, td_error *err)
     return TD_OK;
 }
 
-td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
+td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_fe_model *md,
                            const td_simrun_probe *probes, size_t nprobes, td_error *err)
 {
     if (check_config(cfg, err) != TD_OK)
@@ -230,10 +230,10 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
     }
     sr->ndparts = np;
     if (np > 0) {
-        sr->D = td_csc_union_pattern(sr->dparts, np, err);
+        sr->D = td_sparse_csc_union_pattern(sr->dparts, np, err);
         if (sr->D == NULL)
             goto fail;
-        td_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, np);
+        td_sparse_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, np);
     }
 
     if (cfg->q_start != NULL) {
@@ -241,8 +241,8 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
     } else if (cfg->static_start) {
         /* Gravity, the constant extra load (and the nonlinear forces at
          * rest) only: the unbalance is a rotating load with no static part. */
-        td_static_config sc;
-        td_static_config_init(&sc);
+        td_newmark_static_config sc;
+        td_newmark_static_config_init(&sc);
         sc.force = cfg->force;
         sc.force_user = cfg->force_user;
         sc.jac_pattern = cfg->jac_pattern;
@@ -255,7 +255,7 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_model *md,
         for (int32_t i = 0; i < sr->n; i++)
             fs[i] = (md->f_gravity_n != NULL ? md->f_gravity_n[i] : 0.0) +
                     (cfg->f_extra_n != NULL ? cfg->f_extra_n[i] : 0.0);
-        td_status st = td_static_solve(&sc, md->K, fs, sr->q_static, NULL, err);
+        td_status st = td_newmark_static_solve(&sc, md->K, fs, sr->q_static, NULL, err);
         free(fs);
         if (st != TD_OK) {
             td_error_prefix(err, "simulation: static equilibrium: ");
@@ -293,7 +293,7 @@ void td_simrun_free(td_simrun *sr)
     if (sr == NULL)
         return;
     td_newmark_free(sr->nm);
-    td_csc_free(sr->D);
+    td_sparse_csc_free(sr->D);
     free(sr->probes);
     free(sr->q_static);
     free(sr->q0);
@@ -359,7 +359,7 @@ static td_status follow_speed(td_simrun *sr, double t_next, td_error *err)
         (!at_end && fabs(w - sr->dcoef[sr->gpart]) <= GYRO_SPEED_TOL * top))
         return TD_OK;
     sr->dcoef[sr->gpart] = w;
-    td_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, sr->ndparts);
+    td_sparse_csc_lincomb_into(sr->D, sr->dparts, sr->dcoef, sr->ndparts);
     return td_newmark_matrices_changed(sr->nm, err);
 }
 
