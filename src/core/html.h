@@ -8,6 +8,7 @@
 #define TD_CORE_HTML_H
 
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 
 /* Text inside HTML elements and attribute values. */
@@ -55,5 +56,28 @@ static inline void td_html_put_js_string(FILE *f, const char *s)
             fputs("&mdash;", (f));                                           \
         fputs("</td>", (f));                                                 \
     } while (0)
+
+/* A number for a page's script: `digits` significant digits (a plot
+ * resolves far fewer than a file keeps), or null when not finite (never
+ * a misleading 0). */
+static inline void td_html_put_num(FILE *f, double v, int digits)
+{
+    if (isfinite(v))
+        fprintf(f, "%.*g", digits, v);
+    else
+        fputs("null", f);
+}
+
+/* A JavaScript array of v[0..n-1] * scale, each as td_html_put_num. */
+static inline void td_html_put_array(FILE *f, const double *v, size_t n, double scale, int digits)
+{
+    fputc('[', f);
+    for (size_t i = 0; i < n; i++) {
+        if (i)
+            fputc(',', f);
+        td_html_put_num(f, v[i] * scale, digits);
+    }
+    fputc(']', f);
+}
 
 #endif

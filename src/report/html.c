@@ -49,21 +49,12 @@
 
 static void put_num(FILE *f, double v)
 {
-    if (isfinite(v))
-        fprintf(f, "%.*g", HTML_PLOT_DIGITS, v);
-    else
-        fputs("null", f);
+    td_html_put_num(f, v, HTML_PLOT_DIGITS);
 }
 
 static void put_array(FILE *f, const double *v, size_t n, double scale)
 {
-    fputc('[', f);
-    for (size_t i = 0; i < n; i++) {
-        if (i)
-            fputc(',', f);
-        put_num(f, v[i] * scale);
-    }
-    fputc(']', f);
+    td_html_put_array(f, v, n, scale, HTML_PLOT_DIGITS);
 }
 
 static double db20(double v)

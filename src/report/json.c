@@ -9,47 +9,23 @@
 #include "turbodiag/fit.h"
 #include "turbodiag/ofile.h"
 #include "turbodiag/units.h"
+#include "core/json.h"
 
 /* Seventeen significant digits would round-trip doubles exactly, but the
  * levels are estimates good to a few digits; ten keep files readable. */
 #define REPORT_REAL_DIGITS 10
-
-/* A finite real, or null: JSON has no NaN, and "not available" must never
- * read as zero. */
-static json_t *real_or_null(double v)
-{
-    return isfinite(v) ? json_real(v) : json_null();
-}
-
-/* jansson refuses strings that are not UTF-8 (a path or a CSV header from
- * another code page); such a string is written with its bytes above 0x7f
- * replaced by '?', so that the document is still produced and readable. */
-static json_t *string_lossy(const char *s)
-{
-    json_t *j = json_string(s);
-    if (j != NULL)
-        return j;
-    char buf[4096];
-    size_t n = strlen(s);
-    if (n >= sizeof buf)
-        n = sizeof buf - 1;
-    for (size_t i = 0; i < n; i++)
-        buf[i] = ((unsigned char)s[i] < 0x80) ? s[i] : '?';
-    buf[n] = '\0';
-    return json_string(buf);
-}
 
 /* One order line with its noise floor: snr_db = 20 log10(rms / floor). */
 static json_t *order_json(const char *name, double freq_hz, double rms, double floor_rms,
                           bool at_floor, double margin_db)
 {
     json_t *j = json_pack("{s:s, s:f, s:o}", "order", name, "freq_hz", freq_hz, "rms_m_s2",
-                          real_or_null(rms));
+                          td_json_real_or_null(rms));
     bool known = isfinite(rms) && floor_rms > 0.0;
     json_object_set_new(j, "floor_rms_m_s2", known ? json_real(floor_rms) : json_null());
-    json_object_set_new(j, "snr_db", known ? real_or_null(20.0 * log10(rms / floor_rms))
+    json_object_set_new(j, "snr_db", known ? td_json_real_or_null(20.0 * log10(rms / floor_rms))
                                            : json_null());
-    json_object_set_new(j, "margin_db", real_or_null(margin_db));
+    json_object_set_new(j, "margin_db", td_json_real_or_null(margin_db));
     json_object_set_new(j, "present", isfinite(rms) ? json_boolean(!at_floor) : json_null());
     return j;
 }
@@ -57,8 +33,8 @@ static json_t *order_json(const char *name, double freq_hz, double rms, double f
 static json_t *analysis_json(const td_analysis_result *r)
 {
     json_t *rec = json_object();
-    json_object_set_new(rec, "path", string_lossy(r->path));
-    json_object_set_new(rec, "format", string_lossy(r->format));
+    json_object_set_new(rec, "path", td_json_string_lossy(r->path));
+    json_object_set_new(rec, "format", td_json_string_lossy(r->format));
     json_object_set_new(rec, "sample_rate_hz", json_real(r->sample_rate_hz));
     json_object_set_new(rec, "samples", json_integer((json_int_t)r->samples));
     json_object_set_new(rec, "duration_s", json_real(r->duration_s));
@@ -69,10 +45,10 @@ static json_t *analysis_json(const td_analysis_result *r)
     json_object_set_new(rec, "quantity", json_string(td_io_quantity_name(r->quantity)));
     json_object_set_new(rec, "unit_source",
                         json_string(r->unit_source[0] ? r->unit_source : "default"));
-    json_object_set_new(rec, "rms_native_si", real_or_null(r->native_rms_si));
+    json_object_set_new(rec, "rms_native_si", td_json_real_or_null(r->native_rms_si));
     json_object_set_new(rec, "channels", json_integer(r->channels));
     if (r->column[0] != '\0')
-        json_object_set_new(rec, "column", string_lossy(r->column));
+        json_object_set_new(rec, "column", td_json_string_lossy(r->column));
 
     json_t *spec = json_pack("{s:s, s:I, s:f, s:I, s:f, s:I}", "window",
                              td_spectrum_window_name(r->window), "segment_samples",
@@ -85,22 +61,22 @@ static json_t *analysis_json(const td_analysis_result *r)
         const td_analysis_band_level *b = &r->bands[i];
         bool avail = isfinite(b->rms_m_s2);
         json_t *bo = json_pack("{s:s, s:f, s:f, s:o}", "name", b->name, "lo_hz", b->lo_hz,
-                               "hi_hz", b->hi_hz, "rms_m_s2", real_or_null(b->rms_m_s2));
+                               "hi_hz", b->hi_hz, "rms_m_s2", td_json_real_or_null(b->rms_m_s2));
         json_object_set_new(bo, "unit",
                             json_string(b->unit == TD_BAND_HZ ? "hz"
                                         : b->unit == TD_BAND_ORDERS ? "orders" : "mesh_auto"));
         if (b->unit != TD_BAND_HZ) {
-            json_object_set_new(bo, "lo_order", real_or_null(b->lo_order));
-            json_object_set_new(bo, "hi_order", real_or_null(b->hi_order));
+            json_object_set_new(bo, "lo_order", td_json_real_or_null(b->lo_order));
+            json_object_set_new(bo, "hi_order", td_json_real_or_null(b->hi_order));
         }
-        json_object_set_new(bo, "floor_rms_m_s2", real_or_null(b->floor_rms_m_s2));
-        json_object_set_new(bo, "snr_db", real_or_null(b->snr_db));
-        json_object_set_new(bo, "margin_db", real_or_null(b->margin_db));
+        json_object_set_new(bo, "floor_rms_m_s2", td_json_real_or_null(b->floor_rms_m_s2));
+        json_object_set_new(bo, "snr_db", td_json_real_or_null(b->snr_db));
+        json_object_set_new(bo, "margin_db", td_json_real_or_null(b->margin_db));
         json_object_set_new(bo, "present", avail ? json_boolean(b->present) : json_null());
-        json_object_set_new(bo, "line_freq_hz", real_or_null(b->line_freq_hz));
-        json_object_set_new(bo, "line_rms_m_s2", real_or_null(b->line_rms_m_s2));
-        json_object_set_new(bo, "line_snr_db", real_or_null(b->line_snr_db));
-        json_object_set_new(bo, "line_margin_db", real_or_null(b->line_margin_db));
+        json_object_set_new(bo, "line_freq_hz", td_json_real_or_null(b->line_freq_hz));
+        json_object_set_new(bo, "line_rms_m_s2", td_json_real_or_null(b->line_rms_m_s2));
+        json_object_set_new(bo, "line_snr_db", td_json_real_or_null(b->line_snr_db));
+        json_object_set_new(bo, "line_margin_db", td_json_real_or_null(b->line_margin_db));
         json_array_append_new(bands, bo);
     }
 
@@ -145,13 +121,13 @@ static json_t *analysis_json(const td_analysis_result *r)
 
     json_t *warnings = json_array();
     for (size_t i = 0; i < r->nwarnings; i++)
-        json_array_append_new(warnings, string_lossy(r->warnings[i]));
+        json_array_append_new(warnings, td_json_string_lossy(r->warnings[i]));
 
     json_t *doc = json_pack("{s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o, s:o}", "recording",
                      rec, "spectrum", spec, "mean_m_s2", json_real(r->mean_m_s2),
                      "overall_rms_m_s2", json_real(r->overall_rms_m_s2), "peak_abs_m_s2",
-                     real_or_null(r->peak_abs_m_s2), "velocity_rms_m_s",
-                     real_or_null(r->velocity_rms_m_s), "shaft", shaft, "bands", bands, "orders",
+                     td_json_real_or_null(r->peak_abs_m_s2), "velocity_rms_m_s",
+                     td_json_real_or_null(r->velocity_rms_m_s), "shaft", shaft, "bands", bands, "orders",
                      orders, "peaks", peaks, "clipped_samples",
                      json_integer((json_int_t)r->clipped_samples), "warnings", warnings);
     return doc;
@@ -162,9 +138,9 @@ static json_t *analysis_json(const td_analysis_result *r)
 static json_t *change_json(const char *key, const td_rules_change *c)
 {
     return json_pack("{s:s, s:o, s:s, s:o}", key, c->name, "change_db",
-                     c->available ? real_or_null(c->change_db) : json_null(), "state",
+                     c->available ? td_json_real_or_null(c->change_db) : json_null(), "state",
                      td_rules_state_name(c->state), "new_content_db",
-                     c->state == TD_RULES_NEW ? real_or_null(c->new_content_db) : json_null());
+                     c->state == TD_RULES_NEW ? td_json_real_or_null(c->new_content_db) : json_null());
 }
 
 static json_t *rules_json(const td_rules_result *res)
@@ -187,7 +163,7 @@ static json_t *rules_json(const td_rules_result *res)
             char key[TD_RULES_NAME_MAX + 16];
             snprintf(key, sizeof key, "%s%s%s", fl->evidence[e].name,
                      fl->evidence[e].unit[0] ? "_" : "", fl->evidence[e].unit);
-            json_object_set_new(ev, key, real_or_null(fl->evidence[e].value));
+            json_object_set_new(ev, key, td_json_real_or_null(fl->evidence[e].value));
         }
         json_array_append_new(
             flags, json_pack("{s:s, s:s, s:b, s:o, s:s}", "fault",
@@ -203,44 +179,29 @@ static json_t *rules_json(const td_rules_result *res)
                      td_rules_level_name(overall), "changes", changes, "flags", flags);
 }
 
-/* Dump a document to path (NULL or "-": standard output), atomically.  A
- * failed write is reported by the commit, with its reason. */
-static td_status dump_doc(json_t *doc, const char *path, td_error *err)
-{
-    size_t flags = JSON_INDENT(2) | JSON_REAL_PRECISION(REPORT_REAL_DIGITS) | JSON_ENSURE_ASCII;
-    if (doc == NULL)
-        return td_error_set(err, TD_EINTERNAL, "JSON document could not be built");
-    td_ofile *of = td_ofile_open(path != NULL ? path : "-", err);
-    if (of == NULL)
-        return err != NULL ? err->code : TD_EIO;
-    if (json_dumpf(doc, td_ofile_stream(of), flags) == 0)
-        fputc('\n', td_ofile_stream(of));
-    return td_ofile_commit(of, err);
-}
-
 static json_t *baseline_result_json(const td_baseline_result *r)
 {
     json_t *arr = json_array();
     for (size_t i = 0; i < r->nchecks; i++) {
         const td_baseline_check *c = &r->checks[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", string_lossy(c->name));
+        json_object_set_new(o, "name", td_json_string_lossy(c->name));
         json_object_set_new(o, "kind", json_string(td_baseline_kind_name(c->kind)));
         json_object_set_new(o, "state", json_string(td_rules_state_name(c->state)));
         json_object_set_new(o, "level", json_string(td_rules_level_name(c->level)));
         json_object_set_new(o, "statistical", json_boolean(c->statistical));
-        json_object_set_new(o, "level_db_re_1_m_s2", real_or_null(c->level_db));
-        json_object_set_new(o, "mean_db_re_1_m_s2", real_or_null(c->mean_db));
-        json_object_set_new(o, "std_db", real_or_null(c->std_db));
+        json_object_set_new(o, "level_db_re_1_m_s2", td_json_real_or_null(c->level_db));
+        json_object_set_new(o, "mean_db_re_1_m_s2", td_json_real_or_null(c->mean_db));
+        json_object_set_new(o, "std_db", td_json_real_or_null(c->std_db));
         json_object_set_new(o, "n", json_integer((json_int_t)c->n));
-        json_object_set_new(o, "rise_db", real_or_null(c->rise_db));
-        json_object_set_new(o, "z_sigma", real_or_null(c->z));
-        json_object_set_new(o, "watch_limit_db_re_1_m_s2", real_or_null(c->limit_db));
+        json_object_set_new(o, "rise_db", td_json_real_or_null(c->rise_db));
+        json_object_set_new(o, "z_sigma", td_json_real_or_null(c->z));
+        json_object_set_new(o, "watch_limit_db_re_1_m_s2", td_json_real_or_null(c->limit_db));
         json_array_append_new(arr, o);
     }
     json_t *doc = json_object();
     json_object_set_new(doc, "runs", json_integer((json_int_t)r->runs));
-    json_object_set_new(doc, "k_sigma", real_or_null(r->k_sigma));
+    json_object_set_new(doc, "k_sigma", td_json_real_or_null(r->k_sigma));
     json_object_set_new(doc, "verdict", json_string(td_rules_level_name(r->worst)));
     json_object_set_new(doc, "features", arr);
     return doc;
@@ -254,9 +215,9 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag diagnose"));
     if (rep->machine_name != NULL && rep->machine_name[0])
-        json_object_set_new(doc, "machine", string_lossy(rep->machine_name));
+        json_object_set_new(doc, "machine", td_json_string_lossy(rep->machine_name));
     if (rep->sensor_name != NULL && rep->sensor_name[0])
-        json_object_set_new(doc, "sensor", string_lossy(rep->sensor_name));
+        json_object_set_new(doc, "sensor", td_json_string_lossy(rep->sensor_name));
     if (rep->calibration != NULL) {
         const td_report_calibration *c = rep->calibration;
         json_t *cal = json_pack("{s:s, s:f, s:f}", "units", c->units, "scale", c->scale,
@@ -283,7 +244,7 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
         if (full_baseline)
             json_object_set_new(doc, "baseline", analysis_json(rep->baseline));
         else
-            json_object_set_new(doc, "baseline_path", string_lossy(rep->baseline->path));
+            json_object_set_new(doc, "baseline_path", td_json_string_lossy(rep->baseline->path));
     }
     if (rep->rules != NULL)
         json_object_set_new(doc, "diagnosis", rules_json(rep->rules));
@@ -312,7 +273,7 @@ static json_t *report_doc(const td_report *rep, bool full_baseline)
 td_status td_report_write_json(const td_report *rep, const char *path, td_error *err)
 {
     json_t *doc = report_doc(rep, true);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -326,7 +287,7 @@ static json_t *evidence_json(const td_rules_evidence *ev, size_t n)
     for (size_t e = 0; e < n; e++) {
         char key[TD_RULES_NAME_MAX + 16];
         snprintf(key, sizeof key, "%s%s%s", ev[e].name, ev[e].unit[0] ? "_" : "", ev[e].unit);
-        json_object_set_new(o, key, real_or_null(ev[e].value));
+        json_object_set_new(o, key, td_json_real_or_null(ev[e].value));
     }
     return o;
 }
@@ -340,28 +301,28 @@ td_status td_report_write_positions_json(const char *source_path, const td_posit
     for (size_t i = 0; i < res->nbearings; i++) {
         const td_positions_bearing *b = &res->bearings[i];
         json_t *jb = json_object();
-        json_object_set_new(jb, "name", string_lossy(b->name));
+        json_object_set_new(jb, "name", td_json_string_lossy(b->name));
         json_object_set_new(jb, "readings", json_integer((json_int_t)b->nused));
-        json_object_set_new(jb, "baseline_t_s", real_or_null(b->t0_s));
-        json_object_set_new(jb, "latest_t_s", real_or_null(b->t1_s));
-        json_object_set_new(jb, "baseline_x_um", real_or_null(TD_UM_PER_M * b->x0_m));
-        json_object_set_new(jb, "baseline_y_um", real_or_null(TD_UM_PER_M * b->y0_m));
-        json_object_set_new(jb, "latest_x_um", real_or_null(TD_UM_PER_M * b->x1_m));
-        json_object_set_new(jb, "latest_y_um", real_or_null(TD_UM_PER_M * b->y1_m));
-        json_object_set_new(jb, "change_x_um", real_or_null(TD_UM_PER_M * b->dx_m));
-        json_object_set_new(jb, "change_y_um", real_or_null(TD_UM_PER_M * b->dy_m));
-        json_object_set_new(jb, "change_um", real_or_null(TD_UM_PER_M * b->moved_m));
-        json_object_set_new(jb, "residual_x_um", real_or_null(TD_UM_PER_M * b->res_dx_m));
-        json_object_set_new(jb, "residual_y_um", real_or_null(TD_UM_PER_M * b->res_dy_m));
-        json_object_set_new(jb, "residual_um", real_or_null(TD_UM_PER_M * b->res_m));
+        json_object_set_new(jb, "baseline_t_s", td_json_real_or_null(b->t0_s));
+        json_object_set_new(jb, "latest_t_s", td_json_real_or_null(b->t1_s));
+        json_object_set_new(jb, "baseline_x_um", td_json_real_or_null(TD_UM_PER_M * b->x0_m));
+        json_object_set_new(jb, "baseline_y_um", td_json_real_or_null(TD_UM_PER_M * b->y0_m));
+        json_object_set_new(jb, "latest_x_um", td_json_real_or_null(TD_UM_PER_M * b->x1_m));
+        json_object_set_new(jb, "latest_y_um", td_json_real_or_null(TD_UM_PER_M * b->y1_m));
+        json_object_set_new(jb, "change_x_um", td_json_real_or_null(TD_UM_PER_M * b->dx_m));
+        json_object_set_new(jb, "change_y_um", td_json_real_or_null(TD_UM_PER_M * b->dy_m));
+        json_object_set_new(jb, "change_um", td_json_real_or_null(TD_UM_PER_M * b->moved_m));
+        json_object_set_new(jb, "residual_x_um", td_json_real_or_null(TD_UM_PER_M * b->res_dx_m));
+        json_object_set_new(jb, "residual_y_um", td_json_real_or_null(TD_UM_PER_M * b->res_dy_m));
+        json_object_set_new(jb, "residual_um", td_json_real_or_null(TD_UM_PER_M * b->res_m));
         double per_month = TD_UM_PER_M * TD_POSITIONS_MONTH_S;
         json_object_set_new(jb, "drift_x_um_per_month",
-                            b->have_drift ? real_or_null(per_month * b->drift_x_m_s) : json_null());
+                            b->have_drift ? td_json_real_or_null(per_month * b->drift_x_m_s) : json_null());
         json_object_set_new(jb, "drift_y_um_per_month",
-                            b->have_drift ? real_or_null(per_month * b->drift_y_m_s) : json_null());
+                            b->have_drift ? td_json_real_or_null(per_month * b->drift_y_m_s) : json_null());
         json_object_set_new(jb, "drift_um_per_month",
-                            b->have_drift ? real_or_null(per_month * b->drift_m_s) : json_null());
-        json_object_set_new(jb, "eccentricity_of_clearance", real_or_null(b->eccentricity));
+                            b->have_drift ? td_json_real_or_null(per_month * b->drift_m_s) : json_null());
+        json_object_set_new(jb, "eccentricity_of_clearance", td_json_real_or_null(b->eccentricity));
         if (b->beyond_clearance)
             json_object_set_new(jb, "beyond_clearance", json_true());
         json_array_append_new(bearings, jb);
@@ -370,38 +331,38 @@ td_status td_report_write_positions_json(const char *source_path, const td_posit
     for (size_t i = 0; i < res->nflags; i++) {
         const td_positions_flag *f = &res->flags[i];
         json_array_append_new(flags, json_pack("{s:o, s:s, s:o, s:o}", "fault",
-                                               string_lossy(f->what), "level",
+                                               td_json_string_lossy(f->what), "level",
                                                td_rules_level_name(f->level), "evidence",
                                                evidence_json(f->evidence, f->nevidence),
-                                               "explanation", string_lossy(f->explanation)));
+                                               "explanation", td_json_string_lossy(f->explanation)));
     }
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag diagnose positions"));
     json_object_set_new(doc, "source", json_pack("{s:o, s:I, s:I, s:b}", "path",
-                                                 string_lossy(source_path), "bearings",
+                                                 td_json_string_lossy(source_path), "bearings",
                                                  (json_int_t)data->nbearings, "readings",
                                                  (json_int_t)data->nreadings, "dates",
                                                  data->time_is_date));
-    json_object_set_new(doc, "clearance_um", real_or_null(TD_UM_PER_M * cfg->clearance_m));
+    json_object_set_new(doc, "clearance_um", td_json_real_or_null(TD_UM_PER_M * cfg->clearance_m));
     json_object_set_new(doc, "bearings", bearings);
     json_object_set_new(doc, "common_mode",
-                        json_pack("{s:o, s:o, s:o}", "x_um", real_or_null(TD_UM_PER_M * res->common_dx_m),
-                                  "y_um", real_or_null(TD_UM_PER_M * res->common_dy_m), "um",
-                                  real_or_null(TD_UM_PER_M * res->common_m)));
+                        json_pack("{s:o, s:o, s:o}", "x_um", td_json_real_or_null(TD_UM_PER_M * res->common_dx_m),
+                                  "y_um", td_json_real_or_null(TD_UM_PER_M * res->common_dy_m), "um",
+                                  td_json_real_or_null(TD_UM_PER_M * res->common_m)));
     if (res->have_coupling) {
         json_object_set_new(
             doc, "coupling",
             json_pack("{s:o, s:o, s:o, s:o, s:o, s:o, s:o}", "bearing_a",
-                      string_lossy(res->bearings[res->coupling_a].name), "bearing_b",
-                      string_lossy(res->bearings[res->coupling_b].name), "differential_x_um",
-                      real_or_null(TD_UM_PER_M * res->coupling_dx_m), "differential_y_um",
-                      real_or_null(TD_UM_PER_M * res->coupling_dy_m), "differential_um",
-                      real_or_null(TD_UM_PER_M * res->coupling_m), "fraction_of_clearance",
-                      real_or_null(res->coupling_fraction), "drift_um_per_month",
-                      real_or_null(TD_UM_PER_M * TD_POSITIONS_MONTH_S * res->coupling_drift_m_s)));
+                      td_json_string_lossy(res->bearings[res->coupling_a].name), "bearing_b",
+                      td_json_string_lossy(res->bearings[res->coupling_b].name), "differential_x_um",
+                      td_json_real_or_null(TD_UM_PER_M * res->coupling_dx_m), "differential_y_um",
+                      td_json_real_or_null(TD_UM_PER_M * res->coupling_dy_m), "differential_um",
+                      td_json_real_or_null(TD_UM_PER_M * res->coupling_m), "fraction_of_clearance",
+                      td_json_real_or_null(res->coupling_fraction), "drift_um_per_month",
+                      td_json_real_or_null(TD_UM_PER_M * TD_POSITIONS_MONTH_S * res->coupling_drift_m_s)));
     }
     json_object_set_new(doc, "flags", flags);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -412,53 +373,53 @@ td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path,
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag diagnose orbit"));
     json_object_set_new(doc, "recording",
-                        json_pack("{s:o, s:o, s:o, s:I}", "path", string_lossy(o->source_path),
-                                  "channels", string_lossy(o->channels), "sample_rate_hz",
-                                  real_or_null(o->sample_rate_hz), "samples",
+                        json_pack("{s:o, s:o, s:o, s:I}", "path", td_json_string_lossy(o->source_path),
+                                  "channels", td_json_string_lossy(o->channels), "sample_rate_hz",
+                                  td_json_real_or_null(o->sample_rate_hz), "samples",
                                   (json_int_t)o->samples));
     json_object_set_new(doc, "probes",
                         json_pack("{s:o, s:o, s:s}", "x_angle_deg",
-                                  real_or_null(o->cfg->probe_x_angle_rad * TD_DEG_PER_RAD),
+                                  td_json_real_or_null(o->cfg->probe_x_angle_rad * TD_DEG_PER_RAD),
                                   "y_angle_deg",
-                                  real_or_null(o->cfg->probe_y_angle_rad * TD_DEG_PER_RAD),
+                                  td_json_real_or_null(o->cfg->probe_y_angle_rad * TD_DEG_PER_RAD),
                                   "rotation", o->cfg->rotation_ccw ? "ccw" : "cw"));
-    json_object_set_new(doc, "mean_h_um", real_or_null(TD_UM_PER_M * r->mean_h_m));
-    json_object_set_new(doc, "mean_v_um", real_or_null(TD_UM_PER_M * r->mean_v_m));
-    json_object_set_new(doc, "s_max_um", real_or_null(TD_UM_PER_M * r->s_max_m));
-    json_object_set_new(doc, "s_pp_um", real_or_null(TD_UM_PER_M * r->s_pp_m));
+    json_object_set_new(doc, "mean_h_um", td_json_real_or_null(TD_UM_PER_M * r->mean_h_m));
+    json_object_set_new(doc, "mean_v_um", td_json_real_or_null(TD_UM_PER_M * r->mean_v_m));
+    json_object_set_new(doc, "s_max_um", td_json_real_or_null(TD_UM_PER_M * r->s_max_m));
+    json_object_set_new(doc, "s_pp_um", td_json_real_or_null(TD_UM_PER_M * r->s_pp_m));
     json_object_set_new(doc, "s_pp_direction_deg",
-                        real_or_null(r->s_pp_direction_rad * TD_DEG_PER_RAD));
+                        td_json_real_or_null(r->s_pp_direction_rad * TD_DEG_PER_RAD));
     if (o->shaft_hz > 0.0)
-        json_object_set_new(doc, "shaft_hz", real_or_null(o->shaft_hz));
+        json_object_set_new(doc, "shaft_hz", td_json_real_or_null(o->shaft_hz));
     if (r->have_ellipse) {
         const td_orbit_ellipse *e = &r->x1;
         json_object_set_new(
             doc, "ellipse_1x",
             json_pack("{s:o, s:o, s:o, s:s, s:o, s:o}", "semi_major_um",
-                      real_or_null(TD_UM_PER_M * e->semi_major_m), "semi_minor_um",
-                      real_or_null(TD_UM_PER_M * e->semi_minor_m), "inclination_deg",
-                      real_or_null(e->inclination_rad * TD_DEG_PER_RAD),
+                      td_json_real_or_null(TD_UM_PER_M * e->semi_major_m), "semi_minor_um",
+                      td_json_real_or_null(TD_UM_PER_M * e->semi_minor_m), "inclination_deg",
+                      td_json_real_or_null(e->inclination_rad * TD_DEG_PER_RAD),
                       "precession", td_orbit_precession_name(e->precession), "forward_um",
-                      real_or_null(TD_UM_PER_M * e->forward_m), "backward_um",
-                      real_or_null(TD_UM_PER_M * e->backward_m)));
+                      td_json_real_or_null(TD_UM_PER_M * e->forward_m), "backward_um",
+                      td_json_real_or_null(TD_UM_PER_M * e->backward_m)));
     }
     if (o->zone != NULL)
         json_object_set_new(
             doc, "severity",
             json_pack("{s:o, s:o, s:o, s:o, s:s, s:s}", "s_pp_um",
-                      real_or_null(TD_UM_PER_M * o->zone->value), "ab_um",
-                      real_or_null(TD_UM_PER_M * o->zone->ab), "bc_um",
-                      real_or_null(TD_UM_PER_M * o->zone->bc), "cd_um",
-                      real_or_null(TD_UM_PER_M * o->zone->cd), "zone",
+                      td_json_real_or_null(TD_UM_PER_M * o->zone->value), "ab_um",
+                      td_json_real_or_null(TD_UM_PER_M * o->zone->ab), "bc_um",
+                      td_json_real_or_null(TD_UM_PER_M * o->zone->bc), "cd_um",
+                      td_json_real_or_null(TD_UM_PER_M * o->zone->cd), "zone",
                       td_severity_zone_name(o->zone->zone), "meaning",
                       td_severity_zone_meaning(o->zone->zone)));
     json_t *h = json_array(), *v = json_array();
     for (size_t i = 0; i < r->nplot; i++) {
-        json_array_append_new(h, real_or_null(TD_UM_PER_M * r->plot_h_m[i]));
-        json_array_append_new(v, real_or_null(TD_UM_PER_M * r->plot_v_m[i]));
+        json_array_append_new(h, td_json_real_or_null(TD_UM_PER_M * r->plot_h_m[i]));
+        json_array_append_new(v, td_json_real_or_null(TD_UM_PER_M * r->plot_v_m[i]));
     }
     json_object_set_new(doc, "points", json_pack("{s:o, s:o}", "h_um", h, "v_um", v));
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -492,13 +453,13 @@ td_status td_report_write_json_error_line(const char *recording_path, const td_e
                                           FILE *out, td_error *err)
 {
     json_t *doc = json_pack("{s:s, s:o, s:s, s:s, s:i, s:s}", "tool", "turbodiag diagnose",
-                            "recording", json_pack("{s:o}", "path", string_lossy(recording_path)),
+                            "recording", json_pack("{s:o}", "path", td_json_string_lossy(recording_path)),
                             "status", "error", "error_code", td_error_str(failure->code),
                             "exit_status", td_error_exit_code(failure->code), "error",
                             failure->msg);
     if (doc == NULL) /* a message that is not UTF-8 */
         doc = json_pack("{s:s, s:o, s:s, s:i}", "tool", "turbodiag diagnose", "recording",
-                        json_pack("{s:o}", "path", string_lossy(recording_path)), "status",
+                        json_pack("{s:o}", "path", td_json_string_lossy(recording_path)), "status",
                         "error", "exit_status", td_error_exit_code(failure->code));
     return dump_line(doc, out, err);
 }
@@ -511,31 +472,31 @@ td_status td_report_write_compare_json(const td_compare_result *c, const char *p
         const td_compare_band *b = &c->bands[i];
         json_array_append_new(
             bands, json_pack("{s:s, s:f, s:f, s:o, s:o, s:o}", "name", b->name, "lo_hz", b->lo_hz,
-                             "hi_hz", b->hi_hz, "rms_a_m_s2", real_or_null(b->rms_a_m_s2),
-                             "rms_b_m_s2", real_or_null(b->rms_b_m_s2), "diff_db",
-                             real_or_null(b->diff_db)));
+                             "hi_hz", b->hi_hz, "rms_a_m_s2", td_json_real_or_null(b->rms_a_m_s2),
+                             "rms_b_m_s2", td_json_real_or_null(b->rms_b_m_s2), "diff_db",
+                             td_json_real_or_null(b->diff_db)));
     }
     json_t *lines = json_array();
     for (size_t i = 0; i < c->nlines; i++) {
         const td_compare_line *l = &c->lines[i];
         json_array_append_new(
             lines, json_pack("{s:b, s:o, s:o, s:o, s:o, s:o, s:o, s:o}", "matched",
-                             l->in_a && l->in_b, "freq_a_hz", real_or_null(l->freq_a_hz),
-                             "freq_b_hz", real_or_null(l->freq_b_hz), "rms_a_m_s2",
-                             real_or_null(l->rms_a_m_s2), "rms_b_m_s2",
-                             real_or_null(l->rms_b_m_s2), "dfreq_hz", real_or_null(l->dfreq_hz),
-                             "diff_db", real_or_null(l->diff_db), "order",
+                             l->in_a && l->in_b, "freq_a_hz", td_json_real_or_null(l->freq_a_hz),
+                             "freq_b_hz", td_json_real_or_null(l->freq_b_hz), "rms_a_m_s2",
+                             td_json_real_or_null(l->rms_a_m_s2), "rms_b_m_s2",
+                             td_json_real_or_null(l->rms_b_m_s2), "dfreq_hz", td_json_real_or_null(l->dfreq_hz),
+                             "diff_db", td_json_real_or_null(l->diff_db), "order",
                              l->order[0] ? json_string(l->order) : json_null()));
     }
     json_t *doc = json_pack(
         "{s:s, s:o, s:o, s:{s:f, s:I, s:f}, s:{s:f, s:f, s:o, s:I}, s:o, s:{s:f, s:f, s:I, s:o}}",
-        "tool", "turbodiag diagnose compare", "a_path", string_lossy(path_a), "b_path",
-        string_lossy(path_b), "grid", "df_hz", c->df_hz, "bins", (json_int_t)c->bins,
+        "tool", "turbodiag diagnose compare", "a_path", td_json_string_lossy(path_a), "b_path",
+        td_json_string_lossy(path_b), "grid", "df_hz", c->df_hz, "bins", (json_int_t)c->bins,
         "max_hz", (double)(c->bins - 1) * c->df_hz, "log_spectral_distance", "lo_hz",
-        c->lsd_lo_hz, "hi_hz", c->lsd_hi_hz, "lsd_db", real_or_null(c->lsd_db), "cells",
+        c->lsd_lo_hz, "hi_hz", c->lsd_hi_hz, "lsd_db", td_json_real_or_null(c->lsd_db), "cells",
         (json_int_t)c->lsd_cells, "bands", bands, "lines", "tol_bins", c->line_tol_bins,
         "tol_rel", c->line_tol_rel, "matched", (json_int_t)c->nmatched, "list", lines);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -546,9 +507,9 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
     for (size_t i = 0; i < t->nrecords; i++) {
         const td_history_record *r = &t->records[i];
         json_array_append_new(recs, json_pack("{s:o, s:o, s:o, s:f, s:s}", "path",
-                                              string_lossy(r->path), "machine",
-                                              string_lossy(r->machine), "sensor",
-                                              string_lossy(r->sensor), "recorded_at_s",
+                                              td_json_string_lossy(r->path), "machine",
+                                              td_json_string_lossy(r->machine), "sensor",
+                                              td_json_string_lossy(r->sensor), "recorded_at_s",
                                               r->recorded_t_s, "verdict", r->verdict));
     }
     json_t *series = json_array();
@@ -557,18 +518,18 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
         json_t *pts = json_array();
         for (size_t j = 0; j < s->n; j++)
             json_array_append_new(pts, json_pack("{s:f, s:o}", "recorded_at_s", s->t_s[j],
-                                                 "rms_m_s2", real_or_null(s->rms_m_s2[j])));
+                                                 "rms_m_s2", td_json_real_or_null(s->rms_m_s2[j])));
         json_array_append_new(
             series, json_pack("{s:o, s:o, s:s, s:s, s:o, s:o, s:o}", "machine",
-                              string_lossy(s->machine), "sensor", string_lossy(s->sensor), "name",
+                              td_json_string_lossy(s->machine), "sensor", td_json_string_lossy(s->sensor), "name",
                               s->name, "kind", s->is_order ? "order" : "band", "change_db",
-                              real_or_null(s->change_db), "drift_db_per_month",
-                              s->have_drift ? real_or_null(s->drift_db_per_month) : json_null(),
+                              td_json_real_or_null(s->change_db), "drift_db_per_month",
+                              s->have_drift ? td_json_real_or_null(s->drift_db_per_month) : json_null(),
                               "points", pts));
     }
     json_t *doc = json_pack("{s:s, s:o, s:o}", "tool", "turbodiag diagnose trend", "recordings",
                             recs, "series", series);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -578,17 +539,17 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
 static json_t *bode_peak_json(const td_order_peak *pk)
 {
     json_t *o = json_object();
-    json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(pk->speed_rad_s)));
-    json_object_set_new(o, "amplitude_1x", real_or_null(pk->amp));
-    json_object_set_new(o, "phase_lag_deg", real_or_null(pk->phase_rad * TD_DEG_PER_RAD));
-    json_object_set_new(o, "half_power_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->lo_rad_s)));
-    json_object_set_new(o, "half_power_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->hi_rad_s)));
-    json_object_set_new(o, "amplification_factor", real_or_null(pk->amplification_factor));
-    json_object_set_new(o, "phase_lag_lo_deg", real_or_null(pk->phase_lo_rad * TD_DEG_PER_RAD));
-    json_object_set_new(o, "phase_lag_hi_deg", real_or_null(pk->phase_hi_rad * TD_DEG_PER_RAD));
-    json_object_set_new(o, "phase_change_deg", real_or_null(pk->phase_change_rad * TD_DEG_PER_RAD));
-    json_object_set_new(o, "span_lo_rpm", real_or_null(td_rad_s_to_rpm(pk->span_lo_rad_s)));
-    json_object_set_new(o, "span_hi_rpm", real_or_null(td_rad_s_to_rpm(pk->span_hi_rad_s)));
+    json_object_set_new(o, "speed_rpm", td_json_real_or_null(td_rad_s_to_rpm(pk->speed_rad_s)));
+    json_object_set_new(o, "amplitude_1x", td_json_real_or_null(pk->amp));
+    json_object_set_new(o, "phase_lag_deg", td_json_real_or_null(pk->phase_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "half_power_lo_rpm", td_json_real_or_null(td_rad_s_to_rpm(pk->lo_rad_s)));
+    json_object_set_new(o, "half_power_hi_rpm", td_json_real_or_null(td_rad_s_to_rpm(pk->hi_rad_s)));
+    json_object_set_new(o, "amplification_factor", td_json_real_or_null(pk->amplification_factor));
+    json_object_set_new(o, "phase_lag_lo_deg", td_json_real_or_null(pk->phase_lo_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_lag_hi_deg", td_json_real_or_null(pk->phase_hi_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "phase_change_deg", td_json_real_or_null(pk->phase_change_rad * TD_DEG_PER_RAD));
+    json_object_set_new(o, "span_lo_rpm", td_json_real_or_null(td_rad_s_to_rpm(pk->span_lo_rad_s)));
+    json_object_set_new(o, "span_hi_rpm", td_json_real_or_null(td_rad_s_to_rpm(pk->span_hi_rad_s)));
     return o;
 }
 
@@ -601,30 +562,30 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
         for (size_t k = 0; k < p->npoints; k++) {
             const td_order_point *q = &p->points[k];
             json_t *o = json_object();
-            json_object_set_new(o, "t_s", real_or_null(q->t_s));
-            json_object_set_new(o, "speed_rpm", real_or_null(td_rad_s_to_rpm(q->speed_rad_s)));
-            json_object_set_new(o, "amplitude_1x", real_or_null(q->amp[0]));
-            json_object_set_new(o, "phase_lag_1x_deg", real_or_null(q->phase_rad[0] * TD_DEG_PER_RAD));
-            json_object_set_new(o, "amplitude_2x", real_or_null(q->amp[1]));
-            json_object_set_new(o, "phase_lag_2x_deg", real_or_null(q->phase_rad[1] * TD_DEG_PER_RAD));
+            json_object_set_new(o, "t_s", td_json_real_or_null(q->t_s));
+            json_object_set_new(o, "speed_rpm", td_json_real_or_null(td_rad_s_to_rpm(q->speed_rad_s)));
+            json_object_set_new(o, "amplitude_1x", td_json_real_or_null(q->amp[0]));
+            json_object_set_new(o, "phase_lag_1x_deg", td_json_real_or_null(q->phase_rad[0] * TD_DEG_PER_RAD));
+            json_object_set_new(o, "amplitude_2x", td_json_real_or_null(q->amp[1]));
+            json_object_set_new(o, "phase_lag_2x_deg", td_json_real_or_null(q->phase_rad[1] * TD_DEG_PER_RAD));
             json_array_append_new(pts, o);
         }
         json_t *peaks = json_array();
         for (size_t k = 0; k < p->npeaks; k++)
             json_array_append_new(peaks, bode_peak_json(&p->peaks[k]));
         json_t *jp = json_object();
-        json_object_set_new(jp, "probe", string_lossy(p->name));
-        json_object_set_new(jp, "unit", string_lossy(p->unit != NULL ? p->unit : ""));
+        json_object_set_new(jp, "probe", td_json_string_lossy(p->name));
+        json_object_set_new(jp, "unit", td_json_string_lossy(p->unit != NULL ? p->unit : ""));
         json_object_set_new(jp, "revolutions", json_integer((json_int_t)p->npoints));
         json_object_set_new(jp, "peaks", peaks);
         json_object_set_new(jp, "points", pts);
         json_array_append_new(probes, jp);
     }
     json_t *kp = json_object();
-    json_object_set_new(kp, "channel", string_lossy(b->keyphasor));
+    json_object_set_new(kp, "channel", td_json_string_lossy(b->keyphasor));
     json_object_set_new(kp, "pulses_per_rev", json_integer(b->pulses_per_rev));
     json_object_set_new(kp, "pulses", json_integer((json_int_t)b->npulses));
-    json_object_set_new(kp, "sample_rate_hz", real_or_null(b->sample_rate_hz));
+    json_object_set_new(kp, "sample_rate_hz", td_json_real_or_null(b->sample_rate_hz));
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag diagnose bode"));
     json_object_set_new(doc, "method",
@@ -642,27 +603,27 @@ td_status td_report_write_bode_json(const td_report_bode *b, const char *path, t
                 const td_unbalance_peak *q = &u->probes[i].peaks[k];
                 json_array_append_new(
                     pk, json_pack("{s:o, s:o, s:o, s:o}", "speed_rpm",
-                                  real_or_null(td_rad_s_to_rpm(q->speed_rad_s)), "amplitude_m",
-                                  real_or_null(q->amplitude_m), "phase_lag_deg",
-                                  real_or_null(q->phase_lag_rad * TD_DEG_PER_RAD),
-                                  "amplification_factor", real_or_null(q->amplification_factor)));
+                                  td_json_real_or_null(td_rad_s_to_rpm(q->speed_rad_s)), "amplitude_m",
+                                  td_json_real_or_null(q->amplitude_m), "phase_lag_deg",
+                                  td_json_real_or_null(q->phase_lag_rad * TD_DEG_PER_RAD),
+                                  "amplification_factor", td_json_real_or_null(q->amplification_factor)));
             }
             json_array_append_new(pp, json_pack("{s:o, s:o, s:o}", "sensor",
-                                                string_lossy(u->probes[i].name), "at",
-                                                string_lossy(u->probes[i].at), "peaks", pk));
+                                                td_json_string_lossy(u->probes[i].name), "at",
+                                                td_json_string_lossy(u->probes[i].at), "peaks", pk));
         }
         json_object_set_new(
             doc, "predicted",
             json_pack("{s:s, s:o, s:o, s:o, s:o}", "method",
                       "steady unbalance response (simulate --unbalance-response)", "machine",
-                      string_lossy(u->machine_path), "speed_lo_rpm",
-                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[0]) : NAN),
+                      td_json_string_lossy(u->machine_path), "speed_lo_rpm",
+                      td_json_real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[0]) : NAN),
                       "speed_hi_rpm",
-                      real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[u->nspeeds - 1])
+                      td_json_real_or_null(u->nspeeds ? td_rad_s_to_rpm(u->speeds_rad_s[u->nspeeds - 1])
                                               : NAN),
                       "probes", pp));
     }
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -681,32 +642,32 @@ td_status td_report_write_phase_json(const td_phase_result *r, const char *const
             char name[16];
             snprintf(name, sizeof name, "%dX", L->order);
             json_object_set_new(j, "order", json_string(name));
-            json_object_set_new(j, "freq_hz", real_or_null(L->freq_hz));
-            json_object_set_new(j, "amplitude_rms", real_or_null(L->amplitude_rms));
-            json_object_set_new(j, "floor_rms", real_or_null(L->floor_rms));
-            json_object_set_new(j, "snr_db", real_or_null(L->snr_db));
+            json_object_set_new(j, "freq_hz", td_json_real_or_null(L->freq_hz));
+            json_object_set_new(j, "amplitude_rms", td_json_real_or_null(L->amplitude_rms));
+            json_object_set_new(j, "floor_rms", td_json_real_or_null(L->floor_rms));
+            json_object_set_new(j, "snr_db", td_json_real_or_null(L->snr_db));
             json_object_set_new(j, "present", json_boolean(L->present));
-            json_object_set_new(j, "phase_deg", L->rel_valid ? real_or_null(L->rel_phase_deg)
+            json_object_set_new(j, "phase_deg", L->rel_valid ? td_json_real_or_null(L->rel_phase_deg)
                                                              : json_null());
-            json_object_set_new(j, "coherence", real_or_null(L->coherence));
-            json_object_set_new(j, "phase_std_deg", real_or_null(L->rel_phase_std_deg));
+            json_object_set_new(j, "coherence", td_json_real_or_null(L->coherence));
+            json_object_set_new(j, "phase_std_deg", td_json_real_or_null(L->rel_phase_std_deg));
             json_object_set_new(j, "phase_valid", json_boolean(L->rel_valid));
             if (!L->rel_valid)
-                json_object_set_new(j, "phase_why", string_lossy(L->rel_why));
+                json_object_set_new(j, "phase_why", td_json_string_lossy(L->rel_why));
             if (r->have_keyphasor) {
                 json_object_set_new(j, "keyphasor_phase_deg",
-                                    L->kp_valid ? real_or_null(L->kp_phase_deg) : json_null());
+                                    L->kp_valid ? td_json_real_or_null(L->kp_phase_deg) : json_null());
                 json_object_set_new(j, "keyphasor_amplitude_rms",
-                                    real_or_null(L->kp_amplitude_rms));
-                json_object_set_new(j, "keyphasor_consistency", real_or_null(L->kp_consistency));
+                                    td_json_real_or_null(L->kp_amplitude_rms));
+                json_object_set_new(j, "keyphasor_consistency", td_json_real_or_null(L->kp_consistency));
                 json_object_set_new(j, "keyphasor_phase_valid", json_boolean(L->kp_valid));
                 if (!L->kp_valid)
-                    json_object_set_new(j, "keyphasor_phase_why", string_lossy(L->kp_why));
+                    json_object_set_new(j, "keyphasor_phase_why", td_json_string_lossy(L->kp_why));
             }
             json_array_append_new(orders, j);
         }
         json_t *jc = json_object();
-        json_object_set_new(jc, "channel", string_lossy(names[c]));
+        json_object_set_new(jc, "channel", td_json_string_lossy(names[c]));
         json_object_set_new(jc, "reference", json_boolean(c == 0));
         json_object_set_new(jc, "orders", orders);
         json_array_append_new(chans, jc);
@@ -723,26 +684,26 @@ td_status td_report_write_phase_json(const td_phase_result *r, const char *const
                         json_string("Welch cross-spectrum at the order line with its "
                                     "magnitude-squared coherence; keyphasor: vector average of "
                                     "the per-revolution order vectors"));
-    json_object_set_new(doc, "sample_rate_hz", real_or_null(r->sample_rate_hz));
+    json_object_set_new(doc, "sample_rate_hz", td_json_real_or_null(r->sample_rate_hz));
     json_object_set_new(doc, "samples", json_integer((json_int_t)r->samples));
-    json_object_set_new(doc, "resolution_hz", real_or_null(r->resolution_hz));
+    json_object_set_new(doc, "resolution_hz", td_json_real_or_null(r->resolution_hz));
     json_object_set_new(doc, "averages", json_integer((json_int_t)r->averages));
     json_object_set_new(doc, "independent_segments",
                         json_integer((json_int_t)r->independent_segments));
-    json_object_set_new(doc, "shaft_hz", real_or_null(r->shaft_hz));
-    json_object_set_new(doc, "speed_rpm", real_or_null(r->shaft_hz * 60.0));
+    json_object_set_new(doc, "shaft_hz", td_json_real_or_null(r->shaft_hz));
+    json_object_set_new(doc, "speed_rpm", td_json_real_or_null(r->shaft_hz * 60.0));
     json_object_set_new(doc, "speed_source",
                         json_string(td_phase_speed_source_name(r->speed_source)));
     if (r->have_keyphasor) {
         json_t *kp = json_object();
-        json_object_set_new(kp, "channel", string_lossy(keyphasor != NULL ? keyphasor : ""));
+        json_object_set_new(kp, "channel", td_json_string_lossy(keyphasor != NULL ? keyphasor : ""));
         json_object_set_new(kp, "pulses_per_rev", json_integer(r->pulses_per_rev));
         json_object_set_new(kp, "pulses", json_integer((json_int_t)r->npulses));
         json_object_set_new(kp, "revolutions", json_integer((json_int_t)r->revolutions));
         json_object_set_new(doc, "keyphasor", kp);
     }
     json_object_set_new(doc, "channels", chans);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -756,27 +717,27 @@ td_status td_report_write_baseline_stats(const td_baseline_stats *s, const char 
     for (size_t i = 0; i < s->nfeatures; i++) {
         const td_baseline_feature *b = &s->features[i];
         json_t *o = json_object();
-        json_object_set_new(o, "name", string_lossy(b->name));
+        json_object_set_new(o, "name", td_json_string_lossy(b->name));
         json_object_set_new(o, "kind", json_string(td_baseline_kind_name(b->kind)));
         json_object_set_new(o, "index", json_integer((json_int_t)b->index));
         if (b->kind == TD_BASELINE_BAND) {
-            json_object_set_new(o, "lo_hz", real_or_null(b->lo_hz));
-            json_object_set_new(o, "hi_hz", real_or_null(b->hi_hz));
-            json_object_set_new(o, "margin_db", real_or_null(b->margin_db));
+            json_object_set_new(o, "lo_hz", td_json_real_or_null(b->lo_hz));
+            json_object_set_new(o, "hi_hz", td_json_real_or_null(b->hi_hz));
+            json_object_set_new(o, "margin_db", td_json_real_or_null(b->margin_db));
         }
         json_object_set_new(o, "n", json_integer((json_int_t)b->n));
         json_object_set_new(o, "n_at_floor", json_integer((json_int_t)b->n_at_floor));
-        json_object_set_new(o, "mean_db_re_1_m_s2", b->n ? real_or_null(b->mean_db) : json_null());
-        json_object_set_new(o, "std_db", b->n ? real_or_null(b->std_db) : json_null());
-        json_object_set_new(o, "min_db_re_1_m_s2", b->n ? real_or_null(b->min_db) : json_null());
-        json_object_set_new(o, "max_db_re_1_m_s2", b->n ? real_or_null(b->max_db) : json_null());
+        json_object_set_new(o, "mean_db_re_1_m_s2", b->n ? td_json_real_or_null(b->mean_db) : json_null());
+        json_object_set_new(o, "std_db", b->n ? td_json_real_or_null(b->std_db) : json_null());
+        json_object_set_new(o, "min_db_re_1_m_s2", b->n ? td_json_real_or_null(b->min_db) : json_null());
+        json_object_set_new(o, "max_db_re_1_m_s2", b->n ? td_json_real_or_null(b->max_db) : json_null());
         json_object_set_new(o, "n_floor", json_integer((json_int_t)b->n_floor));
-        json_object_set_new(o, "floor_mean_db_re_1_m_s2", real_or_null(b->floor_mean_db));
+        json_object_set_new(o, "floor_mean_db_re_1_m_s2", td_json_real_or_null(b->floor_mean_db));
         json_array_append_new(feats, o);
     }
     json_t *recs = json_array();
     for (size_t i = 0; names != NULL && i < nnames; i++)
-        json_array_append_new(recs, string_lossy(names[i]));
+        json_array_append_new(recs, td_json_string_lossy(names[i]));
     json_t *doc = json_object();
     json_object_set_new(doc, "format", json_string("turbodiag-baseline-stats"));
     json_object_set_new(doc, "version", json_integer(1));
@@ -786,18 +747,18 @@ td_status td_report_write_baseline_stats(const td_baseline_stats *s, const char 
                                     "20 log10(rms / 1 m/s^2)"));
     json_object_set_new(doc, "runs", json_integer((json_int_t)s->runs));
     json_object_set_new(doc, "units", json_string(s->units));
-    json_object_set_new(doc, "sample_rate_hz", real_or_null(s->sample_rate_hz));
-    json_object_set_new(doc, "shaft_hz_mean", real_or_null(s->shaft_hz_mean));
-    json_object_set_new(doc, "shaft_hz_std", real_or_null(td_baseline_shaft_hz_std(s)));
+    json_object_set_new(doc, "sample_rate_hz", td_json_real_or_null(s->sample_rate_hz));
+    json_object_set_new(doc, "shaft_hz_mean", td_json_real_or_null(s->shaft_hz_mean));
+    json_object_set_new(doc, "shaft_hz_std", td_json_real_or_null(td_baseline_shaft_hz_std(s)));
     json_object_set_new(doc, "shaft_measured", json_boolean(s->shaft_measured));
     json_object_set_new(doc, "mesh_teeth", json_integer((json_int_t)s->mesh_teeth));
     json_object_set_new(doc, "mesh_available", json_boolean(s->mesh_available));
-    json_object_set_new(doc, "line_margin_db", real_or_null(s->line_margin_db));
+    json_object_set_new(doc, "line_margin_db", td_json_real_or_null(s->line_margin_db));
     json_object_set_new(doc, "nharmonics", json_integer((json_int_t)s->nharmonics));
     json_object_set_new(doc, "nhalf", json_integer((json_int_t)s->nhalf));
     json_object_set_new(doc, "recordings", recs);
     json_object_set_new(doc, "features", feats);
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -962,7 +923,7 @@ static json_t *flag_json(const td_rules_flag *fl, const char *const *sensors)
 {
     json_t *names = json_array();
     for (size_t i = 0; sensors != NULL && sensors[i] != NULL; i++)
-        json_array_append_new(names, string_lossy(sensors[i]));
+        json_array_append_new(names, td_json_string_lossy(sensors[i]));
     return json_pack("{s:s, s:s, s:b, s:o, s:o, s:s}", "fault", td_rules_fault_name(fl->fault),
                      "level", fl->evaluated ? td_rules_level_name(fl->level) : "not_evaluated",
                      "evaluated", fl->evaluated, "sensors", names, "evidence",
@@ -976,25 +937,25 @@ td_status td_report_write_machine_json(const td_report_machine *m, const char *p
     json_t *doc = json_object();
     json_object_set_new(doc, "tool", json_string("turbodiag diagnose machine"));
     json_object_set_new(doc, "machine",
-                        m->machine_path != NULL ? string_lossy(m->machine_path) : json_null());
+                        m->machine_path != NULL ? td_json_string_lossy(m->machine_path) : json_null());
     json_t *cb = json_array();
     for (int i = 0; i < 2; i++)
         if (m->coupling_bearings[i] != NULL)
-            json_array_append_new(cb, string_lossy(m->coupling_bearings[i]));
+            json_array_append_new(cb, td_json_string_lossy(m->coupling_bearings[i]));
     json_object_set_new(doc, "coupling_bearings", cb);
     json_t *sensors = json_array();
     for (size_t i = 0; i < m->nsensors; i++) {
         const td_report_machine_sensor *s = &m->sensors[i];
-        json_t *o = json_pack("{s:o, s:s, s:o, s:o, s:o, s:i, s:b}", "name", string_lossy(s->name),
-                              "kind", s->kind, "bearing", string_lossy(s->bearing), "direction",
-                              string_lossy(s->direction), "recording", string_lossy(s->path),
+        json_t *o = json_pack("{s:o, s:s, s:o, s:o, s:o, s:i, s:b}", "name", td_json_string_lossy(s->name),
+                              "kind", s->kind, "bearing", td_json_string_lossy(s->bearing), "direction",
+                              td_json_string_lossy(s->direction), "recording", td_json_string_lossy(s->path),
                               "channel", s->channel, "analysed", s->analysed);
         if (s->baseline_path != NULL) {
-            json_object_set_new(o, "baseline_recording", string_lossy(s->baseline_path));
+            json_object_set_new(o, "baseline_recording", td_json_string_lossy(s->baseline_path));
             json_object_set_new(o, "baseline_channel", json_integer(s->baseline_channel));
         }
         if (!s->analysed)
-            json_object_set_new(o, "reason", string_lossy(s->reason != NULL ? s->reason : ""));
+            json_object_set_new(o, "reason", td_json_string_lossy(s->reason != NULL ? s->reason : ""));
         else if (s->report != NULL)
             json_object_set_new(o, "result", report_doc(s->report, false));
         json_array_append_new(sensors, o);
@@ -1003,15 +964,15 @@ td_status td_report_write_machine_json(const td_report_machine *m, const char *p
     json_t *phases = json_array();
     for (size_t i = 0; i < m->nphases; i++) {
         const td_report_machine_phase *p = &m->phases[i];
-        json_t *o = json_pack("{s:o, s:o, s:i, s:b}", "a", string_lossy(p->a), "b",
-                              string_lossy(p->b), "order", p->order, "measured", p->measured);
+        json_t *o = json_pack("{s:o, s:o, s:i, s:b}", "a", td_json_string_lossy(p->a), "b",
+                              td_json_string_lossy(p->b), "order", p->order, "measured", p->measured);
         if (p->measured) {
-            json_object_set_new(o, "phase_deg", real_or_null(p->phase_deg));
-            json_object_set_new(o, "sigma_deg", real_or_null(p->sigma_deg));
-            json_object_set_new(o, "coherence", real_or_null(p->coherence));
-            json_object_set_new(o, "baseline_phase_deg", real_or_null(p->baseline_phase_deg));
+            json_object_set_new(o, "phase_deg", td_json_real_or_null(p->phase_deg));
+            json_object_set_new(o, "sigma_deg", td_json_real_or_null(p->sigma_deg));
+            json_object_set_new(o, "coherence", td_json_real_or_null(p->coherence));
+            json_object_set_new(o, "baseline_phase_deg", td_json_real_or_null(p->baseline_phase_deg));
         } else {
-            json_object_set_new(o, "reason", string_lossy(p->reason != NULL ? p->reason : ""));
+            json_object_set_new(o, "reason", td_json_string_lossy(p->reason != NULL ? p->reason : ""));
         }
         json_array_append_new(phases, o);
     }
@@ -1023,7 +984,7 @@ td_status td_report_write_machine_json(const td_report_machine *m, const char *p
                         json_pack("{s:s, s:o}", "level",
                                   td_rules_level_name(td_rules_overall(m->verdict)), "flags",
                                   flags));
-    td_status st = dump_doc(doc, path, err);
+    td_status st = td_json_dump_doc(doc, path, REPORT_REAL_DIGITS, err);
     json_decref(doc);
     return st;
 }
@@ -1200,7 +1161,7 @@ td_status td_fit_write_json(const td_fit_result *r, const char *path, td_error *
         json_array_append_new(ranked, o);
     }
     json_object_set_new(root, "ranked", ranked);
-    td_status st = dump_doc(root, path, err);
+    td_status st = td_json_dump_doc(root, path, REPORT_REAL_DIGITS, err);
     json_decref(root);
     return st;
 }

@@ -30,21 +30,12 @@
 
 static void put_num(FILE *f, double v)
 {
-    if (isfinite(v))
-        fprintf(f, "%.*g", CAMPBELL_PLOT_DIGITS, v);
-    else
-        fputs("null", f);
+    td_html_put_num(f, v, CAMPBELL_PLOT_DIGITS);
 }
 
 static void put_array(FILE *f, const double *v, size_t n, double scale)
 {
-    fputc('[', f);
-    for (size_t i = 0; i < n; i++) {
-        if (i)
-            fputc(',', f);
-        put_num(f, v[i] * scale);
-    }
-    fputc(']', f);
+    td_html_put_array(f, v, n, scale, CAMPBELL_PLOT_DIGITS);
 }
 
 #ifdef TD_CAMPBELL_HAVE_ASSETS
