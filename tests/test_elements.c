@@ -8,6 +8,7 @@
  * recoverable one cuts the static Newton step. */
 #define _POSIX_C_SOURCE 200809L
 #include "tdtest.h"
+#include "tdtrain.h"
 
 #include <complex.h>
 #include <math.h>
@@ -29,26 +30,7 @@
 static td_machine *load(const char *path, const char *set)
 {
     td_machine_override ov[1] = {{set}};
-    td_error err;
-    td_machine *m = td_machine_load(path, ov, set != NULL ? 1 : 0, &err);
-    if (m == NULL)
-        print_error("%s\n", err.msg);
-    assert_non_null(m);
-    return m;
-}
-
-static td_simulate_train *static_train(const td_machine *m)
-{
-    td_error err;
-    td_simulate_train *tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, &err);
-    if (tr == NULL)
-        print_error("%s\n", err.msg);
-    assert_non_null(tr);
-    td_status st = td_simulate_train_static(tr, m, &err);
-    if (st != TD_OK)
-        print_error("%s\n", err.msg);
-    assert_int_equal(st, TD_OK);
-    return tr;
+    return td_test_machine_load(path, ov, set != NULL ? 1 : 0);
 }
 
 /* The link train's elements are its four films, each on its journal and
@@ -59,7 +41,7 @@ static void test_link_film_static(void **state)
 {
     (void)state;
     td_machine *m = load(FIXTURE, NULL);
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     assert_int_equal(tr->toothed, 0);
     assert_null(tr->cm);
     assert_int_equal(tr->nel, 4);
@@ -98,7 +80,7 @@ static void test_linearise_is_the_jacobian(void **state)
 {
     (void)state;
     td_machine *m = load(TOOTHED, "bearing B2.model=film");
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     assert_int_equal(tr->nel, 2);
     for (size_t i = 0; i < tr->nel; i++) {
         td_element *e = &tr->el[i];
@@ -194,7 +176,7 @@ static void test_free_motion_is_the_modal_mode(void **state)
     assert_int_equal(td_modal_shape(mo, 0, re, im, &err), TD_OK);
     const double complex lam = -zeta * 2.0 * PI * fn_hz + I * 2.0 * PI * f_hz;
 
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     const td_fe_model *md = tr->md;
     assert_int_equal(md->n_dof, n);
     td_newmark_config cfg;
@@ -279,7 +261,7 @@ static void test_link_film_program(void **state)
     json_t *doc = json_load_file(path, 0, &jerr);
     assert_non_null(doc);
     td_machine *m = load(FIXTURE, NULL);
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     json_t *bs = json_object_get(doc, "bearings");
     assert_int_equal(json_array_size(bs), 4);
     for (size_t i = 0; i < 4; i++) {
@@ -347,7 +329,7 @@ static void test_element_codes(void **state)
 {
     (void)state;
     td_machine *m = load(FIXTURE, NULL);
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     const int32_t n = tr->md->n_dof;
     double *q = malloc((size_t)n * sizeof *q), *qd = calloc((size_t)n, sizeof *qd);
     double *F = malloc((size_t)n * sizeof *F);

@@ -5,6 +5,7 @@
  * programs (the assembled Jacobian is checked in tests/test_train.c). */
 #define _POSIX_C_SOURCE 200809L
 #include "tdtest.h"
+#include "tdtrain.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -29,26 +30,7 @@ static td_machine *load_film(const char *extra)
         ov[n].assignment = film_sets[n];
     if (extra != NULL)
         ov[n++].assignment = extra;
-    td_error err;
-    td_machine *m = td_machine_load(FIXTURE, ov, n, &err);
-    if (m == NULL)
-        print_error("%s\n", err.msg);
-    assert_non_null(m);
-    return m;
-}
-
-static td_simulate_train *static_train(const td_machine *m)
-{
-    td_error err;
-    td_simulate_train *tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, &err);
-    if (tr == NULL)
-        print_error("%s\n", err.msg);
-    assert_non_null(tr);
-    td_status st = td_simulate_train_static(tr, m, &err);
-    if (st != TD_OK)
-        print_error("%s\n", err.msg);
-    assert_int_equal(st, TD_OK);
-    return tr;
+    return td_test_machine_load(FIXTURE, ov, n);
 }
 
 /* At the static state the four films carry the weight of both rotors and
@@ -59,7 +41,7 @@ static void test_film_static_balance(void **state)
 {
     (void)state;
     td_machine *m = load_film(NULL);
-    td_simulate_train *tr = static_train(m);
+    td_simulate_train *tr = td_test_train_static(m);
     const td_fe_model *md = tr->md;
     int32_t n = md->n_dof;
     double *F = malloc((size_t)n * sizeof *F), *qd = calloc((size_t)n, sizeof *qd);
