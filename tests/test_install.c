@@ -255,14 +255,16 @@ static void install_builds_examples_through_pkg_config_and_uninstalls(void **sta
     assert_link_to(path, "libturbodiag.so.0");
     assert_headers_installed(prefix);
 
-    /* The soname, and a shared library that exports only td_ names. */
+    /* The soname, and a shared library that exports only td_ names (under
+     * ASan each exported global also has its __odr_asan.td_... indicator). */
     char cmd[CMD_MAX], *out = NULL;
     snprintf(cmd, sizeof cmd, "readelf -d '%s/lib/libturbodiag.so'", prefix);
     run_expect(cmd, 0, &out);
     assert_non_null(strstr(out, "Library soname: [libturbodiag.so.0]"));
     free(out);
     snprintf(cmd, sizeof cmd,
-             "nm -D --defined-only '%s/lib/libturbodiag.so' | awk 'NF == 3 && $3 !~ /^td_/'",
+             "nm -D --defined-only '%s/lib/libturbodiag.so' | "
+             "awk 'NF == 3 && $3 !~ /^td_/ && $3 !~ /^__odr_asan[.]td_/'",
              prefix);
     run_expect(cmd, 0, &out);
     if (*out != '\0')
