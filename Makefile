@@ -63,7 +63,7 @@ all: $(LIB) $(PROGRAMS)
 # so the results are the same bits as at -O2.  OPT=... on the command line
 # (as `make sanitize` passes) applies to these files as well.
 KERNEL_OPT ?= -O3 -funroll-loops
-KERNEL_OBJ := $(addprefix $(BUILD)/src/,integrate/newmark.o sparse/csc.o sparse/klu.o \
+KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
                 coupling/coupling.o film/film.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 
