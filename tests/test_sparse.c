@@ -331,6 +331,52 @@ static void splu_repeated_and_transposed_solves(void **state)
     }
 }
 
+/* A chain of dense node blocks, as a beam model gives (5 DOFs per node,
+ * every DOF of a node coupled with every DOF of its neighbours): its
+ * factors have supernodes of several columns, which the solve with the
+ * copied factors takes as blocks.  The repeated solves must solve the
+ * system and agree with the first (klu_solve) to round-off, before and
+ * after new values. */
+static void splu_block_chain_solves(void **state)
+{
+    (void)state;
+    rng_state = 23;
+    enum { NODES = 40, B = 5, N = NODES * B };
+    td_error err;
+    td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
+    for (int e = 0; e + 1 < NODES; e++)
+        for (int i = 0; i < 2 * B; i++)
+            for (int j = 0; j < 2 * B; j++)
+                td_sparse_triplet_add(t, e * B + i, e * B + j,
+                                      i == j ? 4.0 * B : rng_unit() - 0.5, NULL);
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
+    assert_non_null(a);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
+    assert_non_null(lu);
+    for (int values = 0; values < 2; values++) {
+        if (values)
+            for (int32_t k = 0; k < td_sparse_csc_nnz(a); k++)
+                a->Ax[k] *= 1.0 + 0.3 * rng_unit();
+        assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+        double x[N], b0[N], b[N], first[N];
+        for (int k = 0; k < N; k++)
+            x[k] = rng_unit() - 0.5;
+        td_sparse_csc_matvec(a, x, b0);
+        for (int rep = 0; rep < 3; rep++) {
+            memcpy(b, b0, sizeof b);
+            assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
+            assert_true(rel_err(b, x, N) < 1e-12);
+            if (rep == 0)
+                memcpy(first, b, sizeof b);
+            else
+                assert_true(rel_err(b, first, N) < 1e-13);
+        }
+    }
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(a);
+}
+
 /* The first values make diagonal pivots natural; the second make the (0,0)
  * pivot tiny, so a refactor with the old pivot order would lose about 14
  * digits.  The fallback to a full factorization must keep the solve
@@ -417,6 +463,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(union_rejects_mismatched_sizes),
     cmocka_unit_test(splu_solves_manufactured_system),
     cmocka_unit_test(splu_repeated_and_transposed_solves),
+        cmocka_unit_test(splu_block_chain_solves),
     cmocka_unit_test(splu_refactor_falls_back_on_poor_pivots),
     cmocka_unit_test(splu_reports_singular_matrix),
     cmocka_unit_test(splu_rejects_other_pattern_and_shape),

@@ -45,6 +45,15 @@ struct td_newmark {
      * the per-step right-hand side M w1 + D w2 is one pass over one index
      * array instead of two. */
     td_sparse_csc *MDt_m, *MDt_d;
+    /* The same values by groups of consecutive columns with the same rows
+     * (the DOFs of a beam node), interleaved so that the right-hand side
+     * reads each row index and each w1, w2 value once per group: group g
+     * has the columns gcol[g] .. gcol[g + 1] - 1 and the rows of its first
+     * column in MDt_m; for each of its rows, the w values of M^T, then the
+     * w of D^T, from 2 MDt_m->Ap[gcol[g]] in mdg (see group_md()). */
+    int32_t ng;
+    int32_t *gcol;
+    double *mdg;
     double c0, c1, c2, c3, c4, c5;    /* Newmark coefficients, see top      */
     td_sparse_csc *keff;                     /* union pattern of M, D, K, J        */
     double *kbase;                    /* c0 M + c1 D + K on keff's pattern  */
@@ -161,13 +170,54 @@ static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n, td_e
     return TD_OK;
 }
 
-/* The values of M^T and D^T on their union pattern. */
+/* Widest column group of the right-hand side (its sums live in
+ * registers). */
+#define MD_GROUP_MAX 8
+
+/* The column groups of MDt_m's pattern (struct td_newmark); 0 when out of
+ * memory. */
+static int group_md(td_newmark *nm)
+{
+    const td_sparse_csc *a = nm->MDt_m;
+    const int32_t n = a->n_cols;
+    nm->gcol = malloc(((size_t)n + 1) * sizeof *nm->gcol);
+    nm->mdg = malloc(2 * ((size_t)td_sparse_csc_nnz(a) + 1) * sizeof *nm->mdg);
+    if (nm->gcol == NULL || nm->mdg == NULL)
+        return 0;
+    int32_t ng = 0;
+    for (int32_t c = 0; c < n;) {
+        const int32_t len = a->Ap[c + 1] - a->Ap[c];
+        int32_t w = 1;
+        while (c + w < n && w < MD_GROUP_MAX && a->Ap[c + w + 1] - a->Ap[c + w] == len &&
+               memcmp(a->Ai + a->Ap[c], a->Ai + a->Ap[c + w], (size_t)len * sizeof *a->Ai) == 0)
+            w++;
+        nm->gcol[ng++] = c;
+        c += w;
+    }
+    nm->gcol[ng] = n;
+    nm->ng = ng;
+    return 1;
+}
+
+/* The values of M^T and D^T on their union pattern, and their grouped
+ * copy. */
 static void fill_md_union(td_newmark *nm)
 {
     const double one = 1.0;
     const td_sparse_csc *m = nm->Mt, *d = nm->Dt;
     td_sparse_csc_lincomb_into(nm->MDt_m, &m, &one, 1);
     td_sparse_csc_lincomb_into(nm->MDt_d, &d, &one, 1);
+    const int32_t *Ap = nm->MDt_m->Ap;
+    const double *Mx = nm->MDt_m->Ax, *Dx = nm->MDt_d->Ax;
+    for (int32_t g = 0; g < nm->ng; g++) {
+        const int32_t c0 = nm->gcol[g], w = nm->gcol[g + 1] - c0, len = Ap[c0 + 1] - Ap[c0];
+        double *v = nm->mdg + 2 * (size_t)Ap[c0];
+        for (int32_t k = 0; k < len; k++)
+            for (int32_t j = 0; j < w; j++) {
+                v[2 * w * k + j] = Mx[Ap[c0 + j] + k];
+                v[2 * w * k + w + j] = Dx[Ap[c0 + j] + k];
+            }
+    }
 }
 
 static td_status check_square(const char *name, const td_sparse_csc *a, int32_t n, td_error *err)
@@ -342,7 +392,9 @@ td_newmark *td_newmark_alloc(const td_newmark_config *cfg, const td_sparse_csc *
         const td_sparse_csc *both[2] = {nm->Mt, nm->Dt};
         nm->MDt_m = nm->Dt != NULL ? td_sparse_csc_union_pattern(both, 2, err) : NULL;
         nm->MDt_d = nm->MDt_m != NULL ? td_sparse_csc_copy(nm->MDt_m, err) : NULL;
-        if (nm->MDt_d == NULL) {
+        if (nm->MDt_d == NULL || !group_md(nm)) {
+            if (nm->MDt_d != NULL)
+                td_error_set(err, TD_ENOMEM, "newmark: out of memory");
             td_newmark_free(nm);
             return NULL;
         }
@@ -424,6 +476,8 @@ void td_newmark_free(td_newmark *nm)
     td_sparse_csc_free(nm->Dt);
     td_sparse_csc_free(nm->MDt_m);
     td_sparse_csc_free(nm->MDt_d);
+    free(nm->gcol);
+    free(nm->mdg);
     td_sparse_csc_free(nm->keff);
     free(nm->kbase);
     free(nm->jmap);
@@ -622,6 +676,29 @@ static int trial_rates_suspect(td_newmark *nm)
     return beyond || nonfinite != 0.0;
 }
 
+/* b[j] = P[j] + sum_k M^T(k, j) w1(k) + sum_k D^T(k, j) w2(k) for the w
+ * columns of one group (struct td_newmark), with the sums in the order of
+ * the rows, as column by column.  Called with a constant w for the common
+ * widths, so that the 2 w sums stay in registers. */
+static inline void md_group(double *restrict b, const double *restrict P, int32_t w,
+                            int32_t len, const int32_t *restrict ri, const double *restrict v,
+                            const double *restrict w1, const double *restrict w2)
+{
+    double sm[MD_GROUP_MAX], sd[MD_GROUP_MAX];
+    for (int32_t j = 0; j < w; j++)
+        sm[j] = sd[j] = 0.0;
+    for (int32_t k = 0; k < len; k++) {
+        const double x1 = w1[ri[k]], x2 = w2[ri[k]];
+        const double *restrict vk = v + 2 * (size_t)w * (size_t)k;
+        for (int32_t j = 0; j < w; j++) {
+            sm[j] += vk[j] * x1;
+            sd[j] += vk[w + j] * x2;
+        }
+    }
+    for (int32_t j = 0; j < w; j++)
+        b[j] = P[j] + sm[j] + sd[j];
+}
+
 /* The right-hand side of the linear part of a step,
  *     b = P + M (c0 q + c2 q' + c3 q'') + D (c1 q + c4 q' + c5 q''),
  * into b.  M w1 and D w2 are dot products per column of the stored
@@ -646,14 +723,20 @@ static void linear_rhs(td_newmark *nm, double *restrict b)
         w2[i] = c1 * q[i] + c4 * v[i] + c5 * a[i];
     }
     const int32_t *restrict Ap = nm->MDt_m->Ap, *restrict Ai = nm->MDt_m->Ai;
-    const double *restrict Mx = nm->MDt_m->Ax, *restrict Dx = nm->MDt_d->Ax;
-    for (int32_t c = 0; c < n; c++) {
-        double sm = 0.0, sd = 0.0;
-        for (int32_t k = Ap[c]; k < Ap[c + 1]; k++) {
-            sm += Mx[k] * w1[Ai[k]];
-            sd += Dx[k] * w2[Ai[k]];
+    const int32_t *restrict gcol = nm->gcol;
+    const double *restrict mdg = nm->mdg;
+    for (int32_t g = 0; g < nm->ng; g++) {
+        const int32_t c = gcol[g], w = gcol[g + 1] - c;
+        const int32_t *ri = Ai + Ap[c];
+        const int32_t len = Ap[c + 1] - Ap[c];
+        const double *vg = mdg + 2 * (size_t)Ap[c];
+        switch (w) {
+        case 1: md_group(b + c, P + c, 1, len, ri, vg, w1, w2); break;
+        case 2: md_group(b + c, P + c, 2, len, ri, vg, w1, w2); break;
+        case 4: md_group(b + c, P + c, 4, len, ri, vg, w1, w2); break;
+        case 5: md_group(b + c, P + c, 5, len, ri, vg, w1, w2); break;
+        default: md_group(b + c, P + c, w, len, ri, vg, w1, w2); break;
         }
-        b[c] = P[c] + sm + sd;
     }
 }
 

@@ -51,6 +51,29 @@ _Static_assert(sizeof(int) == sizeof(int32_t), "KLU int must be 32 bits");
  * blocks in KLU's block triangular form (nzoff = 0), the case of a
  * connected rotor train; otherwise every solve goes through klu_solve.
  */
+/*
+ * A supernode of a triangular factor: w consecutive columns (in the order
+ * of the solve: ascending for L, descending for U) whose entries outside the
+ * supernode's own columns lie in the same m rows.  The beam nodes of a rotor
+ * give supernodes of their 4-5 DOFs, so the solve reads the m row indices
+ * once per supernode instead of once per entry, and updates the m gathered
+ * values with w unit-stride axpy passes that the compiler vectorizes.  Each
+ * entry of x receives its updates in the same column order as in the
+ * column-by-column solve, so the results are the same bits.
+ *
+ * Storage per supernode s: columns col[s] .. in solve order (ascending from
+ * col[s] for L, descending from col[s] for U), width w[s]; the entries
+ * inside the supernode column by column (for L, rows below the column; for
+ * U, rows above it, both in solve order), then the m[s] x w[s] block of the
+ * other rows, column-major, its rows rows[ro[s] ..].
+ */
+typedef struct supernodes {
+    int ns;
+    int *col, *w, *m, *ro, *vo;
+    int *rows;
+    double *val;
+} supernodes;
+
 typedef struct tri_factors {
     int valid;                 /* holds the current factorization            */
     int cap_l, cap_u;          /* allocated entries of Li/Lx and Ui/Ux       */
@@ -65,6 +88,9 @@ typedef struct tri_factors {
     /* klu_extract's output before the diagonals are split off. */
     int *eLp, *eLi, *eUp, *eUi;
     double *eLx, *eUx, *eRs;
+    /* The same factors by supernodes (see find_supernodes()), which
+     * tri_solve() uses. */
+    supernodes sl, su;
 } tri_factors;
 
 struct td_sparse_lu {
@@ -114,6 +140,108 @@ td_sparse_lu *td_sparse_lu_alloc(const td_sparse_csc *a, td_error *err)
     return lu;
 }
 
+static void sn_free(supernodes *sn)
+{
+    free(sn->col);
+    free(sn->w);
+    free(sn->m);
+    free(sn->ro);
+    free(sn->vo);
+    free(sn->rows);
+    free(sn->val);
+    memset(sn, 0, sizeof *sn);
+}
+
+/* Sorts the entries of each column of a split factor by row (KLU leaves
+ * them in its own order), insertion sort: the columns are short. */
+static void sort_columns(int n, const int *Cp, int *Ci, double *Cx)
+{
+    for (int k = 0; k < n; k++)
+        for (int p = Cp[k] + 1; p < Cp[k + 1]; p++) {
+            const int r = Ci[p];
+            const double v = Cx[p];
+            int q = p;
+            for (; q > Cp[k] && Ci[q - 1] > r; q--) {
+                Ci[q] = Ci[q - 1];
+                Cx[q] = Cx[q - 1];
+            }
+            Ci[q] = r;
+            Cx[q] = v;
+        }
+}
+
+/* Supernodes of a split factor with sorted columns (Cp, Ci, Cx, diagonal
+ * removed): lower = 1 for L (solve order ascending, entries below the
+ * diagonal), 0 for U (descending, entries above).  Column j + dir (dir = +1
+ * for L, -1 for U) joins the supernode of column j when the entries of
+ * column j are exactly row j + dir and the rows of column j + dir: then all
+ * columns of the supernode share the rows outside it.  0 when out of
+ * memory. */
+static int find_supernodes(int n, const int *Cp, const int *Ci, const double *Cx, int lower,
+                           supernodes *sn)
+{
+    sn_free(sn);
+    const size_t nn = (size_t)n, nz = (size_t)Cp[n] > 0 ? (size_t)Cp[n] : 1;
+    sn->col = malloc(nn * sizeof *sn->col);
+    sn->w = malloc(nn * sizeof *sn->w);
+    sn->m = malloc(nn * sizeof *sn->m);
+    sn->ro = malloc(nn * sizeof *sn->ro);
+    sn->vo = malloc(nn * sizeof *sn->vo);
+    sn->rows = malloc(nz * sizeof *sn->rows);
+    sn->val = malloc(nz * sizeof *sn->val);
+    if (!sn->col || !sn->w || !sn->m || !sn->ro || !sn->vo || !sn->rows || !sn->val) {
+        sn_free(sn);
+        return 0;
+    }
+    const int dir = lower ? 1 : -1;
+    int nr = 0, nv = 0, ns = 0;
+    for (int j0 = lower ? 0 : n - 1; lower ? j0 < n : j0 >= 0;) {
+        int w = 1;
+        for (;;) {
+            const int j = j0 + dir * (w - 1), jn = j + dir;
+            if (jn < 0 || jn >= n)
+                break;
+            const int len = Cp[j + 1] - Cp[j], lenn = Cp[jn + 1] - Cp[jn];
+            if (len != lenn + 1)
+                break;
+            /* Row jn is the first entry of column j for L, the last for U;
+             * the other entries of column j must be those of column jn. */
+            const int pj = lower ? Cp[j] + 1 : Cp[j];
+            const int pd = lower ? Cp[j] : Cp[j + 1] - 1;
+            if (Ci[pd] != jn || memcmp(Ci + pj, Ci + Cp[jn], (size_t)lenn * sizeof *Ci) != 0)
+                break;
+            w++;
+        }
+        const int last = j0 + dir * (w - 1);
+        const int m = Cp[last + 1] - Cp[last];
+        sn->col[ns] = j0;
+        sn->w[ns] = w;
+        sn->m[ns] = m;
+        sn->ro[ns] = nr;
+        sn->vo[ns] = nv;
+        /* Entries inside the supernode: column jl has w - 1 - jl of them,
+         * in solve order (for L ascending rows, right after the diagonal;
+         * for U descending rows, just above it). */
+        for (int jl = 0; jl < w; jl++) {
+            const int j = j0 + dir * jl, inside = w - 1 - jl;
+            for (int t = 0; t < inside; t++)
+                sn->val[nv++] = lower ? Cx[Cp[j] + t] : Cx[Cp[j + 1] - 1 - t];
+        }
+        /* The other rows, those of the last column, and the block. */
+        memcpy(sn->rows + nr, Ci + Cp[last], (size_t)m * sizeof *Ci);
+        nr += m;
+        for (int jl = 0; jl < w; jl++) {
+            const int j = j0 + dir * jl, p0 = lower ? Cp[j] + (w - 1 - jl) : Cp[j];
+            memcpy(sn->val + nv, Cx + p0, (size_t)m * sizeof *Cx);
+            nv += m;
+        }
+        ns++;
+        j0 = last + dir;
+    }
+    sn->ns = ns;
+    return 1;
+}
+
 static void tri_free(tri_factors *t)
 {
     free(t->Lp);
@@ -134,6 +262,8 @@ static void tri_free(tri_factors *t)
     free(t->eLx);
     free(t->eUx);
     free(t->eRs);
+    sn_free(&t->sl);
+    sn_free(&t->su);
     memset(t, 0, sizeof *t);
 }
 
@@ -218,12 +348,58 @@ static int tri_extract(td_sparse_lu *lu)
     }
     t->Lp[lu->n] = nl;
     t->Up[lu->n] = nuu;
+    sort_columns(lu->n, t->Lp, t->Li, t->Lx);
+    sort_columns(lu->n, t->Up, t->Ui, t->Ux);
+    if (!find_supernodes(lu->n, t->Lp, t->Li, t->Lx, 1, &t->sl) ||
+        !find_supernodes(lu->n, t->Up, t->Ui, t->Ux, 0, &t->su))
+        return 0;
     t->valid = 1;
     return 1;
 }
 
+/* One supernode of the forward solve with L: its w columns from f, the
+ * entries inside it (v, w (w - 1) / 2 of them), then the m x w block of
+ * the other rows.  Called with a constant w for the common widths, so that
+ * the compiler keeps the supernode's values of x in registers. */
+static inline void sn_lower(double *restrict x, int f, int w, const double *restrict v,
+                            const int *restrict rows, int m)
+{
+    for (int jl = 0; jl < w - 1; jl++) {
+        const double xj = x[f + jl];
+        for (int il = jl + 1; il < w; il++)
+            x[f + il] -= *v++ * xj;
+    }
+    const double *restrict xs = x + f;
+    for (int i = 0; i < m; i++) {
+        double t = x[rows[i]];
+        for (int jl = 0; jl < w; jl++)
+            t -= v[jl * m + i] * xs[jl];
+        x[rows[i]] = t;
+    }
+}
+
+/* One supernode of the backward solve with U: columns h, h - 1, ..., each
+ * divided by its pivot once its updates are in, then the block. */
+static inline void sn_upper(double *restrict x, const double *restrict udinv, int h, int w,
+                            const double *restrict v, const int *restrict rows, int m)
+{
+    for (int jl = 0; jl < w; jl++) {
+        const double xj = x[h - jl] * udinv[h - jl];
+        x[h - jl] = xj;
+        for (int il = jl + 1; il < w; il++)
+            x[h - il] -= *v++ * xj;
+    }
+    for (int i = 0; i < m; i++) {
+        double t = x[rows[i]];
+        for (int jl = 0; jl < w; jl++)
+            t -= v[jl * m + i] * x[h - jl];
+        x[rows[i]] = t;
+    }
+}
+
 /* b = A^-1 b from the copied factors: x = P (R \ b), L y = x, U z = y,
- * b = Q z (column-oriented triangular solves, as in klu_solve). */
+ * b = Q z (the column-oriented triangular solves of klu_solve, by
+ * supernodes). */
 static void tri_solve(tri_factors *t, int n, double *b)
 {
     double *restrict x = t->x;
@@ -231,20 +407,30 @@ static void tri_solve(tri_factors *t, int n, double *b)
     const double *restrict rsinv = t->rsinv;
     for (int k = 0; k < n; k++)
         x[k] = b[P[k]] * rsinv[k];
-    const int *restrict Lp = t->Lp, *restrict Li = t->Li;
-    const double *restrict Lx = t->Lx;
-    for (int k = 0; k < n; k++) {
-        const double xk = x[k];
-        for (int p = Lp[k]; p < Lp[k + 1]; p++)
-            x[Li[p]] -= Lx[p] * xk;
+    const supernodes *sl = &t->sl;
+    for (int s = 0; s < sl->ns; s++) {
+        const int f = sl->col[s], m = sl->m[s];
+        const double *v = sl->val + sl->vo[s];
+        const int *rows = sl->rows + sl->ro[s];
+        switch (sl->w[s]) {
+        case 1: sn_lower(x, f, 1, v, rows, m); break;
+        case 2: sn_lower(x, f, 2, v, rows, m); break;
+        case 4: sn_lower(x, f, 4, v, rows, m); break;
+        default: sn_lower(x, f, sl->w[s], v, rows, m); break;
+        }
     }
-    const int *restrict Up = t->Up, *restrict Ui = t->Ui;
-    const double *restrict Ux = t->Ux, *restrict udinv = t->udinv;
-    for (int k = n - 1; k >= 0; k--) {
-        const double xk = x[k] * udinv[k];
-        x[k] = xk;
-        for (int p = Up[k]; p < Up[k + 1]; p++)
-            x[Ui[p]] -= Ux[p] * xk;
+    const supernodes *su = &t->su;
+    const double *restrict udinv = t->udinv;
+    for (int s = 0; s < su->ns; s++) {
+        const int h = su->col[s], m = su->m[s];
+        const double *v = su->val + su->vo[s];
+        const int *rows = su->rows + su->ro[s];
+        switch (su->w[s]) {
+        case 1: sn_upper(x, udinv, h, 1, v, rows, m); break;
+        case 2: sn_upper(x, udinv, h, 2, v, rows, m); break;
+        case 4: sn_upper(x, udinv, h, 4, v, rows, m); break;
+        default: sn_upper(x, udinv, h, su->w[s], v, rows, m); break;
+        }
     }
     for (int k = 0; k < n; k++)
         b[Q[k]] = x[k];
