@@ -66,6 +66,10 @@ KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
                 coupling/coupling.o film/film.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
+# A kernel listed under a path that no longer exists would silently build at
+# OPT (the module rename of eebef94 did that to newmark.c).
+$(foreach o,$(KERNEL_OBJ),$(if $(wildcard $(o:$(BUILD)/%.o=%.c)),,\
+    $(error KERNEL_OBJ names $(o), but $(o:$(BUILD)/%.o=%.c) does not exist)))
 
 $(BUILD)/%.o: %.c
 	@mkdir -p $(dir $@)

@@ -36,6 +36,9 @@ $(BUILD)/pic/%.o: %.c
 	@mkdir -p $(dir $@)
 	$(CC) $(CPPFLAGS) $(CFLAGS) -fPIC -c $< -o $@
 
+# The integrator's kernels at KERNEL_OPT, as in the static library.
+$(KERNEL_OBJ:$(BUILD)/%=$(BUILD)/pic/%): OPT = $(KERNEL_OPT)
+
 # The report page's generated asset header, as for the static object.
 $(BUILD)/pic/src/report/html.o: $(REPORT_ASSET_H)
 $(BUILD)/pic/src/report/html.o: CPPFLAGS += -I$(BUILD)/gen
