@@ -63,8 +63,14 @@ all: $(LIB) $(PROGRAMS)
 # so the results are the same bits as at -O2.  OPT=... on the command line
 # (as `make sanitize` passes) applies to these files as well.
 KERNEL_OPT ?= -O3 -funroll-loops
-KERNEL_OBJ := $(addprefix $(BUILD)/src/,integrate/newmark.o sparse/csc.o sparse/klu.o \
-                coupling/coupling.o film/film.o)
+KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
+                coupling/coupling.o film/film.o simulate/train.o simulate/element.o)
+# A kernel that moved (src/integrate/newmark.c became src/newmark/newmark.c
+# and silently fell back to -O2, 20 % more instructions per train step)
+# stops the build instead.
+ifneq ($(filter-out $(LIB_OBJ),$(KERNEL_OBJ)),)
+$(error KERNEL_OBJ names objects without a source: $(filter-out $(LIB_OBJ),$(KERNEL_OBJ)))
+endif
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 
 $(BUILD)/%.o: %.c
