@@ -44,8 +44,9 @@ static int run(int film)
     rc.force = td_simulate_train_force;
     rc.force_user = tr;
     rc.jac_pattern = tr->jac;
-    rc.block_dofs = tr->block;
-    rc.block_n = tr->nblock;
+    rc.block_dofs = tr->lr_dofs;
+    rc.block_n = tr->lr_n;
+    rc.block_partner = tr->lr_partner;
     rc.f_extra_n = tr->f_torque_n;
     rc.q_start = tr->q_static;
     td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
@@ -67,9 +68,9 @@ static int run(int film)
     const td_newmark *nm = td_simrun_integrator(sr);
     long steps = td_newmark_total_steps(nm);
     const char *label = film ? "train K-60 + TWC, film bearings" : "train K-60 + TWC";
-    printf("%s %ld DOF (block %d), %g s at dt %g s: %.2f s wall per simulated second, "
-           "%.1f us/step, %.2f Newton iterations/step, %ld factorization(s)\n",
-           label, (long)tr->md->n_dof, tr->nblock, run_s, dt, wall / run_s, 1e6 * wall / (double)steps,
+    printf("%s %ld DOF (block %d on %d DOFs), %g s at dt %g s: %.2f s wall per simulated "
+           "second, %.1f us/step, %.2f Newton iterations/step, %ld factorization(s)\n",
+           label, (long)tr->md->n_dof, tr->lr_n, tr->nblock, run_s, dt, wall / run_s, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,
            td_newmark_total_factorizations(nm));
     double coup_s = td_simulate_train_eval_s(tr, &td_element_toothed_kind);

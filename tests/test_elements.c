@@ -11,6 +11,7 @@
 
 #include <complex.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -64,6 +65,14 @@ static void test_link_film_static(void **state)
     assert_null(tr->cm);
     assert_int_equal(tr->nel, 4);
     assert_int_equal(tr->nblock, 16);
+    /* The integrator's block: each film on its journal relative to its
+     * pedestal (the journal DOFs with the pedestal's as partners). */
+    assert_int_equal(tr->lr_n, 8);
+    for (size_t i = 0; i < tr->nel; i++)
+        for (int a = 0; a < 2; a++) {
+            assert_int_equal(tr->lr_dofs[2 * i + (size_t)a], tr->el[i].dof[a]);
+            assert_int_equal(tr->lr_partner[2 * i + (size_t)a], tr->el[i].dof[2 + a]);
+        }
     const td_fe_model *md = tr->md;
     int32_t n = md->n_dof;
     double *F = malloc((size_t)n * sizeof *F), *qd = calloc((size_t)n, sizeof *qd);
@@ -261,6 +270,104 @@ static void test_free_motion_is_the_modal_mode(void **state)
 /* Through bin/simulate: the link train on films runs (exit 0), its
  * summary.json names each bearing's model, and each film's coefficients
  * at the static place are the train's. */
+/* The toothed K-60 on film bearings (the 26-DOF block of bench_train)
+ * stepped on the relative block (18: the coupling's 10, each film's 2)
+ * and on the full block of absolute DOFs: the same Newton work and the
+ * same trajectory to round-off, measured against what the Newton
+ * tolerance itself allows (the full block at newton_tol / 100 departs by
+ * about 4e-6 of the motion about the static state over these steps, the
+ * relative block by about 4e-8): within 1e-6 of the motion and within a
+ * tenth of the tolerance's own deviation. */
+#define REL_STEPS 3000
+#define REL_TOL 1e-6
+
+/* relative 0: the full block; 1: the relative block; 2: the full block at
+ * newton_tol / 100. */
+static td_newmark *toothed_film_newmark(const td_simulate_train *tr, const td_machine *m,
+                                        const td_sparse_csc *D, int relative)
+{
+    const td_fe_model *md = tr->md;
+    td_newmark_config cfg;
+    td_newmark_config_init(&cfg, m->sim.dt_s);
+    cfg.force = td_simulate_train_force;
+    cfg.force_user = (void *)(uintptr_t)tr;
+    if (relative == 2)
+        cfg.newton_tol *= 1e-2;
+    cfg.jac_pattern = tr->jac;
+    cfg.block_dofs = relative == 1 ? tr->lr_dofs : tr->block;
+    cfg.block_n = relative == 1 ? tr->lr_n : tr->nblock;
+    cfg.block_partner = relative == 1 ? tr->lr_partner : NULL;
+    td_error err;
+    td_newmark *nm = td_newmark_alloc(&cfg, md->M, D, md->K, &err);
+    if (nm == NULL)
+        print_error("%s\n", err.msg);
+    assert_non_null(nm);
+    const int32_t n = md->n_dof;
+    double *P = td_newmark_load(nm), *qd = calloc((size_t)n, sizeof *qd);
+    for (int32_t i = 0; i < n; i++)
+        P[i] = md->f_gravity_n[i] + tr->f_torque_n[i];
+    assert_int_equal(td_newmark_set_state(nm, 0.0, tr->q_static, qd, &err), TD_OK);
+    free(qd);
+    return nm;
+}
+
+static void test_relative_block_is_the_full_block(void **state)
+{
+    (void)state;
+    td_machine_override ov[4] = {{"bearing B1.model=film"}, {"bearing B2.model=film"},
+                                 {"bearing B3.model=film"}, {"bearing B4.model=film"}};
+    td_error err;
+    td_machine *m = td_machine_load(TOOTHED, ov, 4, &err);
+    if (m == NULL)
+        print_error("%s\n", err.msg);
+    assert_non_null(m);
+    td_simulate_train *tr = static_train(m);
+    assert_int_equal(tr->nblock, 26);
+    assert_int_equal(tr->lr_n, 18);
+    const td_fe_model *md = tr->md;
+    const td_sparse_csc *parts[2] = {md->C, md->G};
+    const double coef[2] = {1.0, m->speed_rad_s};
+    td_sparse_csc *D = td_sparse_csc_union_pattern(parts, 2, &err);
+    assert_non_null(D);
+    td_sparse_csc_lincomb_into(D, parts, coef, 2);
+    td_newmark *full = toothed_film_newmark(tr, m, D, 0), *rel = toothed_film_newmark(tr, m, D, 1);
+    td_newmark *tight = toothed_film_newmark(tr, m, D, 2);
+    const int32_t n = md->n_dof;
+    double dev = 0, amp = 0, tdev = 0;
+    for (int s = 0; s < REL_STEPS; s++) {
+        td_status st = td_newmark_step(full, &err);
+        if (st == TD_OK)
+            st = td_newmark_step(rel, &err);
+        if (st == TD_OK)
+            st = td_newmark_step(tight, &err);
+        if (st != TD_OK)
+            print_error("%s\n", err.msg);
+        assert_int_equal(st, TD_OK);
+        const double *a = td_newmark_q(full), *b = td_newmark_q(rel), *c = td_newmark_q(tight);
+        for (int32_t i = 0; i < n; i++) {
+            dev = fmax(dev, fabs(a[i] - b[i]));
+            tdev = fmax(tdev, fabs(a[i] - c[i]));
+            amp = fmax(amp, fabs(a[i] - tr->q_static[i]));
+        }
+    }
+
+    const long itf = td_newmark_total_iterations(full), itr = td_newmark_total_iterations(rel);
+    print_message("toothed K-60 on films, %d steps: relative block (%d) vs full block (%d): "
+                  "largest deviation %.3g of the motion (%.3g m), the full block at newton_tol "
+                  "/ 100 %.3g; Newton iterations %ld vs %ld\n",
+                  REL_STEPS, tr->lr_n, tr->nblock, dev / amp, amp, tdev / amp, itr, itf);
+    assert_true(amp > 0);
+    assert_true(dev / amp < REL_TOL);
+    assert_true(dev < 0.1 * tdev);
+    assert_true(labs(itr - itf) <= itf / 100);
+    td_newmark_free(full);
+    td_newmark_free(rel);
+    td_newmark_free(tight);
+    td_sparse_csc_free(D);
+    td_simulate_train_free(tr);
+    td_machine_free(m);
+}
+
 static void test_link_film_program(void **state)
 {
     (void)state;
@@ -455,6 +562,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_link_film_static),
     cmocka_unit_test(test_linearise_is_the_jacobian),
     cmocka_unit_test(test_free_motion_is_the_modal_mode),
+    cmocka_unit_test(test_relative_block_is_the_full_block),
     cmocka_unit_test(test_link_film_program),
     cmocka_unit_test(test_film_ramp_refused),
     cmocka_unit_test(test_link_film_too_thin),

@@ -1,6 +1,7 @@
 /* The low-rank nonlinear block path of the Newmark integrator
- * (td_newmark_config.block_dofs): the same trajectory as the full
- * refactoring Newton path, and its error paths. */
+ * (td_newmark_config.block_dofs, block_partner): the same trajectory as
+ * the full refactoring Newton path, on absolute and on relative block
+ * coordinates, and its error paths. */
 #include "tdtest.h"
 
 #include <math.h>
@@ -50,7 +51,8 @@ static void chain(td_sparse_csc **M, td_sparse_csc **D, td_sparse_csc **K)
 /* A cubic spring with a quadratic damper between BLOCK[0] and BLOCK[1]. */
 typedef struct nl {
     double k3, cq;
-    int leak;   /* put a force on a DOF outside the block (error test) */
+    int leak;   /* 1: put a force on a DOF outside the block; 2: make the
+                 * force on DOF 2 not the opposite of DOF 6's (error tests) */
 } nl;
 
 static int nl_force(void *user, double t, const double *q, const double *qd, double *F,
@@ -65,8 +67,10 @@ static int nl_force(void *user, double t, const double *q, const double *qd, dou
     double dfx = -3.0 * p->k3 * x * x, dfv = -2.0 * p->cq * fabs(v);
     F[a] = f;
     F[b] = -f;
-    if (p->leak)
+    if (p->leak == 1)
         F[0] = 1e-3;
+    if (p->leak == 2)
+        F[b] += 1e-3 * (1.0 + fabs(f));
     /* x = q6 - q2, F6 = f(x), F2 = -f(x).  Pattern entries in CSC order:
      * (2,2) (6,2) (2,6) (6,6). */
     const double sign[4] = {1.0, -1.0, -1.0, 1.0};
@@ -108,6 +112,8 @@ static void sys_free(sys *s)
     td_sparse_csc_free(s->jp);
 }
 
+/* lowrank 0: the full path; 1: the block {6, 2}; 2: the one relative
+ * coordinate q6 - q2 (DOF 6 with its partner 2). */
 static td_newmark *make(sys *s, int lowrank, td_error *err)
 {
     td_newmark_config c;
@@ -117,9 +123,15 @@ static td_newmark *make(sys *s, int lowrank, td_error *err)
     c.force = nl_force;
     c.force_user = &s->p;
     c.jac_pattern = s->jp;
-    if (lowrank) {
+    static const int32_t partner[1] = {BLOCK[1]};
+    if (lowrank == 1) {
         c.block_dofs = BLOCK;
         c.block_n = 2;
+    }
+    if (lowrank == 2) {
+        c.block_dofs = BLOCK;
+        c.block_n = 1;
+        c.block_partner = partner;
     }
     return td_newmark_alloc(&c, s->M, s->D, s->K, err);
 }
@@ -162,15 +174,15 @@ static void test_force_jacobian_is_right(void **state)
     sys_free(&s);
 }
 
-/* 3000 steps through strongly nonlinear motion: the low-rank path and the
- * full refactoring path agree to 1e-10 of the motion's size. */
-static void test_lowrank_matches_full_path(void **state)
+/* 3000 steps through strongly nonlinear motion: the low-rank path (on the
+ * block of mode 1 or 2 of make()) and the full refactoring path agree to
+ * 1e-10 of the motion's size. */
+static void lowrank_matches_full_path(int mode)
 {
-    (void)state;
     sys s;
     sys_init(&s);
     td_error err;
-    td_newmark *full = make(&s, 0, &err), *lr = make(&s, 1, &err);
+    td_newmark *full = make(&s, 0, &err), *lr = make(&s, mode, &err);
     assert_non_null(full);
     assert_non_null(lr);
     start(full);
@@ -199,6 +211,65 @@ static void test_lowrank_matches_full_path(void **state)
     assert_int_equal(td_newmark_total_factorizations(lr), 1);
     assert_true(td_newmark_total_factorizations(full) > 1000);
     td_newmark_free(full);
+    td_newmark_free(lr);
+    sys_free(&s);
+}
+
+static void test_lowrank_matches_full_path(void **state)
+{
+    (void)state;
+    lowrank_matches_full_path(1);
+}
+
+/* The spring on its relative coordinate alone: a block of one. */
+static void test_relative_block_matches_full_path(void **state)
+{
+    (void)state;
+    lowrank_matches_full_path(2);
+}
+
+/* A partner that is a block DOF, the partner of two entries, or out of
+ * range is refused at alloc. */
+static void test_bad_partners_are_refused(void **state)
+{
+    (void)state;
+    sys s;
+    sys_init(&s);
+    td_newmark_config c;
+    td_newmark_config_init(&c, 1e-4);
+    c.force = nl_force;
+    c.force_user = &s.p;
+    c.jac_pattern = s.jp;
+    const int32_t dofs[2] = {6, 5}, self[2] = {5, 2}, both[2] = {2, 2}, out[2] = {2, N};
+    td_error err;
+    c.block_dofs = dofs;
+    c.block_n = 2;
+    const int32_t *bad[3] = {self, both, out};
+    const char *want[3] = {"is a block DOF", "partner of another entry", "is not -1 or in"};
+    for (int k = 0; k < 3; k++) {
+        c.block_partner = bad[k];
+        assert_null(td_newmark_alloc(&c, s.M, s.D, s.K, &err));
+        assert_int_equal(err.code, TD_EINVAL);
+        assert_non_null(strstr(err.msg, want[k]));
+    }
+    sys_free(&s);
+}
+
+/* A force on a partner that is not the exact opposite of its block DOF's
+ * breaks the relative formulation: the step fails naming both DOFs. */
+static void test_partner_force_not_opposite_fails_the_step(void **state)
+{
+    (void)state;
+    sys s;
+    sys_init(&s);
+    td_error err;
+    td_newmark *lr = make(&s, 2, &err);
+    assert_non_null(lr);
+    start(lr);
+    s.p.leak = 2;
+    assert_int_equal(td_newmark_step(lr, &err), TD_EINVAL);
+    assert_non_null(strstr(err.msg, "on DOF 2 is not the opposite"));
+    assert_non_null(strstr(err.msg, "block partner 6"));
     td_newmark_free(lr);
     sys_free(&s);
 }
@@ -268,6 +339,9 @@ static void test_force_outside_block_fails_the_step(void **state)
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_force_jacobian_is_right),
     cmocka_unit_test(test_lowrank_matches_full_path),
+    cmocka_unit_test(test_relative_block_matches_full_path),
+    cmocka_unit_test(test_bad_partners_are_refused),
+    cmocka_unit_test(test_partner_force_not_opposite_fails_the_step),
     cmocka_unit_test(test_pattern_outside_block_is_refused),
     cmocka_unit_test(test_bad_block_dofs_are_refused),
     cmocka_unit_test(test_force_outside_block_fails_the_step),

@@ -108,6 +108,25 @@ typedef struct td_newmark_config {
      */
     const int32_t *block_dofs;  /* size block_n; copied at alloc           */
     int block_n;                /* 0: off; 1..n                              */
+    /*
+     * Optional partners of the block (NULL: none; else size block_n,
+     * copied at alloc): block_partner[a] = -1, or a DOF p (outside the
+     * block, partner of no other entry) such that the force depends on the
+     * two only through the relative coordinate x_a = q[block_dofs[a]] -
+     * q[p] and acts as +F_a on block_dofs[a] and exactly -F_a on p, as an
+     * oil film between a journal and its pedestal does.  Column a of B is
+     * then e_d - e_p: the block holds one unknown per relative coordinate
+     * instead of two absolute ones (a film's 4 DOFs become 2), which the
+     * Newton iteration, Zb and W are sized by.  Mathematically the same
+     * step; the convergence test uses ||B (F - phi)||_2 and ||B F||_2, the
+     * full vectors as without partners.  The callback gets a q (and q')
+     * whose partner entries are those of the start of the step and whose
+     * block entries carry the relative motion; a force that depends on
+     * the split breaks the formulation.  Checked: F[p] = -F[d] exactly on
+     * the converged iterate (TD_EINVAL otherwise); Jacobian entries on p's
+     * row or column are not read (they follow from the d x d ones).
+     */
+    const int32_t *block_partner;
 } td_newmark_config;
 
 /* Fill cfg with the defaults above for a time step dt_s (no callbacks). */

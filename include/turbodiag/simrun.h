@@ -69,6 +69,7 @@ typedef struct td_simrun_config {
      * a toothed coupling.  Borrowed until td_simrun_alloc returns. */
     const int32_t *block_dofs;
     int block_n;
+    const int32_t *block_partner; /* NULL or size block_n (td_newmark_config) */
     /* Optional constant load (size n_dof, borrowed for the life of the run)
      * added to P(t) and to the static load: e.g. the driving and resisting
      * torques of a train.  NULL: none. */

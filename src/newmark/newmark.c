@@ -67,8 +67,13 @@ struct td_newmark {
     /* Low-rank nonlinear block (cfg.block_n > 0), see the header. */
     int32_t nb;                       /* block size, 0 when off             */
     int32_t *bd;                      /* size nb, the block's DOFs          */
-    int32_t *bpos;                    /* size n, block index of a DOF or -1 */
-    int32_t *jblk;                    /* jac entry k -> a * nb + b          */
+    int32_t *bpos;                    /* size n, block index of a DOF, -2 - a
+                                       * for the partner of entry a, or -1 */
+    int32_t *bp;                      /* size nb, partner DOF of an entry or -1 */
+    double *bw;                       /* size nb, |column|^2 of B: 1 or 2   */
+    int32_t njb;                      /* jac entries read (d x d ones)      */
+    int32_t *jk;                      /* size njb, their jac entry k        */
+    int32_t *jblk;                    /* size njb, their a * nb + b         */
     double *W;                        /* n x nb row-major, K0^-T B          */
     double *Zb;                       /* nb x nb row-major, B^T K0^-1 B     */
     double *Zbi;                      /* nb x nb row-major, Zb^-1           */
@@ -223,11 +228,13 @@ static td_status factor_lowrank(td_newmark *nm, td_error *err)
     for (int32_t a = 0; a < nb && s == TD_OK; a++) {
         memset(z, 0, (size_t)n * sizeof *z);
         z[nm->bd[a]] = 1.0;
+        if (nm->bp[a] >= 0)
+            z[nm->bp[a]] = -1.0;
         s = td_sparse_lu_solve_t(nm->lu, z, err);
         for (int32_t i = 0; i < n; i++)
             nm->W[(size_t)i * (size_t)nb + (size_t)a] = z[i];
         for (int32_t b = 0; b < nb; b++)
-            nm->Zb[a * nb + b] = z[nm->bd[b]];
+            nm->Zb[a * nb + b] = z[nm->bd[b]] - (nm->bp[b] >= 0 ? z[nm->bp[b]] : 0.0);
     }
     /* Zb^-1 (K0 condensed on the block), column by column, for the Newton
      * tangent of lowrank_step(). */
@@ -262,6 +269,9 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     nm->bd = malloc(ub * sizeof *nm->bd);
     nm->bpos = malloc(un * sizeof *nm->bpos);
     nm->jblk = malloc((nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jblk);
+    nm->jk = malloc((nm->nj > 0 ? (size_t)nm->nj : 1) * sizeof *nm->jk);
+    nm->bp = malloc(ub * sizeof *nm->bp);
+    nm->bw = malloc(ub * sizeof *nm->bw);
     nm->W = malloc(un * ub * sizeof *nm->W);
     nm->Zb = malloc(ub * ub * sizeof *nm->Zb);
     nm->Zbi = malloc(ub * ub * sizeof *nm->Zbi);
@@ -274,7 +284,7 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
     nm->xl = calloc(ub, sizeof *nm->xl);
     nm->piv = malloc(ub * sizeof *nm->piv);
     nm->rhs = calloc(un, sizeof *nm->rhs);
-    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->W || !nm->Zb || !nm->Zbi || !nm->A ||
+    if (!nm->bd || !nm->bpos || !nm->jblk || !nm->jk || !nm->bp || !nm->bw || !nm->W || !nm->Zb || !nm->Zbi || !nm->A ||
         !nm->phi ||
         !nm->dphi || !nm->phi0 || !nm->phi_prev || !nm->rb || !nm->xl || !nm->piv || !nm->rhs)
         return td_error_set(err, TD_ENOMEM, "newmark: out of memory for a %d-DOF block", nb);
@@ -291,16 +301,39 @@ static td_status setup_lowrank(td_newmark *nm, td_error *err)
         nm->bd[b] = d;
         nm->bpos[d] = b;
     }
+    for (int32_t b = 0; b < nb; b++) {
+        int32_t p = c->block_partner != NULL ? c->block_partner[b] : -1;
+        if (p < -1 || p >= n)
+            return td_error_set(err, TD_EINVAL,
+                                "newmark: block partner %ld (entry %ld) is not -1 or in 0..%ld",
+                                (long)p, (long)b, (long)n - 1);
+        if (p >= 0 && nm->bpos[p] != -1)
+            return td_error_set(err, TD_EINVAL,
+                                "newmark: block partner %ld (entry %ld) is a block DOF or the "
+                                "partner of another entry",
+                                (long)p, (long)b);
+        if (p >= 0)
+            nm->bpos[p] = -2 - b;
+        nm->bp[b] = p;
+        nm->bw[b] = p >= 0 ? 2.0 : 1.0;
+    }
+    /* The tangent on the block reads the d x d entries of the Jacobian;
+     * those on a partner's row or column follow from them (the force acts
+     * through d - p only). */
     const td_sparse_csc *jp = c->jac_pattern;
+    nm->njb = 0;
     for (int32_t col = 0; col < n; col++)
         for (int32_t k = jp->Ap[col]; k < jp->Ap[col + 1]; k++) {
             int32_t a = nm->bpos[jp->Ai[k]], b = nm->bpos[col];
-            if (a < 0 || b < 0)
+            if (a == -1 || b == -1)
                 return td_error_set(err, TD_EINVAL,
                                     "newmark: jac_pattern entry (%ld, %ld) lies outside the "
                                     "low-rank block",
                                     (long)jp->Ai[k], (long)col);
-            nm->jblk[k] = a * nb + b;
+            if (a < 0 || b < 0)
+                continue;
+            nm->jk[nm->njb] = k;
+            nm->jblk[nm->njb++] = a * nb + b;
         }
     nm->nb = nb;
     return TD_OK;
@@ -437,6 +470,9 @@ void td_newmark_free(td_newmark *nm)
         free(vecs[k]);
     free(nm->bd);
     free(nm->bpos);
+    free(nm->bp);
+    free(nm->bw);
+    free(nm->jk);
     free(nm->jblk);
     free(nm->piv);
     free(nm);
@@ -673,12 +709,20 @@ static td_status linear_step(td_newmark *nm, int *suspect, td_error *err)
 /* A force on a DOF outside the block breaks the low-rank formulation. */
 static td_status check_outside_block(const td_newmark *nm, long step, double t1, td_error *err)
 {
-    for (int32_t i = 0; i < nm->n; i++)
-        if (nm->F[i] != 0 && nm->bpos[i] < 0)
+    for (int32_t i = 0; i < nm->n; i++) {
+        const int32_t b = nm->bpos[i];
+        if (nm->F[i] != 0 && b == -1)
             return td_error_set(err, TD_EINVAL,
                                 "newmark: step %ld (t = %.9g s): force %g on DOF %ld "
                                 "outside the low-rank block",
                                 step, t1, nm->F[i], (long)i);
+        if (b < -1 && nm->F[i] != -nm->F[nm->bd[-2 - b]])
+            return td_error_set(err, TD_EINVAL,
+                                "newmark: step %ld (t = %.9g s): force %g on DOF %ld is not "
+                                "the opposite of %g on its block partner %ld",
+                                step, t1, nm->F[i], (long)i, nm->F[nm->bd[-2 - b]],
+                                (long)nm->bd[-2 - b]);
+    }
     return TD_OK;
 }
 
@@ -735,14 +779,26 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
     const int final_guess = nm->prev_iter;
     for (int it = 0;; it++) {
         for (int32_t a = 0; a < nb; a++) {
-            int32_t d = nm->bd[a];
+            int32_t d = nm->bd[a], p = nm->bp[a];
             double x = nm->xl[a];
             for (int32_t b = 0; b < nb; b++)
                 x += nm->Zb[a * nb + b] * nm->phi[b];
-            double dq = x - nm->q[d];
-            nm->qt[d] = x;
-            nm->at[d] = nm->c0 * dq - nm->c2 * nm->v[d] - nm->c3 * nm->a[d];
-            nm->vt[d] = nm->c1 * dq - nm->c4 * nm->v[d] - nm->c5 * nm->a[d];
+            if (p < 0) {
+                double dq = x - nm->q[d];
+                nm->qt[d] = x;
+                nm->at[d] = nm->c0 * dq - nm->c2 * nm->v[d] - nm->c3 * nm->a[d];
+                nm->vt[d] = nm->c1 * dq - nm->c4 * nm->v[d] - nm->c5 * nm->a[d];
+                continue;
+            }
+            /* x is the relative coordinate: its rate by the same linear
+             * Newmark relation, carried on d over the partner's state at
+             * the start of the step (which qt, vt hold).  The force reads
+             * no acceleration; trial_rates_suspect() forms every at from
+             * the converged qt. */
+            double dq = x - (nm->q[d] - nm->q[p]), vr = nm->v[d] - nm->v[p];
+            double ar = nm->a[d] - nm->a[p];
+            nm->qt[d] = x + nm->qt[p];
+            nm->vt[d] = nm->c1 * dq - nm->c4 * vr - nm->c5 * ar + nm->vt[p];
         }
         const int jac = !(it > 0 && it == final_guess);
         s = call_force(nm, step, t1, nm->qt, nm->vt, jac, err);
@@ -755,8 +811,8 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
             double f = nm->F[nm->bd[a]];
             double r = f - nm->phi[a];
             nm->rb[a] = r;
-            rn += r * r;
-            fn += f * f;
+            rn += nm->bw[a] * (r * r);
+            fn += nm->bw[a] * (f * f);
         }
         double scale = pn + sqrt(fn);
         double res = scale > 0 ? sqrt(rn) / scale : sqrt(rn);
@@ -803,8 +859,10 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
          * and dphi = Zb^-1 y.  The iterate stays phi, from which x is
          * formed without cancellation. */
         memcpy(nm->A, nm->Zbi, (size_t)nb * (size_t)nb * sizeof *nm->A);
-        for (int32_t k = 0; k < nm->nj; k++)
-            nm->A[nm->jblk[k]] -= nm->jq[k] + nm->c1 * nm->jqd[k];
+        for (int32_t i = 0; i < nm->njb; i++) {
+            const int32_t k = nm->jk[i];
+            nm->A[nm->jblk[i]] -= nm->jq[k] + nm->c1 * nm->jqd[k];
+        }
         s = dense_solve(nm->A, nm->piv, nm->rb, nb, err);
         if (s != TD_OK) {
             td_error_prefix(err, "newmark: step %ld (t = %.9g s): ", step, t1);
@@ -826,8 +884,11 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
         return s;
     /* The converged state: q = K0^-1 (b + B phi), solved in place in rhs,
      * which then becomes the trial state (the arrays trade places). */
-    for (int32_t b = 0; b < nb; b++)
+    for (int32_t b = 0; b < nb; b++) {
         nm->rhs[nm->bd[b]] += nm->phi[b];
+        if (nm->bp[b] >= 0)
+            nm->rhs[nm->bp[b]] -= nm->phi[b];
+    }
     s = td_sparse_lu_solve(nm->lu, nm->rhs, err);
     if (s != TD_OK)
         return s;

@@ -275,6 +275,7 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_fe_model *md,
     nc.load_user = sr;
     nc.block_dofs = cfg->block_dofs;
     nc.block_n = cfg->block_n;
+    nc.block_partner = cfg->block_partner;
     sr->nm = td_newmark_alloc(&nc, md->M, sr->D, md->K, err);
     if (sr->nm == NULL)
         goto fail;

@@ -301,6 +301,7 @@ td_status td_element_film_init(td_element *e, const td_machine *m, size_t b, int
     if (f->ped) {
         e->dof[2] = pdof[0];
         e->dof[3] = pdof[1];
+        e->relative = 1;
     }
     return TD_OK;
 }

@@ -87,6 +87,11 @@ typedef struct td_element {
     int32_t dof[TD_ELEMENT_MAX_DOF]; /* global DOF of each element DOF       */
     int at[TD_ELEMENT_MAX_DOF];      /* its index in the train's block       */
     int contiguous;                  /* 1: at[a] = at[0] + a (set by the train) */
+    /* 1: ndof is even and the force depends on q only through q[dof[a]] -
+     * q[dof[a + ndof/2]] (a < ndof/2), acting as +F_a on dof[a] and exactly
+     * -F_a on dof[a + ndof/2]: a film between its journal and pedestal.
+     * The integrator's block then carries the relative coordinates only. */
+    int relative;
     size_t bearing;              /* machine bearing index (film bearings)    */
     /* Statistics kept by the train: calls and seconds in eval (timed only
      * when the train's timing is on). */

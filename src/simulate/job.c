@@ -308,8 +308,9 @@ static td_status job_integrator(job *j, td_error *err)
         rc->force = td_simulate_train_force;
         rc->force_user = tr;
         rc->jac_pattern = tr->jac;
-        rc->block_dofs = tr->block;
-        rc->block_n = tr->nblock;
+        rc->block_dofs = tr->lr_dofs;
+        rc->block_n = tr->lr_n;
+        rc->block_partner = tr->lr_partner;
         rc->f_extra_n = tr->f_torque_n;
         rc->q_start = tr->q_static;
     }

@@ -33,6 +33,8 @@ void td_simulate_train_free(td_simulate_train *tr)
     td_sparse_csc_free(tr->jac);
     free(tr->jmap);
     free(tr->block);
+    free(tr->lr_dofs);
+    free(tr->lr_partner);
     free(tr->jblk_q);
     free(tr->jblk_qd);
     free(tr->f_torque_n);
@@ -131,6 +133,31 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
             e->contiguous &= e->at[a] == e->at[0] + a;
     }
     tr->nblock = nb;
+    tr->lr_dofs = malloc((ndofs ? ndofs : 1) * sizeof *tr->lr_dofs);
+    tr->lr_partner = malloc((ndofs ? ndofs : 1) * sizeof *tr->lr_partner);
+    if (tr->lr_dofs == NULL || tr->lr_partner == NULL)
+        return td_error_set(err, TD_ENOMEM, "train: out of memory");
+    for (size_t i = 0; i < tr->nel; i++) {
+        const td_element *e = &tr->el[i];
+        /* A relative element enters on its relative coordinates only if no
+         * other element acts on its DOFs (the force on a shared DOF would
+         * not be the opposite of its partner's). */
+        int alone = e->relative;
+        for (size_t j = 0; j < tr->nel && alone; j++)
+            for (int a = 0; j != i && a < e->ndof; a++)
+                for (int b = 0; b < tr->el[j].ndof; b++)
+                    alone &= e->dof[a] != tr->el[j].dof[b];
+        const int h = alone ? e->ndof / 2 : e->ndof;
+        for (int a = 0; a < h; a++) {
+            int k = 0;
+            while (k < tr->lr_n && tr->lr_dofs[k] != e->dof[a])
+                k++;
+            if (k < tr->lr_n)
+                continue;
+            tr->lr_dofs[tr->lr_n] = e->dof[a];
+            tr->lr_partner[tr->lr_n++] = alone ? e->dof[h + a] : -1;
+        }
+    }
     size_t nn = (size_t)nb * (size_t)nb;
     tr->jblk_q = calloc(nn ? nn : 1, sizeof *tr->jblk_q);
     tr->jblk_qd = calloc(nn ? nn : 1, sizeof *tr->jblk_qd);

@@ -64,6 +64,13 @@ typedef struct td_simulate_train {
      * With the toothed coupling block[i] = cdof[i] for i < 10. */
     int32_t *block;                 /* size nblock                            */
     int nblock;
+    /* The integrator's low-rank block (td_simrun_config block_dofs,
+     * block_n, block_partner): the block with each relative element (a
+     * film on a pedestal, td_element.relative) on its relative coordinates,
+     * journal DOFs with their pedestal DOFs as partners, when no other
+     * element shares its DOFs; lr_n <= nblock. */
+    int32_t *lr_dofs, *lr_partner;  /* size lr_n                              */
+    int lr_n;
     td_sparse_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
     int32_t *jmap;                  /* jac entry k -> a * nblock + b (block indices) */
     double *jblk_q, *jblk_qd;       /* nblock x nblock scratch of the callback */
