@@ -86,7 +86,10 @@ typedef struct td_element {
     int ndof;
     int32_t dof[TD_ELEMENT_MAX_DOF]; /* global DOF of each element DOF       */
     int at[TD_ELEMENT_MAX_DOF];      /* its index in the train's block       */
-    int contiguous;                  /* 1: at[a] = at[0] + a (set by the train) */
+    /* The entry of the train's Jacobian pattern (CSC value index) of each
+     * element Jacobian entry [a * ndof + b] (set by the train): the force
+     * callback adds the element's Jacobians there directly. */
+    int32_t jk[TD_ELEMENT_MAX_DOF * TD_ELEMENT_MAX_DOF];
     /* 1: ndof is even and the force depends on q only through q[dof[a]] -
      * q[dof[a + ndof/2]] (a < ndof/2), acting as +F_a on dof[a] and exactly
      * -F_a on dof[a + ndof/2]: a film between its journal and pedestal.

@@ -35,8 +35,6 @@ void td_simulate_train_free(td_simulate_train *tr)
     free(tr->block);
     free(tr->lr_dofs);
     free(tr->lr_partner);
-    free(tr->jblk_q);
-    free(tr->jblk_qd);
     free(tr->f_torque_n);
     free(tr->q_static);
     free(tr);
@@ -128,9 +126,6 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
                 tr->block[nb++] = e->dof[a];
             e->at[a] = k;
         }
-        e->contiguous = 1;
-        for (int a = 1; a < e->ndof; a++)
-            e->contiguous &= e->at[a] == e->at[0] + a;
     }
     tr->nblock = nb;
     tr->lr_dofs = malloc((ndofs ? ndofs : 1) * sizeof *tr->lr_dofs);
@@ -158,11 +153,6 @@ static td_status setup_elements(td_simulate_train *tr, const td_machine *m, td_e
             tr->lr_partner[tr->lr_n++] = alone ? e->dof[h + a] : -1;
         }
     }
-    size_t nn = (size_t)nb * (size_t)nb;
-    tr->jblk_q = calloc(nn ? nn : 1, sizeof *tr->jblk_q);
-    tr->jblk_qd = calloc(nn ? nn : 1, sizeof *tr->jblk_qd);
-    if (!tr->jblk_q || !tr->jblk_qd)
-        return td_error_set(err, TD_ENOMEM, "train: out of memory");
     return TD_OK;
 }
 
@@ -207,6 +197,13 @@ static td_status setup_pattern(td_simulate_train *tr, td_error *err)
             }
             tr->jmap[k] = a * nb + b;
         }
+    for (size_t i = 0; i < tr->nel; i++) {
+        td_element *e = &tr->el[i];
+        for (int a = 0; a < e->ndof; a++)
+            for (int b = 0; b < e->ndof; b++)
+                e->jk[a * e->ndof + b] =
+                    (int32_t)(td_sparse_csc_entry(tr->jac, e->dof[a], e->dof[b]) - tr->jac->Ax);
+    }
     return TD_OK;
 }
 
@@ -341,46 +338,30 @@ void td_simulate_train_gather(const td_simulate_train *tr, const double *x, doub
         xc[i] = x[tr->cdof[i]];
 }
 
-/* Add an element's dense Jacobians to the block's; an element whose DOFs
- * are consecutive in the block (every element of today's trains) adds row
- * by row, which the compiler vectorises. */
-static void add_rows(double *restrict dst, size_t ld, const double *restrict src, int n)
+/* Add an element's dense Jacobian J (n x n) into the pattern's values. */
+static void add_values(double *restrict vals, const int32_t *restrict jk, const double *restrict J,
+                       int nn)
 {
-    for (int a = 0; a < n; a++, dst += ld, src += n)
-        for (int b = 0; b < n; b++)
-            dst[b] += src[b];
-}
-
-static void add_block(td_simulate_train *tr, const td_element *e, const double *J,
-                      const double *Jd)
-{
-    const int nb = tr->nblock, n = e->ndof;
-    if (e->contiguous) {
-        size_t at = (size_t)e->at[0] * (size_t)nb + (size_t)e->at[0];
-        add_rows(tr->jblk_q + at, (size_t)nb, J, n);
-        add_rows(tr->jblk_qd + at, (size_t)nb, Jd, n);
-        return;
-    }
-    for (int a = 0; a < n; a++)
-        for (int b = 0; b < n; b++) {
-            tr->jblk_q[e->at[a] * nb + e->at[b]] += J[a * n + b];
-            tr->jblk_qd[e->at[a] * nb + e->at[b]] += Jd[a * n + b];
-        }
+    for (int k = 0; k < nn; k++)
+        vals[jk[k]] += J[k];
 }
 
 int td_simulate_train_force(void *user, double t_s, const double *q, const double *qd, double *F,
                             double *dFdq_vals, double *dFdqd_vals)
 {
     td_simulate_train *tr = user;
-    const int nb = tr->nblock, jac = dFdq_vals != NULL || dFdqd_vals != NULL;
+    const int jac = dFdq_vals != NULL || dFdqd_vals != NULL;
     tr->evals++;
     tr->fail_rc = 0;
     memset(F, 0, (size_t)tr->md->n_dof * sizeof *F);
-    if (jac) {
-        size_t nn = (size_t)nb * (size_t)nb;
-        memset(tr->jblk_q, 0, nn * sizeof *tr->jblk_q);
-        memset(tr->jblk_qd, 0, nn * sizeof *tr->jblk_qd);
-    }
+    /* The Jacobians go straight into the pattern's values (its entries
+     * only, a dense block per element: 164 on the toothed K-60 on films,
+     * against 2 x 26^2 of a dense block scratch). */
+    const size_t nnz = tr->jac != NULL ? (size_t)td_sparse_csc_nnz(tr->jac) : 0;
+    if (dFdq_vals != NULL)
+        memset(dFdq_vals, 0, nnz * sizeof *dFdq_vals);
+    if (dFdqd_vals != NULL)
+        memset(dFdqd_vals, 0, nnz * sizeof *dFdqd_vals);
     /* With timing on, one clock reading per element: each element's
      * interval runs from the end of the previous one (its gather and
      * scatter included, a few per cent of an evaluation). */
@@ -401,21 +382,14 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
         }
         for (int a = 0; a < n; a++)
             F[e->dof[a]] += Fe[a];
-        if (jac)
-            add_block(tr, e, J, Jd);
+        if (dFdq_vals != NULL)
+            add_values(dFdq_vals, e->jk, J, n * n);
+        if (dFdqd_vals != NULL)
+            add_values(dFdqd_vals, e->jk, Jd, n * n);
         if (tr->timing) {
             double t = now_s();
             e->eval_s += t - t_prev;
             t_prev = t;
-        }
-    }
-    if (jac) {
-        int32_t nnz = td_sparse_csc_nnz(tr->jac);
-        for (int32_t k = 0; k < nnz; k++) {
-            if (dFdq_vals != NULL)
-                dFdq_vals[k] = tr->jblk_q[tr->jmap[k]];
-            if (dFdqd_vals != NULL)
-                dFdqd_vals[k] = tr->jblk_qd[tr->jmap[k]];
         }
     }
     return 0;

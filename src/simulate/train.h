@@ -73,7 +73,6 @@ typedef struct td_simulate_train {
     int lr_n;
     td_sparse_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
     int32_t *jmap;                  /* jac entry k -> a * nblock + b (block indices) */
-    double *jblk_q, *jblk_qd;       /* nblock x nblock scratch of the callback */
     /* The last callback's failure: fail_rc is the code of the element
      * fail_el (TD_ELEMENT_RETRY or _FATAL; 0: the last call succeeded) and
      * fail its message.  Reset at every call. */
