@@ -93,7 +93,16 @@ td_status td_film_eval(const td_film *f, double omega_rad_s, const double x[2],
     const double c = f->cfg.clearance_m, d = f->d_m, half_w = 0.5 * omega_rad_s;
     const double y = x[0], z = x[1], yd = xd[0], zd = xd[1];
     double fy = 0, fz = 0, hmin = HUGE_VAL;
-    double jy[4] = {0, 0, 0, 0}, jd[4] = {0, 0, 0, 0};
+    /* Jacobian sums over the loaded nodes: a_xy = sum x y h^-3 and b_xy =
+     * sum 3 G h^-4 x y for x, y in (cos, sin).  With P = -G h^-3,
+     * dh/dy = -cos, dh/dz = -sin, dG/dy = (omega/2) sin, dG/dz = -(omega/2)
+     * cos, dG/dyd = -cos, dG/dzd = -sin:
+     *     dFy/dy = (omega/2) a_cs + b_cc    dFy/dz = -(omega/2) a_cc + b_cs
+     *     dFz/dy = (omega/2) a_ss + b_cs    dFz/dz = -(omega/2) a_cs + b_ss
+     *     dF/dq' = -[a_cc a_cs; a_cs a_ss]
+     * (times mu L^3 and the quadrature weight): six sums per node instead
+     * of the eight entries. */
+    double acc = 0, acs = 0, ass = 0, bcc = 0, bcs = 0, bss = 0;
     const int jac = dFdx != NULL || dFdxd != NULL;
     for (int j = 0; j < f->cfg.nodes; j++) {
         const double ct = f->cs[3 * j], st = f->cs[3 * j + 1], dl = f->cs[3 * j + 2];
@@ -115,30 +124,27 @@ td_status td_film_eval(const td_film *f, double omega_rad_s, const double x[2],
         fz -= P * st;
         if (!jac)
             continue;
-        /* dP/dq = -(dG/dq h^-3 - 3 G h^-4 dh/dq), with dh/dy = -cos,
-         * dh/dz = -sin, dG/dy = (omega/2) sin, dG/dz = -(omega/2) cos,
-         * dG/dyd = -cos, dG/dzd = -sin. */
-        const double g3 = 3.0 * G * ih3 * ih;
-        const double Py = -(half_w * st * ih3 + g3 * ct);
-        const double Pz = -(-half_w * ct * ih3 + g3 * st);
-        const double Pyd = ct * ih3, Pzd = st * ih3;
-        jy[0] -= Py * ct;
-        jy[1] -= Pz * ct;
-        jy[2] -= Py * st;
-        jy[3] -= Pz * st;
-        jd[0] -= Pyd * ct;
-        jd[1] -= Pzd * ct;
-        jd[2] -= Pyd * st;
-        jd[3] -= Pzd * st;
+        const double g3 = 3.0 * G * ih3 * ih, cc = ct * ct, cs = ct * st, ss = st * st;
+        acc += cc * ih3;
+        acs += cs * ih3;
+        ass += ss * ih3;
+        bcc += g3 * cc;
+        bcs += g3 * cs;
+        bss += g3 * ss;
     }
     const double s = f->k * f->w;
     F[0] = s * fy;
     F[1] = s * fz;
-    for (int i = 0; i < 4; i++) {
-        if (dFdx != NULL)
-            dFdx[i] = s * jy[i];
-        if (dFdxd != NULL)
-            dFdxd[i] = s * jd[i];
+    if (dFdx != NULL) {
+        dFdx[0] = s * (half_w * acs + bcc);
+        dFdx[1] = s * (-half_w * acc + bcs);
+        dFdx[2] = s * (half_w * ass + bcs);
+        dFdx[3] = s * (-half_w * acs + bss);
+    }
+    if (dFdxd != NULL) {
+        dFdxd[0] = -s * acc;
+        dFdxd[1] = dFdxd[2] = -s * acs;
+        dFdxd[3] = -s * ass;
     }
     if (hmin_m != NULL)
         *hmin_m = hmin;
