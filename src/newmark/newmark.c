@@ -737,12 +737,27 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
     /* xl = W^T b, the block part of K0^-1 b: a pass over the DOFs with the
      * nb sums held in xl. */
     memset(nm->xl, 0, (size_t)nb * sizeof *nm->xl);
-    for (int32_t i = 0; i < n; i++) {
-        const double bi = nm->rhs[i];
-        const double *restrict w = nm->W + (size_t)i * (size_t)nb;
-        double *restrict xl = nm->xl;
-        for (int32_t a = 0; a < nb; a++)
-            xl[a] += w[a] * bi;
+    /* Four rows per pass, added one after the other: the same sums bit
+     * for bit as row by row, with a quarter of the loads and stores of
+     * xl. */
+    {
+        int32_t r = 0;
+        for (; r + 4 <= n; r += 4) {
+            const double b0 = nm->rhs[r], b1 = nm->rhs[r + 1], b2 = nm->rhs[r + 2],
+                         b3 = nm->rhs[r + 3];
+            const double *restrict w0 = nm->W + (size_t)r * (size_t)nb;
+            const double *restrict w1 = w0 + nb, *restrict w2 = w1 + nb, *restrict w3 = w2 + nb;
+            double *restrict xl = nm->xl;
+            for (int32_t a = 0; a < nb; a++)
+                xl[a] = (((xl[a] + w0[a] * b0) + w1[a] * b1) + w2[a] * b2) + w3[a] * b3;
+        }
+        for (; r < n; r++) {
+            const double bi = nm->rhs[r];
+            const double *restrict w = nm->W + (size_t)r * (size_t)nb;
+            double *restrict xl = nm->xl;
+            for (int32_t a = 0; a < nb; a++)
+                xl[a] += w[a] * bi;
+        }
     }
     /* The force callback must not depend on the entries outside the block;
      * they hold the state at the start of the step. */
