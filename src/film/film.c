@@ -22,7 +22,11 @@
 
 struct td_film {
     td_film_config cfg;
-    double *cs;      /* nodes x (cos, sin, d|sin|/dtheta * cos-term)          */
+    /* Per node: cos, sin, and the two terms of the film shape that do not
+     * move with the journal, h0 = c - d |sin| and g0 = -d d|sin|/dtheta,
+     * so that the hot loop forms h and dh/dtheta with the same operations
+     * in the same order as from the angles. */
+    double *cs;      /* nodes x (cos, sin, h0, g0)                            */
     double d_m;      /* lemon lobe offset preload * c                        */
     double w;        /* quadrature weight 2 pi / nodes times R               */
     double k;        /* mu L^3                                               */
@@ -53,7 +57,7 @@ td_film *td_film_alloc(const td_film_config *cfg, td_error *err)
         return NULL;
     }
     td_film *f = calloc(1, sizeof *f);
-    double *cs = f != NULL ? malloc(3 * (size_t)cfg->nodes * sizeof *cs) : NULL;
+    double *cs = f != NULL ? malloc(4 * (size_t)cfg->nodes * sizeof *cs) : NULL;
     if (cs == NULL) {
         free(f);
         td_error_set(err, TD_ENOMEM, "oil film: out of memory for %d nodes", cfg->nodes);
@@ -70,10 +74,11 @@ td_film *td_film_alloc(const td_film_config *cfg, td_error *err)
     for (int j = 0; j < cfg->nodes; j++) {
         double th = (j + 0.5) * 2.0 * pi / (double)cfg->nodes;
         double c = cos(th), s = sin(th);
-        cs[3 * j] = c;
-        cs[3 * j + 1] = s;
+        cs[4 * j] = c;
+        cs[4 * j + 1] = s;
+        cs[4 * j + 2] = cfg->clearance_m - f->d_m * (s >= 0 ? s : -s);
         /* d(d |sin theta|)/dtheta = d sign(sin theta) cos theta */
-        cs[3 * j + 2] = (s >= 0 ? 1.0 : -1.0) * c;
+        cs[4 * j + 3] = -f->d_m * ((s >= 0 ? 1.0 : -1.0) * c);
     }
     return f;
 }
@@ -90,7 +95,7 @@ td_status td_film_eval(const td_film *f, double omega_rad_s, const double x[2],
                        const double xd[2], double F[2], double dFdx[4], double dFdxd[4],
                        double *hmin_m)
 {
-    const double c = f->cfg.clearance_m, d = f->d_m, half_w = 0.5 * omega_rad_s;
+    const double half_w = 0.5 * omega_rad_s;
     const double y = x[0], z = x[1], yd = xd[0], zd = xd[1];
     double fy = 0, fz = 0, hmin = HUGE_VAL;
     /* Jacobian sums over the loaded nodes: a_xy = sum x y h^-3 and b_xy =
@@ -105,16 +110,15 @@ td_status td_film_eval(const td_film *f, double omega_rad_s, const double x[2],
     double acc = 0, acs = 0, ass = 0, bcc = 0, bcs = 0, bss = 0;
     const int jac = dFdx != NULL || dFdxd != NULL;
     for (int j = 0; j < f->cfg.nodes; j++) {
-        const double ct = f->cs[3 * j], st = f->cs[3 * j + 1], dl = f->cs[3 * j + 2];
-        const double sa = st >= 0 ? st : -st;
-        const double h = c - d * sa - y * ct - z * st;
+        const double ct = f->cs[4 * j], st = f->cs[4 * j + 1];
+        const double h = f->cs[4 * j + 2] - y * ct - z * st;
         if (h < hmin)
             hmin = h;
         if (!(h > 0))
             return TD_ERANGE;
         /* G = (omega/2) dh/dtheta + dh/dt; the film carries pressure only
          * where G < 0 (a converging or squeezed film). */
-        const double dh_dth = -d * dl + y * st - z * ct;
+        const double dh_dth = f->cs[4 * j + 3] + y * st - z * ct;
         const double G = half_w * dh_dth - yd * ct - zd * st;
         if (G >= 0)
             continue;

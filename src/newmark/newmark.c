@@ -148,12 +148,16 @@ static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n, td_e
             b[p] = t;
         }
         double inv = 1.0 / A[k * n + k];
+        /* Rows i and k are distinct (restrict tells the compiler so,
+         * which spares the vectorized update its run-time overlap test). */
+        const double *restrict ak = A + (size_t)k * (size_t)n;
         for (int32_t i = k + 1; i < n; i++) {
-            double l = A[i * n + k] * inv;
+            double *restrict ai = A + (size_t)i * (size_t)n;
+            double l = ai[k] * inv;
             if (l == 0)
                 continue;
             for (int32_t j = k + 1; j < n; j++)
-                A[i * n + j] -= l * A[k * n + j];
+                ai[j] -= l * ak[j];
             b[i] -= l * b[k];
         }
     }
