@@ -713,19 +713,19 @@ static td_status linear_step(td_newmark *nm, int *suspect, td_error *err)
 /* A force on a DOF outside the block breaks the low-rank formulation. */
 static td_status check_outside_block(const td_newmark *nm, long step, double t1, td_error *err)
 {
-    for (int32_t i = 0; i < nm->n; i++) {
-        const int32_t b = nm->bpos[i];
-        if (nm->F[i] != 0 && b == -1)
+    for (int32_t i = 0; i < nm->n; i++)
+        if (nm->F[i] != 0 && nm->bpos[i] == -1)
             return td_error_set(err, TD_EINVAL,
                                 "newmark: step %ld (t = %.9g s): force %g on DOF %ld "
                                 "outside the low-rank block",
                                 step, t1, nm->F[i], (long)i);
-        if (b < -1 && nm->F[i] != -nm->F[nm->bd[-2 - b]])
+    for (int32_t a = 0; a < nm->nb; a++) {
+        const int32_t p = nm->bp[a], d = nm->bd[a];
+        if (p >= 0 && nm->F[p] != -nm->F[d])
             return td_error_set(err, TD_EINVAL,
                                 "newmark: step %ld (t = %.9g s): force %g on DOF %ld is not "
                                 "the opposite of %g on its block partner %ld",
-                                step, t1, nm->F[i], (long)i, nm->F[nm->bd[-2 - b]],
-                                (long)nm->bd[-2 - b]);
+                                step, t1, nm->F[p], (long)p, nm->F[d], (long)d);
     }
     return TD_OK;
 }
