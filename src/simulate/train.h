@@ -60,8 +60,9 @@ typedef struct td_simulate_train {
     td_element *el;                 /* size nel, owned                        */
     size_t nel;
     /* The union of the elements' DOFs, in element order (a DOF shared by
-     * two elements appears once): the low-rank block of the integrator.
-     * With the toothed coupling block[i] = cdof[i] for i < 10. */
+     * two elements appears once): the DOFs of the Jacobian pattern, and a
+     * low-rank block on absolute DOFs (the runs use lr_* below).  With
+     * the toothed coupling block[i] = cdof[i] for i < 10. */
     int32_t *block;                 /* size nblock                            */
     int nblock;
     /* The integrator's low-rank block (td_simrun_config block_dofs,
