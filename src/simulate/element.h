@@ -97,7 +97,8 @@ typedef struct td_element {
     int relative;
     size_t bearing;              /* machine bearing index (film bearings)    */
     /* Statistics kept by the train: calls and seconds in eval (timed only
-     * when the train's timing is on). */
+     * when the train's timing is on, and then one call in 16, see
+     * td_simulate_train.timing). */
     long evals;
     double eval_s;
 } td_element;

@@ -13,6 +13,8 @@
 
 #define NC TD_COUPLING_NDOF
 #define ND TD_ELEMENT_MAX_DOF
+/* One force call in this many is timed when the train's timing is on. */
+#define TRAIN_TIMING_EVERY 16
 
 static double now_s(void)
 {
@@ -362,10 +364,14 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
         memset(dFdq_vals, 0, nnz * sizeof *dFdq_vals);
     if (dFdqd_vals != NULL)
         memset(dFdqd_vals, 0, nnz * sizeof *dFdqd_vals);
-    /* With timing on, one clock reading per element: each element's
-     * interval runs from the end of the previous one (its gather and
-     * scatter included, a few per cent of an evaluation). */
-    double t_prev = tr->timing ? now_s() : 0.0;
+    /* With timing on, every TRAIN_TIMING_EVERY-th call is timed, one clock
+     * reading per element: each element's interval runs from the end of
+     * the previous one (its gather and scatter included, a few per cent of
+     * an evaluation) and counts TRAIN_TIMING_EVERY times.  Reading the
+     * clock at every call (six readings with four films, some 20 ns each)
+     * cost 2 % of a step. */
+    const int timed = tr->timing && (tr->evals - 1) % TRAIN_TIMING_EVERY == 0;
+    double t_prev = timed ? now_s() : 0.0;
     for (size_t i = 0; i < tr->nel; i++) {
         td_element *e = &tr->el[i];
         const int n = e->ndof;
@@ -386,9 +392,9 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
             add_values(dFdq_vals, e->jk, J, n * n);
         if (dFdqd_vals != NULL)
             add_values(dFdqd_vals, e->jk, Jd, n * n);
-        if (tr->timing) {
+        if (timed) {
             double t = now_s();
-            e->eval_s += t - t_prev;
+            e->eval_s += TRAIN_TIMING_EVERY * (t - t_prev);
             t_prev = t;
         }
     }

@@ -91,7 +91,9 @@ typedef struct td_simulate_train {
      * (td_newmark_static_config.cancel); NULL: never.  Borrowed. */
     volatile sig_atomic_t *cancel;
     /* Statistics of the force callback: calls, and with timing != 0 the
-     * time in each element (td_element.eval_s). */
+     * time in each element (td_element.eval_s), sampled: one call in 16 is
+     * timed and counts 16 times (an estimate, within a few per cent over
+     * the thousands of calls of a run). */
     int timing;
     long evals;
 } td_simulate_train;
