@@ -713,7 +713,12 @@ static td_status linear_step(td_newmark *nm, int *suspect, td_error *err)
 /* A force on a DOF outside the block breaks the low-rank formulation. */
 static td_status check_outside_block(const td_newmark *nm, long step, double t1, td_error *err)
 {
+    /* A branch-free pass first (it vectorizes); the DOF is named in a
+     * second pass only when one is found. */
+    int bad = 0;
     for (int32_t i = 0; i < nm->n; i++)
+        bad |= (nm->F[i] != 0) & (nm->bpos[i] == -1);
+    for (int32_t i = 0; bad && i < nm->n; i++)
         if (nm->F[i] != 0 && nm->bpos[i] == -1)
             return td_error_set(err, TD_EINVAL,
                                 "newmark: step %ld (t = %.9g s): force %g on DOF %ld "
