@@ -64,7 +64,7 @@ all: $(LIB) $(PROGRAMS)
 # (as `make sanitize` passes) applies to these files as well.
 KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
-                coupling/coupling.o film/film.o)
+                coupling/coupling.o film/film.o simulate/train.o simulate/element.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 # A kernel listed under a path that no longer exists would silently build at
 # OPT (the module rename of eebef94 did that to newmark.c).

@@ -60,13 +60,20 @@ typedef struct td_simulate_train {
     td_element *el;                 /* size nel, owned                        */
     size_t nel;
     /* The union of the elements' DOFs, in element order (a DOF shared by
-     * two elements appears once): the low-rank block of the integrator.
-     * With the toothed coupling block[i] = cdof[i] for i < 10. */
+     * two elements appears once): the DOFs of the Jacobian pattern, and a
+     * low-rank block on absolute DOFs (the runs use lr_* below).  With
+     * the toothed coupling block[i] = cdof[i] for i < 10. */
     int32_t *block;                 /* size nblock                            */
     int nblock;
+    /* The integrator's low-rank block (td_simrun_config block_dofs,
+     * block_n, block_partner): the block with each relative element (a
+     * film on a pedestal, td_element.relative) on its relative coordinates,
+     * journal DOFs with their pedestal DOFs as partners, when no other
+     * element shares its DOFs; lr_n <= nblock. */
+    int32_t *lr_dofs, *lr_partner;  /* size lr_n                              */
+    int lr_n;
     td_sparse_csc *jac;                    /* pattern: a dense block per element (NONLINEAR, nel > 0) */
     int32_t *jmap;                  /* jac entry k -> a * nblock + b (block indices) */
-    double *jblk_q, *jblk_qd;       /* nblock x nblock scratch of the callback */
     /* The last callback's failure: fail_rc is the code of the element
      * fail_el (TD_ELEMENT_RETRY or _FATAL; 0: the last call succeeded) and
      * fail its message.  Reset at every call. */
@@ -84,7 +91,9 @@ typedef struct td_simulate_train {
      * (td_newmark_static_config.cancel); NULL: never.  Borrowed. */
     volatile sig_atomic_t *cancel;
     /* Statistics of the force callback: calls, and with timing != 0 the
-     * time in each element (td_element.eval_s). */
+     * time in each element (td_element.eval_s), sampled: one call in 16 is
+     * timed and counts 16 times (an estimate, within a few per cent over
+     * the thousands of calls of a run). */
     int timing;
     long evals;
 } td_simulate_train;
