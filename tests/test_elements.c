@@ -299,11 +299,8 @@ static void test_relative_block_is_the_full_block(void **state)
     td_machine_override ov[4] = {{"bearing B1.model=film"}, {"bearing B2.model=film"},
                                  {"bearing B3.model=film"}, {"bearing B4.model=film"}};
     td_error err;
-    td_machine *m = td_machine_load(TOOTHED, ov, 4, &err);
-    if (m == NULL)
-        print_error("%s\n", err.msg);
-    assert_non_null(m);
-    td_simulate_train *tr = static_train(m);
+    td_machine *m = td_test_machine_load(TOOTHED, ov, 4);
+    td_simulate_train *tr = td_test_train_static(m);
     assert_int_equal(tr->nblock, 26);
     assert_int_equal(tr->lr_n, 18);
     const td_fe_model *md = tr->md;
