@@ -79,6 +79,24 @@ static int list_has(const name_list *l, const char *s)
     return 0;
 }
 
+/* A listed file, or the temporary td_ofile writes it through first
+ * ("<name>.tmp.XXXXXX", turbodiag/ofile.h): a run killed in the middle of
+ * a file leaves that temporary beside the files it had finished. */
+static int list_has_or_temp(const name_list *l, const char *s)
+{
+    static const char stem[] = ".tmp.";
+    const size_t ns = sizeof stem - 1, nx = 6;
+    size_t n = strlen(s);
+    if (list_has(l, s))
+        return 1;
+    if (n <= ns + nx || strncmp(s + n - nx - ns, stem, ns) != 0)
+        return 0;
+    for (size_t i = 0; i < l->n; i++)
+        if (strlen(l->v[i]) == n - ns - nx && strncmp(l->v[i], s, n - ns - nx) == 0)
+            return 1;
+    return 0;
+}
+
 static int cmp_names(const void *a, const void *b)
 {
     return strcmp(*(char *const *)a, *(char *const *)b);
@@ -196,9 +214,10 @@ static td_status check_folder(const char *shown, const char *path, const input_i
     return st;
 }
 
-/* Remove a folder of simulate's: the files its manifest lists and the
- * manifest, or with all_files every regular file (a folder a run was
- * writing), then the folder.  Anything else stays, and so does the folder
+/* Remove a folder of simulate's: the files its manifest lists, the
+ * temporaries they were being written through, and the manifest, or with
+ * all_files every regular file (a folder a run was writing), then the
+ * folder.  Anything else stays, and so does the folder
  * then.  Returns 0 when the folder is gone. */
 static int remove_folder(const char *path, int all_files)
 {
@@ -223,7 +242,8 @@ static int remove_folder(const char *path, int all_files)
         struct stat sb;
         if (fstatat(dirfd(d), e->d_name, &sb, AT_SYMLINK_NOFOLLOW) != 0 || !S_ISREG(sb.st_mode))
             continue;
-        if (all_files || strcmp(e->d_name, TD_RUNDIR_MANIFEST) == 0 || list_has(&man, e->d_name))
+        if (all_files || strcmp(e->d_name, TD_RUNDIR_MANIFEST) == 0 ||
+            list_has_or_temp(&man, e->d_name))
             unlinkat(dirfd(d), e->d_name, 0);
     }
     closedir(d);
