@@ -1,5 +1,6 @@
 /* Short-bearing oil film with cavitation, see turbodiag/film.h. */
 #include "turbodiag/film.h"
+#include "turbodiag/units.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -66,13 +67,12 @@ td_film *td_film_alloc(const td_film_config *cfg, td_error *err)
     f->cfg = *cfg;
     f->cs = cs;
     f->d_m = cfg->preload * cfg->clearance_m;
-    const double pi = acos(-1.0);
-    f->w = cfg->radius_m * 2.0 * pi / (double)cfg->nodes;
+    f->w = cfg->radius_m * 2.0 * TD_PI / (double)cfg->nodes;
     f->k = cfg->viscosity_pa_s * cfg->length_m * cfg->length_m * cfg->length_m;
     /* Midpoint angles: none falls on the split line (theta = 0, pi), where
      * |sin theta| of the lemon bore has its kink. */
     for (int j = 0; j < cfg->nodes; j++) {
-        double th = (j + 0.5) * 2.0 * pi / (double)cfg->nodes;
+        double th = (j + 0.5) * 2.0 * TD_PI / (double)cfg->nodes;
         double c = cos(th), s = sin(th);
         cs[4 * j] = c;
         cs[4 * j + 1] = s;
@@ -158,12 +158,11 @@ td_status td_film_eval(const td_film *f, double omega_rad_s, const double x[2],
 void td_film_ocvirk(const td_film_config *cfg, double omega_rad_s, double eps,
                     double *radial_n, double *tangential_n)
 {
-    const double pi = acos(-1.0);
     const double L = cfg->length_m, c = cfg->clearance_m;
     const double a = cfg->viscosity_pa_s * omega_rad_s * cfg->radius_m * L * L * L / (c * c);
     const double q = 1.0 - eps * eps;
     *radial_n = a * eps * eps / (q * q);
-    *tangential_n = a * pi * eps / (4.0 * q * sqrt(q));
+    *tangential_n = a * TD_PI * eps / (4.0 * q * sqrt(q));
 }
 
 td_status td_film_equilibrium(const td_film *f, double omega_rad_s, const double load_n[2],

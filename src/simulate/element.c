@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "turbodiag/film.h"
+#include "turbodiag/units.h"
 
 #define NC TD_COUPLING_NDOF
 
@@ -259,8 +260,8 @@ const td_element_kind td_element_film_kind = {
  * pi mu Omega R L^3 / (4 c^3), the film's stiffness scale at low load. */
 static double film_start_k(const td_bearing *b, double omega)
 {
-    const double pi = acos(-1.0), c = b->radial_clearance_m, L = b->length_m;
-    return pi * b->viscosity_pa_s * omega * 0.5 * b->diameter_m * L * L * L / (4.0 * c * c * c);
+    const double c = b->radial_clearance_m, L = b->length_m;
+    return TD_PI * b->viscosity_pa_s * omega * 0.5 * b->diameter_m * L * L * L / (4.0 * c * c * c);
 }
 
 td_status td_element_film_init(td_element *e, const td_machine *m, size_t b, int32_t jdof[2],
