@@ -765,12 +765,12 @@ static void previous_run_is_replaced_whole(void **state)
     assert_int_equal(count_prefixed(tmp, "real."), 0);
 }
 
-/* A run killed in the middle of a file leaves, in its folder beside DIR,
- * the manifest, the files it finished and the temporary of the one it was
- * writing (<name>.tmp.XXXXXX): the next run removes that folder whole.  A
- * stale folder that holds a file neither listed nor a listed file's
- * temporary is left, with that file. */
-static void stale_folder_with_a_file_temporary_is_removed(void **state)
+/* A run killed while it wrote its manifest leaves, in its folder beside
+ * DIR, its files and the manifest's temporary (the manifest is renamed into
+ * place only when complete, so a short list never stands as the manifest):
+ * the next run removes that folder whole.  A stale folder whose complete
+ * manifest does not list one of its files is left, with that file. */
+static void stale_folder_killed_in_its_manifest_is_removed(void **state)
 {
     (void)state;
     const char *tmp = td_test_scratch_dir();
@@ -779,14 +779,15 @@ static void stale_folder_with_a_file_temporary_is_removed(void **state)
     snprintf(stale, sizeof stale, "%s/out.tmp.AbC123", tmp);
     snprintf(other, sizeof other, "%s/out.tmp.XyZ789", tmp);
     const char *dirs[2] = {stale, other};
+    const char *manifest[2] = {"manifest.txt.tmp", "manifest.txt"};
     for (int k = 0; k < 2; k++) {
         assert_int_equal(mkdir(dirs[k], 0755), 0);
-        snprintf(p, sizeof p, "%s/manifest.txt", dirs[k]);
+        snprintf(p, sizeof p, "%s/%s", dirs[k], manifest[k]);
         FILE *f = fopen(p, "w");
         assert_non_null(f);
-        fputs("# turbodiag simulate run\nsensors.csv\nsummary.json\n", f);
+        fputs("# Files written by one run of turbodiag's simulate.\nsensors.csv\n", f);
         assert_int_equal(fclose(f), 0);
-        const char *files[2] = {"sensors.csv", k == 0 ? "summary.json.tmp.Q1w2E3" : "notes.txt"};
+        const char *files[2] = {"sensors.csv", k == 0 ? "summary.json" : "notes.txt"};
         for (int j = 0; j < 2; j++) {
             snprintf(p, sizeof p, "%s/%s", dirs[k], files[j]);
             f = fopen(p, "w");
@@ -801,6 +802,10 @@ static void stale_folder_with_a_file_temporary_is_removed(void **state)
     snprintf(p, sizeof p, "%s/notes.txt", other);
     assert_int_equal(access(p, F_OK), 0);
     assert_int_equal(count_prefixed(tmp, "out.tmp."), 1);
+    snprintf(p, sizeof p, "%s/manifest.txt.tmp", out);
+    assert_int_equal(access(p, F_OK), -1);
+    snprintf(p, sizeof p, "%s/manifest.txt", out);
+    assert_int_equal(access(p, F_OK), 0);
 }
 
 /* [simulation] values that make the run impossible: refused at load with
@@ -879,7 +884,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test_setup_teardown(progress_on_a_terminal, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(output_folder_with_input_or_foreign_files_is_refused, td_test_scratch_setup, td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(previous_run_is_replaced_whole, td_test_scratch_setup, td_test_scratch_teardown),
-    cmocka_unit_test_setup_teardown(stale_folder_with_a_file_temporary_is_removed, td_test_scratch_setup,
+    cmocka_unit_test_setup_teardown(stale_folder_killed_in_its_manifest_is_removed, td_test_scratch_setup,
                                     td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(impossible_simulation_keys_refused_at_load, td_test_scratch_setup, td_test_scratch_teardown),
 };

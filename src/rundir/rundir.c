@@ -16,6 +16,8 @@
 /* The suffix mkdtemp fills in, and the stem in front of it. */
 #define RUNDIR_TMP_STEM ".tmp."
 #define RUNDIR_TMP_X "XXXXXX"
+/* The manifest while it is written (write_manifest). */
+#define RUNDIR_MANIFEST_TMP TD_RUNDIR_MANIFEST ".tmp"
 /* Names listed in a refusal message at most. */
 #define RUNDIR_NAMES_SHOWN 3
 
@@ -75,24 +77,6 @@ static int list_has(const name_list *l, const char *s)
 {
     for (size_t i = 0; i < l->n; i++)
         if (strcmp(l->v[i], s) == 0)
-            return 1;
-    return 0;
-}
-
-/* A listed file, or the temporary td_ofile writes it through first
- * ("<name>.tmp.XXXXXX", turbodiag/ofile.h): a run killed in the middle of
- * a file leaves that temporary beside the files it had finished. */
-static int list_has_or_temp(const name_list *l, const char *s)
-{
-    static const char stem[] = ".tmp.";
-    const size_t ns = sizeof stem - 1, nx = 6;
-    size_t n = strlen(s);
-    if (list_has(l, s))
-        return 1;
-    if (n <= ns + nx || strncmp(s + n - nx - ns, stem, ns) != 0)
-        return 0;
-    for (size_t i = 0; i < l->n; i++)
-        if (strlen(l->v[i]) == n - ns - nx && strncmp(l->v[i], s, n - ns - nx) == 0)
             return 1;
     return 0;
 }
@@ -214,10 +198,9 @@ static td_status check_folder(const char *shown, const char *path, const input_i
     return st;
 }
 
-/* Remove a folder of simulate's: the files its manifest lists, the
- * temporaries they were being written through, and the manifest, or with
- * all_files every regular file (a folder a run was writing), then the
- * folder.  Anything else stays, and so does the folder
+/* Remove a folder of simulate's: the files its manifest lists and the
+ * manifest, or with all_files every regular file (a folder a run was
+ * writing), then the folder.  Anything else stays, and so does the folder
  * then.  Returns 0 when the folder is gone. */
 static int remove_folder(const char *path, int all_files)
 {
@@ -242,8 +225,7 @@ static int remove_folder(const char *path, int all_files)
         struct stat sb;
         if (fstatat(dirfd(d), e->d_name, &sb, AT_SYMLINK_NOFOLLOW) != 0 || !S_ISREG(sb.st_mode))
             continue;
-        if (all_files || strcmp(e->d_name, TD_RUNDIR_MANIFEST) == 0 ||
-            list_has_or_temp(&man, e->d_name))
+        if (all_files || strcmp(e->d_name, TD_RUNDIR_MANIFEST) == 0 || list_has(&man, e->d_name))
             unlinkat(dirfd(d), e->d_name, 0);
     }
     closedir(d);
@@ -511,7 +493,11 @@ static td_status write_manifest(td_rundir *rd, td_error *err)
         return st;
     }
     qsort(l.v, l.n, sizeof *l.v, cmp_names);
-    int fd = openat(rd->fd, TD_RUNDIR_MANIFEST, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+    /* Written under a temporary name and renamed when complete: a kill in
+     * the middle leaves no manifest (the folder is then a run being
+     * written, removed whole by the next run), never a short list that
+     * would keep the unlisted files and the folder. */
+    int fd = openat(rd->fd, RUNDIR_MANIFEST_TMP, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
     int failed = fd < 0;
     static const char head[] = "# Files written by one run of turbodiag's simulate.  A later\n"
                                "# run into this folder replaces it only when every file in it\n"
@@ -524,6 +510,10 @@ static td_status write_manifest(td_rundir *rd, td_error *err)
         failed = fsync(fd) != 0;
     int saved = errno;
     if (fd >= 0 && close(fd) != 0 && !failed) {
+        failed = 1;
+        saved = errno;
+    }
+    if (!failed && renameat(rd->fd, RUNDIR_MANIFEST_TMP, rd->fd, TD_RUNDIR_MANIFEST) != 0) {
         failed = 1;
         saved = errno;
     }
