@@ -6,6 +6,9 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "sparse/lu_path.h"
+#include "tdtrain.h"
+#include "turbodiag/fe.h"
 #include "turbodiag/sparse.h"
 
 /* splitmix64: a tiny deterministic generator so every run sees the same
@@ -454,6 +457,216 @@ static void splu_rejects_other_pattern_and_shape(void **state)
     td_sparse_csc_free(b);
 }
 
+/* The solve by row blocks (td_sparse_lu_solve after the first solve) must
+ * give the same bits as the column-oriented solve by supernodes it replaced
+ * (the order of every sum is kept, so any difference is a defect, not
+ * round-off), solve the manufactured system A x = b to tol, and be the path
+ * td_sparse_lu_solve takes. */
+static void check_row_blocks(const td_sparse_csc *a, double tol)
+{
+    td_error err;
+    const int n = a->n_cols;
+    double *x = malloc((size_t)n * sizeof *x), *b0 = malloc((size_t)n * sizeof *b0);
+    double *r = malloc((size_t)n * sizeof *r), *c = malloc((size_t)n * sizeof *c);
+    double *k = malloc((size_t)n * sizeof *k);
+    assert_true(x && b0 && r && c && k);
+    for (int i = 0; i < n; i++)
+        x[i] = rng_unit();
+    td_sparse_csc_matvec(a, x, b0);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
+    assert_non_null(lu);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    /* td_sparse_lu_solve first: klu_solve, then the row blocks. */
+    double *s = malloc((size_t)n * sizeof *s);
+    assert_non_null(s);
+    for (int rep = 0; rep < 3; rep++) {
+        memcpy(s, b0, (size_t)n * sizeof *s);
+        assert_int_equal(td_sparse_lu_solve(lu, s, &err), TD_OK);
+        assert_int_equal(td_sparse_lu_last_path(lu),
+                         rep == 0 ? TD_SPARSE_LU_PATH_KLU : TD_SPARSE_LU_PATH_ROWS);
+    }
+    memcpy(r, b0, (size_t)n * sizeof *r);
+    memcpy(c, b0, (size_t)n * sizeof *c);
+    memcpy(k, b0, (size_t)n * sizeof *k);
+    assert_int_equal(td_sparse_lu_solve_path(lu, TD_SPARSE_LU_PATH_ROWS, r, &err), TD_OK);
+    assert_int_equal(td_sparse_lu_solve_path(lu, TD_SPARSE_LU_PATH_COLUMNS, c, &err), TD_OK);
+    assert_int_equal(td_sparse_lu_solve_path(lu, TD_SPARSE_LU_PATH_KLU, k, &err), TD_OK);
+    assert_memory_equal(r, c, (size_t)n * sizeof *r);
+    assert_true(rel_err(r, x, n) < tol);
+    /* klu_solve divides by the pivots and row scales, the copied factors
+     * multiply by their reciprocals: round-off apart. */
+    assert_true(rel_err(r, k, n) < 1e-13);
+    assert_memory_equal(r, s, (size_t)n * sizeof *r);
+    free(s);
+    td_sparse_lu_free(lu);
+    free(x);
+    free(b0);
+    free(r);
+    free(c);
+    free(k);
+}
+
+/* A chain of `nodes` dense node blocks of b DOFs (the lateral DOFs of a
+ * beam, every DOF of a node coupled with those of its neighbours), from
+ * DOF first on; diag on the diagonal. */
+static void add_block_chain(td_sparse_triplet *t, int first, int nodes, int b, double diag)
+{
+    for (int e = 0; e + 1 < nodes; e++)
+        for (int i = 0; i < 2 * b; i++)
+            for (int j = 0; j < 2 * b; j++)
+                assert_int_equal(td_sparse_triplet_add(t, first + e * b + i, first + e * b + j,
+                                                       i == j ? diag : rng_unit() - 0.5, NULL),
+                                 TD_OK);
+}
+
+/* The row blocks on the structures they are built for and on others: a
+ * tridiagonal chain (blocks of one row, each handing its value to the
+ * next), chains of 4-DOF nodes (blocks of four, the K-60 lateral DOFs) and
+ * of 5-DOF nodes (supernodes of five split into blocks of four and one,
+ * the generic kernels), a two-rotor train (two 4-DOF chains and two
+ * torsion chains joined at a coupling node, rows with far entries), random
+ * sparse matrices (blocks without near entries), and the K-60 train's K0
+ * as the integrator factors it. */
+static void splu_row_blocks_same_bits_as_columns(void **state)
+{
+    (void)state;
+    rng_state = 31;
+    td_error err;
+    /* Tridiagonal, nonsymmetric. */
+    {
+        enum { N = 120 };
+        td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
+        for (int i = 0; i < N; i++) {
+            td_sparse_triplet_add(t, i, i, 3.0 + rng_unit(), NULL);
+            if (i > 0) {
+                td_sparse_triplet_add(t, i, i - 1, rng_unit(), NULL);
+                td_sparse_triplet_add(t, i - 1, i, rng_unit(), NULL);
+            }
+        }
+        td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+        td_sparse_triplet_free(t);
+        check_row_blocks(a, 1e-13);
+        td_sparse_csc_free(a);
+    }
+    for (int b = 4; b <= 5; b++) {
+        td_sparse_triplet *t = td_sparse_triplet_alloc(40 * b, 40 * b, 0, NULL);
+        add_block_chain(t, 0, 40, b, 4.0 * b);
+        td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+        td_sparse_triplet_free(t);
+        check_row_blocks(a, 1e-12);
+        td_sparse_csc_free(a);
+    }
+    /* Two rotors of 4-DOF nodes (30 and 20 nodes) joined through their
+     * end nodes, each with a torsion chain tied to its end node's first
+     * DOF, and a coupling DOF tied to both. */
+    {
+        enum { N1 = 30 * 4, N2 = 20 * 4, T1 = 30, T2 = 20, N = N1 + N2 + T1 + T2 + 1 };
+        td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
+        add_block_chain(t, 0, 30, 4, 16.0);
+        add_block_chain(t, N1, 20, 4, 16.0);
+        const int ends[4][2] = {{N1 - 4, N1}, {N1 + N2, N1 + N2 + T1 - 1},
+                                {N1 + N2 + T1, N1 + N2 + T1 + T2 - 1}, {N - 1, N1 - 1}};
+        for (int i = N1 + N2; i < N; i++) {
+            td_sparse_triplet_add(t, i, i, 4.0 + rng_unit(), NULL);
+            if (i > N1 + N2 && i != N1 + N2 + T1 && i != N - 1) {
+                td_sparse_triplet_add(t, i, i - 1, rng_unit(), NULL);
+                td_sparse_triplet_add(t, i - 1, i, rng_unit(), NULL);
+            }
+        }
+        for (int e = 0; e < 4; e++) {
+            td_sparse_triplet_add(t, ends[e][0], ends[e][1], rng_unit(), NULL);
+            td_sparse_triplet_add(t, ends[e][1], ends[e][0], rng_unit(), NULL);
+        }
+        td_sparse_triplet_add(t, N - 1, N1 + 1, rng_unit(), NULL);
+        td_sparse_triplet_add(t, N1 + 1, N - 1, rng_unit(), NULL);
+        td_sparse_triplet_add(t, N - 1, N1 + N2 + T1, rng_unit(), NULL);
+        td_sparse_triplet_add(t, N1 + N2 + T1, N - 1, rng_unit(), NULL);
+        td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+        td_sparse_triplet_free(t);
+        check_row_blocks(a, 1e-12);
+        td_sparse_csc_free(a);
+    }
+    /* Random, with a cycle through all rows so that the block triangular
+     * form is one block (the copied factors exist). */
+    for (int per_col = 2; per_col <= 6; per_col += 2) {
+        enum { N = 250 };
+        td_sparse_csc *a0 = random_dominant(N, per_col, 1.5);
+        td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
+        for (int32_t c = 0; c < N; c++) {
+            for (int32_t p = a0->Ap[c]; p < a0->Ap[c + 1]; p++)
+                td_sparse_triplet_add(t, a0->Ai[p], c, a0->Ax[p], NULL);
+            td_sparse_triplet_add(t, c, (c + 1) % N, 0.1 * rng_unit(), NULL);
+        }
+        td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+        td_sparse_triplet_free(t);
+        check_row_blocks(a, 1e-10);
+        td_sparse_csc_free(a);
+        td_sparse_csc_free(a0);
+    }
+    /* K0 = 4/dt^2 M + K + 2/dt (C + Omega G) on the pattern with the
+     * coupling's Jacobian, as td_newmark_alloc builds it for the train. */
+    {
+        td_machine *m = td_test_machine_load("fixtures/k60-twc-healthy-40mw.ini", NULL, 0);
+        td_simulate_train *tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, &err);
+        assert_non_null(tr);
+        const td_fe_model *md = tr->md;
+        const td_sparse_csc *dp[2] = {md->C, md->G};
+        const double dc[2] = {1.0, m->speed_rad_s}, dt = m->sim.dt_s;
+        td_sparse_csc *d = td_sparse_csc_union_pattern(dp, 2, &err);
+        assert_non_null(d);
+        td_sparse_csc_lincomb_into(d, dp, dc, 2);
+        const td_sparse_csc *mats[4] = {md->M, md->K, d, tr->jac};
+        td_sparse_csc *k0 = td_sparse_csc_union_pattern(mats, 4, &err);
+        assert_non_null(k0);
+        const double coef[3] = {4.0 / (dt * dt), 1.0, 2.0 / dt};
+        td_sparse_csc_lincomb_into(k0, mats, coef, 3);
+        check_row_blocks(k0, 1e-12);
+        td_sparse_csc_free(k0);
+        td_sparse_csc_free(d);
+        td_simulate_train_free(tr);
+        td_machine_free(m);
+    }
+}
+
+/* With off-diagonal blocks in KLU's block triangular form there are no
+ * copied factors: every solve goes through klu_solve, and the row path
+ * reports that it cannot be taken. */
+static void splu_reducible_matrix_stays_with_klu(void **state)
+{
+    (void)state;
+    rng_state = 37;
+    td_error err;
+    enum { N = 60 };
+    td_sparse_triplet *t = td_sparse_triplet_alloc(N, N, 0, NULL);
+    for (int i = 0; i < N; i++) {
+        td_sparse_triplet_add(t, i, i, 3.0 + rng_unit(), NULL);
+        if (i > 0)
+            td_sparse_triplet_add(t, i - 1, i, rng_unit(), NULL); /* upper bidiagonal */
+        if (i > 0 && i != N / 2)
+            td_sparse_triplet_add(t, i, i - 1, rng_unit(), NULL);
+    }
+    td_sparse_csc *a = td_sparse_csc_from_triplet(t, NULL);
+    td_sparse_triplet_free(t);
+    double x[N], b0[N], b[N];
+    for (int i = 0; i < N; i++)
+        x[i] = rng_unit();
+    td_sparse_csc_matvec(a, x, b0);
+    td_sparse_lu *lu = td_sparse_lu_alloc(a, &err);
+    assert_non_null(lu);
+    assert_int_equal(td_sparse_lu_factor(lu, a, &err), TD_OK);
+    for (int rep = 0; rep < 3; rep++) {
+        memcpy(b, b0, sizeof b);
+        assert_int_equal(td_sparse_lu_solve(lu, b, &err), TD_OK);
+        assert_int_equal(td_sparse_lu_last_path(lu), TD_SPARSE_LU_PATH_KLU);
+        assert_true(rel_err(b, x, N) < 1e-12);
+    }
+    memcpy(b, b0, sizeof b);
+    assert_int_equal(td_sparse_lu_solve_path(lu, TD_SPARSE_LU_PATH_ROWS, b, &err), TD_EUSAGE);
+    assert_non_null(strstr(err.msg, "off-diagonal blocks"));
+    td_sparse_lu_free(lu);
+    td_sparse_csc_free(a);
+}
+
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(triplets_sum_duplicates_and_sort_rows),
     cmocka_unit_test(triplet_block_and_zero_entries),
@@ -467,5 +680,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(splu_refactor_falls_back_on_poor_pivots),
     cmocka_unit_test(splu_reports_singular_matrix),
     cmocka_unit_test(splu_rejects_other_pattern_and_shape),
+    cmocka_unit_test(splu_row_blocks_same_bits_as_columns),
+    cmocka_unit_test(splu_reducible_matrix_stays_with_klu),
 };
 TD_TEST_MAIN("sparse", tests)

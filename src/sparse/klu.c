@@ -10,6 +10,7 @@
  * degraded (see REFACTOR_RCOND_DROP).
  */
 #include "turbodiag/sparse.h"
+#include "sparse/lu_path.h"
 
 #include <float.h>
 #include <stdlib.h>
@@ -74,6 +75,28 @@ typedef struct supernodes {
     double *val;
 } supernodes;
 
+/*
+ * The same factors by rows, in blocks of at most 4 consecutive rows, for the
+ * solve that tri_solve() does (see rows_solve() for why).  Block b covers
+ * the rows r0[b] .. r0[b] + w - 1 (L, ascending) or r0[b] .. r0[b] - w + 1
+ * (U, descending), w = kind[b] % 8, taken from the supernodes, whose
+ * inside triangle is dense.  Its "near" columns are the wp = kind[b] / 8
+ * rows of the block solved just before it, when every row of the block has
+ * an entry in each of them (wp = 0 otherwise).  Each row of a block, in
+ * solve order, has nf[] "far" entries (the other columns, read from memory
+ * through fi[]), then wp near entries, then the entries in the triangle of
+ * the rows solved before it in the block; val[] holds them in that order,
+ * the order in which the column-oriented solve applies them.
+ */
+typedef struct rowblocks {
+    int nb;
+    int *r0;
+    unsigned char *kind;
+    int *nf;                   /* size n, per row in solve order             */
+    int *fi;                   /* far column indices                         */
+    double *val;
+} rowblocks;
+
 typedef struct tri_factors {
     int valid;                 /* holds the current factorization            */
     int cap_l, cap_u;          /* allocated entries of Li/Lx and Ui/Ux       */
@@ -84,13 +107,16 @@ typedef struct tri_factors {
     double *udinv;             /* 1 / U_kk                                   */
     int *P, *Q;                /* row and column permutations                */
     double *rsinv;             /* 1 / Rs[k], the row scaling (in pivot order) */
-    double *x;                 /* workspace, size n                          */
+    double *x;                 /* workspace, size n, inside xbuf             */
+    double *xbuf;              /* x with RB_MAX zeros on each side           */
     /* klu_extract's output before the diagonals are split off. */
     int *eLp, *eLi, *eUp, *eUi;
     double *eLx, *eUx, *eRs;
     /* The same factors by supernodes (see find_supernodes()), which
      * tri_solve() uses. */
     supernodes sl, su;
+    /* And by row blocks, which td_sparse_lu_solve uses (rows_solve()). */
+    rowblocks rl, ru;
 } tri_factors;
 
 struct td_sparse_lu {
@@ -103,6 +129,7 @@ struct td_sparse_lu {
     double rcond;              /* klu_rcond of the current factorization     */
     double rcond_full;         /* klu_rcond at the last full factorization   */
     long solves;               /* solves since the last factorization        */
+    td_sparse_lu_path last_path;   /* the path of the last td_sparse_lu_solve */
     tri_factors tf;
 };
 
@@ -242,6 +269,103 @@ static int find_supernodes(int n, const int *Cp, const int *Ci, const double *Cx
     return 1;
 }
 
+static void rb_free(rowblocks *rb)
+{
+    free(rb->r0);
+    free(rb->kind);
+    free(rb->nf);
+    free(rb->fi);
+    free(rb->val);
+    memset(rb, 0, sizeof *rb);
+}
+
+/* The widest block: the supernodes of a 4-DOF beam node, and as many
+ * values as the 16 SSE registers hold beside the near ones and the sums. */
+#define RB_MAX 4
+
+/* Row blocks (see struct rowblocks) of a split factor with sorted columns
+ * (Cp, Ci, Cx, diagonal removed) and its supernodes sn; lower as for
+ * find_supernodes().  0 when out of memory or when a supernode's triangle
+ * is not dense (it always is: then the column path serves the solves). */
+static int find_rowblocks(int n, const int *Cp, const int *Ci, const double *Cx, int lower,
+                          const supernodes *sn, rowblocks *rb)
+{
+    rb_free(rb);
+    const size_t nn = (size_t)n, nz = (size_t)Cp[n] > 0 ? (size_t)Cp[n] : 1;
+    int *Rp = calloc(nn + 1, sizeof *Rp), *Rc = malloc(nz * sizeof *Rc);
+    int *next = malloc(nn * sizeof *next);
+    double *Rv = malloc(nz * sizeof *Rv);
+    rb->r0 = malloc(nn * sizeof *rb->r0);
+    rb->kind = malloc(nn * sizeof *rb->kind);
+    rb->nf = malloc(nn * sizeof *rb->nf);
+    rb->fi = malloc(nz * sizeof *rb->fi);
+    rb->val = malloc(nz * sizeof *rb->val);
+    int ok = Rp && Rc && next && Rv && rb->r0 && rb->kind && rb->nf && rb->fi && rb->val;
+    if (ok) {
+        /* The transpose: rows with their columns ascending. */
+        for (int p = 0; p < Cp[n]; p++)
+            Rp[Ci[p] + 1]++;
+        for (int k = 0; k < n; k++)
+            Rp[k + 1] += Rp[k];
+        memcpy(next, Rp, nn * sizeof *next);
+        for (int c = 0; c < n; c++)
+            for (int p = Cp[c]; p < Cp[c + 1]; p++) {
+                const int q = next[Ci[p]]++;
+                Rc[q] = c;
+                Rv[q] = Cx[p];
+            }
+    }
+    const int dir = lower ? 1 : -1;
+    int nb = 0, nv = 0, nfi = 0, nrow = 0, wprev = 0;
+    for (int s = 0; ok && s < sn->ns; s++)
+        for (int off = 0; ok && off < sn->w[s]; off += RB_MAX) {
+            const int r0 = sn->col[s] + dir * off;
+            const int w = sn->w[s] - off < RB_MAX ? sn->w[s] - off : RB_MAX;
+            /* Near: every row has an entry in each of the wprev rows solved
+             * just before (r0 - wprev .. r0 - 1 for L, r0 + 1 .. r0 + wprev
+             * for U); triangle: row i of the block has i entries among the
+             * block's rows solved before it. */
+            int wp = wprev;
+            for (int i = 0; i < w; i++) {
+                const int r = r0 + dir * i;
+                int near = 0, tri = 0;
+                for (int p = Rp[r]; p < Rp[r + 1]; p++) {
+                    const int d = dir * (Rc[p] - r0);   /* > 0 after r0 in solve order */
+                    near += d < 0 && d >= -wprev;
+                    tri += d >= 0;
+                }
+                if (near != wprev)
+                    wp = 0;
+                if (tri != i)
+                    ok = 0;
+            }
+            for (int i = 0; ok && i < w; i++) {
+                const int r = r0 + dir * i, len = Rp[r + 1] - Rp[r];
+                /* In solve order: L's row ascending, U's descending, which
+                 * puts far, near and triangle entries in that order. */
+                for (int t = 0; t < len; t++)
+                    rb->val[nv + t] = lower ? Rv[Rp[r] + t] : Rv[Rp[r + 1] - 1 - t];
+                const int nfar = len - wp - i;
+                for (int t = 0; t < nfar; t++)
+                    rb->fi[nfi + t] = lower ? Rc[Rp[r] + t] : Rc[Rp[r + 1] - 1 - t];
+                rb->nf[nrow++] = nfar;
+                nv += len;
+                nfi += nfar;
+            }
+            rb->r0[nb] = r0;
+            rb->kind[nb++] = (unsigned char)(8 * wp + w);
+            wprev = w;
+        }
+    rb->nb = nb;
+    free(Rp);
+    free(Rc);
+    free(Rv);
+    free(next);
+    if (!ok)
+        rb_free(rb);
+    return ok;
+}
+
 static void tri_free(tri_factors *t)
 {
     free(t->Lp);
@@ -254,7 +378,7 @@ static void tri_free(tri_factors *t)
     free(t->P);
     free(t->Q);
     free(t->rsinv);
-    free(t->x);
+    free(t->xbuf);
     free(t->eLp);
     free(t->eLi);
     free(t->eUp);
@@ -264,6 +388,8 @@ static void tri_free(tri_factors *t)
     free(t->eRs);
     sn_free(&t->sl);
     sn_free(&t->su);
+    rb_free(&t->rl);
+    rb_free(&t->ru);
     memset(t, 0, sizeof *t);
 }
 
@@ -287,7 +413,8 @@ static int tri_extract(td_sparse_lu *lu)
         t->Q = malloc(n * sizeof *t->Q);
         t->rsinv = malloc(n * sizeof *t->rsinv);
         t->eRs = malloc(n * sizeof *t->eRs);
-        t->x = malloc(n * sizeof *t->x);
+        t->xbuf = calloc(n + 2 * RB_MAX, sizeof *t->xbuf);
+        t->x = t->xbuf != NULL ? t->xbuf + RB_MAX : NULL;
         if (!t->Lp || !t->Up || !t->eLp || !t->eUp || !t->udinv || !t->P || !t->Q ||
             !t->rsinv || !t->eRs || !t->x) {
             tri_free(t);
@@ -351,7 +478,9 @@ static int tri_extract(td_sparse_lu *lu)
     sort_columns(lu->n, t->Lp, t->Li, t->Lx);
     sort_columns(lu->n, t->Up, t->Ui, t->Ux);
     if (!find_supernodes(lu->n, t->Lp, t->Li, t->Lx, 1, &t->sl) ||
-        !find_supernodes(lu->n, t->Up, t->Ui, t->Ux, 0, &t->su))
+        !find_supernodes(lu->n, t->Up, t->Ui, t->Ux, 0, &t->su) ||
+        !find_rowblocks(lu->n, t->Lp, t->Li, t->Lx, 1, &t->sl, &t->rl) ||
+        !find_rowblocks(lu->n, t->Up, t->Ui, t->Ux, 0, &t->su, &t->ru))
         return 0;
     t->valid = 1;
     return 1;
@@ -434,6 +563,205 @@ static void tri_solve(tri_factors *t, int n, double *b)
     }
     for (int k = 0; k < n; k++)
         b[Q[k]] = x[k];
+}
+
+/*
+ * The solve by rows.  The column-oriented solve of a rotor train is bound by
+ * latency, not by its arithmetic: each row of a beam node needs the rows of
+ * the node before it, and their values went through memory (a store, then
+ * a load of the same address, whose forwarding costs about ten cycles on
+ * this machine) between one supernode and the next.  By rows, a block keeps
+ * the values it computes in registers and hands the next block its own
+ * (q below, "near" entries), so that the chain through the train runs at
+ * the latency of one multiplication and one subtraction per row.  Only the
+ * other ("far") entries are read from x, values computed long before.
+ *
+ * The order of the arithmetic is that of the column-oriented solve: row r
+ * of L starts from (P (R \ b))_r and subtracts L_rc x_c for its columns c
+ * in ascending order, as the columns of the column solve reach it; row r of
+ * U starts from that result, subtracts U_rc z_c for its columns in
+ * descending order, then multiplies by 1 / U_rr.  So the results are the
+ * same bits as tri_solve()'s (test_sparse checks that).
+ */
+/* The block kernels must be inlined with their constant widths for q and y
+ * to stay in registers; GCC's heuristics leave some out of line. */
+#ifdef __GNUC__
+#define TD_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define TD_ALWAYS_INLINE inline
+#endif
+
+typedef struct rb_cursor {
+    const int *nf, *fi;
+    const double *v;
+} rb_cursor;
+
+/* q[j] holds the value of the row solved j + 1 rows before the block's
+ * first (L: row r0 - 1 - j; U: row r0 + 1 + j).  After a block of w rows
+ * whose values are y[0 .. w - 1] in solve order it moves on by w. */
+static TD_ALWAYS_INLINE void rb_shift(double q[RB_MAX], const double y[RB_MAX], int w)
+{
+    double nq[RB_MAX];
+    for (int j = 0; j < RB_MAX; j++)
+        nq[j] = j < w ? y[w - 1 - j] : q[j - w];
+    for (int j = 0; j < RB_MAX; j++)
+        q[j] = nq[j];
+}
+
+/* One block of L: rows r0 .. r0 + w - 1, wp near entries per row.  Called
+ * with constant wp and w, so that q and y live in registers. */
+static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict b, const int *restrict P,
+                            const double *restrict rsinv, int r0, int wp, int w,
+                            double q[RB_MAX], rb_cursor *c)
+{
+    double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
+    const int *restrict nf = c->nf, *restrict fi = c->fi;
+    const double *restrict v = c->v;
+#pragma GCC unroll 4
+    for (int i = 0; i < w; i++) {
+        const int r = r0 + i, nfar = *nf++;
+        double t = b[P[r]] * rsinv[r];
+        for (int k = 0; k < nfar; k++)
+            t -= v[k] * x[fi[k]];
+        v += nfar;
+        fi += nfar;
+#pragma GCC unroll 4
+        for (int j = 0; j < wp; j++)
+            t -= v[j] * q[wp - 1 - j];
+        v += wp;
+#pragma GCC unroll 4
+        for (int j = 0; j < i; j++)
+            t -= v[j] * y[j];
+        v += i;
+        y[i] = t;
+        x[r] = t;
+    }
+    rb_shift(q, y, w);
+    c->nf = nf;
+    c->fi = fi;
+    c->v = v;
+}
+
+/* One block of U: rows r0, r0 - 1, .. r0 - w + 1, each multiplied by its
+ * reciprocal pivot once its updates are in, and stored into b in the
+ * caller's order as well. */
+static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, const int *restrict Q,
+                            const double *restrict udinv, int r0, int wp, int w,
+                            double q[RB_MAX], rb_cursor *c)
+{
+    double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
+    const int *restrict nf = c->nf, *restrict fi = c->fi;
+    const double *restrict v = c->v;
+#pragma GCC unroll 4
+    for (int i = 0; i < w; i++) {
+        const int r = r0 - i, nfar = *nf++;
+        double t = x[r];
+        for (int k = 0; k < nfar; k++)
+            t -= v[k] * x[fi[k]];
+        v += nfar;
+        fi += nfar;
+#pragma GCC unroll 4
+        for (int j = 0; j < wp; j++)
+            t -= v[j] * q[wp - 1 - j];
+        v += wp;
+#pragma GCC unroll 4
+        for (int j = 0; j < i; j++)
+            t -= v[j] * y[j];
+        v += i;
+        t *= udinv[r];
+        y[i] = t;
+        x[r] = t;
+        b[Q[r]] = t;
+    }
+    rb_shift(q, y, w);
+    c->nf = nf;
+    c->fi = fi;
+    c->v = v;
+}
+
+/* Any other block: its near and triangle entries read from x (wp and w not
+ * constant), and q reloaded from x for the next block (x has RB_MAX zeros
+ * on each side, so that a reload at the ends stays inside). */
+static void rb_lower_any(double *restrict x, const double *restrict b, const int *restrict P,
+                         const double *restrict rsinv, int r0, int wp, int w,
+                         double q[RB_MAX], rb_cursor *c)
+{
+    const int *restrict nf = c->nf, *restrict fi = c->fi;
+    const double *restrict v = c->v;
+    for (int i = 0; i < w; i++) {
+        const int r = r0 + i, nfar = *nf++;
+        double t = b[P[r]] * rsinv[r];
+        for (int k = 0; k < nfar; k++)
+            t -= v[k] * x[fi[k]];
+        v += nfar;
+        fi += nfar;
+        for (int j = 0; j < wp + i; j++)
+            t -= v[j] * x[r0 - wp + j];
+        v += wp + i;
+        x[r] = t;
+    }
+    for (int j = 0; j < RB_MAX; j++)
+        q[j] = x[r0 + w - 1 - j];
+    c->nf = nf;
+    c->fi = fi;
+    c->v = v;
+}
+
+static void rb_upper_any(double *restrict x, double *restrict b, const int *restrict Q,
+                         const double *restrict udinv, int r0, int wp, int w,
+                         double q[RB_MAX], rb_cursor *c)
+{
+    const int *restrict nf = c->nf, *restrict fi = c->fi;
+    const double *restrict v = c->v;
+    for (int i = 0; i < w; i++) {
+        const int r = r0 - i, nfar = *nf++;
+        double t = x[r];
+        for (int k = 0; k < nfar; k++)
+            t -= v[k] * x[fi[k]];
+        v += nfar;
+        fi += nfar;
+        for (int j = 0; j < wp + i; j++)
+            t -= v[j] * x[r0 + wp - j];
+        v += wp + i;
+        t *= udinv[r];
+        x[r] = t;
+        b[Q[r]] = t;
+    }
+    for (int j = 0; j < RB_MAX; j++)
+        q[j] = x[r0 - w + 1 + j];
+    c->nf = nf;
+    c->fi = fi;
+    c->v = v;
+}
+
+/* b = A^-1 b by row blocks: the same arithmetic as tri_solve(). */
+static void rows_solve(tri_factors *t, double *b)
+{
+    double *restrict x = t->x;
+    const int *restrict P = t->P, *restrict Q = t->Q;
+    const double *restrict rsinv = t->rsinv, *restrict udinv = t->udinv;
+    double q[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
+    const rowblocks *rl = &t->rl, *ru = &t->ru;
+    rb_cursor c = {rl->nf, rl->fi, rl->val};
+    for (int s = 0; s < rl->nb; s++) {
+        const int r0 = rl->r0[s];
+        switch (rl->kind[s]) {
+        case 8 * 1 + 1: rb_lower(x, b, P, rsinv, r0, 1, 1, q, &c); break;
+        case 8 * 4 + 4: rb_lower(x, b, P, rsinv, r0, 4, 4, q, &c); break;
+        default: rb_lower_any(x, b, P, rsinv, r0, rl->kind[s] / 8, rl->kind[s] % 8, q, &c); break;
+        }
+    }
+    c = (rb_cursor){ru->nf, ru->fi, ru->val};
+    for (int j = 0; j < RB_MAX; j++)
+        q[j] = 0.0;
+    for (int s = 0; s < ru->nb; s++) {
+        const int r0 = ru->r0[s];
+        switch (ru->kind[s]) {
+        case 8 * 1 + 1: rb_upper(x, b, Q, udinv, r0, 1, 1, q, &c); break;
+        case 8 * 4 + 4: rb_upper(x, b, Q, udinv, r0, 4, 4, q, &c); break;
+        default: rb_upper_any(x, b, Q, udinv, r0, ru->kind[s] / 8, ru->kind[s] % 8, q, &c); break;
+        }
+    }
 }
 
 void td_sparse_lu_free(td_sparse_lu *lu)
@@ -524,13 +852,43 @@ td_status td_sparse_lu_solve(td_sparse_lu *lu, double *b, td_error *err)
     if (lu->solves++ == FAST_SOLVE_AFTER)
         (void)tri_extract(lu);
     if (lu->tf.valid) {
-        tri_solve(&lu->tf, lu->n, b);
+        lu->last_path = TD_SPARSE_LU_PATH_ROWS;
+        rows_solve(&lu->tf, b);
         return TD_OK;
     }
+    lu->last_path = TD_SPARSE_LU_PATH_KLU;
     if (!klu_solve(lu->symbolic, lu->numeric, lu->n, 1, b, &lu->common))
         return td_error_set(err, TD_EINTERNAL, "sparse LU: KLU solve failed with status %d",
                             lu->common.status);
     return TD_OK;
+}
+
+td_status td_sparse_lu_solve_path(td_sparse_lu *lu, td_sparse_lu_path path, double *b,
+                                  td_error *err)
+{
+    if (lu->numeric == NULL)
+        return td_error_set(err, TD_EUSAGE,
+                            "sparse LU: solve called without a successful factorization");
+    if (path == TD_SPARSE_LU_PATH_KLU) {
+        if (!klu_solve(lu->symbolic, lu->numeric, lu->n, 1, b, &lu->common))
+            return td_error_set(err, TD_EINTERNAL, "sparse LU: KLU solve failed with status %d",
+                                lu->common.status);
+        return TD_OK;
+    }
+    if (!lu->tf.valid && !tri_extract(lu))
+        return td_error_set(err, TD_EUSAGE,
+                            "sparse LU: no copied factors for this %d x %d matrix (its block "
+                            "triangular form has off-diagonal blocks)", lu->n, lu->n);
+    if (path == TD_SPARSE_LU_PATH_COLUMNS)
+        tri_solve(&lu->tf, lu->n, b);
+    else
+        rows_solve(&lu->tf, b);
+    return TD_OK;
+}
+
+td_sparse_lu_path td_sparse_lu_last_path(const td_sparse_lu *lu)
+{
+    return lu->last_path;
 }
 
 td_status td_sparse_lu_solve_t(td_sparse_lu *lu, double *b, td_error *err)
