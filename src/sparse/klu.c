@@ -77,25 +77,29 @@ typedef struct supernodes {
 
 /*
  * The same factors by rows, in blocks of at most 4 consecutive rows, for the
- * solve that tri_solve() does (see rows_solve() for why).  Block b covers
- * the rows r0[b] .. r0[b] + w - 1 (L, ascending) or r0[b] .. r0[b] - w + 1
- * (U, descending), w = kind[b] % 8, taken from the supernodes, whose
- * inside triangle is dense.  Its "near" columns are the wp = kind[b] / 8
- * rows of the block solved just before it, when every row of the block has
- * an entry in each of them (wp = 0 otherwise).  Each row of a block, in
- * solve order, has nf[] "far" entries (the other columns, read from memory
- * through fi[]), then wp near entries, then the entries in the triangle of
- * the rows solved before it in the block; val[] holds them in that order,
- * the order in which the column-oriented solve applies them.
+ * solve that tri_solve() does (see rows_solve() for why).  A block of w rows
+ * starts at row r0 (L: rows r0 .. r0 + w - 1, ascending; U: r0 .. r0 - w +
+ * 1, descending) and is a piece of a supernode, whose inside triangle is
+ * dense.  Its "near" columns are the wp rows of the block solved just before
+ * it, when every row of the block has an entry in each of them (wp = 0
+ * otherwise).  Each row of a block, in solve order, has "far" entries (the
+ * other columns, read from memory through fi[], their number in nf[] when
+ * the block has any), then wp near entries, then the entries in the
+ * triangle of the rows solved before it in the block; val[] holds them in
+ * that order, the order in which the column-oriented solve applies them.
+ * Consecutive blocks of one kind (RB_KIND: wp, w and whether any row has
+ * far entries) form a run: run s has cnt[s] blocks from row r0[s].
  */
 typedef struct rowblocks {
-    int nb;
-    int *r0;
+    int nruns;
+    int *r0, *cnt;
     unsigned char *kind;
-    int *nf;                   /* size n, per row in solve order             */
+    int *nf;                   /* per row of the blocks with far entries     */
     int *fi;                   /* far column indices                         */
     double *val;
 } rowblocks;
+
+#define RB_KIND(wp, w, far) (64 * (far) + 8 * (wp) + (w))
 
 typedef struct tri_factors {
     int valid;                 /* holds the current factorization            */
@@ -272,6 +276,7 @@ static int find_supernodes(int n, const int *Cp, const int *Ci, const double *Cx
 static void rb_free(rowblocks *rb)
 {
     free(rb->r0);
+    free(rb->cnt);
     free(rb->kind);
     free(rb->nf);
     free(rb->fi);
@@ -296,11 +301,12 @@ static int find_rowblocks(int n, const int *Cp, const int *Ci, const double *Cx,
     int *next = malloc(nn * sizeof *next);
     double *Rv = malloc(nz * sizeof *Rv);
     rb->r0 = malloc(nn * sizeof *rb->r0);
+    rb->cnt = malloc(nn * sizeof *rb->cnt);
     rb->kind = malloc(nn * sizeof *rb->kind);
     rb->nf = malloc(nn * sizeof *rb->nf);
     rb->fi = malloc(nz * sizeof *rb->fi);
     rb->val = malloc(nz * sizeof *rb->val);
-    int ok = Rp && Rc && next && Rv && rb->r0 && rb->kind && rb->nf && rb->fi && rb->val;
+    int ok = Rp && Rc && next && Rv && rb->r0 && rb->cnt && rb->kind && rb->nf && rb->fi && rb->val;
     if (ok) {
         /* The transpose: rows with their columns ascending. */
         for (int p = 0; p < Cp[n]; p++)
@@ -339,6 +345,11 @@ static int find_rowblocks(int n, const int *Cp, const int *Ci, const double *Cx,
                 if (tri != i)
                     ok = 0;
             }
+            int far = 0;
+            for (int i = 0; i < w; i++) {
+                const int r = r0 + dir * i;
+                far |= Rp[r + 1] - Rp[r] > wp + i;
+            }
             for (int i = 0; ok && i < w; i++) {
                 const int r = r0 + dir * i, len = Rp[r + 1] - Rp[r];
                 /* In solve order: L's row ascending, U's descending, which
@@ -348,15 +359,22 @@ static int find_rowblocks(int n, const int *Cp, const int *Ci, const double *Cx,
                 const int nfar = len - wp - i;
                 for (int t = 0; t < nfar; t++)
                     rb->fi[nfi + t] = lower ? Rc[Rp[r] + t] : Rc[Rp[r + 1] - 1 - t];
-                rb->nf[nrow++] = nfar;
+                if (far)
+                    rb->nf[nrow++] = nfar;
                 nv += len;
                 nfi += nfar;
             }
-            rb->r0[nb] = r0;
-            rb->kind[nb++] = (unsigned char)(8 * wp + w);
+            const unsigned char kind = (unsigned char)RB_KIND(wp, w, far);
+            if (nb > 0 && rb->kind[nb - 1] == kind) {
+                rb->cnt[nb - 1]++;
+            } else {
+                rb->r0[nb] = r0;
+                rb->cnt[nb] = 1;
+                rb->kind[nb++] = kind;
+            }
             wprev = w;
         }
-    rb->nb = nb;
+    rb->nruns = nb;
     free(Rp);
     free(Rc);
     free(Rv);
@@ -611,7 +629,7 @@ static TD_ALWAYS_INLINE void rb_shift(double q[RB_MAX], const double y[RB_MAX], 
 /* One block of L: rows r0 .. r0 + w - 1, wp near entries per row.  Called
  * with constant wp and w, so that q and y live in registers. */
 static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict b, const int *restrict P,
-                            const double *restrict rsinv, int r0, int wp, int w,
+                            const double *restrict rsinv, int r0, int wp, int w, int far,
                             double q[RB_MAX], rb_cursor *c)
 {
     double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
@@ -619,7 +637,7 @@ static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict
     const double *restrict v = c->v;
 #pragma GCC unroll 4
     for (int i = 0; i < w; i++) {
-        const int r = r0 + i, nfar = *nf++;
+        const int r = r0 + i, nfar = far ? *nf++ : 0;
         double t = b[P[r]] * rsinv[r];
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
@@ -646,7 +664,7 @@ static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict
  * reciprocal pivot once its updates are in, and stored into b in the
  * caller's order as well. */
 static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, const int *restrict Q,
-                            const double *restrict udinv, int r0, int wp, int w,
+                            const double *restrict udinv, int r0, int wp, int w, int far,
                             double q[RB_MAX], rb_cursor *c)
 {
     double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
@@ -654,7 +672,7 @@ static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, co
     const double *restrict v = c->v;
 #pragma GCC unroll 4
     for (int i = 0; i < w; i++) {
-        const int r = r0 - i, nfar = *nf++;
+        const int r = r0 - i, nfar = far ? *nf++ : 0;
         double t = x[r];
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
@@ -683,13 +701,13 @@ static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, co
  * constant), and q reloaded from x for the next block (x has RB_MAX zeros
  * on each side, so that a reload at the ends stays inside). */
 static void rb_lower_any(double *restrict x, const double *restrict b, const int *restrict P,
-                         const double *restrict rsinv, int r0, int wp, int w,
+                         const double *restrict rsinv, int r0, int wp, int w, int far,
                          double q[RB_MAX], rb_cursor *c)
 {
     const int *restrict nf = c->nf, *restrict fi = c->fi;
     const double *restrict v = c->v;
     for (int i = 0; i < w; i++) {
-        const int r = r0 + i, nfar = *nf++;
+        const int r = r0 + i, nfar = far ? *nf++ : 0;
         double t = b[P[r]] * rsinv[r];
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
@@ -708,13 +726,13 @@ static void rb_lower_any(double *restrict x, const double *restrict b, const int
 }
 
 static void rb_upper_any(double *restrict x, double *restrict b, const int *restrict Q,
-                         const double *restrict udinv, int r0, int wp, int w,
+                         const double *restrict udinv, int r0, int wp, int w, int far,
                          double q[RB_MAX], rb_cursor *c)
 {
     const int *restrict nf = c->nf, *restrict fi = c->fi;
     const double *restrict v = c->v;
     for (int i = 0; i < w; i++) {
-        const int r = r0 - i, nfar = *nf++;
+        const int r = r0 - i, nfar = far ? *nf++ : 0;
         double t = x[r];
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
@@ -743,23 +761,45 @@ static void rows_solve(tri_factors *t, double *b)
     double q[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
     const rowblocks *rl = &t->rl, *ru = &t->ru;
     rb_cursor c = {rl->nf, rl->fi, rl->val};
-    for (int s = 0; s < rl->nb; s++) {
-        const int r0 = rl->r0[s];
-        switch (rl->kind[s]) {
-        case 8 * 1 + 1: rb_lower(x, b, P, rsinv, r0, 1, 1, q, &c); break;
-        case 8 * 4 + 4: rb_lower(x, b, P, rsinv, r0, 4, 4, q, &c); break;
-        default: rb_lower_any(x, b, P, rsinv, r0, rl->kind[s] / 8, rl->kind[s] % 8, q, &c); break;
+    for (int s = 0; s < rl->nruns; s++) {
+        const int r0 = rl->r0[s], cnt = rl->cnt[s], k = rl->kind[s];
+        switch (k) {
+#define RB_L(wp, w, far)                                                                   \
+    case RB_KIND(wp, w, far):                                                              \
+        for (int i = 0; i < cnt; i++)                                                      \
+            rb_lower(x, b, P, rsinv, r0 + (w) * i, wp, w, far, q, &c);                     \
+        break;
+        RB_L(1, 1, 0)
+        RB_L(1, 1, 1)
+        RB_L(4, 4, 0)
+        RB_L(4, 4, 1)
+#undef RB_L
+        default:
+            for (int i = 0; i < cnt; i++)
+                rb_lower_any(x, b, P, rsinv, r0 + (k & 7) * i, (k >> 3) & 7, k & 7, k >> 6, q, &c);
+            break;
         }
     }
     c = (rb_cursor){ru->nf, ru->fi, ru->val};
     for (int j = 0; j < RB_MAX; j++)
         q[j] = 0.0;
-    for (int s = 0; s < ru->nb; s++) {
-        const int r0 = ru->r0[s];
-        switch (ru->kind[s]) {
-        case 8 * 1 + 1: rb_upper(x, b, Q, udinv, r0, 1, 1, q, &c); break;
-        case 8 * 4 + 4: rb_upper(x, b, Q, udinv, r0, 4, 4, q, &c); break;
-        default: rb_upper_any(x, b, Q, udinv, r0, ru->kind[s] / 8, ru->kind[s] % 8, q, &c); break;
+    for (int s = 0; s < ru->nruns; s++) {
+        const int r0 = ru->r0[s], cnt = ru->cnt[s], k = ru->kind[s];
+        switch (k) {
+#define RB_U(wp, w, far)                                                                   \
+    case RB_KIND(wp, w, far):                                                              \
+        for (int i = 0; i < cnt; i++)                                                      \
+            rb_upper(x, b, Q, udinv, r0 - (w) * i, wp, w, far, q, &c);                     \
+        break;
+        RB_U(1, 1, 0)
+        RB_U(1, 1, 1)
+        RB_U(4, 4, 0)
+        RB_U(4, 4, 1)
+#undef RB_U
+        default:
+            for (int i = 0; i < cnt; i++)
+                rb_upper_any(x, b, Q, udinv, r0 - (k & 7) * i, (k >> 3) & 7, k & 7, k >> 6, q, &c);
+            break;
         }
     }
 }
