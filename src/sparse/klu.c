@@ -111,8 +111,7 @@ typedef struct tri_factors {
     double *udinv;             /* 1 / U_kk                                   */
     int *P, *Q;                /* row and column permutations                */
     double *rsinv;             /* 1 / Rs[k], the row scaling (in pivot order) */
-    double *x;                 /* workspace, size n, inside xbuf             */
-    double *xbuf;              /* x with RB_MAX zeros on each side           */
+    double *x;                 /* workspace, size n                          */
     /* klu_extract's output before the diagonals are split off. */
     int *eLp, *eLi, *eUp, *eUi;
     double *eLx, *eUx, *eRs;
@@ -396,7 +395,7 @@ static void tri_free(tri_factors *t)
     free(t->P);
     free(t->Q);
     free(t->rsinv);
-    free(t->xbuf);
+    free(t->x);
     free(t->eLp);
     free(t->eLi);
     free(t->eUp);
@@ -431,8 +430,7 @@ static int tri_extract(td_sparse_lu *lu)
         t->Q = malloc(n * sizeof *t->Q);
         t->rsinv = malloc(n * sizeof *t->rsinv);
         t->eRs = malloc(n * sizeof *t->eRs);
-        t->xbuf = calloc(n + 2 * RB_MAX, sizeof *t->xbuf);
-        t->x = t->xbuf != NULL ? t->xbuf + RB_MAX : NULL;
+        t->x = malloc(n * sizeof *t->x);
         if (!t->Lp || !t->Up || !t->eLp || !t->eUp || !t->udinv || !t->P || !t->Q ||
             !t->rsinv || !t->eRs || !t->x) {
             tri_free(t);
@@ -639,6 +637,7 @@ static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict
     for (int i = 0; i < w; i++) {
         const int r = r0 + i, nfar = far ? *nf++ : 0;
         double t = b[P[r]] * rsinv[r];
+#pragma GCC unroll 1
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
         v += nfar;
@@ -674,6 +673,7 @@ static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, co
     for (int i = 0; i < w; i++) {
         const int r = r0 - i, nfar = far ? *nf++ : 0;
         double t = x[r];
+#pragma GCC unroll 1
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
         v += nfar;
@@ -697,60 +697,10 @@ static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, co
     c->v = v;
 }
 
-/* Any other block: its near and triangle entries read from x (wp and w not
- * constant), and q reloaded from x for the next block (x has RB_MAX zeros
- * on each side, so that a reload at the ends stays inside). */
-static void rb_lower_any(double *restrict x, const double *restrict b, const int *restrict P,
-                         const double *restrict rsinv, int r0, int wp, int w, int far,
-                         double q[RB_MAX], rb_cursor *c)
-{
-    const int *restrict nf = c->nf, *restrict fi = c->fi;
-    const double *restrict v = c->v;
-    for (int i = 0; i < w; i++) {
-        const int r = r0 + i, nfar = far ? *nf++ : 0;
-        double t = b[P[r]] * rsinv[r];
-        for (int k = 0; k < nfar; k++)
-            t -= v[k] * x[fi[k]];
-        v += nfar;
-        fi += nfar;
-        for (int j = 0; j < wp + i; j++)
-            t -= v[j] * x[r0 - wp + j];
-        v += wp + i;
-        x[r] = t;
-    }
-    for (int j = 0; j < RB_MAX; j++)
-        q[j] = x[r0 + w - 1 - j];
-    c->nf = nf;
-    c->fi = fi;
-    c->v = v;
-}
-
-static void rb_upper_any(double *restrict x, double *restrict b, const int *restrict Q,
-                         const double *restrict udinv, int r0, int wp, int w, int far,
-                         double q[RB_MAX], rb_cursor *c)
-{
-    const int *restrict nf = c->nf, *restrict fi = c->fi;
-    const double *restrict v = c->v;
-    for (int i = 0; i < w; i++) {
-        const int r = r0 - i, nfar = far ? *nf++ : 0;
-        double t = x[r];
-        for (int k = 0; k < nfar; k++)
-            t -= v[k] * x[fi[k]];
-        v += nfar;
-        fi += nfar;
-        for (int j = 0; j < wp + i; j++)
-            t -= v[j] * x[r0 + wp - j];
-        v += wp + i;
-        t *= udinv[r];
-        x[r] = t;
-        b[Q[r]] = t;
-    }
-    for (int j = 0; j < RB_MAX; j++)
-        q[j] = x[r0 - w + 1 + j];
-    c->nf = nf;
-    c->fi = fi;
-    c->v = v;
-}
+/* Every kind of block, each with its constant widths. */
+#define RB_ALL_W(F, wp, far) F(wp, 1, far) F(wp, 2, far) F(wp, 3, far) F(wp, 4, far)
+#define RB_ALL_F(F, wp) RB_ALL_W(F, wp, 0) RB_ALL_W(F, wp, 1)
+#define RB_ALL(F) RB_ALL_F(F, 0) RB_ALL_F(F, 1) RB_ALL_F(F, 2) RB_ALL_F(F, 3) RB_ALL_F(F, 4)
 
 /* b = A^-1 b by row blocks: the same arithmetic as tri_solve(). */
 static void rows_solve(tri_factors *t, double *b)
@@ -769,15 +719,8 @@ static void rows_solve(tri_factors *t, double *b)
         for (int i = 0; i < cnt; i++)                                                      \
             rb_lower(x, b, P, rsinv, r0 + (w) * i, wp, w, far, q, &c);                     \
         break;
-        RB_L(1, 1, 0)
-        RB_L(1, 1, 1)
-        RB_L(4, 4, 0)
-        RB_L(4, 4, 1)
-#undef RB_L
-        default:
-            for (int i = 0; i < cnt; i++)
-                rb_lower_any(x, b, P, rsinv, r0 + (k & 7) * i, (k >> 3) & 7, k & 7, k >> 6, q, &c);
-            break;
+        RB_ALL(RB_L)
+        default: break; /* every kind is above */
         }
     }
     c = (rb_cursor){ru->nf, ru->fi, ru->val};
@@ -791,15 +734,8 @@ static void rows_solve(tri_factors *t, double *b)
         for (int i = 0; i < cnt; i++)                                                      \
             rb_upper(x, b, Q, udinv, r0 - (w) * i, wp, w, far, q, &c);                     \
         break;
-        RB_U(1, 1, 0)
-        RB_U(1, 1, 1)
-        RB_U(4, 4, 0)
-        RB_U(4, 4, 1)
-#undef RB_U
-        default:
-            for (int i = 0; i < cnt; i++)
-                rb_upper_any(x, b, Q, udinv, r0 - (k & 7) * i, (k >> 3) & 7, k & 7, k >> 6, q, &c);
-            break;
+        RB_ALL(RB_U)
+        default: break; /* every kind is above */
         }
     }
 }
