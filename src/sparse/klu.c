@@ -37,7 +37,7 @@ _Static_assert(sizeof(int) == sizeof(int32_t), "KLU int must be 32 bits");
 #define RCOND_SINGULAR DBL_EPSILON
 
 /* Solves with one factorization after which the factors are copied out of
- * KLU (klu_extract) and solved by tri_solve() below: the first solve goes
+ * KLU (klu_extract) and solved by rows_solve() below: the first solve goes
  * through klu_solve, so that a factorization used once (a full Newton
  * iteration) costs no copy. */
 #define FAST_SOLVE_AFTER 1
@@ -55,7 +55,9 @@ _Static_assert(sizeof(int) == sizeof(int32_t), "KLU int must be 32 bits");
 /*
  * A supernode of a triangular factor: w consecutive columns (in the order
  * of the solve: ascending for L, descending for U) whose entries outside the
- * supernode's own columns lie in the same m rows.  The beam nodes of a rotor
+ * supernode's own columns lie in the same m rows.  The row blocks below are
+ * cut from them; tri_solve(), the column-oriented solve that the row blocks
+ * replaced, runs on them for the benchmark and the tests (sparse/lu_path.h).  The beam nodes of a rotor
  * give supernodes of their 4-5 DOFs, so the solve reads the m row indices
  * once per supernode instead of once per entry, and updates the m gathered
  * values with w unit-stride axpy passes that the compiler vectorizes.  Each
@@ -76,8 +78,9 @@ typedef struct supernodes {
 } supernodes;
 
 /*
- * The same factors by rows, in blocks of at most 4 consecutive rows, for the
- * solve that tri_solve() does (see rows_solve() for why).  A block of w rows
+ * The same factors by rows, in blocks of at most 4 consecutive rows, for
+ * td_sparse_lu_solve's solve with the copied factors (see rows_solve() for
+ * why).  A block of w rows
  * starts at row r0 (L: rows r0 .. r0 + w - 1, ascending; U: r0 .. r0 - w +
  * 1, descending) and is a piece of a supernode, whose inside triangle is
  * dense.  Its "near" columns are the wp rows of the block solved just before

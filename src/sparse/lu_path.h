@@ -19,7 +19,8 @@ typedef enum td_sparse_lu_path {
 
 /* b = A^-1 b through path, without counting as a solve of td_sparse_lu_solve.
  * The copied-factor paths copy the factors out of KLU if that has not been
- * done yet; TD_EUSAGE when they cannot be (off-diagonal blocks). */
+ * done yet (td_sparse_lu_solve then uses the copy from its next solve on);
+ * TD_EUSAGE when they cannot be (off-diagonal blocks). */
 td_status td_sparse_lu_solve_path(td_sparse_lu *lu, td_sparse_lu_path path, double *b,
                                   td_error *err);
 
