@@ -5,11 +5,16 @@
  * bearings (eq. 3) and on the nonlinear oil films (model = film, whose
  * journal and pedestal DOFs join the block: 26 instead of 10).  Prints the
  * wall time per simulated second, the Newton iterations per step and the
- * share of the wall time spent in td_coupling_eval.
+ * share of the wall time spent in td_coupling_eval, and a fingerprint of
+ * the final state (a hash of the bits of q, q' and q''), so that a change
+ * meant to keep the arithmetic can be checked bit for bit against the
+ * build before it.
  */
 #define _POSIX_C_SOURCE 200809L
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 
 #include "simulate/train.h"
@@ -24,6 +29,20 @@ static double now_s(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* FNV-1a over the bytes of x[0 .. n-1]. */
+static uint64_t fingerprint(uint64_t h, const double *x, int32_t n)
+{
+    for (int32_t i = 0; i < n; i++) {
+        unsigned char b[sizeof(double)];
+        memcpy(b, &x[i], sizeof b);
+        for (size_t k = 0; k < sizeof b; k++) {
+            h ^= b[k];
+            h *= UINT64_C(0x100000001b3);
+        }
+    }
+    return h;
 }
 
 static int run(int film)
@@ -73,6 +92,12 @@ static int run(int film)
            label, (long)tr->md->n_dof, tr->lr_n, tr->nblock, run_s, dt, wall / run_s, 1e6 * wall / (double)steps,
            (double)td_newmark_total_iterations(nm) / (double)steps,
            td_newmark_total_factorizations(nm));
+    int32_t n = td_newmark_n(nm);
+    uint64_t h = UINT64_C(0xcbf29ce484222325);
+    h = fingerprint(h, td_newmark_q(nm), n);
+    h = fingerprint(h, td_newmark_qd(nm), n);
+    h = fingerprint(h, td_newmark_qdd(nm), n);
+    printf("%s: final state fingerprint %016llx\n", label, (unsigned long long)h);
     double coup_s = td_simulate_train_eval_s(tr, &td_element_toothed_kind);
     double film_s = td_simulate_train_eval_s(tr, &td_element_film_kind);
     printf("%s: coupling evaluation %ld calls, %.2f us each, %.1f %% of the wall time\n",
