@@ -14,6 +14,7 @@
  * printed right-hand side drops the -K q term; the residual here keeps it).
  */
 #include "turbodiag/newmark.h"
+#include "core/kernel.h"
 
 #include <float.h>
 #include <math.h>
@@ -697,7 +698,7 @@ static void trial_rates(td_newmark *nm)
  * some q is beyond q_limit or not finite, or some q' or q'' is not finite
  * (x * 0 is NaN exactly for an infinite or NaN x, so one sum tests all of
  * them), after which check_trial() names the DOF. */
-static int trial_rates_suspect(td_newmark *nm)
+TD_KERNEL_CLONES static int trial_rates_suspect(td_newmark *nm)
 {
     const double *restrict q = nm->q, *restrict v = nm->v, *restrict a = nm->a;
     const double *restrict qt = nm->qt;
@@ -744,7 +745,7 @@ static inline void md_group(double *restrict b, const double *restrict P, int32_
  * into b.  M w1 and D w2 are dot products per column of the stored
  * transposes (no scattered writes), both in one pass over their union
  * pattern. */
-static void linear_rhs(td_newmark *nm, double *restrict b)
+TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
 {
     int32_t n = nm->n;
     const double *restrict q = nm->q, *restrict v = nm->v, *restrict a = nm->a;

@@ -26,6 +26,13 @@ struct td_simrun {
     size_t nprobes;
     double *q_static;
     double *q0, *v0, *a0;       /* state at the start of the current step   */
+    /* The load of simrun_load(): its constant part (gravity plus the extra
+     * load, size n) and the DOFs of the unbalance (ld_n of them, with their
+     * cosine and sine coefficients), the only entries that change. */
+    double *ld_base;
+    int32_t ld_n;
+    int32_t *ld_dof;
+    double *ld_cos, *ld_sin;
     size_t samples_done;
     unsigned long steps_since;  /* steps counted for the progress calls    */
 };
@@ -120,32 +127,62 @@ double td_simrun_angle_rad(const td_simrun_config *c, double t_s)
     return phi;
 }
 
+/* The constant part of the load and the list of the unbalance DOFs, for
+ * simrun_load(). */
+static td_status load_setup(td_simrun *sr, const td_fe_model *md, const td_simrun_config *cfg)
+{
+    const int32_t n = sr->n;
+    sr->ld_base = calloc((size_t)n, sizeof *sr->ld_base);
+    if (sr->ld_base == NULL)
+        return TD_ENOMEM;
+    for (int32_t i = 0; i < n; i++) {
+        double p = md->f_gravity_n != NULL ? md->f_gravity_n[i] : 0.0;
+        if (cfg->f_extra_n != NULL)
+            p += cfg->f_extra_n[i];
+        sr->ld_base[i] = p;
+    }
+    int32_t m = 0;
+    for (int32_t i = 0; i < n; i++)
+        m += (md->f_unbalance_cos != NULL && md->f_unbalance_cos[i] != 0) ||
+             (md->f_unbalance_sin != NULL && md->f_unbalance_sin[i] != 0);
+    sr->ld_dof = malloc((size_t)(m > 0 ? m : 1) * sizeof *sr->ld_dof);
+    sr->ld_cos = malloc((size_t)(m > 0 ? m : 1) * sizeof *sr->ld_cos);
+    sr->ld_sin = malloc((size_t)(m > 0 ? m : 1) * sizeof *sr->ld_sin);
+    if (sr->ld_dof == NULL || sr->ld_cos == NULL || sr->ld_sin == NULL)
+        return TD_ENOMEM;
+    m = 0;
+    for (int32_t i = 0; i < n; i++) {
+        const double fc = md->f_unbalance_cos != NULL ? md->f_unbalance_cos[i] : 0.0;
+        const double fs = md->f_unbalance_sin != NULL ? md->f_unbalance_sin[i] : 0.0;
+        if (fc != 0 || fs != 0) {
+            sr->ld_dof[m] = i;
+            sr->ld_cos[m] = fc;
+            sr->ld_sin[m] = fs;
+            m++;
+        }
+    }
+    sr->ld_n = m;
+    return TD_OK;
+}
+
 /* P(t) = f_gravity + Omega^2 (Fc cos phi + Fs sin phi)
  *        + Omega' (Fc sin phi - Fs cos phi), phi the rotor's angle. */
 static int simrun_load(void *user, double t_s, double *P)
 {
     const td_simrun *sr = user;
-    const td_fe_model *md = sr->md;
     double w = td_simrun_speed_rad_s(&sr->cfg, t_s), w2 = w * w;
     double wd = td_simrun_accel_rad_s2(&sr->cfg, t_s);
     double phi = td_simrun_angle_rad(&sr->cfg, t_s), cp = cos(phi), sp = sin(phi);
     double c = w2 * cp + wd * sp, s = w2 * sp - wd * cp;
-    /* Called at every step: the parts present are summed in their own
-     * passes (in the order of the single-pass sum, so the same bits). */
-    const int32_t n = sr->n;
-    if (md->f_gravity_n != NULL)
-        memcpy(P, md->f_gravity_n, (size_t)n * sizeof *P);
-    else
-        memset(P, 0, (size_t)n * sizeof *P);
-    if (sr->cfg.f_extra_n != NULL)
-        for (int32_t i = 0; i < n; i++)
-            P[i] += sr->cfg.f_extra_n[i];
-    if (md->f_unbalance_cos != NULL)
-        for (int32_t i = 0; i < n; i++)
-            P[i] += c * md->f_unbalance_cos[i];
-    if (md->f_unbalance_sin != NULL)
-        for (int32_t i = 0; i < n; i++)
-            P[i] += s * md->f_unbalance_sin[i];
+    /* Called at every step, so only the unbalance DOFs are formed: P is
+     * the same numbers as gravity + extra + c f_cos + s f_sin summed in
+     * that order over every DOF (an entry with no unbalance gains c 0 +
+     * s 0, which changes nothing but the sign of a zero). */
+    memcpy(P, sr->ld_base, (size_t)sr->n * sizeof *P);
+    for (int32_t k = 0; k < sr->ld_n; k++) {
+        const int32_t i = sr->ld_dof[k];
+        P[i] = (P[i] + c * sr->ld_cos[k]) + s * sr->ld_sin[k];
+    }
     return 0;
 }
 
@@ -215,6 +252,10 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_fe_model *md,
         goto fail;
     }
     memcpy(sr->probes, probes, nprobes * sizeof *sr->probes);
+    if (load_setup(sr, md, cfg) != TD_OK) {
+        td_error_set(err, TD_ENOMEM, "simulation: out of memory for %ld DOF", (long)sr->n);
+        goto fail;
+    }
 
     /* D = C + Omega G on the union pattern. */
     size_t np = 0;
@@ -300,6 +341,10 @@ void td_simrun_free(td_simrun *sr)
     free(sr->q0);
     free(sr->v0);
     free(sr->a0);
+    free(sr->ld_base);
+    free(sr->ld_dof);
+    free(sr->ld_cos);
+    free(sr->ld_sin);
     free(sr);
 }
 
