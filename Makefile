@@ -66,6 +66,11 @@ KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
                 coupling/coupling.o film/film.o simulate/train.o simulate/element.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
+# The coupling's packet loop is written to vectorise across the packets
+# (src/coupling/coupling.c, eval_packets): sqrt without the errno branch
+# and selects computed on every packet need these two.  Neither changes a
+# result: no operation is reordered, contracted or approximated.
+$(BUILD)/src/coupling/coupling.o: CFLAGS += -fno-math-errno -fno-trapping-math
 # A kernel listed under a path that no longer exists would silently build at
 # OPT (the module rename of eebef94 did that to newmark.c).
 $(foreach o,$(KERNEL_OBJ),$(if $(wildcard $(o:$(BUILD)/%.o=%.c)),,\

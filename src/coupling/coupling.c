@@ -478,32 +478,44 @@ typedef struct jac_sums {
     basis6 a;                   /* cx1 (only ss, sc, cc used)                */
 } jac_sums;
 
-/* Adds coef times the basis of one angle (sine s, cosine c) to b. */
-static void basis6_add(basis6 *b, double coef, double s, double c)
-{
-    const double ts = coef * s, tc = coef * c;
-    b->ss += ts * s;
-    b->sc += ts * c;
-    b->cc += tc * c;
-    b->s += ts;
-    b->c += tc;
-    b->n += coef;
-}
+/* Packets per block of the packet loop of td_coupling_eval: the block's
+ * per-packet arrays (about 40 of them on the stack, 10 kB) stay in the L1
+ * cache between the passes. */
+#define PACKET_BLOCK 32
 
-/* basis6_add() for n packets, sines s[] and cosines c[]; one sum at a time
- * so that its six accumulators stay in registers. */
-static void basis6_add_n(basis6 *b, const double coef[], const double s[], const double c[],
-                         int n)
+/* Adds to b the basis terms of n packets with coefficients coef[] and
+ * angles of sines s[] and cosines c[]: ss += (coef s) s, sc += (coef s) c,
+ * cc += (coef c) c, then (terms > 3) s += coef s, c += coef c, and
+ * (terms > 5) n += coef.  The products go through arrays first, so that
+ * their loop vectorises across the packets; the sums then run packet by
+ * packet in k order, each in its own accumulator, which keeps every sum the
+ * same bits as a plain per-packet loop (a vectorised reduction would add in
+ * another order).  A packet that contributes nothing has coef 0, whose
+ * terms are +-0 and leave a sum unchanged: a sum that starts at +0 is never
+ * -0, and x + (+-0) = x for every other x. */
+static inline __attribute__((always_inline)) void
+basis6_sum(basis6 *b, const double *coef, const double *s, const double *c, int n, int terms)
 {
+    double tss[PACKET_BLOCK], tsc[PACKET_BLOCK], tcc[PACKET_BLOCK], ts[PACKET_BLOCK],
+        tc[PACKET_BLOCK];
+    for (int i = 0; i < n; i++) {
+        ts[i] = coef[i] * s[i];
+        tc[i] = coef[i] * c[i];
+        tss[i] = ts[i] * s[i];
+        tsc[i] = ts[i] * c[i];
+        tcc[i] = tc[i] * c[i];
+    }
     double ss = b->ss, sc = b->sc, cc = b->cc, s1 = b->s, c1 = b->c, n1 = b->n;
     for (int i = 0; i < n; i++) {
-        const double ts = coef[i] * s[i], tc = coef[i] * c[i];
-        ss += ts * s[i];
-        sc += ts * c[i];
-        cc += tc * c[i];
-        s1 += ts;
-        c1 += tc;
-        n1 += coef[i];
+        ss += tss[i];
+        sc += tsc[i];
+        cc += tcc[i];
+        if (terms > 3) {
+            s1 += ts[i];
+            c1 += tc[i];
+        }
+        if (terms > 5)
+            n1 += coef[i];
     }
     b->ss = ss;
     b->sc = sc;
@@ -585,11 +597,6 @@ static void jac_assemble(const td_coupling_model *cm, const jac_sums *js, double
     Kr[1 * NR + 0] += -cw * half;
 }
 
-/* Packets per block of the packet loop of td_coupling_eval: enough for the
- * processor to overlap the square roots of many packets, few enough that
- * the block's coefficients (7 arrays on the stack) stay in the L1 cache. */
-#define PACKET_BLOCK 32
-
 /* (al, be) with su X + cu Y = sin(alpha_k) al + cos(alpha_k) be for
  * u = alpha_k + phi, (cf, sf) = cos and sin phi. */
 static void fixed_frame(double X, double Y, double cf, double sf, double *al, double *be)
@@ -598,12 +605,28 @@ static void fixed_frame(double X, double Y, double cf, double sf, double *al, do
     *be = sf * X + cf * Y;
 }
 
-void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle_rad,
-                      const double q[NDOF], const double qd[NDOF], double F[NDOF],
-                      double dFdq[NDOF * NDOF], double dFdqd[NDOF * NDOF],
-                      td_coupling_state *per_packet_out)
+/* The packet loop is written as branch-free passes over arrays, which GCC
+ * vectorises across the packets (the Makefile builds this file with
+ * -fno-math-errno, so that sqrt needs no error branch, and
+ * -fno-trapping-math, so that the selects below may be computed on every
+ * packet; neither changes a result).  On x86-64 Linux the evaluation is
+ * compiled twice, for AVX2 (4 doubles per instruction) and for the
+ * baseline (SSE2, 2), and the dynamic loader picks one for the processor.
+ * Both give the same bits: every operation is the same IEEE operation in
+ * the same order (AVX2 does not bring FMA, and -std=c11 contracts
+ * nothing), and every sum over the packets still runs in k order.  No
+ * AVX-512 clone: valgrind cannot run it. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define TD_PACKET_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define TD_PACKET_CLONES
+#endif
+
+TD_PACKET_CLONES
+static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, const double q[NDOF],
+                         const double qd[NDOF], double F[NDOF], double dFdq[NDOF * NDOF],
+                         double dFdqd[NDOF * NDOF], td_coupling_state *per_packet_out)
 {
-    (void)t_s;
     double r[NR], rd[NR];
     apply_p(cm, q, r);
     apply_p(cm, qd, rd);
@@ -646,6 +669,7 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
     const double *const gapv = cm->gap, *const kyv = cm->ky, *const fricv = cm->fric;
     const double c = cm->c_y, vr2 = cm->v_reg * cm->v_reg;
     const double radial_gap = cm->radial_gap, k_z = cm->k_z;
+    const int has_stop = radial_gap > 0;
     const int jac = dFdq != NULL || dFdqd != NULL;
 
     /* Force sums in the frame of the fixed notch angles a = alpha_k:
@@ -655,20 +679,31 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
     jac_sums js;
     memset(&js, 0, sizeof js);
 
-    /* The packets go in blocks.  The first pass over a block computes the
-     * forces and, for the packets in flank contact, the coefficients of
-     * their Jacobian terms; the second adds those to the sums.  The split
-     * matters for speed: the coefficients of a sliding packet wait for two
-     * square roots and a division, and with the sums in the same pass the
-     * processor could not overlap enough packets to hide that latency. */
     for (int k0 = 0; k0 < nz; k0 += PACKET_BLOCK) {
-        const int k1 = nz - k0 > PACKET_BLOCK ? k0 + PACKET_BLOCK : nz;
-        int nc = 0;                 /* packets of the block in flank contact     */
-        double csa[PACKET_BLOCK], cca[PACKET_BLOCK]; /* their sin, cos alpha_k   */
-        double cky[PACKET_BLOCK], ckz[PACKET_BLOCK], ccz[PACKET_BLOCK], ckx[PACKET_BLOCK],
-            ccx[PACKET_BLOCK];      /* their ky2, kz2, cz3, kx2, cx1             */
-        for (int k = k0; k < k1; k++) {
-            const double sk = sa[k], ck = ca[k];
+        const int n = nz - k0 > PACKET_BLOCK ? PACKET_BLOCK : nz - k0;
+        const double *const sk_ = sa + k0, *const ck_ = ca + k0;
+        const double *const gap_ = gapv + k0, *const ky_ = kyv + k0, *const f_ = fricv + k0;
+        /* Per packet of the block: d, d', the force, the dissipated power,
+         * the contact flags (as doubles, so that the loop has one element
+         * size), the terms of the force sums and the Jacobian coefficients
+         * ky2, kz2, kz3, cz3, kx2, cx1 (0 for a packet that adds none). */
+        double D1[PACKET_BLOCK], D2[PACKET_BLOCK], D3[PACKET_BLOCK];
+        double DD1[PACKET_BLOCK], DD2[PACKET_BLOCK], DD3[PACKET_BLOCK];
+        double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK];
+        double CT[PACKET_BLOCK], RCT[PACKET_BLOCK];
+        double TP1[PACKET_BLOCK], TP2[PACKET_BLOCK], TQ2[PACKET_BLOCK], TPS[PACKET_BLOCK],
+            TPC[PACKET_BLOCK];
+        double CKY[PACKET_BLOCK], CKZ[PACKET_BLOCK], CKR[PACKET_BLOCK], CCZ[PACKET_BLOCK],
+            CKX[PACKET_BLOCK], CCX[PACKET_BLOCK];
+        int ncon = 0, nfr = 0, nrad = 0;
+
+        /* Pass 1, across the packets: the force law with selects instead of
+         * branches.  The quiet comparisons (isgreaterequal...) give the
+         * same answers as >= on numbers and no exception on a NaN.  The
+         * friction's square roots and division run on every packet; where
+         * they are not wanted the select drops them. */
+        for (int i = 0; i < n; i++) {
+            const double sk = sk_[i], ck = ck_[i];
             const double d1 = sk * a1 + ck * b1;
             const double d2 = sk * a2 + ck * b2 + g2;
             const double d3 = sk * a3 + ck * b3 + g3;
@@ -676,85 +711,114 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
             const double dd2 = sk * a5 + ck * b5 + g5;
             const double dd3 = sk * a6 + ck * b6 + g6;
 
-            double Fx = 0, Fy = -c * dd2, Fz = 0;
-            double power = c * dd2 * dd2;
-            int contact = 0, rcontact = 0;
+            /* Oil film on every packet. */
+            const double Fy0 = -c * dd2;
+            const double power0 = c * dd2 * dd2;
 
-            const double gap = gapv[k];
+            /* Flank contact beyond the gap, on the side of d(2). */
+            const double gap = gap_[i], kk = ky_[i], f = f_[i];
             const double ad2 = fabs(d2);
-            if (ad2 >= gap) {
-                const double sg = d2 >= 0 ? 1.0 : -1.0;
-                const double kk = kyv[k];
-                const double Nk = kk * (ad2 - gap);
-                contact = d2 >= 0 ? 1 : -1;
-                Fy -= sg * Nk;
-                const double f = fricv[k];
-                /* Without friction these stay 0 and so do the friction
-                 * terms of the Jacobians. */
-                double h1 = 0, h3 = 0, s1 = 0, s3 = 0, fN = 0;
-                if (f > 0) {
-                    /* Regularised sign v / sqrt(v^2 + v_reg^2) in both
-                     * directions with one division: 1 / (r1 r3) times r3 and
-                     * r1. */
-                    const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
-                    const double p13 = 1.0 / (r1 * r3);
-                    h1 = r3 * p13;
-                    h3 = r1 * p13;
-                    s1 = dd1 * h1;
-                    s3 = dd3 * h3;
-                    fN = f * Nk;
-                    Fx = -fN * s1;
-                    Fz = -fN * s3;
-                    power += fN * (dd1 * s1 + dd3 * s3);
-                    Pxs += sk * Fx;
-                    Pxc += ck * Fx;
-                }
-                if (jac) {
-                    const double fks = -f * kk * sg, fNv = -fN * vr2;
-                    csa[nc] = sk;
-                    cca[nc] = ck;
-                    cky[nc] = -kk;
-                    ckz[nc] = fks * s3;
-                    ccz[nc] = fNv * h3 * h3 * h3;
-                    ckx[nc] = fks * s1;
-                    ccx[nc] = fNv * h1 * h1 * h1;
-                    nc++;
-                }
-            }
-            if (radial_gap > 0 && fabs(d3) >= radial_gap) {
-                const double sg3 = d3 >= 0 ? 1.0 : -1.0;
-                Fz -= k_z * sg3 * (fabs(d3) - radial_gap);
-                rcontact = 1;
-                if (jac)
-                    basis6_add(&js.z, -k_z, sk, ck);
-            }
+            const int con = isgreaterequal(ad2, gap);
+            const int pos = isgreaterequal(d2, 0.0);
+            const double sg = pos ? 1.0 : -1.0;
+            const double Nk = kk * (ad2 - gap);
+            const double Fy = con ? Fy0 - sg * Nk : Fy0;
 
-            P1 += sk * Fy + ck * Fz;
-            P2 += ck * Fy - sk * Fz;
-            Q2 += -Rc * Fy - Rs * Fz;
+            /* Friction f N_k on a packet in contact with f > 0, regularised
+             * sign v / sqrt(v^2 + v_reg^2) in both directions with one
+             * division: 1 / (r1 r3) times r3 and r1. */
+            const int fr = con & isgreater(f, 0.0);
+            const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
+            const double p13 = 1.0 / (r1 * r3);
+            const double h1 = r3 * p13, h3 = r1 * p13;
+            const double s1 = dd1 * h1, s3 = dd3 * h3;
+            const double fN = f * Nk;
+            const double Fx = fr ? -fN * s1 : 0.0;
+            const double Fzf = fr ? -fN * s3 : 0.0;
+            const double power = fr ? power0 + fN * (dd1 * s1 + dd3 * s3) : power0;
 
-            if (per_packet_out) {
-                td_coupling_state *st = &per_packet_out[k];
-                st->d_m[0] = d1;
-                st->d_m[1] = d2;
-                st->d_m[2] = d3;
-                st->dd_m_s[0] = dd1;
-                st->dd_m_s[1] = dd2;
-                st->dd_m_s[2] = dd3;
-                st->force_n[0] = Fx;
-                st->force_n[1] = Fy;
-                st->force_n[2] = Fz;
-                st->contact = contact;
-                st->radial_contact = rcontact;
-                st->slip_m_s = sqrt(dd1 * dd1 + dd3 * dd3);
-                st->power_w = power;
+            /* Radial stop, frictionless. */
+            const double ad3 = fabs(d3);
+            const int rad = has_stop & isgreaterequal(ad3, radial_gap);
+            const double sg3 = isgreaterequal(d3, 0.0) ? 1.0 : -1.0;
+            const double Fz = rad ? Fzf - k_z * sg3 * (ad3 - radial_gap) : Fzf;
+
+            TP1[i] = sk * Fy + ck * Fz;
+            TP2[i] = ck * Fy - sk * Fz;
+            TQ2[i] = -Rc * Fy - Rs * Fz;
+            TPS[i] = sk * Fx;
+            TPC[i] = ck * Fx;
+
+            /* Jacobian coefficients (see jac_sums). */
+            const double fks = -f * kk * sg, fNv = -fN * vr2;
+            CKY[i] = con ? -kk : 0.0;
+            CKZ[i] = fr ? fks * s3 : 0.0;
+            CCZ[i] = fr ? fNv * h3 * h3 * h3 : 0.0;
+            CKX[i] = fr ? fks * s1 : 0.0;
+            CCX[i] = fr ? fNv * h1 * h1 * h1 : 0.0;
+            CKR[i] = rad ? -k_z : 0.0;
+            ncon += con;
+            nfr += fr;
+            nrad += rad;
+
+            D1[i] = d1;
+            D2[i] = d2;
+            D3[i] = d3;
+            DD1[i] = dd1;
+            DD2[i] = dd2;
+            DD3[i] = dd3;
+            FX[i] = Fx;
+            FY[i] = Fy;
+            FZ[i] = Fz;
+            PW[i] = power;
+            CT[i] = con ? sg : 0.0;
+            RCT[i] = rad ? 1.0 : 0.0;
+        }
+
+        /* Pass 2: the force sums, packet by packet in k order.  A packet
+         * without friction has Fx = +0, whose terms leave the sums as they
+         * are (basis6_sum). */
+        for (int i = 0; i < n; i++) {
+            P1 += TP1[i];
+            P2 += TP2[i];
+            Q2 += TQ2[i];
+            Pxs += TPS[i];
+            Pxc += TPC[i];
+        }
+
+        /* Pass 3: the Jacobian sums; a basis none of whose packets in the
+         * block contributes is skipped (its terms would all be zero). */
+        if (jac) {
+            if (ncon > 0)
+                basis6_sum(&js.y, CKY, sk_, ck_, n, 6);
+            if (nfr > 0) {
+                basis6_sum(&js.b, CKZ, sk_, ck_, n, 6);
+                basis6_sum(&js.d, CCZ, sk_, ck_, n, 6);
+                basis6_sum(&js.x, CKX, sk_, ck_, n, 5);
+                basis6_sum(&js.a, CCX, sk_, ck_, n, 3);
+            }
+            if (nrad > 0)
+                basis6_sum(&js.z, CKR, sk_, ck_, n, 6);
+        }
+
+        if (per_packet_out) {
+            for (int i = 0; i < n; i++) {
+                td_coupling_state *st = &per_packet_out[k0 + i];
+                st->d_m[0] = D1[i];
+                st->d_m[1] = D2[i];
+                st->d_m[2] = D3[i];
+                st->dd_m_s[0] = DD1[i];
+                st->dd_m_s[1] = DD2[i];
+                st->dd_m_s[2] = DD3[i];
+                st->force_n[0] = FX[i];
+                st->force_n[1] = FY[i];
+                st->force_n[2] = FZ[i];
+                st->contact = (int)CT[i];
+                st->radial_contact = (int)RCT[i];
+                st->slip_m_s = sqrt(DD1[i] * DD1[i] + DD3[i] * DD3[i]);
+                st->power_w = PW[i];
             }
         }
-        basis6_add_n(&js.y, cky, csa, cca, nc);
-        basis6_add_n(&js.b, ckz, csa, cca, nc);
-        basis6_add_n(&js.d, ccz, csa, cca, nc);
-        basis6_add_n(&js.x, ckx, csa, cca, nc);
-        basis6_add_n(&js.a, ccx, csa, cca, nc);
     }
 
     /* Q = sum S^T F_k turned by the spin: su Fy + cu Fz, -cu Fy + su Fz,
@@ -775,6 +839,15 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
         congruence(cm, Kr, dFdq);
     if (dFdqd)
         congruence(cm, Cr, dFdqd);
+}
+
+void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle_rad,
+                      const double q[NDOF], const double qd[NDOF], double F[NDOF],
+                      double dFdq[NDOF * NDOF], double dFdqd[NDOF * NDOF],
+                      td_coupling_state *per_packet_out)
+{
+    (void)t_s;
+    eval_packets(cm, spin_angle_rad, q, qd, F, dFdq, dFdqd, per_packet_out);
 }
 
 void td_coupling_summarize(const td_coupling_state *st, size_t n, td_coupling_summary *out)
