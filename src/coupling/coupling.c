@@ -622,6 +622,131 @@ static void fixed_frame(double X, double Y, double cf, double sf, double *al, do
 #define TD_PACKET_CLONES
 #endif
 
+/* Loop invariants of the packet loop: the coefficients of d and d' in the
+ * frame of the fixed notch angles (td_coupling_eval) and the force law's
+ * constants. */
+typedef struct packet_frame {
+    double a1, b1, a2, b2, a3, b3, a4, b4, a5, b5, a6, b6, g2, g3, g5, g6;
+    double c, vr2, radial_gap, k_z, Rc, Rs;
+} packet_frame;
+
+/* Per packet of a block: d, d', the force, the dissipated power and the
+ * contact flags (as doubles, so that the loop has one element size; only
+ * filled for the per-packet states), the terms of the force sums and the
+ * Jacobian coefficients ky2, kz2, kz3, cz3, kx2, cx1 (0 for a packet that
+ * adds none); and how many packets of the block are in flank contact, in
+ * contact with friction and on the radial stop. */
+typedef struct packet_block {
+    double D1[PACKET_BLOCK], D2[PACKET_BLOCK], D3[PACKET_BLOCK];
+    double DD1[PACKET_BLOCK], DD2[PACKET_BLOCK], DD3[PACKET_BLOCK];
+    double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK];
+    double CT[PACKET_BLOCK], RCT[PACKET_BLOCK];
+    double TP1[PACKET_BLOCK], TP2[PACKET_BLOCK], TQ2[PACKET_BLOCK], TPS[PACKET_BLOCK],
+        TPC[PACKET_BLOCK];
+    double CKY[PACKET_BLOCK], CKZ[PACKET_BLOCK], CKR[PACKET_BLOCK], CCZ[PACKET_BLOCK],
+        CKX[PACKET_BLOCK], CCX[PACKET_BLOCK];
+    int ncon, nfr, nrad;
+} packet_block;
+
+/* Pass 1 over n packets, across the packets: the force law with selects
+ * instead of branches.  The quiet comparisons (isgreaterequal...) give the
+ * same answers as >= on numbers and no exception on a NaN.  The friction's
+ * square roots and division run on every packet; where they are not
+ * wanted the select drops them.  Inlined with the constant flags states
+ * (fill the per-packet states) and stop (a radial stop is set), so that
+ * each variant carries only the work it needs. */
+static inline __attribute__((always_inline)) void
+packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, const double *gap_,
+              const double *ky_, const double *f_, int n, packet_block *pb, const int states,
+              const int stop)
+{
+    const double a1 = pf->a1, b1 = pf->b1, a2 = pf->a2, b2 = pf->b2, a3 = pf->a3, b3 = pf->b3;
+    const double a4 = pf->a4, b4 = pf->b4, a5 = pf->a5, b5 = pf->b5, a6 = pf->a6, b6 = pf->b6;
+    const double g2 = pf->g2, g3 = pf->g3, g5 = pf->g5, g6 = pf->g6;
+    const double c = pf->c, vr2 = pf->vr2, radial_gap = pf->radial_gap, k_z = pf->k_z;
+    const double Rc = pf->Rc, Rs = pf->Rs;
+    int ncon = 0, nfr = 0, nrad = 0;
+    for (int i = 0; i < n; i++) {
+        const double sk = sk_[i], ck = ck_[i];
+        const double d1 = sk * a1 + ck * b1;
+        const double d2 = sk * a2 + ck * b2 + g2;
+        const double d3 = sk * a3 + ck * b3 + g3;
+        const double dd1 = sk * a4 + ck * b4;
+        const double dd2 = sk * a5 + ck * b5 + g5;
+        const double dd3 = sk * a6 + ck * b6 + g6;
+
+        /* Oil film on every packet. */
+        const double Fy0 = -c * dd2;
+
+        /* Flank contact beyond the gap, on the side of d(2). */
+        const double gap = gap_[i], kk = ky_[i], f = f_[i];
+        const double ad2 = fabs(d2);
+        const int con = isgreaterequal(ad2, gap);
+        const double sg = isgreaterequal(d2, 0.0) ? 1.0 : -1.0;
+        const double Nk = kk * (ad2 - gap);
+        const double Fy = con ? Fy0 - sg * Nk : Fy0;
+
+        /* Friction f N_k on a packet in contact with f > 0, regularised
+         * sign v / sqrt(v^2 + v_reg^2) in both directions with one
+         * division: 1 / (r1 r3) times r3 and r1. */
+        const int fr = con & isgreater(f, 0.0);
+        const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
+        const double p13 = 1.0 / (r1 * r3);
+        const double h1 = r3 * p13, h3 = r1 * p13;
+        const double s1 = dd1 * h1, s3 = dd3 * h3;
+        const double fN = f * Nk;
+        const double Fx = fr ? -fN * s1 : 0.0;
+        const double Fzf = fr ? -fN * s3 : 0.0;
+
+        /* Radial stop, frictionless. */
+        double Fz = Fzf;
+        int rad = 0;
+        if (stop) {
+            const double ad3 = fabs(d3);
+            rad = isgreaterequal(ad3, radial_gap);
+            const double sg3 = isgreaterequal(d3, 0.0) ? 1.0 : -1.0;
+            Fz = rad ? Fzf - k_z * sg3 * (ad3 - radial_gap) : Fzf;
+            pb->CKR[i] = rad ? -k_z : 0.0;
+            nrad += rad;
+        }
+
+        pb->TP1[i] = sk * Fy + ck * Fz;
+        pb->TP2[i] = ck * Fy - sk * Fz;
+        pb->TQ2[i] = -Rc * Fy - Rs * Fz;
+        pb->TPS[i] = sk * Fx;
+        pb->TPC[i] = ck * Fx;
+
+        /* Jacobian coefficients (see jac_sums). */
+        const double fks = -f * kk * sg, fNv = -fN * vr2;
+        pb->CKY[i] = con ? -kk : 0.0;
+        pb->CKZ[i] = fr ? fks * s3 : 0.0;
+        pb->CCZ[i] = fr ? fNv * h3 * h3 * h3 : 0.0;
+        pb->CKX[i] = fr ? fks * s1 : 0.0;
+        pb->CCX[i] = fr ? fNv * h1 * h1 * h1 : 0.0;
+        ncon += con;
+        nfr += fr;
+
+        if (states) {
+            const double power0 = c * dd2 * dd2;
+            pb->D1[i] = d1;
+            pb->D2[i] = d2;
+            pb->D3[i] = d3;
+            pb->DD1[i] = dd1;
+            pb->DD2[i] = dd2;
+            pb->DD3[i] = dd3;
+            pb->FX[i] = Fx;
+            pb->FY[i] = Fy;
+            pb->FZ[i] = Fz;
+            pb->PW[i] = fr ? power0 + fN * (dd1 * s1 + dd3 * s3) : power0;
+            pb->CT[i] = con ? sg : 0.0;
+            pb->RCT[i] = rad ? 1.0 : 0.0;
+        }
+    }
+    pb->ncon = ncon;
+    pb->nfr = nfr;
+    pb->nrad = nrad;
+}
+
 TD_PACKET_CLONES
 static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, const double q[NDOF],
                          const double qd[NDOF], double F[NDOF], double dFdq[NDOF * NDOF],
@@ -671,6 +796,8 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
     const double radial_gap = cm->radial_gap, k_z = cm->k_z;
     const int has_stop = radial_gap > 0;
     const int jac = dFdq != NULL || dFdqd != NULL;
+    const packet_frame pf = {a1, b1, a2, b2, a3, b3, a4, b4, a5, b5, a6, b6, g2, g3, g5, g6,
+                             c, vr2, radial_gap, k_z, Rc, Rs};
 
     /* Force sums in the frame of the fixed notch angles a = alpha_k:
      * P1 = sum sin(a) Fy + cos(a) Fz, P2 = sum cos(a) Fy - sin(a) Fz,
@@ -683,140 +810,61 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
         const int n = nz - k0 > PACKET_BLOCK ? PACKET_BLOCK : nz - k0;
         const double *const sk_ = sa + k0, *const ck_ = ca + k0;
         const double *const gap_ = gapv + k0, *const ky_ = kyv + k0, *const f_ = fricv + k0;
-        /* Per packet of the block: d, d', the force, the dissipated power,
-         * the contact flags (as doubles, so that the loop has one element
-         * size), the terms of the force sums and the Jacobian coefficients
-         * ky2, kz2, kz3, cz3, kx2, cx1 (0 for a packet that adds none). */
-        double D1[PACKET_BLOCK], D2[PACKET_BLOCK], D3[PACKET_BLOCK];
-        double DD1[PACKET_BLOCK], DD2[PACKET_BLOCK], DD3[PACKET_BLOCK];
-        double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK];
-        double CT[PACKET_BLOCK], RCT[PACKET_BLOCK];
-        double TP1[PACKET_BLOCK], TP2[PACKET_BLOCK], TQ2[PACKET_BLOCK], TPS[PACKET_BLOCK],
-            TPC[PACKET_BLOCK];
-        double CKY[PACKET_BLOCK], CKZ[PACKET_BLOCK], CKR[PACKET_BLOCK], CCZ[PACKET_BLOCK],
-            CKX[PACKET_BLOCK], CCX[PACKET_BLOCK];
-        int ncon = 0, nfr = 0, nrad = 0;
-
-        /* Pass 1, across the packets: the force law with selects instead of
-         * branches.  The quiet comparisons (isgreaterequal...) give the
-         * same answers as >= on numbers and no exception on a NaN.  The
-         * friction's square roots and division run on every packet; where
-         * they are not wanted the select drops them. */
-        for (int i = 0; i < n; i++) {
-            const double sk = sk_[i], ck = ck_[i];
-            const double d1 = sk * a1 + ck * b1;
-            const double d2 = sk * a2 + ck * b2 + g2;
-            const double d3 = sk * a3 + ck * b3 + g3;
-            const double dd1 = sk * a4 + ck * b4;
-            const double dd2 = sk * a5 + ck * b5 + g5;
-            const double dd3 = sk * a6 + ck * b6 + g6;
-
-            /* Oil film on every packet. */
-            const double Fy0 = -c * dd2;
-            const double power0 = c * dd2 * dd2;
-
-            /* Flank contact beyond the gap, on the side of d(2). */
-            const double gap = gap_[i], kk = ky_[i], f = f_[i];
-            const double ad2 = fabs(d2);
-            const int con = isgreaterequal(ad2, gap);
-            const int pos = isgreaterequal(d2, 0.0);
-            const double sg = pos ? 1.0 : -1.0;
-            const double Nk = kk * (ad2 - gap);
-            const double Fy = con ? Fy0 - sg * Nk : Fy0;
-
-            /* Friction f N_k on a packet in contact with f > 0, regularised
-             * sign v / sqrt(v^2 + v_reg^2) in both directions with one
-             * division: 1 / (r1 r3) times r3 and r1. */
-            const int fr = con & isgreater(f, 0.0);
-            const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
-            const double p13 = 1.0 / (r1 * r3);
-            const double h1 = r3 * p13, h3 = r1 * p13;
-            const double s1 = dd1 * h1, s3 = dd3 * h3;
-            const double fN = f * Nk;
-            const double Fx = fr ? -fN * s1 : 0.0;
-            const double Fzf = fr ? -fN * s3 : 0.0;
-            const double power = fr ? power0 + fN * (dd1 * s1 + dd3 * s3) : power0;
-
-            /* Radial stop, frictionless. */
-            const double ad3 = fabs(d3);
-            const int rad = has_stop & isgreaterequal(ad3, radial_gap);
-            const double sg3 = isgreaterequal(d3, 0.0) ? 1.0 : -1.0;
-            const double Fz = rad ? Fzf - k_z * sg3 * (ad3 - radial_gap) : Fzf;
-
-            TP1[i] = sk * Fy + ck * Fz;
-            TP2[i] = ck * Fy - sk * Fz;
-            TQ2[i] = -Rc * Fy - Rs * Fz;
-            TPS[i] = sk * Fx;
-            TPC[i] = ck * Fx;
-
-            /* Jacobian coefficients (see jac_sums). */
-            const double fks = -f * kk * sg, fNv = -fN * vr2;
-            CKY[i] = con ? -kk : 0.0;
-            CKZ[i] = fr ? fks * s3 : 0.0;
-            CCZ[i] = fr ? fNv * h3 * h3 * h3 : 0.0;
-            CKX[i] = fr ? fks * s1 : 0.0;
-            CCX[i] = fr ? fNv * h1 * h1 * h1 : 0.0;
-            CKR[i] = rad ? -k_z : 0.0;
-            ncon += con;
-            nfr += fr;
-            nrad += rad;
-
-            D1[i] = d1;
-            D2[i] = d2;
-            D3[i] = d3;
-            DD1[i] = dd1;
-            DD2[i] = dd2;
-            DD3[i] = dd3;
-            FX[i] = Fx;
-            FY[i] = Fy;
-            FZ[i] = Fz;
-            PW[i] = power;
-            CT[i] = con ? sg : 0.0;
-            RCT[i] = rad ? 1.0 : 0.0;
+        packet_block pb;
+        if (per_packet_out) {
+            if (has_stop)
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 1, 1);
+            else
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 1, 0);
+        } else {
+            if (has_stop)
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 0, 1);
+            else
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 0, 0);
         }
 
         /* Pass 2: the force sums, packet by packet in k order.  A packet
          * without friction has Fx = +0, whose terms leave the sums as they
          * are (basis6_sum). */
         for (int i = 0; i < n; i++) {
-            P1 += TP1[i];
-            P2 += TP2[i];
-            Q2 += TQ2[i];
-            Pxs += TPS[i];
-            Pxc += TPC[i];
+            P1 += pb.TP1[i];
+            P2 += pb.TP2[i];
+            Q2 += pb.TQ2[i];
+            Pxs += pb.TPS[i];
+            Pxc += pb.TPC[i];
         }
 
         /* Pass 3: the Jacobian sums; a basis none of whose packets in the
          * block contributes is skipped (its terms would all be zero). */
         if (jac) {
-            if (ncon > 0)
-                basis6_sum(&js.y, CKY, sk_, ck_, n, 6);
-            if (nfr > 0) {
-                basis6_sum(&js.b, CKZ, sk_, ck_, n, 6);
-                basis6_sum(&js.d, CCZ, sk_, ck_, n, 6);
-                basis6_sum(&js.x, CKX, sk_, ck_, n, 5);
-                basis6_sum(&js.a, CCX, sk_, ck_, n, 3);
+            if (pb.ncon > 0)
+                basis6_sum(&js.y, pb.CKY, sk_, ck_, n, 6);
+            if (pb.nfr > 0) {
+                basis6_sum(&js.b, pb.CKZ, sk_, ck_, n, 6);
+                basis6_sum(&js.d, pb.CCZ, sk_, ck_, n, 6);
+                basis6_sum(&js.x, pb.CKX, sk_, ck_, n, 5);
+                basis6_sum(&js.a, pb.CCX, sk_, ck_, n, 3);
             }
-            if (nrad > 0)
-                basis6_sum(&js.z, CKR, sk_, ck_, n, 6);
+            if (pb.nrad > 0)
+                basis6_sum(&js.z, pb.CKR, sk_, ck_, n, 6);
         }
 
         if (per_packet_out) {
             for (int i = 0; i < n; i++) {
                 td_coupling_state *st = &per_packet_out[k0 + i];
-                st->d_m[0] = D1[i];
-                st->d_m[1] = D2[i];
-                st->d_m[2] = D3[i];
-                st->dd_m_s[0] = DD1[i];
-                st->dd_m_s[1] = DD2[i];
-                st->dd_m_s[2] = DD3[i];
-                st->force_n[0] = FX[i];
-                st->force_n[1] = FY[i];
-                st->force_n[2] = FZ[i];
-                st->contact = (int)CT[i];
-                st->radial_contact = (int)RCT[i];
-                st->slip_m_s = sqrt(DD1[i] * DD1[i] + DD3[i] * DD3[i]);
-                st->power_w = PW[i];
+                st->d_m[0] = pb.D1[i];
+                st->d_m[1] = pb.D2[i];
+                st->d_m[2] = pb.D3[i];
+                st->dd_m_s[0] = pb.DD1[i];
+                st->dd_m_s[1] = pb.DD2[i];
+                st->dd_m_s[2] = pb.DD3[i];
+                st->force_n[0] = pb.FX[i];
+                st->force_n[1] = pb.FY[i];
+                st->force_n[2] = pb.FZ[i];
+                st->contact = (int)pb.CT[i];
+                st->radial_contact = (int)pb.RCT[i];
+                st->slip_m_s = sqrt(pb.DD1[i] * pb.DD1[i] + pb.DD3[i] * pb.DD3[i]);
+                st->power_w = pb.PW[i];
             }
         }
     }
