@@ -75,6 +75,11 @@ struct td_coupling_model {
     /* Per packet, size nz. */
     double *ca, *sa;            /* cos, sin alpha_k                          */
     double *gap, *ky, *fric;
+    /* Per packet, 4, 4 and 2 entries: (s, s, c, s), (s, c, c, 1) and
+     * (c, 1) with s, c = sin, cos alpha_k, the factors of the Jacobian
+     * sums' terms in the lanes of basis_terms() (one allocation with the
+     * arrays above, freed with ca). */
+    double *bas_a, *bas_b, *bas_c;
 };
 
 /* Packet scatter.  The draws must be the same on every platform and for
@@ -296,7 +301,7 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
         return NULL;
     td_coupling_model *cm = calloc(1, sizeof *cm);
     const size_t n = (size_t)c->packets;
-    double *blk = cm ? malloc(5 * n * sizeof(double)) : NULL;
+    double *blk = cm ? malloc(15 * n * sizeof(double)) : NULL;
     if (!blk) {
         free(cm);
         td_error_set(err, TD_ENOMEM, "coupling %s: out of memory for %zu packets", c->name, n);
@@ -307,6 +312,9 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
     cm->gap = blk + 2 * n;
     cm->ky = blk + 3 * n;
     cm->fric = blk + 4 * n;
+    cm->bas_a = blk + 5 * n;
+    cm->bas_b = blk + 9 * n;
+    cm->bas_c = blk + 13 * n;
     cm->nz = c->packets;
     cm->R = c->notch_radius_m;
     /* sin(alpha0) = b / (2 R1): the flank point sits half a notch width off
@@ -340,6 +348,11 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
         const double ak = 2.0 * TD_PI * (double)k / (double)n;
         cm->ca[k] = cos(ak);
         cm->sa[k] = sin(ak);
+        const double ab[10] = {cm->sa[k], cm->sa[k], cm->ca[k], cm->sa[k], cm->sa[k],
+                               cm->ca[k], cm->ca[k], 1.0,       cm->ca[k], 1.0};
+        memcpy(cm->bas_a + 4 * k, ab, 4 * sizeof(double));
+        memcpy(cm->bas_b + 4 * k, ab + 4, 4 * sizeof(double));
+        memcpy(cm->bas_c + 2 * k, ab + 8, 2 * sizeof(double));
         const int damaged = c->fretting_packets ? c->fretting_packets[k] : 1;
         cm->gap[k] += c->gap_m + (damaged ? c->fretting_extra_gap_m : 0.0);
         cm->ky[k] = c->k_y_n_m * (damaged ? 1.0 - c->fretting_stiffness_loss : 1.0);
@@ -483,46 +496,63 @@ typedef struct jac_sums {
  * cache between the passes. */
 #define PACKET_BLOCK 32
 
-/* Adds to b the basis terms of n packets with coefficients coef[] and
- * angles of sines s[] and cosines c[]: ss += (coef s) s, sc += (coef s) c,
- * cc += (coef c) c, then (terms > 3) s += coef s, c += coef c, and
- * (terms > 5) n += coef.  The products go through arrays first, so that
- * their loop vectorises across the packets; the sums then run packet by
- * packet in k order, each in its own accumulator, which keeps every sum the
- * same bits as a plain per-packet loop (a vectorised reduction would add in
- * another order).  A packet that contributes nothing has coef 0, whose
- * terms are +-0 and leave a sum unchanged: a sum that starts at +0 is never
- * -0, and x + (+-0) = x for every other x. */
-static inline __attribute__((always_inline)) void
-basis6_sum(basis6 *b, const double *coef, const double *s, const double *c, int n, int terms)
+/* GNU C vectors of 4 and 2 doubles (one AVX2 or two SSE2 registers, and
+ * one SSE2 register); loaded and stored through memcpy, which needs no
+ * alignment. */
+typedef double v4d __attribute__((vector_size(32)));
+typedef double v2d __attribute__((vector_size(16)));
+
+/* One basis's six sums as vector accumulators: lo = (ss, sc, cc, s),
+ * hi = (c, n).  (The helpers below take pointers: a vector passed by
+ * value would have an ABI that depends on the clone.) */
+typedef struct basis_acc {
+    v4d lo;
+    v2d hi;
+} basis_acc;
+
+static inline __attribute__((always_inline)) void basis_acc_load(basis_acc *a, const basis6 *b)
 {
-    double tss[PACKET_BLOCK], tsc[PACKET_BLOCK], tcc[PACKET_BLOCK], ts[PACKET_BLOCK],
-        tc[PACKET_BLOCK];
-    for (int i = 0; i < n; i++) {
-        ts[i] = coef[i] * s[i];
-        tc[i] = coef[i] * c[i];
-        tss[i] = ts[i] * s[i];
-        tsc[i] = ts[i] * c[i];
-        tcc[i] = tc[i] * c[i];
-    }
-    double ss = b->ss, sc = b->sc, cc = b->cc, s1 = b->s, c1 = b->c, n1 = b->n;
-    for (int i = 0; i < n; i++) {
-        ss += tss[i];
-        sc += tsc[i];
-        cc += tcc[i];
-        if (terms > 3) {
-            s1 += ts[i];
-            c1 += tc[i];
-        }
-        if (terms > 5)
-            n1 += coef[i];
-    }
-    b->ss = ss;
-    b->sc = sc;
-    b->cc = cc;
-    b->s = s1;
-    b->c = c1;
-    b->n = n1;
+    const v4d lo = {b->ss, b->sc, b->cc, b->s};
+    const v2d hi = {b->c, b->n};
+    a->lo = lo;
+    a->hi = hi;
+}
+
+static inline __attribute__((always_inline)) void basis_acc_store(basis6 *b, const basis_acc *a)
+{
+    b->ss = a->lo[0];
+    b->sc = a->lo[1];
+    b->cc = a->lo[2];
+    b->s = a->lo[3];
+    b->c = a->hi[0];
+    b->n = a->hi[1];
+}
+
+/* Adds one packet's terms with coefficient coef to the sums of a basis:
+ * lane by lane (coef s) s, (coef s) c, (coef c) c, (coef s) 1 and
+ * coef c, coef 1 with the packet's factors fa = (s, s, c, s),
+ * fb = (s, c, c, 1), fc = (c, 1) (td_coupling_model bas_a...): the same
+ * products as ts = coef s, tc = coef c, ss += ts s, sc += ts c,
+ * cc += tc c, s += ts, c += tc, n += coef (x 1 is exact).  The sums are
+ * vectorised across the six accumulators of a basis, not across the
+ * packets, so that each still adds its terms packet by packet in k order:
+ * the same bits as a plain per-packet loop, which a reduction across the
+ * packets would not give.  A packet that contributes nothing has coef 0,
+ * whose terms are +-0 and leave a sum unchanged: a sum that starts at +0
+ * is never -0, and x + (+-0) = x for every other x.  (Loads go through
+ * memcpy, which needs no alignment.) */
+static inline __attribute__((always_inline)) void
+basis_terms(basis_acc *a, double coef, const double *fa, const double *fb, const double *fc)
+{
+    v4d va, vb;
+    v2d vc;
+    memcpy(&va, fa, sizeof va);
+    memcpy(&vb, fb, sizeof vb);
+    memcpy(&vc, fc, sizeof vc);
+    const v4d c4 = {coef, coef, coef, coef};
+    const v2d c2 = {coef, coef};
+    a->lo += (c4 * va) * vb;
+    a->hi += c2 * vc;
 }
 
 /* Kr = dF/dr and Cr = dF/dr' (5x5) from the sums of the fixed angles, at
@@ -834,19 +864,47 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
             Pxc += pb.TPC[i];
         }
 
-        /* Pass 3: the Jacobian sums; a basis none of whose packets in the
-         * block contributes is skipped (its terms would all be zero). */
+        /* Pass 3: the Jacobian sums, packet by packet (basis_terms); the
+         * bases none of whose packets in the block contributes are skipped
+         * (their terms would all be zero). */
         if (jac) {
-            if (pb.ncon > 0)
-                basis6_sum(&js.y, pb.CKY, sk_, ck_, n, 6);
+            const double *const fa = cm->bas_a + 4 * k0, *const fb = cm->bas_b + 4 * k0;
+            const double *const fc = cm->bas_c + 2 * k0;
             if (pb.nfr > 0) {
-                basis6_sum(&js.b, pb.CKZ, sk_, ck_, n, 6);
-                basis6_sum(&js.d, pb.CCZ, sk_, ck_, n, 6);
-                basis6_sum(&js.x, pb.CKX, sk_, ck_, n, 5);
-                basis6_sum(&js.a, pb.CCX, sk_, ck_, n, 3);
+                basis_acc y, b, d, x, a;
+                basis_acc_load(&y, &js.y);
+                basis_acc_load(&b, &js.b);
+                basis_acc_load(&d, &js.d);
+                basis_acc_load(&x, &js.x);
+                basis_acc_load(&a, &js.a);
+                for (int i = 0; i < n; i++) {
+                    const double *const pa = fa + 4 * i, *const pb4 = fb + 4 * i,
+                                        *const pc = fc + 2 * i;
+                    basis_terms(&y, pb.CKY[i], pa, pb4, pc);
+                    basis_terms(&b, pb.CKZ[i], pa, pb4, pc);
+                    basis_terms(&d, pb.CCZ[i], pa, pb4, pc);
+                    basis_terms(&x, pb.CKX[i], pa, pb4, pc);
+                    basis_terms(&a, pb.CCX[i], pa, pb4, pc);
+                }
+                basis_acc_store(&js.y, &y);
+                basis_acc_store(&js.b, &b);
+                basis_acc_store(&js.d, &d);
+                basis_acc_store(&js.x, &x);
+                basis_acc_store(&js.a, &a);
+            } else if (pb.ncon > 0) {
+                basis_acc y;
+                basis_acc_load(&y, &js.y);
+                for (int i = 0; i < n; i++)
+                    basis_terms(&y, pb.CKY[i], fa + 4 * i, fb + 4 * i, fc + 2 * i);
+                basis_acc_store(&js.y, &y);
             }
-            if (pb.nrad > 0)
-                basis6_sum(&js.z, pb.CKR, sk_, ck_, n, 6);
+            if (pb.nrad > 0) {
+                basis_acc z;
+                basis_acc_load(&z, &js.z);
+                for (int i = 0; i < n; i++)
+                    basis_terms(&z, pb.CKR[i], fa + 4 * i, fb + 4 * i, fc + 2 * i);
+                basis_acc_store(&js.z, &z);
+            }
         }
 
         if (per_packet_out) {
