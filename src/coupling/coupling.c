@@ -550,7 +550,7 @@ basis_terms(basis_acc *a, double coef, const double *fa, const double *fb, const
     memcpy(&vb, fb, sizeof vb);
     memcpy(&vc, fc, sizeof vc);
     const v4d c4 = {coef, coef, coef, coef};
-    const v2d c2 = {coef, coef};
+    const v2d c2 = __builtin_shufflevector(c4, c4, 0, 1);
     a->lo += (c4 * va) * vb;
     a->hi += c2 * vc;
 }
@@ -646,7 +646,8 @@ static void fixed_frame(double X, double Y, double cf, double sf, double *al, do
  * the same order (AVX2 does not bring FMA, and -std=c11 contracts
  * nothing), and every sum over the packets still runs in k order.  No
  * AVX-512 clone: valgrind cannot run it. */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(TD_NO_TARGET_CLONES)
 #define TD_PACKET_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define TD_PACKET_CLONES
@@ -695,7 +696,10 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
     const double g2 = pf->g2, g3 = pf->g3, g5 = pf->g5, g6 = pf->g6;
     const double c = pf->c, vr2 = pf->vr2, radial_gap = pf->radial_gap, k_z = pf->k_z;
     const double Rc = pf->Rc, Rs = pf->Rs;
-    int ncon = 0, nfr = 0, nrad = 0;
+    /* Counters as wide as a double, so that the vectoriser keeps one
+     * packet per lane of the doubles' vectors (with int counters it takes
+     * twice as many packets per iteration and runs out of registers). */
+    long ncon = 0, nfr = 0, nrad = 0;
     for (int i = 0; i < n; i++) {
         const double sk = sk_[i], ck = ck_[i];
         const double d1 = sk * a1 + ck * b1;
@@ -711,7 +715,7 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
         /* Flank contact beyond the gap, on the side of d(2). */
         const double gap = gap_[i], kk = ky_[i], f = f_[i];
         const double ad2 = fabs(d2);
-        const int con = isgreaterequal(ad2, gap);
+        const long con = isgreaterequal(ad2, gap);
         const double sg = isgreaterequal(d2, 0.0) ? 1.0 : -1.0;
         const double Nk = kk * (ad2 - gap);
         const double Fy = con ? Fy0 - sg * Nk : Fy0;
@@ -719,7 +723,7 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
         /* Friction f N_k on a packet in contact with f > 0, regularised
          * sign v / sqrt(v^2 + v_reg^2) in both directions with one
          * division: 1 / (r1 r3) times r3 and r1. */
-        const int fr = con & isgreater(f, 0.0);
+        const long fr = con & isgreater(f, 0.0);
         const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
         const double p13 = 1.0 / (r1 * r3);
         const double h1 = r3 * p13, h3 = r1 * p13;
@@ -730,7 +734,7 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
 
         /* Radial stop, frictionless. */
         double Fz = Fzf;
-        int rad = 0;
+        long rad = 0;
         if (stop) {
             const double ad3 = fabs(d3);
             rad = isgreaterequal(ad3, radial_gap);
@@ -772,9 +776,9 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
             pb->RCT[i] = rad ? 1.0 : 0.0;
         }
     }
-    pb->ncon = ncon;
-    pb->nfr = nfr;
-    pb->nrad = nrad;
+    pb->ncon = ncon > 0;
+    pb->nfr = nfr > 0;
+    pb->nrad = nrad > 0;
 }
 
 TD_PACKET_CLONES
