@@ -144,7 +144,9 @@ static void apply_p(const td_coupling_model *cm, const double q[NDOF], double r[
 /* y = P^T x (x a 5-vector of mesh-plane loads, y the 10 nodal loads); x and
  * y are read and written with strides, so that the same code maps rows and
  * columns of a matrix. */
-static void apply_pt(const td_coupling_model *cm, const double *x, int xs, double *y, int ys)
+static inline __attribute__((always_inline)) void apply_pt(const td_coupling_model *cm,
+                                                           const double *x, int xs, double *y,
+                                                           int ys)
 {
     const double x1 = cm->x1, x2 = cm->x2;
     const double a = x[0], b = x[xs], t = x[2 * xs], u = x[3 * xs], v = x[4 * xs];
@@ -162,7 +164,7 @@ static void apply_pt(const td_coupling_model *cm, const double *x, int xs, doubl
 
 /* out (10x10) = P^T A P for A 5x5, both row-major: B = A P row by row
  * (B^T = P^T A^T), then out = P^T B column by column. */
-static void congruence(const td_coupling_model *cm, const double A[NR * NR],
+static inline __attribute__((always_inline)) void congruence(const td_coupling_model *cm, const double A[NR * NR],
                        double out[NDOF * NDOF])
 {
     double B[NR * NDOF];        /* A P, 5x10 row-major */
@@ -539,10 +541,12 @@ static inline __attribute__((always_inline)) void basis_acc_store(basis6 *b, con
  * the same bits as a plain per-packet loop, which a reduction across the
  * packets would not give.  A packet that contributes nothing has coef 0,
  * whose terms are +-0 and leave a sum unchanged: a sum that starts at +0
- * is never -0, and x + (+-0) = x for every other x.  (Loads go through
- * memcpy, which needs no alignment.) */
-static inline __attribute__((always_inline)) void
-basis_terms(basis_acc *a, double coef, const double *fa, const double *fb, const double *fc)
+ * is never -0, and x + (+-0) = x for every other x.  hi = 0 leaves out c
+ * and n (the cx1 sums use only ss, sc and cc).  (Loads go through memcpy,
+ * which needs no alignment.) */
+static inline __attribute__((always_inline)) void basis_terms(basis_acc *a, double coef,
+                                                              const double *fa, const double *fb,
+                                                              const double *fc, const int hi)
 {
     v4d va, vb;
     v2d vc;
@@ -552,7 +556,8 @@ basis_terms(basis_acc *a, double coef, const double *fa, const double *fb, const
     const v4d c4 = {coef, coef, coef, coef};
     const v2d c2 = __builtin_shufflevector(c4, c4, 0, 1);
     a->lo += (c4 * va) * vb;
-    a->hi += c2 * vc;
+    if (hi)
+        a->hi += c2 * vc;
 }
 
 /* Kr = dF/dr and Cr = dF/dr' (5x5) from the sums of the fixed angles, at
@@ -884,11 +889,11 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
                 for (int i = 0; i < n; i++) {
                     const double *const pa = fa + 4 * i, *const pb4 = fb + 4 * i,
                                         *const pc = fc + 2 * i;
-                    basis_terms(&y, pb.CKY[i], pa, pb4, pc);
-                    basis_terms(&b, pb.CKZ[i], pa, pb4, pc);
-                    basis_terms(&d, pb.CCZ[i], pa, pb4, pc);
-                    basis_terms(&x, pb.CKX[i], pa, pb4, pc);
-                    basis_terms(&a, pb.CCX[i], pa, pb4, pc);
+                    basis_terms(&y, pb.CKY[i], pa, pb4, pc, 1);
+                    basis_terms(&b, pb.CKZ[i], pa, pb4, pc, 1);
+                    basis_terms(&d, pb.CCZ[i], pa, pb4, pc, 1);
+                    basis_terms(&x, pb.CKX[i], pa, pb4, pc, 1);
+                    basis_terms(&a, pb.CCX[i], pa, pb4, pc, 0);
                 }
                 basis_acc_store(&js.y, &y);
                 basis_acc_store(&js.b, &b);
@@ -899,14 +904,14 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
                 basis_acc y;
                 basis_acc_load(&y, &js.y);
                 for (int i = 0; i < n; i++)
-                    basis_terms(&y, pb.CKY[i], fa + 4 * i, fb + 4 * i, fc + 2 * i);
+                    basis_terms(&y, pb.CKY[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
                 basis_acc_store(&js.y, &y);
             }
             if (pb.nrad > 0) {
                 basis_acc z;
                 basis_acc_load(&z, &js.z);
                 for (int i = 0; i < n; i++)
-                    basis_terms(&z, pb.CKR[i], fa + 4 * i, fb + 4 * i, fc + 2 * i);
+                    basis_terms(&z, pb.CKR[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
                 basis_acc_store(&js.z, &z);
             }
         }
