@@ -666,16 +666,16 @@ typedef struct packet_frame {
     double c, vr2, radial_gap, k_z, Rc, Rs;
 } packet_frame;
 
-/* Per packet of a block: d, d', the force, the dissipated power and the
- * contact flags (as doubles, so that the loop has one element size; only
- * filled for the per-packet states), the terms of the force sums and the
+/* Per packet of a block: d, d', the force, the dissipated power, the slip
+ * speed and the contact flags (as doubles, so that the loop has one
+ * element size; only filled for the per-packet states), the terms of the force sums and the
  * Jacobian coefficients ky2, kz2, kz3, cz3, kx2, cx1 (0 for a packet that
  * adds none); and how many packets of the block are in flank contact, in
  * contact with friction and on the radial stop. */
 typedef struct packet_block {
     double D1[PACKET_BLOCK], D2[PACKET_BLOCK], D3[PACKET_BLOCK];
     double DD1[PACKET_BLOCK], DD2[PACKET_BLOCK], DD3[PACKET_BLOCK];
-    double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK];
+    double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK], SL[PACKET_BLOCK];
     double CT[PACKET_BLOCK], RCT[PACKET_BLOCK];
     double TP1[PACKET_BLOCK], TP2[PACKET_BLOCK], TQ2[PACKET_BLOCK], TPS[PACKET_BLOCK],
         TPC[PACKET_BLOCK];
@@ -777,6 +777,7 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
             pb->FY[i] = Fy;
             pb->FZ[i] = Fz;
             pb->PW[i] = fr ? power0 + fN * (dd1 * s1 + dd3 * s3) : power0;
+            pb->SL[i] = sqrt(dd1 * dd1 + dd3 * dd3);
             pb->CT[i] = con ? sg : 0.0;
             pb->RCT[i] = rad ? 1.0 : 0.0;
         }
@@ -930,7 +931,7 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
                 st->force_n[2] = pb.FZ[i];
                 st->contact = (int)pb.CT[i];
                 st->radial_contact = (int)pb.RCT[i];
-                st->slip_m_s = sqrt(pb.DD1[i] * pb.DD1[i] + pb.DD3[i] * pb.DD3[i]);
+                st->slip_m_s = pb.SL[i];
                 st->power_w = pb.PW[i];
             }
         }
