@@ -1,7 +1,8 @@
 /* Toothed-wheel coupling: Jacobians against finite differences, the
  * equivalent linear spring, rotational symmetry (no 1X), dissipation,
  * torque balance, friction regularisation, misalignment, fretting, packet
- * scatter, the semi-coupling inertia and the error paths. */
+ * scatter, the optimised evaluation against reference loops, the
+ * semi-coupling inertia and the error paths. */
 #include "tdtest.h"
 
 #include <math.h>
@@ -1342,6 +1343,410 @@ static void optimised_matches_reference(void **state)
     assert_true(t2.radial > 0 && t3.radial > 0);
 }
 
+/* ---- Plain per-packet loop in the library's own algebra ----
+ * td_coupling_eval runs its packet loop as branch-free passes over blocks
+ * of packets, vectorised across the packets (and compiled for AVX2 and for
+ * the baseline), with every sum over the packets still added in k order.
+ * plain_eval below is the same algebra written as the obvious scalar loop,
+ * one packet at a time with branches: the mesh-plane motion turned into the
+ * frame of the fixed notch angles, the force law of coupling.h, the force
+ * sums and the Jacobian sums of (sin^2, sin cos, cos^2, sin, cos, 1) of the
+ * fixed angles, turned by the spin and mapped to the nodes by P^T ... P.
+ * Every operation is the library's, in the library's order, so the two must
+ * agree bit for bit; an independent formulation (ref_eval, above) checks
+ * the algebra itself. */
+
+typedef struct plain_model {
+    int nz;
+    double R, Rc, Rs, c0, s0, x1, x2, c_y, k_z, v_reg, radial_gap, omega, torque;
+    int torque_pair;
+    double rmis[5];
+    double ca[REF_MAX_PACKETS], sa[REF_MAX_PACKETS];
+    double gap[REF_MAX_PACKETS], ky[REF_MAX_PACKETS], fric[REF_MAX_PACKETS];
+} plain_model;
+
+/* r = P q with the library's order of terms. */
+static void plain_p(const plain_model *pm, const double q[N], double r[5])
+{
+    r[0] = -q[0] - pm->x1 * q[4] + q[5] + pm->x2 * q[9];
+    r[1] = -q[1] + pm->x1 * q[3] + q[6] - pm->x2 * q[8];
+    r[2] = -q[2] + q[7];
+    r[3] = -q[3] + q[8];
+    r[4] = -q[4] + q[9];
+}
+
+/* y = P^T x, strided. */
+static void plain_pt(const plain_model *pm, const double *x, int xs, double *y, int ys)
+{
+    const double a = x[0], b = x[xs], t = x[2 * xs], u = x[3 * xs], v = x[4 * xs];
+    y[0] = -a;
+    y[ys] = -b;
+    y[2 * ys] = -t;
+    y[3 * ys] = pm->x1 * b - u;
+    y[4 * ys] = -pm->x1 * a - v;
+    y[5 * ys] = a;
+    y[6 * ys] = b;
+    y[7 * ys] = t;
+    y[8 * ys] = -pm->x2 * b + u;
+    y[9 * ys] = pm->x2 * a + v;
+}
+
+/* out = P^T A P: rows of A P first, then its columns. */
+static void plain_congruence(const plain_model *pm, const double A[25], double out[N * N])
+{
+    double B[5 * N];
+    for (int a = 0; a < 5; a++)
+        plain_pt(pm, A + a * 5, 1, B + a * N, 1);
+    for (int j = 0; j < N; j++)
+        plain_pt(pm, B + j, N, out + j, N);
+}
+
+/* The model of c without packet scatter (the gaps are then exact: nominal
+ * plus the fretting's extra gap), by the rules of coupling.h. */
+static void plain_build(plain_model *pm, const td_coupling *c, double omega, double radial_gap,
+                        int torque_pair)
+{
+    assert_true(c->packets <= REF_MAX_PACKETS);
+    assert_true(c->pitch_scatter_m == 0);
+    memset(pm, 0, sizeof *pm);
+    const int nz = c->packets;
+    pm->nz = nz;
+    pm->R = c->notch_radius_m;
+    const double alpha0 = asin(c->notch_width_m / (2.0 * c->notch_radius_m));
+    pm->c0 = cos(alpha0);
+    pm->s0 = sin(alpha0);
+    pm->Rc = pm->R * pm->c0;
+    pm->Rs = pm->R * pm->s0;
+    pm->x1 = c->axial_offset_m;
+    pm->x2 = -c->axial_offset_m;
+    pm->c_y = c->c_y_n_s_m;
+    pm->k_z = c->k_z_n_m;
+    pm->v_reg = c->friction_reg_m_s;
+    pm->radial_gap = radial_gap > 0 ? radial_gap : 0.0;
+    pm->omega = omega;
+    pm->torque = omega > 0 ? c->torque_share * c->power_w / omega : 0.0;
+    pm->torque_pair = torque_pair;
+    for (int k = 0; k < nz; k++) {
+        const double ak = 2.0 * PI * (double)k / (double)nz;
+        pm->ca[k] = cos(ak);
+        pm->sa[k] = sin(ak);
+        const int damaged = c->fretting_packets ? c->fretting_packets[k] : 1;
+        pm->gap[k] = 0.0;
+        pm->gap[k] += c->gap_m + (damaged ? c->fretting_extra_gap_m : 0.0);
+        pm->ky[k] = c->k_y_n_m * (damaged ? 1.0 - c->fretting_stiffness_loss : 1.0);
+        pm->fric[k] = (damaged && c->fretting_friction > 0) ? c->fretting_friction : c->friction;
+    }
+    double qmis[N] = {0};
+    qmis[0] = c->offset_y_m;
+    qmis[1] = c->offset_z_m;
+    qmis[3] = -c->angle_z_rad;
+    qmis[4] = c->angle_y_rad;
+    plain_p(pm, qmis, pm->rmis);
+}
+
+/* Sums over packets of coef (sin^2, sin cos, cos^2, sin, cos, 1). */
+typedef struct plain_basis {
+    double ss, sc, cc, s, c, n;
+} plain_basis;
+
+static void plain_basis_add(plain_basis *b, double coef, double s, double c)
+{
+    const double ts = coef * s, tc = coef * c;
+    b->ss += ts * s;
+    b->sc += ts * c;
+    b->cc += tc * c;
+    b->s += ts;
+    b->c += tc;
+    b->n += coef;
+}
+
+/* The sums of b for the angles turned by phi, (cf, sf) = cos and sin phi. */
+static plain_basis plain_turn(const plain_basis *b, double cf, double sf)
+{
+    plain_basis o;
+    o.ss = cf * cf * b->ss + 2 * cf * sf * b->sc + sf * sf * b->cc;
+    o.sc = (cf * cf - sf * sf) * b->sc + cf * sf * (b->cc - b->ss);
+    o.cc = cf * cf * b->cc - 2 * cf * sf * b->sc + sf * sf * b->ss;
+    o.s = cf * b->s + sf * b->c;
+    o.c = cf * b->c - sf * b->s;
+    o.n = b->n;
+    return o;
+}
+
+static void plain_eval(const plain_model *pm, double spin, const double q[N], const double qd[N],
+                       double F[N], double dFdq[N * N], double dFdqd[N * N],
+                       td_coupling_state *st)
+{
+    double r[5], rd[5];
+    plain_p(pm, q, r);
+    plain_p(pm, qd, rd);
+    for (int a = 0; a < 5; a++)
+        r[a] += pm->rmis[a];
+    const double cs = cos(spin), ss = sin(spin), c0 = pm->c0, s0 = pm->s0;
+    const double cps0 = cs * c0 - ss * s0, sps0 = ss * c0 + cs * s0;
+    const double W = pm->omega, R = pm->R, Rc = pm->Rc, Rs = pm->Rs;
+    const double Ey = r[0], Ez = r[1], tw = r[2], db = r[3], dg = r[4];
+    const double Eyd = rd[0], Ezd = rd[1], twd = rd[2], dbd = rd[3], dgd = rd[4];
+    /* d and d' of packet k: sin(alpha_k) al + cos(alpha_k) be + ga, with
+     * (al, be) = (cf X - sf Y, sf X + cf Y) for su X + cu Y turned by the
+     * spin (cf, sf). */
+#define PLAIN_FRAME(X, Y, cf, sf, al, be)                                                        \
+    const double al = (cf) * (X) - (sf) * (Y), be = (sf) * (X) + (cf) * (Y)
+    PLAIN_FRAME(R * db, -R * dg, cps0, sps0, a1, b1);
+    PLAIN_FRAME(Ey, -Ez, cs, ss, a2, b2);
+    PLAIN_FRAME(Ez, Ey, cs, ss, a3, b3);
+    PLAIN_FRAME(R * (dbd + W * dg), R * (W * db - dgd), cps0, sps0, a4, b4);
+    PLAIN_FRAME(Eyd + W * Ez, W * Ey - Ezd, cs, ss, a5, b5);
+    PLAIN_FRAME(Ezd - W * Ey, Eyd + W * Ez, cs, ss, a6, b6);
+#undef PLAIN_FRAME
+    const double g2 = -Rc * tw, g3 = -Rs * tw, g5 = -Rc * twd, g6 = -Rs * twd;
+    const double c = pm->c_y, vr2 = pm->v_reg * pm->v_reg;
+
+    double P1 = 0, P2 = 0, Q2 = 0, Pxs = 0, Pxc = 0;
+    plain_basis by = {0}, bb = {0}, bz = {0}, bd = {0}, bx = {0}, ba = {0};
+    for (int k = 0; k < pm->nz; k++) {
+        const double sk = pm->sa[k], ck = pm->ca[k];
+        const double d1 = sk * a1 + ck * b1;
+        const double d2 = sk * a2 + ck * b2 + g2;
+        const double d3 = sk * a3 + ck * b3 + g3;
+        const double dd1 = sk * a4 + ck * b4;
+        const double dd2 = sk * a5 + ck * b5 + g5;
+        const double dd3 = sk * a6 + ck * b6 + g6;
+        double Fx = 0, Fy = -c * dd2, Fz = 0;
+        double power = c * dd2 * dd2;
+        int contact = 0, rcontact = 0;
+        if (fabs(d2) >= pm->gap[k]) {
+            const double sg = d2 >= 0 ? 1.0 : -1.0;
+            const double kk = pm->ky[k], f = pm->fric[k];
+            const double Nk = kk * (fabs(d2) - pm->gap[k]);
+            contact = d2 >= 0 ? 1 : -1;
+            Fy -= sg * Nk;
+            plain_basis_add(&by, -kk, sk, ck);
+            if (f > 0) {
+                /* v / sqrt(v^2 + v_reg^2) in both directions with one
+                 * division, as the library has it. */
+                const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
+                const double p13 = 1.0 / (r1 * r3);
+                const double h1 = r3 * p13, h3 = r1 * p13;
+                const double s1 = dd1 * h1, s3 = dd3 * h3;
+                const double fN = f * Nk;
+                Fx = -fN * s1;
+                Fz = -fN * s3;
+                power += fN * (dd1 * s1 + dd3 * s3);
+                const double fks = -f * kk * sg, fNv = -fN * vr2;
+                plain_basis_add(&bb, fks * s3, sk, ck);
+                plain_basis_add(&bd, fNv * h3 * h3 * h3, sk, ck);
+                plain_basis_add(&bx, fks * s1, sk, ck);
+                plain_basis_add(&ba, fNv * h1 * h1 * h1, sk, ck);
+            }
+        }
+        if (pm->radial_gap > 0 && fabs(d3) >= pm->radial_gap) {
+            const double sg3 = d3 >= 0 ? 1.0 : -1.0;
+            Fz -= pm->k_z * sg3 * (fabs(d3) - pm->radial_gap);
+            rcontact = 1;
+            plain_basis_add(&bz, -pm->k_z, sk, ck);
+        }
+        P1 += sk * Fy + ck * Fz;
+        P2 += ck * Fy - sk * Fz;
+        Q2 += -Rc * Fy - Rs * Fz;
+        Pxs += sk * Fx;
+        Pxc += ck * Fx;
+        st[k] = (td_coupling_state){{d1, d2, d3}, {dd1, dd2, dd3}, {Fx, Fy, Fz}, contact,
+                                    rcontact, sqrt(dd1 * dd1 + dd3 * dd3), power};
+    }
+    const double Q[5] = {cs * P1 + ss * P2, ss * P1 - cs * P2, Q2,
+                         R * (cps0 * Pxs + sps0 * Pxc), -R * (cps0 * Pxc - sps0 * Pxs)};
+    plain_pt(pm, Q, 1, F, 1);
+    if (pm->torque_pair) {
+        F[2] += pm->torque;
+        F[7] -= pm->torque;
+    }
+
+    /* dF/dr and dF/dr' from the sums, turned by the spin (coupling.c,
+     * jac_assemble, term by term). */
+    const double R2 = R * R;
+    const plain_basis y = plain_turn(&by, cs, ss), b = plain_turn(&bb, cs, ss);
+    const plain_basis z = plain_turn(&bz, cs, ss), d = plain_turn(&bd, cs, ss);
+    const plain_basis x = plain_turn(&bx, cs, ss);
+    const plain_basis a = plain_turn(&ba, cs * c0 - ss * s0, ss * c0 + cs * s0);
+    const double x_ps = c0 * x.ss + s0 * x.sc, x_pc = c0 * x.sc + s0 * x.cc;
+    const double x_p = c0 * x.s + s0 * x.c;
+    const double x_qs = c0 * x.sc - s0 * x.ss, x_qc = c0 * x.cc - s0 * x.sc;
+    const double x_q = c0 * x.c - s0 * x.s;
+    double Kr[25] = {0}, Cr[25] = {0};
+    Kr[0] = y.ss + b.sc + z.cc - W * d.sc;
+    Kr[1] = -y.sc - b.cc + z.sc + W * d.cc;
+    Kr[2] = -Rc * y.s - Rc * b.c - Rs * z.c;
+    Kr[5] = -y.sc + b.ss + z.sc - W * d.ss;
+    Kr[6] = y.cc - b.sc + z.ss + W * d.sc;
+    Kr[7] = Rc * y.c - Rc * b.s - Rs * z.s;
+    Kr[10] = -Rc * y.s - Rs * b.s - Rs * z.c + Rs * W * d.s;
+    Kr[11] = Rc * y.c + Rs * b.c - Rs * z.s - Rs * W * d.c;
+    Kr[12] = Rc * Rc * y.n + Rs * Rc * b.n + Rs * Rs * z.n;
+    Kr[15] = R * x_ps;
+    Kr[16] = -R * x_pc;
+    Kr[17] = -R * Rc * x_p;
+    Kr[18] = W * R2 * a.sc;
+    Kr[19] = W * R2 * a.ss;
+    Kr[20] = -R * x_qs;
+    Kr[21] = R * x_qc;
+    Kr[22] = R * Rc * x_q;
+    Kr[23] = -W * R2 * a.cc;
+    Kr[24] = -W * R2 * a.sc;
+    Cr[0] = d.cc;
+    Cr[1] = Cr[5] = d.sc;
+    Cr[2] = Cr[10] = -Rs * d.c;
+    Cr[6] = d.ss;
+    Cr[7] = Cr[11] = -Rs * d.s;
+    Cr[12] = Rs * Rs * d.n;
+    Cr[18] = R2 * a.ss;
+    Cr[19] = Cr[23] = -R2 * a.sc;
+    Cr[24] = R2 * a.cc;
+    /* The oil film's share in closed form (sums over equally spaced
+     * notches). */
+    const double half = 0.5 * pm->nz;
+    Cr[0] += -c * half;
+    Cr[6] += -c * half;
+    Cr[12] += -c * Rc * Rc * pm->nz;
+    const double cw = -c * W;
+    Kr[1] += cw * half;
+    Kr[5] += -cw * half;
+    plain_congruence(pm, Kr, dFdq);
+    plain_congruence(pm, Cr, dFdqd);
+}
+
+/* Packet-state tallies of the exact comparison. */
+typedef struct exact_tally {
+    int loaded, reverse, gap, radial, sliding, frictionless;
+} exact_tally;
+
+static void compare_exactly(const td_coupling *c, double omega, double radial_gap,
+                            int torque_pair, double lat, double tilt, double twist, double rate,
+                            int states, exact_tally *tl)
+{
+    td_coupling_model *cm = make(c, omega);
+    if (radial_gap > 0)
+        td_coupling_set_radial_stop(cm, radial_gap);
+    td_coupling_set_torque_pair(cm, torque_pair);
+    plain_model *pm = malloc(sizeof *pm);
+    assert_non_null(pm);
+    plain_build(pm, c, omega, radial_gap, torque_pair);
+    const int nz = c->packets;
+    td_coupling_state *so = calloc((size_t)nz, sizeof *so), *sp = calloc((size_t)nz, sizeof *sp);
+    assert_true(so != NULL && sp != NULL);
+    const double tw0 = td_coupling_static_twist_rad(cm);
+    for (int s = 0; s < states; s++) {
+        double q[N], qd[N], Fo[N], Fp[N], Jo[N * N], Jp[N * N], Do[N * N], Dp[N * N];
+        /* Preload on the loaded flank, on the reverse flank, and none. */
+        random_state(q, qd, lat, tilt, s % 3 == 0 ? tw0 : s % 3 == 1 ? -tw0 : 0.0, twist, rate);
+        if (s % 5 == 4)
+            memset(qd, 0, sizeof qd); /* at rest: no slip, the friction's sign is 0 */
+        const double spin = 4 * PI * urand();
+        plain_eval(pm, spin, q, qd, Fp, Jp, Dp, sp);
+        td_coupling_eval(cm, 0, spin, q, qd, Fo, Jo, Do, so);
+        /* Exact: memcmp, so that even the sign of a zero counts. */
+        assert_memory_equal(Fo, Fp, sizeof Fo);
+        assert_memory_equal(Jo, Jp, sizeof Jo);
+        assert_memory_equal(Do, Dp, sizeof Do);
+        for (int k = 0; k < nz; k++) {
+            assert_memory_equal(so[k].d_m, sp[k].d_m, sizeof so[k].d_m);
+            assert_memory_equal(so[k].dd_m_s, sp[k].dd_m_s, sizeof so[k].dd_m_s);
+            assert_memory_equal(so[k].force_n, sp[k].force_n, sizeof so[k].force_n);
+            assert_int_equal(so[k].contact, sp[k].contact);
+            assert_int_equal(so[k].radial_contact, sp[k].radial_contact);
+            assert_memory_equal(&so[k].slip_m_s, &sp[k].slip_m_s, sizeof(double));
+            assert_memory_equal(&so[k].power_w, &sp[k].power_w, sizeof(double));
+            tl->loaded += sp[k].contact > 0;
+            tl->reverse += sp[k].contact < 0;
+            tl->gap += sp[k].contact == 0;
+            tl->radial += sp[k].radial_contact;
+            tl->sliding += sp[k].contact != 0 && sp[k].force_n[0] != 0;
+            tl->frictionless += sp[k].contact != 0 && sp[k].force_n[0] == 0;
+        }
+        /* The force-only call and the single Jacobians give the same bits. */
+        double F2[N], J2[N * N];
+        td_coupling_eval(cm, 0, spin, q, qd, F2, NULL, NULL, NULL);
+        assert_memory_equal(F2, Fp, sizeof F2);
+        td_coupling_eval(cm, 0, spin, q, qd, F2, J2, NULL, NULL);
+        assert_memory_equal(J2, Jp, sizeof J2);
+        td_coupling_eval(cm, 0, spin, q, qd, F2, NULL, J2, NULL);
+        assert_memory_equal(J2, Dp, sizeof J2);
+    }
+    free(so);
+    free(sp);
+    free(pm);
+    td_coupling_free(cm);
+}
+
+/* The vectorised evaluation against the plain per-packet loop, exactly
+ * (every bit of F, dF/dq, dF/dqd and the per-packet states), over random
+ * states that put packets in the gap, on both flanks, sliding, at rest, on
+ * the radial stop and without friction: the healthy coupling in service;
+ * a faulted one (fretted packets with their own friction, gap and
+ * stiffness, misalignment, radial stop, torque pair); 37 packets (blocks of
+ * the packet loop not full, a remainder for the vector loops) with friction
+ * on the fretted packets only; a zero gap (contact exactly at d(2) = 0);
+ * standstill. */
+static void vectorised_matches_plain_loop_exactly(void **state)
+{
+    (void)state;
+    rng_state = 77;
+    td_coupling c;
+    td_coupling_paper_defaults(&c);
+    exact_tally t[5];
+    memset(t, 0, sizeof t);
+    compare_exactly(&c, OMEGA, 0, 0, 40e-6, 1e-4, 1e-6, 2e-2, 60, &t[0]);
+
+    bool dmg[80] = {false};
+    for (int k = 0; k < 80; k += 7)
+        dmg[k] = true;
+    c.fretting_packets = dmg;
+    c.fretting_extra_gap_m = 20e-6;
+    c.fretting_friction = 0.3;
+    c.fretting_stiffness_loss = 0.4;
+    c.offset_y_m = 30e-6;
+    c.offset_z_m = -20e-6;
+    c.angle_y_rad = 5e-5;
+    c.angle_z_rad = -3e-5;
+    compare_exactly(&c, OMEGA, 30e-6, 1, 40e-6, 1e-4, 1e-6, 2e-2, 60, &t[1]);
+
+    bool dmg37[37] = {false};
+    dmg37[2] = dmg37[9] = dmg37[33] = true;
+    c.packets = 37;
+    c.fretting_packets = dmg37;
+    c.friction = 0.0;
+    compare_exactly(&c, OMEGA / 3, 25e-6, 0, 60e-6, 1e-4, 1e-6, 5e-3, 60, &t[2]);
+
+    td_coupling_paper_defaults(&c);
+    c.gap_m = 0;
+    compare_exactly(&c, OMEGA, 0, 0, 20e-6, 1e-4, 1e-6, 2e-2, 30, &t[3]);
+
+    td_coupling_paper_defaults(&c);
+    compare_exactly(&c, 0.0, 0, 1, 120e-6, 1e-4, 1e-6, 2e-2, 30, &t[4]);
+
+    exact_tally all = {0};
+    for (int i = 0; i < 5; i++) {
+        all.loaded += t[i].loaded;
+        all.reverse += t[i].reverse;
+        all.gap += t[i].gap;
+        all.radial += t[i].radial;
+        all.sliding += t[i].sliding;
+        all.frictionless += t[i].frictionless;
+    }
+    printf("  vectorised vs plain loop: identical bits; packet states loaded %d, reverse %d, "
+           "gap %d, radial stop %d, sliding %d, in contact without friction force %d\n",
+           all.loaded, all.reverse, all.gap, all.radial, all.sliding, all.frictionless);
+    /* The random states did reach every branch of the force law. */
+    for (int i = 0; i < 5; i++) {
+        assert_true(t[i].loaded > 0);
+        assert_true(t[i].reverse > 0);
+        assert_true(t[i].sliding > 0 || i == 2);
+    }
+    assert_true(t[0].gap > 0 && t[1].gap > 0 && t[2].gap > 0);
+    assert_true(t[1].radial > 0 && t[2].radial > 0);
+    assert_true(t[2].frictionless > 0);
+}
+
 typedef struct bad_case {
     const char *key;
     void (*mutate)(td_coupling *c);
@@ -1458,6 +1863,7 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(static_twist_accounts_for_scatter),
     cmocka_unit_test(jacobian_with_scatter),
     cmocka_unit_test(optimised_matches_reference),
+    cmocka_unit_test(vectorised_matches_plain_loop_exactly),
     cmocka_unit_test(semi_coupling_inertia),
     cmocka_unit_test(invalid_descriptions_are_refused),
 };
