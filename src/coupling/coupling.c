@@ -477,7 +477,7 @@ static basis6 spin_basis(const basis6 *b, double cf, double sf)
 /* Per-packet sums from which the non-oil part of the Jacobians is formed
  * once per evaluation.  A packet adds to dF/dr the outer products
  * S2^T (ky2 S2) + S3^T (kz2 S2 + kz3 S3 + Omega cz3 S3') + S1^T gx and to
- * dF/dr' cz3 S3^T S3 + cx1 S1^T S1 (notation of td_coupling_eval below).
+ * dF/dr' cz3 S3^T S3 + cx1 S1^T S1 (notation of eval_packets below).
  * The entries of S2 and S3 are su, cu or a constant (Rc, Rs), and those of
  * S1 are R sps and R cps with psi = u + alpha0, so every sum is a constant
  * times a sum over the packets of coefficient * (ss, sc, cc, s, c or 1) of
@@ -494,7 +494,7 @@ typedef struct jac_sums {
 } jac_sums;
 
 /* Packets per block of the packet loop of td_coupling_eval: the block's
- * per-packet arrays (about 40 of them on the stack, 10 kB) stay in the L1
+ * per-packet arrays (25 of them on the stack, 6.4 kB) stay in the L1
  * cache between the passes. */
 #define PACKET_BLOCK 32
 
@@ -865,7 +865,7 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
 
         /* Pass 2: the force sums, packet by packet in k order.  A packet
          * without friction has Fx = +0, whose terms leave the sums as they
-         * are (basis6_sum). */
+         * are (basis_terms). */
         for (int i = 0; i < n; i++) {
             P1 += pb.TP1[i];
             P2 += pb.TP2[i];
