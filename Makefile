@@ -70,7 +70,8 @@ $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 # (src/coupling/coupling.c, eval_packets): sqrt without the errno branch
 # and selects computed on every packet need these two.  Neither changes a
 # result: no operation is reordered, contracted or approximated.
-$(BUILD)/src/coupling/coupling.o: CFLAGS += -fno-math-errno -fno-trapping-math
+PACKET_CFLAGS := -fno-math-errno -fno-trapping-math
+$(BUILD)/src/coupling/coupling.o: CFLAGS += $(PACKET_CFLAGS)
 # A kernel listed under a path that no longer exists would silently build at
 # OPT (the module rename of eebef94 did that to newmark.c).
 $(foreach o,$(KERNEL_OBJ),$(if $(wildcard $(o:$(BUILD)/%.o=%.c)),,\

@@ -38,6 +38,7 @@ $(BUILD)/pic/%.o: %.c
 
 # The integrator's kernels at KERNEL_OPT, as in the static library.
 $(KERNEL_OBJ:$(BUILD)/%=$(BUILD)/pic/%): OPT = $(KERNEL_OPT)
+$(BUILD)/pic/src/coupling/coupling.o: CFLAGS += $(PACKET_CFLAGS)
 
 # The report page's generated asset header, as for the static object.
 $(BUILD)/pic/src/report/html.o: $(REPORT_ASSET_H)
