@@ -163,15 +163,31 @@ static inline __attribute__((always_inline)) void apply_pt(const td_coupling_mod
 }
 
 /* out (10x10) = P^T A P for A 5x5, both row-major: B = A P row by row
- * (B^T = P^T A^T), then out = P^T B column by column. */
-static inline __attribute__((always_inline)) void congruence(const td_coupling_model *cm, const double A[NR * NR],
-                       double out[NDOF * NDOF])
+ * (B^T = P^T A^T), then out = P^T B, whose rows are combinations of the
+ * rows of B: the same arithmetic as apply_pt() on every column of B, one
+ * row at a time, so that the loops over the 10 columns vectorise. */
+static inline __attribute__((always_inline)) void congruence(const td_coupling_model *cm,
+                                                             const double A[NR * NR],
+                                                             double out[NDOF * NDOF])
 {
+    const double x1 = cm->x1, x2 = cm->x2;
     double B[NR * NDOF];        /* A P, 5x10 row-major */
     for (int a = 0; a < NR; a++)
         apply_pt(cm, A + a * NR, 1, B + a * NDOF, 1);
-    for (int j = 0; j < NDOF; j++)
-        apply_pt(cm, B + j, NDOF, out + j, NDOF);
+    const double *const b0 = B, *const b1 = B + NDOF, *const b2 = B + 2 * NDOF;
+    const double *const b3 = B + 3 * NDOF, *const b4 = B + 4 * NDOF;
+    for (int j = 0; j < NDOF; j++) {
+        out[0 * NDOF + j] = -b0[j];
+        out[1 * NDOF + j] = -b1[j];
+        out[2 * NDOF + j] = -b2[j];
+        out[3 * NDOF + j] = x1 * b1[j] - b3[j];
+        out[4 * NDOF + j] = -x1 * b0[j] - b4[j];
+        out[5 * NDOF + j] = b0[j];
+        out[6 * NDOF + j] = b1[j];
+        out[7 * NDOF + j] = b2[j];
+        out[8 * NDOF + j] = -x2 * b1[j] + b3[j];
+        out[9 * NDOF + j] = x2 * b0[j] + b4[j];
+    }
 }
 
 void td_coupling_paper_defaults(td_coupling *c)
