@@ -75,6 +75,11 @@ struct td_coupling_model {
     /* Per packet, size nz. */
     double *ca, *sa;            /* cos, sin alpha_k                          */
     double *gap, *ky, *fric;
+    /* Per packet, 4, 4 and 2 entries: (s, s, c, s), (s, c, c, 1) and
+     * (c, 1) with s, c = sin, cos alpha_k, the factors of the Jacobian
+     * sums' terms in the lanes of basis_terms() (one allocation with the
+     * arrays above, freed with ca). */
+    double *bas_a, *bas_b, *bas_c;
 };
 
 /* Packet scatter.  The draws must be the same on every platform and for
@@ -139,7 +144,9 @@ static void apply_p(const td_coupling_model *cm, const double q[NDOF], double r[
 /* y = P^T x (x a 5-vector of mesh-plane loads, y the 10 nodal loads); x and
  * y are read and written with strides, so that the same code maps rows and
  * columns of a matrix. */
-static void apply_pt(const td_coupling_model *cm, const double *x, int xs, double *y, int ys)
+static inline __attribute__((always_inline)) void apply_pt(const td_coupling_model *cm,
+                                                           const double *x, int xs, double *y,
+                                                           int ys)
 {
     const double x1 = cm->x1, x2 = cm->x2;
     const double a = x[0], b = x[xs], t = x[2 * xs], u = x[3 * xs], v = x[4 * xs];
@@ -156,15 +163,31 @@ static void apply_pt(const td_coupling_model *cm, const double *x, int xs, doubl
 }
 
 /* out (10x10) = P^T A P for A 5x5, both row-major: B = A P row by row
- * (B^T = P^T A^T), then out = P^T B column by column. */
-static void congruence(const td_coupling_model *cm, const double A[NR * NR],
-                       double out[NDOF * NDOF])
+ * (B^T = P^T A^T), then out = P^T B, whose rows are combinations of the
+ * rows of B: the same arithmetic as apply_pt() on every column of B, one
+ * row at a time, so that the loops over the 10 columns vectorise. */
+static inline __attribute__((always_inline)) void congruence(const td_coupling_model *cm,
+                                                             const double A[NR * NR],
+                                                             double out[NDOF * NDOF])
 {
+    const double x1 = cm->x1, x2 = cm->x2;
     double B[NR * NDOF];        /* A P, 5x10 row-major */
     for (int a = 0; a < NR; a++)
         apply_pt(cm, A + a * NR, 1, B + a * NDOF, 1);
-    for (int j = 0; j < NDOF; j++)
-        apply_pt(cm, B + j, NDOF, out + j, NDOF);
+    const double *const b0 = B, *const b1 = B + NDOF, *const b2 = B + 2 * NDOF;
+    const double *const b3 = B + 3 * NDOF, *const b4 = B + 4 * NDOF;
+    for (int j = 0; j < NDOF; j++) {
+        out[0 * NDOF + j] = -b0[j];
+        out[1 * NDOF + j] = -b1[j];
+        out[2 * NDOF + j] = -b2[j];
+        out[3 * NDOF + j] = x1 * b1[j] - b3[j];
+        out[4 * NDOF + j] = -x1 * b0[j] - b4[j];
+        out[5 * NDOF + j] = b0[j];
+        out[6 * NDOF + j] = b1[j];
+        out[7 * NDOF + j] = b2[j];
+        out[8 * NDOF + j] = -x2 * b1[j] + b3[j];
+        out[9 * NDOF + j] = x2 * b0[j] + b4[j];
+    }
 }
 
 void td_coupling_paper_defaults(td_coupling *c)
@@ -296,7 +319,7 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
         return NULL;
     td_coupling_model *cm = calloc(1, sizeof *cm);
     const size_t n = (size_t)c->packets;
-    double *blk = cm ? malloc(5 * n * sizeof(double)) : NULL;
+    double *blk = cm ? malloc(15 * n * sizeof(double)) : NULL;
     if (!blk) {
         free(cm);
         td_error_set(err, TD_ENOMEM, "coupling %s: out of memory for %zu packets", c->name, n);
@@ -307,6 +330,9 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
     cm->gap = blk + 2 * n;
     cm->ky = blk + 3 * n;
     cm->fric = blk + 4 * n;
+    cm->bas_a = blk + 5 * n;
+    cm->bas_b = blk + 9 * n;
+    cm->bas_c = blk + 13 * n;
     cm->nz = c->packets;
     cm->R = c->notch_radius_m;
     /* sin(alpha0) = b / (2 R1): the flank point sits half a notch width off
@@ -340,6 +366,11 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
         const double ak = 2.0 * TD_PI * (double)k / (double)n;
         cm->ca[k] = cos(ak);
         cm->sa[k] = sin(ak);
+        const double ab[10] = {cm->sa[k], cm->sa[k], cm->ca[k], cm->sa[k], cm->sa[k],
+                               cm->ca[k], cm->ca[k], 1.0,       cm->ca[k], 1.0};
+        memcpy(cm->bas_a + 4 * k, ab, 4 * sizeof(double));
+        memcpy(cm->bas_b + 4 * k, ab + 4, 4 * sizeof(double));
+        memcpy(cm->bas_c + 2 * k, ab + 8, 2 * sizeof(double));
         const int damaged = c->fretting_packets ? c->fretting_packets[k] : 1;
         cm->gap[k] += c->gap_m + (damaged ? c->fretting_extra_gap_m : 0.0);
         cm->ky[k] = c->k_y_n_m * (damaged ? 1.0 - c->fretting_stiffness_loss : 1.0);
@@ -462,7 +493,7 @@ static basis6 spin_basis(const basis6 *b, double cf, double sf)
 /* Per-packet sums from which the non-oil part of the Jacobians is formed
  * once per evaluation.  A packet adds to dF/dr the outer products
  * S2^T (ky2 S2) + S3^T (kz2 S2 + kz3 S3 + Omega cz3 S3') + S1^T gx and to
- * dF/dr' cz3 S3^T S3 + cx1 S1^T S1 (notation of td_coupling_eval below).
+ * dF/dr' cz3 S3^T S3 + cx1 S1^T S1 (notation of eval_packets below).
  * The entries of S2 and S3 are su, cu or a constant (Rc, Rs), and those of
  * S1 are R sps and R cps with psi = u + alpha0, so every sum is a constant
  * times a sum over the packets of coefficient * (ss, sc, cc, s, c or 1) of
@@ -478,39 +509,71 @@ typedef struct jac_sums {
     basis6 a;                   /* cx1 (only ss, sc, cc used)                */
 } jac_sums;
 
-/* Adds coef times the basis of one angle (sine s, cosine c) to b. */
-static void basis6_add(basis6 *b, double coef, double s, double c)
+/* Packets per block of the packet loop of td_coupling_eval: the block's
+ * per-packet arrays (25 of them on the stack, 6.4 kB) stay in the L1
+ * cache between the passes. */
+#define PACKET_BLOCK 32
+
+/* GNU C vectors of 4 and 2 doubles (one AVX2 or two SSE2 registers, and
+ * one SSE2 register); loaded and stored through memcpy, which needs no
+ * alignment. */
+typedef double v4d __attribute__((vector_size(32)));
+typedef double v2d __attribute__((vector_size(16)));
+
+/* One basis's six sums as vector accumulators: lo = (ss, sc, cc, s),
+ * hi = (c, n).  (The helpers below take pointers: a vector passed by
+ * value would have an ABI that depends on the clone.) */
+typedef struct basis_acc {
+    v4d lo;
+    v2d hi;
+} basis_acc;
+
+static inline __attribute__((always_inline)) void basis_acc_load(basis_acc *a, const basis6 *b)
 {
-    const double ts = coef * s, tc = coef * c;
-    b->ss += ts * s;
-    b->sc += ts * c;
-    b->cc += tc * c;
-    b->s += ts;
-    b->c += tc;
-    b->n += coef;
+    const v4d lo = {b->ss, b->sc, b->cc, b->s};
+    const v2d hi = {b->c, b->n};
+    a->lo = lo;
+    a->hi = hi;
 }
 
-/* basis6_add() for n packets, sines s[] and cosines c[]; one sum at a time
- * so that its six accumulators stay in registers. */
-static void basis6_add_n(basis6 *b, const double coef[], const double s[], const double c[],
-                         int n)
+static inline __attribute__((always_inline)) void basis_acc_store(basis6 *b, const basis_acc *a)
 {
-    double ss = b->ss, sc = b->sc, cc = b->cc, s1 = b->s, c1 = b->c, n1 = b->n;
-    for (int i = 0; i < n; i++) {
-        const double ts = coef[i] * s[i], tc = coef[i] * c[i];
-        ss += ts * s[i];
-        sc += ts * c[i];
-        cc += tc * c[i];
-        s1 += ts;
-        c1 += tc;
-        n1 += coef[i];
-    }
-    b->ss = ss;
-    b->sc = sc;
-    b->cc = cc;
-    b->s = s1;
-    b->c = c1;
-    b->n = n1;
+    b->ss = a->lo[0];
+    b->sc = a->lo[1];
+    b->cc = a->lo[2];
+    b->s = a->lo[3];
+    b->c = a->hi[0];
+    b->n = a->hi[1];
+}
+
+/* Adds one packet's terms with coefficient coef to the sums of a basis:
+ * lane by lane (coef s) s, (coef s) c, (coef c) c, (coef s) 1 and
+ * coef c, coef 1 with the packet's factors fa = (s, s, c, s),
+ * fb = (s, c, c, 1), fc = (c, 1) (td_coupling_model bas_a...): the same
+ * products as ts = coef s, tc = coef c, ss += ts s, sc += ts c,
+ * cc += tc c, s += ts, c += tc, n += coef (x 1 is exact).  The sums are
+ * vectorised across the six accumulators of a basis, not across the
+ * packets, so that each still adds its terms packet by packet in k order:
+ * the same bits as a plain per-packet loop, which a reduction across the
+ * packets would not give.  A packet that contributes nothing has coef 0,
+ * whose terms are +-0 and leave a sum unchanged: a sum that starts at +0
+ * is never -0, and x + (+-0) = x for every other x.  hi = 0 leaves out c
+ * and n (the cx1 sums use only ss, sc and cc).  (Loads go through memcpy,
+ * which needs no alignment.) */
+static inline __attribute__((always_inline)) void basis_terms(basis_acc *a, double coef,
+                                                              const double *fa, const double *fb,
+                                                              const double *fc, const int hi)
+{
+    v4d va, vb;
+    v2d vc;
+    memcpy(&va, fa, sizeof va);
+    memcpy(&vb, fb, sizeof vb);
+    memcpy(&vc, fc, sizeof vc);
+    const v4d c4 = {coef, coef, coef, coef};
+    const v2d c2 = __builtin_shufflevector(c4, c4, 0, 1);
+    a->lo += (c4 * va) * vb;
+    if (hi)
+        a->hi += c2 * vc;
 }
 
 /* Kr = dF/dr and Cr = dF/dr' (5x5) from the sums of the fixed angles, at
@@ -585,11 +648,6 @@ static void jac_assemble(const td_coupling_model *cm, const jac_sums *js, double
     Kr[1 * NR + 0] += -cw * half;
 }
 
-/* Packets per block of the packet loop of td_coupling_eval: enough for the
- * processor to overlap the square roots of many packets, few enough that
- * the block's coefficients (7 arrays on the stack) stay in the L1 cache. */
-#define PACKET_BLOCK 32
-
 /* (al, be) with su X + cu Y = sin(alpha_k) al + cos(alpha_k) be for
  * u = alpha_k + phi, (cf, sf) = cos and sin phi. */
 static void fixed_frame(double X, double Y, double cf, double sf, double *al, double *be)
@@ -598,12 +656,158 @@ static void fixed_frame(double X, double Y, double cf, double sf, double *al, do
     *be = sf * X + cf * Y;
 }
 
-void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle_rad,
-                      const double q[NDOF], const double qd[NDOF], double F[NDOF],
-                      double dFdq[NDOF * NDOF], double dFdqd[NDOF * NDOF],
-                      td_coupling_state *per_packet_out)
+/* The packet loop is written as branch-free passes over arrays, which GCC
+ * vectorises across the packets (the Makefile builds this file with
+ * -fno-math-errno, so that sqrt needs no error branch, and
+ * -fno-trapping-math, so that the selects below may be computed on every
+ * packet; neither changes a result).  On x86-64 Linux the evaluation is
+ * compiled twice, for AVX2 (4 doubles per instruction) and for the
+ * baseline (SSE2, 2), and the dynamic loader picks one for the processor.
+ * Both give the same bits: every operation is the same IEEE operation in
+ * the same order (AVX2 does not bring FMA, and -std=c11 contracts
+ * nothing), and every sum over the packets still runs in k order.  No
+ * AVX-512 clone: valgrind cannot run it. */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(TD_NO_TARGET_CLONES)
+#define TD_PACKET_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define TD_PACKET_CLONES
+#endif
+
+/* Loop invariants of the packet loop: the coefficients of d and d' in the
+ * frame of the fixed notch angles (td_coupling_eval) and the force law's
+ * constants. */
+typedef struct packet_frame {
+    double a1, b1, a2, b2, a3, b3, a4, b4, a5, b5, a6, b6, g2, g3, g5, g6;
+    double c, vr2, radial_gap, k_z, Rc, Rs;
+} packet_frame;
+
+/* Per packet of a block: d, d', the force, the dissipated power, the slip
+ * speed and the contact flags (as doubles, so that the loop has one
+ * element size; only filled for the per-packet states), the terms of the force sums and the
+ * Jacobian coefficients ky2, kz2, kz3, cz3, kx2, cx1 (0 for a packet that
+ * adds none); and how many packets of the block are in flank contact, in
+ * contact with friction and on the radial stop. */
+typedef struct packet_block {
+    double D1[PACKET_BLOCK], D2[PACKET_BLOCK], D3[PACKET_BLOCK];
+    double DD1[PACKET_BLOCK], DD2[PACKET_BLOCK], DD3[PACKET_BLOCK];
+    double FX[PACKET_BLOCK], FY[PACKET_BLOCK], FZ[PACKET_BLOCK], PW[PACKET_BLOCK], SL[PACKET_BLOCK];
+    double CT[PACKET_BLOCK], RCT[PACKET_BLOCK];
+    double TP1[PACKET_BLOCK], TP2[PACKET_BLOCK], TQ2[PACKET_BLOCK], TPS[PACKET_BLOCK],
+        TPC[PACKET_BLOCK];
+    double CKY[PACKET_BLOCK], CKZ[PACKET_BLOCK], CKR[PACKET_BLOCK], CCZ[PACKET_BLOCK],
+        CKX[PACKET_BLOCK], CCX[PACKET_BLOCK];
+    int ncon, nfr, nrad;
+} packet_block;
+
+/* Pass 1 over n packets, across the packets: the force law with selects
+ * instead of branches.  The quiet comparisons (isgreaterequal...) give the
+ * same answers as >= on numbers and no exception on a NaN.  The friction's
+ * square roots and division run on every packet; where they are not
+ * wanted the select drops them.  Inlined with the constant flags states
+ * (fill the per-packet states) and stop (a radial stop is set), so that
+ * each variant carries only the work it needs. */
+static inline __attribute__((always_inline)) void
+packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, const double *gap_,
+              const double *ky_, const double *f_, int n, packet_block *pb, const int states,
+              const int stop)
 {
-    (void)t_s;
+    const double a1 = pf->a1, b1 = pf->b1, a2 = pf->a2, b2 = pf->b2, a3 = pf->a3, b3 = pf->b3;
+    const double a4 = pf->a4, b4 = pf->b4, a5 = pf->a5, b5 = pf->b5, a6 = pf->a6, b6 = pf->b6;
+    const double g2 = pf->g2, g3 = pf->g3, g5 = pf->g5, g6 = pf->g6;
+    const double c = pf->c, vr2 = pf->vr2, radial_gap = pf->radial_gap, k_z = pf->k_z;
+    const double Rc = pf->Rc, Rs = pf->Rs;
+    /* Counters as wide as a double, so that the vectoriser keeps one
+     * packet per lane of the doubles' vectors (with int counters it takes
+     * twice as many packets per iteration and runs out of registers). */
+    long ncon = 0, nfr = 0, nrad = 0;
+    for (int i = 0; i < n; i++) {
+        const double sk = sk_[i], ck = ck_[i];
+        const double d1 = sk * a1 + ck * b1;
+        const double d2 = sk * a2 + ck * b2 + g2;
+        const double d3 = sk * a3 + ck * b3 + g3;
+        const double dd1 = sk * a4 + ck * b4;
+        const double dd2 = sk * a5 + ck * b5 + g5;
+        const double dd3 = sk * a6 + ck * b6 + g6;
+
+        /* Oil film on every packet. */
+        const double Fy0 = -c * dd2;
+
+        /* Flank contact beyond the gap, on the side of d(2). */
+        const double gap = gap_[i], kk = ky_[i], f = f_[i];
+        const double ad2 = fabs(d2);
+        const long con = isgreaterequal(ad2, gap);
+        const double sg = isgreaterequal(d2, 0.0) ? 1.0 : -1.0;
+        const double Nk = kk * (ad2 - gap);
+        const double Fy = con ? Fy0 - sg * Nk : Fy0;
+
+        /* Friction f N_k on a packet in contact with f > 0, regularised
+         * sign v / sqrt(v^2 + v_reg^2) in both directions with one
+         * division: 1 / (r1 r3) times r3 and r1. */
+        const long fr = con & isgreater(f, 0.0);
+        const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
+        const double p13 = 1.0 / (r1 * r3);
+        const double h1 = r3 * p13, h3 = r1 * p13;
+        const double s1 = dd1 * h1, s3 = dd3 * h3;
+        const double fN = f * Nk;
+        const double Fx = fr ? -fN * s1 : 0.0;
+        const double Fzf = fr ? -fN * s3 : 0.0;
+
+        /* Radial stop, frictionless. */
+        double Fz = Fzf;
+        long rad = 0;
+        if (stop) {
+            const double ad3 = fabs(d3);
+            rad = isgreaterequal(ad3, radial_gap);
+            const double sg3 = isgreaterequal(d3, 0.0) ? 1.0 : -1.0;
+            Fz = rad ? Fzf - k_z * sg3 * (ad3 - radial_gap) : Fzf;
+            pb->CKR[i] = rad ? -k_z : 0.0;
+            nrad += rad;
+        }
+
+        pb->TP1[i] = sk * Fy + ck * Fz;
+        pb->TP2[i] = ck * Fy - sk * Fz;
+        pb->TQ2[i] = -Rc * Fy - Rs * Fz;
+        pb->TPS[i] = sk * Fx;
+        pb->TPC[i] = ck * Fx;
+
+        /* Jacobian coefficients (see jac_sums). */
+        const double fks = -f * kk * sg, fNv = -fN * vr2;
+        pb->CKY[i] = con ? -kk : 0.0;
+        pb->CKZ[i] = fr ? fks * s3 : 0.0;
+        pb->CCZ[i] = fr ? fNv * h3 * h3 * h3 : 0.0;
+        pb->CKX[i] = fr ? fks * s1 : 0.0;
+        pb->CCX[i] = fr ? fNv * h1 * h1 * h1 : 0.0;
+        ncon += con;
+        nfr += fr;
+
+        if (states) {
+            const double power0 = c * dd2 * dd2;
+            pb->D1[i] = d1;
+            pb->D2[i] = d2;
+            pb->D3[i] = d3;
+            pb->DD1[i] = dd1;
+            pb->DD2[i] = dd2;
+            pb->DD3[i] = dd3;
+            pb->FX[i] = Fx;
+            pb->FY[i] = Fy;
+            pb->FZ[i] = Fz;
+            pb->PW[i] = fr ? power0 + fN * (dd1 * s1 + dd3 * s3) : power0;
+            pb->SL[i] = sqrt(dd1 * dd1 + dd3 * dd3);
+            pb->CT[i] = con ? sg : 0.0;
+            pb->RCT[i] = rad ? 1.0 : 0.0;
+        }
+    }
+    pb->ncon = ncon > 0;
+    pb->nfr = nfr > 0;
+    pb->nrad = nrad > 0;
+}
+
+TD_PACKET_CLONES
+static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, const double q[NDOF],
+                         const double qd[NDOF], double F[NDOF], double dFdq[NDOF * NDOF],
+                         double dFdqd[NDOF * NDOF], td_coupling_state *per_packet_out)
+{
     double r[NR], rd[NR];
     apply_p(cm, q, r);
     apply_p(cm, qd, rd);
@@ -646,7 +850,10 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
     const double *const gapv = cm->gap, *const kyv = cm->ky, *const fricv = cm->fric;
     const double c = cm->c_y, vr2 = cm->v_reg * cm->v_reg;
     const double radial_gap = cm->radial_gap, k_z = cm->k_z;
+    const int has_stop = radial_gap > 0;
     const int jac = dFdq != NULL || dFdqd != NULL;
+    const packet_frame pf = {a1, b1, a2, b2, a3, b3, a4, b4, a5, b5, a6, b6, g2, g3, g5, g6,
+                             c, vr2, radial_gap, k_z, Rc, Rs};
 
     /* Force sums in the frame of the fixed notch angles a = alpha_k:
      * P1 = sum sin(a) Fy + cos(a) Fz, P2 = sum cos(a) Fy - sin(a) Fz,
@@ -655,106 +862,95 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
     jac_sums js;
     memset(&js, 0, sizeof js);
 
-    /* The packets go in blocks.  The first pass over a block computes the
-     * forces and, for the packets in flank contact, the coefficients of
-     * their Jacobian terms; the second adds those to the sums.  The split
-     * matters for speed: the coefficients of a sliding packet wait for two
-     * square roots and a division, and with the sums in the same pass the
-     * processor could not overlap enough packets to hide that latency. */
     for (int k0 = 0; k0 < nz; k0 += PACKET_BLOCK) {
-        const int k1 = nz - k0 > PACKET_BLOCK ? k0 + PACKET_BLOCK : nz;
-        int nc = 0;                 /* packets of the block in flank contact     */
-        double csa[PACKET_BLOCK], cca[PACKET_BLOCK]; /* their sin, cos alpha_k   */
-        double cky[PACKET_BLOCK], ckz[PACKET_BLOCK], ccz[PACKET_BLOCK], ckx[PACKET_BLOCK],
-            ccx[PACKET_BLOCK];      /* their ky2, kz2, cz3, kx2, cx1             */
-        for (int k = k0; k < k1; k++) {
-            const double sk = sa[k], ck = ca[k];
-            const double d1 = sk * a1 + ck * b1;
-            const double d2 = sk * a2 + ck * b2 + g2;
-            const double d3 = sk * a3 + ck * b3 + g3;
-            const double dd1 = sk * a4 + ck * b4;
-            const double dd2 = sk * a5 + ck * b5 + g5;
-            const double dd3 = sk * a6 + ck * b6 + g6;
+        const int n = nz - k0 > PACKET_BLOCK ? PACKET_BLOCK : nz - k0;
+        const double *const sk_ = sa + k0, *const ck_ = ca + k0;
+        const double *const gap_ = gapv + k0, *const ky_ = kyv + k0, *const f_ = fricv + k0;
+        packet_block pb;
+        if (per_packet_out) {
+            if (has_stop)
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 1, 1);
+            else
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 1, 0);
+        } else {
+            if (has_stop)
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 0, 1);
+            else
+                packet_forces(&pf, sk_, ck_, gap_, ky_, f_, n, &pb, 0, 0);
+        }
 
-            double Fx = 0, Fy = -c * dd2, Fz = 0;
-            double power = c * dd2 * dd2;
-            int contact = 0, rcontact = 0;
+        /* Pass 2: the force sums, packet by packet in k order.  A packet
+         * without friction has Fx = +0, whose terms leave the sums as they
+         * are (basis_terms). */
+        for (int i = 0; i < n; i++) {
+            P1 += pb.TP1[i];
+            P2 += pb.TP2[i];
+            Q2 += pb.TQ2[i];
+            Pxs += pb.TPS[i];
+            Pxc += pb.TPC[i];
+        }
 
-            const double gap = gapv[k];
-            const double ad2 = fabs(d2);
-            if (ad2 >= gap) {
-                const double sg = d2 >= 0 ? 1.0 : -1.0;
-                const double kk = kyv[k];
-                const double Nk = kk * (ad2 - gap);
-                contact = d2 >= 0 ? 1 : -1;
-                Fy -= sg * Nk;
-                const double f = fricv[k];
-                /* Without friction these stay 0 and so do the friction
-                 * terms of the Jacobians. */
-                double h1 = 0, h3 = 0, s1 = 0, s3 = 0, fN = 0;
-                if (f > 0) {
-                    /* Regularised sign v / sqrt(v^2 + v_reg^2) in both
-                     * directions with one division: 1 / (r1 r3) times r3 and
-                     * r1. */
-                    const double r1 = sqrt(dd1 * dd1 + vr2), r3 = sqrt(dd3 * dd3 + vr2);
-                    const double p13 = 1.0 / (r1 * r3);
-                    h1 = r3 * p13;
-                    h3 = r1 * p13;
-                    s1 = dd1 * h1;
-                    s3 = dd3 * h3;
-                    fN = f * Nk;
-                    Fx = -fN * s1;
-                    Fz = -fN * s3;
-                    power += fN * (dd1 * s1 + dd3 * s3);
-                    Pxs += sk * Fx;
-                    Pxc += ck * Fx;
+        /* Pass 3: the Jacobian sums, packet by packet (basis_terms); the
+         * bases none of whose packets in the block contributes are skipped
+         * (their terms would all be zero). */
+        if (jac) {
+            const double *const fa = cm->bas_a + 4 * k0, *const fb = cm->bas_b + 4 * k0;
+            const double *const fc = cm->bas_c + 2 * k0;
+            if (pb.nfr > 0) {
+                basis_acc y, b, d, x, a;
+                basis_acc_load(&y, &js.y);
+                basis_acc_load(&b, &js.b);
+                basis_acc_load(&d, &js.d);
+                basis_acc_load(&x, &js.x);
+                basis_acc_load(&a, &js.a);
+                for (int i = 0; i < n; i++) {
+                    const double *const pa = fa + 4 * i, *const pb4 = fb + 4 * i,
+                                        *const pc = fc + 2 * i;
+                    basis_terms(&y, pb.CKY[i], pa, pb4, pc, 1);
+                    basis_terms(&b, pb.CKZ[i], pa, pb4, pc, 1);
+                    basis_terms(&d, pb.CCZ[i], pa, pb4, pc, 1);
+                    basis_terms(&x, pb.CKX[i], pa, pb4, pc, 1);
+                    basis_terms(&a, pb.CCX[i], pa, pb4, pc, 0);
                 }
-                if (jac) {
-                    const double fks = -f * kk * sg, fNv = -fN * vr2;
-                    csa[nc] = sk;
-                    cca[nc] = ck;
-                    cky[nc] = -kk;
-                    ckz[nc] = fks * s3;
-                    ccz[nc] = fNv * h3 * h3 * h3;
-                    ckx[nc] = fks * s1;
-                    ccx[nc] = fNv * h1 * h1 * h1;
-                    nc++;
-                }
+                basis_acc_store(&js.y, &y);
+                basis_acc_store(&js.b, &b);
+                basis_acc_store(&js.d, &d);
+                basis_acc_store(&js.x, &x);
+                basis_acc_store(&js.a, &a);
+            } else if (pb.ncon > 0) {
+                basis_acc y;
+                basis_acc_load(&y, &js.y);
+                for (int i = 0; i < n; i++)
+                    basis_terms(&y, pb.CKY[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
+                basis_acc_store(&js.y, &y);
             }
-            if (radial_gap > 0 && fabs(d3) >= radial_gap) {
-                const double sg3 = d3 >= 0 ? 1.0 : -1.0;
-                Fz -= k_z * sg3 * (fabs(d3) - radial_gap);
-                rcontact = 1;
-                if (jac)
-                    basis6_add(&js.z, -k_z, sk, ck);
-            }
-
-            P1 += sk * Fy + ck * Fz;
-            P2 += ck * Fy - sk * Fz;
-            Q2 += -Rc * Fy - Rs * Fz;
-
-            if (per_packet_out) {
-                td_coupling_state *st = &per_packet_out[k];
-                st->d_m[0] = d1;
-                st->d_m[1] = d2;
-                st->d_m[2] = d3;
-                st->dd_m_s[0] = dd1;
-                st->dd_m_s[1] = dd2;
-                st->dd_m_s[2] = dd3;
-                st->force_n[0] = Fx;
-                st->force_n[1] = Fy;
-                st->force_n[2] = Fz;
-                st->contact = contact;
-                st->radial_contact = rcontact;
-                st->slip_m_s = sqrt(dd1 * dd1 + dd3 * dd3);
-                st->power_w = power;
+            if (pb.nrad > 0) {
+                basis_acc z;
+                basis_acc_load(&z, &js.z);
+                for (int i = 0; i < n; i++)
+                    basis_terms(&z, pb.CKR[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
+                basis_acc_store(&js.z, &z);
             }
         }
-        basis6_add_n(&js.y, cky, csa, cca, nc);
-        basis6_add_n(&js.b, ckz, csa, cca, nc);
-        basis6_add_n(&js.d, ccz, csa, cca, nc);
-        basis6_add_n(&js.x, ckx, csa, cca, nc);
-        basis6_add_n(&js.a, ccx, csa, cca, nc);
+
+        if (per_packet_out) {
+            for (int i = 0; i < n; i++) {
+                td_coupling_state *st = &per_packet_out[k0 + i];
+                st->d_m[0] = pb.D1[i];
+                st->d_m[1] = pb.D2[i];
+                st->d_m[2] = pb.D3[i];
+                st->dd_m_s[0] = pb.DD1[i];
+                st->dd_m_s[1] = pb.DD2[i];
+                st->dd_m_s[2] = pb.DD3[i];
+                st->force_n[0] = pb.FX[i];
+                st->force_n[1] = pb.FY[i];
+                st->force_n[2] = pb.FZ[i];
+                st->contact = (int)pb.CT[i];
+                st->radial_contact = (int)pb.RCT[i];
+                st->slip_m_s = pb.SL[i];
+                st->power_w = pb.PW[i];
+            }
+        }
     }
 
     /* Q = sum S^T F_k turned by the spin: su Fy + cu Fz, -cu Fy + su Fz,
@@ -775,6 +971,15 @@ void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle
         congruence(cm, Kr, dFdq);
     if (dFdqd)
         congruence(cm, Cr, dFdqd);
+}
+
+void td_coupling_eval(const td_coupling_model *cm, double t_s, double spin_angle_rad,
+                      const double q[NDOF], const double qd[NDOF], double F[NDOF],
+                      double dFdq[NDOF * NDOF], double dFdqd[NDOF * NDOF],
+                      td_coupling_state *per_packet_out)
+{
+    (void)t_s;
+    eval_packets(cm, spin_angle_rad, q, qd, F, dFdq, dFdqd, per_packet_out);
 }
 
 void td_coupling_summarize(const td_coupling_state *st, size_t n, td_coupling_summary *out)
