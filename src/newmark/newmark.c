@@ -132,7 +132,8 @@ static td_status check_config(const td_newmark_config *c, td_error *err)
  * the solve of A x = b (b overwritten).  The block is small (10 for a
  * coupling), so this costs well under a microsecond; TD_ESINGULAR for a
  * zero pivot. */
-static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n, td_error *err)
+TD_KERNEL_CLONES static td_status dense_solve(double *A, int32_t *piv, double *b, int32_t n,
+                                               td_error *err)
 {
     for (int32_t k = 0; k < n; k++) {
         int32_t p = k;
@@ -819,16 +820,12 @@ static td_status check_outside_block(const td_newmark *nm, long step, double t1,
     return TD_OK;
 }
 
-/* Low-rank step (see the header): with b the right-hand side and phi the
- * block force, q = K0^-1 (b + B phi).  Its block part is x = W^T b + Zb phi,
- * so Newton on phi = F(x) runs on the block alone, and the one sparse solve
- * of the step comes after it, with the converged phi. */
-static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect, td_error *err)
+/* xl = W^T rhs (see lowrank_step). */
+TD_KERNEL_CLONES static void block_part(td_newmark *nm)
 {
-    int32_t n = nm->n, nb = nm->nb;
-    linear_rhs(nm, nm->rhs);
     /* xl = W^T b, the block part of K0^-1 b: a pass over the DOFs with the
      * nb sums held in xl. */
+    const int32_t n = nm->n, nb = nm->nb;
     memset(nm->xl, 0, (size_t)nb * sizeof *nm->xl);
     /* Four rows per pass, added one after the other: the same sums bit
      * for bit as row by row, with a quarter of the loads and stores of
@@ -852,6 +849,17 @@ static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect
                 xl[a] += w[a] * bi;
         }
     }
+}
+
+/* Low-rank step (see the header): with b the right-hand side and phi the
+ * block force, q = K0^-1 (b + B phi).  Its block part is x = W^T b + Zb phi,
+ * so Newton on phi = F(x) runs on the block alone, and the one sparse solve
+ * of the step comes after it, with the converged phi. */
+static td_status lowrank_step(td_newmark *nm, long step, double t1, int *suspect, td_error *err)
+{
+    int32_t n = nm->n, nb = nm->nb;
+    linear_rhs(nm, nm->rhs);
+    block_part(nm);
     /* The force callback must not depend on the entries outside the block;
      * they hold the state at the start of the step. */
     memcpy(nm->qt, nm->q, (size_t)n * sizeof *nm->qt);
