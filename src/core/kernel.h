@@ -6,7 +6,8 @@
  * x86-64.  The results are the same bits on both copies: the build is ISO C
  * (-std=c11), so GCC contracts no multiply-add into an FMA, and without
  * -ffast-math it reorders no floating-point sum; AVX2 only does the same
- * operations four at a time.  Private to the library.
+ * operations four at a time.  No AVX-512 copy: valgrind (3.19) cannot run
+ * it.  Private to the library.
  */
 #ifndef TD_CORE_KERNEL_H
 #define TD_CORE_KERNEL_H

@@ -21,6 +21,7 @@
  */
 #include "turbodiag/coupling.h"
 #include "turbodiag/units.h"
+#include "core/kernel.h"
 
 #include <float.h>
 #include <math.h>
@@ -665,14 +666,8 @@ static void fixed_frame(double X, double Y, double cf, double sf, double *al, do
  * baseline (SSE2, 2), and the dynamic loader picks one for the processor.
  * Both give the same bits: every operation is the same IEEE operation in
  * the same order (AVX2 does not bring FMA, and -std=c11 contracts
- * nothing), and every sum over the packets still runs in k order.  No
- * AVX-512 clone: valgrind cannot run it. */
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
-    !defined(TD_NO_TARGET_CLONES)
-#define TD_PACKET_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define TD_PACKET_CLONES
-#endif
+ * nothing), and every sum over the packets still runs in k order
+ * (src/core/kernel.h; no AVX-512 clone: valgrind cannot run it). */
 
 /* Loop invariants of the packet loop: the coefficients of d and d' in the
  * frame of the fixed notch angles (td_coupling_eval) and the force law's
@@ -803,7 +798,7 @@ packet_forces(const packet_frame *pf, const double *sk_, const double *ck_, cons
     pb->nrad = nrad > 0;
 }
 
-TD_PACKET_CLONES
+TD_KERNEL_CLONES
 static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, const double q[NDOF],
                          const double qd[NDOF], double F[NDOF], double dFdq[NDOF * NDOF],
                          double dFdqd[NDOF * NDOF], td_coupling_state *per_packet_out)
