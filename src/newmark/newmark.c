@@ -48,13 +48,16 @@ struct td_newmark {
     td_sparse_csc *MDt_m, *MDt_d;
     /* The same values by groups of consecutive columns with the same rows
      * (the DOFs of a beam node), interleaved so that the right-hand side
-     * reads each row index and each w1, w2 value once per group: group g
+     * reads each row index and each w1, w2 pair once per group: group g
      * has the columns gcol[g] .. gcol[g + 1] - 1 and the rows of its first
-     * column in MDt_m; for each of its rows, the w values of M^T, then the
-     * w of D^T, from 2 MDt_m->Ap[gcol[g]] in mdg (see group_md()). */
+     * column in MDt_m; for each of its rows, the pairs (M^T, D^T) of its w
+     * columns, from 2 MDt_m->Ap[gcol[g]] in mdg (see group_md()).  w12
+     * (size 2 n) holds the pairs (w1, w2) of linear_rhs(), so that a row's
+     * pair is one load and each entry one paired multiply and add. */
     int32_t ng;
     int32_t *gcol;
     double *mdg;
+    double *w12;
     double c0, c1, c2, c3, c4, c5;    /* Newmark coefficients, see top      */
     td_sparse_csc *keff;                     /* union pattern of M, D, K, J        */
     double *kbase;                    /* c0 M + c1 D + K on keff's pattern  */
@@ -185,6 +188,11 @@ TD_KERNEL_CLONES static td_status dense_solve(double *A, int32_t *piv, double *b
  * registers). */
 #define MD_GROUP_MAX 8
 
+/* A pair of doubles (GNU C vector), the two sums of a column in
+ * linear_rhs(). */
+typedef double v2d __attribute__((vector_size(16)));
+typedef double v4d __attribute__((vector_size(32)));
+
 /* The column groups of MDt_m's pattern (struct td_newmark); 0 when out of
  * memory. */
 static int group_md(td_newmark *nm)
@@ -193,7 +201,8 @@ static int group_md(td_newmark *nm)
     const int32_t n = a->n_cols;
     nm->gcol = malloc(((size_t)n + 1) * sizeof *nm->gcol);
     nm->mdg = malloc(2 * ((size_t)td_sparse_csc_nnz(a) + 1) * sizeof *nm->mdg);
-    if (nm->gcol == NULL || nm->mdg == NULL)
+    nm->w12 = aligned_alloc(sizeof(v2d), 2 * ((size_t)n + 1) * sizeof *nm->w12);
+    if (nm->gcol == NULL || nm->mdg == NULL || nm->w12 == NULL)
         return 0;
     int32_t ng = 0;
     for (int32_t c = 0; c < n;) {
@@ -225,8 +234,8 @@ static void fill_md_union(td_newmark *nm)
         double *v = nm->mdg + 2 * (size_t)Ap[c0];
         for (int32_t k = 0; k < len; k++)
             for (int32_t j = 0; j < w; j++) {
-                v[2 * w * k + j] = Mx[Ap[c0 + j] + k];
-                v[2 * w * k + w + j] = Dx[Ap[c0 + j] + k];
+                v[2 * (w * k + j)] = Mx[Ap[c0 + j] + k];
+                v[2 * (w * k + j) + 1] = Dx[Ap[c0 + j] + k];
             }
     }
 }
@@ -517,6 +526,7 @@ void td_newmark_free(td_newmark *nm)
     td_sparse_csc_free(nm->MDt_d);
     free(nm->gcol);
     free(nm->mdg);
+    free(nm->w12);
     td_sparse_csc_free(nm->keff);
     free(nm->kbase);
     free(nm->jmap);
@@ -720,25 +730,59 @@ TD_KERNEL_CLONES static int trial_rates_suspect(td_newmark *nm)
 
 /* b[j] = P[j] + sum_k M^T(k, j) w1(k) + sum_k D^T(k, j) w2(k) for the w
  * columns of one group (struct td_newmark), with the sums in the order of
- * the rows, as column by column.  Called with a constant w for the common
- * widths, so that the 2 w sums stay in registers. */
+ * the rows, as column by column.  The two sums of a column are the two
+ * lanes of one pair s[j] = (sum M^T w1, sum D^T w2), fed by the row's pair
+ * (w1, w2) from w12 and the entry's pair (M^T, D^T): each lane does the
+ * scalar sum's operations in its order, so b is the same bits.  Called with
+ * a constant w for the common widths, so that the w pairs stay in
+ * registers. */
 static inline void md_group(double *restrict b, const double *restrict P, int32_t w,
                             int32_t len, const int32_t *restrict ri, const double *restrict v,
-                            const double *restrict w1, const double *restrict w2)
+                            const double *restrict w12)
 {
-    double sm[MD_GROUP_MAX], sd[MD_GROUP_MAX];
+    v2d sum[MD_GROUP_MAX];
     for (int32_t j = 0; j < w; j++)
-        sm[j] = sd[j] = 0.0;
+        sum[j] = (v2d){0.0, 0.0};
     for (int32_t k = 0; k < len; k++) {
-        const double x1 = w1[ri[k]], x2 = w2[ri[k]];
+        v2d x;
+        memcpy(&x, w12 + 2 * (size_t)ri[k], sizeof x);
         const double *restrict vk = v + 2 * (size_t)w * (size_t)k;
         for (int32_t j = 0; j < w; j++) {
-            sm[j] += vk[j] * x1;
-            sd[j] += vk[w + j] * x2;
+            v2d e;
+            memcpy(&e, vk + 2 * j, sizeof e);
+            sum[j] += e * x;
         }
     }
     for (int32_t j = 0; j < w; j++)
-        b[j] = P[j] + sm[j] + sd[j];
+        b[j] = P[j] + sum[j][0] + sum[j][1];
+}
+
+/* md_group() for an even width w, two columns per four-lane vector
+ * (M^T, D^T of column j, then of column j + 1, against (w1, w2, w1, w2)):
+ * the same lanes, so the same bits, with half the multiplies and adds on
+ * AVX2. */
+static inline void md_group_pairs(double *restrict b, const double *restrict P, int32_t w,
+                                  int32_t len, const int32_t *restrict ri,
+                                  const double *restrict v, const double *restrict w12)
+{
+    v4d sum[MD_GROUP_MAX / 2];
+    for (int32_t j = 0; j < w / 2; j++)
+        sum[j] = (v4d){0.0, 0.0, 0.0, 0.0};
+    for (int32_t k = 0; k < len; k++) {
+        v2d x;
+        memcpy(&x, w12 + 2 * (size_t)ri[k], sizeof x);
+        const v4d xx = __builtin_shufflevector(x, x, 0, 1, 0, 1);
+        const double *restrict vk = v + 2 * (size_t)w * (size_t)k;
+        for (int32_t j = 0; j < w / 2; j++) {
+            v4d e;
+            memcpy(&e, vk + 4 * j, sizeof e);
+            sum[j] += e * xx;
+        }
+    }
+    for (int32_t j = 0; j < w / 2; j++) {
+        b[2 * j] = P[2 * j] + sum[j][0] + sum[j][1];
+        b[2 * j + 1] = P[2 * j + 1] + sum[j][2] + sum[j][3];
+    }
 }
 
 /* The right-hand side of the linear part of a step,
@@ -751,7 +795,7 @@ TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
     int32_t n = nm->n;
     const double *restrict q = nm->q, *restrict v = nm->v, *restrict a = nm->a;
     const double *restrict P = nm->P;
-    double *restrict w1 = nm->w, *restrict w2 = nm->R;
+    double *restrict w1 = nm->w;
     const double c0 = nm->c0, c1 = nm->c1, c2 = nm->c2, c3 = nm->c3, c4 = nm->c4, c5 = nm->c5;
     if (nm->D == NULL) {
         for (int32_t i = 0; i < n; i++)
@@ -760,9 +804,10 @@ TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
         td_sparse_csc_matvec_t_add(nm->Mt, 1.0, w1, b);
         return;
     }
+    double *restrict w12 = nm->w12;
     for (int32_t i = 0; i < n; i++) {
-        w1[i] = c0 * q[i] + c2 * v[i] + c3 * a[i];
-        w2[i] = c1 * q[i] + c4 * v[i] + c5 * a[i];
+        w12[2 * i] = c0 * q[i] + c2 * v[i] + c3 * a[i];
+        w12[2 * i + 1] = c1 * q[i] + c4 * v[i] + c5 * a[i];
     }
     const int32_t *restrict Ap = nm->MDt_m->Ap, *restrict Ai = nm->MDt_m->Ai;
     const int32_t *restrict gcol = nm->gcol;
@@ -773,11 +818,11 @@ TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
         const int32_t len = Ap[c + 1] - Ap[c];
         const double *vg = mdg + 2 * (size_t)Ap[c];
         switch (w) {
-        case 1: md_group(b + c, P + c, 1, len, ri, vg, w1, w2); break;
-        case 2: md_group(b + c, P + c, 2, len, ri, vg, w1, w2); break;
-        case 4: md_group(b + c, P + c, 4, len, ri, vg, w1, w2); break;
-        case 5: md_group(b + c, P + c, 5, len, ri, vg, w1, w2); break;
-        default: md_group(b + c, P + c, w, len, ri, vg, w1, w2); break;
+        case 1: md_group(b + c, P + c, 1, len, ri, vg, w12); break;
+        case 2: md_group_pairs(b + c, P + c, 2, len, ri, vg, w12); break;
+        case 4: md_group_pairs(b + c, P + c, 4, len, ri, vg, w12); break;
+        case 5: md_group(b + c, P + c, 5, len, ri, vg, w12); break;
+        default: md_group(b + c, P + c, w, len, ri, vg, w12); break;
         }
     }
 }
