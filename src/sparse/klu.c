@@ -627,19 +627,25 @@ static TD_ALWAYS_INLINE void rb_shift(double q[RB_MAX], const double y[RB_MAX], 
         q[j] = nq[j];
 }
 
-/* One block of L: rows r0 .. r0 + w - 1, wp near entries per row.  Called
- * with constant wp and w, so that q and y live in registers. */
-static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict b, const int *restrict P,
-                            const double *restrict rsinv, int r0, int wp, int w, int far,
-                            double q[RB_MAX], rb_cursor *c)
+/* One block of rows, wp near entries per row.  Of L (upper = 0): rows r0
+ * .. r0 + w - 1, each starting from b[perm[r]] times scale[r] (P and the
+ * reciprocal row scales).  Of U (upper = 1): rows r0, r0 - 1, .. r0 - w +
+ * 1, each starting from x[r], multiplied by scale[r] (the reciprocal
+ * pivot) once its updates are in, and stored into b[perm[r]] (Q, the
+ * caller's order) as well.  Called with constant wp, w, far and upper, so
+ * that q and y live in registers and the branches fold away. */
+static TD_ALWAYS_INLINE void rb_rows(double *restrict x, double *restrict b,
+                                     const int *restrict perm, const double *restrict scale,
+                                     int r0, int wp, int w, int far, int upper,
+                                     double q[RB_MAX], rb_cursor *c)
 {
     double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
     const int *restrict nf = c->nf, *restrict fi = c->fi;
     const double *restrict v = c->v;
 #pragma GCC unroll 4
     for (int i = 0; i < w; i++) {
-        const int r = r0 + i, nfar = far ? *nf++ : 0;
-        double t = b[P[r]] * rsinv[r];
+        const int r = upper ? r0 - i : r0 + i, nfar = far ? *nf++ : 0;
+        double t = upper ? x[r] : b[perm[r]] * scale[r];
 #pragma GCC unroll 1
         for (int k = 0; k < nfar; k++)
             t -= v[k] * x[fi[k]];
@@ -653,46 +659,12 @@ static TD_ALWAYS_INLINE void rb_lower(double *restrict x, const double *restrict
         for (int j = 0; j < i; j++)
             t -= v[j] * y[j];
         v += i;
+        if (upper)
+            t *= scale[r];
         y[i] = t;
         x[r] = t;
-    }
-    rb_shift(q, y, w);
-    c->nf = nf;
-    c->fi = fi;
-    c->v = v;
-}
-
-/* One block of U: rows r0, r0 - 1, .. r0 - w + 1, each multiplied by its
- * reciprocal pivot once its updates are in, and stored into b in the
- * caller's order as well. */
-static TD_ALWAYS_INLINE void rb_upper(double *restrict x, double *restrict b, const int *restrict Q,
-                            const double *restrict udinv, int r0, int wp, int w, int far,
-                            double q[RB_MAX], rb_cursor *c)
-{
-    double y[RB_MAX] = {0.0, 0.0, 0.0, 0.0};
-    const int *restrict nf = c->nf, *restrict fi = c->fi;
-    const double *restrict v = c->v;
-#pragma GCC unroll 4
-    for (int i = 0; i < w; i++) {
-        const int r = r0 - i, nfar = far ? *nf++ : 0;
-        double t = x[r];
-#pragma GCC unroll 1
-        for (int k = 0; k < nfar; k++)
-            t -= v[k] * x[fi[k]];
-        v += nfar;
-        fi += nfar;
-#pragma GCC unroll 4
-        for (int j = 0; j < wp; j++)
-            t -= v[j] * q[wp - 1 - j];
-        v += wp;
-#pragma GCC unroll 4
-        for (int j = 0; j < i; j++)
-            t -= v[j] * y[j];
-        v += i;
-        t *= udinv[r];
-        y[i] = t;
-        x[r] = t;
-        b[Q[r]] = t;
+        if (upper)
+            b[perm[r]] = t;
     }
     rb_shift(q, y, w);
     c->nf = nf;
@@ -720,7 +692,7 @@ static void rows_solve(tri_factors *t, double *b)
 #define RB_L(wp, w, far)                                                                   \
     case RB_KIND(wp, w, far):                                                              \
         for (int i = 0; i < cnt; i++)                                                      \
-            rb_lower(x, b, P, rsinv, r0 + (w) * i, wp, w, far, q, &c);                     \
+            rb_rows(x, b, P, rsinv, r0 + (w) * i, wp, w, far, 0, q, &c);                   \
         break;
         RB_ALL(RB_L)
         default: break; /* every kind is above */
@@ -735,7 +707,7 @@ static void rows_solve(tri_factors *t, double *b)
 #define RB_U(wp, w, far)                                                                   \
     case RB_KIND(wp, w, far):                                                              \
         for (int i = 0; i < cnt; i++)                                                      \
-            rb_upper(x, b, Q, udinv, r0 - (w) * i, wp, w, far, q, &c);                     \
+            rb_rows(x, b, Q, udinv, r0 - (w) * i, wp, w, far, 1, q, &c);                   \
         break;
         RB_ALL(RB_U)
         default: break; /* every kind is above */
