@@ -15,8 +15,28 @@
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
     !defined(TD_NO_KERNEL_CLONES)
 #define TD_KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
+#define TD_KERNEL_CLONES_ON 1
 #else
 #define TD_KERNEL_CLONES
+#define TD_KERNEL_CLONES_ON 0
 #endif
+
+/* 1 when the code that runs has vector registers enough for many vector
+ * accumulators at once: the AVX2 copy (16 registers of four doubles), a
+ * build for AVX2, or a processor other than x86-64 (aarch64 has 32);
+ * 0 on the baseline x86-64 copy, whose 16 registers hold two doubles
+ * each, so that a loop with many accumulators spills them and puts a store
+ * and a load on each sum's chain.  A loop may then take its sums a few at a
+ * time; the sums are the same bits either way. */
+static inline int td_kernel_wide_registers(void)
+{
+#if TD_KERNEL_CLONES_ON
+    return __builtin_cpu_supports("avx2");
+#elif defined(__x86_64__) && !defined(__AVX2__)
+    return 0;
+#else
+    return 1;
+#endif
+}
 
 #endif

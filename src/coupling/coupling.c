@@ -81,6 +81,10 @@ struct td_coupling_model {
      * sums' terms in the lanes of basis_terms() (one allocation with the
      * arrays above, freed with ca). */
     double *bas_a, *bas_b, *bas_c;
+    /* Pass 3 of td_coupling_eval adds its five bases in one loop when the
+     * processor has the registers for their accumulators, else one basis
+     * per loop (td_kernel_wide_registers(), set at alloc). */
+    int wide_sums;
 };
 
 /* Packet scatter.  The draws must be the same on every platform and for
@@ -334,6 +338,7 @@ td_coupling_model *td_coupling_alloc(const td_coupling *c, double speed_rad_s, t
     cm->bas_a = blk + 5 * n;
     cm->bas_b = blk + 9 * n;
     cm->bas_c = blk + 13 * n;
+    cm->wide_sums = td_kernel_wide_registers();
     cm->nz = c->packets;
     cm->R = c->notch_radius_m;
     /* sin(alpha0) = b / (2 R1): the flank point sits half a notch width off
@@ -575,6 +580,39 @@ static inline __attribute__((always_inline)) void basis_terms(basis_acc *a, doub
     a->lo += (c4 * va) * vb;
     if (hi)
         a->hi += c2 * vc;
+}
+
+/* Adds the terms of the n packets of a block, coefficients coef[], to the
+ * sums of one basis (factors fa, fb, fc of the block's first packet), as
+ * basis_terms() does lane by lane but on vectors of two doubles only: the
+ * baseline x86-64 copy has no registers of four, and GCC's lowering of a
+ * four-lane vector there goes through memory (two 16-byte stores read back
+ * as one, which the processor cannot forward), a stall on each sum's
+ * chain.  The same products and sums per lane, so the same bits. */
+static inline __attribute__((always_inline)) void basis_block(basis6 *sum, const double *coef,
+                                                              const double *fa, const double *fb,
+                                                              const double *fc, int n, const int hi)
+{
+    v2d l0 = {sum->ss, sum->sc}, l1 = {sum->cc, sum->s}, h = {sum->c, sum->n};
+    for (int i = 0; i < n; i++) {
+        v2d a0, a1, b0, b1, c;
+        memcpy(&a0, fa + 4 * i, sizeof a0);
+        memcpy(&a1, fa + 4 * i + 2, sizeof a1);
+        memcpy(&b0, fb + 4 * i, sizeof b0);
+        memcpy(&b1, fb + 4 * i + 2, sizeof b1);
+        memcpy(&c, fc + 2 * i, sizeof c);
+        const v2d k = {coef[i], coef[i]};
+        l0 += (k * a0) * b0;
+        l1 += (k * a1) * b1;
+        if (hi)
+            h += k * c;
+    }
+    sum->ss = l0[0];
+    sum->sc = l0[1];
+    sum->cc = l1[0];
+    sum->s = l1[1];
+    sum->c = h[0];
+    sum->n = h[1];
 }
 
 /* Kr = dF/dr and Cr = dF/dr' (5x5) from the sums of the fixed angles, at
@@ -891,8 +929,12 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
         if (jac) {
             const double *const fa = cm->bas_a + 4 * k0, *const fb = cm->bas_b + 4 * k0;
             const double *const fc = cm->bas_c + 2 * k0;
-            if (pb.nfr > 0) {
-                basis_acc y, b, d, x, a;
+            if (pb.nfr > 0 && cm->wide_sums) {
+                /* The five bases in one loop: ten independent chains of
+                 * sums, which the processor overlaps. */
+                /* (Zeroed first only to spare GCC 12 a false
+                 * maybe-uninitialized on the vector lanes.) */
+                basis_acc y = {0}, b = {0}, d = {0}, x = {0}, a = {0};
                 basis_acc_load(&y, &js.y);
                 basis_acc_load(&b, &js.b);
                 basis_acc_load(&d, &js.d);
@@ -912,20 +954,17 @@ static void eval_packets(const td_coupling_model *cm, double spin_angle_rad, con
                 basis_acc_store(&js.d, &d);
                 basis_acc_store(&js.x, &x);
                 basis_acc_store(&js.a, &a);
+            } else if (pb.nfr > 0) {
+                basis_block(&js.y, pb.CKY, fa, fb, fc, n, 1);
+                basis_block(&js.b, pb.CKZ, fa, fb, fc, n, 1);
+                basis_block(&js.d, pb.CCZ, fa, fb, fc, n, 1);
+                basis_block(&js.x, pb.CKX, fa, fb, fc, n, 1);
+                basis_block(&js.a, pb.CCX, fa, fb, fc, n, 0);
             } else if (pb.ncon > 0) {
-                basis_acc y;
-                basis_acc_load(&y, &js.y);
-                for (int i = 0; i < n; i++)
-                    basis_terms(&y, pb.CKY[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
-                basis_acc_store(&js.y, &y);
+                basis_block(&js.y, pb.CKY, fa, fb, fc, n, 1);
             }
-            if (pb.nrad > 0) {
-                basis_acc z;
-                basis_acc_load(&z, &js.z);
-                for (int i = 0; i < n; i++)
-                    basis_terms(&z, pb.CKR[i], fa + 4 * i, fb + 4 * i, fc + 2 * i, 1);
-                basis_acc_store(&js.z, &z);
-            }
+            if (pb.nrad > 0)
+                basis_block(&js.z, pb.CKR, fa, fb, fc, n, 1);
         }
 
         if (per_packet_out) {

@@ -58,6 +58,8 @@ struct td_newmark {
     int32_t *gcol;
     double *mdg;
     double *w12;
+    int md_pairs;                     /* two columns per four-lane vector
+                                       * (td_kernel_wide_registers())      */
     double c0, c1, c2, c3, c4, c5;    /* Newmark coefficients, see top      */
     td_sparse_csc *keff;                     /* union pattern of M, D, K, J        */
     double *kbase;                    /* c0 M + c1 D + K on keff's pattern  */
@@ -202,6 +204,10 @@ static int group_md(td_newmark *nm)
     nm->gcol = malloc(((size_t)n + 1) * sizeof *nm->gcol);
     nm->mdg = malloc(2 * ((size_t)td_sparse_csc_nnz(a) + 1) * sizeof *nm->mdg);
     nm->w12 = aligned_alloc(sizeof(v2d), 2 * ((size_t)n + 1) * sizeof *nm->w12);
+    /* The baseline x86-64 copy has no four-lane registers, and GCC lowers
+     * a four-lane vector there through memory: it takes one column per
+     * pair instead. */
+    nm->md_pairs = td_kernel_wide_registers();
     if (nm->gcol == NULL || nm->mdg == NULL || nm->w12 == NULL)
         return 0;
     int32_t ng = 0;
@@ -819,8 +825,18 @@ TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
         const double *vg = mdg + 2 * (size_t)Ap[c];
         switch (w) {
         case 1: md_group(b + c, P + c, 1, len, ri, vg, w12); break;
-        case 2: md_group_pairs(b + c, P + c, 2, len, ri, vg, w12); break;
-        case 4: md_group_pairs(b + c, P + c, 4, len, ri, vg, w12); break;
+        case 2:
+            if (nm->md_pairs)
+                md_group_pairs(b + c, P + c, 2, len, ri, vg, w12);
+            else
+                md_group(b + c, P + c, 2, len, ri, vg, w12);
+            break;
+        case 4:
+            if (nm->md_pairs)
+                md_group_pairs(b + c, P + c, 4, len, ri, vg, w12);
+            else
+                md_group(b + c, P + c, 4, len, ri, vg, w12);
+            break;
         case 5: md_group(b + c, P + c, 5, len, ri, vg, w12); break;
         default: md_group(b + c, P + c, w, len, ri, vg, w12); break;
         }
