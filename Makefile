@@ -51,7 +51,7 @@ TOOL_BIN := $(TOOL_SRC:tools/%.c=$(BUILD)/tools/%)
 PROGRAMS := $(BIN)/simulate $(BIN)/diagnose
 
 .SECONDARY:
-.PHONY: all check sanitize valgrind bench demo eval clean tests
+.PHONY: all check check-baseline sanitize valgrind bench demo eval clean tests
 all: $(LIB) $(PROGRAMS)
 
 # The time integrator's kernels at -O3 with unrolled loops: -O3's
@@ -114,6 +114,17 @@ check: tests
 sanitize:
 	$(MAKE) BUILD=build/san BIN=build/san/bin OPT=-O1 \
 	    SAN="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all" check
+
+# The tests of the time step's kernels on their baseline x86-64 copy (the
+# build without TD_KERNEL_CLONES, src/core/kernel.h), in its own tree: on
+# an AVX2 processor `make check` runs only the AVX2 copy, and a processor
+# without AVX2 runs this one.
+BASELINE_TESTS := test_coupling test_newmark test_sparse test_train test_train_lowrank \
+                  test_train_film test_elements test_simrun
+check-baseline: all
+	$(MAKE) BUILD=build/baseline BIN=build/baseline/bin SAN=-DTD_NO_KERNEL_CLONES \
+	    $(BASELINE_TESTS:%=build/baseline/tests/%)
+	@BIN=$(BIN) TD_TOOLS=$(BUILD)/tools sh tests/run.sh $(BASELINE_TESTS:%=build/baseline/tests/%)
 
 # The test suite under valgrind memcheck; any error or leak fails the run.
 valgrind: tests
