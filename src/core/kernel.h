@@ -21,6 +21,11 @@
 #define TD_KERNEL_CLONES_ON 0
 #endif
 
+/* GNU C vectors of two and four doubles, for the kernels' explicitly
+ * paired sums (one SSE2 register; one AVX2 register or two SSE2 ones). */
+typedef double v2d __attribute__((vector_size(16)));
+typedef double v4d __attribute__((vector_size(32)));
+
 /* 1 when the code that runs has vector registers enough for many vector
  * accumulators at once: the AVX2 copy (16 registers of four doubles), a
  * build for AVX2, or a processor other than x86-64 (aarch64 has 32);

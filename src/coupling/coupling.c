@@ -520,11 +520,8 @@ typedef struct jac_sums {
  * cache between the passes. */
 #define PACKET_BLOCK 32
 
-/* GNU C vectors of 4 and 2 doubles (one AVX2 or two SSE2 registers, and
- * one SSE2 register); loaded and stored through memcpy, which needs no
- * alignment. */
-typedef double v4d __attribute__((vector_size(32)));
-typedef double v2d __attribute__((vector_size(16)));
+/* The vectors (v4d, v2d of src/core/kernel.h) are loaded and stored
+ * through memcpy, which needs no alignment. */
 
 /* One basis's six sums as vector accumulators: lo = (ss, sc, cc, s),
  * hi = (c, n).  (The helpers below take pointers: a vector passed by

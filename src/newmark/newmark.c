@@ -190,11 +190,6 @@ TD_KERNEL_CLONES static td_status dense_solve(double *A, int32_t *piv, double *b
  * registers). */
 #define MD_GROUP_MAX 8
 
-/* A pair of doubles (GNU C vector), the two sums of a column in
- * linear_rhs(). */
-typedef double v2d __attribute__((vector_size(16)));
-typedef double v4d __attribute__((vector_size(32)));
-
 /* The column groups of MDt_m's pattern (struct td_newmark); 0 when out of
  * memory. */
 static int group_md(td_newmark *nm)

@@ -288,16 +288,8 @@ td_simrun *td_simrun_alloc(const td_simrun_config *cfg, const td_fe_model *md,
         sc.force_user = cfg->force_user;
         sc.jac_pattern = cfg->jac_pattern;
         sc.cancel = cfg->cancel;
-        double *fs = calloc((size_t)sr->n, sizeof *fs);
-        if (fs == NULL) {
-            td_error_set(err, TD_ENOMEM, "simulation: out of memory for %ld DOF", (long)sr->n);
-            goto fail;
-        }
-        for (int32_t i = 0; i < sr->n; i++)
-            fs[i] = (md->f_gravity_n != NULL ? md->f_gravity_n[i] : 0.0) +
-                    (cfg->f_extra_n != NULL ? cfg->f_extra_n[i] : 0.0);
-        td_status st = td_newmark_static_solve(&sc, md->K, fs, sr->q_static, NULL, err);
-        free(fs);
+        /* That is the constant part of the load (load_setup()). */
+        td_status st = td_newmark_static_solve(&sc, md->K, sr->ld_base, sr->q_static, NULL, err);
         if (st != TD_OK) {
             td_error_prefix(err, "simulation: static equilibrium: ");
             goto fail;
