@@ -786,6 +786,18 @@ static inline void md_group_pairs(double *restrict b, const double *restrict P, 
     }
 }
 
+/* An even group by pairs of columns when the registers allow
+ * (td_newmark.md_pairs), else column by column: the same bits. */
+static inline void md_group_even(int pairs, double *restrict b, const double *restrict P,
+                                 int32_t w, int32_t len, const int32_t *restrict ri,
+                                 const double *restrict v, const double *restrict w12)
+{
+    if (pairs)
+        md_group_pairs(b, P, w, len, ri, v, w12);
+    else
+        md_group(b, P, w, len, ri, v, w12);
+}
+
 /* The right-hand side of the linear part of a step,
  *     b = P + M (c0 q + c2 q' + c3 q'') + D (c1 q + c4 q' + c5 q''),
  * into b.  M w1 and D w2 are dot products per column of the stored
@@ -820,18 +832,8 @@ TD_KERNEL_CLONES static void linear_rhs(td_newmark *nm, double *restrict b)
         const double *vg = mdg + 2 * (size_t)Ap[c];
         switch (w) {
         case 1: md_group(b + c, P + c, 1, len, ri, vg, w12); break;
-        case 2:
-            if (nm->md_pairs)
-                md_group_pairs(b + c, P + c, 2, len, ri, vg, w12);
-            else
-                md_group(b + c, P + c, 2, len, ri, vg, w12);
-            break;
-        case 4:
-            if (nm->md_pairs)
-                md_group_pairs(b + c, P + c, 4, len, ri, vg, w12);
-            else
-                md_group(b + c, P + c, 4, len, ri, vg, w12);
-            break;
+        case 2: md_group_even(nm->md_pairs, b + c, P + c, 2, len, ri, vg, w12); break;
+        case 4: md_group_even(nm->md_pairs, b + c, P + c, 4, len, ri, vg, w12); break;
         case 5: md_group(b + c, P + c, 5, len, ri, vg, w12); break;
         default: md_group(b + c, P + c, w, len, ri, vg, w12); break;
         }
