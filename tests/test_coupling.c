@@ -208,23 +208,32 @@ static void jacobian_in_contact_with_slip(void **state)
     td_coupling_free(cm);
 }
 
+/* The faulted coupling of several tests: every seventh of the 80 packets
+ * fretted (20 um more gap, friction 0.3, 40 % of its stiffness lost), with
+ * a parallel and an angular misalignment.  dmg (80 entries, the caller's)
+ * holds the fretted flags that c then points to. */
+static void set_faults(td_coupling *c, bool dmg[80])
+{
+    for (int k = 0; k < 80; k++)
+        dmg[k] = k % 7 == 0;
+    c->fretting_packets = dmg;
+    c->fretting_extra_gap_m = 20e-6;
+    c->fretting_friction = 0.3;
+    c->fretting_stiffness_loss = 0.4;
+    c->offset_y_m = 30e-6;
+    c->offset_z_m = -20e-6;
+    c->angle_y_rad = 5e-5;
+    c->angle_z_rad = -3e-5;
+}
+
 static void jacobian_with_faults_and_radial_stop(void **state)
 {
     (void)state;
     rng_state = 3;
     td_coupling c;
     td_coupling_paper_defaults(&c);
-    bool dmg[80] = {false};
-    for (int k = 0; k < 80; k += 7)
-        dmg[k] = true;
-    c.fretting_packets = dmg;
-    c.fretting_extra_gap_m = 20e-6;
-    c.fretting_friction = 0.3;
-    c.fretting_stiffness_loss = 0.4;
-    c.offset_y_m = 30e-6;
-    c.offset_z_m = -20e-6;
-    c.angle_y_rad = 5e-5;
-    c.angle_z_rad = -3e-5;
+    bool dmg[80];
+    set_faults(&c, dmg);
     td_coupling_model *cm = make(&c, OMEGA);
     td_coupling_set_radial_stop(cm, 30e-6);
     check_jacobians(cm, 40e-6, 1e-4, td_coupling_static_twist_rad(cm), 1e-6, 2e-2, 1, 1);
@@ -1301,17 +1310,8 @@ static void optimised_matches_reference(void **state)
     opt_tally t1 = {0}, t2 = {0}, t3 = {0}, t4 = {0};
     compare_with_reference(&c, OMEGA, 0, 0, 40e-6, 1e-4, 1e-6, 2e-2, 40, &t1);
 
-    bool dmg[80] = {false};
-    for (int k = 0; k < 80; k += 7)
-        dmg[k] = true;
-    c.fretting_packets = dmg;
-    c.fretting_extra_gap_m = 20e-6;
-    c.fretting_friction = 0.3;
-    c.fretting_stiffness_loss = 0.4;
-    c.offset_y_m = 30e-6;
-    c.offset_z_m = -20e-6;
-    c.angle_y_rad = 5e-5;
-    c.angle_z_rad = -3e-5;
+    bool dmg[80];
+    set_faults(&c, dmg);
     c.pitch_scatter_m = 2e-6;
     c.scatter_seed = 5;
     compare_with_reference(&c, OMEGA, 30e-6, 1, 40e-6, 1e-4, 1e-6, 2e-2, 40, &t2);
@@ -1697,17 +1697,8 @@ static void vectorised_matches_plain_loop_exactly(void **state)
     memset(t, 0, sizeof t);
     compare_exactly(&c, OMEGA, 0, 0, 40e-6, 1e-4, 1e-6, 2e-2, 60, &t[0]);
 
-    bool dmg[80] = {false};
-    for (int k = 0; k < 80; k += 7)
-        dmg[k] = true;
-    c.fretting_packets = dmg;
-    c.fretting_extra_gap_m = 20e-6;
-    c.fretting_friction = 0.3;
-    c.fretting_stiffness_loss = 0.4;
-    c.offset_y_m = 30e-6;
-    c.offset_z_m = -20e-6;
-    c.angle_y_rad = 5e-5;
-    c.angle_z_rad = -3e-5;
+    bool dmg[80];
+    set_faults(&c, dmg);
     compare_exactly(&c, OMEGA, 30e-6, 1, 40e-6, 1e-4, 1e-6, 2e-2, 60, &t[1]);
 
     bool dmg37[37] = {false};
