@@ -64,7 +64,8 @@ all: $(LIB) $(PROGRAMS)
 # (as `make sanitize` passes) applies to these files as well.
 KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
-                coupling/coupling.o film/film.o simulate/train.o simulate/element.o)
+                coupling/coupling.o film/film.o simulate/train.o simulate/element.o \
+                spectrum/welch.o analysis/analysis.o io/recording.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 # The coupling's packet loop is written to vectorise across the packets
 # (src/coupling/coupling.c, eval_packets): sqrt without the errno branch

@@ -297,8 +297,8 @@ static double block_moments(const double *restrict x, size_t n, double shift, do
 {
     double a0 = 0, a1 = 0, a2 = 0, a3 = 0, b0 = 0, b1 = 0, b2 = 0, b3 = 0;
     double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
-    size_t i = 0;
-    for (; i + 4 <= n; i += 4) {
+    size_t i = 0, n4 = n - n % 4;
+    for (; i < n4; i += 4) {
         double d0 = x[i] - shift, d1 = x[i + 1] - shift, d2 = x[i + 2] - shift,
                d3 = x[i + 3] - shift;
         double v0 = fabs(x[i]), v1 = fabs(x[i + 1]), v2 = fabs(x[i + 2]), v3 = fabs(x[i + 3]);
@@ -331,8 +331,8 @@ static double block_moments(const double *restrict x, size_t n, double shift, do
 static double block_absmax(const double *restrict x, size_t n)
 {
     double m0 = 0, m1 = 0, m2 = 0, m3 = 0;
-    size_t i = 0;
-    for (; i + 4 <= n; i += 4) {
+    size_t i = 0, n4 = n - n % 4;
+    for (; i < n4; i += 4) {
         double v0 = fabs(x[i]), v1 = fabs(x[i + 1]), v2 = fabs(x[i + 2]), v3 = fabs(x[i + 3]);
         m0 = v0 > m0 ? v0 : m0;
         m1 = v1 > m1 ? v1 : m1;
