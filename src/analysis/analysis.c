@@ -1,11 +1,17 @@
 /* The diagnose pipeline for one recording: read -> condition -> spectrum ->
  * features.  Each stage is a small static function over a shared context so
  * that the chain reads in order in td_analysis_run(). */
+/* sched_getaffinity and CPU_COUNT (stage_threads). */
+#define _GNU_SOURCE
 #include "turbodiag/analysis.h"
 #include "turbodiag/tach.h"
 
 #include <math.h>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <pthread.h>
+#include <sched.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -291,7 +297,71 @@ static void ring_append(stats *s, const double *x, size_t n)
 }
 
 /* Sum of x - shift, of its square, and the largest |x|, in four
- * interleaved chains so that the additions overlap. */
+ * interleaved chains so that the additions overlap.  On x86-64 the four
+ * chains are two SSE2 registers of two lanes each (SSE2 is part of the
+ * x86-64 base architecture, so no CPU lacks it): the compiler does not
+ * pack these reductions itself without -ffast-math, and the scalar chains
+ * took a tenth of diagnose's instructions (docs/benchmarks.md, issue 23
+ * item 10).  Each lane does exactly what its scalar chain does, in the
+ * same order, and the lanes are summed as the chains are, so both
+ * versions give the same bits. */
+#if defined(__SSE2__)
+static double block_moments(const double *restrict x, size_t n, double shift, double *s1,
+                            double *s2)
+{
+    const __m128d sign = _mm_set1_pd(-0.0), sh = _mm_set1_pd(shift);
+    __m128d a01 = _mm_setzero_pd(), a23 = a01, b01 = a01, b23 = a01, m01 = a01, m23 = a01;
+    size_t i = 0, n4 = n - n % 4;
+    for (; i < n4; i += 4) {
+        __m128d x01 = _mm_loadu_pd(x + i), x23 = _mm_loadu_pd(x + i + 2);
+        __m128d d01 = _mm_sub_pd(x01, sh), d23 = _mm_sub_pd(x23, sh);
+        a01 = _mm_add_pd(a01, d01);
+        a23 = _mm_add_pd(a23, d23);
+        b01 = _mm_add_pd(b01, _mm_mul_pd(d01, d01));
+        b23 = _mm_add_pd(b23, _mm_mul_pd(d23, d23));
+        m01 = _mm_max_pd(_mm_andnot_pd(sign, x01), m01);
+        m23 = _mm_max_pd(_mm_andnot_pd(sign, x23), m23);
+    }
+    double a[4], b[4], m[4];
+    _mm_storeu_pd(a, a01);
+    _mm_storeu_pd(a + 2, a23);
+    _mm_storeu_pd(b, b01);
+    _mm_storeu_pd(b + 2, b23);
+    _mm_storeu_pd(m, m01);
+    _mm_storeu_pd(m + 2, m23);
+    for (; i < n; i++) {
+        double d = x[i] - shift, v = fabs(x[i]);
+        a[0] += d;
+        b[0] += d * d;
+        m[0] = v > m[0] ? v : m[0];
+    }
+    *s1 = (a[0] + a[1]) + (a[2] + a[3]);
+    *s2 = (b[0] + b[1]) + (b[2] + b[3]);
+    double ma = m[0] > m[1] ? m[0] : m[1], mb = m[2] > m[3] ? m[2] : m[3];
+    return ma > mb ? ma : mb;
+}
+
+/* Largest |x|, in the same four lanes. */
+static double block_absmax(const double *restrict x, size_t n)
+{
+    const __m128d sign = _mm_set1_pd(-0.0);
+    __m128d m01 = _mm_setzero_pd(), m23 = m01;
+    size_t i = 0, n4 = n - n % 4;
+    for (; i < n4; i += 4) {
+        m01 = _mm_max_pd(_mm_andnot_pd(sign, _mm_loadu_pd(x + i)), m01);
+        m23 = _mm_max_pd(_mm_andnot_pd(sign, _mm_loadu_pd(x + i + 2)), m23);
+    }
+    double m[4];
+    _mm_storeu_pd(m, m01);
+    _mm_storeu_pd(m + 2, m23);
+    for (; i < n; i++) {
+        double v = fabs(x[i]);
+        m[0] = v > m[0] ? v : m[0];
+    }
+    double ma = m[0] > m[1] ? m[0] : m[1], mb = m[2] > m[3] ? m[2] : m[3];
+    return ma > mb ? ma : mb;
+}
+#else
 static double block_moments(const double *restrict x, size_t n, double shift, double *s1,
                             double *s2)
 {
@@ -346,6 +416,8 @@ static double block_absmax(const double *restrict x, size_t n)
     double a = m0 > m1 ? m0 : m1, b = m2 > m3 ? m2 : m3;
     return a > b ? a : b;
 }
+
+#endif
 
 /* Merge the block x[0..n-1] into the running mean and m2; returns its
  * largest |x|. */
@@ -751,6 +823,23 @@ static void sink_close(sink *k, const td_analysis_config *cfg, td_analysis_resul
 
 /* Stage read + condition + spectrum: stream the recording into the Welch
  * estimator, keeping only the running statistics. */
+/* The threads the streamed stage runs on: the configured number, or for
+ * 0 (automatic) two when the process may run on two CPUs or more, else one.
+ * The CPUs counted are those of the process's affinity mask (taskset, a
+ * cgroup's cpuset, a batch system's core binding), not those online: on
+ * one core the second thread only adds its copy of every block and the
+ * hand-over (docs/benchmarks.md, issue 23 item 10). */
+static int stage_threads(int configured)
+{
+    if (configured != 0)
+        return configured == 1 ? 1 : 2;
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (sched_getaffinity(0, sizeof set, &set) != 0)
+        return 2;
+    return CPU_COUNT(&set) >= 2 ? 2 : 1;
+}
+
 static td_status stream_recording(const char *path, const td_analysis_config *cfg,
                                   td_analysis_result *out, td_spectrum_welch **welch_out, td_error *err)
 {
@@ -819,7 +908,8 @@ static td_status stream_recording(const char *path, const td_analysis_config *cf
     td_error_clear(&rerr);
     sink k;
     if (sink_open(&k, path, cfg, &opts, info, out, &rerr) == TD_OK &&
-        (cfg->threads == 1 || stream_two_threads(rec, w, &s, &k, path, &rerr) != 0))
+        (stage_threads(cfg->threads) == 1 ||
+         stream_two_threads(rec, w, &s, &k, path, &rerr) != 0))
         stream_one_thread(rec, w, &s, &k, path, &rerr);
     sink_close(&k, cfg, out, rerr.code == TD_OK ? &rerr : NULL);
     stats_finish(&s);
