@@ -9,9 +9,21 @@ WERROR  ?= 1
 OPT     ?= -O2
 SAN     ?=
 
-PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack matio zlib
-PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS))
+PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack zlib
+# libmatio is not linked: src/io/matrec.c loads it when the first MAT file
+# is opened (src/dynlib/dynlib.h: it brings 37 shared objects, 10 ms of
+# every run's start).  Its soname is read from the development library, so
+# that the ABI loaded is the one its header describes.  The tests and
+# benchmarks that write MAT files themselves link it.
+DLOPEN_PKGS  := matio
+MATIO_SONAME := $(shell objdump -p "$$(pkg-config --variable=libdir matio)/libmatio.so" 2>/dev/null | \
+                  sed -n 's/^ *SONAME *//p')
+ifeq ($(MATIO_SONAME),)
+$(error libmatio's soname not found: is libmatio-dev installed (and binutils' objdump)?)
+endif
+PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) $(DLOPEN_PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
+MATIO_LIBS := $(shell pkg-config --libs matio)
 
 WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
         -Wmissing-prototypes -Wformat=2 -Wundef -Wvla -Wcast-qual \
@@ -20,12 +32,13 @@ ifeq ($(WERROR),1)
 WARN += -Werror
 endif
 
-CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS)
+CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS) \
+            -DTD_MATIO_SONAME='"$(MATIO_SONAME)"'
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
 # Libraries without a pkg-config file (also listed in turbodiag.pc).
-SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm -pthread
+SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm -ldl -pthread
 LDLIBS   += $(PKG_LIBS) $(SYS_LIBS)
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
@@ -96,10 +109,10 @@ $(BIN)/diagnose: $(DIAG_OBJ) $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $(DIAG_OBJ) $(LIB) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) -lcmocka
+	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) $(MATIO_LIBS) -lcmocka
 
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)
+	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS) $(if $(filter bench_io,$*),$(MATIO_LIBS))
 
 $(BUILD)/tools/%: $(BUILD)/tools/%.o $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)

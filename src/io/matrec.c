@@ -21,6 +21,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include "io/recording_impl.h"
+#include "dynlib/dynlib.h"
 
 #include <errno.h>
 #include <stdint.h>
@@ -29,12 +30,68 @@
 
 #include <hdf5.h>
 #include <math.h>
+#include <pthread.h>
 #include <matio.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
 #include <zlib.h>
+
+/* libmatio is loaded when the first MAT file is opened (src/dynlib): it
+ * brings HDF5, libcurl, GnuTLS and Kerberos with it, which cost every run
+ * of the programs 10 ms of CPU time at start whether it read a MAT file or
+ * not (docs/benchmarks.md, issue 23 item 10).  The pointers have the
+ * prototypes of matio.h and hdf5.h, and the soname is the one the build
+ * linked against (the Makefile's TD_MATIO_SONAME), so the ABI is the one
+ * these headers describe.  The table is written once, by mio_load under
+ * pthread_once, and read only after; mio_status is that load's outcome, a
+ * fact of the process rather than error state of a call. */
+#ifndef TD_MATIO_SONAME
+#error "TD_MATIO_SONAME must name libmatio's soname (the Makefile passes it)"
+#endif
+static struct {
+    __typeof__(Mat_Close) *Mat_Close;
+    __typeof__(Mat_GetVersion) *Mat_GetVersion;
+    __typeof__(Mat_Open) *Mat_Open;
+    __typeof__(Mat_Rewind) *Mat_Rewind;
+    __typeof__(Mat_VarFree) *Mat_VarFree;
+    __typeof__(Mat_VarRead) *Mat_VarRead;
+    __typeof__(Mat_VarReadData) *Mat_VarReadData;
+    __typeof__(Mat_VarReadInfo) *Mat_VarReadInfo;
+    __typeof__(Mat_VarReadNextInfo) *Mat_VarReadNextInfo;
+    __typeof__(H5Eset_auto2) *H5Eset_auto2; /* optional: HDF5 may be absent */
+} mio;
+static pthread_once_t mio_once = PTHREAD_ONCE_INIT;
+static td_error mio_status;
+
+static void mio_load(void)
+{
+    const td_dynlib_symbol syms[] = {
+        {"Mat_Close", false, &mio.Mat_Close, sizeof mio.Mat_Close},
+        {"Mat_GetVersion", false, &mio.Mat_GetVersion, sizeof mio.Mat_GetVersion},
+        {"Mat_Open", false, &mio.Mat_Open, sizeof mio.Mat_Open},
+        {"Mat_Rewind", false, &mio.Mat_Rewind, sizeof mio.Mat_Rewind},
+        {"Mat_VarFree", false, &mio.Mat_VarFree, sizeof mio.Mat_VarFree},
+        {"Mat_VarRead", false, &mio.Mat_VarRead, sizeof mio.Mat_VarRead},
+        {"Mat_VarReadData", false, &mio.Mat_VarReadData, sizeof mio.Mat_VarReadData},
+        {"Mat_VarReadInfo", false, &mio.Mat_VarReadInfo, sizeof mio.Mat_VarReadInfo},
+        {"Mat_VarReadNextInfo", false, &mio.Mat_VarReadNextInfo, sizeof mio.Mat_VarReadNextInfo},
+        {"H5Eset_auto2", true, &mio.H5Eset_auto2, sizeof mio.H5Eset_auto2},
+    };
+    td_error_clear(&mio_status);
+    td_dynlib_load(TD_MATIO_SONAME, "reading MAT files", "libmatio11", syms,
+                   sizeof syms / sizeof syms[0], &mio_status);
+}
+
+/* TD_OK once libmatio is loaded; its failure, naming the file, otherwise. */
+static td_status mio_ready(const char *path, td_error *err)
+{
+    pthread_once(&mio_once, mio_load);
+    if (mio_status.code != TD_OK)
+        return td_error_set(err, mio_status.code, "%s: %s", path, mio_status.msg);
+    return TD_OK;
+}
 
 /* Samples read from the file per call. */
 #define MAT_BLOCK 8192
@@ -110,9 +167,9 @@ static void list_variables(mat_t *mat, char *buf, size_t cap)
 {
     size_t used = 0;
     buf[0] = '\0';
-    Mat_Rewind(mat);
+    mio.Mat_Rewind(mat);
     matvar_t *v;
-    while ((v = Mat_VarReadNextInfo(mat)) != NULL) {
+    while ((v = mio.Mat_VarReadNextInfo(mat)) != NULL) {
         char dims[64] = "";
         size_t dl = 0;
         for (int i = 0; i < v->rank && dl + 24 < sizeof dims; i++)
@@ -124,9 +181,9 @@ static void list_variables(mat_t *mat, char *buf, size_t cap)
             if (w > 0)
                 used += (size_t)w < cap - used ? (size_t)w : cap - used - 1;
         }
-        Mat_VarFree(v);
+        mio.Mat_VarFree(v);
     }
-    Mat_Rewind(mat);
+    mio.Mat_Rewind(mat);
 }
 
 static double element(const void *data, enum matio_classes c, size_t i)
@@ -674,7 +731,7 @@ static td_status mat4_check(const char *path, td_error *err)
 static td_status read_scalar(mat_t *mat, const char *path, const char *name, double *v,
                              const char *list, td_error *err)
 {
-    matvar_t *m = Mat_VarRead(mat, name);
+    matvar_t *m = mio.Mat_VarRead(mat, name);
     if (!m)
         return td_error_set(err, TD_EINVAL, "%s: no variable named \"%s\" (variables: %s)", path,
                             name, list);
@@ -686,7 +743,7 @@ static td_status read_scalar(mat_t *mat, const char *path, const char *name, dou
                          path, name, list);
     else
         *v = element(m->data, m->class_type, 0);
-    Mat_VarFree(m);
+    mio.Mat_VarFree(m);
     return s;
 }
 
@@ -699,12 +756,16 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
                             "%s: a column only applies to CSV files; name a MAT variable with "
                             "--variable",
                             path);
+    td_status ls = mio_ready(path, err);
+    if (ls != TD_OK)
+        return ls;
     /* HDF5 (under libmatio, for 7.3 files) prints its whole error stack
      * on standard error by default: 15 to 267 lines for a damaged file
      * (issue 24).  The library never prints; the failure comes back as a
      * message of ours.  The setting is HDF5's own process-wide one, and
      * turning its printing off is all we ever do with it. */
-    H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
+    if (mio.H5Eset_auto2 != NULL)
+        mio.H5Eset_auto2(H5E_DEFAULT, NULL, NULL);
     {
         int level = mat_level(path);
         td_status cs = level == 5 ? mat5_check(path, err) : level == 4 ? mat4_check(path, err)
@@ -712,14 +773,14 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
         if (cs != TD_OK)
             return cs;
     }
-    mat_t *mat = Mat_Open(path, MAT_ACC_RDONLY);
+    mat_t *mat = mio.Mat_Open(path, MAT_ACC_RDONLY);
     if (!mat)
         return td_error_set(err, TD_EFORMAT,
                             "%s: not a MAT file libmatio can read (damaged, or a level 4 or "
                             "HDF5 file it does not support)",
                             path);
     r->mat = mat;
-    int ver = Mat_GetVersion(mat);
+    int ver = mio.Mat_GetVersion(mat);
     char *list = malloc(MAT_LIST_MAX);
     if (!list)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
@@ -733,15 +794,15 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
     } else {
         size_t count = 0;
         matvar_t *v;
-        while ((v = Mat_VarReadNextInfo(mat)) != NULL) {
+        while ((v = mio.Mat_VarReadNextInfo(mat)) != NULL) {
             if (is_signal(v) && v->name) {
                 count++;
                 if (count == 1)
                     chosen = strdup(v->name);
             }
-            Mat_VarFree(v);
+            mio.Mat_VarFree(v);
         }
-        Mat_Rewind(mat);
+        mio.Mat_Rewind(mat);
         if (count == 0 && list[0] == '\0') {
             /* Not one variable could be read: a damaged or truncated
              * file, not a file of the wrong content. */
@@ -766,7 +827,7 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
         s = td_error_set(err, TD_ENOMEM, "%s: out of memory", path);
         goto out;
     }
-    matvar_t *mv = Mat_VarReadInfo(mat, chosen);
+    matvar_t *mv = mio.Mat_VarReadInfo(mat, chosen);
     if (!mv) {
         s = td_error_set(err, TD_EINVAL, "%s: no variable named \"%s\" (variables: %s)", path,
                          chosen, list);
@@ -809,14 +870,14 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
         size_t count = 0;
         char found[256] = "";
         matvar_t *v;
-        while ((v = Mat_VarReadNextInfo(mat)) != NULL) {
+        while ((v = mio.Mat_VarReadNextInfo(mat)) != NULL) {
             if (is_scalar(v) && v->name && is_rate_name(v->name)) {
                 if (count++ == 0)
                     snprintf(found, sizeof found, "%s", v->name);
             }
-            Mat_VarFree(v);
+            mio.Mat_VarFree(v);
         }
-        Mat_Rewind(mat);
+        mio.Mat_Rewind(mat);
         if (count != 1) {
             s = td_error_set(err, TD_EINVAL,
                              count == 0 ? "%s: no sample rate: give --rate HZ or name the "
@@ -844,14 +905,14 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
         size_t count = 0;
         matvar_t *v;
         char found[sizeof r->speed_name] = "";
-        while ((v = Mat_VarReadNextInfo(mat)) != NULL) {
+        while ((v = mio.Mat_VarReadNextInfo(mat)) != NULL) {
             size_t ln = v->name != NULL ? strlen(v->name) : 0;
             if (is_scalar(v) && ln >= 3 && strcasecmp(v->name + ln - 3, "rpm") == 0 &&
                 count++ == 0)
                 snprintf(found, sizeof found, "%s", v->name);
-            Mat_VarFree(v);
+            mio.Mat_VarFree(v);
         }
-        Mat_Rewind(mat);
+        mio.Mat_Rewind(mat);
         double rpm = 0.0;
         if (count == 1 && read_scalar(mat, path, found, &rpm, list, NULL) == TD_OK &&
             isfinite(rpm) && rpm > 0.0 && rpm < 1e6) {
@@ -916,7 +977,7 @@ size_t td_io_mat_read(td_io_recording *r, double *x, size_t n, td_error *err)
             edge[0] = (int)k;
             edge[1] = 1;
         }
-        if (Mat_VarReadData(mat, mv, r->block, start, stride, edge) != 0)
+        if (mio.Mat_VarReadData(mat, mv, r->block, start, stride, edge) != 0)
             return td_error_set(err, TD_EFORMAT, "%s: cannot read \"%s\" at sample %lld",
                                 r->path, mv->name, (long long)r->mat_pos),
                    0;
@@ -939,9 +1000,9 @@ void td_io_mat_close(td_io_recording *r)
     mat5_free(r->mat5);
     r->mat5 = NULL;
     if (r->matvar)
-        Mat_VarFree(r->matvar);
+        mio.Mat_VarFree(r->matvar);
     if (r->mat)
-        Mat_Close(r->mat);
+        mio.Mat_Close(r->mat);
     r->matvar = NULL;
     r->mat = NULL;
 }
