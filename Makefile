@@ -9,21 +9,26 @@ WERROR  ?= 1
 OPT     ?= -O2
 SAN     ?=
 
-PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack zlib
-# libmatio is not linked: src/io/matrec.c loads it when the first MAT file
-# is opened (src/dynlib/dynlib.h: it brings 37 shared objects, 10 ms of
-# every run's start).  Its soname is read from the development library, so
-# that the ABI loaded is the one its header describes.  The tests and
-# benchmarks that write MAT files themselves link it.
-DLOPEN_PKGS  := matio
-MATIO_SONAME := $(shell objdump -p "$$(pkg-config --variable=libdir matio)/libmatio.so" 2>/dev/null | \
-                  sed -n 's/^ *SONAME *//p')
-ifeq ($(MATIO_SONAME),)
-$(error libmatio's soname not found: is libmatio-dev installed (and binutils' objdump)?)
-endif
+PKGS     := fftw3 sndfile jansson inih sqlite3 samplerate zlib
+# Libraries loaded when first needed, not linked (src/dynlib/dynlib.h):
+# libmatio (src/io/matrec.c) brings HDF5, curl, GnuTLS and Kerberos, and
+# LAPACKE and ARPACK (src/modal) bring LAPACK, OpenBLAS and gfortran; they
+# cost every run of the programs 20 ms of start whether or not it read a
+# MAT file or solved a model (docs/benchmarks.md, issue 23 item 10).  Each
+# soname is read from the development library, so that the ABI loaded is
+# the one its header describes.  The tests and benchmarks link them (some
+# write MAT files or call LAPACK themselves; linking is harmless there).
+DLOPEN_PKGS := matio lapacke arpack
+soname_of = $(shell objdump -p "$$(pkg-config --variable=libdir $(1))/lib$(2).so" 2>/dev/null | \
+              sed -n 's/^ *SONAME *//p')
+MATIO_SONAME   := $(call soname_of,matio,matio)
+LAPACKE_SONAME := $(call soname_of,lapacke,lapacke)
+ARPACK_SONAME  := $(call soname_of,arpack,arpack)
+$(foreach v,MATIO LAPACKE ARPACK,$(if $($(v)_SONAME),,$(error the soname of \
+    $(v) was not found: is its -dev package installed (and binutils' objdump)?)))
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) $(DLOPEN_PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
-MATIO_LIBS := $(shell pkg-config --libs matio)
+DLOPEN_LIBS := $(shell pkg-config --libs $(DLOPEN_PKGS)) -llapack -lblas
 
 WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
         -Wmissing-prototypes -Wformat=2 -Wundef -Wvla -Wcast-qual \
@@ -33,12 +38,13 @@ WARN += -Werror
 endif
 
 CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS) \
-            -DTD_MATIO_SONAME='"$(MATIO_SONAME)"'
+            -DTD_MATIO_SONAME='"$(MATIO_SONAME)"' -DTD_LAPACKE_SONAME='"$(LAPACKE_SONAME)"' \
+            -DTD_ARPACK_SONAME='"$(ARPACK_SONAME)"'
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
 # Libraries without a pkg-config file (also listed in turbodiag.pc).
-SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm -ldl -pthread
+SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -lm -ldl -pthread
 LDLIBS   += $(PKG_LIBS) $(SYS_LIBS)
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
@@ -109,10 +115,10 @@ $(BIN)/diagnose: $(DIAG_OBJ) $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $(DIAG_OBJ) $(LIB) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) $(MATIO_LIBS) -lcmocka
+	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) $(DLOPEN_LIBS) -lcmocka
 
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS) $(if $(filter bench_io,$*),$(MATIO_LIBS))
+	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS) $(DLOPEN_LIBS)
 
 $(BUILD)/tools/%: $(BUILD)/tools/%.o $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)

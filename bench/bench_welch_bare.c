@@ -32,13 +32,22 @@
  *                                (default 600 s, 1 Hz, 3 repeats)
  *   build/bench/bench_welch_bare --write FILE.wav [seconds]
  *   build/bench/bench_welch_bare --one bare|diagnose|diagnose2 FILE.wav [resolution_hz]
+ *   build/bench/bench_welch_bare --programs DIAGNOSE [seconds [repeats]]
+ * The --programs form compares whole programs on one core (issue 23 item
+ * 10): `DIAGNOSE --resolution 0.78125 FILE` against this program's own
+ * `--one bare FILE 0.78125`, each started by exec in a child bound to one
+ * CPU (sched_setaffinity, as taskset does), in turns; CPU time (user +
+ * system, wait4) includes loading the shared libraries, which the bare
+ * side pays for this benchmark's own links as well, and the start alone
+ * (`DIAGNOSE --version` against `--one none`) is printed beside it.
  * The last two write the recording and run one side once in-process, for
  * valgrind --tool=callgrind, whose instruction counts do not depend on the
  * machine's load.
  */
-#define _DEFAULT_SOURCE /* wait4 */
+#define _GNU_SOURCE /* wait4, sched_setaffinity */
 #include <fftw3.h>
 #include <math.h>
+#include <sched.h>
 #include <sndfile.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -241,6 +250,8 @@ static int one_side(const char *side, const char *path, double resolution_hz)
         fprintf(stderr, "bench_welch_bare: %s\n", err.msg);
         return 1;
     }
+    if (strcmp(side, "none") == 0)
+        return 0; /* the start of the program alone (--programs) */
     int library = strcmp(side, "diagnose") == 0 ? 1 : strcmp(side, "diagnose2") == 0 ? 2 : 0;
     if (!library && strcmp(side, "bare") != 0) {
         fprintf(stderr, "bench_welch_bare: --one takes bare, diagnose or diagnose2 (got %s)\n",
@@ -255,10 +266,99 @@ static int one_side(const char *side, const char *path, double resolution_hz)
     return 0;
 }
 
+
+/* Run argv in a child bound to the CPU this process runs on; its CPU time
+ * (user + system) from wait4.  Output goes to /dev/null. */
+static int run_program(char *const argv[], double *cpu_s)
+{
+    fflush(stdout);
+    pid_t pid = fork();
+    if (pid < 0)
+        return 1;
+    if (pid == 0) {
+        cpu_set_t one;
+        CPU_ZERO(&one);
+        int cpu = sched_getcpu();
+        CPU_SET(cpu >= 0 ? cpu : 0, &one);
+        if (sched_setaffinity(0, sizeof one, &one) != 0)
+            _exit(126);
+        if (freopen("/dev/null", "w", stdout) == NULL || freopen("/dev/null", "w", stderr) == NULL)
+            _exit(126);
+        execv(argv[0], argv);
+        _exit(127);
+    }
+    int status = 0;
+    struct rusage ru;
+    if (wait4(pid, &status, 0, &ru) != pid || !WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+        fprintf(stderr, "bench_welch_bare: %s failed (status %d)\n", argv[0],
+                WIFEXITED(status) ? WEXITSTATUS(status) : -1);
+        return 1;
+    }
+    *cpu_s = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec +
+             (double)ru.ru_stime.tv_sec + 1e-6 * (double)ru.ru_stime.tv_usec;
+    return 0;
+}
+
+/* The --programs form (see the head of this file). */
+static int programs(const char *self, const char *diagnose, double seconds, int repeats)
+{
+    const char *tmp = getenv("TMPDIR") ? getenv("TMPDIR") : "/tmp";
+    char path[4096], json[4200], selfbuf[4096], diagbuf[4096];
+    snprintf(path, sizeof path, "%s/bench_welch_bare.%ld.wav", tmp, (long)getpid());
+    snprintf(json, sizeof json, "%s.json", path);
+    snprintf(selfbuf, sizeof selfbuf, "%s", self);
+    snprintf(diagbuf, sizeof diagbuf, "%s", diagnose);
+    if (write_recording(path, seconds) != 0)
+        return 1;
+    char res[] = "0.78125", one[] = "--one", bare[] = "bare", none[] = "none", ver[] = "--version",
+         reso[] = "--resolution", jsono[] = "--json";
+    char *bare_argv[] = {selfbuf, one, bare, path, res, NULL};
+    char *diag_argv[] = {diagbuf, reso, res, jsono, json, path, NULL};
+    char *bare_start[] = {selfbuf, one, none, path, res, NULL};
+    char *diag_start[] = {diagbuf, ver, NULL};
+    double ratio[MAX_REPEATS], c[4];
+    int rc = 0;
+    /* The page cache warmed for both. */
+    rc = run_program(bare_argv, &c[0]) || run_program(diag_argv, &c[1]);
+    printf("bench_welch_bare --programs: %.0f s float WAV at %.0f Hz, 65536-point segments, "
+           "one CPU, %d repeats\n",
+           seconds, RATE_HZ, repeats);
+    for (int i = 0; i < repeats && rc == 0; i++) {
+        char *const *order[4] = {bare_argv, diag_argv, bare_start, diag_start};
+        for (int k = 0; k < 4 && rc == 0; k++) {
+            int side = (i + k) % 4;
+            rc = run_program(order[side], &c[side]);
+        }
+        if (rc != 0)
+            break;
+        ratio[i] = c[1] / c[0];
+        printf("  run %d: bare loop %.3f s CPU, diagnose %.3f s CPU: %.3f; start alone %.3f / "
+               "%.3f s\n",
+               i + 1, c[0], c[1], ratio[i], c[2], c[3]);
+    }
+    if (rc == 0) {
+        qsort(ratio, (size_t)repeats, sizeof ratio[0], cmp_double);
+        printf("diagnose / bare loop, whole programs on one CPU (goal <= 1.15): CPU min %.3f "
+               "median %.3f\n",
+               ratio[0], ratio[repeats / 2]);
+    }
+    unlink(path);
+    unlink(json);
+    return rc;
+}
+
 int main(int argc, char **argv)
 {
     if (argc >= 4 && strcmp(argv[1], "--one") == 0)
         return one_side(argv[2], argv[3], argc > 4 ? atof(argv[4]) : 1.0);
+    if (argc >= 3 && strcmp(argv[1], "--programs") == 0) {
+        int reps = argc > 4 ? atoi(argv[4]) : 5;
+        if (reps < 1 || reps > MAX_REPEATS) {
+            fprintf(stderr, "bench_welch_bare: --programs repeats must be 1..%d\n", MAX_REPEATS);
+            return 1;
+        }
+        return programs(argv[0], argv[2], argc > 3 ? atof(argv[3]) : 600.0, reps);
+    }
     if (argc >= 3 && strcmp(argv[1], "--write") == 0)
         return write_recording(argv[2], argc > 3 ? atof(argv[3]) : 600.0);
     double seconds = argc > 1 ? atof(argv[1]) : 600.0;

@@ -26,6 +26,9 @@
 #include <string.h>
 
 #include <arpack/arpack.h>
+#include <pthread.h>
+
+#include "dynlib/dynlib.h"
 
 #include "modal/modal_internal.h"
 #include "turbodiag/sparse.h"
@@ -35,6 +38,33 @@
  * well separated from the rest, so convergence takes a handful of restarts;
  * the bound only stops a pathological case. */
 #define ARPACK_MAX_RESTARTS 500
+
+/* libarpack is loaded when the first sparse solver is made (src/dynlib):
+ * with LAPACK, OpenBLAS and libgfortran under it, it cost every run of
+ * `diagnose` its start (docs/benchmarks.md, issue 23 item 10).  The
+ * pointers have arpack.h's prototypes; the soname is the one the build
+ * linked against (TD_ARPACK_SONAME).  Written once under pthread_once and
+ * read only after; arpack_status is the load's outcome. */
+#ifndef TD_ARPACK_SONAME
+#error "TD_ARPACK_SONAME must name libarpack's soname (the Makefile passes it)"
+#endif
+static struct {
+    __typeof__(dnaupd_c) *dnaupd_c;
+    __typeof__(dneupd_c) *dneupd_c;
+} arpack;
+static pthread_once_t arpack_once = PTHREAD_ONCE_INIT;
+static td_error arpack_status;
+
+static void arpack_load(void)
+{
+    const td_dynlib_symbol syms[] = {
+        {"dnaupd_c", false, &arpack.dnaupd_c, sizeof arpack.dnaupd_c},
+        {"dneupd_c", false, &arpack.dneupd_c, sizeof arpack.dneupd_c},
+    };
+    td_error_clear(&arpack_status);
+    td_dynlib_load(TD_ARPACK_SONAME, "the sparse modal solver", "libarpack2", syms,
+                   sizeof syms / sizeof syms[0], &arpack_status);
+}
 
 struct td_modal_arpack {
     int n;                          /* DOFs; the state has 2n               */
@@ -71,6 +101,11 @@ void td_modal_arpack_free(td_modal_arpack *ar)
 td_modal_arpack *td_modal_arpack_alloc(const td_sparse_csc *M, const td_sparse_csc *K, const td_sparse_csc *C,
                                        const td_sparse_csc *G, td_error *err)
 {
+    pthread_once(&arpack_once, arpack_load);
+    if (arpack_status.code != TD_OK) {
+        td_error_set(err, arpack_status.code, "%s", arpack_status.msg);
+        return NULL;
+    }
     td_modal_arpack *ar = calloc(1, sizeof *ar);
     if (ar == NULL) {
         td_error_set(err, TD_ENOMEM, "modal (sparse): out of memory");
@@ -205,7 +240,7 @@ td_status td_modal_arpack_solve(td_modal_arpack *ar, double speed_rad_s, double 
     const a_int lworkl = 3 * ncv * ncv + 6 * ncv;
     /* tol = 0: ARPACK's default, machine precision relative to |nu|. */
     for (;;) {
-        dnaupd_c(&ido, "I", s, "LM", nev, 0.0, ar->resid, ncv, ar->v, s, iparam, ipntr, ar->workd,
+        arpack.dnaupd_c(&ido, "I", s, "LM", nev, 0.0, ar->resid, ncv, ar->v, s, iparam, ipntr, ar->workd,
                  ar->workl, lworkl, &info);
         if (ido != -1 && ido != 1)
             break;
@@ -222,7 +257,7 @@ td_status td_modal_arpack_solve(td_modal_arpack *ar, double speed_rad_s, double 
      * reads it to convert it to Fortran logicals: give it defined values. */
     memset(ar->select, 0, (size_t)ncv * sizeof *ar->select);
     a_int rinfo = 0;
-    dneupd_c(1, "A", ar->select, ar->dr, ar->di, ar->z, s, 0.0, 0.0, ar->workev, "I", s, "LM",
+    arpack.dneupd_c(1, "A", ar->select, ar->dr, ar->di, ar->z, s, 0.0, 0.0, ar->workev, "I", s, "LM",
              nev, 0.0, ar->resid, ncv, ar->v, s, iparam, ipntr, ar->workd, ar->workl, lworkl,
              &rinfo);
     if (rinfo != 0)

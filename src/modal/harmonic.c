@@ -7,8 +7,6 @@
 #include <math.h>
 #include <string.h>
 
-#include <lapacke.h>
-
 #include "modal/modal_internal.h"
 #include "turbodiag/modal.h"
 
@@ -28,7 +26,7 @@ td_status td_modal_harmonic(td_modal *w, double speed_rad_s, double freq_rad_s,
         w->z[i] = (w->K[i] - w2 * w->M[i]) + I * (freq_rad_s * (w->C[i] + speed_rad_s * w->G[i]));
     for (int i = 0; i < n; i++)
         w->zb[i] = f_re[i] + I * (f_im ? f_im[i] : 0.0);
-    lapack_int info = LAPACKE_zgesv_work(LAPACK_COL_MAJOR, n, 1, w->z, n, w->ipiv, w->zb, n);
+    lapack_int info = w->lapack->zgesv_work(LAPACK_COL_MAJOR, n, 1, w->z, n, w->ipiv, w->zb, n);
     if (info > 0)
         return td_error_set(err, TD_ESINGULAR,
                             "harmonic: dynamic stiffness is singular at %g rad/s "

@@ -13,8 +13,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include <lapacke.h>
-
 #include "modal/modal_internal.h"
 #include "turbodiag/modal.h"
 #include "turbodiag/units.h"
@@ -162,6 +160,9 @@ td_modal *td_modal_alloc_method(const td_fe_model *md, td_modal_method method, t
     const int n = md->n_dof;
     const size_t nn = (size_t)n * (size_t)n;
     w->n = n;
+    w->lapack = td_modal_lapack_load(err);
+    if (w->lapack == NULL)
+        goto fail;
     w->method_auto = method == TD_MODAL_AUTO;
     if (method == TD_MODAL_AUTO)
         method = n > TD_MODAL_DENSE_MAX_DOF ? TD_MODAL_SPARSE : TD_MODAL_DENSE;
@@ -213,7 +214,7 @@ td_modal *td_modal_alloc_method(const td_fe_model *md, td_modal_method method, t
         goto fail;
     }
     memcpy(chol, w->M, nn * sizeof(double));
-    lapack_int info = LAPACKE_dpotrf_work(LAPACK_COL_MAJOR, 'L', n, chol, n);
+    lapack_int info = w->lapack->dpotrf_work(LAPACK_COL_MAJOR, 'L', n, chol, n);
     free(chol);
     if (info != 0) {
         td_error_set(err, TD_ESINGULAR,
@@ -250,7 +251,7 @@ static td_status dense_prepare(td_modal *w, td_error *err)
                             s);
     /* Cholesky of M (into a), then M^-1 K, M^-1 C, M^-1 G. */
     memcpy(w->a, w->M, nn * sizeof(double));
-    lapack_int info = LAPACKE_dpotrf_work(LAPACK_COL_MAJOR, 'L', n, w->a, n);
+    lapack_int info = w->lapack->dpotrf_work(LAPACK_COL_MAJOR, 'L', n, w->a, n);
     if (info != 0)
         return td_error_set(err, TD_ESINGULAR,
                             "modal: mass matrix is not positive definite (Cholesky pivot %d)",
@@ -258,13 +259,13 @@ static td_status dense_prepare(td_modal *w, td_error *err)
     memcpy(w->minv_k, w->K, nn * sizeof(double));
     memcpy(w->minv_c, w->C, nn * sizeof(double));
     memcpy(w->minv_g, w->G, nn * sizeof(double));
-    if (LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_k, n) != 0 ||
-        LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_c, n) != 0 ||
-        LAPACKE_dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_g, n) != 0)
+    if (w->lapack->dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_k, n) != 0 ||
+        w->lapack->dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_c, n) != 0 ||
+        w->lapack->dpotrs_work(LAPACK_COL_MAJOR, 'L', n, n, w->a, n, w->minv_g, n) != 0)
         return td_error_set(err, TD_EINTERNAL, "modal: dpotrs failed");
     /* Workspace query for dgeev. */
     double q = 0;
-    info = LAPACKE_dgeev_work(LAPACK_COL_MAJOR, 'N', 'V', s, w->a, s, w->wr, w->wi, NULL, 1,
+    info = w->lapack->dgeev_work(LAPACK_COL_MAJOR, 'N', 'V', s, w->a, s, w->wr, w->wi, NULL, 1,
                               w->vr, s, &q, -1);
     if (info != 0 || !(q >= 1))
         return td_error_set(err, TD_EINTERNAL, "modal: dgeev workspace query failed (%d)",
@@ -436,7 +437,7 @@ static td_status solve_dense(td_modal *w, double speed_rad_s, size_t max_modes, 
             col2[n + i] = -(cc[i] + speed_rad_s * gc[i]);
         }
     }
-    lapack_int info = LAPACKE_dgeev_work(LAPACK_COL_MAJOR, 'N', 'V', s, w->a, s, w->wr, w->wi,
+    lapack_int info = w->lapack->dgeev_work(LAPACK_COL_MAJOR, 'N', 'V', s, w->a, s, w->wr, w->wi,
                                          NULL, 1, w->vr, s, w->work, w->lwork);
     if (info != 0)
         return td_error_set(err, TD_ENOTCONV,

@@ -14,6 +14,17 @@
 #include "turbodiag/modal.h"
 #include "turbodiag/sparse.h"
 
+/* The LAPACKE functions the module calls, loaded on first use (lapack.c,
+ * the only file that resolves them); the table is the process's, never
+ * freed.  NULL with err set when liblapacke cannot be loaded. */
+typedef struct td_modal_lapack {
+    __typeof__(LAPACKE_dpotrf_work) *dpotrf_work;
+    __typeof__(LAPACKE_dpotrs_work) *dpotrs_work;
+    __typeof__(LAPACKE_dgeev_work) *dgeev_work;
+    __typeof__(LAPACKE_zgesv_work) *zgesv_work;
+} td_modal_lapack;
+const td_modal_lapack *td_modal_lapack_load(td_error *err);
+
 typedef struct td_modal_root {
     double imag;                    /* Im lambda, the sort key               */
     int col;                        /* column of its real part in vr         */
@@ -34,6 +45,7 @@ td_status td_modal_arpack_solve(td_modal_arpack *ar, double speed_rad_s, double 
                                 int *nconv, td_error *err);
 
 struct td_modal {
+    const td_modal_lapack *lapack;  /* the loaded LAPACKE functions          */
     int n;                          /* DOFs; the state has 2n               */
     td_modal_method method;         /* DENSE or SPARSE, chosen at alloc      */
     td_modal_method last_method;    /* what the last solve used              */
