@@ -5,7 +5,8 @@
 #     python3-soundfile; wall time and peak RSS from /usr/bin/time -v.
 #  2. every bench/*.c micro-benchmark built by make (each prints its lines);
 #     bench_welch_bare is the streamed spectral stage of diagnose against a
-#     bare libsndfile + FFTW Welch loop on the same file, as a ratio.
+#     bare libsndfile + FFTW Welch loop on the same file, as a ratio; its
+#     --programs form compares the whole programs on one CPU (CPU time).
 #  3. bench/bench_sweep.sh: 50 K-60 cases of 1.2 s simulated through
 #     simulate sweep and GNU parallel -j 2 (skip with TD_BENCH_SWEEP=0).
 set -eu
@@ -59,6 +60,9 @@ for b in "$BUILD"/bench/bench_*; do
     echo "== $(basename "$b")"
     "$b"
 done
+
+echo "== bench_welch_bare --programs: the whole diagnose program on one CPU against the bare loop"
+"$BUILD/bench/bench_welch_bare" --programs "$BIN/diagnose" 600 5
 
 if [ "${TD_BENCH_SWEEP:-1}" != 0 ]; then
     echo "== bench_sweep.sh"
