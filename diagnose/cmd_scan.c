@@ -31,6 +31,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "alarms.h"
 #include "common.h"
 #include "outputs.h"
 #include "scanbase.h"
@@ -548,6 +549,7 @@ int diag_cmd_scan(int argc, char **argv)
                                          {"baseline-speed-tol", required_argument, NULL,
                                           OPT_BASELINE_TOL},
                                          DIAG_BASELINE_LONG_OPTIONS,
+                                         DIAG_ALARM_LONG_OPTIONS,
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
     scan_opts o;
@@ -560,6 +562,9 @@ int diag_cmd_scan(int argc, char **argv)
     int fail_on = -1; /* td_rules_level, -1: never */
     td_walk_options walk_opt = {.follow_links = false};
     long jobs_max = 1;
+    td_alarm_config acfg;
+    td_alarm_config_init(&acfg);
+    td_alarm *alarm = NULL;
     int c, r;
     long whole;
 
@@ -572,7 +577,8 @@ int diag_cmd_scan(int argc, char **argv)
             continue;
         }
         if ((r = diag_outputs_option(&o.outs, c, optarg)) != 0 ||
-            (r = diag_baseline_input_option(&bin, c, optarg)) != 0) {
+            (r = diag_baseline_input_option(&bin, c, optarg)) != 0 ||
+            (r = diag_alarm_option(&acfg, c, optarg)) != 0) {
             if (r < 0)
                 return td_error_exit_code(TD_EUSAGE);
             continue;
@@ -612,6 +618,9 @@ int diag_cmd_scan(int argc, char **argv)
             break;
         case 'h':
             fputs(usage_text, stdout);
+            fputs("alarms on changed verdicts (docs/diagnose.md \"Alarms\"; they never change\n"
+                  "the exit status):\n", stdout);
+            fputs(diag_alarm_usage, stdout);
             fputs(diag_input_usage, stdout);
             return 0;
         case ':':
@@ -744,8 +753,19 @@ int diag_cmd_scan(int argc, char **argv)
         }
         td_history_close(h);
     }
+    /* The alarms, once the history exists: its entries so far are the
+     * previous verdicts (turbodiag/alarm.h). */
+    if (diag_alarm_wanted(&acfg) && rc == 0) {
+        acfg.history_path = o.outs.history_path;
+        if ((alarm = td_alarm_alloc(&acfg, &err)) == NULL) {
+            list_free(&l);
+            diag_baselines_free(&base);
+            return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
+        }
+    }
     running *run = NULL;
     if (w == NULL || rc != 0 || (run = calloc((size_t)jobs_max, sizeof *run)) == NULL) {
+        td_alarm_free(alarm);
         list_free(&l);
         diag_baselines_free(&base);
         td_error_set(&err, TD_ENOMEM, "out of memory listing the recordings");
@@ -771,6 +791,7 @@ int diag_cmd_scan(int argc, char **argv)
         }
         sigprocmask(SIG_SETMASK, &held, NULL);
         if (of == NULL) {
+            td_alarm_free(alarm);
             scan_sig.run = NULL;
             scan_sig.nrun = 0;
             free(run);
@@ -826,6 +847,11 @@ int diag_cmd_scan(int argc, char **argv)
         while (emitted < l.n && l.jobs[emitted].done) {
             if (l.jobs[emitted].line != NULL)
                 fputs(l.jobs[emitted].line, out);
+            /* The alarms in the same order, after the line they describe. */
+            if (alarm != NULL && l.jobs[emitted].ok && l.jobs[emitted].line != NULL) {
+                fflush(out);
+                diag_alarm_post(alarm, l.jobs[emitted].line, "scan");
+            }
             emitted++;
         }
         fflush(out);
@@ -883,6 +909,7 @@ int diag_cmd_scan(int argc, char **argv)
     }
     free(l.jobs);
     diag_baselines_free(&base);
+    td_alarm_free(alarm);
     if (status != 0)
         return status;
     return any_failed    ? (any_fail_on ? SCAN_EXIT_BOTH : SCAN_EXIT_FAILED)

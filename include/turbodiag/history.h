@@ -179,6 +179,41 @@ td_status td_history_trend_query(td_history *h, const char *machine, const char 
                                  td_history_trend **out, td_error *err);
 void td_history_trend_free(td_history_trend *t);
 
+/* ---- the verdict before a recording's (alarms, turbodiag/alarm.h) ------- */
+
+/* What the history holds of one recording: its identity, time and
+ * verdicts.  found false: no such entry (the other fields are empty). */
+#define TD_HISTORY_LEVEL_MAX 16
+typedef struct td_history_levels {
+    bool found;
+    long long id;                            /* the entry's database id    */
+    char path[TD_HISTORY_TEXT_MAX * 4];
+    char content_id[TD_HISTORY_ID_MAX];
+    double recorded_t_s;
+    char time_source[16];                    /* "" when stored without one */
+    char verdict[TD_HISTORY_LEVEL_MAX];      /* overall: ok watch alert unknown */
+    size_t nfaults;                          /* the rules that applied     */
+    char fault[TD_RULES_FAULT_COUNT][TD_RULES_NAME_MAX];
+    char level[TD_RULES_FAULT_COUNT][TD_HISTORY_LEVEL_MAX]; /* or "not_evaluated" */
+} td_history_levels;
+
+/* The largest entry id stored (0 for an empty history): an entry with a
+ * larger id was appended after this call. */
+td_status td_history_last_id(td_history *h, long long *id, td_error *err);
+
+/* For the recording at path (made absolute as td_history_append stores it)
+ * with content id content_id: *self, its own entry if stored, and *prev,
+ * the entry of machine and sensor (exactly as stored, "" for none) with
+ * the latest recording time (the larger id on a tie) among those with an
+ * id <= before_id, the recording itself excepted.  before_id is what
+ * td_history_last_id said when the caller began, so that entries its own
+ * run appends meanwhile (other processes of a parallel scan) never count,
+ * whatever order they are written in.  self may be NULL. */
+td_status td_history_previous_levels(td_history *h, const char *machine, const char *sensor,
+                                     const char *path, const char *content_id,
+                                     long long before_id, td_history_levels *self,
+                                     td_history_levels *prev, td_error *err);
+
 #ifdef __cplusplus
 }
 #endif

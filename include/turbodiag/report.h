@@ -277,6 +277,53 @@ typedef struct td_report_orbit {
 
 td_status td_report_write_orbit_json(const td_report_orbit *o, const char *path, td_error *err);
 
+/* ---- alarms (turbodiag/alarm.h) ---------------------------------------- */
+
+/* What an alarm needs of one recording, read back from its JSON line (the
+ * line td_report_write_json_line wrote, status "ok"): names as the line
+ * has them ("" when absent), the overall verdict (diagnosis.verdict, the
+ * rules' td_rules_overall as the history stores it) and every rule that
+ * applied with its level ("not_evaluated" when it could not be judged). */
+#define TD_REPORT_ALARM_TEXT_MAX 256
+typedef struct td_report_alarm_facts {
+    char machine[TD_REPORT_ALARM_TEXT_MAX];
+    char sensor[TD_REPORT_ALARM_TEXT_MAX];
+    char path[4096];
+    char verdict[16];
+    bool have_start_time;                   /* the file states its start   */
+    char start_time_utc[64];
+    char start_time_source[16];
+    size_t nflags;
+    char fault[TD_RULES_FAULT_COUNT][TD_RULES_NAME_MAX];
+    char level[TD_RULES_FAULT_COUNT][16];
+} td_report_alarm_facts;
+
+/* Read the facts of a JSON line; TD_EFORMAT (naming what is missing) for a
+ * line that is not the JSON of an analysed recording. */
+td_status td_report_alarm_facts_read(const char *json_line, td_report_alarm_facts *f,
+                                     td_error *err);
+
+/* The alarm message of that recording (docs/diagnose.md "Alarms"): the
+ * line's own machine, sensor, flags (level, evidence, explanation) and
+ * recording path, with what the line cannot know.  Every pointer may be
+ * NULL (JSON null), recorded_t_s NAN for unknown. */
+typedef struct td_report_alarm_context {
+    const char *sensor;            /* the name the alarm gives the sensor  */
+    const char *path;              /* the recording's absolute path; NULL:
+                                      the line's                           */
+    const char *topic;             /* MQTT topic, NULL without --mqtt      */
+    const char *previous_level;    /* NULL: no earlier verdict known       */
+    const char *previous_from;     /* "history", "memory" or "none"        */
+    const char *content_id;
+    double recorded_t_s;
+    const char *time_source;
+} td_report_alarm_context;
+
+/* The message as one compact JSON text (no newline), malloc'ed into *msg
+ * (the caller frees it with free()). */
+td_status td_report_alarm_message(const char *json_line, const td_report_alarm_context *c,
+                                  char **msg, td_error *err);
+
 #ifdef __cplusplus
 }
 #endif

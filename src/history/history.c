@@ -1093,3 +1093,96 @@ done:
     *out = t;
     return TD_OK;
 }
+
+/* ---- the verdict before a recording's (alarms) -------------------------- */
+
+td_status td_history_last_id(td_history *h, long long *id, td_error *err)
+{
+    sqlite3_int64 n = 0;
+    td_status st = query_count(h, "SELECT coalesce(max(id), 0) FROM recordings", &n, err);
+    *id = (long long)n;
+    return st;
+}
+
+/* The recording columns of the row s is on (id, path, content_id,
+ * recorded_at_s, time_source, verdict) and its verdict rows. */
+static td_status read_levels(td_history *h, sqlite3_stmt *s, td_history_levels *out,
+                             td_error *err)
+{
+    memset(out, 0, sizeof *out);
+    out->found = true;
+    out->id = (long long)sqlite3_column_int64(s, 0);
+    copy_col(out->path, sizeof out->path, s, 1);
+    copy_col(out->content_id, sizeof out->content_id, s, 2);
+    out->recorded_t_s = sqlite3_column_double(s, 3);
+    copy_col(out->time_source, sizeof out->time_source, s, 4);
+    copy_col(out->verdict, sizeof out->verdict, s, 5);
+    sqlite3_stmt *v = NULL;
+    if (sqlite3_prepare_v2(h->db,
+                           "SELECT fault, level FROM verdicts WHERE recording_id=?1 "
+                           "ORDER BY fault",
+                           -1, &v, NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the history");
+    sqlite3_bind_int64(v, 1, (sqlite3_int64)out->id);
+    int rc;
+    while ((rc = sqlite3_step(v)) == SQLITE_ROW && out->nfaults < TD_RULES_FAULT_COUNT) {
+        copy_col(out->fault[out->nfaults], sizeof out->fault[0], v, 0);
+        copy_col(out->level[out->nfaults], sizeof out->level[0], v, 1);
+        out->nfaults++;
+    }
+    td_status st = rc == SQLITE_ROW || rc == SQLITE_DONE ? TD_OK
+                                                         : db_error(h, err, "cannot read the history");
+    sqlite3_finalize(v);
+    return st;
+}
+
+/* Run a query of one recording row (the columns of read_levels) bound by
+ * the caller; found false when it gives none. */
+static td_status levels_query(td_history *h, sqlite3_stmt *s, td_history_levels *out,
+                              td_error *err)
+{
+    memset(out, 0, sizeof *out);
+    int rc = sqlite3_step(s);
+    if (rc == SQLITE_ROW)
+        return read_levels(h, s, out, err);
+    return rc == SQLITE_DONE ? TD_OK : db_error(h, err, "cannot read the history");
+}
+
+td_status td_history_previous_levels(td_history *h, const char *machine, const char *sensor,
+                                     const char *path, const char *content_id,
+                                     long long before_id, td_history_levels *self,
+                                     td_history_levels *prev, td_error *err)
+{
+    char abspath[PATH_MAX];
+    const char *p = realpath(path, abspath) != NULL ? abspath : path;
+    sqlite3_stmt *s = NULL;
+    td_status st = TD_OK;
+    if (self != NULL) {
+        if (sqlite3_prepare_v2(h->db,
+                               "SELECT id, path, content_id, recorded_at_s, time_source, verdict "
+                               "FROM recordings WHERE content_id=?1 AND path=?2",
+                               -1, &s, NULL) != SQLITE_OK)
+            return db_error(h, err, "cannot read the history");
+        bind_text(s, 1, content_id);
+        bind_text(s, 2, p);
+        st = levels_query(h, s, self, err);
+        sqlite3_finalize(s);
+        if (st != TD_OK)
+            return st;
+    }
+    if (sqlite3_prepare_v2(h->db,
+                           "SELECT id, path, content_id, recorded_at_s, time_source, verdict "
+                           "FROM recordings WHERE machine=?1 AND sensor=?2 AND id<=?3 "
+                           "AND NOT (content_id=?4 AND path=?5) "
+                           "ORDER BY recorded_at_s DESC, id DESC LIMIT 1",
+                           -1, &s, NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the history");
+    bind_text(s, 1, machine);
+    bind_text(s, 2, sensor);
+    sqlite3_bind_int64(s, 3, (sqlite3_int64)before_id);
+    bind_text(s, 4, content_id);
+    bind_text(s, 5, p);
+    st = levels_query(h, s, prev, err);
+    sqlite3_finalize(s);
+    return st;
+}

@@ -1306,3 +1306,132 @@ td_status td_fit_write_json(const td_fit_result *r, const char *path, td_error *
     json_decref(root);
     return st;
 }
+
+/* ---- issue 25: alarms (turbodiag/alarm.h) ------------------------------- */
+
+/* A string member of o into dst[n], "" when absent or not a string. */
+static void copy_member(char *dst, size_t n, const json_t *o, const char *key)
+{
+    const char *v = json_string_value(json_object_get(o, key));
+    snprintf(dst, n, "%s", v != NULL ? v : "");
+}
+
+/* The parsed line and its diagnosis, or NULL with err set. */
+static json_t *alarm_line(const char *json_line, json_t **diag, td_error *err)
+{
+    json_error_t je;
+    json_t *doc = json_loads(json_line, 0, &je);
+    if (doc == NULL) {
+        td_error_set(err, TD_EFORMAT, "alarm: the recording's JSON line is not JSON (column %d: %s)",
+                     je.column, je.text);
+        return NULL;
+    }
+    const char *status = json_string_value(json_object_get(doc, "status"));
+    *diag = json_object_get(doc, "diagnosis");
+    if (status == NULL || strcmp(status, "ok") != 0 || !json_is_object(*diag) ||
+        !json_is_array(json_object_get(*diag, "flags")) ||
+        !json_is_string(json_object_get(*diag, "verdict")) ||
+        !json_is_object(json_object_get(doc, "recording"))) {
+        td_error_set(err, TD_EFORMAT,
+                     "alarm: the JSON line is not that of an analysed recording (status \"ok\", "
+                     "recording, diagnosis.verdict and diagnosis.flags expected)");
+        json_decref(doc);
+        return NULL;
+    }
+    return doc;
+}
+
+td_status td_report_alarm_facts_read(const char *json_line, td_report_alarm_facts *f,
+                                     td_error *err)
+{
+    memset(f, 0, sizeof *f);
+    json_t *diag = NULL;
+    json_t *doc = alarm_line(json_line, &diag, err);
+    if (doc == NULL)
+        return err->code;
+    const json_t *rec = json_object_get(doc, "recording");
+    copy_member(f->machine, sizeof f->machine, doc, "machine");
+    copy_member(f->sensor, sizeof f->sensor, doc, "sensor");
+    copy_member(f->path, sizeof f->path, rec, "path");
+    copy_member(f->verdict, sizeof f->verdict, diag, "verdict");
+    f->have_start_time = json_is_string(json_object_get(rec, "start_time_utc"));
+    copy_member(f->start_time_utc, sizeof f->start_time_utc, rec, "start_time_utc");
+    copy_member(f->start_time_source, sizeof f->start_time_source, rec, "start_time_source");
+    size_t i;
+    const json_t *fl;
+    json_array_foreach(json_object_get(diag, "flags"), i, fl)
+    {
+        if (f->nflags == TD_RULES_FAULT_COUNT)
+            break;
+        copy_member(f->fault[f->nflags], sizeof f->fault[0], fl, "fault");
+        copy_member(f->level[f->nflags], sizeof f->level[0], fl, "level");
+        f->nflags++;
+    }
+    json_decref(doc);
+    return TD_OK;
+}
+
+static json_t *string_or_null(const char *s)
+{
+    return s != NULL ? td_json_string_lossy(s) : json_null();
+}
+
+td_status td_report_alarm_message(const char *json_line, const td_report_alarm_context *c,
+                                  char **msg, td_error *err)
+{
+    *msg = NULL;
+    json_t *diag = NULL;
+    json_t *line = alarm_line(json_line, &diag, err);
+    if (line == NULL)
+        return err->code;
+    const json_t *rec = json_object_get(line, "recording");
+    /* The faults the verdict names: the rules at watch or alert. */
+    json_t *raised = json_array();
+    size_t i;
+    json_t *fl;
+    json_array_foreach(json_object_get(diag, "flags"), i, fl)
+    {
+        const char *lv = json_string_value(json_object_get(fl, "level"));
+        if (lv != NULL && (strcmp(lv, "watch") == 0 || strcmp(lv, "alert") == 0))
+            json_array_append_new(raised, json_pack("{s:O, s:s}", "fault",
+                                                    json_object_get(fl, "fault"), "level", lv));
+    }
+    json_t *recording = json_object();
+    if (c->path != NULL)
+        json_object_set_new(recording, "path", td_json_string_lossy(c->path));
+    else
+        json_object_set(recording, "path", json_object_get(rec, "path"));
+    json_object_set_new(recording, "content_id", string_or_null(c->content_id));
+    json_object_set_new(recording, "recorded_at_s", td_json_real_or_null(c->recorded_t_s));
+    if (isfinite(c->recorded_t_s)) {
+        char when[64];
+        td_report_utc_text(c->recorded_t_s, when, sizeof when);
+        json_object_set_new(recording, "recorded_at_utc", json_string(when));
+    } else {
+        json_object_set_new(recording, "recorded_at_utc", json_null());
+    }
+    json_object_set_new(recording, "time_source", string_or_null(c->time_source));
+    json_t *m = json_object();
+    json_object_set_new(m, "tool", json_string("turbodiag diagnose"));
+    json_object_set_new(m, "message", json_string("verdict changed"));
+    json_t *machine = json_object_get(line, "machine");
+    json_object_set_new(m, "machine", machine != NULL ? json_incref(machine) : json_string(""));
+    json_object_set_new(m, "sensor", string_or_null(c->sensor != NULL ? c->sensor : ""));
+    json_object_set_new(m, "topic", string_or_null(c->topic));
+    json_object_set(m, "level", json_object_get(diag, "verdict"));
+    json_object_set_new(m, "previous_level", string_or_null(c->previous_level));
+    json_object_set_new(m, "previous_from", json_string(c->previous_from != NULL ? c->previous_from
+                                                                                 : "none"));
+    json_object_set_new(m, "faults", raised);
+    json_object_set(m, "flags", json_object_get(diag, "flags"));
+    json_object_set_new(m, "recording", recording);
+    json_t *sev = json_object_get(line, "severity");
+    if (sev != NULL)
+        json_object_set(m, "severity", sev);
+    json_decref(line);
+    *msg = json_dumps(m, JSON_COMPACT | JSON_REAL_PRECISION(REPORT_REAL_DIGITS) | JSON_ENSURE_ASCII);
+    json_decref(m);
+    if (*msg == NULL)
+        return td_error_set(err, TD_ENOMEM, "alarm: the message could not be written");
+    return TD_OK;
+}
