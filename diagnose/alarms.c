@@ -62,15 +62,40 @@ void diag_alarm_post(td_alarm *a, const char *json_line, const char *what)
     td_error_clear(&err);
     char prefix[64];
     if (td_alarm_post(a, json_line, &out, &err) != TD_OK) {
-        snprintf(prefix, sizeof prefix, "diagnose: %s: alarm: warning: ", what);
+        snprintf(prefix, sizeof prefix, "diagnose: %s%salarm: warning: ", what ? what : "",
+                 what ? ": " : "");
         print_escaped(prefix, err.msg);
         return;
     }
-    snprintf(prefix, sizeof prefix, "diagnose: %s: warning: ", what);
+    snprintf(prefix, sizeof prefix, "diagnose: %s%swarning: ", what ? what : "", what ? ": " : "");
     for (size_t i = 0; i < out.nwarnings; i++)
         print_escaped(prefix, out.warnings[i]);
     if (out.changed && out.message != NULL && !out.delivered) {
-        snprintf(prefix, sizeof prefix, "diagnose: %s: alarm not delivered: ", what);
+        snprintf(prefix, sizeof prefix, "diagnose: %s%salarm not delivered: ", what ? what : "",
+                 what ? ": " : "");
         print_escaped(prefix, out.message);
     }
+}
+
+void diag_alarm_post_report(td_alarm *a, const td_report *rep, const char *verdict,
+                            const char *what)
+{
+    char *line = NULL;
+    size_t len = 0;
+    FILE *mem = open_memstream(&line, &len);
+    td_error err;
+    td_error_clear(&err);
+    td_status st = mem != NULL ? td_report_write_json_line(rep, verdict, mem, &err)
+                               : td_error_set(&err, TD_ENOMEM, "out of memory");
+    if (mem != NULL)
+        fclose(mem);
+    if (st == TD_OK) {
+        diag_alarm_post(a, line, what);
+    } else {
+        char prefix[64];
+        snprintf(prefix, sizeof prefix, "diagnose: %s%salarm: warning: ", what ? what : "",
+                 what ? ": " : "");
+        print_escaped(prefix, err.msg);
+    }
+    free(line);
 }

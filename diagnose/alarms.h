@@ -8,6 +8,7 @@
 #include <stdbool.h>
 
 #include "turbodiag/alarm.h"
+#include "turbodiag/report.h"
 
 enum {
     DIAG_OPT_MQTT = 700,
@@ -33,7 +34,13 @@ bool diag_alarm_wanted(const td_alarm_config *c);
 /* Post one analysed recording's JSON line and print, on standard error,
  * each warning and, when the message reached neither the broker nor the
  * command, the message itself ("diagnose: alarm: not delivered: {...}"),
- * so that no change is lost silently.  what names the subcommand. */
+ * so that no change is lost silently.  what names the subcommand
+ * ("scan"; NULL for the single analysis). */
 void diag_alarm_post(td_alarm *a, const char *json_line, const char *what);
+
+/* The same for a report of one recording (its JSON line is written here,
+ * as scan writes it, with verdict as the overall verdict). */
+void diag_alarm_post_report(td_alarm *a, const td_report *rep, const char *verdict,
+                            const char *what);
 
 #endif

@@ -16,6 +16,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
+#include "alarms.h"
 #include "common.h"
 #include "outputs.h" /* --report, --text, --history (issue 6) */
 #include "turbodiag/analysis.h"
@@ -134,6 +135,7 @@ static const struct option long_opts[] = {
     {"k-sigma", required_argument, NULL, OPT_K_SIGMA},
     DIAG_BASELINE_LONG_OPTIONS,
     DIAG_OUTPUT_LONG_OPTIONS,
+    DIAG_ALARM_LONG_OPTIONS,
     {"help", no_argument, NULL, 'h'},
     {NULL, 0, NULL, 0},
 };
@@ -160,6 +162,8 @@ int diag_cmd_analyze(int argc, char **argv)
     }
     optind = 0; /* GNU getopt: 0 re-initialises the scan */
     diag_outputs outs = {0};
+    td_alarm_config acfg;
+    td_alarm_config_init(&acfg);
     diag_input in;
     diag_input_init(&in);
     in.cfg = pcfg.analysis; /* with the machine's settings */
@@ -175,6 +179,11 @@ int diag_cmd_analyze(int argc, char **argv)
         if (out_opt < 0)
             return td_error_exit_code(TD_EUSAGE);
         if (out_opt > 0)
+            continue;
+        int a_opt = diag_alarm_option(&acfg, c, optarg);
+        if (a_opt < 0)
+            return td_error_exit_code(TD_EUSAGE);
+        if (a_opt > 0)
             continue;
         int b_opt = diag_baseline_input_option(&bin, c, optarg);
         if (b_opt < 0)
@@ -225,6 +234,7 @@ int diag_cmd_analyze(int argc, char **argv)
             fputs(usage_text, stdout);
             fputs(usage_machine_text, stdout);
             fputs(diag_output_usage, stdout);
+            fputs(diag_alarm_usage, stdout);
             diag_print_subcommands(stdout);
             return 0;
         case ':':
@@ -294,6 +304,17 @@ int diag_cmd_analyze(int argc, char **argv)
         return diag_fail(&err);
     }
     diag_print_warnings(&run);
+    /* The alarms (docs/diagnose.md "Alarms"), set up before the history is
+     * appended to, so that only earlier entries are previous verdicts. */
+    td_alarm *alarm = NULL;
+    if (diag_alarm_wanted(&acfg)) {
+        acfg.history_path = outs.history_path;
+        if ((alarm = td_alarm_alloc(&acfg, &err)) == NULL) {
+            td_pipeline_result_free(&run);
+            td_analysis_result_free(&bres);
+            return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
+        }
+    }
     td_report rep = run.report;
     sigset_t old;
     diag_hold_signals(&old);
@@ -314,6 +335,10 @@ int diag_cmd_analyze(int argc, char **argv)
             remove(spectrum_path);
     }
     sigprocmask(SIG_SETMASK, &old, NULL);
+    /* Alarms only for a recording whose outputs are all written. */
+    if (alarm != NULL && st == TD_OK)
+        diag_alarm_post_report(alarm, &rep, td_rules_level_name(run.overall), NULL);
+    td_alarm_free(alarm);
     td_pipeline_result_free(&run);
     td_analysis_result_free(&bres);
     return st == TD_OK ? 0 : diag_fail(&err);

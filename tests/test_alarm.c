@@ -479,6 +479,176 @@ static void topic_levels_escaped(void **state)
     assert_int_equal(td_alarm_topic_level("abcdef", b, 4), -1);
 }
 
+/* The single-recording diagnose takes the same options: with a history,
+ * ok, watch, watch, ok give three alarms (first, change, back to normal),
+ * the repeated watch none. */
+static void single_recording_diagnose(void **state)
+{
+    (void)state;
+    static const double dmg[] = {0.0, 0.1, 0.1, 0.0};
+    static const char *const want[][2] = {{"ok", NULL}, {"watch", "ok"}, {"ok", "watch"}};
+    char db[4096], got[4096], cmd[20000];
+    snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
+    snprintf(got, sizeof got, "%s", td_test_scratch_path("got.jsonl"));
+    for (size_t i = 0; i < 4; i++) {
+        char rec[64];
+        snprintf(rec, sizeof rec, "r%zu.wav", i);
+        char path[4096];
+        snprintf(path, sizeof path, "%s", td_test_scratch_path(rec));
+        write_rec(path, dmg[i]);
+        snprintf(cmd, sizeof cmd,
+                 "%s " TURBINE " --sensor s1 --history '%s' --on-alarm 'cat >> \"$OUT\"' '%s'",
+                 diagnose, db, path);
+        char *out = NULL, *errs = NULL;
+        setenv("OUT", got, 1);
+        assert_int_equal(td_test_run(cmd, &out, &errs), 0);
+        assert_null(strstr(errs, "not delivered"));
+        free(out);
+        free(errs);
+    }
+    unsetenv("OUT");
+    size_t len;
+    char *text = td_test_slurp(got, &len), *lines[8];
+    assert_non_null(text);
+    assert_int_equal(split_lines(text, lines, 8), 3);
+    for (size_t i = 0; i < 3; i++) {
+        json_error_t je;
+        json_t *m = json_loads(lines[i], 0, &je);
+        assert_non_null(m);
+        assert_string_equal(str(m, "sensor"), "s1");
+        assert_string_equal(str(m, "level"), want[i][0]);
+        if (want[i][1] == NULL)
+            assert_true(json_is_null(json_object_get(m, "previous_level")));
+        else
+            assert_string_equal(str(m, "previous_level"), want[i][1]);
+        json_decref(m);
+    }
+    free(text);
+}
+
+/* scan -j 2 over four recordings of one sensor (ok watch watch ok) into
+ * an empty history: the alarms in the order of the recordings whatever
+ * order the analyses finish in, each compared with the one before it (this
+ * run's memory), the first with nothing (the entries the run writes
+ * meanwhile are never a previous verdict). */
+static void scan_in_parallel_alarms_in_order(void **state)
+{
+    (void)state;
+    static const double dmg[] = {0.0, 0.1, 0.1, 0.0};
+    static const char *const want[][3] = {
+        {"t0.wav", "ok", NULL}, {"t1.wav", "watch", "ok"}, {"t3.wav", "ok", "watch"}};
+    char dir[4096], db[4096], got[4096], cmd[20000];
+    snprintf(dir, sizeof dir, "%s", td_test_scratch_path("recs"));
+    assert_int_equal(mkdir(dir, 0700), 0);
+    for (size_t i = 0; i < 4; i++) {
+        char path[4200];
+        snprintf(path, sizeof path, "%s/t%zu.wav", dir, i);
+        write_rec(path, dmg[i]);
+    }
+    snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
+    snprintf(got, sizeof got, "%s", td_test_scratch_path("got.jsonl"));
+    snprintf(cmd, sizeof cmd,
+             "%s scan -j 2 " TURBINE " --sensor s1 --history '%s' --on-alarm 'cat >> \"$OUT\"' "
+             "'%s'",
+             diagnose, db, dir);
+    setenv("OUT", got, 1);
+    char *out = NULL, *errs = NULL;
+    assert_int_equal(td_test_run(cmd, &out, &errs), 0);
+    unsetenv("OUT");
+    assert_null(strstr(errs, "not delivered"));
+    free(out);
+    free(errs);
+    size_t len;
+    char *text = td_test_slurp(got, &len), *lines[8];
+    assert_non_null(text);
+    assert_int_equal(split_lines(text, lines, 8), 3);
+    for (size_t i = 0; i < 3; i++) {
+        json_error_t je;
+        json_t *m = json_loads(lines[i], 0, &je);
+        assert_non_null(m);
+        const char *p = str(json_object_get(m, "recording"), "path");
+        assert_string_equal(strrchr(p, '/') + 1, want[i][0]);
+        assert_string_equal(str(m, "level"), want[i][1]);
+        if (want[i][2] == NULL) {
+            assert_true(json_is_null(json_object_get(m, "previous_level")));
+            assert_string_equal(str(m, "previous_from"), "none");
+        } else {
+            assert_string_equal(str(m, "previous_level"), want[i][2]);
+            assert_string_equal(str(m, "previous_from"), "memory");
+        }
+        json_decref(m);
+    }
+    free(text);
+}
+
+/* td_history_previous_levels: the latest-recorded entry of the machine
+ * and sensor up to before_id, the recording itself excepted, and the
+ * recording's own entry; other sensors never count. */
+static void history_previous_levels(void **state)
+{
+    (void)state;
+    char db[4096], a[4096], b[4096], c[4096], o[4096], cmd[20000];
+    snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
+    snprintf(a, sizeof a, "%s", td_test_scratch_path("a.wav"));
+    snprintf(b, sizeof b, "%s", td_test_scratch_path("b.wav"));
+    snprintf(c, sizeof c, "%s", td_test_scratch_path("c.wav"));
+    snprintf(o, sizeof o, "%s", td_test_scratch_path("o.wav"));
+    write_rec(a, 0.0);
+    write_rec(b, 0.1);
+    write_rec(c, 0.08);
+    write_rec(o, 0.1);
+    /* Stored out of time order: b (t=2000, watch) before a (t=1000, ok);
+     * o is another sensor's, recorded last. */
+    const char *const runs[][3] = {{b, "2000", "s1"}, {a, "1000", "s1"}, {o, "3000", "s2"}};
+    for (size_t i = 0; i < 3; i++) {
+        snprintf(cmd, sizeof cmd,
+                 "%s " TURBINE " --machine-name M --sensor %s --recorded-at %s --history '%s' '%s'",
+                 diagnose, runs[i][2], runs[i][1], db, runs[i][0]);
+        assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    }
+    td_error err;
+    td_history *h = td_history_open(db, &err);
+    assert_non_null(h);
+    long long last = 0;
+    assert_int_equal(td_history_last_id(h, &last, &err), TD_OK);
+    assert_int_equal(last, 3);
+    char cid[TD_HISTORY_ID_MAX];
+    td_history_levels self, prev;
+    /* c is not stored: its previous is b, recorded latest. */
+    assert_int_equal(td_history_content_id(c, cid, &err), TD_OK);
+    assert_int_equal(td_history_previous_levels(h, "M", "s1", c, cid, last, &self, &prev, &err),
+                     TD_OK);
+    assert_false(self.found);
+    assert_true(prev.found);
+    assert_string_equal(prev.path, b);
+    assert_string_equal(prev.verdict, "watch");
+    td_assert_near(prev.recorded_t_s, 2000.0, 0);
+    assert_string_equal(prev.time_source, "option");
+    bool fretting_watch = false;
+    for (size_t i = 0; i < prev.nfaults; i++)
+        fretting_watch |= strcmp(prev.fault[i], "fretting") == 0 &&
+                          strcmp(prev.level[i], "watch") == 0;
+    assert_true(fretting_watch);
+    /* Entries after before_id do not count: only b (id 1) is before. */
+    assert_int_equal(td_history_previous_levels(h, "M", "s1", c, cid, 1, NULL, &prev, &err), TD_OK);
+    assert_string_equal(prev.path, b);
+    assert_int_equal(td_history_previous_levels(h, "M", "s1", c, cid, 0, NULL, &prev, &err), TD_OK);
+    assert_false(prev.found);
+    /* b itself: its own entry, and a before it (b is excepted). */
+    assert_int_equal(td_history_content_id(b, cid, &err), TD_OK);
+    assert_int_equal(td_history_previous_levels(h, "M", "s1", b, cid, last, &self, &prev, &err),
+                     TD_OK);
+    assert_true(self.found);
+    td_assert_near(self.recorded_t_s, 2000.0, 0);
+    assert_string_equal(prev.path, a);
+    assert_string_equal(prev.verdict, "ok");
+    /* Another machine: nothing. */
+    assert_int_equal(td_history_previous_levels(h, "N", "s1", b, cid, last, NULL, &prev, &err),
+                     TD_OK);
+    assert_false(prev.found);
+    td_history_close(h);
+}
+
 /* Bad URLs and prefixes are usage errors, before anything is analysed. */
 static void bad_options_are_usage_errors(void **state)
 {
@@ -524,6 +694,12 @@ int main(void)
         cmocka_unit_test_setup_teardown(changes_by_level_and_faults, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(topic_levels_escaped, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(single_recording_diagnose, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(scan_in_parallel_alarms_in_order, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(history_previous_levels, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(bad_options_are_usage_errors, td_test_scratch_setup,
                                         td_test_scratch_teardown),
