@@ -5,10 +5,10 @@
  * mosquitto or mosquitto_sub is not installed the broker tests say so on
  * one line and are skipped; nothing is mocked.
  *
- * The verdicts come from synthetic recordings of a coupling's mesh tone
- * (4 kHz, 80 packets at 3000 r/min) with a line in the fretting damage
- * band of amplitude 0 (ok) or 0.1 (damage/mesh -9.5 dB: fretting watch),
- * as in test_scan.c. */
+ * The verdicts come from the support's synthetic mesh case
+ * (td_test_write_mesh_case: a coupling's mesh family around 4 kHz, 80
+ * packets at 3000 r/min), without (ok) or with a line in the fretting
+ * damage band (damage/mesh -6.9 dB: fretting watch). */
 #define _XOPEN_SOURCE 700
 #include "tdtest.h"
 
@@ -43,23 +43,13 @@
 
 static char diagnose[4096];
 
-/* A 1 s recording: mesh tone, a damage-band line of amplitude dmg, a
- * small tone elsewhere (test_scan.c's). */
-static void write_rec(const char *path, double dmg)
+/* A recording of the support's mesh case (td_test_write_mesh_case: the
+ * mesh family around 4 kHz, with watch a 6.25 kHz line in the damage
+ * band), each of its own noise so that no two have the same content. */
+static void write_rec(const char *path, int watch)
 {
-    size_t n = 25600;
-    double *x = malloc(n * sizeof *x);
-    assert_non_null(x);
-    for (size_t i = 0; i < n; i++) {
-        double t = (double)i / 25600.0;
-        x[i] = 0.3 * sin(2 * M_PI * 4000.0 * t) + dmg * sin(2 * M_PI * 6250.0 * t) +
-               1e-3 * sin(2 * M_PI * 1234.5 * t);
-    }
-    td_error err;
-    assert_int_equal(td_io_audio_write_file(path, TD_AUDIO_WAV, TD_AUDIO_FLOAT, 25600.0, 1, x, n,
-                                            &err),
-                     TD_OK);
-    free(x);
+    static uint64_t seed = 1;
+    td_test_write_mesh_case(path, watch, seed++);
 }
 
 /* A local TCP port nothing listens on now (the kernel's choice). */
@@ -86,6 +76,22 @@ static int port_open(int port)
     return ok;
 }
 
+/* Start argv[0] with its standard output (and error, with err_too) into
+ * the file out. */
+static pid_t spawn(const char *out, bool err_too, char *const argv[])
+{
+    pid_t pid = fork();
+    assert_true(pid >= 0);
+    if (pid == 0) {
+        FILE *o = freopen(out, "w", stdout);
+        if (o == NULL || (err_too && dup2(STDOUT_FILENO, STDERR_FILENO) < 0))
+            _exit(127);
+        execv(argv[0], argv);
+        _exit(127);
+    }
+    return pid;
+}
+
 static bool have_broker(void)
 {
     if (access(MOSQUITTO, X_OK) == 0 && access(MOSQUITTO_SUB, X_OK) == 0 &&
@@ -103,7 +109,8 @@ static bool have_broker(void)
 static pid_t start_broker(int *port)
 {
     *port = free_port();
-    const char *conf = td_test_scratch_path("mosquitto.conf");
+    char conf[4096];
+    snprintf(conf, sizeof conf, "%s", td_test_scratch_path("mosquitto.conf"));
     FILE *f = fopen(conf, "w");
     assert_non_null(f);
     struct passwd *pw = getpwuid(geteuid());
@@ -113,15 +120,9 @@ static pid_t start_broker(int *port)
     fclose(f);
     char log[4096];
     snprintf(log, sizeof log, "%s", td_test_scratch_path("mosquitto.log"));
-    pid_t pid = fork();
-    assert_true(pid >= 0);
-    if (pid == 0) {
-        FILE *l = freopen(log, "w", stdout);
-        (void)l;
-        dup2(STDOUT_FILENO, STDERR_FILENO);
-        execl(MOSQUITTO, "mosquitto", "-c", conf, (char *)NULL);
-        _exit(127);
-    }
+    char prog[] = MOSQUITTO, dash_c[] = "-c";
+    char *argv[] = {prog, dash_c, conf, NULL};
+    pid_t pid = spawn(log, true, argv);
     /* Up to 10 s for it to listen (it takes milliseconds). */
     for (int i = 0; i < 500 && !port_open(*port); i++) {
         struct timespec ts = {0, 20000000L};
@@ -189,9 +190,9 @@ static void verdict_change_published_once_and_retained(void **state)
     snprintf(w1, sizeof w1, "%s", td_test_scratch_path("t2_watch.wav"));
     snprintf(w2, sizeof w2, "%s", td_test_scratch_path("t3_watch.wav"));
     snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
-    write_rec(ok, 0.0);
-    write_rec(w1, 0.1);
-    write_rec(w2, 0.1);
+    write_rec(ok, 0);
+    write_rec(w1, 1);
+    write_rec(w2, 1);
     const char *opts = TURBINE " --machine-name 'HP turbine' --sensor 's1+x' --topic plant/vib";
 #define SCAN(rec)                                                                               \
     snprintf(cmd, sizeof cmd, "%s scan %s --history '%s' --mqtt mqtt://127.0.0.1:%d '%s'",      \
@@ -211,17 +212,12 @@ static void verdict_change_published_once_and_retained(void **state)
      * so whatever the scans published came before. */
     char subout[4096];
     snprintf(subout, sizeof subout, "%s", td_test_scratch_path("sub.txt"));
-    pid_t sub = fork();
-    assert_true(sub >= 0);
-    if (sub == 0) {
-        FILE *o = freopen(subout, "w", stdout);
-        (void)o;
-        char p[16];
-        snprintf(p, sizeof p, "%d", port);
-        execl(MOSQUITTO_SUB, "mosquitto_sub", "-h", "127.0.0.1", "-p", p, "-v", "-t",
-              "plant/vib/#", "-C", "3", "-W", "60", (char *)NULL);
-        _exit(127);
-    }
+    char p[16], prog[] = MOSQUITTO_SUB, h[] = "-h", host[] = "127.0.0.1", dp[] = "-p",
+         v[] = "-v", dt[] = "-t", filter[] = "plant/vib/#", dC[] = "-C", three[] = "3",
+         dW[] = "-W", sixty[] = "60";
+    snprintf(p, sizeof p, "%d", port);
+    char *argv[] = {prog, h, host, dp, p, v, dt, filter, dC, three, dW, sixty, NULL};
+    pid_t sub = spawn(subout, false, argv);
     for (int i = 0; i < 1000; i++) {
         size_t len = 0;
         char *t = td_test_slurp(subout, &len);
@@ -272,10 +268,12 @@ static void verdict_change_published_once_and_retained(void **state)
     assert_string_equal(str(json_array_get(faults, 0), "level"), "watch");
     json_t *flag = json_array_get(json_object_get(m1, "flags"), 0);
     assert_string_equal(str(flag, "fault"), "fretting");
-    /* The evidence as the JSON line has it: damage/mesh = 20 log10(0.1/0.3). */
+    /* The evidence as the JSON line has it: damage/mesh, the 6.25 kHz line
+     * (0.15) against the mesh band's three lines (0.1, 0.3, 0.1), the
+     * noise 50 dB below. */
     json_t *ratio = json_object_get(json_object_get(flag, "evidence"), "damage/mesh_dB");
     assert_non_null(ratio);
-    td_assert_near(json_real_value(ratio), 20 * log10(0.1 / 0.3), 0.05);
+    td_assert_near(json_real_value(ratio), 20 * log10(0.15 / sqrt(0.01 + 0.09 + 0.01)), 0.1);
     json_t *rec = json_object_get(m1, "recording");
     assert_string_equal(str(rec, "path"), w1);
     char cid[TD_HISTORY_ID_MAX];
@@ -314,7 +312,7 @@ static void broker_down_does_not_stop_the_diagnosis(void **state)
     char rec[4096], db[4096], cmd[12000];
     snprintf(rec, sizeof rec, "%s", td_test_scratch_path("w.wav"));
     snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
-    write_rec(rec, 0.1);
+    write_rec(rec, 1);
     snprintf(cmd, sizeof cmd,
              "%s scan " TURBINE " --sensor s1 --history '%s' --mqtt mqtt://127.0.0.1:%d "
              "--topic plant '%s'",
@@ -355,7 +353,7 @@ static void on_alarm_command(void **state)
     char rec[4096], cmd[20000];
     /* A file name that would run touch if it reached a shell line. */
     snprintf(rec, sizeof rec, "%s/a;touch pwned1;b$(touch pwned2)`touch pwned3`.wav", dir);
-    write_rec(rec, 0.1);
+    write_rec(rec, 1);
     snprintf(cmd, sizeof cmd,
              "cd '%s' && %s scan " TURBINE " --on-alarm 'cat > got.json; "
              "printf %%s \"$TD_ALARM_SENSOR\" > sensor.txt' '%s'",
@@ -390,7 +388,7 @@ static void on_alarm_command(void **state)
     /* A failing command: its status, the message printed, exit unchanged. */
     char ok[4096];
     snprintf(ok, sizeof ok, "%s", td_test_scratch_path("ok.wav"));
-    write_rec(ok, 0.0);
+    write_rec(ok, 0);
     snprintf(cmd, sizeof cmd, "%s scan " TURBINE " --on-alarm 'cat >/dev/null; exit 3' '%s'",
              diagnose, ok);
     assert_int_equal(td_test_run(cmd, &out, &errs), 0);
@@ -417,7 +415,7 @@ static void changes_by_level_and_faults(void **state)
     (void)state;
     char rec[4096];
     snprintf(rec, sizeof rec, "%s", td_test_scratch_path("r.wav"));
-    write_rec(rec, 0.0);
+    write_rec(rec, 0);
     td_alarm_config c;
     td_alarm_config_init(&c);
     td_error err;
@@ -485,7 +483,7 @@ static void topic_levels_escaped(void **state)
 static void single_recording_diagnose(void **state)
 {
     (void)state;
-    static const double dmg[] = {0.0, 0.1, 0.1, 0.0};
+    static const int dmg[] = {0, 1, 1, 0};
     static const char *const want[][2] = {{"ok", NULL}, {"watch", "ok"}, {"ok", "watch"}};
     char db[4096], got[4096], cmd[20000];
     snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
@@ -534,7 +532,7 @@ static void single_recording_diagnose(void **state)
 static void scan_in_parallel_alarms_in_order(void **state)
 {
     (void)state;
-    static const double dmg[] = {0.0, 0.1, 0.1, 0.0};
+    static const int dmg[] = {0, 1, 1, 0};
     static const char *const want[][3] = {
         {"t0.wav", "ok", NULL}, {"t1.wav", "watch", "ok"}, {"t3.wav", "ok", "watch"}};
     char dir[4096], db[4096], got[4096], cmd[20000];
@@ -593,10 +591,10 @@ static void history_previous_levels(void **state)
     snprintf(b, sizeof b, "%s", td_test_scratch_path("b.wav"));
     snprintf(c, sizeof c, "%s", td_test_scratch_path("c.wav"));
     snprintf(o, sizeof o, "%s", td_test_scratch_path("o.wav"));
-    write_rec(a, 0.0);
-    write_rec(b, 0.1);
-    write_rec(c, 0.08);
-    write_rec(o, 0.1);
+    write_rec(a, 0);
+    write_rec(b, 1);
+    write_rec(c, 1);
+    write_rec(o, 1);
     /* Stored out of time order: b (t=2000, watch) before a (t=1000, ok);
      * o is another sensor's, recorded last. */
     const char *const runs[][3] = {{b, "2000", "s1"}, {a, "1000", "s1"}, {o, "3000", "s2"}};
@@ -655,7 +653,7 @@ static void bad_options_are_usage_errors(void **state)
     (void)state;
     char rec[4096], cmd[12000];
     snprintf(rec, sizeof rec, "%s", td_test_scratch_path("r.wav"));
-    write_rec(rec, 0.0);
+    write_rec(rec, 0);
     static const struct {
         const char *opts, *says;
     } bad[] = {{"--mqtt http://h --topic p", "expected mqtt://"},
