@@ -477,6 +477,34 @@ static void topic_levels_escaped(void **state)
     assert_int_equal(td_alarm_topic_level("abcdef", b, 4), -1);
 }
 
+/* The messages an --on-alarm command appended to got, one a line: n of
+ * them, each {file name or NULL, level, previous level or NULL, where the
+ * previous came from}. */
+static void check_messages(const char *got, const char *const want[][4], size_t n)
+{
+    size_t len;
+    char *text = td_test_slurp(got, &len), *lines[8];
+    assert_non_null(text);
+    assert_int_equal(split_lines(text, lines, 8), n);
+    for (size_t i = 0; i < n; i++) {
+        json_error_t je;
+        json_t *m = json_loads(lines[i], 0, &je);
+        assert_non_null(m);
+        assert_string_equal(str(m, "sensor"), "s1");
+        const char *p = str(json_object_get(m, "recording"), "path");
+        if (want[i][0] != NULL)
+            assert_string_equal(strrchr(p, '/') + 1, want[i][0]);
+        assert_string_equal(str(m, "level"), want[i][1]);
+        if (want[i][2] == NULL)
+            assert_true(json_is_null(json_object_get(m, "previous_level")));
+        else
+            assert_string_equal(str(m, "previous_level"), want[i][2]);
+        assert_string_equal(str(m, "previous_from"), want[i][3]);
+        json_decref(m);
+    }
+    free(text);
+}
+
 /* The single-recording diagnose takes the same options: with a history,
  * ok, watch, watch, ok give three alarms (first, change, back to normal),
  * the repeated watch none. */
@@ -484,7 +512,9 @@ static void single_recording_diagnose(void **state)
 {
     (void)state;
     static const int dmg[] = {0, 1, 1, 0};
-    static const char *const want[][2] = {{"ok", NULL}, {"watch", "ok"}, {"ok", "watch"}};
+    static const char *const want[][4] = {{"r0.wav", "ok", NULL, "none"},
+                                          {"r1.wav", "watch", "ok", "history"},
+                                          {"r3.wav", "ok", "watch", "history"}};
     char db[4096], got[4096], cmd[20000];
     snprintf(db, sizeof db, "%s", td_test_scratch_path("h.db"));
     snprintf(got, sizeof got, "%s", td_test_scratch_path("got.jsonl"));
@@ -505,23 +535,7 @@ static void single_recording_diagnose(void **state)
         free(errs);
     }
     unsetenv("OUT");
-    size_t len;
-    char *text = td_test_slurp(got, &len), *lines[8];
-    assert_non_null(text);
-    assert_int_equal(split_lines(text, lines, 8), 3);
-    for (size_t i = 0; i < 3; i++) {
-        json_error_t je;
-        json_t *m = json_loads(lines[i], 0, &je);
-        assert_non_null(m);
-        assert_string_equal(str(m, "sensor"), "s1");
-        assert_string_equal(str(m, "level"), want[i][0]);
-        if (want[i][1] == NULL)
-            assert_true(json_is_null(json_object_get(m, "previous_level")));
-        else
-            assert_string_equal(str(m, "previous_level"), want[i][1]);
-        json_decref(m);
-    }
-    free(text);
+    check_messages(got, want, 3);
 }
 
 /* scan -j 2 over four recordings of one sensor (ok watch watch ok) into
@@ -533,8 +547,9 @@ static void scan_in_parallel_alarms_in_order(void **state)
 {
     (void)state;
     static const int dmg[] = {0, 1, 1, 0};
-    static const char *const want[][3] = {
-        {"t0.wav", "ok", NULL}, {"t1.wav", "watch", "ok"}, {"t3.wav", "ok", "watch"}};
+    static const char *const want[][4] = {{"t0.wav", "ok", NULL, "none"},
+                                          {"t1.wav", "watch", "ok", "memory"},
+                                          {"t3.wav", "ok", "watch", "memory"}};
     char dir[4096], db[4096], got[4096], cmd[20000];
     snprintf(dir, sizeof dir, "%s", td_test_scratch_path("recs"));
     assert_int_equal(mkdir(dir, 0700), 0);
@@ -556,27 +571,7 @@ static void scan_in_parallel_alarms_in_order(void **state)
     assert_null(strstr(errs, "not delivered"));
     free(out);
     free(errs);
-    size_t len;
-    char *text = td_test_slurp(got, &len), *lines[8];
-    assert_non_null(text);
-    assert_int_equal(split_lines(text, lines, 8), 3);
-    for (size_t i = 0; i < 3; i++) {
-        json_error_t je;
-        json_t *m = json_loads(lines[i], 0, &je);
-        assert_non_null(m);
-        const char *p = str(json_object_get(m, "recording"), "path");
-        assert_string_equal(strrchr(p, '/') + 1, want[i][0]);
-        assert_string_equal(str(m, "level"), want[i][1]);
-        if (want[i][2] == NULL) {
-            assert_true(json_is_null(json_object_get(m, "previous_level")));
-            assert_string_equal(str(m, "previous_from"), "none");
-        } else {
-            assert_string_equal(str(m, "previous_level"), want[i][2]);
-            assert_string_equal(str(m, "previous_from"), "memory");
-        }
-        json_decref(m);
-    }
-    free(text);
+    check_messages(got, want, 3);
 }
 
 /* td_history_previous_levels: the latest-recorded entry of the machine
