@@ -50,6 +50,7 @@
 #include <turbodiag/unbalance.h>
 
 /* diagnosis wing */
+#include <turbodiag/alarm.h>
 #include <turbodiag/analysis.h>
 #include <turbodiag/baseline.h>
 #include <turbodiag/compare.h>
