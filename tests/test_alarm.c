@@ -42,6 +42,9 @@
 #define MOSQUITTO_PUB "/usr/bin/mosquitto_pub"
 
 static char diagnose[4096];
+/* The processes a test started (the broker, a subscriber), stopped by the
+ * teardown whether the test passed or failed half-way. */
+static pid_t started[2];
 
 /* A recording of the support's mesh case (td_test_write_mesh_case: the
  * mesh family around 4 kHz, with watch a 6.25 kHz line in the damage
@@ -122,7 +125,7 @@ static pid_t start_broker(int *port)
     snprintf(log, sizeof log, "%s", td_test_scratch_path("mosquitto.log"));
     char prog[] = MOSQUITTO, dash_c[] = "-c";
     char *argv[] = {prog, dash_c, conf, NULL};
-    pid_t pid = spawn(log, true, argv);
+    pid_t pid = started[0] = spawn(log, true, argv);
     /* Up to 10 s for it to listen (it takes milliseconds). */
     for (int i = 0; i < 500 && !port_open(*port); i++) {
         struct timespec ts = {0, 20000000L};
@@ -134,12 +137,22 @@ static pid_t start_broker(int *port)
     return pid;
 }
 
-static void stop_broker(pid_t pid)
+static void stop(pid_t *pid)
 {
-    kill(pid, SIGTERM);
+    if (*pid <= 0)
+        return;
+    kill(*pid, SIGTERM);
     int ws;
-    while (waitpid(pid, &ws, 0) < 0 && errno == EINTR)
+    while (waitpid(*pid, &ws, 0) < 0 && errno == EINTR)
         ;
+    *pid = 0;
+}
+
+static int stop_and_teardown(void **state)
+{
+    for (size_t i = 0; i < sizeof started / sizeof started[0]; i++)
+        stop(&started[i]);
+    return td_test_scratch_teardown(state);
 }
 
 /* Lines "topic payload" of a mosquitto_sub -v output, at most max. */
@@ -184,7 +197,7 @@ static void verdict_change_published_once_and_retained(void **state)
     if (!have_broker())
         skip();
     int port;
-    pid_t broker = start_broker(&port);
+    start_broker(&port);
     char ok[4096], w1[4096], w2[4096], db[4096], cmd[20000];
     snprintf(ok, sizeof ok, "%s", td_test_scratch_path("t1_ok.wav"));
     snprintf(w1, sizeof w1, "%s", td_test_scratch_path("t2_watch.wav"));
@@ -217,7 +230,7 @@ static void verdict_change_published_once_and_retained(void **state)
          dW[] = "-W", sixty[] = "60";
     snprintf(p, sizeof p, "%d", port);
     char *argv[] = {prog, h, host, dp, p, v, dt, filter, dC, three, dW, sixty, NULL};
-    pid_t sub = spawn(subout, false, argv);
+    pid_t sub = started[1] = spawn(subout, false, argv);
     for (int i = 0; i < 1000; i++) {
         size_t len = 0;
         char *t = td_test_slurp(subout, &len);
@@ -244,6 +257,7 @@ static void verdict_change_published_once_and_retained(void **state)
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     int ws;
     assert_int_equal(waitpid(sub, &ws, 0), sub);
+    started[1] = 0;
     assert_true(WIFEXITED(ws) && WEXITSTATUS(ws) == 0);
 
     size_t len;
@@ -298,7 +312,7 @@ static void verdict_change_published_once_and_retained(void **state)
     assert_string_equal(str(json_object_get(late, "recording"), "path"), w1);
     json_decref(late);
     free(out);
-    stop_broker(broker);
+    stop(&started[0]);
 #undef SCAN
 }
 
@@ -679,7 +693,7 @@ int main(void)
     }
     const struct CMUnitTest t[] = {
         cmocka_unit_test_setup_teardown(verdict_change_published_once_and_retained,
-                                        td_test_scratch_setup, td_test_scratch_teardown),
+                                        td_test_scratch_setup, stop_and_teardown),
         cmocka_unit_test_setup_teardown(broker_down_does_not_stop_the_diagnosis,
                                         td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(on_alarm_command, td_test_scratch_setup,
