@@ -26,11 +26,19 @@ static const char usage_text[] =
     "  --sensor NAME        only this sensor (default: every sensor)\n"
     "  --machine-name NAME  only this machine\n"
     "  --orders             also list the order lines (1X.., mesh)\n"
+    "  --at 1X,2X,80X       spectrum trend at these orders of each recording's stored\n"
+    "                       shaft speed (from the stored spectra; not available for a\n"
+    "                       recording without a speed)\n"
+    "  --at-hz 4000,6250    spectrum trend at these frequencies (Hz)\n"
     "  --json FILE|-        the trend as JSON\n"
     "  --report FILE.html   HTML report with the level plots\n"
     "  --text FILE|-        the table (default: standard output)\n";
 
-enum { OPT_HISTORY = 900, OPT_SENSOR, OPT_MACHINE, OPT_ORDERS, OPT_JSON, OPT_REPORT, OPT_TEXT };
+enum { OPT_HISTORY = 900, OPT_SENSOR, OPT_MACHINE, OPT_ORDERS, OPT_JSON, OPT_REPORT, OPT_TEXT,
+       OPT_AT, OPT_AT_HZ };
+
+/* Points of --at and --at-hz together. */
+#define MAX_AT 32
 
 static double db20(double v)
 {
@@ -50,14 +58,17 @@ static void write_table(FILE *f, const td_history_trend *t, int orders)
     fprintf(f, "%zu recordings\n", t->nrecords);
     for (size_t i = 0; i < t->nseries; i++) {
         const td_history_series *s = &t->series[i];
-        if (s->is_order && !orders)
+        if (s->is_order && !orders && !s->from_spectrum)
             continue;
         /* Names come from the command lines that filled the history. */
         char em[1024], es[1024];
         td_report_escape_text(em, sizeof em, s->machine);
         td_report_escape_text(es, sizeof es, s->sensor[0] ? s->sensor : "(no sensor)");
         fprintf(f, "\n%s%s%s %s (%s): %zu points, change ", em, s->machine[0] ? "/" : "", es,
-                s->name, s->is_order ? "order" : "band", s->n);
+                s->name,
+                s->from_spectrum ? (s->is_order ? "order, from the spectra" : "frequency, from the spectra")
+                                 : (s->is_order ? "order" : "band"),
+                s->n);
         if (isfinite(s->change_db))
             fprintf(f, "%+.2f dB", s->change_db);
         else
@@ -69,6 +80,10 @@ static void write_table(FILE *f, const td_history_trend *t, int orders)
         for (size_t j = 0; j < s->n; j++) {
             char when[32];
             iso_time(s->t_s[j], when, sizeof when);
+            if (s->from_spectrum && s->freq_hz != NULL && !isfinite(s->freq_hz[j])) {
+                fprintf(f, "  %s  not available (no shaft speed stored)\n", when);
+                continue;
+            }
             fprintf(f, "  %s  %12.5g m/s2  ", when, s->rms_m_s2[j]);
             double d = db20(s->rms_m_s2[j]);
             if (isfinite(d))
@@ -84,6 +99,8 @@ static void write_table(FILE *f, const td_history_trend *t, int orders)
                 fprintf(f, "  %s (time from the %s)", en,
                         td_report_time_source_name(r->time_source));
             }
+            if (s->from_spectrum && s->freq_hz != NULL)
+                fprintf(f, "  at %.2f Hz", s->freq_hz[j]);
             fputc('\n', f);
         }
     }
@@ -98,11 +115,17 @@ int diag_cmd_trend(int argc, char **argv)
                                          {"json", required_argument, NULL, OPT_JSON},
                                          {"report", required_argument, NULL, OPT_REPORT},
                                          {"text", required_argument, NULL, OPT_TEXT},
+                                         {"at", required_argument, NULL, OPT_AT},
+                                         {"at-hz", required_argument, NULL, OPT_AT_HZ},
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
     const char *db = NULL, *sensor = NULL, *machine = NULL, *json = NULL, *report = NULL,
                *text = NULL;
     int orders = 0, c;
+    td_history_at at[MAX_AT];
+    size_t nat = 0;
+    td_error perr;
+    td_error_clear(&perr);
     optind = 0;
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":h", opts, NULL)) != -1) {
@@ -114,6 +137,11 @@ int diag_cmd_trend(int argc, char **argv)
         case OPT_JSON: json = optarg; break;
         case OPT_REPORT: report = optarg; break;
         case OPT_TEXT: text = optarg; break;
+        case OPT_AT:
+        case OPT_AT_HZ:
+            if (td_history_at_parse(optarg, c == OPT_AT, at, MAX_AT, &nat, &perr) != TD_OK)
+                return diag_usage_error("%s", perr.msg);
+            break;
         case 'h':
             fputs(usage_text, stdout);
             return 0;
@@ -141,17 +169,27 @@ int diag_cmd_trend(int argc, char **argv)
     if (h == NULL)
         return diag_fail(&err);
     td_history_trend *t = NULL;
+    td_history_spectra *sp = NULL;
     td_status st = td_history_trend_query(h, machine, sensor, &t, &err);
+    /* The stored spectra, for the waterfall and the --at points. */
+    if (st == TD_OK && (report != NULL || nat > 0))
+        st = td_history_spectra_query(h, machine, sensor, &sp, &err);
     td_history_close(h);
-    if (st != TD_OK)
+    if (st == TD_OK && nat > 0)
+        st = td_history_spectrum_trend(sp, at, nat, t, &err);
+    if (st != TD_OK) {
+        td_history_trend_free(t);
+        td_history_spectra_free(sp);
         return diag_fail(&err);
+    }
 
     sigset_t old;
     diag_hold_signals(&old);
     if (json != NULL)
         st = td_report_write_trend_json(t, json, &err);
     if (st == TD_OK && report != NULL) {
-        td_report rep = {.machine_name = machine, .sensor_name = sensor, .trend = t};
+        td_report rep = {.machine_name = machine, .sensor_name = sensor, .trend = t,
+                         .spectra = sp};
         st = td_report_write_html(&rep, report, &err);
     }
     if (st == TD_OK && (text != NULL || (json == NULL && report == NULL))) {
@@ -170,5 +208,6 @@ int diag_cmd_trend(int argc, char **argv)
     }
     sigprocmask(SIG_SETMASK, &old, NULL);
     td_history_trend_free(t);
+    td_history_spectra_free(sp);
     return st == TD_OK ? 0 : diag_fail(&err);
 }

@@ -48,7 +48,11 @@ extern "C" {
 #endif
 
 /* Schema version stored in the database's meta table. */
-#define TD_HISTORY_SCHEMA_VERSION 1
+/* Version 2 (issue 25) added the spectra table; a version-1 history is
+ * migrated by its next writer (td_history_open: the table added and the
+ * version set in one transaction, its older entries without a spectrum)
+ * and read as it is by td_history_open_readonly(). */
+#define TD_HISTORY_SCHEMA_VERSION 2
 /* PRAGMA application_id of a history: the ASCII bytes "TDHI" (turbodiag
  * history) as a big-endian 32-bit integer, as SQLite's file format asks of
  * applications that use it as their file format.  It is set when the
@@ -164,6 +168,15 @@ typedef struct td_history_series {
     double drift_db_per_month;               /* least-squares slope of
                                                 20 log10(rms) over time   */
     double change_db;                        /* last finite - first finite */
+    /* A spectrum trend (td_history_spectrum_trend): the level at an order
+     * or a frequency taken from the stored spectra; false, NAN and NULL
+     * for the band and order series of td_history_trend_query(). */
+    bool from_spectrum;
+    double at_order;                         /* NAN for a frequency        */
+    double at_hz;                            /* NAN for an order           */
+    double *freq_hz;                         /* size n: where each level was
+                                                taken; NAN when unavailable
+                                                (an order without a speed) */
 } td_history_series;
 
 typedef struct td_history_trend {
@@ -178,6 +191,124 @@ typedef struct td_history_trend {
 td_status td_history_trend_query(td_history *h, const char *machine, const char *sensor,
                                  td_history_trend **out, td_error *err);
 void td_history_trend_free(td_history_trend *t);
+
+
+/* ---- spectra (schema version 2, issue 25) -------------------------------- */
+
+/* Each appended recording whose result has a spectrum (bins > 0) stores it
+ * in the table spectra, decimated to at most TD_HISTORY_SPECTRUM_LINES
+ * lines from 0 to the recording's Nyquist frequency (the lines of a
+ * 3200-line analyser; the stored line spacing is an integer number D of
+ * the analysis's lines, D = ceil((bins - 1) / 3200), so the axis is exact
+ * and a spectrum of 3200 lines or fewer is stored line for line).  Stored
+ * line j holds the analysis lines k = jD .. jD + D - 1 (the last one fewer,
+ * ending at Nyquist), centred on (jD + (D - 1)/2) df_hz.  Two arrays:
+ *   peak  max over those lines of the r.m.s. per line (m/s^2, acceleration,
+ *         coherent-gain corrected as td_spectrum_welch_rms): max-hold keeps
+ *         a tone's level whatever D, so a waterfall reads lines as the
+ *         analysis did (a power sum would add the noise of D lines and
+ *         read a tone ENBW high);
+ *   band  sqrt(sum of psd x df_hz) over them (m/s^2): the band r.m.s., a
+ *         power sum, so the stored lines add up to the recording's power
+ *         (Parseval) and a level taken over a band is the band's r.m.s.
+ * Both quantised to 16 bits, little-endian unsigned: code 0 is zero (or
+ * below the range), code c >= 1 is TD_HISTORY_SPECTRUM_DB_MIN + (c - 1)
+ * TD_HISTORY_SPECTRUM_DB_STEP dB re TD_HISTORY_SPECTRUM_REF_M_S2, so
+ * -120 dB to +207.67 dB re 1 um/s^2 (1e-12 to 2.4e4 m/s^2; above it
+ * saturates) in steps of 0.005 dB (an amplitude within 0.029 %).  The
+ * analysis line spacing, D, the window and its ENBW, the averages and the
+ * measured shaft speed are stored beside them, so that a spectrum is
+ * self-describing.  Size: 4 bytes per stored line, 12,804 bytes for 3201
+ * lines, plus about 60 bytes of columns. */
+#define TD_HISTORY_SPECTRUM_LINES 3200
+#define TD_HISTORY_SPECTRUM_REF_M_S2 1e-6 /* ISO 1683 reference acceleration */
+#define TD_HISTORY_SPECTRUM_DB_MIN (-120.0)
+#define TD_HISTORY_SPECTRUM_DB_STEP 0.005
+/* The spectra.spectrum_format of this encoding. */
+#define TD_HISTORY_SPECTRUM_FORMAT "u16le-db1e-6m/s2-min-120-step0.005"
+/* A level at an order is taken over +- this fraction of the order's
+ * frequency (at least the window's main lobe): the stored 1X is each
+ * recording's measured speed, and 0.5 % keeps orders up to 100X within
+ * half the +-1X sideband spacing, so a sideband never enters the band. */
+#define TD_HISTORY_AT_ORDER_FRACTION 0.005
+
+typedef struct td_history_spectrum {
+    long long recording_id;                  /* recordings.id              */
+    char path[TD_HISTORY_TEXT_MAX * 4];
+    char machine[TD_HISTORY_TEXT_MAX];
+    char sensor[TD_HISTORY_TEXT_MAX];
+    double recorded_t_s;
+    double df_hz;                            /* the analysis's line spacing */
+    size_t decimation;                       /* D, analysis lines per line */
+    size_t lines;
+    size_t analysis_bins;                    /* bins of the analysis       */
+    char window[16];                         /* td_spectrum_window_name    */
+    double enbw_bins;                        /* in analysis lines          */
+    size_t averages;
+    double shaft_hz;                         /* measured 1X; NAN: unknown  */
+    double *peak_rms_m_s2;                   /* size lines (see above)     */
+    double *band_rms_m_s2;                   /* size lines                 */
+} td_history_spectrum;
+
+typedef struct td_history_spectra {
+    size_t n;
+    td_history_spectrum *s;                  /* by machine, sensor, time   */
+} td_history_spectra;
+
+/* The decimated spectrum of an analysis result (not quantised), path and
+ * names left empty.  Allocates out's arrays, released by
+ * td_history_spectrum_clear().  TD_EINVAL for a result without a spectrum
+ * (bins < 2 or no rms/psd), TD_ENOMEM. */
+td_status td_history_spectrum_decimate(const td_analysis_result *r, td_history_spectrum *out,
+                                       td_error *err);
+void td_history_spectrum_clear(td_history_spectrum *s); /* NULL-safe; frees the arrays */
+
+/* The centre frequency of stored line j, and its span [lo, hi] (the
+ * analysis cells it holds, clipped at 0 and Nyquist). */
+double td_history_spectrum_line_hz(const td_history_spectrum *s, size_t j);
+void td_history_spectrum_line_span(const td_history_spectrum *s, size_t j, double *lo_hz,
+                                   double *hi_hz);
+
+/* The stored encoding of n levels (m/s^2) into 2n bytes and back. */
+void td_history_spectrum_pack(const double *v_m_s2, size_t n, unsigned char *bytes);
+void td_history_spectrum_unpack(const unsigned char *bytes, size_t n, double *v_m_s2);
+
+/* The band r.m.s. (power sum of the band array) over the stored lines
+ * whose span meets [f_hz - half_hz, f_hz + half_hz]; NAN when no line
+ * does (above Nyquist). */
+double td_history_spectrum_band_rms(const td_history_spectrum *s, double f_hz, double half_hz);
+
+/* Read the spectra of the recordings of machine and sensor (NULL or "" for
+ * any), by machine, sensor and time.  A version-1 history (read-only) and
+ * entries stored without a spectrum give none.  *out allocated, freed by
+ * td_history_spectra_free() (NULL-safe). */
+td_status td_history_spectra_query(td_history *h, const char *machine, const char *sensor,
+                                   td_history_spectra **out, td_error *err);
+void td_history_spectra_free(td_history_spectra *sp);
+
+/* Where a spectrum trend takes its level: at an order of the stored shaft
+ * speed ("80X") or at a frequency ("4000" Hz). */
+typedef struct td_history_at {
+    bool is_order;
+    double value;                            /* order, or Hz               */
+    char name[TD_RULES_NAME_MAX];            /* "80X", "4000 Hz"           */
+} td_history_at;
+
+/* Parse a comma-separated list: orders ("1X,2X,80X", orders > 0) when
+ * orders, else frequencies in Hz ("4000,6250", > 0), appended to at[*n..]
+ * (cap in all).  TD_EINVAL naming the item and what was expected. */
+td_status td_history_at_parse(const char *text, bool orders, td_history_at *at, size_t cap,
+                              size_t *n, td_error *err);
+
+/* Append to t one series per sensor of sp and point of at: the level of
+ * each spectrum, td_history_spectrum_band_rms() at the frequency (an order
+ * times that spectrum's shaft speed; unavailable, NAN, without one) over
+ * +- the window's main lobe (TD_HISTORY_AT_ORDER_FRACTION of the frequency
+ * for an order, if wider), with its change and drift as the other series.
+ * Each point names its recording in t->records when t holds it (by
+ * recordings.id), else SIZE_MAX.  TD_ENOMEM. */
+td_status td_history_spectrum_trend(const td_history_spectra *sp, const td_history_at *at,
+                                    size_t nat, td_history_trend *t, td_error *err);
 
 #ifdef __cplusplus
 }

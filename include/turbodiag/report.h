@@ -114,6 +114,9 @@ typedef struct td_report {
     /* Alarm levels drawn on the trend plots (watch_db, alert_db above each
      * line's first level); NULL: td_rules_config_default(). */
     const td_rules_config *rules_cfg;
+    /* The stored spectra of the trend's recordings (td_history_spectra_query):
+     * the trend page draws a waterfall per sensor.  NULL: none. */
+    const td_history_spectra *spectra;
 } td_report;
 
 /* Whether the report's current recording has no stated unit (unit_source

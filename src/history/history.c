@@ -21,7 +21,21 @@ struct td_history {
     sqlite3 *db;
     char path[4096];
     bool in_tx;
+    int schema_version;  /* of the open database (check_version); 0 new */
 };
+
+/* Schema version 2 (issue 25): each recording's decimated spectrum
+ * (history.h, "spectra").  Portable SQL: a BLOB column (BYTEA in
+ * PostgreSQL), no SQLite-only types or functions. */
+static const char spectra_sql[] =
+    "CREATE TABLE spectra("
+    "  recording_id INTEGER PRIMARY KEY REFERENCES recordings(id) ON DELETE CASCADE,"
+    "  spectrum_format TEXT NOT NULL,"
+    "  df_hz REAL NOT NULL, decimation INTEGER NOT NULL, lines INTEGER NOT NULL,"
+    "  analysis_bins INTEGER NOT NULL,"
+    "  window_name TEXT NOT NULL, enbw_bins REAL NOT NULL, averages INTEGER NOT NULL,"
+    "  shaft_hz REAL,"
+    "  peak_rms_db BLOB NOT NULL, band_rms_db BLOB NOT NULL);";
 
 static const char schema_sql[] =
     "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
@@ -260,7 +274,9 @@ static td_status check_version(td_history *h, td_error *err)
     sqlite3_finalize(st);
     char want[32];
     snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
-    if (strcmp(version, want) != 0)
+    /* Version 1 (no spectra) is read as it is and migrated by a writer. */
+    h->schema_version = strcmp(version, "1") == 0 ? 1 : TD_HISTORY_SCHEMA_VERSION;
+    if (strcmp(version, want) != 0 && strcmp(version, "1") != 0)
         return td_error_set(err, TD_EFORMAT,
                             "%s: history schema version %s, this turbodiag reads version %s",
                             h->path, version[0] ? version : "(none)", want);
@@ -451,6 +467,20 @@ static td_history *abandon_open(td_history *h, const char *path, const file_info
     return NULL;
 }
 
+/* Schema version 1 to 2 inside the caller's write transaction: the
+ * spectra table added and the version set; the older entries simply have
+ * no spectrum. */
+static td_status migrate_to_2(td_history *h, td_error *err)
+{
+    td_status s = exec(h, spectra_sql, "cannot add the spectra table to the history", err);
+    if (s == TD_OK)
+        s = exec(h, "UPDATE meta SET value='2' WHERE key='schema_version'",
+                 "cannot add the spectra table to the history", err);
+    if (s == TD_OK)
+        h->schema_version = 2;
+    return s;
+}
+
 td_history *td_history_open(const char *path, td_error *err)
 {
     bool interrupted;
@@ -494,6 +524,8 @@ td_history *td_history_open(const char *path, td_error *err)
         s = exec(h, sql, "cannot mark the database as a history", err);
         if (s == TD_OK)
             s = exec(h, schema_sql, "cannot create the history tables", err);
+        if (s == TD_OK)
+            s = exec(h, spectra_sql, "cannot create the history tables", err);
         if (s == TD_OK) {
             snprintf(sql, sizeof sql,
                      "INSERT INTO meta(key, value) VALUES('schema_version', '%d')",
@@ -514,6 +546,9 @@ td_history *td_history_open(const char *path, td_error *err)
                      (long)TD_HISTORY_APPLICATION_ID);
             s = exec(h, sql, "cannot mark the database as a history", err);
         }
+        /* Version 1 to 2: the spectra table, in this transaction. */
+        if (s == TD_OK && h->schema_version == 1)
+            s = migrate_to_2(h, err);
     }
     if (s == TD_OK)
         s = exec(h, "COMMIT", "cannot write the history", err);
@@ -626,6 +661,53 @@ static td_status step_done(td_history *h, sqlite3_stmt *s, td_error *err, const 
     return rc == SQLITE_DONE ? TD_OK : db_error(h, err, what);
 }
 
+/* The recording's decimated spectrum (history.h), when its result has
+ * one; a hand-made result without a spectrum stores none. */
+static td_status put_spectrum(td_history *h, sqlite3_int64 id, const td_analysis_result *r,
+                              td_error *err)
+{
+    if (r->bins < 2 || r->rms == NULL || r->psd == NULL)
+        return TD_OK;
+    td_history_spectrum sp;
+    td_status st = td_history_spectrum_decimate(r, &sp, err);
+    if (st != TD_OK)
+        return st;
+    unsigned char *blob = malloc(4 * sp.lines);
+    if (blob == NULL) {
+        td_history_spectrum_clear(&sp);
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
+    }
+    td_history_spectrum_pack(sp.peak_rms_m_s2, sp.lines, blob);
+    td_history_spectrum_pack(sp.band_rms_m_s2, sp.lines, blob + 2 * sp.lines);
+    sqlite3_stmt *s = NULL;
+    if (sqlite3_prepare_v2(h->db,
+                           "INSERT INTO spectra(recording_id, spectrum_format, df_hz, decimation, "
+                           "lines, analysis_bins, window_name, enbw_bins, averages, shaft_hz, "
+                           "peak_rms_db, band_rms_db) "
+                           "VALUES(?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12)",
+                           -1, &s, NULL) != SQLITE_OK) {
+        st = db_error(h, err, "prepare spectrum insert");
+    } else {
+        sqlite3_bind_int64(s, 1, id);
+        bind_text(s, 2, TD_HISTORY_SPECTRUM_FORMAT);
+        sqlite3_bind_double(s, 3, sp.df_hz);
+        sqlite3_bind_int64(s, 4, (sqlite3_int64)sp.decimation);
+        sqlite3_bind_int64(s, 5, (sqlite3_int64)sp.lines);
+        sqlite3_bind_int64(s, 6, (sqlite3_int64)sp.analysis_bins);
+        bind_text(s, 7, sp.window);
+        bind_real(s, 8, sp.enbw_bins);
+        sqlite3_bind_int64(s, 9, (sqlite3_int64)sp.averages);
+        bind_real(s, 10, sp.shaft_hz);
+        sqlite3_bind_blob(s, 11, blob, (int)(2 * sp.lines), SQLITE_STATIC);
+        sqlite3_bind_blob(s, 12, blob + 2 * sp.lines, (int)(2 * sp.lines), SQLITE_STATIC);
+        st = step_done(h, s, err, "insert the spectrum");
+    }
+    sqlite3_finalize(s);
+    free(blob);
+    td_history_spectrum_clear(&sp);
+    return st;
+}
+
 td_status td_history_put(td_history *h, const td_history_entry *e, const char *content_id,
                          bool *replaced, td_error *err)
 {
@@ -684,6 +766,8 @@ td_status td_history_put(td_history *h, const td_history_entry *e, const char *c
     if (st != TD_OK)
         return st;
     sqlite3_int64 id = sqlite3_last_insert_rowid(h->db);
+    if ((st = put_spectrum(h, id, r, err)) != TD_OK)
+        return st;
 
     if (sqlite3_prepare_v2(h->db,
                            "INSERT INTO band_levels(recording_id, idx, name, lo_hz, hi_hz, "
@@ -850,6 +934,7 @@ void td_history_trend_free(td_history_trend *t)
         free(t->series[i].t_s);
         free(t->series[i].rms_m_s2);
         free(t->series[i].record);
+        free(t->series[i].freq_hz);
     }
     free(t->series);
     free(t->records);
@@ -1092,4 +1177,199 @@ done:
     }
     *out = t;
     return TD_OK;
+}
+
+/* ---- spectra (schema version 2, issue 25) -------------------------------- */
+
+void td_history_spectra_free(td_history_spectra *sp)
+{
+    if (sp == NULL)
+        return;
+    for (size_t i = 0; i < sp->n; i++)
+        td_history_spectrum_clear(&sp->s[i]);
+    free(sp->s);
+    free(sp);
+}
+
+/* One row of the spectra query into s: the columns as put_spectrum()
+ * wrote them, the two arrays checked against the stated line count (a
+ * declared size is checked against the bytes present). */
+static td_status read_spectrum_row(td_history *h, sqlite3_stmt *q, td_history_spectrum *s,
+                                   td_error *err)
+{
+    memset(s, 0, sizeof *s);
+    s->recording_id = (long long)sqlite3_column_int64(q, 0);
+    copy_col(s->path, sizeof s->path, q, 1);
+    copy_col(s->machine, sizeof s->machine, q, 2);
+    copy_col(s->sensor, sizeof s->sensor, q, 3);
+    s->recorded_t_s = sqlite3_column_double(q, 4);
+    char format[64];
+    copy_col(format, sizeof format, q, 5);
+    s->df_hz = sqlite3_column_double(q, 6);
+    sqlite3_int64 dec = sqlite3_column_int64(q, 7), lines = sqlite3_column_int64(q, 8),
+                  bins = sqlite3_column_int64(q, 9);
+    copy_col(s->window, sizeof s->window, q, 10);
+    s->enbw_bins = sqlite3_column_type(q, 11) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 11);
+    s->averages = (size_t)sqlite3_column_int64(q, 12);
+    s->shaft_hz = sqlite3_column_type(q, 13) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 13);
+    if (strcmp(format, TD_HISTORY_SPECTRUM_FORMAT) != 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: recording %lld: spectrum format \"%s\", this turbodiag reads "
+                            "\"%s\"",
+                            h->path, s->recording_id, format, TD_HISTORY_SPECTRUM_FORMAT);
+    if (!(s->df_hz > 0.0) || dec < 1 || lines < 1 || bins < lines ||
+        lines > 16 * (sqlite3_int64)TD_HISTORY_SPECTRUM_LINES)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: recording %lld: spectrum with df %g Hz, decimation %lld, %lld "
+                            "lines of %lld bins",
+                            h->path, s->recording_id, s->df_hz, (long long)dec,
+                            (long long)lines, (long long)bins);
+    s->decimation = (size_t)dec;
+    s->lines = (size_t)lines;
+    s->analysis_bins = (size_t)bins;
+    for (int c = 14; c <= 15; c++)
+        if (sqlite3_column_bytes(q, c) != 2 * (int)lines)
+            return td_error_set(err, TD_EFORMAT,
+                                "%s: recording %lld: spectrum of %lld lines holds %d bytes, "
+                                "expected %lld",
+                                h->path, s->recording_id, (long long)lines,
+                                sqlite3_column_bytes(q, c), 2 * (long long)lines);
+    s->peak_rms_m_s2 = malloc(s->lines * sizeof *s->peak_rms_m_s2);
+    s->band_rms_m_s2 = malloc(s->lines * sizeof *s->band_rms_m_s2);
+    if (s->peak_rms_m_s2 == NULL || s->band_rms_m_s2 == NULL)
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
+    td_history_spectrum_unpack(sqlite3_column_blob(q, 14), s->lines, s->peak_rms_m_s2);
+    td_history_spectrum_unpack(sqlite3_column_blob(q, 15), s->lines, s->band_rms_m_s2);
+    return TD_OK;
+}
+
+td_status td_history_spectra_query(td_history *h, const char *machine, const char *sensor,
+                                   td_history_spectra **out, td_error *err)
+{
+    *out = NULL;
+    td_history_spectra *sp = calloc(1, sizeof *sp);
+    if (sp == NULL)
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
+    /* A version-1 history opened read-only has no spectra table. */
+    if (h->schema_version == 1) {
+        *out = sp;
+        return TD_OK;
+    }
+    sqlite3_stmt *q = NULL;
+    td_status st = TD_OK;
+    if (sqlite3_prepare_v2(h->db,
+                           "SELECT r.id, r.path, r.machine, r.sensor, r.recorded_at_s, "
+                           "s.spectrum_format, s.df_hz, s.decimation, s.lines, s.analysis_bins, "
+                           "s.window_name, s.enbw_bins, s.averages, s.shaft_hz, s.peak_rms_db, "
+                           "s.band_rms_db FROM spectra s JOIN recordings r ON r.id = "
+                           "s.recording_id WHERE (?1 = '' OR r.machine = ?1) AND (?2 = '' OR "
+                           "r.sensor = ?2) ORDER BY r.machine, r.sensor, r.recorded_at_s, r.id",
+                           -1, &q, NULL) != SQLITE_OK) {
+        td_history_spectra_free(sp);
+        return db_error(h, err, "prepare spectra query");
+    }
+    bind_text(q, 1, machine != NULL ? machine : "");
+    bind_text(q, 2, sensor != NULL ? sensor : "");
+    size_t cap = 0;
+    int rc;
+    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
+        if (sp->n == cap) {
+            cap = cap ? 2 * cap : 16;
+            td_history_spectrum *g = realloc(sp->s, cap * sizeof *g);
+            if (g == NULL) {
+                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
+                break;
+            }
+            sp->s = g;
+        }
+        /* Counted before it is read, so that a failure frees its arrays. */
+        st = read_spectrum_row(h, q, &sp->s[sp->n++], err);
+        if (st != TD_OK)
+            break;
+    }
+    if (st == TD_OK && rc != SQLITE_DONE)
+        st = db_error(h, err, "spectra query");
+    sqlite3_finalize(q);
+    if (st != TD_OK) {
+        td_history_spectra_free(sp);
+        return st;
+    }
+    *out = sp;
+    return TD_OK;
+}
+
+/* The half-width of the band a spectrum-trend level is taken over: the
+ * window's main lobe (where a tone's power lies), and for an order at
+ * least TD_HISTORY_AT_ORDER_FRACTION of its frequency. */
+static double at_half_width_hz(const td_history_spectrum *s, const td_history_at *at,
+                               double f_hz)
+{
+    td_spectrum_window w = TD_WINDOW_HANN;
+    td_error e;
+    if (td_spectrum_window_from_name(s->window, &w, &e) != TD_OK)
+        w = TD_WINDOW_FLATTOP; /* the widest lobe of the windows known */
+    double lobe = td_spectrum_window_mainlobe_halfwidth_bins(w) * s->df_hz;
+    return at->is_order ? fmax(lobe, TD_HISTORY_AT_ORDER_FRACTION * f_hz) : lobe;
+}
+
+td_status td_history_spectrum_trend(const td_history_spectra *sp, const td_history_at *at,
+                                    size_t nat, td_history_trend *t, td_error *err)
+{
+    rec_key *keys = malloc((t->nrecords ? t->nrecords : 1) * sizeof *keys);
+    if (keys == NULL)
+        return td_error_set(err, TD_ENOMEM, "out of memory");
+    for (size_t i = 0; i < t->nrecords; i++)
+        keys[i] = (rec_key){.id = t->records[i].id, .idx = i};
+    qsort(keys, t->nrecords, sizeof *keys, cmp_rec_key);
+    td_status st = TD_OK;
+    /* The spectra come by machine and sensor: one run of them per sensor. */
+    for (size_t a = 0; a < sp->n && st == TD_OK;) {
+        size_t b = a + 1;
+        while (b < sp->n && strcmp(sp->s[b].machine, sp->s[a].machine) == 0 &&
+               strcmp(sp->s[b].sensor, sp->s[a].sensor) == 0)
+            b++;
+        for (size_t k = 0; k < nat && st == TD_OK; k++) {
+            td_history_series *grown = realloc(t->series, (t->nseries + 1) * sizeof *grown);
+            if (grown == NULL) {
+                st = td_error_set(err, TD_ENOMEM, "out of memory");
+                break;
+            }
+            t->series = grown;
+            td_history_series *s = &t->series[t->nseries];
+            memset(s, 0, sizeof *s);
+            memcpy(s->machine, sp->s[a].machine, sizeof s->machine);
+            memcpy(s->sensor, sp->s[a].sensor, sizeof s->sensor);
+            snprintf(s->name, sizeof s->name, "%s", at[k].name);
+            s->is_order = at[k].is_order;
+            s->from_spectrum = true;
+            s->at_order = at[k].is_order ? at[k].value : NAN;
+            s->at_hz = at[k].is_order ? NAN : at[k].value;
+            size_t n = b - a;
+            s->t_s = malloc(n * sizeof *s->t_s);
+            s->rms_m_s2 = malloc(n * sizeof *s->rms_m_s2);
+            s->record = malloc(n * sizeof *s->record);
+            s->freq_hz = malloc(n * sizeof *s->freq_hz);
+            t->nseries++; /* counted now, so that td_history_trend_free frees it */
+            if (s->t_s == NULL || s->rms_m_s2 == NULL || s->record == NULL ||
+                s->freq_hz == NULL) {
+                st = td_error_set(err, TD_ENOMEM, "out of memory");
+                break;
+            }
+            for (size_t i = 0; i < n; i++) {
+                const td_history_spectrum *x = &sp->s[a + i];
+                double f = at[k].is_order ? at[k].value * x->shaft_hz : at[k].value;
+                bool ok = isfinite(f) && f > 0.0;
+                s->t_s[i] = x->recorded_t_s;
+                s->freq_hz[i] = ok ? f : NAN;
+                s->rms_m_s2[i] =
+                    ok ? td_history_spectrum_band_rms(x, f, at_half_width_hz(x, &at[k], f)) : NAN;
+                s->record[i] = record_index(keys, t->nrecords, x->recording_id);
+            }
+            s->n = n;
+            series_drift(s);
+        }
+        a = b;
+    }
+    free(keys);
+    return st;
 }

@@ -57,6 +57,13 @@ static void put_array(FILE *f, const double *v, size_t n, double scale)
     td_html_put_array(f, v, n, scale, HTML_PLOT_DIGITS);
 }
 
+/* A Unix time to 0.01 s: the plots' 5 digits would round it to a day. */
+#define HTML_TIME_DIGITS 12
+static void put_times(FILE *f, const double *t_s, size_t n)
+{
+    td_html_put_array(f, t_s, n, 1.0, HTML_TIME_DIGITS);
+}
+
 static double db20(double v)
 {
     return (isfinite(v) && v > 0.0) ? 20.0 * log10(v) : NAN;
@@ -678,6 +685,39 @@ static void data_bode(FILE *f, const td_report_bode *b)
     fputs("],\n", f);
 }
 
+/* The stored spectra (issue 25): a waterfall per sensor, and the
+ * spectrum trends at --at / --at-hz. */
+static void section_waterfall(FILE *f, const td_report *rep)
+{
+    const td_history_trend *t = rep->trend;
+    size_t nspec = 0;
+    for (size_t i = 0; i < t->nseries; i++)
+        nspec += t->series[i].from_spectrum;
+    size_t nstored = rep->spectra != NULL ? rep->spectra->n : 0;
+    fprintf(f,
+            "<h3 id=waterfall>Waterfall of the stored spectra</h3>\n<p class=note>%zu of the "
+            "%zu recordings have a stored spectrum (a history written before spectra were kept, "
+            "or entries made without one, have none).",
+            nstored, t->nrecords);
+    if (nstored > 0)
+        fputs(" One map per sensor: frequency across, one row per recording in time order, "
+              "the colour the level of the strongest analysis line in each stored line "
+              "(max-hold, acceleration r.m.s. per line, dB re 1 m/s&sup2;), from dark (60 dB "
+              "below the map's strongest line or less) to bright yellow (its strongest). "
+              "A line that grows brightens down its column; a line that follows the speed "
+              "slants.",
+              f);
+    fputs("</p>\n<div id=plot-waterfall-box></div>\n", f);
+    if (nspec > 0)
+        fputs("<h3 id=spectrum-trend>Spectrum trend at chosen orders and frequencies</h3>\n"
+              "<p class=note>The level at each point: the band r.m.s. of the stored spectrum "
+              "over the window's main lobe around it (for an order at least &plusmn;0.5 % of "
+              "its frequency, the order taken of each recording's own stored shaft speed); "
+              "an order of a recording without a stored speed is not available and left "
+              "out of the plot.</p>\n<div id=plot-spectrend-box></div>\n",
+              f);
+}
+
 static void section_trend(FILE *f, const td_report *rep)
 {
     const td_history_trend *t = rep->trend;
@@ -694,6 +734,8 @@ static void section_trend(FILE *f, const td_report *rep)
         td_html_put_text(f, s->sensor);
         fputs("</td><td>", f);
         td_html_put_text(f, s->name);
+        if (s->from_spectrum)
+            fputs(" (from the spectra)", f);
         fprintf(f, "</td><td class=num>%zu</td>", s->n);
         TD_HTML_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[0]) : NAN);
         TD_HTML_CELL(f, "%.2f", s->n ? db20(s->rms_m_s2[s->n - 1]) : NAN);
@@ -705,13 +747,12 @@ static void section_trend(FILE *f, const td_report *rep)
           "point coloured by that recording's verdict (green ok, orange watch, red alert, "
           "purple unknown), and the alarm levels the rules use for a change against a "
           "baseline, drawn above the band's first level.</p>\n<div id=plot-trend-box></div>\n"
-          "<h3 id=history-map>Levels over the history</h3>\n<p class=note>The history stores "
-          "each recording's band and order levels and verdicts, not its spectrum, so there "
-          "is no waterfall of spectra: this map shows what it holds, the change of every "
+          "<h3 id=history-map>Levels over the history</h3>\n<p class=note>The change of every "
           "band and order line since its first recording. A line at its noise floor changes with "
           "the noise; the verdicts judge each level against its floor.</p>\n"
           "<div id=plot-heat-box></div>\n",
           f);
+    section_waterfall(f, rep);
 }
 
 /* ---------------------------------------------------------------- data */
@@ -725,6 +766,50 @@ static void data_spectrum(FILE *f, const char *key, const td_analysis_result *r)
     fputs(",rms:", f);
     put_array(f, r->rms, r->bins, 1.0);
     fputs("},\n", f);
+}
+
+/* The stored spectra for the waterfall, by sensor: per recording its time,
+ * the centre of its first line and the line spacing, and the max-hold
+ * levels in dB re 1 m/s^2 to 0.1 dB (null: zero). */
+static void data_waterfall(FILE *f, const td_history_spectra *sp)
+{
+    fputs("wf:[", f);
+    for (size_t a = 0, g = 0; sp != NULL && a < sp->n; g++) {
+        size_t b = a + 1;
+        while (b < sp->n && strcmp(sp->s[b].machine, sp->s[a].machine) == 0 &&
+               strcmp(sp->s[b].sensor, sp->s[a].sensor) == 0)
+            b++;
+        fputs(g ? ",{machine:" : "{machine:", f);
+        td_html_put_js_string(f, sp->s[a].machine);
+        fputs(",sensor:", f);
+        td_html_put_js_string(f, sp->s[a].sensor);
+        fputs(",rows:[", f);
+        for (size_t i = a; i < b; i++) {
+            const td_history_spectrum *x = &sp->s[i];
+            fputs(i > a ? ",{t:" : "{t:", f);
+            td_html_put_num(f, x->recorded_t_s, HTML_TIME_DIGITS);
+            fputs(",f0:", f);
+            put_num(f, td_history_spectrum_line_hz(x, 0));
+            fputs(",df:", f);
+            put_num(f, (double)x->decimation * x->df_hz);
+            fputs(",fn:", f);
+            put_num(f, (double)(x->analysis_bins - 1) * x->df_hz);
+            fputs(",db:[", f);
+            for (size_t j = 0; j < x->lines; j++) {
+                double d = db20(x->peak_rms_m_s2[j]);
+                if (j)
+                    fputc(',', f);
+                if (isfinite(d))
+                    fprintf(f, "%.1f", d);
+                else
+                    fputs("null", f);
+            }
+            fputs("]}", f);
+        }
+        fputs("]}", f);
+        a = b;
+    }
+    fputs("],\n", f);
 }
 
 static void write_data(FILE *f, const td_report *rep)
@@ -884,20 +969,28 @@ static void write_data(FILE *f, const td_report *rep)
             td_html_put_js_string(f, s->sensor);
             fputs(",name:", f);
             td_html_put_js_string(f, s->name);
-            fprintf(f, ",order:%s,t:", s->is_order ? "true" : "false");
-            put_array(f, s->t_s, s->n, 1.0);
+            fprintf(f, ",order:%s,spec:%s,t:", s->is_order ? "true" : "false",
+                    s->from_spectrum ? "true" : "false");
+            put_times(f, s->t_s, s->n);
             fputs(",db:[", f);
             for (size_t j = 0; j < s->n; j++) {
                 if (j)
                     fputc(',', f);
                 put_num(f, db20(s->rms_m_s2[j]));
             }
-            fputs("]}", f);
+            fputc(']', f);
+            if (s->from_spectrum && s->freq_hz != NULL) {
+                fputs(",hz:", f);
+                put_array(f, s->freq_hz, s->n, 1.0);
+            }
+            fputc('}', f);
         }
-        fputs("],\nrec:[", f);
+        fputs("],\n", f);
+        data_waterfall(f, rep->spectra);
+        fputs("rec:[", f);
         for (size_t i = 0; i < t->nrecords; i++) {
             fputs(i ? ",{t:" : "{t:", f);
-            put_num(f, t->records[i].recorded_t_s);
+            td_html_put_num(f, t->records[i].recorded_t_s, HTML_TIME_DIGITS);
             fputs(",v:", f);
             td_html_put_js_string(f, t->records[i].verdict);
             fputc('}', f);

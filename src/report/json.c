@@ -571,6 +571,14 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
             /* Each level names its recording (an index into "recordings"). */
             json_t *pt = json_pack("{s:f, s:o}", "recorded_at_s", s->t_s[j], "rms_m_s2",
                                    td_json_real_or_null(s->rms_m_s2[j]));
+            /* A spectrum trend's level says where it was taken, and an
+             * order of a recording without a speed is not available. */
+            if (s->from_spectrum && s->freq_hz != NULL) {
+                json_object_set_new(pt, "freq_hz", td_json_real_or_null(s->freq_hz[j]));
+                json_object_set_new(pt, "available", json_boolean(isfinite(s->rms_m_s2[j])));
+                if (!isfinite(s->freq_hz[j]))
+                    json_object_set_new(pt, "reason", json_string("no shaft speed stored"));
+            }
             if (s->record != NULL && s->record[j] < t->nrecords)
                 json_object_set_new(pt, "recording", json_integer((json_int_t)s->record[j]));
             json_array_append_new(pts, pt);
@@ -582,6 +590,14 @@ td_status td_report_write_trend_json(const td_history_trend *t, const char *path
                               td_json_real_or_null(s->change_db), "drift_db_per_month",
                               s->have_drift ? td_json_real_or_null(s->drift_db_per_month) : json_null(),
                               "points", pts));
+        if (s->from_spectrum) {
+            json_t *o = json_array_get(series, json_array_size(series) - 1);
+            json_object_set_new(o, "kind", json_string(s->is_order ? "spectrum_order"
+                                                                  : "spectrum_frequency"));
+            json_object_set_new(o, s->is_order ? "at_order" : "at_hz",
+                                json_real(s->is_order ? s->at_order : s->at_hz));
+            json_object_set_new(o, "level", json_string("band_rms"));
+        }
     }
     json_t *doc = json_pack("{s:s, s:o, s:o}", "tool", "turbodiag diagnose trend", "recordings",
                             recs, "series", series);

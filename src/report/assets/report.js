@@ -319,11 +319,19 @@ function trends() {
     var byT = {};
     (TD.rec || []).forEach(function (r) { byT[r.t] = r.v; });
     var groups = {}, keys = [];
+    /* Band and order series; the spectrum trends (--at) apart. */
+    var spec = {}, skeys = [];
     TD.trend.forEach(function (s) {
         var k = s.machine + '\u0000' + s.sensor;
+        if (s.spec) {
+            if (!spec[k]) { spec[k] = []; skeys.push(k); }
+            spec[k].push(s);
+            return;
+        }
         if (!groups[k]) { groups[k] = []; keys.push(k); }
         groups[k].push(s);
     });
+    spectrumTrends(spec, skeys, byT);
     var n = 0;
     keys.forEach(function (k) {
         var g = groups[k], who = (g[0].machine ? g[0].machine + ' / ' : '') + (g[0].sensor || '(no sensor name)');
@@ -366,8 +374,8 @@ function trends() {
                 [s.t, s.db, watch, alert], el));
         });
     });
-    /* The history stores levels, not spectra: the heat map shows each band's
-     * and order line's change since its first recording. */
+    /* The heat map shows each band's and order line's change since its
+     * first recording. */
     var hb = document.getElementById('plot-heat-box');
     keys.forEach(function (k, gi) {
         var g = groups[k], el = document.createElement('div'), id = 'plot-heat-' + gi;
@@ -410,6 +418,110 @@ function trends() {
             hooks: {draw: [heat]},
             tzDate: function (t) { return uPlot.tzDate(new Date(t * 1e3), 'Etc/UTC'); }},
             [ts, ts.map(function () { return null; })], el));
+    });
+}
+
+/* Spectrum trends (diagnose trend --at, --at-hz): per sensor one plot of
+ * the level at each chosen order or frequency over time; a point not
+ * available (an order without a stored speed) is a gap. */
+function spectrumTrends(spec, skeys, byT) {
+    var box = document.getElementById('plot-spectrend-box');
+    if (!box) return;
+    skeys.forEach(function (k, gi) {
+        var g = spec[k], who = (g[0].machine ? g[0].machine + ' / ' : '') + (g[0].sensor || '(no sensor name)');
+        var id = 'plot-spectrend-' + gi, el = document.createElement('div');
+        el.className = 'plot'; el.id = id; box.appendChild(el);
+        var series = [{label: 'time', value: function (u, v) {
+            return v == null ? HINT : new Date(v * 1e3).toISOString().replace('T', ' ').slice(0, 19) + ' UTC'; }}];
+        var data = [g[0].t];
+        g.forEach(function (s, i) {
+            series.push({label: s.name + (s.order ? ' (order)' : ''), stroke: COL[i % COL.length], width: 1.5,
+                         points: {show: true, size: 6}, spanGaps: false,
+                         value: function (u, v, si, idx) {
+                             if (idx == null) return '';
+                             if (v == null) return 'not available';
+                             return fmt(v, 4) + ' dB at ' + fmt(s.hz[idx], 5) + ' Hz, verdict ' + (byT[s.t[idx]] || 'not stored');
+                         }});
+            data.push(s.db);
+        });
+        register(id, new uPlot({title: 'Spectrum trend: ' + who + ' (band r.m.s. around each order or frequency)',
+            width: width(), height: 300, series: series, scales: {x: {time: true}},
+            axes: [{label: 'recording time (UTC)'}, {label: 'level (dB re 1 m/s\u00b2)', size: 60}],
+            tzDate: function (ts) { return uPlot.tzDate(new Date(ts * 1e3), 'Etc/UTC'); }}, data, el));
+    });
+}
+
+/* A colour for x in [0, 1]: dark blue through purple, red and orange to
+ * yellow (a perceptually ordered ramp, as the usual "inferno" maps). */
+var RAMP = [[0, 0, 4], [40, 11, 84], [101, 21, 110], [159, 42, 99], [212, 72, 66], [245, 125, 21], [250, 193, 39], [252, 255, 164]];
+function ramp(x) {
+    x = Math.max(0, Math.min(1, x)) * (RAMP.length - 1);
+    var i = Math.min(RAMP.length - 2, Math.floor(x)), t = x - i, a = RAMP[i], b = RAMP[i + 1];
+    return 'rgb(' + Math.round(a[0] + t * (b[0] - a[0])) + ',' + Math.round(a[1] + t * (b[1] - a[1])) + ',' +
+        Math.round(a[2] + t * (b[2] - a[2])) + ')';
+}
+var WF_RANGE_DB = 60;
+
+/* Waterfalls of the stored spectra: per sensor a map of frequency (across)
+ * against recording (down, in time order), each pixel column the largest
+ * of the stored lines it covers (max-hold, as the stored lines are), so
+ * that no line is lost to the screen's resolution.  The element records
+ * rows, lines, the frequency range and the dB range drawn, and the cells
+ * painted, for the browser test. */
+function waterfalls() {
+    var box = document.getElementById('plot-waterfall-box');
+    if (!box || !TD.wf) return;
+    TD.wf.forEach(function (g, gi) {
+        var id = 'plot-waterfall-' + gi, el = document.createElement('div');
+        el.className = 'plot'; el.id = id; box.appendChild(el);
+        var rows = g.rows, fmax = 0, top = -Infinity, lines = 0;
+        rows.forEach(function (r) {
+            fmax = Math.max(fmax, r.fn);
+            lines = Math.max(lines, r.db.length);
+            r.db.forEach(function (v) { if (v != null && v > top) top = v; });
+        });
+        if (!(fmax > 0)) fmax = 1;
+        if (!isFinite(top)) top = 0;
+        var cells = 0;
+        var draw = function (u) {
+            var c = u.ctx, L = u.bbox.left, W = u.bbox.width, step = Math.max(1, Math.round(px()));
+            var x0 = u.scales.x.min, x1 = u.scales.x.max;
+            c.save();
+            cells = 0;
+            rows.forEach(function (r, ri) {
+                var ya = u.valToPos(ri + 1, 'y', true), yb = u.valToPos(ri, 'y', true);
+                for (var xc = 0; xc < W; xc += step) {
+                    var fa = x0 + xc / W * (x1 - x0), fb = x0 + (xc + step) / W * (x1 - x0);
+                    var ja = Math.max(0, Math.floor((fa - r.f0) / r.df + 0.5)), jb = Math.min(r.db.length - 1, Math.floor((fb - r.f0) / r.df + 0.5));
+                    var v = null;
+                    for (var j = ja; j <= jb; j++) if (r.db[j] != null && (v == null || r.db[j] > v)) v = r.db[j];
+                    if (v == null) continue;
+                    c.fillStyle = ramp(1 - (top - v) / WF_RANGE_DB);
+                    c.fillRect(L + xc, ya, step, yb - ya);
+                    cells++;
+                }
+            });
+            c.restore();
+            el.setAttribute('data-td-cells', String(cells));
+        };
+        var who = (g.machine ? g.machine + ' / ' : '') + (g.sensor || '(no sensor name)');
+        var n = rows.length, every = Math.max(1, Math.ceil(n / 12));
+        register(id, new uPlot({title: 'Waterfall: ' + who + ' (' + n + ' recordings; colour: level, dB re 1 m/s\u00b2, ' +
+                fmt(top - WF_RANGE_DB, 3) + ' to ' + fmt(top, 3) + ')',
+            width: width(), height: 80 + Math.max(120, Math.min(600, 14 * n)), legend: {show: false},
+            series: [{}, {label: 'spectra', stroke: 'rgba(0,0,0,0)', points: {show: false}}],
+            scales: {x: {time: false, auto: false, range: [0, fmax]}, y: {auto: false, range: [0, n]}},
+            axes: [{label: 'frequency (Hz)'},
+                   {size: 150, grid: {show: false},
+                    splits: function () { var s = []; for (var r = 0; r < n; r += every) s.push(r + 0.5); return s; },
+                    values: function (u, sp) { return sp.map(function (v) {
+                        var r = rows[Math.floor(v)];
+                        return r ? new Date(r.t * 1e3).toISOString().replace('T', ' ').slice(0, 16) : ''; }); }}],
+            hooks: {draw: [draw]}}, [[0, fmax], [null, null]], el));
+        el.setAttribute('data-td-rows', String(n));
+        el.setAttribute('data-td-lines', String(lines));
+        el.setAttribute('data-td-fmax', String(fmax));
+        el.setAttribute('data-td-db', fmt(top - WF_RANGE_DB, 4) + ':' + fmt(top, 4));
     });
 }
 
@@ -508,6 +620,7 @@ function run() {
         xy('plot-orbit-' + i, 'Orbit ' + (i + 1) + ': ' + o.label, sets, limits(o.h, o.v, half, o.mh, o.mv));
     });
     trends();
+    waterfalls();
     bode();
 }
 try { run(); } catch (e) { errors.push(String(e && e.message || e)); }
