@@ -289,7 +289,39 @@ static void brito_misalignment_report(void **state)
     unlink(html);
 }
 
-/* A history of three recordings drawn as a trend. */
+/* The text of attribute name of the element with id, "" when absent. */
+static void attr_text(const char *dom, const char *id, const char *name, char *out, size_t n)
+{
+    char key[128];
+    out[0] = '\0';
+    snprintf(key, sizeof key, "id=\"%s\"", id);
+    const char *p = strstr(dom, key);
+    if (p == NULL)
+        return;
+    const char *tag = p;
+    while (tag > dom && *tag != '<')
+        tag--;
+    const char *end = strchr(p, '>');
+    snprintf(key, sizeof key, " %s=\"", name);
+    const char *a = strstr(tag, key);
+    if (a == NULL || end == NULL || a > end)
+        return;
+    a += strlen(key);
+    const char *q = strchr(a, '"');
+    snprintf(out, n, "%.*s", (int)(q - a), a);
+}
+
+static long attr_long(const char *dom, const char *id, const char *name)
+{
+    char v[64];
+    attr_text(dom, id, name, v, sizeof v);
+    if (v[0] == '\0')
+        fail_msg("%s has no %s", id, name);
+    return strtol(v, NULL, 10);
+}
+
+/* A history of three recordings drawn as a trend, with the waterfall of
+ * their stored spectra and a spectrum trend at orders and a frequency. */
 static void trend_report(void **state)
 {
     (void)state;
@@ -309,11 +341,12 @@ static void trend_report(void **state)
         assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
         unlink(rec);
     }
-    snprintf(cmd, sizeof cmd, "%s trend --history %s --report %s", td_test_bin("diagnose"), db,
-             html);
+    snprintf(cmd, sizeof cmd, "%s trend --history %s --at 1X,80X --at-hz 6250 --report %s",
+             td_test_bin("diagnose"), db, html);
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
-    /* One plot per band (hf, mesh, damage) and the levels map. */
-    char *dom = render(html, 4);
+    /* One plot per band (hf, mesh, damage), the levels map, the waterfall
+     * and the spectrum trend. */
+    char *dom = render(html, 6);
     assert_non_null(strstr(dom, "3 recordings."));
     /* Each band's trend with its three points and both alarm lines. */
     for (int i = 0; i < 3; i++) {
@@ -323,7 +356,27 @@ static void trend_report(void **state)
         assert_int_equal(series_points(dom, id, "alert: first + 12 dB"), 3);
     }
     assert_non_null(plot_series(dom, "plot-heat-0"));
-    assert_non_null(strstr(dom, "not its spectrum"));
+    /* The waterfall: three rows of stored lines up to Nyquist, a dB range
+     * of 60 dB below the strongest line, cells painted, no NaN. */
+    assert_non_null(strstr(dom, "3 of the 3 recordings have a stored spectrum"));
+    assert_non_null(plot_series(dom, "plot-waterfall-0"));
+    assert_int_equal(attr_long(dom, "plot-waterfall-0", "data-td-rows"), 3);
+    long lines = attr_long(dom, "plot-waterfall-0", "data-td-lines");
+    assert_true(lines > 100 && lines <= 3201);
+    long fmax = attr_long(dom, "plot-waterfall-0", "data-td-fmax");
+    assert_true(fmax > 6250 && fmax <= 100000);
+    assert_true(attr_long(dom, "plot-waterfall-0", "data-td-cells") > 3 * 100);
+    char range[64];
+    attr_text(dom, "plot-waterfall-0", "data-td-db", range, sizeof range);
+    double lo = NAN, hi = NAN;
+    assert_int_equal(sscanf(range, "%lf:%lf", &lo, &hi), 2);
+    assert_true(isfinite(lo) && isfinite(hi));
+    td_assert_near(hi - lo, 60.0, 1e-9);
+    /* The spectrum trend: each point drawn at each of the three recordings. */
+    assert_int_equal(series_points(dom, "plot-spectrend-0", "1X (order)"), 3);
+    assert_int_equal(series_points(dom, "plot-spectrend-0", "80X (order)"), 3);
+    assert_int_equal(series_points(dom, "plot-spectrend-0", "6250 Hz"), 3);
+    assert_null(strstr(dom, "NaN"));
     free(dom);
     unlink(db);
     unlink(html);
