@@ -1,7 +1,9 @@
 /*
  * diagnose trend --history FILE.db [--sensor NAME]: each band's (and
  * order's) level over time from a condition history, with its change and
- * least-squares drift (src/history); as a table, JSON or an HTML report.
+ * least-squares drift (src/history); with --at/--at-hz the level at
+ * chosen orders and frequencies taken from the stored spectra; as a table,
+ * JSON or an HTML report (with a waterfall of the stored spectra).
  */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>

@@ -1,8 +1,9 @@
 /*
  * Condition history: an SQLite database (libsqlite3 is used only in
  * src/history/history.c) to which every analysed recording appends its
- * machine, sensor, recording time, band levels, order levels and verdicts,
- * and from which the trend of each level over time is read back.
+ * machine, sensor, recording time, band levels, order levels, verdicts
+ * and (schema version 2) its decimated spectrum, and from which the trend
+ * of each level and the stored spectra are read back.
  *
  * Identity of a recording: its absolute path (realpath) together with a
  * content id, the 64-bit FNV-1a hash of the file's bytes and its size
@@ -31,7 +32,12 @@
  *
  * Ownership: td_history_open() returns a handle closed by
  * td_history_close() (NULL-safe).  td_history_trend_query() allocates a
- * td_history_trend freed by td_history_trend_free() (NULL-safe).
+ * td_history_trend freed by td_history_trend_free() (NULL-safe), which
+ * also frees the series td_history_spectrum_trend() appended.
+ * td_history_spectra_query() allocates a td_history_spectra freed by
+ * td_history_spectra_free() (NULL-safe); td_history_spectrum_decimate()
+ * fills a caller's td_history_spectrum whose arrays
+ * td_history_spectrum_clear() frees.
  */
 #ifndef TURBODIAG_HISTORY_H
 #define TURBODIAG_HISTORY_H
@@ -95,7 +101,7 @@ td_status td_history_probe(const char *path, td_error *err);
  * roll it back; the next writer does), TD_EFORMAT for an empty file or
  * database and for anything td_history_open() refuses.  Only
  * td_history_trend_query(), td_history_count() and td_history_check() may
- * be used on the handle. */
+ * be used on the handle, and td_history_spectra_query(). */
 td_history *td_history_open_readonly(const char *path, td_error *err);
 void td_history_close(td_history *h);
 
