@@ -179,6 +179,13 @@ int diag_cmd_trend(int argc, char **argv)
     td_history_close(h);
     if (st == TD_OK && nat > 0)
         st = td_history_spectrum_trend(sp, at, nat, t, &err);
+    /* Say why --at gave nothing, rather than print an empty answer. */
+    if (st == TD_OK && nat > 0 && sp->n == 0)
+        fprintf(stderr,
+                "diagnose: warning: %s: no recording%s has a stored spectrum (entries written "
+                "before the history kept spectra have none), so --at and --at-hz have nothing "
+                "to show\n",
+                db, sensor != NULL || machine != NULL ? " of this machine and sensor" : "");
     if (st != TD_OK) {
         td_history_trend_free(t);
         td_history_spectra_free(sp);

@@ -341,6 +341,15 @@ static void version_1_history_migrates(void **state)
     td_history_spectra_free(sp);
     td_history_trend_free(t);
     td_history_close(h);
+    /* trend --at on it: its levels, and a warning that no spectrum is
+     * stored rather than an empty answer. */
+    char cmd[9000], *out = NULL, *errs = NULL;
+    snprintf(cmd, sizeof cmd, "%s trend --history %s --at 80X", td_test_bin("diagnose"), dbp);
+    assert_int_equal(td_test_run(cmd, &out, &errs), 0);
+    assert_non_null(strstr(out, "K-60/B2 damage (band): 1 points"));
+    assert_non_null(strstr(errs, "no recording has a stored spectrum"));
+    free(out);
+    free(errs);
     char *after = file_bytes(dbp, &n1);
     assert_int_equal(n0, n1);
     assert_memory_equal(before, after, n0);
