@@ -253,32 +253,40 @@ static void stored_spectrum_reads_back(void **state)
     unlink(wav);
 }
 
-/* Schema version 1 as turbodiag wrote it before spectra (the tables of
- * history.c's schema_sql then, with the time source), one entry. */
-static const char v1_sql[] =
-    "PRAGMA application_id=1413761097;"
-    "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-    "CREATE TABLE recordings(id INTEGER PRIMARY KEY, path TEXT NOT NULL,"
-    " content_id TEXT NOT NULL, machine TEXT NOT NULL, sensor TEXT NOT NULL,"
-    " recorded_at_s REAL NOT NULL, analysed_at_s REAL NOT NULL, sample_rate_hz REAL,"
-    " duration_s REAL, shaft_hz REAL, overall_rms_m_s2 REAL, velocity_rms_m_s REAL,"
-    " velocity_zone TEXT, verdict TEXT NOT NULL, time_source TEXT, UNIQUE(content_id, path));"
-    "CREATE INDEX recordings_by_time ON recordings(machine, sensor, recorded_at_s);"
-    "CREATE TABLE band_levels(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
-    " ON DELETE CASCADE, idx INTEGER NOT NULL, name TEXT NOT NULL, lo_hz REAL, hi_hz REAL,"
-    " rms_m_s2 REAL, change_db REAL, PRIMARY KEY(recording_id, name));"
-    "CREATE TABLE order_levels(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
-    " ON DELETE CASCADE, idx INTEGER NOT NULL, name TEXT NOT NULL, freq_hz REAL,"
-    " rms_m_s2 REAL, PRIMARY KEY(recording_id, name));"
-    "CREATE TABLE verdicts(recording_id INTEGER NOT NULL REFERENCES recordings(id)"
-    " ON DELETE CASCADE, fault TEXT NOT NULL, level TEXT NOT NULL,"
-    " evaluated INTEGER NOT NULL, explanation TEXT NOT NULL,"
-    " PRIMARY KEY(recording_id, fault));"
-    "INSERT INTO meta VALUES('schema_version', '1');"
-    "INSERT INTO recordings(path, content_id, machine, sensor, recorded_at_s,"
-    " analysed_at_s, verdict, time_source) VALUES('/old.wav', 'fnv1a64:0:1', 'K-60', 'B2',"
-    " 5, 6, 'ok', 'option');"
-    "INSERT INTO band_levels VALUES(1, 0, 'damage', 6000, 6500, 0.25, NULL);";
+/* fixtures/history/v1.db: a version-1 history written by turbodiag at
+ * 1e74197 (before spectra were kept): two Brito rig recordings, machine
+ * "rig", sensor "s1", a band "low" (10-1000 Hz), 1X..10X and the
+ * verdicts (fixtures/README.md says how it was made). */
+static const double v1_low_m_s2[2] = {0.0245448827189781, 0.0258114185393596};
+
+static void copy_file(const char *from, const char *to)
+{
+    FILE *a = fopen(from, "rb"), *b = fopen(to, "wb");
+    assert_non_null(a);
+    assert_non_null(b);
+    char buf[65536];
+    size_t n;
+    while ((n = fread(buf, 1, sizeof buf, a)) > 0)
+        assert_int_equal(fwrite(buf, 1, n, b), n);
+    fclose(a);
+    assert_int_equal(fclose(b), 0);
+}
+
+/* diagnose trend --history dbp ARGS exits rc, its standard output holding
+ * in_out and its standard error in_err. */
+static void trend_says(const char *dbp, const char *args, int rc, const char *in_out,
+                       const char *in_err)
+{
+    char cmd[9000], *out = NULL, *errs = NULL;
+    snprintf(cmd, sizeof cmd, "%s trend --history %s %s", td_test_bin("diagnose"), dbp, args);
+    assert_int_equal(td_test_run(cmd, &out, &errs), rc);
+    if (strstr(out != NULL ? out : "", in_out) == NULL)
+        fail_msg("%s: standard output lacks \"%s\"", cmd, in_out);
+    if (strstr(errs != NULL ? errs : "", in_err) == NULL)
+        fail_msg("%s: standard error lacks \"%s\"", cmd, in_err);
+    free(out);
+    free(errs);
+}
 
 static char *file_bytes(const char *path, size_t *n)
 {
@@ -306,20 +314,22 @@ static void text_query(const char *dbp, const char *sql, char *out, size_t n)
     sqlite3_close(q);
 }
 
-/* A version-1 history: the reader reads its trend and finds no spectra,
- * changing no byte; the next writer migrates it (the spectra table, version
- * 2) with its old entry kept, spectrum-less; new entries get spectra; a
- * version from the future is refused. */
+/* A version-1 history made by the previous turbodiag (a copy of the
+ * fixture): the reader reads its trend, with the levels it stored, and
+ * finds no spectra, changing no byte; trend --at warns that there are none;
+ * the next writer migrates it (the spectra table, version 2) with its old
+ * entries whole and spectrum-less; new entries get spectra; a version from
+ * the future is refused by reader and writer. */
 static void version_1_history_migrates(void **state)
 {
     (void)state;
     char dbp[4200], wav[4200], v[64];
     snprintf(dbp, sizeof dbp, "%s/v1.db", dir);
     snprintf(wav, sizeof wav, "%s/v1.wav", dir);
+    char fixture[4200];
+    snprintf(fixture, sizeof fixture, "%s/../history/v1.db", td_test_brito_dir());
+    copy_file(fixture, dbp);
     sqlite3 *q = NULL;
-    assert_int_equal(sqlite3_open(dbp, &q), SQLITE_OK);
-    assert_int_equal(sqlite3_exec(q, v1_sql, NULL, NULL, NULL), SQLITE_OK);
-    assert_int_equal(sqlite3_close(q), SQLITE_OK);
     size_t n0 = 0, n1 = 0;
     char *before = file_bytes(dbp, &n0);
     td_error err;
@@ -328,28 +338,27 @@ static void version_1_history_migrates(void **state)
         fail_msg("%s", err.msg);
     td_history_trend *t = NULL;
     assert_int_equal(td_history_trend_query(h, NULL, NULL, &t, &err), TD_OK);
-    assert_int_equal(t->nrecords, 1);
-    assert_int_equal(t->nseries, 1);
-    td_assert_near(t->series[0].rms_m_s2[0], 0.25, 1e-12);
+    assert_int_equal(t->nrecords, 2);
+    /* The band, then 1X..10X, with the levels the old version stored. */
+    assert_int_equal(t->nseries, 11);
+    assert_string_equal(t->series[0].name, "low");
+    assert_false(t->series[0].from_spectrum);
+    for (size_t k = 0; k < 2; k++)
+        td_assert_near(t->series[0].rms_m_s2[k], v1_low_m_s2[k], 1e-15);
     td_history_spectra *sp = NULL;
     assert_int_equal(td_history_spectra_query(h, NULL, NULL, &sp, &err), TD_OK);
     assert_int_equal(sp->n, 0);
     /* A spectrum trend over no spectra: a series per sensor, here none. */
     td_history_at at[1] = {{.is_order = false, .value = 4000.0, .name = "4000 Hz"}};
     assert_int_equal(td_history_spectrum_trend(sp, at, 1, t, &err), TD_OK);
-    assert_int_equal(t->nseries, 1);
+    assert_int_equal(t->nseries, 11);
     td_history_spectra_free(sp);
     td_history_trend_free(t);
     td_history_close(h);
     /* trend --at on it: its levels, and a warning that no spectrum is
      * stored rather than an empty answer. */
-    char cmd[9000], *out = NULL, *errs = NULL;
-    snprintf(cmd, sizeof cmd, "%s trend --history %s --at 80X", td_test_bin("diagnose"), dbp);
-    assert_int_equal(td_test_run(cmd, &out, &errs), 0);
-    assert_non_null(strstr(out, "K-60/B2 damage (band): 1 points"));
-    assert_non_null(strstr(errs, "no recording has a stored spectrum"));
-    free(out);
-    free(errs);
+    trend_says(dbp, "--at 80X", 0, "rig/s1 low (band): 2 points",
+               "no recording has a stored spectrum");
     char *after = file_bytes(dbp, &n1);
     assert_int_equal(n0, n1);
     assert_memory_equal(before, after, n0);
@@ -368,16 +377,27 @@ static void version_1_history_migrates(void **state)
     write_wav(wav, 1.0, 0.1, 4000.0, 0.0, 50.0, 0.001, 3);
     td_analysis_result r;
     analyse(wav, 50.0, &r);
-    td_history_entry e = {.path = wav, .machine = "K-60", .sensor = "B2", .recorded_t_s = 10,
+    /* The old entries, their verdicts included, are whole after it. */
+    assert_int_equal(td_history_check(h, &err), TD_OK);
+    td_history_entry e = {.path = wav, .machine = "rig", .sensor = "s1", .recorded_t_s = 1.8e9,
                           .result = &r};
     assert_int_equal(td_history_append(h, &e, NULL, &err), TD_OK);
     assert_int_equal(td_history_check(h, &err), TD_OK);
-    assert_int_equal(td_history_spectra_query(h, "K-60", "B2", &sp, &err), TD_OK);
+    assert_int_equal(td_history_spectra_query(h, "rig", "s1", &sp, &err), TD_OK);
     assert_int_equal(sp->n, 1);
     td_history_spectra_free(sp);
     size_t count = 0;
     assert_int_equal(td_history_count(h, &count, &err), TD_OK);
-    assert_int_equal(count, 2);
+    assert_int_equal(count, 3);
+    assert_int_equal(td_history_trend_query(h, "rig", "s1", &t, &err), TD_OK);
+    assert_int_equal(t->nrecords, 3);
+    size_t low = 0;
+    while (low < t->nseries && strcmp(t->series[low].name, "low") != 0)
+        low++;
+    assert_true(low < t->nseries);
+    assert_int_equal(t->series[low].n, 2);
+    td_assert_near(t->series[low].rms_m_s2[1], v1_low_m_s2[1], 1e-15);
+    td_history_trend_free(t);
     td_history_close(h);
     td_analysis_result_free(&r);
     /* Version 3 is not one this turbodiag reads: refused, by both. */
@@ -510,18 +530,10 @@ static void trend_at_orders_and_frequencies(void **state)
     json_decref(doc);
     free(out);
     free(errs);
-    snprintf(cmd, sizeof cmd, "%s trend --history %s --at 80X", td_test_bin("diagnose"), dbp);
-    assert_int_equal(td_test_run(cmd, &out, &errs), 0);
-    assert_non_null(strstr(out, "B2 80X (order, from the spectra): 7 points"));
-    assert_non_null(strstr(out, "not available (no shaft speed stored)"));
-    free(out);
-    free(errs);
-    snprintf(cmd, sizeof cmd, "%s trend --history %s --at 80", td_test_bin("diagnose"), dbp);
+    trend_says(dbp, "--at 80X", 0, "B2 80X (order, from the spectra): 7 points", "");
+    trend_says(dbp, "--at 80X", 0, "not available (no shaft speed stored)", "");
     /* A usage error: exit 1 (docs/diagnose.md "Exit status"). */
-    assert_int_equal(td_test_run(cmd, &out, &errs), 1);
-    assert_non_null(strstr(errs, "--at: item 1 \"80\""));
-    free(out);
-    free(errs);
+    trend_says(dbp, "--at 80", 1, "", "--at: item 1 \"80\"");
     unlink(dbp);
 }
 

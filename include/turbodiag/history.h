@@ -292,6 +292,10 @@ td_status td_history_spectra_query(td_history *h, const char *machine, const cha
                                    td_history_spectra **out, td_error *err);
 void td_history_spectra_free(td_history_spectra *sp);
 
+/* The end of the run of spectra of one sensor that starts at sp->s[a]: the
+ * first index after a of another machine or sensor (sp->n at the end). */
+size_t td_history_spectra_sensor_end(const td_history_spectra *sp, size_t a);
+
 /* Where a spectrum trend takes its level: at an order of the stored shaft
  * speed ("80X") or at a frequency ("4000" Hz). */
 typedef struct td_history_at {

@@ -1324,10 +1324,7 @@ td_status td_history_spectrum_trend(const td_history_spectra *sp, const td_histo
     td_status st = TD_OK;
     /* The spectra come by machine and sensor: one run of them per sensor. */
     for (size_t a = 0; a < sp->n && st == TD_OK;) {
-        size_t b = a + 1;
-        while (b < sp->n && strcmp(sp->s[b].machine, sp->s[a].machine) == 0 &&
-               strcmp(sp->s[b].sensor, sp->s[a].sensor) == 0)
-            b++;
+        size_t b = td_history_spectra_sensor_end(sp, a);
         for (size_t k = 0; k < nat && st == TD_OK; k++) {
             td_history_series *grown = realloc(t->series, (t->nseries + 1) * sizeof *grown);
             if (grown == NULL) {

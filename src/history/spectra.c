@@ -22,6 +22,15 @@ void td_history_spectrum_clear(td_history_spectrum *s)
     s->lines = 0;
 }
 
+size_t td_history_spectra_sensor_end(const td_history_spectra *sp, size_t a)
+{
+    size_t b = a + 1;
+    while (b < sp->n && strcmp(sp->s[b].machine, sp->s[a].machine) == 0 &&
+           strcmp(sp->s[b].sensor, sp->s[a].sensor) == 0)
+        b++;
+    return b;
+}
+
 /* The last analysis line stored line j holds. */
 static size_t last_bin(const td_history_spectrum *s, size_t j)
 {

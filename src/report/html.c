@@ -775,10 +775,7 @@ static void data_waterfall(FILE *f, const td_history_spectra *sp)
 {
     fputs("wf:[", f);
     for (size_t a = 0, g = 0; sp != NULL && a < sp->n; g++) {
-        size_t b = a + 1;
-        while (b < sp->n && strcmp(sp->s[b].machine, sp->s[a].machine) == 0 &&
-               strcmp(sp->s[b].sensor, sp->s[a].sensor) == 0)
-            b++;
+        size_t b = td_history_spectra_sensor_end(sp, a);
         fputs(g ? ",{machine:" : "{machine:", f);
         td_html_put_js_string(f, sp->s[a].machine);
         fputs(",sensor:", f);
