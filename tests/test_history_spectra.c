@@ -249,6 +249,34 @@ static void stored_spectrum_reads_back(void **state)
     td_history_spectrum_clear(&d);
     td_history_spectra_free(sp);
     td_analysis_result_free(&r);
+    /* A stored spectrum that is not what it declares is refused, naming
+     * the file and the recording: an array shorter than its lines, lines
+     * that do not fit the decimation, another encoding. */
+    static const char *const bad[3][2] = {
+        {"UPDATE spectra SET band_rms_db = X'0100'", "holds 2 bytes, expected 6402"},
+        {"UPDATE spectra SET lines = lines - 1", "decimation 4, 3200 lines of 12801 bins"},
+        {"UPDATE spectra SET spectrum_format = 'f32le'", "spectrum format \"f32le\""}};
+    for (int k = 0; k < 3; k++) {
+        char copy[4300];
+        snprintf(copy, sizeof copy, "%s/bad%d.db", dir, k);
+        char cmd[9000];
+        snprintf(cmd, sizeof cmd, "cp '%s' '%s'", dbp, copy);
+        assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+        assert_int_equal(sqlite3_open(copy, &q), SQLITE_OK);
+        assert_int_equal(sqlite3_exec(q, bad[k][0], NULL, NULL, NULL), SQLITE_OK);
+        sqlite3_close(q);
+        h = td_history_open_readonly(copy, &err);
+        assert_non_null(h);
+        sp = NULL;
+        assert_int_equal(td_history_spectra_query(h, NULL, NULL, &sp, &err), TD_EFORMAT);
+        assert_null(sp);
+        assert_non_null(strstr(err.msg, copy));
+        assert_non_null(strstr(err.msg, "recording 1"));
+        if (strstr(err.msg, bad[k][1]) == NULL)
+            fail_msg("%s: got \"%s\"", bad[k][0], err.msg);
+        td_history_close(h);
+        unlink(copy);
+    }
     unlink(dbp);
     unlink(wav);
 }

@@ -1218,7 +1218,7 @@ static td_status read_spectrum_row(td_history *h, sqlite3_stmt *q, td_history_sp
                             "\"%s\"",
                             h->path, s->recording_id, format, TD_HISTORY_SPECTRUM_FORMAT);
     if (!(s->df_hz > 0.0) || dec < 1 || lines < 1 || bins < lines ||
-        lines > 16 * (sqlite3_int64)TD_HISTORY_SPECTRUM_LINES)
+        lines > 16 * (sqlite3_int64)TD_HISTORY_SPECTRUM_LINES || (bins + dec - 1) / dec != lines)
         return td_error_set(err, TD_EFORMAT,
                             "%s: recording %lld: spectrum with df %g Hz, decimation %lld, %lld "
                             "lines of %lld bins",
