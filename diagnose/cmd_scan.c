@@ -7,7 +7,9 @@
  * not thread-safe and because a recording that crashes its analysis must
  * not take the others with it; each child reports through a pipe.  The
  * lines come out in the order of the recordings (sorted within folders),
- * whatever the order the children finish in.
+ * whatever the order the children finish in.  The child's work, the
+ * reading of its report and the reaping are shared with diagnose watch
+ * (scanjob.c).
  *
  * The search itself (links, loops, special files) is the library's
  * (turbodiag/walk.h).  Signals: SIGINT, SIGTERM and SIGHUP end the scan
@@ -34,6 +36,7 @@
 #include "common.h"
 #include "outputs.h"
 #include "scanbase.h"
+#include "scanjob.h"
 #include "turbodiag/history.h"
 #include "turbodiag/ofile.h"
 #include "turbodiag/pipeline.h"
@@ -87,30 +90,8 @@ enum {
     OPT_BASELINE_TOL
 };
 
-typedef struct scan_job {
-    char *path;
-    const td_analysis_result *baseline; /* its baseline, NULL for none      */
-    /* Filled from the child's report. */
-    bool done, ok;
-    int exit_code;
-    char verdict[8];
-    char levels[TD_RULES_FAULT_COUNT][16];
-    char zone[4];
-    char *line;                  /* the JSON line, malloc'ed                */
-    char *message;               /* error message, malloc'ed                */
-} scan_job;
-
-/* What a child writes first into its pipe, then the JSON line. */
-typedef struct scan_msg {
-    int status;                  /* td_status                               */
-    char verdict[8];
-    char levels[TD_RULES_FAULT_COUNT][16];
-    char zone[4];
-    char message[TD_ERROR_MSG_MAX];
-} scan_msg;
-
 typedef struct scan_list {
-    scan_job *jobs;
+    diag_job *jobs;
     size_t n, cap;
 } scan_list;
 
@@ -118,7 +99,7 @@ static int list_add(scan_list *l, const char *path)
 {
     if (l->n == l->cap) {
         size_t cap = l->cap ? 2 * l->cap : 64;
-        scan_job *g = realloc(l->jobs, cap * sizeof *g);
+        diag_job *g = realloc(l->jobs, cap * sizeof *g);
         if (g == NULL)
             return -1;
         l->jobs = g;
@@ -142,135 +123,23 @@ static void list_free(scan_list *l)
     free(l->jobs);
 }
 
-typedef struct scan_opts {
-    diag_input in;
-    diag_outputs outs;
-    td_pipeline_config pcfg;     /* in.cfg and in.cal with the rules       */
-} scan_opts;
-
-static void set_text(char *dst, size_t n, const char *src)
-{
-    snprintf(dst, n, "%s", src);
-}
-
-/* The child: analyse one recording, report through fd, never return. */
-static void child_run(const scan_opts *o, const char *path, const td_analysis_result *baseline,
-                      int fd)
-{
-    scan_msg msg;
-    memset(&msg, 0, sizeof msg);
-    td_error err;
-    td_error_clear(&err);
-    char *line = NULL;
-    size_t line_len = 0;
-    FILE *mem = open_memstream(&line, &line_len);
-    td_pipeline_result run;
-    td_status st = mem != NULL ? TD_OK : td_error_set(&err, TD_ENOMEM, "out of memory");
-    /* The search found a regular file; one replaced by a FIFO since would
-     * block the open for ever. */
-    struct stat sb;
-    if (st == TD_OK && stat(path, &sb) == 0 && !S_ISREG(sb.st_mode))
-        st = td_error_set(&err, TD_EIO, "%s: no longer a regular file: not read", path);
-    /* read -> ... -> severity: the library's pipeline. */
-    if (st == TD_OK)
-        st = td_pipeline_run(&o->pcfg, path, NULL, baseline, &run, &err);
-    bool have_res = st == TD_OK;
-    if (st == TD_OK) {
-        for (int f = 0; f < TD_RULES_FAULT_COUNT; f++) {
-            const td_rules_flag *fl = &run.rules.flags[f];
-            set_text(msg.levels[f], sizeof msg.levels[f],
-                     fl->evaluated && fl->applies ? td_rules_level_name(fl->level) : "-");
-        }
-        set_text(msg.verdict, sizeof msg.verdict, td_rules_level_name(run.overall));
-        set_text(msg.zone, sizeof msg.zone,
-                 run.have_velocity_zone ? td_severity_zone_name(run.velocity_zone.zone) : "-");
-        td_report rep = run.report;
-        rep.machine_name = o->outs.machine_name;
-        rep.sensor_name = o->outs.sensor;
-        st = td_report_write_json_line(&rep, msg.verdict, mem, &err);
-        if (st == TD_OK && o->outs.history_path != NULL) {
-            td_history *h = td_history_open(o->outs.history_path, &err);
-            st = h != NULL ? diag_outputs_history_append(&o->outs, h, &rep, &err) : err.code;
-            td_history_close(h);
-        }
-    }
-    if (st != TD_OK) {
-        /* Whatever was written is dropped: the line describes the failure. */
-        if (mem != NULL)
-            fclose(mem);
-        free(line);
-        line = NULL;
-        mem = open_memstream(&line, &line_len);
-        if (mem != NULL)
-            td_report_write_json_error_line(path, &err, mem, NULL);
-    }
-    if (mem != NULL)
-        fclose(mem);
-    msg.status = (int)st;
-    set_text(msg.message, sizeof msg.message, err.msg);
-    /* Every byte, retrying short writes (a pipe takes PIPE_BUF at once). */
-    const char *parts[2] = {(const char *)&msg, line != NULL ? line : ""};
-    size_t lens[2] = {sizeof msg, line != NULL ? strlen(line) : 0};
-    int bad = 0;
-    for (int i = 0; i < 2 && !bad; i++) {
-        size_t off = 0;
-        while (off < lens[i]) {
-            ssize_t w = write(fd, parts[i] + off, lens[i] - off);
-            if (w < 0 && errno == EINTR)
-                continue;
-            if (w <= 0) {
-                bad = 1;
-                break;
-            }
-            off += (size_t)w;
-        }
-    }
-    close(fd);
-    if (have_res)
-        td_pipeline_result_free(&run);
-    free(line);
-    _exit(bad ? 7 : td_error_exit_code(st));
-}
-
-typedef struct running {
-    pid_t pid;
-    int fd;
-    size_t job;
-    char *buf;
-    size_t len, cap;
-} running;
-
-/* What the signal handler reads.  Changed only with SIGINT, SIGTERM and
- * SIGHUP held (diag_hold_signals), so the handler sees each change whole:
- * a child is in run[] from the moment it exists until it is reaped (never
- * a pid that could already belong to another process), and tmp names the
- * --jsonl temporary until it is committed. */
-static struct {
-    running *run;       /* nrun slots, pid 0 when free                      */
-    size_t nrun;
-    td_ofile *of;       /* --jsonl being written                            */
-    const char *tmp;    /* its temporary (NULL if it writes in place)       */
-    bool caught[3];     /* which of scan_signals[] the handler took over    */
-} scan_sig;
-
-static const int scan_signals[3] = {SIGINT, SIGTERM, SIGHUP};
 
 /* Only async-signal-safe calls (kill, waitpid, unlink, write, _exit). */
 static void scan_on_signal(int sig)
 {
     int saved = errno;
-    for (size_t i = 0; i < scan_sig.nrun; i++)
-        if (scan_sig.run[i].pid > 0)
-            kill(scan_sig.run[i].pid, sig);
-    for (size_t i = 0; i < scan_sig.nrun; i++)
-        if (scan_sig.run[i].pid > 0)
-            while (waitpid(scan_sig.run[i].pid, NULL, 0) < 0 && errno == EINTR)
+    for (size_t i = 0; i < diag_jobs.nrun; i++)
+        if (diag_jobs.run[i].pid > 0)
+            kill(diag_jobs.run[i].pid, sig);
+    for (size_t i = 0; i < diag_jobs.nrun; i++)
+        if (diag_jobs.run[i].pid > 0)
+            while (waitpid(diag_jobs.run[i].pid, NULL, 0) < 0 && errno == EINTR)
                 ;
-    if (scan_sig.tmp != NULL)
-        unlink(scan_sig.tmp);
+    if (diag_jobs.tmp != NULL)
+        unlink(diag_jobs.tmp);
     const char *parts[3] = {"diagnose: scan: interrupted by a signal (",
                             sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "SIGHUP",
-                            scan_sig.tmp != NULL
+                            diag_jobs.tmp != NULL
                                 ? "): the analyses were stopped and the --jsonl file not written\n"
                                 : "): the analyses were stopped\n"};
     for (int i = 0; i < 3; i++) {
@@ -293,186 +162,16 @@ static void scan_catch_signals(void)
     sa.sa_handler = scan_on_signal;
     sigemptyset(&sa.sa_mask);
     for (int i = 0; i < 3; i++)
-        sigaddset(&sa.sa_mask, scan_signals[i]);
+        sigaddset(&sa.sa_mask, diag_job_signals[i]);
     for (int i = 0; i < 3; i++) {
         struct sigaction old;
-        if (scan_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
+        if (diag_job_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
             old.sa_handler == SIG_IGN)
             continue;
-        scan_sig.caught[i] = sigaction(scan_signals[i], &sa, NULL) == 0;
+        diag_jobs.caught[i] = sigaction(diag_job_signals[i], &sa, NULL) == 0;
     }
 }
 
-/* Turn a finished child's bytes and wait status into the job's result. */
-static void finish_job(scan_job *j, running *r, int wstatus)
-{
-    j->done = true;
-    if (r->len >= sizeof(scan_msg)) {
-        scan_msg msg;
-        memcpy(&msg, r->buf, sizeof msg);
-        j->ok = msg.status == TD_OK;
-        j->exit_code = td_error_exit_code((td_status)msg.status);
-        memcpy(j->verdict, msg.verdict, sizeof j->verdict);
-        memcpy(j->levels, msg.levels, sizeof j->levels);
-        memcpy(j->zone, msg.zone, sizeof j->zone);
-        msg.message[sizeof msg.message - 1] = '\0';
-        if (!j->ok)
-            j->message = strdup(msg.message);
-        size_t n = r->len - sizeof msg;
-        j->line = malloc(n + 1);
-        if (j->line != NULL) {
-            memcpy(j->line, r->buf + sizeof msg, n);
-            j->line[n] = '\0';
-        }
-    } else {
-        /* The child died before it could report (a crash in a decoder, a
-         * kill): the recording is failed, the scan goes on. */
-        char m[160];
-        if (WIFSIGNALED(wstatus))
-            snprintf(m, sizeof m, "analysis process killed by signal %d", WTERMSIG(wstatus));
-        else
-            snprintf(m, sizeof m, "analysis process ended without a result (status %d)",
-                     WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : -1);
-        j->ok = false;
-        j->exit_code = td_error_exit_code(TD_EINTERNAL);
-        j->message = strdup(m);
-        td_error e;
-        td_error_set(&e, TD_EINTERNAL, "%s", m);
-        char *line = NULL;
-        size_t len = 0;
-        FILE *mem = open_memstream(&line, &len);
-        if (mem != NULL) {
-            td_report_write_json_error_line(j->path, &e, mem, NULL);
-            fclose(mem);
-        }
-        j->line = line;
-    }
-    free(r->buf);
-    r->buf = NULL;
-    r->len = r->cap = 0;
-}
-
-/* In a new child, before anything else: the parent's handler must never
- * run here (it would stop the other children and remove the parent's
- * temporary), so the signals get their default action, which ends the
- * child at once; and the descriptors only the parent uses are closed (the
- * other children's pipes, the --jsonl temporary). */
-static void child_detach(void)
-{
-    for (int i = 0; i < 3; i++)
-        if (scan_sig.caught[i])
-            signal(scan_signals[i], SIG_DFL);
-    for (size_t i = 0; i < scan_sig.nrun; i++)
-        if (scan_sig.run[i].pid > 0)
-            close(scan_sig.run[i].fd);
-    if (scan_sig.of != NULL) {
-        int fd = fileno(td_ofile_stream(scan_sig.of));
-        if (fd > STDERR_FILENO)
-            close(fd);
-    }
-}
-
-static int start_job(const scan_opts *o, scan_list *l, size_t job, running *r)
-{
-    int p[2];
-    if (pipe(p) != 0)
-        return -1;
-    fflush(NULL); /* nothing buffered is written twice */
-    /* Held from before the fork until the child is in run[]: a signal in
-     * between would miss it, and in the child until its handlers are reset. */
-    sigset_t old;
-    diag_hold_signals(&old);
-    pid_t pid = fork();
-    if (pid == 0) {
-        child_detach();
-        sigprocmask(SIG_SETMASK, &old, NULL);
-        close(p[0]);
-        child_run(o, l->jobs[job].path, l->jobs[job].baseline, p[1]);
-    }
-    int saved = errno;
-    close(p[1]);
-    if (pid < 0)
-        close(p[0]);
-    else
-        *r = (running){.pid = pid, .fd = p[0], .job = job};
-    sigprocmask(SIG_SETMASK, &old, NULL);
-    errno = saved;
-    return pid < 0 ? -1 : 0;
-}
-
-/* Wait for a child that closed its pipe and free its slot.  waitid with
- * WNOWAIT first, signals free: the child stays a zombie, so its pid cannot
- * be reused while it is still in run[]; then the reaping and the freeing
- * of the slot happen together with the signals held. */
-static int reap_job(running *r)
-{
-    siginfo_t si;
-    while (waitid(P_PID, r->pid, &si, WEXITED | WNOWAIT) < 0 && errno == EINTR)
-        ;
-    sigset_t old;
-    diag_hold_signals(&old);
-    int ws = 0;
-    while (waitpid(r->pid, &ws, 0) < 0 && errno == EINTR)
-        ;
-    r->pid = 0;
-    sigprocmask(SIG_SETMASK, &old, NULL);
-    return ws;
-}
-
-/* Read what is there; returns 1 on end of file. */
-static int drain(running *r)
-{
-    char chunk[16384];
-    ssize_t n = read(r->fd, chunk, sizeof chunk);
-    if (n < 0 && (errno == EINTR || errno == EAGAIN))
-        return 0;
-    if (n <= 0)
-        return 1;
-    if (r->len + (size_t)n > r->cap) {
-        size_t cap = r->cap ? 2 * r->cap : 65536;
-        while (cap < r->len + (size_t)n)
-            cap *= 2;
-        char *g = realloc(r->buf, cap);
-        if (g == NULL)
-            return 1; /* treated as a child that did not report */
-        r->buf = g;
-        r->cap = cap;
-    }
-    memcpy(r->buf + r->len, chunk, (size_t)n);
-    r->len += (size_t)n;
-    return 0;
-}
-
-/* A job that ends without a child (a path the search could not take, no
- * process for it): failed, with its message and JSON error line. */
-static void fail_job(scan_job *j, td_status code, const char *message)
-{
-    j->done = true;
-    j->ok = false;
-    j->exit_code = td_error_exit_code(code);
-    j->message = strdup(message);
-    td_error e;
-    td_error_set(&e, code, "%s", message);
-    char *line = NULL;
-    size_t len = 0;
-    FILE *mem = open_memstream(&line, &len);
-    if (mem != NULL) {
-        td_report_write_json_error_line(j->path, &e, mem, NULL);
-        fclose(mem);
-    }
-    j->line = line;
-}
-
-/* Text from a name for the terminal: control characters escaped
- * (td_report_escape_text); malloc'ed, NULL when out of memory. */
-static char *escaped(const char *text)
-{
-    size_t n = td_report_escape_text(NULL, 0, text) + 1;
-    char *e = malloc(n);
-    if (e != NULL)
-        td_report_escape_text(e, n, text);
-    return e;
-}
 
 /* The last width bytes of p, starting on a whole UTF-8 character. */
 /* A path as the summary table shows it: whole when it fits in width bytes,
@@ -510,9 +209,9 @@ static void write_summary(FILE *f, const scan_list *l)
     fprintf(f, "%-44s %-9s %-9s %-9s %-9s %-4s %s\n", "recording", "fretting", "misalign",
             "unbalance", "looseness", "zone", "verdict");
     for (size_t i = 0; i < l->n; i++) {
-        const scan_job *j = &l->jobs[i];
+        const diag_job *j = &l->jobs[i];
         /* A name with a newline or an escape sequence would break the table. */
-        char *path = escaped(j->path);
+        char *path = diag_escaped(j->path);
         char cut[45];
         const char *shown = short_path(path != NULL ? path : "(out of memory)", 44, cut);
         if (j->ok) {
@@ -524,7 +223,7 @@ static void write_summary(FILE *f, const scan_list *l)
                     counts[k]++;
         } else {
             failed++;
-            char *msg = escaped(j->message != NULL ? j->message : "");
+            char *msg = diag_escaped(j->message != NULL ? j->message : "");
             fprintf(f, "%-44s FAILED: %s\n", shown, msg != NULL ? msg : "");
             free(msg);
         }
@@ -550,7 +249,7 @@ int diag_cmd_scan(int argc, char **argv)
                                          DIAG_BASELINE_LONG_OPTIONS,
                                          {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
-    scan_opts o;
+    diag_scan_opts o;
     memset(&o, 0, sizeof o);
     diag_input_init(&o.in);
     td_pipeline_config_init(&o.pcfg);
@@ -689,11 +388,11 @@ int diag_cmd_scan(int argc, char **argv)
     const td_walk_entry *ent = w != NULL && rc == 0 ? td_walk_entries(w, &nent) : NULL;
     for (size_t i = 0; i < nent && rc == 0; i++) {
         if (ent[i].kind == TD_WALK_SKIPPED) {
-            char *msg = escaped(ent[i].message);
+            char *msg = diag_escaped(ent[i].message);
             fprintf(stderr, "diagnose: scan: warning: %s\n", msg != NULL ? msg : ent[i].path);
             free(msg);
         } else if ((rc = list_add(&l, ent[i].path)) == 0 && ent[i].kind == TD_WALK_FAILED) {
-            fail_job(&l.jobs[l.n - 1], ent[i].code, ent[i].message);
+            diag_job_fail(&l.jobs[l.n - 1], ent[i].code, ent[i].message);
         }
     }
     if (w != NULL && rc == 0) {
@@ -744,15 +443,15 @@ int diag_cmd_scan(int argc, char **argv)
         }
         td_history_close(h);
     }
-    running *run = NULL;
+    diag_running *run = NULL;
     if (w == NULL || rc != 0 || (run = calloc((size_t)jobs_max, sizeof *run)) == NULL) {
         list_free(&l);
         diag_baselines_free(&base);
         td_error_set(&err, TD_ENOMEM, "out of memory listing the recordings");
         return diag_fail(&err);
     }
-    scan_sig.run = run;
-    scan_sig.nrun = (size_t)jobs_max;
+    diag_jobs.run = run;
+    diag_jobs.nrun = (size_t)jobs_max;
 
     FILE *out = stdout;
     td_ofile *of = NULL;
@@ -766,13 +465,13 @@ int diag_cmd_scan(int argc, char **argv)
         sigset_t held;
         diag_hold_signals(&held);
         if ((of = td_ofile_open(jsonl_path, &err)) != NULL) {
-            scan_sig.of = of;
-            scan_sig.tmp = td_ofile_tmp_path(of);
+            diag_jobs.of = of;
+            diag_jobs.tmp = td_ofile_tmp_path(of);
         }
         sigprocmask(SIG_SETMASK, &held, NULL);
         if (of == NULL) {
-            scan_sig.run = NULL;
-            scan_sig.nrun = 0;
+            diag_jobs.run = NULL;
+            diag_jobs.nrun = 0;
             free(run);
             list_free(&l);
             diag_baselines_free(&base);
@@ -792,11 +491,11 @@ int diag_cmd_scan(int argc, char **argv)
             size_t slot = 0;
             while (run[slot].pid != 0)
                 slot++;
-            if (start_job(&o, &l, next, &run[slot]) != 0) {
+            if (diag_job_start(&o, l.jobs[next].path, l.jobs[next].baseline, next, &run[slot]) != 0) {
                 /* No process for it: reported as failed, the rest go on. */
                 char m[160];
                 snprintf(m, sizeof m, "no analysis process: %s", strerror(errno));
-                fail_job(&l.jobs[next], TD_EINTERNAL, m);
+                diag_job_fail(&l.jobs[next], TD_EINTERNAL, m);
             } else {
                 active++;
             }
@@ -814,11 +513,11 @@ int diag_cmd_scan(int argc, char **argv)
         for (size_t k = 0; k < np; k++) {
             if (!(pfd[k].revents & (POLLIN | POLLHUP | POLLERR)))
                 continue;
-            running *rr = &run[map[k]];
-            if (drain(rr)) {
+            diag_running *rr = &run[map[k]];
+            if (diag_job_drain(rr)) {
                 close(rr->fd);
-                int ws = reap_job(rr);
-                finish_job(&l.jobs[rr->job], rr, ws);
+                int ws = diag_job_reap(rr);
+                diag_job_finish(&l.jobs[rr->job], rr, ws);
                 active--;
             }
         }
@@ -845,10 +544,10 @@ int diag_cmd_scan(int argc, char **argv)
     sigset_t old;
     diag_hold_signals(&old);
     /* From the commit on the temporary is the ofile's business again. */
-    scan_sig.of = NULL;
-    scan_sig.tmp = NULL;
-    scan_sig.run = NULL;
-    scan_sig.nrun = 0;
+    diag_jobs.of = NULL;
+    diag_jobs.tmp = NULL;
+    diag_jobs.run = NULL;
+    diag_jobs.nrun = 0;
     free(run);
     if (of != NULL && td_ofile_commit(of, &err) != TD_OK)
         status = diag_fail(&err);
@@ -873,7 +572,7 @@ int diag_cmd_scan(int argc, char **argv)
     }
     for (size_t i = 0; i < l.n; i++) {
         if (!l.jobs[i].ok) {
-            char *msg = escaped(l.jobs[i].message != NULL ? l.jobs[i].message : l.jobs[i].path);
+            char *msg = diag_escaped(l.jobs[i].message != NULL ? l.jobs[i].message : l.jobs[i].path);
             fprintf(stderr, "diagnose: scan: %s\n", msg != NULL ? msg : "(out of memory)");
             free(msg);
         }

@@ -98,6 +98,14 @@ void td_history_close(td_history *h);
 /* The content id of a file (see above).  TD_EIO if unreadable. */
 td_status td_history_content_id(const char *path, char id[TD_HISTORY_ID_MAX], td_error *err);
 
+/* Whether the history holds an entry of content_id (td_history_content_id)
+ * under any path: *known is set to true or false.  diagnose watch asks it
+ * before diagnosing a recording, so that a recording already in the
+ * history (the same bytes, whatever its path now) is never diagnosed
+ * twice.  TD_EIO (err set, *known false) when the history cannot be read. */
+td_status td_history_has_content(td_history *h, const char *content_id, bool *known,
+                                 td_error *err);
+
 /* One analysed recording. */
 typedef struct td_history_entry {
     const char *path;                        /* recording file             */

@@ -834,6 +834,27 @@ td_status td_history_check(td_history *h, td_error *err)
     return TD_OK;
 }
 
+/* Backed by the UNIQUE(content_id, path) index, whose first column is the
+ * content id: one index lookup, whatever the size of the history. */
+td_status td_history_has_content(td_history *h, const char *content_id, bool *known,
+                                 td_error *err)
+{
+    *known = false;
+    sqlite3_stmt *s = NULL;
+    if (sqlite3_prepare_v2(h->db, "SELECT 1 FROM recordings WHERE content_id=?1 LIMIT 1", -1, &s,
+                           NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the history");
+    bind_text(s, 1, content_id);
+    int rc = sqlite3_step(s);
+    td_status st = TD_OK;
+    if (rc == SQLITE_ROW)
+        *known = true;
+    else if (rc != SQLITE_DONE)
+        st = db_error(h, err, "cannot read the history");
+    sqlite3_finalize(s);
+    return st;
+}
+
 /* ---- trend ------------------------------------------------------------- */
 
 static void copy_col(char *dst, size_t n, sqlite3_stmt *s, int col)
