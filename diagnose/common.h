@@ -73,6 +73,7 @@ int diag_cmd_positions(int argc, char **argv);
 int diag_cmd_orbit(int argc, char **argv);
 int diag_cmd_compare(int argc, char **argv);
 int diag_cmd_scan(int argc, char **argv);
+int diag_cmd_watch(int argc, char **argv);
 int diag_cmd_trend(int argc, char **argv);
 int diag_cmd_bode(int argc, char **argv);
 int diag_cmd_machine(int argc, char **argv);

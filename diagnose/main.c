@@ -21,6 +21,7 @@ static const struct {
 } commands[] = {
     {"analyze", diag_cmd_analyze, "one recording's spectrum analysis (the default: diagnose FILE)"},
     {"scan", diag_cmd_scan, "every recording under files and folders, one line each"},
+    {"watch", diag_cmd_watch, "folders watched (inotify): each new recording diagnosed once"},
     {"compare", diag_cmd_compare, "a simulated against a measured spectrum, band by band"},
     {"machine", diag_cmd_machine, "every sensor of a machine, weighed into one verdict"},
     {"trend", diag_cmd_trend, "band levels over time from a condition history"},
