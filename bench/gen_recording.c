@@ -1,7 +1,9 @@
 /* Writes the benchmark recording: a float WAV of a bearing-housing-like
  * signal (mesh tone family near 4 kHz, a 1X line and white noise) of a given
  * length, streamed in blocks so the generator's memory is flat too.
- * usage: gen_recording OUT.wav SECONDS [RATE_HZ] */
+ * usage: gen_recording OUT.wav SECONDS [RATE_HZ [SEED]]
+ * (SEED: another noise, so other bytes: bench_watch.sh needs recordings
+ * that are not copies of each other.) */
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -24,11 +26,13 @@ static double uniform01(void)
 int main(int argc, char **argv)
 {
     if (argc < 3) {
-        fprintf(stderr, "usage: gen_recording OUT.wav SECONDS [RATE_HZ]\n");
+        fprintf(stderr, "usage: gen_recording OUT.wav SECONDS [RATE_HZ [SEED]]\n");
         return 1;
     }
     double seconds = atof(argv[2]);
     double fs = argc > 3 ? atof(argv[3]) : 51200.0;
+    if (argc > 4)
+        state = strtoull(argv[4], NULL, 10);
     const double two_pi = 6.283185307179586;
     td_error err;
     td_io_wavout *w = td_io_wavout_open(argv[1], fs, 1, &err);

@@ -8,6 +8,9 @@
 #     bare libsndfile + FFTW Welch loop on the same file, as a ratio.
 #  3. bench/bench_sweep.sh: 50 K-60 cases of 1.2 s simulated through
 #     simulate sweep and GNU parallel -j 2 (skip with TD_BENCH_SWEEP=0).
+#  4. bench/bench_watch.sh: recordings per second diagnosed by diagnose
+#     watch -j 2, 100 recordings of 10 s at 25.6 kHz (skip with
+#     TD_BENCH_WATCH=0).
 set -eu
 BUILD=${BUILD:-build}
 BIN=${BIN:-bin}
@@ -63,4 +66,9 @@ done
 if [ "${TD_BENCH_SWEEP:-1}" != 0 ]; then
     echo "== bench_sweep.sh"
     BIN="$BIN" sh bench/bench_sweep.sh 2
+fi
+
+if [ "${TD_BENCH_WATCH:-1}" != 0 ]; then
+    echo "== bench_watch.sh"
+    BIN="$BIN" BUILD="$BUILD" sh bench/bench_watch.sh 100 2
 fi
