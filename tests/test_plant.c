@@ -83,6 +83,19 @@ static void refusals_name_the_line(void **state)
     assert_int_equal(td_plant_read(td_test_scratch_path("absent.ini"), &pl, &err), TD_EIO);
 }
 
+/* The example of contrib/ reads (tests run from the top of the tree). */
+static void contrib_example_reads(void **state)
+{
+    (void)state;
+    td_plant *pl = NULL;
+    td_error err;
+    assert_int_equal(td_plant_read("contrib/watch.ini", &pl, &err), TD_OK);
+    assert_int_equal(pl->n, 2);
+    assert_string_equal(pl->folders[0].path, "/srv/vibration/feed-pump-1");
+    assert_string_equal(pl->folders[1].sensor, "B2");
+    td_plant_free(pl);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -90,6 +103,7 @@ int main(void)
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(refusals_name_the_line, td_test_scratch_setup,
                                         td_test_scratch_teardown),
+        cmocka_unit_test(contrib_example_reads),
     };
     return td_test_main("plant", tests, sizeof tests / sizeof tests[0]);
 }
