@@ -82,8 +82,9 @@ static const char usage_text[] =
     "                       defaults for those of --config\n"
     "exit status: 8 after SIGINT or SIGTERM (the recordings in hand finished and\n"
     "recorded; a second signal stops them at once); 1 usage; 2 a folder that is\n"
-    "not a folder or a bad --config; 3 a folder or the history that cannot be\n"
-    "opened.  SIGHUP rereads --config.\n";
+    "not a folder; 3 a folder, --jsonl or the history that cannot be opened;\n"
+    "4 a bad --config or a --history that is no history.  A recording that\n"
+    "fails is reported and the watch goes on.  SIGHUP rereads --config.\n";
 
 enum { OPT_BASELINE = 850, OPT_JSONL, OPT_CONFIG, OPT_BASELINE_TOL };
 

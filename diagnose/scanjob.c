@@ -98,9 +98,11 @@ static bool being_written(int fd)
 static int once_check(const diag_scan_opts *o, const char *path, td_status *status,
                       td_error *err)
 {
-    int fd = open(path, O_RDONLY | O_NOCTTY | O_NONBLOCK | O_CLOEXEC);
+    /* Not through a link (the folder's own files only, as scan's search),
+     * and never blocking on a FIFO put in the recording's place. */
+    int fd = open(path, O_RDONLY | O_NOCTTY | O_NONBLOCK | O_NOFOLLOW | O_CLOEXEC);
     if (fd < 0)
-        return errno == ENOENT ? DIAG_JOB_GONE
+        return errno == ENOENT || errno == ELOOP ? DIAG_JOB_GONE
                                : (*status = td_error_set(err, TD_EIO, "%s: cannot open: %s",
                                                          path, strerror(errno)),
                                   DIAG_JOB_ANALYSED);

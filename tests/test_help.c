@@ -26,7 +26,7 @@
 
 /* The subcommands diagnose dispatches, kept here independently of
  * diagnose/main.c so that one missing from its help fails the test. */
-static const char *const diag_subs[] = {"analyze", "scan",  "compare", "machine",
+static const char *const diag_subs[] = {"analyze", "scan",  "watch", "compare", "machine",
                                         "trend",   "baseline", "bode", "phase",
                                         "orbit",   "positions", "fit"};
 #define N_DIAG (sizeof diag_subs / sizeof diag_subs[0])
