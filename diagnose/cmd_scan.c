@@ -81,14 +81,7 @@ static const char usage_text[] =
     "1 usage; 8 interrupted (SIGINT, SIGTERM, SIGHUP: the analyses are stopped\n"
     "and the --jsonl temporary removed).\n";
 
-enum {
-    OPT_BASELINE = 800,
-    OPT_FAIL_ON,
-    OPT_JSONL,
-    OPT_SUMMARY,
-    OPT_FOLLOW_LINKS,
-    OPT_BASELINE_TOL
-};
+enum { OPT_FAIL_ON = 800, OPT_SUMMARY, OPT_FOLLOW_LINKS };
 
 typedef struct scan_list {
     diag_job *jobs;
@@ -149,29 +142,6 @@ static void scan_on_signal(int sig)
     errno = saved;
     _exit(8); /* TD_EINTERRUPT's exit status (error.h), a constant here */
 }
-
-/* The handler for the three signals; SIGHUP stays ignored when the caller
- * ignores it (nohup).  SIGINT is caught even when ignored on entry, as a
- * shell starts background commands: a script's kill -INT must stop the
- * scan like SIGTERM does (simulate does the same).  Each blocks the others
- * while it runs. */
-static void scan_catch_signals(void)
-{
-    struct sigaction sa;
-    memset(&sa, 0, sizeof sa);
-    sa.sa_handler = scan_on_signal;
-    sigemptyset(&sa.sa_mask);
-    for (int i = 0; i < 3; i++)
-        sigaddset(&sa.sa_mask, diag_job_signals[i]);
-    for (int i = 0; i < 3; i++) {
-        struct sigaction old;
-        if (diag_job_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
-            old.sa_handler == SIG_IGN)
-            continue;
-        diag_jobs.caught[i] = sigaction(diag_job_signals[i], &sa, NULL) == 0;
-    }
-}
-
 
 /* The last width bytes of p, starting on a whole UTF-8 character. */
 /* A path as the summary table shows it: whole when it fits in width bytes,
@@ -237,54 +207,30 @@ static void write_summary(FILE *f, const scan_list *l)
 
 int diag_cmd_scan(int argc, char **argv)
 {
-    static const struct option opts[] = {DIAG_INPUT_LONG_OPTIONS,
-                                         DIAG_OUTPUT_LONG_OPTIONS,
-                                         {"baseline", required_argument, NULL, OPT_BASELINE},
+    static const struct option opts[] = {DIAG_SCAN_LONG_OPTIONS,
                                          {"fail-on", required_argument, NULL, OPT_FAIL_ON},
-                                         {"jsonl", required_argument, NULL, OPT_JSONL},
                                          {"summary", required_argument, NULL, OPT_SUMMARY},
                                          {"follow-links", no_argument, NULL, OPT_FOLLOW_LINKS},
-                                         {"baseline-speed-tol", required_argument, NULL,
-                                          OPT_BASELINE_TOL},
-                                         DIAG_BASELINE_LONG_OPTIONS,
-                                         {"help", no_argument, NULL, 'h'},
                                          {NULL, 0, NULL, 0}};
     diag_scan_opts o;
     memset(&o, 0, sizeof o);
-    diag_input_init(&o.in);
     td_pipeline_config_init(&o.pcfg);
-    o.in.pcfg = &o.pcfg; /* the machine-knowledge options go there */
-    const char *baseline_path = NULL, *jsonl_path = NULL, *summary_path = NULL;
-    diag_baseline_input bin = {0};
+    diag_scan_args sa;
+    diag_scan_begin(&o, &sa);
+    const char *summary_path = NULL;
     int fail_on = -1; /* td_rules_level, -1: never */
     td_walk_options walk_opt = {.follow_links = false};
-    long jobs_max = 1;
     int c, r;
-    long whole;
 
     optind = 0;
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":hj:", opts, NULL)) != -1) {
-        if ((r = diag_input_option(&o.in, c, optarg)) != 0) {
-            if (r < 0)
-                return td_error_exit_code(TD_EUSAGE);
-            continue;
-        }
-        if ((r = diag_outputs_option(&o.outs, c, optarg)) != 0 ||
-            (r = diag_baseline_input_option(&bin, c, optarg)) != 0) {
+        if ((r = diag_scan_option(&o, &sa, c, optarg)) != 0) {
             if (r < 0)
                 return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         switch (c) {
-        case 'j':
-            if (diag_opt_whole("j", optarg, 0, 4096, &whole) != 0)
-                return td_error_exit_code(TD_EUSAGE);
-            jobs_max = (long)whole;
-            break;
-        case OPT_BASELINE:
-            baseline_path = optarg;
-            break;
         case OPT_FAIL_ON:
             if (strcmp(optarg, "watch") == 0)
                 fail_on = TD_RULES_WATCH;
@@ -293,16 +239,6 @@ int diag_cmd_scan(int argc, char **argv)
             else
                 return diag_usage_error("--fail-on takes watch or alert (got \"%s\")", optarg);
             break;
-        case OPT_JSONL:
-            jsonl_path = optarg;
-            break;
-        case OPT_BASELINE_TOL: {
-            double pct;
-            if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &pct) != 0)
-                return td_error_exit_code(TD_EUSAGE);
-            o.pcfg.rules.baseline_speed_tolerance = pct / 100.0;
-            break;
-        }
         case OPT_SUMMARY:
             summary_path = optarg;
             break;
@@ -321,25 +257,11 @@ int diag_cmd_scan(int argc, char **argv)
     }
     if (optind >= argc)
         return diag_usage_error("scan needs at least one file or folder");
-    if (o.outs.report_path != NULL || o.outs.text_path != NULL)
-        return diag_usage_error("scan writes JSON Lines and a summary; --report and --text "
-                                "are for single recordings");
-    if (o.outs.have_recorded_at)
-        return diag_usage_error("scan takes each recording's time from its file; drop "
-                                "--recorded-at");
-    if (diag_input_finish(&o.in) != 0)
-        return td_error_exit_code(TD_EUSAGE);
-    o.pcfg.analysis = o.in.cfg;
-    o.pcfg.calibration = o.in.cal;
-    {
-        td_error cerr;
-        if (td_pipeline_config_finish(&o.pcfg, &cerr) != TD_OK)
-            return diag_usage_error("%s", cerr.msg);
-    }
-    if (jobs_max == 0) {
-        long n = sysconf(_SC_NPROCESSORS_ONLN);
-        jobs_max = n > 0 ? n : 1;
-    }
+    if ((r = diag_scan_finish(&o, &sa, "scan")) != 0)
+        return r;
+    const char *baseline_path = sa.baseline, *jsonl_path = sa.jsonl;
+    const diag_baseline_input bin = sa.bin;
+    const long jobs_max = sa.jobs_max;
 
     /* The outputs against the inputs named on the command line, before
      * anything is read; the recordings the search finds are checked once
@@ -360,7 +282,8 @@ int diag_cmd_scan(int argc, char **argv)
     }
 
     /* From here a signal ends the scan at once, in every phase. */
-    scan_catch_signals();
+    diag_jobs_catch_signals((void (*const[3])(int)){scan_on_signal, scan_on_signal,
+                                                     scan_on_signal});
 
     td_error err;
     td_error_clear(&err);

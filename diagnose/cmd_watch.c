@@ -86,25 +86,17 @@ static const char usage_text[] =
     "4 a bad --config or a --history that is no history.  A recording that\n"
     "fails is reported and the watch goes on.  SIGHUP rereads --config.\n";
 
-enum { OPT_BASELINE = 850, OPT_JSONL, OPT_CONFIG, OPT_BASELINE_TOL };
+enum { OPT_CONFIG = 850 };
 
-static const struct option long_opts[] = {DIAG_INPUT_LONG_OPTIONS,
-                                          DIAG_OUTPUT_LONG_OPTIONS,
-                                          {"baseline", required_argument, NULL, OPT_BASELINE},
-                                          {"jsonl", required_argument, NULL, OPT_JSONL},
+static const struct option long_opts[] = {DIAG_SCAN_LONG_OPTIONS,
                                           {"config", required_argument, NULL, OPT_CONFIG},
-                                          {"baseline-speed-tol", required_argument, NULL,
-                                           OPT_BASELINE_TOL},
-                                          DIAG_BASELINE_LONG_OPTIONS,
-                                          {"help", no_argument, NULL, 'h'},
                                           {NULL, 0, NULL, 0}};
 
 /* What the command line says besides the analysis options. */
 typedef struct watch_args {
-    long jobs_max;
-    const char *baseline, *jsonl, *config;
+    diag_scan_args sa;           /* -j, --baseline, --jsonl and the like    */
+    const char *config;          /* --config                                */
     const char *history;         /* --history, as given                     */
-    diag_baseline_input bin;
     int first_dir;               /* argv index of the first DIR             */
 } watch_args;
 
@@ -161,7 +153,6 @@ static int parse_args(int argc, char **argv, const char *machine, watch_args *a,
                       diag_scan_opts *o)
 {
     memset(a, 0, sizeof *a);
-    a->jobs_max = 1;
     memset(o, 0, sizeof *o);
     td_pipeline_config_init(&o->pcfg);
     if (machine != NULL) {
@@ -169,43 +160,20 @@ static int parse_args(int argc, char **argv, const char *machine, watch_args *a,
         if (td_pipeline_config_apply_machine(&o->pcfg, machine, &err) != TD_OK)
             return diag_fail(&err);
     }
-    diag_input_init(&o->in);
-    o->in.cfg = o->pcfg.analysis;
-    o->in.pcfg = &o->pcfg;
+    diag_scan_begin(o, &a->sa);
     int c, r;
-    long whole;
     optind = 0;
     opterr = 0;
     while ((c = getopt_long(argc, argv, ":hj:", long_opts, NULL)) != -1) {
-        if ((r = diag_input_option(&o->in, c, optarg)) != 0 ||
-            (r = diag_outputs_option(&o->outs, c, optarg)) != 0 ||
-            (r = diag_baseline_input_option(&a->bin, c, optarg)) != 0) {
+        if ((r = diag_scan_option(o, &a->sa, c, optarg)) != 0) {
             if (r < 0)
                 return td_error_exit_code(TD_EUSAGE);
             continue;
         }
         switch (c) {
-        case 'j':
-            if (diag_opt_whole("j", optarg, 0, 4096, &whole) != 0)
-                return td_error_exit_code(TD_EUSAGE);
-            a->jobs_max = whole;
-            break;
-        case OPT_BASELINE:
-            a->baseline = optarg;
-            break;
-        case OPT_JSONL:
-            a->jsonl = optarg;
-            break;
         case OPT_CONFIG:
             a->config = optarg;
             break;
-        case OPT_BASELINE_TOL: {
-            double pct;
-            if (diag_opt_number("baseline-speed-tol", optarg, 0.01, 99, &pct) != 0)
-                return td_error_exit_code(TD_EUSAGE);
-            o->pcfg.rules.baseline_speed_tolerance = pct / 100.0;
-            break;
-        }
         case 'h':
             fputs(usage_text, stdout);
             fputs(diag_input_usage, stdout);
@@ -217,14 +185,8 @@ static int parse_args(int argc, char **argv, const char *machine, watch_args *a,
         }
     }
     a->first_dir = optind;
-    if (diag_input_finish(&o->in) != 0)
-        return td_error_exit_code(TD_EUSAGE);
-    o->pcfg.analysis = o->in.cfg;
-    o->pcfg.calibration = o->in.cal;
-    td_error cerr;
-    if (td_pipeline_config_finish(&o->pcfg, &cerr) != TD_OK)
-        return diag_usage_error("%s", cerr.msg);
-    o->in.pcfg = NULL; /* it pointed into o, which is copied */
+    if ((r = diag_scan_finish(o, &a->sa, "watch")) != 0)
+        return r;
     o->once = true;
     return 0;
 }
@@ -274,7 +236,7 @@ static td_status add_folder(wset *s, int argc, char **argv, const char *path, co
         return td_error_set(err, TD_EINVAL, "%s: its settings were refused (above)", label);
     f->o.outs.history_path = history;
     f->o.line_fd = line_fd;
-    const char *baseline = a.baseline;
+    const char *baseline = a.sa.baseline;
     if (pf != NULL) {
         if (pf->machine_name != NULL)
             f->o.outs.machine_name = pf->machine_name;
@@ -289,7 +251,7 @@ static td_status add_folder(wset *s, int argc, char **argv, const char *path, co
     if (f->path == NULL || f->label == NULL)
         return td_error_set(err, TD_ENOMEM, "out of memory");
     if (baseline != NULL) {
-        td_analysis_config bcfg = diag_baseline_config(&f->o.pcfg.analysis, &a.bin);
+        td_analysis_config bcfg = diag_baseline_config(&f->o.pcfg.analysis, &a.sa.bin);
         if (diag_baselines_load(baseline, &bcfg, &f->base, err) != TD_OK) {
             td_error_prefix(err, "%s: ", label);
             return err->code;
@@ -580,22 +542,12 @@ int diag_cmd_watch(int argc, char **argv)
                                 "which recordings it has diagnosed, across restarts");
     if (a.first_dir >= argc && a.config == NULL)
         return diag_usage_error("watch needs at least one folder, or --config FILE");
-    if (top.outs.report_path != NULL || top.outs.text_path != NULL)
-        return diag_usage_error("watch writes JSON Lines and the history; --report and --text "
-                                "are for single recordings");
-    if (top.outs.have_recorded_at)
-        return diag_usage_error("watch takes each recording's time from its file; drop "
-                                "--recorded-at");
-    if (a.jsonl != NULL && strcmp(a.jsonl, "-") == 0)
-        a.jsonl = NULL;
-    if (a.jobs_max == 0) {
-        long n = sysconf(_SC_NPROCESSORS_ONLN);
-        a.jobs_max = n > 0 ? n : 1;
-    }
+    if (a.sa.jsonl != NULL && strcmp(a.sa.jsonl, "-") == 0)
+        a.sa.jsonl = NULL;
     {
-        const td_ofile_role outputs[] = {{a.jsonl, "--jsonl"},
+        const td_ofile_role outputs[] = {{a.sa.jsonl, "--jsonl"},
                                          {top.outs.history_path, "--history"}};
-        td_ofile_role inputs[] = {{a.config, "--config"}, {a.baseline, "--baseline"}};
+        td_ofile_role inputs[] = {{a.config, "--config"}, {a.sa.baseline, "--baseline"}};
         int prc = diag_check_paths(outputs, 2, inputs, 2);
         for (int i = a.first_dir; i < argc && prc == 0; i++) {
             inputs[0] = (td_ofile_role){argv[i], "folder"};
@@ -614,10 +566,10 @@ int diag_cmd_watch(int argc, char **argv)
     if (a.config != NULL && td_plant_read(a.config, &plant, &err) != TD_OK)
         return diag_fail(&err);
     int line_fd = STDOUT_FILENO;
-    if (a.jsonl != NULL &&
-        (line_fd = open(a.jsonl, O_WRONLY | O_APPEND | O_CREAT | O_NOCTTY | O_CLOEXEC, 0666)) <
+    if (a.sa.jsonl != NULL &&
+        (line_fd = open(a.sa.jsonl, O_WRONLY | O_APPEND | O_CREAT | O_NOCTTY | O_CLOEXEC, 0666)) <
             0) {
-        td_error_set(&err, TD_EIO, "--jsonl %s: cannot open for appending: %s", a.jsonl,
+        td_error_set(&err, TD_EIO, "--jsonl %s: cannot open for appending: %s", a.sa.jsonl,
                      strerror(errno));
         td_plant_free(plant);
         return diag_fail(&err);
@@ -636,23 +588,9 @@ int diag_cmd_watch(int argc, char **argv)
     during_poll = entry_mask;
     for (int i = 0; i < 3; i++)
         sigdelset(&during_poll, diag_job_signals[i]);
-    {
-        struct sigaction sa;
-        memset(&sa, 0, sizeof sa);
-        sigemptyset(&sa.sa_mask);
-        for (int i = 0; i < 3; i++)
-            sigaddset(&sa.sa_mask, diag_job_signals[i]);
-        for (int i = 0; i < 3; i++) {
-            struct sigaction old;
-            if (diag_job_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
-                old.sa_handler == SIG_IGN)
-                continue; /* nohup: no rereading */
-            sa.sa_handler = diag_job_signals[i] == SIGHUP ? on_hup : on_stop;
-            diag_jobs.caught[i] = sigaction(diag_job_signals[i], &sa, NULL) == 0;
-        }
-    }
+    diag_jobs_catch_signals((void (*const[3])(int)){on_stop, on_stop, on_hup});
 
-    size_t nslots = (size_t)a.jobs_max;
+    size_t nslots = (size_t)a.sa.jobs_max;
     diag_running *run = calloc(nslots, sizeof *run);
     wslot *slots = calloc(nslots, sizeof *slots);
     int ino = inotify_init1(IN_NONBLOCK | IN_CLOEXEC);

@@ -235,20 +235,7 @@ void diag_job_finish(diag_job *j, diag_running *r, int wstatus)
         else
             snprintf(m, sizeof m, "analysis process ended without a result (status %d)",
                      WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : -1);
-        j->ok = false;
-        j->outcome = DIAG_JOB_ANALYSED;
-        j->exit_code = td_error_exit_code(TD_EINTERNAL);
-        j->message = strdup(m);
-        td_error e;
-        td_error_set(&e, TD_EINTERNAL, "%s", m);
-        char *line = NULL;
-        size_t len = 0;
-        FILE *mem = open_memstream(&line, &len);
-        if (mem != NULL) {
-            td_report_write_json_error_line(j->path, &e, mem, NULL);
-            fclose(mem);
-        }
-        j->line = line;
+        diag_job_fail(j, TD_EINTERNAL, m);
     }
     free(r->buf);
     r->buf = NULL;
@@ -276,6 +263,23 @@ static void child_detach(void)
     for (int i = 0; i < 2; i++)
         if (diag_jobs.parent_fd[i] >= 0)
             close(diag_jobs.parent_fd[i]);
+}
+
+void diag_jobs_catch_signals(void (*const handler[3])(int))
+{
+    struct sigaction sa;
+    memset(&sa, 0, sizeof sa);
+    sigemptyset(&sa.sa_mask);
+    for (int i = 0; i < 3; i++)
+        sigaddset(&sa.sa_mask, diag_job_signals[i]);
+    for (int i = 0; i < 3; i++) {
+        struct sigaction old;
+        if (diag_job_signals[i] == SIGHUP && sigaction(SIGHUP, NULL, &old) == 0 &&
+            old.sa_handler == SIG_IGN)
+            continue;
+        sa.sa_handler = handler[i];
+        diag_jobs.caught[i] = sigaction(diag_job_signals[i], &sa, NULL) == 0;
+    }
 }
 
 int diag_job_start(const diag_scan_opts *o, const char *path, const td_analysis_result *baseline,
@@ -354,6 +358,69 @@ int diag_job_drain(diag_running *r)
     }
     memcpy(r->buf + r->len, chunk, (size_t)n);
     r->len += (size_t)n;
+    return 0;
+}
+
+void diag_scan_begin(diag_scan_opts *o, diag_scan_args *a)
+{
+    memset(a, 0, sizeof *a);
+    a->jobs_max = 1;
+    diag_input_init(&o->in);
+    o->in.cfg = o->pcfg.analysis; /* with a machine description's settings */
+    o->in.pcfg = &o->pcfg;        /* the machine-knowledge options go there */
+}
+
+int diag_scan_option(diag_scan_opts *o, diag_scan_args *a, int c, const char *arg)
+{
+    int r;
+    if ((r = diag_input_option(&o->in, c, arg)) != 0 ||
+        (r = diag_outputs_option(&o->outs, c, arg)) != 0 ||
+        (r = diag_baseline_input_option(&a->bin, c, arg)) != 0)
+        return r;
+    long whole;
+    double pct;
+    switch (c) {
+    case 'j':
+        if (diag_opt_whole("j", arg, 0, 4096, &whole) != 0)
+            return -1;
+        a->jobs_max = whole;
+        return 1;
+    case DIAG_OPT_SCAN_BASELINE:
+        a->baseline = arg;
+        return 1;
+    case DIAG_OPT_SCAN_JSONL:
+        a->jsonl = arg;
+        return 1;
+    case DIAG_OPT_SCAN_BASELINE_TOL:
+        if (diag_opt_number("baseline-speed-tol", arg, 0.01, 99, &pct) != 0)
+            return -1;
+        o->pcfg.rules.baseline_speed_tolerance = pct / 100.0;
+        return 1;
+    default:
+        return 0;
+    }
+}
+
+int diag_scan_finish(diag_scan_opts *o, diag_scan_args *a, const char *cmd)
+{
+    if (o->outs.report_path != NULL || o->outs.text_path != NULL)
+        return diag_usage_error("%s writes JSON Lines; --report and --text are for single "
+                                "recordings", cmd);
+    if (o->outs.have_recorded_at)
+        return diag_usage_error("%s takes each recording's time from its file; drop "
+                                "--recorded-at", cmd);
+    if (diag_input_finish(&o->in) != 0)
+        return td_error_exit_code(TD_EUSAGE);
+    o->pcfg.analysis = o->in.cfg;
+    o->pcfg.calibration = o->in.cal;
+    o->in.pcfg = NULL; /* it pointed into o, which the caller may copy */
+    td_error cerr;
+    if (td_pipeline_config_finish(&o->pcfg, &cerr) != TD_OK)
+        return diag_usage_error("%s", cerr.msg);
+    if (a->jobs_max == 0) {
+        long n = sysconf(_SC_NPROCESSORS_ONLN);
+        a->jobs_max = n > 0 ? n : 1;
+    }
     return 0;
 }
 

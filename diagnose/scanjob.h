@@ -44,6 +44,39 @@ typedef struct diag_scan_opts {
     int line_fd;
 } diag_scan_opts;
 
+/* The options scan and watch share beyond the analysis ones (codes clear
+ * of outputs.h's and of each subcommand's own). */
+enum { DIAG_OPT_SCAN_BASELINE = 760, DIAG_OPT_SCAN_JSONL, DIAG_OPT_SCAN_BASELINE_TOL };
+
+#define DIAG_SCAN_LONG_OPTIONS                                                \
+    DIAG_INPUT_LONG_OPTIONS, DIAG_OUTPUT_LONG_OPTIONS, DIAG_BASELINE_LONG_OPTIONS, \
+    {"baseline", required_argument, NULL, DIAG_OPT_SCAN_BASELINE},            \
+    {"jsonl", required_argument, NULL, DIAG_OPT_SCAN_JSONL},                  \
+    {"baseline-speed-tol", required_argument, NULL, DIAG_OPT_SCAN_BASELINE_TOL}, \
+    {"help", no_argument, NULL, 'h'}
+
+typedef struct diag_scan_args {
+    long jobs_max;               /* -j N; 0 becomes one per CPU at finish  */
+    const char *baseline;        /* --baseline REC|DIR                      */
+    const char *jsonl;           /* --jsonl FILE                            */
+    diag_baseline_input bin;     /* --baseline-variable, --baseline-rate    */
+} diag_scan_args;
+
+/* Before the options: a's defaults, and o's analysis input over o->pcfg as
+ * the caller set it up (td_pipeline_config_init, and a machine description
+ * applied when there is one). */
+void diag_scan_begin(diag_scan_opts *o, diag_scan_args *a);
+
+/* Handle option c of the shared ones: 1 handled, 0 not one, -1 a bad value
+ * (message printed). */
+int diag_scan_option(diag_scan_opts *o, diag_scan_args *a, int c, const char *arg);
+
+/* After the options: refuse those that are for single recordings, combine
+ * the calibration and check the pipeline's settings, and turn -j 0 into
+ * the number of CPUs.  0, or the exit status after a printed message; cmd
+ * names the subcommand ("scan"). */
+int diag_scan_finish(diag_scan_opts *o, diag_scan_args *a, const char *cmd);
+
 /* What happened to a job in once mode, besides an analysis. */
 enum { DIAG_JOB_ANALYSED = 0, DIAG_JOB_KNOWN = 1, DIAG_JOB_BUSY = 2, DIAG_JOB_GONE = 3 };
 
@@ -85,6 +118,14 @@ typedef struct diag_job_table {
 
 extern diag_job_table diag_jobs;
 extern const int diag_job_signals[3];   /* SIGINT, SIGTERM, SIGHUP */
+
+/* Install handler[i] for diag_job_signals[i], each blocking the three while
+ * it runs, and note which were installed (diag_jobs.caught: the children
+ * reset those).  SIGHUP stays ignored when the caller ignores it (nohup).
+ * SIGINT is caught even when ignored on entry, as a shell starts background
+ * commands: a script's kill -INT must act as SIGTERM does (simulate does
+ * the same). */
+void diag_jobs_catch_signals(void (*const handler[3])(int));
 
 /* Start the analysis of path in a child, in slot r (the job's index is
  * kept in r->job).  -1 (errno set) when no process could be made. */

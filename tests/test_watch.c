@@ -158,6 +158,13 @@ static int wait_exit(pid_t pid)
     return -1;
 }
 
+/* SIGTERM, and the watcher's exit 8 after it. */
+static void stop_watch(pid_t w)
+{
+    assert_int_equal(kill(w, SIGTERM), 0);
+    assert_int_equal(wait_exit(w), 8);
+}
+
 /* Wait until the history holds want recordings and the log want lines. */
 static void wait_for(const char *db, long want_rec, const char *log, long want_lines)
 {
@@ -270,6 +277,22 @@ static void check_lines(const char *log, long n)
     free(t);
 }
 
+/* The files of a test in its scratch folder (each buffer PATHBUF bytes):
+ * the watched folder in/ (made), the history, the JSON Lines log and the
+ * watcher's stderr. */
+#define PATHBUF 4300
+static void scratch_files(char *in, char *db, char *log, char *errlog)
+{
+    const char *dir = td_test_scratch_dir();
+    if (in != NULL) {
+        snprintf(in, PATHBUF, "%s/in", dir);
+        assert_int_equal(mkdir(in, 0700), 0);
+    }
+    snprintf(db, PATHBUF, "%s/h.db", dir);
+    snprintf(log, PATHBUF, "%s/out.jsonl", dir);
+    snprintf(errlog, PATHBUF, "%s/err.txt", dir);
+}
+
 /* The issue's test: 200 recordings from 4 writers at once, the watcher
  * killed (kill -9) once a good part is in the history and started again
  * while the writers may still be writing: 200 entries, 200 content ids,
@@ -280,13 +303,9 @@ static void two_hundred_from_four_writers_once_across_kill9(void **state)
     /* The killed watcher's analyses finish as orphans: they come to us. */
     assert_int_equal(prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0), 0);
     const char *dir = td_test_scratch_dir();
-    char in[4300], stage[4300], db[4300], log[4300], errlog[4300], args[6000];
-    snprintf(in, sizeof in, "%s/in", dir);
+    char in[PATHBUF], stage[4300], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000];
+    scratch_files(in, db, log, errlog);
     snprintf(stage, sizeof stage, "%s/stage", dir);
-    snprintf(db, sizeof db, "%s/h.db", dir);
-    snprintf(log, sizeof log, "%s/out.jsonl", dir);
-    snprintf(errlog, sizeof errlog, "%s/err.txt", dir);
-    assert_int_equal(mkdir(in, 0700), 0);
     assert_int_equal(mkdir(stage, 0700), 0);
     for (int i = 0; i < N_REC; i++) {
         char p[4300];
@@ -309,8 +328,7 @@ static void two_hundred_from_four_writers_once_across_kill9(void **state)
     for (int w = 0; w < N_WRITERS; w++)
         assert_int_equal(wait_exit(writers[w]), 0);
     wait_for(db, N_REC, log, N_REC);
-    assert_int_equal(kill(w2, SIGTERM), 0);
-    assert_int_equal(wait_exit(w2), 8);
+    stop_watch(w2);
     td_test_reap_children(); /* the orphans of the first, long finished */
     long distinct = 0;
     assert_int_equal(history_count(db, &distinct), N_REC);
@@ -329,13 +347,8 @@ static void two_hundred_from_four_writers_once_across_kill9(void **state)
 static void catch_up_on_start(void **state)
 {
     (void)state;
-    const char *dir = td_test_scratch_dir();
-    char in[4300], db[4300], log[4300], errlog[4300], args[6000], p[4400];
-    snprintf(in, sizeof in, "%s/in", dir);
-    snprintf(db, sizeof db, "%s/h.db", dir);
-    snprintf(log, sizeof log, "%s/out.jsonl", dir);
-    snprintf(errlog, sizeof errlog, "%s/err.txt", dir);
-    assert_int_equal(mkdir(in, 0700), 0);
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], p[4400];
+    scratch_files(in, db, log, errlog);
     snprintf(p, sizeof p, "%s/old.wav", in);
     write_rec(p, 7);
     /* -j 1: the queue is in name order, dup.wav is looked at before
@@ -343,8 +356,7 @@ static void catch_up_on_start(void **state)
     snprintf(args, sizeof args, TURBINE " -j 1 --history %s --jsonl %s %s", db, log, in);
     pid_t w = start_watch(args, errlog);
     wait_for(db, 1, log, 1);
-    kill(w, SIGTERM);
-    assert_int_equal(wait_exit(w), 8);
+    stop_watch(w);
     /* While it is down. */
     snprintf(p, sizeof p, "%s/new.wav", in);
     write_rec(p, 8);
@@ -366,8 +378,7 @@ static void catch_up_on_start(void **state)
     write_rec(p, 10);
     w = start_watch(args, errlog);
     wait_for(db, 2, log, 2);
-    kill(w, SIGTERM);
-    assert_int_equal(wait_exit(w), 8);
+    stop_watch(w);
     assert_int_equal(history_count(db, NULL), 2);
     check_lines(log, 2);
     char *t = td_test_slurp(log, NULL);
@@ -390,12 +401,8 @@ static void sigterm_finishes_the_recording_in_hand(void **state)
 {
     (void)state;
     const char *dir = td_test_scratch_dir();
-    char in[4300], db[4300], log[4300], errlog[4300], args[6000], src[4400], dst[4400];
-    snprintf(in, sizeof in, "%s/in", dir);
-    snprintf(db, sizeof db, "%s/h.db", dir);
-    snprintf(log, sizeof log, "%s/out.jsonl", dir);
-    snprintf(errlog, sizeof errlog, "%s/err.txt", dir);
-    assert_int_equal(mkdir(in, 0700), 0);
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], src[4400], dst[4400];
+    scratch_files(in, db, log, errlog);
     snprintf(args, sizeof args, TURBINE " --history %s --jsonl %s %s", db, log, in);
     pid_t w = start_watch(args, errlog);
     wait_for_text(errlog, "1 folder watched");
@@ -441,12 +448,10 @@ static void sighup_rereads_the_configuration(void **state)
 {
     (void)state;
     const char *dir = td_test_scratch_dir();
-    char a[4300], b[4300], db[4300], log[4300], errlog[4300], cfg[4300], args[6000], p[4400];
+    char a[4300], b[4300], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], cfg[4300], args[6000], p[4400];
     snprintf(a, sizeof a, "%s/a", dir);
     snprintf(b, sizeof b, "%s/b", dir);
-    snprintf(db, sizeof db, "%s/h.db", dir);
-    snprintf(log, sizeof log, "%s/out.jsonl", dir);
-    snprintf(errlog, sizeof errlog, "%s/err.txt", dir);
+    scratch_files(NULL, db, log, errlog);
     snprintf(cfg, sizeof cfg, "%s/plant.ini", dir);
     assert_int_equal(mkdir(a, 0700), 0);
     assert_int_equal(mkdir(b, 0700), 0);
@@ -474,8 +479,7 @@ static void sighup_rereads_the_configuration(void **state)
     snprintf(p, sizeof p, "%s/r4.wav", b);
     write_rec(p, 24);
     wait_for(db, 4, log, 4);
-    kill(w, SIGTERM);
-    assert_int_equal(wait_exit(w), 8);
+    stop_watch(w);
     char m[256];
     history_machine(db, "r1.wav", m, sizeof m);
     assert_string_equal(m, "pump-a");
