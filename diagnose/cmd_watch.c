@@ -400,6 +400,7 @@ static const uint32_t watch_mask =
 static td_status rewatch(int ino, wset *old, wset *nw, wqueue *q, wslot *slots,
                          const diag_running *run, size_t nslots, td_error *err)
 {
+    td_status st = TD_OK;
     for (size_t i = 0; i < nw->n; i++) {
         wfolder *f = &nw->f[i];
         wfolder *was = folder_named(old, f->path);
@@ -409,9 +410,14 @@ static td_status rewatch(int ino, wset *old, wset *nw, wqueue *q, wslot *slots,
             continue;
         }
         f->wd = inotify_add_watch(ino, f->path, watch_mask);
-        if (f->wd < 0)
-            return td_error_set(err, errno == ENOTDIR ? TD_EINVAL : TD_EIO,
-                                "%s: cannot watch: %s", f->path, strerror(errno));
+        if (f->wd < 0) {
+            /* The others are still watched (after a SIGHUP nothing of theirs
+             * is lost); the first failure is returned. */
+            if (st == TD_OK)
+                st = td_error_set(err, errno == ENOTDIR ? TD_EINVAL : TD_EIO,
+                                  "%s: cannot watch: %s", f->path, strerror(errno));
+            continue;
+        }
         catch_up(q, slots, run, nslots, f);
     }
     for (size_t i = 0; old != NULL && i < old->n; i++)
@@ -426,7 +432,7 @@ static td_status rewatch(int ino, wset *old, wset *nw, wqueue *q, wslot *slots,
             fprintf(stderr, "diagnose: watch: %s: no longer watched (not in --config)\n",
                     old->f[i].label);
         }
-    return TD_OK;
+    return st;
 }
 
 /* The parent's account of one finished analysis. */
@@ -516,9 +522,9 @@ static void reload(int argc, char **argv, const watch_args *a, td_plant **plant,
         td_plant_free(np);
         return;
     }
-    if (rewatch(ino, s, &ns, q, slots, run, nslots, &err) != TD_OK) {
-        fprintf(stderr, "diagnose: watch: SIGHUP: %s\n", err.msg);
-    }
+    if (rewatch(ino, s, &ns, q, slots, run, nslots, &err) != TD_OK)
+        fprintf(stderr, "diagnose: watch: SIGHUP: %s (the other folders are watched)\n",
+                err.msg);
     wset_free(s);
     *s = ns;
     if (a->config != NULL) {

@@ -41,6 +41,7 @@
 #include <turbodiag/machine.h>
 #include <turbodiag/modal.h>
 #include <turbodiag/newmark.h>
+#include <turbodiag/plant.h>
 #include <turbodiag/rundir.h>
 #include <turbodiag/simout.h>
 #include <turbodiag/simrun.h>
