@@ -438,9 +438,15 @@ static td_status rewatch(int ino, wset *old, wset *nw, wqueue *q, wslot *slots,
 /* The parent's account of one finished analysis. */
 static void handle_result(const wfolder *f, const diag_job *j)
 {
-    if (j->outcome != DIAG_JOB_ANALYSED)
-        return; /* known, busy or gone: nothing was diagnosed */
+    if (j->outcome == DIAG_JOB_KNOWN || j->outcome == DIAG_JOB_GONE)
+        return; /* nothing was diagnosed, and nothing is to be said */
     char *path = diag_escaped(j->path);
+    if (j->outcome == DIAG_JOB_BUSY) {
+        fprintf(stderr, "diagnose: watch: %s: still open for writing: taken when it is "
+                "closed\n", path != NULL ? path : "");
+        free(path);
+        return;
+    }
     if (!j->ok) {
         char *msg = diag_escaped(j->message != NULL ? j->message : "");
         fprintf(stderr, "diagnose: watch: %s: FAILED: %s\n", path != NULL ? path : "",
@@ -620,7 +626,15 @@ int diag_cmd_watch(int argc, char **argv)
     }
 
     size_t active = 0;
+    bool told = false;
     while (status == 0) {
+        if (stop_count > 0 && !told && active > 0) {
+            fprintf(stderr, "diagnose: watch: %s: finishing the %zu recording%s in hand (a "
+                    "second signal stops %s at once)\n",
+                    stop_sig == SIGINT ? "SIGINT" : "SIGTERM", active, active == 1 ? "" : "s",
+                    active == 1 ? "it" : "them");
+            told = true;
+        }
         if (stop_count > 1) {
             /* The second stop: the analyses in hand end now. */
             for (size_t i = 0; i < nslots; i++)

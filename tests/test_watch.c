@@ -433,6 +433,77 @@ static void sigterm_finishes_the_recording_in_hand(void **state)
     free(errs);
 }
 
+/* A second SIGTERM stops the analysis in hand at once: exit 8, nothing
+ * recorded (so it is diagnosed after a restart: the next start takes it). */
+static void second_sigterm_stops_at_once(void **state)
+{
+    (void)state;
+    const char *dir = td_test_scratch_dir();
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], src[4400], dst[4400];
+    scratch_files(in, db, log, errlog);
+    snprintf(args, sizeof args, TURBINE " --history %s --jsonl %s %s", db, log, in);
+    pid_t w = start_watch(args, errlog);
+    wait_for_text(errlog, "1 folder watched");
+    snprintf(src, sizeof src, "%s/held.wav", dir);
+    snprintf(dst, sizeof dst, "%s/held.wav", in);
+    write_rec(src, 12);
+    int fd = open(src, O_RDONLY);
+    assert_true(fd >= 0);
+    assert_int_equal(flock(fd, LOCK_EX), 0);
+    assert_int_equal(rename(src, dst), 0);
+    double t0 = now_s();
+    while (td_test_descendants(w, (pid_t[8]){0}, 8) < 2 && now_s() - t0 < WAIT_S)
+        pause_ms(20);
+    assert_int_equal(kill(w, SIGTERM), 0);
+    /* The first is taken (two pending at once would be one). */
+    wait_for_text(errlog, "SIGTERM: finishing the 1 recording in hand");
+    assert_int_equal(kill(w, SIGTERM), 0);
+    assert_int_equal(wait_exit(w), 8); /* while we still hold the lock */
+    assert_int_equal(history_count(db, NULL), 0);
+    assert_int_equal(count_lines(log), 0);
+    char *errs = td_test_slurp(errlog, NULL);
+    assert_non_null(strstr(errs, "SIGTERM: the recordings in hand were stopped"));
+    free(errs);
+    close(fd);
+    /* The next start takes it. */
+    w = start_watch(args, errlog);
+    wait_for(db, 1, log, 1);
+    stop_watch(w);
+    check_lines(log, 1);
+}
+
+/* A recording still open for writing when the watcher starts is not
+ * taken by the catch-up (its bytes so far would be a truncated file), but
+ * once its writer closes it: one entry, of its whole bytes. */
+static void file_open_for_writing_waits_for_its_close(void **state)
+{
+    (void)state;
+    const char *dir = td_test_scratch_dir();
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], src[4400],
+        dst[4400];
+    scratch_files(in, db, log, errlog);
+    snprintf(src, sizeof src, "%s/whole.wav", dir);
+    snprintf(dst, sizeof dst, "%s/slow.wav", in);
+    write_rec(src, 13);
+    size_t n = 0;
+    char *bytes = td_test_slurp(src, &n);
+    assert_non_null(bytes);
+    /* O_CLOEXEC: the watcher we start must not hold it open too. */
+    int fd = open(dst, O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    assert_true(fd >= 0);
+    assert_int_equal(write(fd, bytes, n / 2), (ssize_t)(n / 2));
+    snprintf(args, sizeof args, TURBINE " --history %s --jsonl %s %s", db, log, in);
+    pid_t w = start_watch(args, errlog);
+    wait_for_text(errlog, "slow.wav: still open for writing: taken when it is closed");
+    assert_int_equal(write(fd, bytes + n / 2, n - n / 2), (ssize_t)(n - n / 2));
+    close(fd);
+    wait_for(db, 1, log, 1);
+    stop_watch(w);
+    check_lines(log, 1); /* status ok: the whole file */
+    assert_int_equal(history_count(db, NULL), 1);
+    free(bytes);
+}
+
 static void write_config(const char *path, const char *text)
 {
     char tmp[4400];
@@ -554,6 +625,10 @@ int main(void)
         cmocka_unit_test_setup_teardown(catch_up_on_start, td_test_scratch_setup,
                                         td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(sigterm_finishes_the_recording_in_hand,
+                                        td_test_scratch_setup, td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(second_sigterm_stops_at_once, td_test_scratch_setup,
+                                        td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(file_open_for_writing_waits_for_its_close,
                                         td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(sighup_rereads_the_configuration, td_test_scratch_setup,
                                         td_test_scratch_teardown),
