@@ -566,6 +566,51 @@ static void sighup_rereads_the_configuration(void **state)
     free(errs);
 }
 
+/* A folder's machine description (--config machine =) is applied to its
+ * recordings: the CWRU inner-race record (fixtures/cwru) reads alert with
+ * the motor's bearings of fixtures/cwru-motor.ini, and ok without them
+ * (what scan gives it with the same options: no bearing to look for). */
+static void folder_machine_description_applies(void **state)
+{
+    (void)state;
+    const char *dir = td_test_scratch_dir();
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], cfg[4300], args[6000],
+        cwd[4096], text[9000], dst[4400];
+    scratch_files(in, db, log, errlog);
+    assert_non_null(getcwd(cwd, sizeof cwd));
+    snprintf(cfg, sizeof cfg, "%s/plant.ini", dir);
+    snprintf(text, sizeof text, "[folder motor]\npath = in\nmachine = %s/fixtures/cwru-motor.ini\n",
+             cwd);
+    write_config(cfg, text);
+    size_t n = 0;
+    char *bytes = td_test_slurp("fixtures/cwru/cwru_IR007_1hp.wav", &n);
+    assert_non_null(bytes);
+    snprintf(dst, sizeof dst, "%s/ir.wav", in);
+    td_test_write_bytes(dst, bytes, n);
+    free(bytes);
+    snprintf(args, sizeof args, "--speed-rpm 1772 --units g --history %s --jsonl %s --config %s",
+             db, log, cfg);
+    pid_t w = start_watch(args, errlog);
+    wait_for(db, 1, log, 1);
+    stop_watch(w);
+    char *t = td_test_slurp(log, NULL);
+    json_error_t je;
+    json_t *doc = json_loads(t, 0, &je);
+    assert_non_null(doc);
+    assert_string_equal(json_string_value(json_object_get(doc, "verdict")), "alert");
+    json_decref(doc);
+    free(t);
+    char cmd[12000], *out = NULL;
+    snprintf(cmd, sizeof cmd, "%s scan --speed-rpm 1772 --units g %s 2>/dev/null",
+             td_test_bin("diagnose"), dst);
+    assert_int_equal(td_test_run(cmd, &out, NULL), 0);
+    doc = json_loads(out, JSON_DISABLE_EOF_CHECK, &je);
+    assert_non_null(doc);
+    assert_string_equal(json_string_value(json_object_get(doc, "verdict")), "ok");
+    json_decref(doc);
+    free(out);
+}
+
 /* Each error path: its message and exit status, before anything is
  * watched. */
 static void error_paths(void **state)
@@ -632,6 +677,8 @@ int main(void)
                                         td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(sighup_rereads_the_configuration, td_test_scratch_setup,
                                         td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(folder_machine_description_applies,
+                                        td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(error_paths, td_test_scratch_setup,
                                         td_test_scratch_teardown),
     };
