@@ -393,6 +393,32 @@ static void catch_up_on_start(void **state)
     free(errs);
 }
 
+/* A watcher (args: its command line, 6000 bytes) on a fresh in/ with one
+ * recording in hand: renamed in while we hold its lock (*fd), so that its
+ * analysis process exists and waits for us, which is waited for here. */
+static pid_t start_with_one_held(char *in, char *db, char *log, char *errlog, char *args,
+                                 uint64_t seed, int *fd)
+{
+    const char *dir = td_test_scratch_dir();
+    char src[4400], dst[4400];
+    scratch_files(in, db, log, errlog);
+    snprintf(args, 6000, TURBINE " --history %s --jsonl %s %s", db, log, in);
+    pid_t w = start_watch(args, errlog);
+    wait_for_text(errlog, "1 folder watched");
+    snprintf(src, sizeof src, "%s/held.wav", dir);
+    snprintf(dst, sizeof dst, "%s/held.wav", in);
+    write_rec(src, seed);
+    *fd = open(src, O_RDONLY | O_CLOEXEC);
+    assert_true(*fd >= 0);
+    assert_int_equal(flock(*fd, LOCK_EX), 0);
+    assert_int_equal(rename(src, dst), 0);
+    double t0 = now_s();
+    while (td_test_descendants(w, (pid_t[8]){0}, 8) < 2 && now_s() - t0 < WAIT_S)
+        pause_ms(20);
+    assert_true(td_test_descendants(w, (pid_t[8]){0}, 8) >= 2);
+    return w;
+}
+
 /* SIGTERM while a recording is in hand: the watcher waits for it, records
  * it, then exits 8.  The recording is held in hand by our lock on it (the
  * analysis process waits for the file's lock), so nothing is left to
@@ -400,24 +426,9 @@ static void catch_up_on_start(void **state)
 static void sigterm_finishes_the_recording_in_hand(void **state)
 {
     (void)state;
-    const char *dir = td_test_scratch_dir();
-    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], src[4400], dst[4400];
-    scratch_files(in, db, log, errlog);
-    snprintf(args, sizeof args, TURBINE " --history %s --jsonl %s %s", db, log, in);
-    pid_t w = start_watch(args, errlog);
-    wait_for_text(errlog, "1 folder watched");
-    snprintf(src, sizeof src, "%s/held.wav", dir);
-    snprintf(dst, sizeof dst, "%s/held.wav", in);
-    write_rec(src, 11);
-    int fd = open(src, O_RDONLY);
-    assert_true(fd >= 0);
-    assert_int_equal(flock(fd, LOCK_EX), 0);
-    assert_int_equal(rename(src, dst), 0);
-    /* Its analysis process exists (and waits for our lock). */
-    double t0 = now_s();
-    while (td_test_descendants(w, (pid_t[8]){0}, 8) < 2 && now_s() - t0 < WAIT_S)
-        pause_ms(20);
-    assert_true(td_test_descendants(w, (pid_t[8]){0}, 8) >= 2);
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000];
+    int fd = -1;
+    pid_t w = start_with_one_held(in, db, log, errlog, args, 11, &fd);
     assert_int_equal(kill(w, SIGTERM), 0);
     /* It may not end before the recording in hand is done, which it
      * cannot be while we hold the lock. */
@@ -438,22 +449,9 @@ static void sigterm_finishes_the_recording_in_hand(void **state)
 static void second_sigterm_stops_at_once(void **state)
 {
     (void)state;
-    const char *dir = td_test_scratch_dir();
-    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000], src[4400], dst[4400];
-    scratch_files(in, db, log, errlog);
-    snprintf(args, sizeof args, TURBINE " --history %s --jsonl %s %s", db, log, in);
-    pid_t w = start_watch(args, errlog);
-    wait_for_text(errlog, "1 folder watched");
-    snprintf(src, sizeof src, "%s/held.wav", dir);
-    snprintf(dst, sizeof dst, "%s/held.wav", in);
-    write_rec(src, 12);
-    int fd = open(src, O_RDONLY);
-    assert_true(fd >= 0);
-    assert_int_equal(flock(fd, LOCK_EX), 0);
-    assert_int_equal(rename(src, dst), 0);
-    double t0 = now_s();
-    while (td_test_descendants(w, (pid_t[8]){0}, 8) < 2 && now_s() - t0 < WAIT_S)
-        pause_ms(20);
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], args[6000];
+    int fd = -1;
+    pid_t w = start_with_one_held(in, db, log, errlog, args, 12, &fd);
     assert_int_equal(kill(w, SIGTERM), 0);
     /* The first is taken (two pending at once would be one). */
     wait_for_text(errlog, "SIGTERM: finishing the 1 recording in hand");
