@@ -660,6 +660,61 @@ static void error_paths(void **state)
     free(errs);
 }
 
+/* Alarms from a watcher (--on-alarm, the same options as scan): four
+ * recordings of one sensor arriving one after the other, ok watch watch ok
+ * (the support's mesh case, fretting watch with its damage line), give
+ * three messages: the first (no previous verdict), the change to watch and
+ * the return to ok, each against this watcher's memory; the repeated watch
+ * none. */
+static void alarms_of_recordings_as_they_arrive(void **state)
+{
+    (void)state;
+    static const int dmg[] = {0, 1, 1, 0};
+    static const char *const want[][3] = {
+        {"r0.wav", "ok", "none"}, {"r1.wav", "watch", "memory"}, {"r3.wav", "ok", "memory"}};
+    char in[PATHBUF], db[PATHBUF], log[PATHBUF], errlog[PATHBUF], got[PATHBUF], args[6000];
+    scratch_files(in, db, log, errlog);
+    snprintf(got, sizeof got, "%s/alarms.jsonl", td_test_scratch_dir());
+    setenv("OUT", got, 1);
+    snprintf(args, sizeof args,
+             TURBINE " --sensor s1 --history %s --jsonl %s --on-alarm 'cat >> \"$OUT\"' %s", db,
+             log, in);
+    pid_t w = start_watch(args, errlog);
+    for (int i = 0; i < 4; i++) {
+        /* Written beside the folder and renamed in: taken whole. */
+        char tmp[PATHBUF + 16], dst[PATHBUF + 16];
+        snprintf(tmp, sizeof tmp, "%s/r%d.wav", td_test_scratch_dir(), i);
+        snprintf(dst, sizeof dst, "%s/r%d.wav", in, i);
+        td_test_write_mesh_case(tmp, dmg[i], (uint64_t)(i + 1));
+        assert_int_equal(rename(tmp, dst), 0);
+        wait_for(db, i + 1, log, i + 1);
+    }
+    stop_watch(w);
+    unsetenv("OUT");
+    size_t len = 0;
+    char *text = td_test_slurp(got, &len);
+    assert_non_null(text);
+    char *save = NULL;
+    size_t n = 0;
+    for (char *line = strtok_r(text, "\n", &save); line != NULL;
+         line = strtok_r(NULL, "\n", &save), n++) {
+        assert_true(n < 3);
+        json_error_t je;
+        json_t *m = json_loads(line, 0, &je);
+        assert_non_null(m);
+        const char *path = json_string_value(
+            json_object_get(json_object_get(m, "recording"), "path"));
+        assert_non_null(path);
+        assert_string_equal(strrchr(path, '/') + 1, want[n][0]);
+        assert_string_equal(json_string_value(json_object_get(m, "level")), want[n][1]);
+        assert_string_equal(json_string_value(json_object_get(m, "previous_from")), want[n][2]);
+        assert_string_equal(json_string_value(json_object_get(m, "sensor")), "s1");
+        json_decref(m);
+    }
+    assert_int_equal(n, 3);
+    free(text);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -679,6 +734,8 @@ int main(void)
                                         td_test_scratch_setup, td_test_scratch_teardown),
         cmocka_unit_test_setup_teardown(error_paths, td_test_scratch_setup,
                                         td_test_scratch_teardown),
+        cmocka_unit_test_setup_teardown(alarms_of_recordings_as_they_arrive,
+                                        td_test_scratch_setup, td_test_scratch_teardown),
     };
     return td_test_main("watch", tests, sizeof tests / sizeof tests[0]);
 }
