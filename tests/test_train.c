@@ -477,6 +477,164 @@ static void test_run_writes_coupling_outputs(void **state)
     td_machine_free(m);
 }
 
+/* The value of key in train.csv of folder dir (NAN if it is missing). */
+static double train_csv_value(const char *dir, const char *key)
+{
+    char path[4300];
+    snprintf(path, sizeof path, "%s/train.csv", dir);
+    char *s = td_test_slurp(path, NULL);
+    assert_non_null(s);
+    char pat[128];
+    snprintf(pat, sizeof pat, "\n%s,", key);
+    const char *p = strstr(s, pat);
+    double v = p != NULL ? strtod(p + strlen(pat), NULL) : NAN;
+    free(s);
+    return v;
+}
+
+/* The coupling.csv rows written from the states the step kept against
+ * rows evaluated again: with the sample times on the steps (warm-up a
+ * whole number of steps) most rows come from the step; with the samples
+ * half a step off the steps (interpolated) none may, and the run still
+ * writes every row (evaluated at the interpolated state). */
+static void test_run_keeps_the_step_states_only_on_steps(void **state)
+{
+    (void)state;
+    static const char *const on[] = {"simulation.duration_s=0.01", "simulation.warmup_s=0.005"};
+    static const char *const off[] = {"simulation.duration_s=0.01",
+                                      "simulation.warmup_s=0.005005"};
+    const char *const *sets[2] = {on, off};
+    double share[2];
+    for (int c = 0; c < 2; c++) {
+        td_machine *m = load(sets[c], 2);
+        char dir[4096];
+        snprintf(dir, sizeof dir, "%s/train_keep%d", td_test_tmpdir(), c);
+        char cmd[8300];
+        snprintf(cmd, sizeof cmd, "rm -rf '%s' && mkdir -p '%s'", dir, dir);
+        assert_int_equal(system(cmd), 0);
+        td_simulate_opts o = {.out_dir = dir, .cancel = NULL};
+        td_simulate_summary sum;
+        td_error err;
+        assert_int_equal(td_simulate_run(m, &o, &sum, &err), TD_OK);
+        char path[4300];
+        snprintf(path, sizeof path, "%s/coupling.csv", dir);
+        assert_int_equal(count_lines(path), 1 + 500);
+        share[c] = train_csv_value(dir, "coupling_rows_kept_share");
+        td_machine_free(m);
+    }
+    print_message("coupling.csv rows from the step's own states: %.3g on the steps, %.3g "
+                  "between them\n",
+                  share[0], share[1]);
+    /* Measured 0.60 on the K-60 (the rest ended their step with a
+     * Jacobian evaluation and were evaluated again). */
+    assert_true(share[0] > 0.3);
+    assert_true(share[1] == 0.0);
+}
+
+/* The states the toothed element keeps for a step (td_element_keep) are
+ * the coupling at the state the step wrote: the kept force and every
+ * packet's displacement and force equal a fresh td_coupling_eval at the
+ * written q, q' within newton_tol of their scale.  The kept evaluation is
+ * at the converged iterate's block coordinates and the written state comes
+ * from the step's final sparse solve with the same force, so the two
+ * differ by rounding only; an earlier iterate would differ by more than
+ * the tolerance (it failed the Newton test).  Contact flags agree on every
+ * packet that is not within that tolerance of its gap. */
+static void test_kept_states_are_the_written_state(void **state)
+{
+    (void)state;
+    static const char *const sets[] = {"coupling TWC.offset_y_m=60e-6",
+                                       "coupling TWC.angle_z_rad=1e-4"};
+    td_machine *m = load(sets, 2);
+    for (size_t r = 0; r < m->nrotors; r++)
+        m->rotors[r].nunbalances = 0;
+    td_error err;
+    td_simulate_train *tr = td_simulate_train_alloc(m, TD_TRAIN_NONLINEAR, &err);
+    assert_non_null(tr);
+    assert_int_equal(td_simulate_train_static(tr, m, &err), TD_OK);
+    const double dt = m->sim.dt_s;
+    td_simrun_config rc;
+    td_simrun_config_init(&rc, m->speed_rad_s, dt, 1.0 / dt);
+    rc.force = td_simulate_train_force;
+    rc.force_user = tr;
+    rc.jac_pattern = tr->jac;
+    rc.block_dofs = tr->lr_dofs;
+    rc.block_n = tr->lr_n;
+    rc.block_partner = tr->lr_partner;
+    rc.f_extra_n = tr->f_torque_n;
+    rc.q_start = tr->q_static;
+    const double tol = rc.newton_tol;
+    td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
+    td_simrun *sr = td_simrun_alloc(&rc, tr->md, &pr, 1, &err);
+    assert_non_null(sr);
+    const int nz = td_coupling_packets(tr->cm);
+    td_coupling_state *kept = calloc((size_t)nz, sizeof *kept);
+    td_coupling_state *fresh = calloc((size_t)nz, sizeof *fresh);
+    td_element_keep k = {.st = kept, .tol_t_s = TD_ELEMENT_KEEP_TIME_FRAC * dt, .t_s = NAN};
+    td_element_toothed_keep(&tr->el[0], &k);
+    /* 0.02 s: 2000 steps, every one armed. */
+    long steps = lround(0.02 / dt), nkept = 0, flips = 0;
+    double worst_f = 0, worst_d = 0, worst_pf = 0;
+    double out;
+    td_simrun_run(sr, &out, 1, &err); /* sample 0: the start, no step */
+    for (long s = 0; s < steps; s++) {
+        k.want_t_s = td_simrun_sample_time(sr, td_simrun_samples_done(sr));
+        k.t_s = NAN;
+        assert_int_equal(td_simrun_run(sr, &out, 1, &err), TD_OK);
+        const td_newmark *nm = td_simrun_integrator(sr);
+        double t = td_newmark_t(nm);
+        if (!(fabs(k.t_s - t) <= k.tol_t_s))
+            continue;
+        nkept++;
+        double qc[NC], qdc[NC], F[NC];
+        td_simulate_train_gather(tr, td_newmark_q(nm), qc);
+        td_simulate_train_gather(tr, td_newmark_qd(nm), qdc);
+        td_coupling_eval(tr->cm, t, tr->omega_rad_s * t + tr->spin0_rad, qc, qdc, F, NULL, NULL,
+                         fresh);
+        double fs = 0, ds = 0, ps = 0;
+        for (int i = 0; i < NC; i++)
+            fs = fmax(fs, fabs(F[i]));
+        for (int p = 0; p < nz; p++)
+            for (int d = 0; d < 3; d++) {
+                ds = fmax(ds, fabs(fresh[p].d_m[d]));
+                ps = fmax(ps, fabs(fresh[p].force_n[d]));
+            }
+        for (int i = 0; i < NC; i++)
+            worst_f = fmax(worst_f, fabs(k.F[i] - F[i]) / fs);
+        for (int p = 0; p < nz; p++) {
+            for (int d = 0; d < 3; d++) {
+                worst_d = fmax(worst_d, fabs(kept[p].d_m[d] - fresh[p].d_m[d]) / ds);
+                worst_pf = fmax(worst_pf, fabs(kept[p].force_n[d] - fresh[p].force_n[d]) / ps);
+            }
+            double gap = m->coupling.gap_m;
+            if (kept[p].contact != fresh[p].contact &&
+                fabs(fabs(fresh[p].d_m[1]) - gap) > tol * ds)
+                flips++;
+        }
+    }
+    print_message("kept states on %ld of %ld steps: largest departure from a fresh evaluation "
+                  "at the written state: net force %.3g, packet displacement %.3g, packet force "
+                  "%.3g (of their scale; bound newton_tol %.3g); contact flags off the gap "
+                  "differing: %ld\n",
+                  nkept, steps, worst_f, worst_d, worst_pf, tol, flips);
+    assert_true(nkept > steps / 4);
+    assert_true(worst_f <= tol);
+    assert_true(worst_d <= tol);
+    assert_true(worst_pf <= tol);
+    assert_int_equal(flips, 0);
+    /* Disarmed, the element keeps nothing. */
+    td_element_toothed_keep(&tr->el[0], NULL);
+    k.want_t_s = td_simrun_sample_time(sr, td_simrun_samples_done(sr));
+    k.t_s = NAN;
+    assert_int_equal(td_simrun_run(sr, &out, 1, &err), TD_OK);
+    assert_true(isnan(k.t_s));
+    free(kept);
+    free(fresh);
+    td_simrun_free(sr);
+    td_simulate_train_free(tr);
+    td_machine_free(m);
+}
+
 /* Relative tilt of the semi-couplings at the static state, |(db, dg)|. */
 static double static_relative_tilt(const td_simulate_train *tr)
 {
@@ -526,6 +684,8 @@ static const struct CMUnitTest tests[] = {
     cmocka_unit_test(test_symmetric_coupling_has_no_1x),
     cmocka_unit_test(test_dissipation_is_not_negative),
     cmocka_unit_test(test_run_writes_coupling_outputs),
+    cmocka_unit_test(test_run_keeps_the_step_states_only_on_steps),
+    cmocka_unit_test(test_kept_states_are_the_written_state),
 };
 
 TD_TEST_MAIN("train", tests)

@@ -27,6 +27,7 @@ typedef struct toothed {
     td_coupling_model *cm;  /* borrowed */
     double omega_rad_s;
     const double *spin0_rad; /* borrowed: set by the train's static start */
+    td_element_keep *keep;   /* borrowed; NULL: keep nothing               */
 } toothed;
 
 static int toothed_eval(void *self, double t_s, const double *q, const double *qd, double *F,
@@ -34,8 +35,29 @@ static int toothed_eval(void *self, double t_s, const double *q, const double *q
 {
     (void)err;
     const toothed *c = self;
-    td_coupling_eval(c->cm, t_s, c->omega_rad_s * t_s + *c->spin0_rad, q, qd, F, J, Jd, NULL);
+    td_element_keep *k = c->keep;
+    /* The per-packet states cost half an evaluation more, so they are
+     * asked for only at the step that the outputs want, and there only
+     * when the Jacobians are not: the integrator asks for F alone at the
+     * iterate it expects to converge (td_newmark_step), and an evaluation
+     * with the Jacobians after it (the iterate missed) drops what was
+     * kept, so that what is kept is always the step's last evaluation. */
+    const int at = k != NULL && fabs(t_s - k->want_t_s) <= k->tol_t_s;
+    const int keep = at && J == NULL && Jd == NULL;
+    td_coupling_eval(c->cm, t_s, c->omega_rad_s * t_s + *c->spin0_rad, q, qd, F, J, Jd,
+                     keep ? k->st : NULL);
+    if (keep) {
+        memcpy(k->F, F, sizeof k->F);
+        k->t_s = t_s;
+    } else if (at) {
+        k->t_s = NAN;
+    }
     return TD_ELEMENT_OK;
+}
+
+void td_element_toothed_keep(td_element *e, td_element_keep *k)
+{
+    ((toothed *)e->self)->keep = k;
 }
 
 static int toothed_linearise(void *self, const double *q, double *K, double *C, td_error *err)
@@ -75,6 +97,7 @@ td_status td_element_toothed_init(td_element *e, td_coupling_model *cm, const in
     c->cm = cm;
     c->omega_rad_s = omega_rad_s;
     c->spin0_rad = spin0_rad;
+    c->keep = NULL;
     e->kind = &td_element_toothed_kind;
     e->self = c;
     e->ndof = NC;

@@ -134,6 +134,37 @@ double td_element_film_clearance_m(const td_element *e);
 /* The film itself (borrowed). */
 const struct td_film *td_element_film(const td_element *e);
 
+/* The toothed coupling's per-packet states of one step, kept for the
+ * outputs (coupling.csv, packets.csv) instead of evaluating the coupling
+ * again at the written state.  The caller arms it with the time of the
+ * step it wants (want_t_s, the same instant within
+ * TD_ELEMENT_KEEP_TIME_FRAC of a step, the integrator's own test).  An
+ * evaluation at that time without Jacobians (the integrator asks for F
+ * alone at the iterate it expects to converge) passes st to
+ * td_coupling_eval, copies its force into F and sets t_s; one with
+ * Jacobians sets t_s to NAN (nothing kept).  The integrator's last
+ * evaluation of a step is at the converged Newton iterate (td_newmark_step
+ * stops right after it), so when t_s is the step's time after the step,
+ * st and F hold the force that was in equilibrium at the step, at the
+ * block coordinates that the step's final sparse solve reproduces to
+ * rounding.  Evaluations at other times leave everything alone. */
+typedef struct td_element_keep {
+    td_coupling_state *st; /* size td_coupling_packets, the caller's      */
+    double want_t_s;       /* NAN: keep nothing                            */
+    double tol_t_s;        /* TD_ELEMENT_KEEP_TIME_FRAC dt_s               */
+    double t_s;
+    double F[TD_COUPLING_NDOF];
+} td_element_keep;
+
+/* Two times closer than this fraction of a step are the same instant (as
+ * SAME_TIME_FRAC in src/simrun/simrun.c, which decides when a sample is a
+ * step's state rather than an interpolation between two steps). */
+#define TD_ELEMENT_KEEP_TIME_FRAC 1e-9
+
+/* Keep the states of the toothed coupling element e in k (borrowed until
+ * the next call; NULL: keep nothing again). */
+void td_element_toothed_keep(td_element *e, td_element_keep *k);
+
 void td_element_free(td_element *e);
 
 #endif

@@ -357,7 +357,10 @@ static td_status job_step_error(job *j, td_status st, td_error *err)
 }
 
 /* Stage 4: the run, JOB_BLOCK steps at a time between cancellation checks
- * and output writes. */
+ * and output writes.  With the coupling outputs a block runs in pieces
+ * that each end at a coupling.csv row: the toothed element keeps the
+ * per-packet states of that row's step (td_simulate_trainout_arm), and the
+ * row is pushed before the next step replaces them. */
 static td_status job_integrate(job *j, td_error *err)
 {
     const td_machine *m = j->m;
@@ -369,27 +372,40 @@ static td_status job_integrate(job *j, td_error *err)
         if (job_cancelled(&j->js))
             return TD_EINTERRUPT;
         size_t n = total - done_n < JOB_BLOCK ? total - done_n : JOB_BLOCK;
-        td_status st = td_simrun_run(j->sr, j->block, n, err);
-        j->js.p.t_s = td_newmark_t(td_simrun_integrator(j->sr));
-        if (st == TD_EINTERRUPT)
-            return st;
-        if (st != TD_OK)
-            return job_step_error(j, st, err);
-        for (size_t k = 0; k < n; k++) {
-            const double *fr = j->block + k * np;
-            double t = sim->warmup_s + (double)(done_n + k) / j->step_rate;
-            memcpy(j->sens + k * ns, fr, ns * sizeof *j->sens);
-            for (size_t i = 0; i < ns; i++)
-                if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
-                    j->sens[k * ns + i] =
-                        keyphasor_value(&j->rc, &m->sensors[i], t, 1.0 / sim->output_rate_hz);
-            for (size_t b = 0; b < 2 * m->nbearings; b++)
-                td_simulate_range_add(&j->jr[b], fr[j->jofs + b]);
+        for (size_t k0 = 0; k0 < n;) {
+            size_t len = n - k0;
             if (j->to != NULL) {
-                st = td_simulate_trainout_push(j->to, t, fr + ns, fr + ns + TD_COUPLING_NDOF, err);
-                if (st != TD_OK)
-                    return st;
+                size_t r = (size_t)td_simulate_trainout_until_row(j->to);
+                if (r < len) {
+                    len = r + 1;
+                    td_simulate_trainout_arm(j->to, sim->warmup_s + (double)(done_n + k0 + r) /
+                                                                       j->step_rate);
+                }
             }
+            td_status st = td_simrun_run(j->sr, j->block + k0 * np, len, err);
+            j->js.p.t_s = td_newmark_t(td_simrun_integrator(j->sr));
+            if (st == TD_EINTERRUPT)
+                return st;
+            if (st != TD_OK)
+                return job_step_error(j, st, err);
+            for (size_t k = k0; k < k0 + len; k++) {
+                const double *fr = j->block + k * np;
+                double t = sim->warmup_s + (double)(done_n + k) / j->step_rate;
+                memcpy(j->sens + k * ns, fr, ns * sizeof *j->sens);
+                for (size_t i = 0; i < ns; i++)
+                    if (m->sensors[i].kind == TD_SENSOR_KEYPHASOR)
+                        j->sens[k * ns + i] = keyphasor_value(&j->rc, &m->sensors[i], t,
+                                                              1.0 / sim->output_rate_hz);
+                for (size_t b = 0; b < 2 * m->nbearings; b++)
+                    td_simulate_range_add(&j->jr[b], fr[j->jofs + b]);
+                if (j->to != NULL) {
+                    st = td_simulate_trainout_push(j->to, t, fr + ns, fr + ns + TD_COUPLING_NDOF,
+                                                   err);
+                    if (st != TD_OK)
+                        return st;
+                }
+            }
+            k0 += len;
         }
         td_status st2 = td_simout_push(j->so, j->sens, n, err);
         if (st2 != TD_OK)

@@ -191,9 +191,27 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
                                                 td_simulate_train *tr, double dt_s,
                                                 int decimation, td_error *err);
 
+/* Pushes before the next one that writes a coupling.csv row (0: the next
+ * push does). */
+long td_simulate_trainout_until_row(const td_simulate_trainout *to);
+
+/* Ask the toothed element to keep the per-packet states of the step at
+ * t_s (the time of the next row, the sample time the caller will push):
+ * the row is then written from what the integrator's step computed
+ * (td_element_keep) instead of a second evaluation of the coupling.  The
+ * caller must push that row before the next step runs.  Arming is
+ * optional: a row whose step was not kept (not armed, or a sample that
+ * falls between two steps) evaluates the coupling at the pushed state. */
+void td_simulate_trainout_arm(td_simulate_trainout *to, double t_s);
+
+/* Rows written from kept states so far (the rest were evaluated again). */
+long td_simulate_trainout_kept_rows(const td_simulate_trainout *to);
+
 /* One integration step's state: t and the 10 coupling DOFs and rates.
- * Samples are taken every step; the coupling is evaluated on every
- * decimation-th one. */
+ * Samples are taken every step; every decimation-th one writes a row of
+ * coupling.csv and enters packets.csv, from the states kept at its step
+ * (td_simulate_trainout_arm) or else from the coupling evaluated at qc,
+ * qdc. */
 td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s,
                                     const double qc[TD_COUPLING_NDOF],
                                     const double qdc[TD_COUPLING_NDOF], td_error *err);

@@ -48,10 +48,15 @@ double td_simulate_range_amp(const td_simulate_range *r)
 }
 
 
+/* Per-packet statistics of packets.csv, one array per figure (size nz
+ * each, in one allocation): a row's update then runs down contiguous
+ * arrays instead of striding over a structure per packet.  The extremes
+ * of the relative displacement start at +-DBL_MAX, so that the first row
+ * sets them; with no row written they read as NAN (packet_pp). */
 typedef struct packet_stats {
-    long contact, loaded;
-    double force_sum, force_max, energy_j;
-    td_simulate_range d[3];
+    long *contact, *loaded;
+    double *force_sum, *force_max, *energy_j;
+    double *lo[3], *hi[3];
 } packet_stats;
 
 struct td_simulate_trainout {
@@ -62,7 +67,13 @@ struct td_simulate_trainout {
     double dt_s;
     long pushed, evaluated;
     td_coupling_state *st;          /* size nz                                */
-    packet_stats *ps;               /* size nz                                */
+    /* The states of the step of the next row, kept by the toothed element
+     * (keep.st = st); rows whose step they are not of (an interpolated
+     * sample, a caller that did not arm) evaluate the coupling again. */
+    td_element_keep keep;
+    long kept;                      /* rows written from the kept states      */
+    packet_stats ps;
+    void *ps_mem;                   /* the arrays of ps                       */
     int traced[TD_TRAINOUT_TRACED]; /* 0-based packets in coupling.csv        */
     td_simulate_range semi[NSEMI];
     td_simulate_range share;
@@ -78,9 +89,11 @@ void td_simulate_trainout_abort(td_simulate_trainout *to)
 {
     if (to == NULL)
         return;
+    if (to->tr != NULL && to->tr->nel > 0 && to->tr->el[0].kind == &td_element_toothed_kind)
+        td_element_toothed_keep(&to->tr->el[0], NULL);
     td_ofile_abort(to->f_coupling);
     free(to->st);
-    free(to->ps);
+    free(to->ps_mem);
     free(to);
 }
 
@@ -107,20 +120,41 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
     to->dt_s = dt_s;
     snprintf(to->dir, sizeof to->dir, "%s", dir);
     to->st = calloc((size_t)to->nz, sizeof *to->st);
-    to->ps = calloc((size_t)to->nz, sizeof *to->ps);
-    if (to->st == NULL || to->ps == NULL) {
+    to->ps_mem = calloc((size_t)to->nz, 2 * sizeof(long) + 9 * sizeof(double));
+    if (to->st == NULL || to->ps_mem == NULL) {
         td_error_set(err, TD_ENOMEM, "coupling outputs: out of memory for %d packets", to->nz);
         td_simulate_trainout_abort(to);
         return NULL;
     }
-    for (int k = 0; k < to->nz; k++)
-        for (int d = 0; d < 3; d++)
-            td_simulate_range_init(&to->ps[k].d[d]);
+    {
+        size_t nz = (size_t)to->nz;
+        long *l = to->ps_mem;
+        double *x = (double *)(l + 2 * nz);
+        to->ps.contact = l;
+        to->ps.loaded = l + nz;
+        to->ps.force_sum = x;
+        to->ps.force_max = x + nz;
+        to->ps.energy_j = x + 2 * nz;
+        for (int d = 0; d < 3; d++) {
+            to->ps.lo[d] = x + (3 + 2 * (size_t)d) * nz;
+            to->ps.hi[d] = x + (4 + 2 * (size_t)d) * nz;
+            for (size_t k = 0; k < nz; k++) {
+                to->ps.lo[d][k] = DBL_MAX;
+                to->ps.hi[d][k] = -DBL_MAX;
+            }
+        }
+    }
     for (int i = 0; i < NSEMI; i++)
         td_simulate_range_init(&to->semi[i]);
     td_simulate_range_init(&to->share);
     for (int i = 0; i < TD_TRAINOUT_TRACED; i++)
         to->traced[i] = (int)((long)i * to->nz / TD_TRAINOUT_TRACED);
+    to->keep.st = to->st;
+    to->keep.want_t_s = NAN;
+    to->keep.tol_t_s = TD_ELEMENT_KEEP_TIME_FRAC * dt_s;
+    to->keep.t_s = NAN;
+    if (tr->nel > 0 && tr->el[0].kind == &td_element_toothed_kind)
+        td_element_toothed_keep(&tr->el[0], &to->keep);
     to->f_coupling = open_in(dir, "coupling.csv", err);
     if (to->f_coupling == NULL) {
         td_simulate_trainout_abort(to);
@@ -137,6 +171,16 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
     return to;
 }
 
+long td_simulate_trainout_until_row(const td_simulate_trainout *to)
+{
+    long r = to->pushed % to->decimation;
+    return r == 0 ? 0 : to->decimation - r;
+}
+
+void td_simulate_trainout_arm(td_simulate_trainout *to, double t_s) { to->keep.want_t_s = t_s; }
+
+long td_simulate_trainout_kept_rows(const td_simulate_trainout *to) { return to->kept; }
+
 td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s, const double qc[NC],
                                     const double qdc[NC], td_error *err)
 {
@@ -146,27 +190,54 @@ td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s, const 
         return TD_OK;
     td_simulate_train *tr = to->tr;
     double F[NC];
-    td_coupling_eval(tr->cm, t_s, tr->omega_rad_s * t_s + tr->spin0_rad, qc, qdc, F, NULL, NULL,
-                     to->st);
-    td_coupling_summary su;
-    td_coupling_summarize(to->st, (size_t)to->nz, &su);
-    double dE = su.power_w * to->dt_s * (double)to->decimation;
-    to->energy_j += dE;
-    td_simulate_range_add(&to->share, su.contact_share);
+    if (fabs(to->keep.t_s - t_s) <= to->keep.tol_t_s) {
+        /* This row's step evaluated the coupling last at its converged
+         * iterate: its states are in to->st already. */
+        memcpy(F, to->keep.F, sizeof F);
+        to->kept++;
+    } else {
+        td_coupling_eval(tr->cm, t_s, tr->omega_rad_s * t_s + tr->spin0_rad, qc, qdc, F, NULL,
+                         NULL, to->st);
+    }
+    to->keep.t_s = NAN;
+    /* The row's contact share and dissipated power (as td_coupling_summarize
+     * sums them, in packet order) with the per-packet statistics, in one
+     * pass over the states. */
+    const double dt_s = to->dt_s, dec = (double)to->decimation;
+    const td_coupling_state *st = to->st;
+    /* The arrays in locals (restrict: they and the states do not overlap),
+     * so that the loop keeps no pointer reloads after each store. */
+    long *restrict pc = to->ps.contact, *restrict pl = to->ps.loaded;
+    double *restrict fsum = to->ps.force_sum, *restrict fmx = to->ps.force_max;
+    double *restrict en = to->ps.energy_j;
+    double *restrict lo0 = to->ps.lo[0], *restrict lo1 = to->ps.lo[1], *restrict lo2 = to->ps.lo[2];
+    double *restrict hi0 = to->ps.hi[0], *restrict hi1 = to->ps.hi[1], *restrict hi2 = to->ps.hi[2];
+    long ncontact = 0;
+    double power_w = 0;
     for (int k = 0; k < to->nz; k++) {
-        const td_coupling_state *s = &to->st[k];
-        packet_stats *p = &to->ps[k];
-        p->contact += s->contact != 0;
-        p->loaded += s->contact > 0;
-        p->force_sum += s->force_n[1];
+        const td_coupling_state *s = &st[k];
+        const long con = s->contact != 0;
+        ncontact += con;
+        power_w += s->power_w;
+        pc[k] += con;
+        pl[k] += s->contact > 0;
+        fsum[k] += s->force_n[1];
         /* fmax without its call: the same for numbers, and a NaN force
          * keeps the maximum as fmax does. */
-        double af = fabs(s->force_n[1]);
-        p->force_max = af > p->force_max ? af : p->force_max;
-        p->energy_j += s->power_w * to->dt_s * (double)to->decimation;
-        for (int d = 0; d < 3; d++)
-            td_simulate_range_add(&p->d[d], s->d_m[d]);
+        const double af = fabs(s->force_n[1]);
+        fmx[k] = af > fmx[k] ? af : fmx[k];
+        en[k] += s->power_w * dt_s * dec;
+        const double x0 = s->d_m[0], x1 = s->d_m[1], x2 = s->d_m[2];
+        lo0[k] = x0 < lo0[k] ? x0 : lo0[k];
+        hi0[k] = x0 > hi0[k] ? x0 : hi0[k];
+        lo1[k] = x1 < lo1[k] ? x1 : lo1[k];
+        hi1[k] = x1 > hi1[k] ? x1 : hi1[k];
+        lo2[k] = x2 < lo2[k] ? x2 : lo2[k];
+        hi2[k] = x2 > hi2[k] ? x2 : hi2[k];
     }
+    const double share = to->nz > 0 ? (double)ncontact / (double)to->nz : 0.0;
+    to->energy_j += power_w * dt_s * dec;
+    td_simulate_range_add(&to->share, share);
     to->evaluated++;
     /* One row formatted into one buffer (the characters of "%.9g", "%.6e"
      * and "%.6g", td_simout_format_*) and written at once. */
@@ -182,8 +253,8 @@ td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s, const 
             p += td_simout_format_e(p, to->st[to->traced[i]].d_m[d], 6);
         }
     *p++ = ',';
-    p += td_simout_format_g(p, su.contact_share, 6);
-    const double tail[4] = {su.power_w, F[TD_FE_NODE_DOFS + TD_FE_V], F[TD_FE_NODE_DOFS + TD_FE_W],
+    p += td_simout_format_g(p, share, 6);
+    const double tail[4] = {power_w, F[TD_FE_NODE_DOFS + TD_FE_V], F[TD_FE_NODE_DOFS + TD_FE_W],
                             F[TD_FE_NODE_DOFS + TD_FE_ALPHA]};
     for (int i = 0; i < 4; i++) {
         *p++ = ',';
@@ -197,6 +268,13 @@ td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s, const 
     return TD_OK;
 }
 
+/* Peak-to-peak relative displacement of packet k in direction d (NAN
+ * before the first row, as td_simulate_range_pp). */
+static double packet_pp(const td_simulate_trainout *to, int d, int k)
+{
+    return to->evaluated > 0 ? to->ps.hi[d][k] - to->ps.lo[d][k] : NAN;
+}
+
 static td_status write_packets(td_simulate_trainout *to, td_ofile *of)
 {
     FILE *f = td_ofile_stream(of);
@@ -208,14 +286,15 @@ static td_status write_packets(td_simulate_trainout *to, td_ofile *of)
     int fretted = c->fretting_extra_gap_m > 0 || c->fretting_friction > 0 ||
                   c->fretting_stiffness_loss > 0;
     double ne = to->evaluated > 0 ? (double)to->evaluated : NAN;
+    const packet_stats *p = &to->ps;
     for (int k = 0; k < to->nz; k++) {
-        const packet_stats *p = &to->ps[k];
         int dam = fretted && (c->fretting_packets == NULL || c->fretting_packets[k]);
         fprintf(f, "%d,%.6g,%d,%.6g,%.6g,%.6e,%.6e", k + 1, 360.0 * k / to->nz, dam,
-                (double)p->contact / ne, (double)p->loaded / ne, p->force_sum / ne, p->force_max);
+                (double)p->contact[k] / ne, (double)p->loaded[k] / ne, p->force_sum[k] / ne,
+                p->force_max[k]);
         for (int d = 0; d < 3; d++)
-            fprintf(f, ",%.6e,%.6e,%.6e", p->d[d].lo, p->d[d].hi, td_simulate_range_pp(&p->d[d]));
-        fprintf(f, ",%.6e\n", p->energy_j);
+            fprintf(f, ",%.6e,%.6e,%.6e", p->lo[d][k], p->hi[d][k], packet_pp(to, d, k));
+        fprintf(f, ",%.6e\n", p->energy_j[k]);
     }
     return TD_OK;
 }
@@ -270,6 +349,8 @@ static td_status write_train(td_simulate_trainout *to, const td_simulate_trainou
     kv(f, "coupling_torque_n_m", td_coupling_torque_n_m(tr->cm), "N m");
     int32_t a1 = tr->cdof[TD_FE_ALPHA], a2 = tr->cdof[TD_FE_NODE_DOFS + TD_FE_ALPHA];
     kv(f, "static_twist_rad", tr->q_static[a2] - tr->q_static[a1], "rad");
+    kv(f, "coupling_rows_kept_share",
+       to->evaluated > 0 ? (double)to->kept / (double)to->evaluated : NAN, "1");
     kv(f, "mean_contact_share", td_simulate_range_mean(&to->share), "1");
     kv(f, "min_contact_share", to->share.n > 0 ? to->share.lo : NAN, "1");
     kv(f, "max_contact_share", to->share.n > 0 ? to->share.hi : NAN, "1");
@@ -285,10 +366,10 @@ static td_status write_train(td_simulate_trainout *to, const td_simulate_trainou
     }
     for (int d = 0; d < 3; d++) {
         snprintf(key, sizeof key, "packet1_%s_pp_m", dir_name[d]);
-        kv(f, key, td_simulate_range_pp(&to->ps[0].d[d]), "m");
+        kv(f, key, packet_pp(to, d, 0), "m");
         double mx = 0;
         for (int k = 0; k < to->nz; k++)
-            mx = fmax(mx, td_simulate_range_pp(&to->ps[k].d[d]));
+            mx = fmax(mx, packet_pp(to, d, k));
         snprintf(key, sizeof key, "max_packet_%s_pp_m", dir_name[d]);
         kv(f, key, mx, "m");
     }
