@@ -36,7 +36,8 @@ static int toothed_eval(void *self, double t_s, const double *q, const double *q
     (void)err;
     const toothed *c = self;
     td_element_keep *k = c->keep;
-    /* The per-packet states cost half an evaluation more, so they are
+    /* The per-packet states cost some 4000 instructions more than the
+     * force alone (more than half an evaluation), so they are
      * asked for only at the step that the outputs want, and there only
      * when the Jacobians are not: the integrator asks for F alone at the
      * iterate it expects to converge (td_newmark_step), and an evaluation
