@@ -60,14 +60,7 @@ static int run(int film)
     double dt = m->sim.dt_s;
     td_simrun_config rc;
     td_simrun_config_init(&rc, m->speed_rad_s, dt, 1.0 / dt);
-    rc.force = td_simulate_train_force;
-    rc.force_user = tr;
-    rc.jac_pattern = tr->jac;
-    rc.block_dofs = tr->lr_dofs;
-    rc.block_n = tr->lr_n;
-    rc.block_partner = tr->lr_partner;
-    rc.f_extra_n = tr->f_torque_n;
-    rc.q_start = tr->q_static;
+    td_simulate_train_simrun(tr, &rc);
     td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
     td_simrun *sr = td_simrun_alloc(&rc, tr->md, &pr, 1, &err);
     size_t ns = (size_t)(run_s / dt);

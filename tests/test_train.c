@@ -442,22 +442,33 @@ static size_t count_lines(const char *path)
     return n;
 }
 
+/* td_simulate_run of the fixture with the overrides sets into the folder
+ * name of the test's temporary folder (which td_simulate_run creates, or
+ * replaces when a previous run left it); its path into dir. */
+static td_simulate_summary run_into(const char *const *sets, size_t nsets, const char *name,
+                                    char *dir, size_t len)
+{
+    td_machine *m = load(sets, nsets);
+    snprintf(dir, len, "%s/%s", td_test_tmpdir(), name);
+    td_simulate_opts o = {.out_dir = dir, .cancel = NULL};
+    td_simulate_summary sum;
+    td_error err;
+    td_status st = td_simulate_run(m, &o, &sum, &err);
+    if (st != TD_OK)
+        print_error("%s\n", err.msg);
+    assert_int_equal(st, TD_OK);
+    td_machine_free(m);
+    return sum;
+}
+
 /* td_simulate_run on the toothed train writes the coupling outputs; the
  * integrator factors the train once. */
 static void test_run_writes_coupling_outputs(void **state)
 {
     (void)state;
     static const char *const sets[] = {"simulation.duration_s=0.02", "simulation.warmup_s=0.005"};
-    td_machine *m = load(sets, 2);
     char dir[4096];
-    snprintf(dir, sizeof dir, "%s/train_run", td_test_tmpdir());
-    char cmd[4200];
-    snprintf(cmd, sizeof cmd, "rm -rf '%s' && mkdir -p '%s'", dir, dir);
-    assert_int_equal(system(cmd), 0);
-    td_simulate_opts o = {.out_dir = dir, .cancel = NULL};
-    td_simulate_summary sum;
-    td_error err;
-    assert_int_equal(td_simulate_run(m, &o, &sum, &err), TD_OK);
+    td_simulate_summary sum = run_into(sets, 2, "train_run", dir, sizeof dir);
     assert_int_equal(sum.factorizations, 1);
     char path[4300];
     snprintf(path, sizeof path, "%s/packets.csv", dir);
@@ -474,7 +485,6 @@ static void test_run_writes_coupling_outputs(void **state)
     /* 12 WAVs, sensors.csv, summary.json, the 4 coupling files and the
      * run's manifest.txt. */
     assert_int_equal(td_test_count_files(dir), 12 + 2 + 4 + 1);
-    td_machine_free(m);
 }
 
 /* The value of key in train.csv of folder dir (NAN if it is missing). */
@@ -506,21 +516,12 @@ static void test_run_keeps_the_step_states_only_on_steps(void **state)
     const char *const *sets[2] = {on, off};
     double share[2];
     for (int c = 0; c < 2; c++) {
-        td_machine *m = load(sets[c], 2);
         char dir[4096];
-        snprintf(dir, sizeof dir, "%s/train_keep%d", td_test_tmpdir(), c);
-        char cmd[8300];
-        snprintf(cmd, sizeof cmd, "rm -rf '%s' && mkdir -p '%s'", dir, dir);
-        assert_int_equal(system(cmd), 0);
-        td_simulate_opts o = {.out_dir = dir, .cancel = NULL};
-        td_simulate_summary sum;
-        td_error err;
-        assert_int_equal(td_simulate_run(m, &o, &sum, &err), TD_OK);
+        (void)run_into(sets[c], 2, c == 0 ? "train_keep_on" : "train_keep_off", dir, sizeof dir);
         char path[4300];
         snprintf(path, sizeof path, "%s/coupling.csv", dir);
         assert_int_equal(count_lines(path), 1 + 500);
         share[c] = train_csv_value(dir, "coupling_rows_kept_share");
-        td_machine_free(m);
     }
     print_message("coupling.csv rows from the step's own states: %.3g on the steps, %.3g "
                   "between them\n",
@@ -555,14 +556,7 @@ static void test_kept_states_are_the_written_state(void **state)
     const double dt = m->sim.dt_s;
     td_simrun_config rc;
     td_simrun_config_init(&rc, m->speed_rad_s, dt, 1.0 / dt);
-    rc.force = td_simulate_train_force;
-    rc.force_user = tr;
-    rc.jac_pattern = tr->jac;
-    rc.block_dofs = tr->lr_dofs;
-    rc.block_n = tr->lr_n;
-    rc.block_partner = tr->lr_partner;
-    rc.f_extra_n = tr->f_torque_n;
-    rc.q_start = tr->q_static;
+    td_simulate_train_simrun(tr, &rc);
     const double tol = rc.newton_tol;
     td_simrun_probe pr = {tr->cdof[0], -1, TD_SENSOR_DISPLACEMENT};
     td_simrun *sr = td_simrun_alloc(&rc, tr->md, &pr, 1, &err);

@@ -305,14 +305,7 @@ static td_status job_integrator(job *j, td_error *err)
         /* The elements (the coupling, the films) are a dense nonlinear
          * block on a constant linear train: the integrator's low-rank path
          * factors the train once and iterates on the block's forces only. */
-        rc->force = td_simulate_train_force;
-        rc->force_user = tr;
-        rc->jac_pattern = tr->jac;
-        rc->block_dofs = tr->lr_dofs;
-        rc->block_n = tr->lr_n;
-        rc->block_partner = tr->lr_partner;
-        rc->f_extra_n = tr->f_torque_n;
-        rc->q_start = tr->q_static;
+        td_simulate_train_simrun(tr, rc);
     }
     rc->cancel = j->opts->cancel;
     if (j->opts->progress != NULL) {

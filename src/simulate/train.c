@@ -401,6 +401,18 @@ int td_simulate_train_force(void *user, double t_s, const double *q, const doubl
     return 0;
 }
 
+void td_simulate_train_simrun(td_simulate_train *tr, td_simrun_config *cfg)
+{
+    cfg->force = td_simulate_train_force;
+    cfg->force_user = tr;
+    cfg->jac_pattern = tr->jac;
+    cfg->block_dofs = tr->lr_dofs;
+    cfg->block_n = tr->lr_n;
+    cfg->block_partner = tr->lr_partner;
+    cfg->f_extra_n = tr->f_torque_n;
+    cfg->q_start = tr->q_static;
+}
+
 td_status td_simulate_train_error(const td_simulate_train *tr, td_error *err)
 {
     if (tr->fail_rc == 0)

@@ -37,6 +37,7 @@
 #include "turbodiag/error.h"
 #include "turbodiag/fe.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/simrun.h"
 #include "turbodiag/sparse.h"
 
 typedef enum td_simulate_train_mode {
@@ -113,6 +114,13 @@ int td_simulate_train_needed(const td_machine *m);
  * fail say which and why; td_simulate_train_error words it). */
 int td_simulate_train_force(void *user, double t_s, const double *q, const double *qd,
                             double *F, double *dFdq_vals, double *dFdqd_vals);
+
+/* Put the train into a run's configuration: the elements as its force
+ * callback (td_simulate_train_force, user tr) with their Jacobian
+ * pattern, the low-rank block (lr_dofs, lr_n, lr_partner), the torques as
+ * the extra load and the static state as the start (after
+ * td_simulate_train_static).  cfg borrows from tr. */
+void td_simulate_train_simrun(td_simulate_train *tr, td_simrun_config *cfg);
 
 /* Static equilibrium K q = f_gravity + f_torque + F(q) into tr->q_static.
  * With the toothed coupling the train's free rigid torsion is held at
