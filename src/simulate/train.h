@@ -37,6 +37,7 @@
 #include "turbodiag/error.h"
 #include "turbodiag/fe.h"
 #include "turbodiag/machine.h"
+#include "turbodiag/simrun.h"
 #include "turbodiag/sparse.h"
 
 typedef enum td_simulate_train_mode {
@@ -113,6 +114,13 @@ int td_simulate_train_needed(const td_machine *m);
  * fail say which and why; td_simulate_train_error words it). */
 int td_simulate_train_force(void *user, double t_s, const double *q, const double *qd,
                             double *F, double *dFdq_vals, double *dFdqd_vals);
+
+/* Put the train into a run's configuration: the elements as its force
+ * callback (td_simulate_train_force, user tr) with their Jacobian
+ * pattern, the low-rank block (lr_dofs, lr_n, lr_partner), the torques as
+ * the extra load and the static state as the start (after
+ * td_simulate_train_static).  cfg borrows from tr. */
+void td_simulate_train_simrun(td_simulate_train *tr, td_simrun_config *cfg);
 
 /* Static equilibrium K q = f_gravity + f_torque + F(q) into tr->q_static.
  * With the toothed coupling the train's free rigid torsion is held at
@@ -191,9 +199,27 @@ td_simulate_trainout *td_simulate_trainout_open(const char *dir, const td_machin
                                                 td_simulate_train *tr, double dt_s,
                                                 int decimation, td_error *err);
 
+/* Pushes before the next one that writes a coupling.csv row (0: the next
+ * push does). */
+long td_simulate_trainout_until_row(const td_simulate_trainout *to);
+
+/* Ask the toothed element to keep the per-packet states of the step at
+ * t_s (the time of the next row, the sample time the caller will push):
+ * the row is then written from what the integrator's step computed
+ * (td_element_keep) instead of a second evaluation of the coupling.  The
+ * caller must push that row before the next step runs.  Arming is
+ * optional: a row whose step was not kept (not armed, or a sample that
+ * falls between two steps) evaluates the coupling at the pushed state. */
+void td_simulate_trainout_arm(td_simulate_trainout *to, double t_s);
+
+/* Rows written from kept states so far (the rest were evaluated again). */
+long td_simulate_trainout_kept_rows(const td_simulate_trainout *to);
+
 /* One integration step's state: t and the 10 coupling DOFs and rates.
- * Samples are taken every step; the coupling is evaluated on every
- * decimation-th one. */
+ * Samples are taken every step; every decimation-th one writes a row of
+ * coupling.csv and enters packets.csv, from the states kept at its step
+ * (td_simulate_trainout_arm) or else from the coupling evaluated at qc,
+ * qdc. */
 td_status td_simulate_trainout_push(td_simulate_trainout *to, double t_s,
                                     const double qc[TD_COUPLING_NDOF],
                                     const double qdc[TD_COUPLING_NDOF], td_error *err);
