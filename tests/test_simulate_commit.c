@@ -532,6 +532,29 @@ static void library_run_stops_in_static_start(void **state)
     td_machine_free(m);
 }
 
+/* CPU time of a running child (utime + stime from /proc/PID/stat), in
+ * seconds; 0 when it cannot be read. */
+static double child_cpu_s(pid_t pid)
+{
+    char path[64], buf[1024];
+    snprintf(path, sizeof path, "/proc/%ld/stat", (long)pid);
+    FILE *f = fopen(path, "r");
+    if (f == NULL)
+        return 0.0;
+    size_t n = fread(buf, 1, sizeof buf - 1, f);
+    fclose(f);
+    buf[n] = '\0';
+    /* Fields after the command name in parentheses, which may hold spaces:
+     * state is field 3, utime 14, stime 15. */
+    const char *p = strrchr(buf, ')');
+    if (p == NULL)
+        return 0.0;
+    unsigned long long ut = 0, st = 0;
+    if (sscanf(p + 2, "%*c %*d %*d %*d %*d %*d %*u %*u %*u %*u %*u %llu %llu", &ut, &st) != 2)
+        return 0.0;
+    return (double)(ut + st) / (double)sysconf(_SC_CLK_TCK);
+}
+
 /* --modal and --campbell: SIGTERM during the eigenvalue solves (a single
  * LAPACK call of about a second on the toothed train, which nothing can
  * poll inside) ends the job at once with exit 8: no file of it exists
@@ -558,8 +581,16 @@ static void sigterm_in_modal_jobs_exits_8_fast(void **state)
                       out, "fixtures/k60-twc-healthy-40mw.ini", (char *)NULL);
             _exit(127);
         }
-        struct timespec ts = {0, 400000000L};
-        nanosleep(&ts, NULL);
+        /* Into the solve: the job's CPU time (utime + stime of
+         * /proc/PID/stat) past what reading the machine and assembling
+         * the model take (about 0.05 s of the 0.35 s of --modal on this
+         * train, one OpenBLAS thread), not a fixed sleep, which a faster
+         * build outlasted (the job ended before its signal). */
+        double w0 = mono_s();
+        while (child_cpu_s(pid) < 0.1 && mono_s() - w0 < 10.0) {
+            struct timespec ts = {0, 2000000L};
+            nanosleep(&ts, NULL);
+        }
         double t_kill = mono_s();
         kill(pid, SIGTERM);
         int status = 0;
