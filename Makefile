@@ -9,7 +9,7 @@ WERROR  ?= 1
 OPT     ?= -O2
 SAN     ?=
 
-PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack matio zlib
+PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack matio zlib libpq
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
 

@@ -127,6 +127,11 @@ td_status td_history_put(td_history *h, const td_history_entry *e, const char *c
 td_status td_history_commit(td_history *h, td_error *err);
 void td_history_rollback(td_history *h);
 
+/* Is a recording with this content id (td_history_content_id) stored,
+ * under any path?  Readers and writers may ask. */
+td_status td_history_has_content(td_history *h, const char *content_id, bool *known,
+                                 td_error *err);
+
 /* Number of stored recordings. */
 td_status td_history_count(td_history *h, size_t *n, td_error *err);
 

@@ -1,8 +1,11 @@
 /* Condition history in SQLite (see history.h).  libsqlite3 is used only
- * here. */
+ * here; the PostgreSQL backend is pg.c, and what both share is declared in
+ * history_impl.h (each public function hands a PostgreSQL handle to pg.c
+ * in its first lines). */
 /* realpath() is XSI. */
 #define _XOPEN_SOURCE 700
 #include "turbodiag/history.h"
+#include "history/history_impl.h"
 
 #include <errno.h>
 #include <inttypes.h>
@@ -21,7 +24,25 @@ struct td_history {
     sqlite3 *db;
     char path[4096];
     bool in_tx;
+    td_history_pg *pg; /* a PostgreSQL history: db is NULL, pg does all */
 };
+
+/* A handle on a PostgreSQL history (history_impl.h), or NULL. */
+static td_history *pg_handle(const char *conninfo, td_history_pg_mode mode, td_error *err)
+{
+    td_history_pg *p = td_history_pg_open(conninfo, mode, err);
+    if (p == NULL)
+        return NULL;
+    td_history *h = calloc(1, sizeof *h);
+    if (h == NULL) {
+        td_error_set(err, TD_ENOMEM, "%s: out of memory", td_history_pg_name(p));
+        td_history_pg_close(p);
+        return NULL;
+    }
+    h->pg = p;
+    snprintf(h->path, sizeof h->path, "%s", td_history_pg_name(p));
+    return h;
+}
 
 static const char schema_sql[] =
     "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
@@ -393,6 +414,8 @@ static td_history *open_checked_readonly(const char *path, const file_info *fi, 
 
 td_history *td_history_open_readonly(const char *path, td_error *err)
 {
+    if (td_history_pg_is_conninfo(path))
+        return pg_handle(path, TD_HISTORY_PG_READ, err);
     bool interrupted;
     file_info fi;
     if (probe_file(path, &fi, err) != TD_OK)
@@ -422,6 +445,13 @@ td_history *td_history_open_readonly(const char *path, td_error *err)
 
 td_status td_history_probe(const char *path, td_error *err)
 {
+    if (td_history_pg_is_conninfo(path)) {
+        td_history *h = pg_handle(path, TD_HISTORY_PG_PROBE, err);
+        if (h == NULL)
+            return err != NULL && err->code != TD_OK ? err->code : TD_EIO;
+        td_history_close(h);
+        return TD_OK;
+    }
     bool interrupted;
     file_info fi;
     td_status s = probe_file(path, &fi, err);
@@ -453,6 +483,8 @@ static td_history *abandon_open(td_history *h, const char *path, const file_info
 
 td_history *td_history_open(const char *path, td_error *err)
 {
+    if (td_history_pg_is_conninfo(path))
+        return pg_handle(path, TD_HISTORY_PG_WRITE, err);
     bool interrupted;
     file_info fi;
     if (probe_file(path, &fi, err) != TD_OK)
@@ -527,6 +559,7 @@ void td_history_close(td_history *h)
 {
     if (h == NULL)
         return;
+    td_history_pg_close(h->pg);
     if (h->in_tx)
         td_history_rollback(h);
     sqlite3_close(h->db);
@@ -569,6 +602,8 @@ td_status td_history_content_id(const char *path, char id[TD_HISTORY_ID_MAX], td
 
 td_status td_history_begin(td_history *h, td_error *err)
 {
+    if (h->pg != NULL)
+        return td_history_pg_begin(h->pg, err);
     if (h->in_tx)
         return td_error_set(err, TD_EINTERNAL, "%s: transaction already open", h->path);
     /* IMMEDIATE takes the write lock now, so two appending processes wait
@@ -581,6 +616,8 @@ td_status td_history_begin(td_history *h, td_error *err)
 
 td_status td_history_commit(td_history *h, td_error *err)
 {
+    if (h->pg != NULL)
+        return td_history_pg_commit(h->pg, err);
     if (!h->in_tx)
         return td_error_set(err, TD_EINTERNAL, "%s: no transaction to commit", h->path);
     td_status st = exec(h, "COMMIT", "cannot write the history", err);
@@ -592,6 +629,10 @@ td_status td_history_commit(td_history *h, td_error *err)
 
 void td_history_rollback(td_history *h)
 {
+    if (h->pg != NULL) {
+        td_history_pg_rollback(h->pg);
+        return;
+    }
     if (h->in_tx)
         sqlite3_exec(h->db, "ROLLBACK", NULL, NULL, NULL);
     h->in_tx = false;
@@ -626,16 +667,66 @@ static td_status step_done(td_history *h, sqlite3_stmt *s, td_error *err, const 
     return rc == SQLITE_DONE ? TD_OK : db_error(h, err, what);
 }
 
+/* The rows of an entry into SQLite (td_history_entry_rows). */
+typedef struct sqlite_rows {
+    td_history *h;
+    sqlite3_int64 id;
+    sqlite3_stmt *s[3]; /* band, order and verdict inserts */
+} sqlite_rows;
+
+static td_status sqlite_band(void *ctx, size_t idx, const char *name, double lo_hz,
+                             double hi_hz, double rms_m_s2, double change_db, td_error *err)
+{
+    sqlite_rows *w = ctx;
+    sqlite3_stmt *s = w->s[0];
+    sqlite3_bind_int64(s, 1, w->id);
+    sqlite3_bind_int64(s, 2, (sqlite3_int64)idx);
+    bind_text(s, 3, name);
+    bind_real(s, 4, lo_hz);
+    bind_real(s, 5, hi_hz);
+    bind_real(s, 6, rms_m_s2);
+    bind_real(s, 7, change_db);
+    return step_done(w->h, s, err, "insert a band level");
+}
+
+static td_status sqlite_order(void *ctx, size_t idx, const char *name, double freq_hz,
+                              double rms_m_s2, td_error *err)
+{
+    sqlite_rows *w = ctx;
+    sqlite3_stmt *s = w->s[1];
+    sqlite3_bind_int64(s, 1, w->id);
+    sqlite3_bind_int64(s, 2, (sqlite3_int64)idx);
+    bind_text(s, 3, name);
+    bind_real(s, 4, freq_hz);
+    bind_real(s, 5, rms_m_s2);
+    return step_done(w->h, s, err, "insert an order level");
+}
+
+static td_status sqlite_verdict(void *ctx, const char *fault, const char *level, int evaluated,
+                                const char *explanation, td_error *err)
+{
+    sqlite_rows *w = ctx;
+    sqlite3_stmt *s = w->s[2];
+    sqlite3_bind_int64(s, 1, w->id);
+    bind_text(s, 2, fault);
+    bind_text(s, 3, level);
+    sqlite3_bind_int(s, 4, evaluated);
+    bind_text(s, 5, explanation);
+    return step_done(w->h, s, err, "insert a verdict");
+}
+
 td_status td_history_put(td_history *h, const td_history_entry *e, const char *content_id,
                          bool *replaced, td_error *err)
 {
-    if (!h->in_tx)
+    if (!h->in_tx && h->pg == NULL)
         return td_error_set(err, TD_EINTERNAL, "%s: put outside a transaction", h->path);
     if (e->result == NULL || e->path == NULL)
         return td_error_set(err, TD_EINVAL, "%s: history entry without a result", h->path);
     const td_analysis_result *r = e->result;
     char abspath[PATH_MAX];
     const char *path = realpath(e->path, abspath) != NULL ? abspath : e->path;
+    if (h->pg != NULL)
+        return td_history_pg_put(h->pg, e, path, content_id, replaced, err);
     sqlite3_stmt *s = NULL;
     td_status st = TD_OK;
 
@@ -684,81 +775,25 @@ td_status td_history_put(td_history *h, const td_history_entry *e, const char *c
     if (st != TD_OK)
         return st;
     sqlite3_int64 id = sqlite3_last_insert_rowid(h->db);
-
-    if (sqlite3_prepare_v2(h->db,
-                           "INSERT INTO band_levels(recording_id, idx, name, lo_hz, hi_hz, "
-                           "rms_m_s2, change_db) VALUES(?1,?2,?3,?4,?5,?6,?7)",
-                           -1, &s, NULL) != SQLITE_OK)
-        return db_error(h, err, "prepare band insert");
-    for (size_t i = 0; i < r->nbands && st == TD_OK; i++) {
-        double change = NAN;
-        if (e->rules != NULL && e->rules->have_baseline && i < e->rules->nbands &&
-            e->rules->bands[i].available)
-            change = e->rules->bands[i].change_db;
-        sqlite3_bind_int64(s, 1, id);
-        sqlite3_bind_int64(s, 2, (sqlite3_int64)i);
-        bind_text(s, 3, r->bands[i].name);
-        bind_real(s, 4, r->bands[i].lo_hz);
-        bind_real(s, 5, r->bands[i].hi_hz);
-        bind_real(s, 6, r->bands[i].rms_m_s2);
-        bind_real(s, 7, change);
-        st = step_done(h, s, err, "insert a band level");
+    /* The band, order and verdict rows, as both backends store them. */
+    sqlite_rows rows = {.h = h, .id = id};
+    static const char *const sql[3] = {
+        "INSERT INTO band_levels(recording_id, idx, name, lo_hz, hi_hz, rms_m_s2, change_db) "
+        "VALUES(?1,?2,?3,?4,?5,?6,?7)",
+        "INSERT INTO order_levels(recording_id, idx, name, freq_hz, rms_m_s2) "
+        "VALUES(?1,?2,?3,?4,?5)",
+        "INSERT INTO verdicts(recording_id, fault, level, evaluated, explanation) "
+        "VALUES(?1,?2,?3,?4,?5)"};
+    for (int k = 0; k < 3 && st == TD_OK; k++)
+        if (sqlite3_prepare_v2(h->db, sql[k], -1, &rows.s[k], NULL) != SQLITE_OK)
+            st = db_error(h, err, "prepare an insert");
+    if (st == TD_OK) {
+        const td_history_row_sink sink = {
+            .ctx = &rows, .band = sqlite_band, .order = sqlite_order, .verdict = sqlite_verdict};
+        st = td_history_entry_rows(e, &sink, err);
     }
-    sqlite3_finalize(s);
-    if (st != TD_OK)
-        return st;
-
-    if (sqlite3_prepare_v2(h->db,
-                           "INSERT INTO order_levels(recording_id, idx, name, freq_hz, rms_m_s2) "
-                           "VALUES(?1,?2,?3,?4,?5)",
-                           -1, &s, NULL) != SQLITE_OK)
-        return db_error(h, err, "prepare order insert");
-    const td_rules_orders *o = &r->features.orders;
-    size_t idx = 0;
-    for (size_t k = 0; k < o->nharmonics && st == TD_OK; k++, idx++) {
-        char name[16];
-        snprintf(name, sizeof name, "%zuX", k + 1);
-        sqlite3_bind_int64(s, 1, id);
-        sqlite3_bind_int64(s, 2, (sqlite3_int64)idx);
-        bind_text(s, 3, name);
-        bind_real(s, 4, (double)(k + 1) * o->shaft_hz);
-        bind_real(s, 5, o->harmonic_rms_m_s2[k]);
-        st = step_done(h, s, err, "insert an order level");
-    }
-    for (int d = -1; d <= 1 && st == TD_OK && o->mesh_available; d++, idx++) {
-        char name[16];
-        long ord = (long)o->mesh_teeth + d;
-        snprintf(name, sizeof name, "%ldX", ord);
-        sqlite3_bind_int64(s, 1, id);
-        sqlite3_bind_int64(s, 2, (sqlite3_int64)idx);
-        bind_text(s, 3, name);
-        bind_real(s, 4, (double)ord * o->shaft_hz);
-        bind_real(s, 5, o->mesh_rms_m_s2[d + 1]);
-        st = step_done(h, s, err, "insert a mesh order level");
-    }
-    sqlite3_finalize(s);
-    if (st != TD_OK)
-        return st;
-
-    if (e->rules != NULL) {
-        if (sqlite3_prepare_v2(h->db,
-                               "INSERT INTO verdicts(recording_id, fault, level, evaluated, "
-                               "explanation) VALUES(?1,?2,?3,?4,?5)",
-                               -1, &s, NULL) != SQLITE_OK)
-            return db_error(h, err, "prepare verdict insert");
-        for (int f = 0; f < TD_RULES_FAULT_COUNT && st == TD_OK; f++) {
-            const td_rules_flag *fl = &e->rules->flags[f];
-            if (!fl->applies)
-                continue;
-            sqlite3_bind_int64(s, 1, id);
-            bind_text(s, 2, td_rules_fault_name(fl->fault));
-            bind_text(s, 3, fl->evaluated ? td_rules_level_name(fl->level) : "not_evaluated");
-            sqlite3_bind_int(s, 4, fl->evaluated ? 1 : 0);
-            bind_text(s, 5, fl->explanation);
-            st = step_done(h, s, err, "insert a verdict");
-        }
-        sqlite3_finalize(s);
-    }
+    for (int k = 0; k < 3; k++)
+        sqlite3_finalize(rows.s[k]);
     return st;
 }
 
@@ -795,6 +830,8 @@ static td_status query_count(td_history *h, const char *sql, sqlite3_int64 *n, t
 
 td_status td_history_count(td_history *h, size_t *n, td_error *err)
 {
+    if (h->pg != NULL)
+        return td_history_pg_count(h->pg, n, err);
     sqlite3_int64 c = 0;
     td_status st = query_count(h, "SELECT count(*) FROM recordings", &c, err);
     *n = (size_t)c;
@@ -803,6 +840,8 @@ td_status td_history_count(td_history *h, size_t *n, td_error *err)
 
 td_status td_history_check(td_history *h, td_error *err)
 {
+    if (h->pg != NULL)
+        return td_history_pg_check(h->pg, err);
     sqlite3_stmt *s = NULL;
     if (sqlite3_prepare_v2(h->db, "PRAGMA integrity_check", -1, &s, NULL) != SQLITE_OK)
         return db_error(h, err, "integrity_check");
@@ -821,12 +860,10 @@ td_status td_history_check(td_history *h, td_error *err)
     if (n != 0)
         return td_error_set(err, TD_EFORMAT, "%s: %lld rows refer to missing recordings",
                             h->path, (long long)n);
-    /* An entry is written whole: a recording with verdicts has all four. */
-    if ((st = query_count(h,
-                          "SELECT count(*) FROM (SELECT r.id, count(v.fault) AS nv FROM recordings "
-                          "r LEFT JOIN verdicts v ON v.recording_id=r.id GROUP BY r.id) "
-                          "WHERE nv NOT IN (0, 4)",
-                          &n, err)) != TD_OK)
+    /* An entry is written whole: a recording with a verdict has the rows of
+     * the rules that apply to it (how many depends on the machine: four
+     * spectrum rules, more with detectors), one without has none. */
+    if ((st = query_count(h, TD_HISTORY_SQL_INCOMPLETE_VERDICTS, &n, err)) != TD_OK)
         return st;
     if (n != 0)
         return td_error_set(err, TD_EFORMAT, "%s: %lld recordings with incomplete verdicts",
@@ -904,91 +941,107 @@ static size_t record_index(const rec_key *keys, size_t n, long long id)
     return f != NULL ? f->idx : SIZE_MAX;
 }
 
-static td_status read_series(td_history *h, td_history_trend *t, const rec_key *keys,
-                             bool orders, const char *machine, const char *sensor, td_error *err)
+/* ---- a trend from query rows, for both backends (history_impl.h) ------ */
+
+void td_history_build_init(td_history_build *b, td_history_trend *t, const char *who)
 {
-    char sql[768];
-    snprintf(sql, sizeof sql,
-             "SELECT r.machine, r.sensor, l.name, r.recorded_at_s, l.rms_m_s2, l.idx, r.id "
-             "FROM %s l JOIN recordings r ON r.id = l.recording_id "
-             "WHERE (?1 = '' OR r.machine = ?1) AND (?2 = '' OR r.sensor = ?2) "
-             "ORDER BY r.machine, r.sensor, l.name, r.recorded_at_s, r.id",
-             orders ? "order_levels" : "band_levels");
-    sqlite3_stmt *s = NULL;
-    if (sqlite3_prepare_v2(h->db, sql, -1, &s, NULL) != SQLITE_OK)
-        return db_error(h, err, "prepare trend query");
-    bind_text(s, 1, machine);
-    bind_text(s, 2, sensor);
-    size_t start = t->nseries, cap_pts = 0;
-    td_history_series *cur = NULL;
-    /* Per series the smallest position of its band (order) in a recording,
-     * so that series come out in the order the recordings list them. */
-    size_t *first_idx = NULL;
-    td_status st = TD_OK;
-    int rc;
-    while ((rc = sqlite3_step(s)) == SQLITE_ROW) {
-        char m[TD_HISTORY_TEXT_MAX], sn[TD_HISTORY_TEXT_MAX], name[TD_RULES_NAME_MAX];
-        copy_col(m, sizeof m, s, 0);
-        copy_col(sn, sizeof sn, s, 1);
-        copy_col(name, sizeof name, s, 2);
-        if (cur == NULL || strcmp(cur->machine, m) != 0 || strcmp(cur->sensor, sn) != 0 ||
-            strcmp(cur->name, name) != 0) {
-            td_history_series *grown =
-                realloc(t->series, (t->nseries + 1) * sizeof *t->series);
-            if (grown == NULL) {
-                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-                break;
-            }
-            t->series = grown;
-            size_t *gi = realloc(first_idx, (t->nseries + 1 - start) * sizeof *gi);
-            if (gi == NULL) {
-                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-                break;
-            }
-            first_idx = gi;
-            first_idx[t->nseries - start] = SIZE_MAX;
-            cur = &t->series[t->nseries++];
-            memset(cur, 0, sizeof *cur);
-            memcpy(cur->machine, m, sizeof m);
-            memcpy(cur->sensor, sn, sizeof sn);
-            memcpy(cur->name, name, sizeof name);
-            cur->is_order = orders;
-            cap_pts = 0;
-        }
-        if (cur->n == cap_pts) {
-            size_t cap = cap_pts ? 2 * cap_pts : 16;
-            double *nt = realloc(cur->t_s, cap * sizeof *nt);
-            if (nt != NULL)
-                cur->t_s = nt;
-            double *nr = realloc(cur->rms_m_s2, cap * sizeof *nr);
-            if (nr != NULL)
-                cur->rms_m_s2 = nr;
-            size_t *ni = realloc(cur->record, cap * sizeof *ni);
-            if (ni != NULL)
-                cur->record = ni;
-            if (nt == NULL || nr == NULL || ni == NULL) {
-                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-                break;
-            }
-            cap_pts = cap;
-        }
-        cur->t_s[cur->n] = sqlite3_column_double(s, 3);
-        cur->rms_m_s2[cur->n] =
-            sqlite3_column_type(s, 4) == SQLITE_NULL ? NAN : sqlite3_column_double(s, 4);
-        cur->record[cur->n] = record_index(keys, t->nrecords, (long long)sqlite3_column_int64(s, 6));
-        cur->n++;
-        size_t idx = (size_t)sqlite3_column_int64(s, 5);
-        size_t *fi = &first_idx[t->nseries - 1 - start];
-        if (idx < *fi)
-            *fi = idx;
+    memset(b, 0, sizeof *b);
+    b->t = t;
+    b->who = who;
+}
+
+void td_history_build_free(td_history_build *b)
+{
+    free(b->keys);
+    free(b->first_idx);
+    b->keys = NULL;
+    b->first_idx = NULL;
+}
+
+td_status td_history_build_record(td_history_build *b, td_history_record **rec, td_error *err)
+{
+    td_history_trend *t = b->t;
+    if (t->nrecords == b->cap_records) {
+        size_t cap = b->cap_records ? 2 * b->cap_records : 16;
+        td_history_record *g = realloc(t->records, cap * sizeof *g);
+        if (g == NULL)
+            return td_error_set(err, TD_ENOMEM, "%s: out of memory", b->who);
+        t->records = g;
+        b->cap_records = cap;
     }
-    if (st == TD_OK && rc != SQLITE_DONE)
-        st = db_error(h, err, "trend query");
-    sqlite3_finalize(s);
-    if (st != TD_OK) {
-        free(first_idx);
-        return st;
+    *rec = &t->records[t->nrecords++];
+    memset(*rec, 0, sizeof **rec);
+    return TD_OK;
+}
+
+td_status td_history_build_index(td_history_build *b, td_error *err)
+{
+    td_history_trend *t = b->t;
+    rec_key *keys = malloc((t->nrecords ? t->nrecords : 1) * sizeof *keys);
+    if (keys == NULL)
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", b->who);
+    for (size_t i = 0; i < t->nrecords; i++)
+        keys[i] = (rec_key){.id = t->records[i].id, .idx = i};
+    qsort(keys, t->nrecords, sizeof *keys, cmp_rec_key);
+    b->keys = keys;
+    b->start = t->nseries;
+    return TD_OK;
+}
+
+td_status td_history_build_level(td_history_build *b, bool orders, const char *m,
+                                 const char *sn, const char *name, double t_s, double rms_m_s2,
+                                 long long recording_id, size_t idx, td_error *err)
+{
+    td_history_trend *t = b->t;
+    td_history_series *cur = b->cur;
+    if (cur == NULL || strcmp(cur->machine, m) != 0 || strcmp(cur->sensor, sn) != 0 ||
+        strcmp(cur->name, name) != 0) {
+        td_history_series *grown = realloc(t->series, (t->nseries + 1) * sizeof *t->series);
+        if (grown == NULL)
+            return td_error_set(err, TD_ENOMEM, "%s: out of memory", b->who);
+        t->series = grown;
+        size_t *gi = realloc(b->first_idx, (t->nseries + 1 - b->start) * sizeof *gi);
+        if (gi == NULL)
+            return td_error_set(err, TD_ENOMEM, "%s: out of memory", b->who);
+        b->first_idx = gi;
+        b->first_idx[t->nseries - b->start] = SIZE_MAX;
+        cur = b->cur = &t->series[t->nseries++];
+        memset(cur, 0, sizeof *cur);
+        snprintf(cur->machine, sizeof cur->machine, "%s", m);
+        snprintf(cur->sensor, sizeof cur->sensor, "%s", sn);
+        snprintf(cur->name, sizeof cur->name, "%s", name);
+        cur->is_order = orders;
+        b->cap_pts = 0;
     }
+    if (cur->n == b->cap_pts) {
+        size_t cap = b->cap_pts ? 2 * b->cap_pts : 16;
+        double *nt = realloc(cur->t_s, cap * sizeof *nt);
+        if (nt != NULL)
+            cur->t_s = nt;
+        double *nr = realloc(cur->rms_m_s2, cap * sizeof *nr);
+        if (nr != NULL)
+            cur->rms_m_s2 = nr;
+        size_t *ni = realloc(cur->record, cap * sizeof *ni);
+        if (ni != NULL)
+            cur->record = ni;
+        if (nt == NULL || nr == NULL || ni == NULL)
+            return td_error_set(err, TD_ENOMEM, "%s: out of memory", b->who);
+        b->cap_pts = cap;
+    }
+    cur->t_s[cur->n] = t_s;
+    cur->rms_m_s2[cur->n] = rms_m_s2;
+    cur->record[cur->n] = record_index(b->keys, t->nrecords, recording_id);
+    cur->n++;
+    size_t *fi = &b->first_idx[t->nseries - 1 - b->start];
+    if (idx < *fi)
+        *fi = idx;
+    return TD_OK;
+}
+
+void td_history_build_series_end(td_history_build *b)
+{
+    td_history_trend *t = b->t;
+    size_t start = b->start, *first_idx = b->first_idx;
     /* Series in the recordings' band (order) order within each sensor:
      * insertion sort, the number of series is small. */
     for (size_t i = start + 1; i < t->nseries; i++) {
@@ -1009,10 +1062,48 @@ static td_status read_series(td_history *h, td_history_trend *t, const rec_key *
         t->series[j] = tmp;
         first_idx[j - start] = tmp_idx;
     }
-    free(first_idx);
     for (size_t i = start; i < t->nseries; i++)
         series_drift(&t->series[i]);
-    return TD_OK;
+    free(b->first_idx);
+    b->first_idx = NULL;
+    b->cur = NULL;
+    b->start = t->nseries;
+}
+
+static td_status read_series(td_history *h, td_history_build *b, bool orders,
+                             const char *machine, const char *sensor, td_error *err)
+{
+    char sql[768];
+    snprintf(sql, sizeof sql,
+             "SELECT r.machine, r.sensor, l.name, r.recorded_at_s, l.rms_m_s2, l.idx, r.id "
+             "FROM %s l JOIN recordings r ON r.id = l.recording_id "
+             "WHERE (?1 = '' OR r.machine = ?1) AND (?2 = '' OR r.sensor = ?2) "
+             "ORDER BY r.machine, r.sensor, l.name, r.recorded_at_s, r.id",
+             orders ? "order_levels" : "band_levels");
+    sqlite3_stmt *s = NULL;
+    if (sqlite3_prepare_v2(h->db, sql, -1, &s, NULL) != SQLITE_OK)
+        return db_error(h, err, "prepare trend query");
+    bind_text(s, 1, machine);
+    bind_text(s, 2, sensor);
+    td_status st = TD_OK;
+    int rc;
+    while ((rc = sqlite3_step(s)) == SQLITE_ROW && st == TD_OK) {
+        char m[TD_HISTORY_TEXT_MAX], sn[TD_HISTORY_TEXT_MAX], name[TD_RULES_NAME_MAX];
+        copy_col(m, sizeof m, s, 0);
+        copy_col(sn, sizeof sn, s, 1);
+        copy_col(name, sizeof name, s, 2);
+        double rms =
+            sqlite3_column_type(s, 4) == SQLITE_NULL ? NAN : sqlite3_column_double(s, 4);
+        st = td_history_build_level(b, orders, m, sn, name, sqlite3_column_double(s, 3), rms,
+                                    (long long)sqlite3_column_int64(s, 6),
+                                    (size_t)sqlite3_column_int64(s, 5), err);
+    }
+    if (st == TD_OK && rc != SQLITE_DONE)
+        st = db_error(h, err, "trend query");
+    sqlite3_finalize(s);
+    if (st == TD_OK)
+        td_history_build_series_end(b);
+    return st;
 }
 
 td_status td_history_trend_query(td_history *h, const char *machine, const char *sensor,
@@ -1026,8 +1117,18 @@ td_status td_history_trend_query(td_history *h, const char *machine, const char 
         machine = "";
     if (sensor == NULL)
         sensor = "";
+    if (h->pg != NULL) {
+        td_status pst = td_history_pg_trend(h->pg, machine, sensor, t, err);
+        if (pst != TD_OK) {
+            td_history_trend_free(t);
+            return pst;
+        }
+        *out = t;
+        return TD_OK;
+    }
     sqlite3_stmt *s = NULL;
-    rec_key *keys = NULL;
+    td_history_build b;
+    td_history_build_init(&b, t, h->path);
     td_status st = TD_OK;
     /* One read transaction, so that the records and levels are of the same
      * state of a database that another process may be appending to. */
@@ -1047,19 +1148,11 @@ td_status td_history_trend_query(td_history *h, const char *machine, const char 
     }
     bind_text(s, 1, machine);
     bind_text(s, 2, sensor);
-    size_t cap = 0;
     int rc;
     while ((rc = sqlite3_step(s)) == SQLITE_ROW) {
-        if (t->nrecords == cap) {
-            cap = cap ? 2 * cap : 16;
-            td_history_record *g = realloc(t->records, cap * sizeof *g);
-            if (g == NULL) {
-                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-                goto done;
-            }
-            t->records = g;
-        }
-        td_history_record *r = &t->records[t->nrecords++];
+        td_history_record *r = NULL;
+        if ((st = td_history_build_record(&b, &r, err)) != TD_OK)
+            goto done;
         copy_col(r->path, sizeof r->path, s, 0);
         copy_col(r->machine, sizeof r->machine, s, 1);
         copy_col(r->sensor, sizeof r->sensor, s, 2);
@@ -1072,18 +1165,12 @@ td_status td_history_trend_query(td_history *h, const char *machine, const char 
         st = db_error(h, err, "record query");
         goto done;
     }
-    keys = malloc((t->nrecords ? t->nrecords : 1) * sizeof *keys);
-    if (keys == NULL) {
-        st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
+    if ((st = td_history_build_index(&b, err)) != TD_OK)
         goto done;
-    }
-    for (size_t i = 0; i < t->nrecords; i++)
-        keys[i] = (rec_key){.id = t->records[i].id, .idx = i};
-    qsort(keys, t->nrecords, sizeof *keys, cmp_rec_key);
-    if ((st = read_series(h, t, keys, false, machine, sensor, err)) == TD_OK)
-        st = read_series(h, t, keys, true, machine, sensor, err);
+    if ((st = read_series(h, &b, false, machine, sensor, err)) == TD_OK)
+        st = read_series(h, &b, true, machine, sensor, err);
 done:
-    free(keys);
+    td_history_build_free(&b);
     sqlite3_finalize(s);
     sqlite3_exec(h->db, "COMMIT", NULL, NULL, NULL);
     if (st != TD_OK) {
@@ -1092,4 +1179,68 @@ done:
     }
     *out = t;
     return TD_OK;
+}
+
+/* ---- for both backends (history_impl.h) ------------------------------- */
+
+const char *td_history_entry_verdict(const td_history_entry *e)
+{
+    return worst_verdict(e->rules);
+}
+
+td_status td_history_entry_rows(const td_history_entry *e, const td_history_row_sink *k,
+                                td_error *err)
+{
+    const td_analysis_result *r = e->result;
+    td_status st = TD_OK;
+    for (size_t i = 0; i < r->nbands && st == TD_OK; i++) {
+        double change = NAN;
+        if (e->rules != NULL && e->rules->have_baseline && i < e->rules->nbands &&
+            e->rules->bands[i].available)
+            change = e->rules->bands[i].change_db;
+        st = k->band(k->ctx, i, r->bands[i].name, r->bands[i].lo_hz, r->bands[i].hi_hz,
+                     r->bands[i].rms_m_s2, change, err);
+    }
+    const td_rules_orders *o = &r->features.orders;
+    size_t idx = 0;
+    for (size_t j = 0; j < o->nharmonics && st == TD_OK; j++, idx++) {
+        char name[16];
+        snprintf(name, sizeof name, "%zuX", j + 1);
+        st = k->order(k->ctx, idx, name, (double)(j + 1) * o->shaft_hz,
+                      o->harmonic_rms_m_s2[j], err);
+    }
+    for (int d = -1; d <= 1 && st == TD_OK && o->mesh_available; d++, idx++) {
+        char name[16];
+        long ord = (long)o->mesh_teeth + d;
+        snprintf(name, sizeof name, "%ldX", ord);
+        st = k->order(k->ctx, idx, name, (double)ord * o->shaft_hz, o->mesh_rms_m_s2[d + 1],
+                      err);
+    }
+    for (int f = 0; e->rules != NULL && f < TD_RULES_FAULT_COUNT && st == TD_OK; f++) {
+        const td_rules_flag *fl = &e->rules->flags[f];
+        if (!fl->applies)
+            continue;
+        st = k->verdict(k->ctx, td_rules_fault_name(fl->fault),
+                        fl->evaluated ? td_rules_level_name(fl->level) : "not_evaluated",
+                        fl->evaluated ? 1 : 0, fl->explanation, err);
+    }
+    return st;
+}
+
+td_status td_history_has_content(td_history *h, const char *content_id, bool *known,
+                                 td_error *err)
+{
+    *known = false;
+    if (h->pg != NULL)
+        return td_history_pg_has_content(h->pg, content_id, known, err);
+    sqlite3_stmt *s = NULL;
+    if (sqlite3_prepare_v2(h->db, "SELECT 1 FROM recordings WHERE content_id=?1 LIMIT 1", -1,
+                           &s, NULL) != SQLITE_OK)
+        return db_error(h, err, "cannot read the history");
+    bind_text(s, 1, content_id);
+    int rc = sqlite3_step(s);
+    *known = rc == SQLITE_ROW;
+    sqlite3_finalize(s);
+    return rc == SQLITE_ROW || rc == SQLITE_DONE ? TD_OK
+                                                 : db_error(h, err, "cannot read the history");
 }
