@@ -6,11 +6,15 @@
  *  - appends: td_history_append() on one open handle (content id of a
  *    small file, one transaction per entry), entries per second;
  *  - open+append+close: what diagnose and each recording of scan do (a
- *    new connection or file open per entry, the owner and version checks).
+ *    new connection or file open per entry, the owner and version checks);
+ * each by one writer and by 4 writer processes at once (the figure is then
+ * the whole's: entries over the wall time from the first start to the last
+ * end).
  * SQLite: a file in a scratch folder (rollback journal, synchronous=FULL,
  * so each commit waits for the disk).  PostgreSQL: the database named by
- * $TD_BENCH_PG (bench/run.sh starts a scratch server, fsync off, on a unix
- * socket), skipped with a line when unset.
+ * $TD_BENCH_PG (bench/run.sh starts a scratch server on a unix socket,
+ * fsync on, so that each commit waits for the disk as SQLite's does),
+ * skipped with a line when unset.
  * Usage: bench_history [entries] (default 300). */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -18,6 +22,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include "turbodiag/history.h"
@@ -63,8 +68,9 @@ static void fill(td_analysis_result *r, td_rules_result *ru, size_t k)
     }
 }
 
-/* n entries; with reopen each through its own open and close. */
-static int run(const char *label, const char *history, const char *dir, size_t n, bool reopen)
+/* n entries; with reopen each through its own open and close.  first:
+ * the first of the 16 recordings this writer appends (in turn). */
+static int append_n(const char *history, const char *dir, size_t n, bool reopen, size_t first)
 {
     td_error err;
     td_analysis_result r;
@@ -74,10 +80,9 @@ static int run(const char *label, const char *history, const char *dir, size_t n
         fprintf(stderr, "bench_history: %s\n", err.msg);
         return 1;
     }
-    double t0 = now_s();
     for (size_t k = 0; k < n; k++) {
         char path[4200];
-        snprintf(path, sizeof path, "%s/rec%zu.wav", dir, k % 64);
+        snprintf(path, sizeof path, "%s/rec%zu.wav", dir, first + k % 16);
         if (reopen && (h = td_history_open(history, &err)) == NULL) {
             fprintf(stderr, "bench_history: %s\n", err.msg);
             return 1;
@@ -96,11 +101,46 @@ static int run(const char *label, const char *history, const char *dir, size_t n
             h = NULL;
         }
     }
-    double dt = now_s() - t0;
     td_history_close(h);
-    printf("%-12s %-20s %6zu entries %8.3f s  %8.1f entries/s  %7.2f ms/entry\n", label,
-           reopen ? "open+append+close" : "appends", n, dt, (double)n / dt, 1e3 * dt / (double)n);
     return 0;
+}
+
+/* writers processes at once, n entries in all; entries per second of the
+ * whole, from the first start to the last end. */
+static int run(const char *label, const char *history, const char *dir, size_t n, bool reopen,
+               int writers)
+{
+    double t0 = now_s();
+    pid_t pid[4];
+    int bad = 0;
+    for (int w = 0; w < writers; w++) {
+        pid[w] = fork();
+        if (pid[w] == 0)
+            _exit(append_n(history, dir, n / (size_t)writers, reopen, 16 * (size_t)w));
+        bad |= pid[w] < 0;
+    }
+    for (int w = 0; w < writers; w++) {
+        int st = 0;
+        if (pid[w] > 0 && (waitpid(pid[w], &st, 0) < 0 || !WIFEXITED(st) || WEXITSTATUS(st)))
+            bad = 1;
+    }
+    double dt = now_s() - t0;
+    if (bad)
+        return 1;
+    size_t done = n / (size_t)writers * (size_t)writers;
+    char what[64];
+    snprintf(what, sizeof what, "%s, %d writer%s", reopen ? "open+append+close" : "appends",
+             writers, writers > 1 ? "s" : "");
+    printf("%-11s %-30s %5zu entries %7.3f s %8.1f entries/s %6.2f ms/entry\n", label, what,
+           done, dt, (double)done / dt, 1e3 * dt / (double)done);
+    return 0;
+}
+
+/* The four measurements of one backend. */
+static int run_all(const char *label, const char *history, const char *dir, size_t n)
+{
+    return run(label, history, dir, n, false, 1) || run(label, history, dir, n, false, 4) ||
+           run(label, history, dir, n / 3, true, 1) || run(label, history, dir, n / 3, true, 4);
 }
 
 int main(int argc, char **argv)
@@ -115,8 +155,9 @@ int main(int argc, char **argv)
         perror("bench_history: mkdtemp");
         return 1;
     }
-    /* 64 small recordings, distinct bytes; appending one again replaces
-     * its entry, as a re-run does (each append still writes a whole entry). */
+    /* 64 small recordings, distinct bytes, 16 per writer; appending one
+     * again replaces its entry, as a re-run does (each append still writes
+     * a whole entry). */
     for (int k = 0; k < 64; k++) {
         char path[4200];
         snprintf(path, sizeof path, "%s/rec%d.wav", d, k);
@@ -128,10 +169,10 @@ int main(int argc, char **argv)
     }
     char db[4200];
     snprintf(db, sizeof db, "%s/history.db", d);
-    int rc = run("sqlite", db, d, n, false) || run("sqlite", db, d, n / 3, true);
+    int rc = run_all("sqlite", db, d, n);
     const char *pg = getenv("TD_BENCH_PG");
     if (pg != NULL && pg[0] != '\0')
-        rc = rc || run("postgresql", pg, d, n, false) || run("postgresql", pg, d, n / 3, true);
+        rc = rc || run_all("postgresql", pg, d, n);
     else
         printf("postgresql   skipped: TD_BENCH_PG not set (bench/run.sh starts a server)\n");
     for (int k = 0; k < 64; k++) {

@@ -8,12 +8,15 @@
 #     bare libsndfile + FFTW Welch loop on the same file, as a ratio.
 #  3. bench/bench_sweep.sh: 50 K-60 cases of 1.2 s simulated through
 #     simulate sweep and GNU parallel -j 2 (skip with TD_BENCH_SWEEP=0).
+# bench_history measures PostgreSQL history writes against a scratch
+# server (tests/support/pgscratch.sh) started here, when the server
+# binaries are installed; without them it measures SQLite only.
 set -eu
 BUILD=${BUILD:-build}
 BIN=${BIN:-bin}
 work=${TMPDIR:-/tmp}/turbodiag-bench.$$
 mkdir -p "$work"
-trap 'rm -rf "$work"' EXIT INT TERM
+trap 'sh tests/support/pgscratch.sh stop "$work" 2>/dev/null; rm -rf "$work"' EXIT INT TERM
 
 measure() { # label command...
     label=$1; shift
@@ -54,6 +57,9 @@ sim_run "ROSS reference rotor (3000 rpm)" fixtures/ross-reference-rotor.ini \
 sim_run "K-60 train, linear link" fixtures/k60.ini
 sim_run "K-60 train, toothed coupling 40 MW" fixtures/k60-twc-healthy-40mw.ini
 
+if TD_BENCH_PG=$(TD_PG_FSYNC=on sh tests/support/pgscratch.sh start "$work"); then
+    export TD_BENCH_PG
+fi
 for b in "$BUILD"/bench/bench_*; do
     [ -x "$b" ] || continue
     echo "== $(basename "$b")"

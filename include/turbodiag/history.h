@@ -1,8 +1,26 @@
 /*
  * Condition history: an SQLite database (libsqlite3 is used only in
- * src/history/history.c) to which every analysed recording appends its
+ * src/history/history.c) or a PostgreSQL database (libpq is used only in
+ * src/history/pg.c) to which every analysed recording appends its
  * machine, sensor, recording time, band levels, order levels and verdicts,
  * and from which the trend of each level over time is read back.
+ *
+ * Which one: every function that takes a path takes a PostgreSQL
+ * connection string there too, a postgresql:// or postgres:// URI or a
+ * libpq key=value string that starts with a libpq keyword (host=,
+ * dbname=, user=, ...); anything else is an SQLite file.  Both hold the
+ * same tables and give the same entries, counts and trends through the
+ * same functions (docs/diagnose.md, "A history on a PostgreSQL server").
+ * On PostgreSQL several writers on several computers append at once: an
+ * entry is one READ COMMITTED transaction holding an advisory lock on its
+ * (path, content id), so the replace below is atomic and no entry is lost
+ * or duplicated (src/history/pg.c).  The tables are those of the
+ * connection's current schema; meta's application_id row marks them as a
+ * history, as the SQLite header does a file, and a schema with other
+ * tables, or of another version, is refused unchanged (TD_EFORMAT).  A
+ * malformed connection string is TD_EINVAL, a server that cannot be
+ * reached or refuses the connection TD_EIO.  Messages name a PostgreSQL
+ * history by its connection string with the password as "***".
  *
  * Identity of a recording: its absolute path (realpath) together with a
  * content id, the 64-bit FNV-1a hash of the file's bytes and its size

@@ -55,9 +55,10 @@ start)
     fi
     as_server "$bindir/initdb" -D "$pg/data" -A trust -U td -E UTF8 --locale=C.UTF-8 \
         --no-sync >"$pg/initdb.log" 2>&1 || { cat "$pg/initdb.log" >&2; exit 1; }
-    # fsync off: a scratch server that a crash may lose whole.
+    # fsync off unless TD_PG_FSYNC=on (the benchmark's): a scratch server
+    # that a crash may lose whole.
     as_server "$bindir/pg_ctl" -D "$pg/data" -l "$pg/log" -w -t 60 \
-        -o "-k $pg -c listen_addresses= -c fsync=off -c max_connections=60" start \
+        -o "-k $pg -c listen_addresses= -c fsync=${TD_PG_FSYNC:-off} -c max_connections=60" start \
         >/dev/null 2>&1 || { cat "$pg/log" >&2; exit 1; }
     # The socket folder as a percent-encoded host in the URI.
     host=$(printf '%s' "$pg" | sed 's|%|%25|g; s|/|%2F|g; s| |%20|g')
