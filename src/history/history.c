@@ -220,14 +220,7 @@ static td_status whose(td_history *h, owner *who, td_error *err)
             nown++;
         else
             nother++;
-        if (used + 8 < sizeof names) {
-            int w = snprintf(names + used, sizeof names - used, "%s%s", used ? ", " : "", name);
-            used = w < 0 ? used : used + (size_t)w;
-            if (used >= sizeof names) {
-                used = sizeof names - 1;
-                memcpy(names + sizeof names - 4, "...", 4);
-            }
-        }
+        td_history_list_name(names, sizeof names, &used, name);
     }
     sqlite3_finalize(st);
     if (rc != SQLITE_DONE)
@@ -1182,6 +1175,18 @@ done:
 }
 
 /* ---- for both backends (history_impl.h) ------------------------------- */
+
+void td_history_list_name(char *names, size_t cap, size_t *used, const char *name)
+{
+    if (*used + 8 >= cap)
+        return;
+    int w = snprintf(names + *used, cap - *used, "%s%s", *used ? ", " : "", name);
+    *used = w < 0 ? *used : *used + (size_t)w;
+    if (*used >= cap) {
+        *used = cap - 1;
+        memcpy(names + cap - 4, "...", 4);
+    }
+}
 
 const char *td_history_entry_verdict(const td_history_entry *e)
 {

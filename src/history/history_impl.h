@@ -44,6 +44,10 @@ td_status td_history_entry_rows(const td_history_entry *e, const td_history_row_
  * when no rule could be evaluated, "" without rules. */
 const char *td_history_entry_verdict(const td_history_entry *e);
 
+/* Append name to the list of tables in a refusal ("a, b, c"), names of
+ * size cap with *used bytes in it; a list that does not fit ends "...". */
+void td_history_list_name(char *names, size_t cap, size_t *used, const char *name);
+
 /* td_history_check's query, the same SQL in both dialects: the recordings
  * with a verdict but no verdict row, or verdict rows but no verdict. */
 #define TD_HISTORY_SQL_INCOMPLETE_VERDICTS                                              \

@@ -161,8 +161,7 @@ static void redact(const char *in, char *out, size_t cap, char *secret, size_t n
     size_t k = 0;
     out[0] = '\0';
     secret[0] = '\0';
-    bool uri = strstr(in, "://") != NULL && td_history_pg_is_conninfo(in) &&
-               (in[0] == 'p' && strncmp(in, "postgres", 8) == 0);
+    bool uri = strncmp(in, "postgresql://", 13) == 0 || strncmp(in, "postgres://", 11) == 0;
     const char *p = in;
     if (uri) {
         const char *auth = strstr(in, "://") + 3;
@@ -313,14 +312,7 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
         const char *name = PQgetvalue(r, i, 0);
         for (size_t k = 0; k < N_OWN_TABLES; k++)
             nown += strcmp(name, own_tables[k]) == 0;
-        if (used + 8 < sizeof names) {
-            int w = snprintf(names + used, sizeof names - used, "%s%s", used ? ", " : "", name);
-            used = w < 0 ? used : used + (size_t)w;
-            if (used >= sizeof names) {
-                used = sizeof names - 1;
-                memcpy(names + sizeof names - 4, "...", 4);
-            }
-        }
+        td_history_list_name(names, sizeof names, &used, name);
     }
     PQclear(r);
     if (n == 0) {
