@@ -332,7 +332,8 @@ static void foreign_or_other_version_refused_unchanged(void **state)
     free(errs);
 }
 
-/* has_content: a stored recording's content id is known, another is not. */
+/* has_content: a stored recording's content id is known, another is not;
+ * a key=value connection string reaches the same history. */
 static void has_content_knows_stored_recordings(void **state)
 {
     (void)state;
@@ -350,6 +351,10 @@ static void has_content_knows_stored_recordings(void **state)
                      TD_OK);
     assert_false(known);
     td_history_close(hh);
+    /* The same history through a libpq key=value string. */
+    char kv[4700];
+    snprintf(kv, sizeof kv, "host=%s/pg user=td dbname=again", dir);
+    assert_int_equal(count_rows(kv), 30);
 }
 
 static void stop_server(void)
