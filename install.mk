@@ -68,10 +68,14 @@ $(BUILD)/tests/test_install.o $(BUILD)/tests/test_headers.o: install.mk
 # `pkg-config --static` link of turbodiag would fail on a stock Debian 12
 # ("cannot find -lmp3lame"); Debian ships no static libsndfile anyway, so
 # a static link takes the shared one, which brings its own codecs.
+# libpq likewise, as -lpq: Debian 12's libpq.pc lists -lpgcommon -lpgport
+# privately, which libpq-dev keeps off the linker's path, and the shared
+# libpq brings its own dependencies.
 # Written under a temporary name and renamed, so that an interrupted
 # install leaves no half file.
-TD_PC_REQUIRES     := $(filter-out sndfile,$(PKGS))
-TD_PC_LIBS_PRIVATE := $(if $(filter sndfile,$(PKGS)),-lsndfile) $(SYS_LIBS)
+TD_PC_REQUIRES     := $(filter-out sndfile libpq,$(PKGS))
+TD_PC_LIBS_PRIVATE := $(if $(filter sndfile,$(PKGS)),-lsndfile) \
+                      $(if $(filter libpq,$(PKGS)),-lpq) $(SYS_LIBS)
 define TD_PC_BODY
 prefix=$(PREFIX)
 libdir=$(patsubst $(PREFIX)/%,$${prefix}/%,$(LIBDIR))
