@@ -11,9 +11,13 @@
  * PostgreSQL handle to its td_history_pg_* counterpart below.  Nothing here
  * is public API; programs see only include/turbodiag/history.h.
  *
- * Porting an addition to the SQLite backend (a new query, a new table) is
- * one td_history_pg_* function here and in pg.c, and one dispatch line in
- * the public function.
+ * Porting an addition to the SQLite backend is one td_history_pg_*
+ * function here and in pg.c, and one dispatch line in the public function
+ * (td_history_has_content is the example).  A new table goes into both
+ * schema_sql texts and both lists of the history's own tables
+ * (own_objects in history.c, own_tables in pg.c), which decide whether a
+ * database is a history or another program's; rows an entry adds go
+ * through td_history_entry_rows, so that both backends store the same.
  */
 #ifndef TD_HISTORY_IMPL_H
 #define TD_HISTORY_IMPL_H
