@@ -272,13 +272,7 @@ static td_status check_version(td_history *h, td_error *err)
     if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_text(st, 0) != NULL)
         snprintf(version, sizeof version, "%s", (const char *)sqlite3_column_text(st, 0));
     sqlite3_finalize(st);
-    char want[32];
-    snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
-    if (strcmp(version, want) != 0)
-        return td_error_set(err, TD_EFORMAT,
-                            "%s: history schema version %s, this turbodiag reads version %s",
-                            h->path, version[0] ? version : "(none)", want);
-    return TD_OK;
+    return td_history_version_is_ours(h->path, version, err);
 }
 
 /* Whether the recordings table has the time_source column (which
@@ -1175,6 +1169,17 @@ done:
 }
 
 /* ---- for both backends (history_impl.h) ------------------------------- */
+
+td_status td_history_version_is_ours(const char *who, const char *version, td_error *err)
+{
+    char want[32];
+    snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
+    if (strcmp(version, want) != 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: history schema version %s, this turbodiag reads version %s", who,
+                            version[0] ? version : "(none)", want);
+    return TD_OK;
+}
 
 void td_history_list_name(char *names, size_t cap, size_t *used, const char *name)
 {

@@ -48,6 +48,10 @@ td_status td_history_entry_rows(const td_history_entry *e, const td_history_row_
  * when no rule could be evaluated, "" without rules. */
 const char *td_history_entry_verdict(const td_history_entry *e);
 
+/* TD_OK if version (meta's schema_version, "" when absent) is the one this
+ * turbodiag reads; TD_EFORMAT naming both otherwise. */
+td_status td_history_version_is_ours(const char *who, const char *version, td_error *err);
+
 /* Append name to the list of tables in a refusal ("a, b, c"), names of
  * size cap with *used bytes in it; a list that does not fit ends "...". */
 void td_history_list_name(char *names, size_t cap, size_t *used, const char *name);

@@ -350,13 +350,7 @@ static td_status check_version(td_history_pg *p, td_error *err)
     if (PQntuples(r) == 1)
         snprintf(version, sizeof version, "%s", PQgetvalue(r, 0, 0));
     PQclear(r);
-    char want[32];
-    snprintf(want, sizeof want, "%d", TD_HISTORY_SCHEMA_VERSION);
-    if (strcmp(version, want) != 0)
-        return td_error_set(err, TD_EFORMAT,
-                            "%s: history schema version %s, this turbodiag reads version %s",
-                            p->name, version[0] ? version : "(none)", want);
-    return TD_OK;
+    return td_history_version_is_ours(p->name, version, err);
 }
 
 /* The tables of a new history, under the creation lock so that scans
