@@ -9,9 +9,31 @@ WERROR  ?= 1
 OPT     ?= -O2
 SAN     ?=
 
-PKGS     := fftw3 sndfile jansson inih lapacke sqlite3 samplerate arpack matio zlib libpq
-PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS))
+PKGS     := fftw3 sndfile jansson inih sqlite3 samplerate zlib
+# Libraries loaded when first needed, not linked (src/dynlib/dynlib.h):
+# libmatio (src/io/matrec.c) brings HDF5, curl, GnuTLS and Kerberos, and
+# LAPACKE and ARPACK (src/modal) bring LAPACK, OpenBLAS and gfortran, and
+# libmosquitto (src/alarm/mqtt.c) OpenSSL, and libpq (src/history/pg.c,
+# a PostgreSQL history) OpenSSL, GnuTLS, Kerberos and LDAP; they cost every run of the
+# programs 20 ms of start whether or not it read a MAT file, solved a model
+# or sent an alarm (docs/benchmarks.md, issue 23 item 10).  Each soname is
+# read from the library the linker would take (the compiler's
+# -print-file-name: Debian 12's libmosquitto.pc names a wrong libdir), so
+# that the ABI loaded is the one its header describes.  The tests and benchmarks link them (some
+# write MAT files or call LAPACK themselves; linking is harmless there).
+DLOPEN_PKGS := matio lapacke arpack libmosquitto libpq
+soname_of = $(shell objdump -p "$$($(CC) -print-file-name=lib$(1).so)" 2>/dev/null | \
+              sed -n 's/^ *SONAME *//p')
+MATIO_SONAME     := $(call soname_of,matio)
+LAPACKE_SONAME   := $(call soname_of,lapacke)
+ARPACK_SONAME    := $(call soname_of,arpack)
+MOSQUITTO_SONAME := $(call soname_of,mosquitto)
+PQ_SONAME        := $(call soname_of,pq)
+$(foreach v,MATIO LAPACKE ARPACK MOSQUITTO PQ,$(if $($(v)_SONAME),,$(error the soname of \
+    $(v) was not found: is its -dev package installed (and binutils' objdump)?)))
+PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) $(DLOPEN_PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
+DLOPEN_LIBS := $(shell pkg-config --libs $(DLOPEN_PKGS)) -llapack -lblas
 
 WARN := -Wall -Wextra -Wpedantic -Wshadow -Wstrict-prototypes \
         -Wmissing-prototypes -Wformat=2 -Wundef -Wvla -Wcast-qual \
@@ -20,12 +42,15 @@ ifeq ($(WERROR),1)
 WARN += -Werror
 endif
 
-CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS)
+CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS) \
+            -DTD_MATIO_SONAME='"$(MATIO_SONAME)"' -DTD_LAPACKE_SONAME='"$(LAPACKE_SONAME)"' \
+            -DTD_ARPACK_SONAME='"$(ARPACK_SONAME)"' -DTD_MOSQUITTO_SONAME='"$(MOSQUITTO_SONAME)"' \
+            -DTD_PQ_SONAME='"$(PQ_SONAME)"'
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
 # Libraries without a pkg-config file (also listed in turbodiag.pc).
-SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -llapack -lblas -lm -pthread
+SYS_LIBS := -lcsv -lklu -lamd -lcolamd -lbtf -lsuitesparseconfig -lm -ldl -pthread
 LDLIBS   += $(PKG_LIBS) $(SYS_LIBS)
 
 LIB_SRC  := $(sort $(wildcard src/*/*.c))
@@ -64,7 +89,8 @@ all: $(LIB) $(PROGRAMS)
 # (as `make sanitize` passes) applies to these files as well.
 KERNEL_OPT ?= -O3 -funroll-loops
 KERNEL_OBJ := $(addprefix $(BUILD)/src/,newmark/newmark.o sparse/csc.o sparse/klu.o \
-                coupling/coupling.o film/film.o simulate/train.o simulate/element.o)
+                coupling/coupling.o film/film.o simulate/train.o simulate/element.o \
+                spectrum/welch.o analysis/analysis.o io/recording.o)
 $(KERNEL_OBJ): OPT = $(KERNEL_OPT)
 # The coupling's packet loop is written to vectorise across the packets
 # (src/coupling/coupling.c, eval_packets): sqrt without the errno branch
@@ -95,10 +121,10 @@ $(BIN)/diagnose: $(DIAG_OBJ) $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $(DIAG_OBJ) $(LIB) $(LDLIBS)
 
 $(BUILD)/tests/%: $(BUILD)/tests/%.o $(TEST_SUPPORT_OBJ) $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) -lcmocka
+	$(CC) $(LDFLAGS) -o $@ $< $(TEST_SUPPORT_OBJ) $(LIB) $(LDLIBS) $(DLOPEN_LIBS) -lcmocka
 
 $(BUILD)/bench/%: $(BUILD)/bench/%.o $(LIB)
-	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)
+	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS) $(DLOPEN_LIBS)
 
 $(BUILD)/tools/%: $(BUILD)/tools/%.o $(LIB)
 	$(CC) $(LDFLAGS) -o $@ $< $(LIB) $(LDLIBS)

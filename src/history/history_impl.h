@@ -121,6 +121,12 @@ td_status td_history_pg_count(td_history_pg *p, size_t *n, td_error *err);
 td_status td_history_pg_check(td_history_pg *p, td_error *err);
 td_status td_history_pg_has_content(td_history_pg *p, const char *content_id, bool *known,
                                     td_error *err);
+td_status td_history_pg_last_id(td_history_pg *p, long long *id, td_error *err);
+td_status td_history_pg_previous_levels(td_history_pg *p, const char *machine,
+                                        const char *sensor, const char *abspath,
+                                        const char *content_id, long long before_id,
+                                        td_history_levels *self, td_history_levels *prev,
+                                        td_error *err);
 td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char *sensor,
                               td_history_trend *t, td_error *err);
 

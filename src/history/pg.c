@@ -44,14 +44,75 @@
 #define _POSIX_C_SOURCE 200809L
 #include "history/history_impl.h"
 
-#include <ctype.h>
 #include <libpq-fe.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+
+#include "dynlib/dynlib.h"
+
+/* The functions of libpq, with libpq-fe.h's prototypes, loaded by the
+ * first PostgreSQL history a process opens (src/dynlib): libpq brings
+ * OpenSSL, GnuTLS, Kerberos and LDAP, some 20 shared objects that every
+ * run of the programs would load otherwise.  pq_load runs under
+ * pthread_once and pq is read only after; pq_status is the load's
+ * outcome. */
+#ifndef TD_PQ_SONAME
+#error "TD_PQ_SONAME must name libpq's soname (the Makefile passes it)"
+#endif
+static struct {
+    __typeof__(PQclear) *PQclear;
+    __typeof__(PQcmdStatus) *PQcmdStatus;
+    __typeof__(PQcmdTuples) *PQcmdTuples;
+    __typeof__(PQconnectdbParams) *PQconnectdbParams;
+    __typeof__(PQconninfoFree) *PQconninfoFree;
+    __typeof__(PQconninfoParse) *PQconninfoParse;
+    __typeof__(PQerrorMessage) *PQerrorMessage;
+    __typeof__(PQexec) *PQexec;
+    __typeof__(PQexecParams) *PQexecParams;
+    __typeof__(PQfinish) *PQfinish;
+    __typeof__(PQfreemem) *PQfreemem;
+    __typeof__(PQgetisnull) *PQgetisnull;
+    __typeof__(PQgetvalue) *PQgetvalue;
+    __typeof__(PQntuples) *PQntuples;
+    __typeof__(PQresultErrorField) *PQresultErrorField;
+    __typeof__(PQresultStatus) *PQresultStatus;
+    __typeof__(PQsetNoticeProcessor) *PQsetNoticeProcessor;
+    __typeof__(PQstatus) *PQstatus;
+} pq;
+static pthread_once_t pq_once = PTHREAD_ONCE_INIT;
+static td_error pq_status;
+
+static void pq_load(void)
+{
+    const td_dynlib_symbol syms[] = {
+        {"PQclear", false, &pq.PQclear, sizeof pq.PQclear},
+        {"PQcmdStatus", false, &pq.PQcmdStatus, sizeof pq.PQcmdStatus},
+        {"PQcmdTuples", false, &pq.PQcmdTuples, sizeof pq.PQcmdTuples},
+        {"PQconnectdbParams", false, &pq.PQconnectdbParams, sizeof pq.PQconnectdbParams},
+        {"PQconninfoFree", false, &pq.PQconninfoFree, sizeof pq.PQconninfoFree},
+        {"PQconninfoParse", false, &pq.PQconninfoParse, sizeof pq.PQconninfoParse},
+        {"PQerrorMessage", false, &pq.PQerrorMessage, sizeof pq.PQerrorMessage},
+        {"PQexec", false, &pq.PQexec, sizeof pq.PQexec},
+        {"PQexecParams", false, &pq.PQexecParams, sizeof pq.PQexecParams},
+        {"PQfinish", false, &pq.PQfinish, sizeof pq.PQfinish},
+        {"PQfreemem", false, &pq.PQfreemem, sizeof pq.PQfreemem},
+        {"PQgetisnull", false, &pq.PQgetisnull, sizeof pq.PQgetisnull},
+        {"PQgetvalue", false, &pq.PQgetvalue, sizeof pq.PQgetvalue},
+        {"PQntuples", false, &pq.PQntuples, sizeof pq.PQntuples},
+        {"PQresultErrorField", false, &pq.PQresultErrorField, sizeof pq.PQresultErrorField},
+        {"PQresultStatus", false, &pq.PQresultStatus, sizeof pq.PQresultStatus},
+        {"PQsetNoticeProcessor", false, &pq.PQsetNoticeProcessor, sizeof pq.PQsetNoticeProcessor},
+        {"PQstatus", false, &pq.PQstatus, sizeof pq.PQstatus},
+    };
+    td_error_clear(&pq_status);
+    td_dynlib_load(TD_PQ_SONAME, "a PostgreSQL history", "libpq5", syms,
+                   sizeof syms / sizeof syms[0], &pq_status);
+}
 
 struct td_history_pg {
     PGconn *c;
@@ -236,14 +297,14 @@ static void clean_message(const td_history_pg *p, const char *msg, char *out, si
  * message (never the SQL). */
 static td_status query_error(td_history_pg *p, PGresult *r, const char *what, td_error *err)
 {
-    const char *m = r != NULL ? PQresultErrorField(r, PG_DIAG_MESSAGE_PRIMARY) : NULL;
+    const char *m = r != NULL ? pq.PQresultErrorField(r, PG_DIAG_MESSAGE_PRIMARY) : NULL;
     char msg[512];
-    clean_message(p, m != NULL ? m : PQerrorMessage(p->c), msg, sizeof msg);
+    clean_message(p, m != NULL ? m : pq.PQerrorMessage(p->c), msg, sizeof msg);
     return td_error_set(err, TD_EIO, "%s: %s: %s", p->name, what, msg);
 }
 
 /* Run a statement with text parameters (NULL for SQL NULL); *out gets the
- * result of a query (caller PQclear()s) or NULL to discard it. */
+ * result of a query (caller pq.PQclear()s) or NULL to discard it. */
 static td_status run(td_history_pg *p, const char *sql, int n, const char *const *params,
                      const char *what, PGresult **out, td_error *err)
 {
@@ -251,17 +312,17 @@ static td_status run(td_history_pg *p, const char *sql, int n, const char *const
         *out = NULL;
     /* Without parameters the simple protocol, which takes several
      * statements at once (the schema). */
-    PGresult *r = n == 0 ? PQexec(p->c, sql) : PQexecParams(p->c, sql, n, NULL, params, NULL, NULL, 0);
-    ExecStatusType s = r != NULL ? PQresultStatus(r) : PGRES_FATAL_ERROR;
+    PGresult *r = n == 0 ? pq.PQexec(p->c, sql) : pq.PQexecParams(p->c, sql, n, NULL, params, NULL, NULL, 0);
+    ExecStatusType s = r != NULL ? pq.PQresultStatus(r) : PGRES_FATAL_ERROR;
     if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
         td_status st = query_error(p, r, what, err);
-        PQclear(r);
+        pq.PQclear(r);
         return st;
     }
     if (out != NULL)
         *out = r;
     else
-        PQclear(r);
+        pq.PQclear(r);
     return TD_OK;
 }
 
@@ -278,7 +339,7 @@ static const char *real_param(char *buf, size_t n, double v)
 /* A double column; NAN for NULL. */
 static double real_col(const PGresult *r, int row, int col)
 {
-    return PQgetisnull(r, row, col) ? NAN : strtod(PQgetvalue(r, row, col), NULL);
+    return pq.PQgetisnull(r, row, col) ? NAN : strtod(pq.PQgetvalue(r, row, col), NULL);
 }
 
 /* Libpq prints notices (CREATE ... IF NOT EXISTS, a lock wait warning) to
@@ -305,16 +366,16 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
                        0, NULL, "cannot list the tables", &r, err);
     if (st != TD_OK)
         return st;
-    int n = PQntuples(r);
+    int n = pq.PQntuples(r);
     size_t nown = 0, used = 0;
     char names[400] = "";
     for (int i = 0; i < n; i++) {
-        const char *name = PQgetvalue(r, i, 0);
+        const char *name = pq.PQgetvalue(r, i, 0);
         for (size_t k = 0; k < N_OWN_TABLES; k++)
             nown += strcmp(name, own_tables[k]) == 0;
         td_history_list_name(names, sizeof names, &used, name);
     }
-    PQclear(r);
+    pq.PQclear(r);
     if (n == 0) {
         *empty = true;
         return TD_OK;
@@ -324,9 +385,9 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
         if ((st = run(p, "SELECT value FROM meta WHERE key = 'application_id'", 0, NULL,
                       "cannot read the history's meta table", &r, err)) != TD_OK)
             return st;
-        if (PQntuples(r) == 1)
-            snprintf(app, sizeof app, "%s", PQgetvalue(r, 0, 0));
-        PQclear(r);
+        if (pq.PQntuples(r) == 1)
+            snprintf(app, sizeof app, "%s", pq.PQgetvalue(r, 0, 0));
+        pq.PQclear(r);
         char want[32];
         snprintf(want, sizeof want, "0x%08lx", (unsigned long)TD_HISTORY_APPLICATION_ID);
         if (strcmp(app, want) == 0)
@@ -347,9 +408,9 @@ static td_status check_version(td_history_pg *p, td_error *err)
     if (st != TD_OK)
         return st;
     char version[32] = "";
-    if (PQntuples(r) == 1)
-        snprintf(version, sizeof version, "%s", PQgetvalue(r, 0, 0));
-    PQclear(r);
+    if (pq.PQntuples(r) == 1)
+        snprintf(version, sizeof version, "%s", pq.PQgetvalue(r, 0, 0));
+    pq.PQclear(r);
     return td_history_version_is_ours(p->name, version, err);
 }
 
@@ -383,7 +444,7 @@ static td_status create_or_check(td_history_pg *p, td_error *err)
     }
     if (st == TD_OK)
         return run(p, "COMMIT", 0, NULL, "cannot write the history", NULL, err);
-    PQclear(PQexec(p->c, "ROLLBACK"));
+    pq.PQclear(pq.PQexec(p->c, "ROLLBACK"));
     return st;
 }
 
@@ -397,33 +458,39 @@ td_history_pg *td_history_pg_open(const char *conninfo, td_history_pg_mode mode,
         return NULL;
     }
     redact(conninfo, p->name, sizeof p->name, p->secret, sizeof p->secret);
+    pthread_once(&pq_once, pq_load);
+    if (pq_status.code != TD_OK) {
+        td_error_set(err, pq_status.code, "%s: %s", p->name, pq_status.msg);
+        free(p);
+        return NULL;
+    }
     char *perr = NULL;
-    PQconninfoOption *opts = PQconninfoParse(conninfo, &perr);
+    PQconninfoOption *opts = pq.PQconninfoParse(conninfo, &perr);
     if (opts == NULL) {
         char msg[512];
         clean_message(p, perr != NULL ? perr : "out of memory", msg, sizeof msg);
         td_error_set(err, TD_EINVAL, "%s: not a valid PostgreSQL connection string: %s",
                      p->name, msg);
-        PQfreemem(perr);
+        pq.PQfreemem(perr);
         td_history_pg_close(p);
         return NULL;
     }
-    PQconninfoFree(opts);
+    pq.PQconninfoFree(opts);
     /* A server that does not answer fails the connection after
      * connect_timeout seconds (10 unless the string sets it: later values
      * override earlier ones), instead of waiting for the TCP timeout. */
     const char *const keys[] = {"connect_timeout", "application_name", "dbname", NULL};
     const char *const vals[] = {"10", "turbodiag", conninfo, NULL};
-    p->c = PQconnectdbParams(keys, vals, 1);
-    if (p->c == NULL || PQstatus(p->c) != CONNECTION_OK) {
+    p->c = pq.PQconnectdbParams(keys, vals, 1);
+    if (p->c == NULL || pq.PQstatus(p->c) != CONNECTION_OK) {
         char msg[512];
-        clean_message(p, p->c != NULL ? PQerrorMessage(p->c) : "out of memory", msg,
+        clean_message(p, p->c != NULL ? pq.PQerrorMessage(p->c) : "out of memory", msg,
                       sizeof msg);
         td_error_set(err, TD_EIO, "%s: cannot connect to the history: %s", p->name, msg);
         td_history_pg_close(p);
         return NULL;
     }
-    PQsetNoticeProcessor(p->c, silent_notice, NULL);
+    pq.PQsetNoticeProcessor(p->c, silent_notice, NULL);
     /* Doubles as text exact to the bit (extra_float_digits > 0 gives the
      * shortest exact form from PostgreSQL 12 on), so that the trend is the
      * SQLite one; a reader's session writes nothing. */
@@ -457,7 +524,8 @@ void td_history_pg_close(td_history_pg *p)
     if (p == NULL)
         return;
     /* The server rolls back a transaction left open. */
-    PQfinish(p->c);
+    if (p->c != NULL)
+        pq.PQfinish(p->c);
     free(p);
 }
 
@@ -483,21 +551,21 @@ td_status td_history_pg_commit(td_history_pg *p, td_error *err)
     if (!p->in_tx)
         return td_error_set(err, TD_EINTERNAL, "%s: no transaction to commit", p->name);
     p->in_tx = false;
-    PGresult *r = PQexec(p->c, "COMMIT");
+    PGresult *r = pq.PQexec(p->c, "COMMIT");
     /* COMMIT of a transaction a failed statement aborted answers ROLLBACK. */
-    bool ok = r != NULL && PQresultStatus(r) == PGRES_COMMAND_OK &&
-              strcmp(PQcmdStatus(r), "COMMIT") == 0;
+    bool ok = r != NULL && pq.PQresultStatus(r) == PGRES_COMMAND_OK &&
+              strcmp(pq.PQcmdStatus(r), "COMMIT") == 0;
     td_status st = ok ? TD_OK : query_error(p, r, "cannot write the history", err);
-    if (!ok && r != NULL && PQresultStatus(r) == PGRES_COMMAND_OK)
+    if (!ok && r != NULL && pq.PQresultStatus(r) == PGRES_COMMAND_OK)
         st = td_error_set(err, TD_EIO, "%s: the entry was rolled back by the server", p->name);
-    PQclear(r);
+    pq.PQclear(r);
     return st;
 }
 
 void td_history_pg_rollback(td_history_pg *p)
 {
     if (p->in_tx)
-        PQclear(PQexec(p->c, "ROLLBACK"));
+        pq.PQclear(pq.PQexec(p->c, "ROLLBACK"));
     p->in_tx = false;
 }
 
@@ -572,8 +640,8 @@ td_status td_history_pg_put(td_history_pg *p, const td_history_entry *e, const c
     if (st != TD_OK)
         return st;
     if (replaced != NULL)
-        *replaced = atoi(PQcmdTuples(res)) > 0;
-    PQclear(res);
+        *replaced = atoi(pq.PQcmdTuples(res)) > 0;
+    pq.PQclear(res);
 
     char b[7][32];
     const char *v[PG_PARAMS_MAX] = {
@@ -599,8 +667,8 @@ td_status td_history_pg_put(td_history_pg *p, const td_history_entry *e, const c
                   PG_PARAMS_MAX, v, "cannot insert the recording", &res, err)) != TD_OK)
         return st;
     pg_rows rows = {.p = p};
-    snprintf(rows.id, sizeof rows.id, "%s", PQgetvalue(res, 0, 0));
-    PQclear(res);
+    snprintf(rows.id, sizeof rows.id, "%s", pq.PQgetvalue(res, 0, 0));
+    pq.PQclear(res);
     const td_history_row_sink sink = {
         .ctx = &rows, .band = pg_band, .order = pg_order, .verdict = pg_verdict};
     return td_history_entry_rows(e, &sink, err);
@@ -617,8 +685,8 @@ static td_status query_int(td_history_pg *p, const char *sql, const char *param,
         run(p, sql, param != NULL ? 1 : 0, &param, "cannot read the history", &r, err);
     if (st != TD_OK)
         return st;
-    *n = PQntuples(r) > 0 ? strtoll(PQgetvalue(r, 0, 0), NULL, 10) : 0;
-    PQclear(r);
+    *n = pq.PQntuples(r) > 0 ? strtoll(pq.PQgetvalue(r, 0, 0), NULL, 10) : 0;
+    pq.PQclear(r);
     return TD_OK;
 }
 
@@ -670,7 +738,7 @@ td_status td_history_pg_check(td_history_pg *p, td_error *err)
 
 static void copy_text(char *dst, size_t n, const PGresult *r, int row, int col)
 {
-    snprintf(dst, n, "%s", PQgetisnull(r, row, col) ? "" : PQgetvalue(r, row, col));
+    snprintf(dst, n, "%s", pq.PQgetisnull(r, row, col) ? "" : pq.PQgetvalue(r, row, col));
 }
 
 /* The level rows of bands or orders, in the order the SQLite backend reads
@@ -688,12 +756,12 @@ static td_status read_levels(td_history_pg *p, td_history_build *b, bool orders,
              orders ? "order_levels" : "band_levels");
     PGresult *r = NULL;
     td_status st = run(p, sql, 2, filter, "trend query", &r, err);
-    for (int i = 0; st == TD_OK && i < PQntuples(r); i++)
-        st = td_history_build_level(b, orders, PQgetvalue(r, i, 0), PQgetvalue(r, i, 1),
-                                    PQgetvalue(r, i, 2), real_col(r, i, 3), real_col(r, i, 4),
-                                    strtoll(PQgetvalue(r, i, 6), NULL, 10),
-                                    (size_t)strtoull(PQgetvalue(r, i, 5), NULL, 10), err);
-    PQclear(r);
+    for (int i = 0; st == TD_OK && i < pq.PQntuples(r); i++)
+        st = td_history_build_level(b, orders, pq.PQgetvalue(r, i, 0), pq.PQgetvalue(r, i, 1),
+                                    pq.PQgetvalue(r, i, 2), real_col(r, i, 3), real_col(r, i, 4),
+                                    strtoll(pq.PQgetvalue(r, i, 6), NULL, 10),
+                                    (size_t)strtoull(pq.PQgetvalue(r, i, 5), NULL, 10), err);
+    pq.PQclear(r);
     if (st == TD_OK)
         td_history_build_series_end(b);
     return st;
@@ -716,7 +784,7 @@ td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char 
              "FROM recordings WHERE ($1::text = '' OR machine = $1) AND "
              "($2::text = '' OR sensor = $2) ORDER BY recorded_at_s, id",
              2, filter, "record query", &r, err);
-    for (int i = 0; st == TD_OK && i < PQntuples(r); i++) {
+    for (int i = 0; st == TD_OK && i < pq.PQntuples(r); i++) {
         td_history_record *rec = NULL;
         if ((st = td_history_build_record(&b, &rec, err)) != TD_OK)
             break;
@@ -726,9 +794,9 @@ td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char 
         rec->recorded_t_s = real_col(r, i, 3);
         copy_text(rec->verdict, sizeof rec->verdict, r, i, 4);
         copy_text(rec->time_source, sizeof rec->time_source, r, i, 5);
-        rec->id = strtoll(PQgetvalue(r, i, 6), NULL, 10);
+        rec->id = strtoll(pq.PQgetvalue(r, i, 6), NULL, 10);
     }
-    PQclear(r);
+    pq.PQclear(r);
     if (st == TD_OK)
         st = td_history_build_index(&b, err);
     if (st == TD_OK)
@@ -736,6 +804,76 @@ td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char 
     if (st == TD_OK)
         st = read_levels(p, &b, true, filter, err);
     td_history_build_free(&b);
-    PQclear(PQexec(p->c, st == TD_OK ? "COMMIT" : "ROLLBACK"));
+    pq.PQclear(pq.PQexec(p->c, st == TD_OK ? "COMMIT" : "ROLLBACK"));
     return st;
+}
+
+/* ---- the verdict before a recording's (alarms) ------------------------- */
+
+td_status td_history_pg_last_id(td_history_pg *p, long long *id, td_error *err)
+{
+    return query_int(p, "SELECT coalesce(max(id), 0) FROM recordings", NULL, id, err);
+}
+
+/* The recording row of r (id, path, content_id, recorded_at_s,
+ * time_source, verdict), if any, and its verdict rows in fault order
+ * (byte order, as SQLite's). */
+static td_status pg_levels(td_history_pg *p, const char *sql, int n, const char *const *params,
+                           td_history_levels *out, td_error *err)
+{
+    memset(out, 0, sizeof *out);
+    PGresult *r = NULL;
+    td_status st = run(p, sql, n, params, "cannot read the history", &r, err);
+    if (st != TD_OK || pq.PQntuples(r) == 0) {
+        pq.PQclear(r);
+        return st;
+    }
+    out->found = true;
+    out->id = strtoll(pq.PQgetvalue(r, 0, 0), NULL, 10);
+    copy_text(out->path, sizeof out->path, r, 0, 1);
+    copy_text(out->content_id, sizeof out->content_id, r, 0, 2);
+    out->recorded_t_s = real_col(r, 0, 3);
+    copy_text(out->time_source, sizeof out->time_source, r, 0, 4);
+    copy_text(out->verdict, sizeof out->verdict, r, 0, 5);
+    const char *id = pq.PQgetvalue(r, 0, 0);
+    PGresult *v = NULL;
+    st = run(p,
+             "SELECT fault, level FROM verdicts WHERE recording_id = $1 "
+             "ORDER BY fault COLLATE \"C\"",
+             1, &id, "cannot read the history", &v, err);
+    for (int i = 0; st == TD_OK && i < pq.PQntuples(v) && out->nfaults < TD_RULES_FAULT_COUNT;
+         i++) {
+        copy_text(out->fault[out->nfaults], sizeof out->fault[0], v, i, 0);
+        copy_text(out->level[out->nfaults], sizeof out->level[0], v, i, 1);
+        out->nfaults++;
+    }
+    pq.PQclear(v);
+    pq.PQclear(r);
+    return st;
+}
+
+td_status td_history_pg_previous_levels(td_history_pg *p, const char *machine,
+                                        const char *sensor, const char *abspath,
+                                        const char *content_id, long long before_id,
+                                        td_history_levels *self, td_history_levels *prev,
+                                        td_error *err)
+{
+    static const char cols[] = "SELECT id, path, content_id, recorded_at_s, time_source, verdict "
+                               "FROM recordings ";
+    char sql[512];
+    td_status st = TD_OK;
+    if (self != NULL) {
+        const char *key[2] = {content_id, abspath};
+        snprintf(sql, sizeof sql, "%sWHERE content_id = $1 AND path = $2", cols);
+        if ((st = pg_levels(p, sql, 2, key, self, err)) != TD_OK)
+            return st;
+    }
+    char before[32];
+    snprintf(before, sizeof before, "%lld", before_id);
+    const char *v[5] = {machine, sensor, before, content_id, abspath};
+    snprintf(sql, sizeof sql,
+             "%sWHERE machine = $1 AND sensor = $2 AND id <= $3 AND NOT (content_id = $4 AND "
+             "path = $5) ORDER BY recorded_at_s DESC, id DESC LIMIT 1",
+             cols);
+    return pg_levels(p, sql, 5, v, prev, err);
 }
