@@ -179,6 +179,48 @@ static void four_scans_at_once_store_1000_as_sqlite(void **state)
     }
 }
 
+/* The verdict before a recording's (the alarms' question) is the same
+ * entry in both backends: for a recording of M2, M2's latest other entry
+ * stored (td_history_previous_levels), its last recording. */
+static void previous_levels_as_sqlite(void **state)
+{
+    (void)state;
+    char hist[4700], lite[4300], rec[4300], id[TD_HISTORY_ID_MAX];
+    db_uri(hist, sizeof hist, "td", "fleet");
+    snprintf(lite, sizeof lite, "%s/fleet.db", dir);
+    snprintf(rec, sizeof rec, "%s/m2/r0100.wav", dir);
+    td_error err;
+    assert_int_equal(td_history_content_id(rec, id, &err), TD_OK);
+    td_history_levels self[2], prev[2];
+    const char *names[2] = {hist, lite};
+    for (int b = 0; b < 2; b++) {
+        td_history *h = td_history_open_readonly(names[b], &err);
+        if (h == NULL)
+            fail_msg("%s", err.msg);
+        long long last = 0;
+        assert_int_equal(td_history_last_id(h, &last, &err), TD_OK);
+        assert_true(last >= MACHINES * PER_MACHINE);
+        if (td_history_previous_levels(h, "M2", "B1", rec, id, last, &self[b], &prev[b], &err) !=
+            TD_OK)
+            fail_msg("%s", err.msg);
+        td_history_close(h);
+        assert_true(self[b].found);
+        assert_true(prev[b].found);
+        assert_non_null(strstr(prev[b].path, "/m2/r0249.wav"));
+        td_assert_near(prev[b].recorded_t_s - self[b].recorded_t_s, 149 * 3600.0, 0.0);
+        assert_true(prev[b].nfaults >= 1);
+    }
+    assert_string_equal(prev[0].path, prev[1].path);
+    assert_string_equal(prev[0].content_id, prev[1].content_id);
+    assert_string_equal(prev[0].verdict, prev[1].verdict);
+    assert_string_equal(prev[0].time_source, prev[1].time_source);
+    assert_int_equal(prev[0].nfaults, prev[1].nfaults);
+    for (size_t f = 0; f < prev[0].nfaults; f++) {
+        assert_string_equal(prev[0].fault[f], prev[1].fault[f]);
+        assert_string_equal(prev[0].level[f], prev[1].level[f]);
+    }
+}
+
 /* The same 30 recordings scanned by three scans at once, then once more:
  * each recording is one entry (replaced, never duplicated). */
 static void concurrent_rescans_replace(void **state)
@@ -411,6 +453,7 @@ int main(void)
     }
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(four_scans_at_once_store_1000_as_sqlite),
+        cmocka_unit_test(previous_levels_as_sqlite),
         cmocka_unit_test(concurrent_rescans_replace),
         cmocka_unit_test(has_content_knows_stored_recordings),
         cmocka_unit_test(gnu_parallel_sshlogin_writes_to_one_server),

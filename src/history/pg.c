@@ -40,6 +40,10 @@
  * Messages name the history by its connection string with the password
  * replaced by "***" (and any libpq message that repeats the password
  * masked the same way), and never quote SQL.
+ *
+ * libpq is loaded by the first PostgreSQL history a process opens
+ * (src/dynlib), not linked: a run that uses an SQLite history or none
+ * never loads it and the twenty libraries it brings.
  */
 #define _POSIX_C_SOURCE 200809L
 #include "history/history_impl.h"
@@ -809,6 +813,12 @@ td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char 
 }
 
 /* ---- the verdict before a recording's (alarms) ------------------------- */
+
+/* As history.c's.  One difference with writers at once: PostgreSQL hands
+ * out ids at INSERT and transactions commit in any order, so an entry with
+ * an id at most before_id may still commit after td_history_last_id was
+ * asked (SQLite's writers take turns, and its ids follow the commits).
+ * Such an entry is one another process was writing at that moment. */
 
 td_status td_history_pg_last_id(td_history_pg *p, long long *id, td_error *err)
 {
