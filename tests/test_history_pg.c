@@ -12,7 +12,8 @@
  * duplicate; GNU parallel --sshlogin : (the fleet form of docs/diagnose.md)
  * writes to the server as well; and the error paths: a malformed URI, a
  * server that is down, a role the server refuses, another program's
- * database and another schema version, each with its exit status, the
+ * database (and the history beside it in a schema of its own) and another
+ * schema version, each with its exit status, the
  * password never shown, and no output written. */
 #define _XOPEN_SOURCE 700
 #include "tdtest.h"
@@ -354,6 +355,19 @@ static void foreign_or_other_version_refused_unchanged(void **state)
     /* Untouched: no history table was added. */
     sql_on("otherapp", "DO $$ BEGIN IF (SELECT count(*) FROM pg_tables WHERE schemaname = "
                       "'public') <> 1 THEN RAISE EXCEPTION 'tables added'; END IF; END $$");
+
+    /* The same database with the history in a schema of its own
+     * (search_path through libpq's options): accepted, users untouched. */
+    sql_on("otherapp", "CREATE SCHEMA td");
+    char own[4800];
+    snprintf(own, sizeof own, "%s?options=-csearch_path%%3Dtd", h);
+    snprintf(cmd, sizeof cmd, "%s " OPTS " --history '%s' '%s/m1/r0001.wav' >/dev/null", diag,
+             own, dir);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    assert_int_equal(count_rows(own), 1);
+    sql_on("otherapp", "DO $$ BEGIN IF (SELECT count(*) FROM public.users) <> 1 OR "
+                       "(SELECT count(*) FROM pg_tables WHERE schemaname = 'td') <> 5 "
+                       "THEN RAISE EXCEPTION 'not apart'; END IF; END $$");
 
     make_db("future");
     db_uri(h, sizeof h, "td", "future");
