@@ -9,12 +9,13 @@
  * store exactly 1,000 entries, each machine's apart, and diagnose trend
  * prints byte for byte what it prints for the same scans into an SQLite
  * history; concurrent scans of the same recordings replace, never
- * duplicate; td_history_previous_levels answers as on SQLite; GNU parallel --sshlogin : (the fleet form of docs/fleet.md)
- * writes to the server as well; and the error paths: a malformed URI, a
- * server that is down, a role the server refuses, another program's
- * database (and the history beside it in a schema of its own) and another
- * schema version, each with its exit status, the
- * password never shown, and no output written. */
+ * duplicate; td_history_previous_levels answers as on SQLite; GNU
+ * parallel --sshlogin : (the fleet form of docs/fleet.md) writes to the
+ * server as well; and the error paths: a malformed URI, a server that is
+ * down, a role the server refuses, another program's database (and the
+ * history beside it in a schema of its own) and another schema version,
+ * each with its exit status, the password never shown, and no output
+ * written. */
 #define _XOPEN_SOURCE 700
 #include "tdtest.h"
 
