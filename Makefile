@@ -13,21 +13,23 @@ PKGS     := fftw3 sndfile jansson inih sqlite3 samplerate zlib
 # Libraries loaded when first needed, not linked (src/dynlib/dynlib.h):
 # libmatio (src/io/matrec.c) brings HDF5, curl, GnuTLS and Kerberos, and
 # LAPACKE and ARPACK (src/modal) bring LAPACK, OpenBLAS and gfortran, and
-# libmosquitto (src/alarm/mqtt.c) OpenSSL; they cost every run of the
+# libmosquitto (src/alarm/mqtt.c) OpenSSL, and libpq (src/history/pg.c,
+# a PostgreSQL history) OpenSSL, GnuTLS, Kerberos and LDAP; they cost every run of the
 # programs 20 ms of start whether or not it read a MAT file, solved a model
 # or sent an alarm (docs/benchmarks.md, issue 23 item 10).  Each soname is
 # read from the library the linker would take (the compiler's
 # -print-file-name: Debian 12's libmosquitto.pc names a wrong libdir), so
 # that the ABI loaded is the one its header describes.  The tests and benchmarks link them (some
 # write MAT files or call LAPACK themselves; linking is harmless there).
-DLOPEN_PKGS := matio lapacke arpack libmosquitto
+DLOPEN_PKGS := matio lapacke arpack libmosquitto libpq
 soname_of = $(shell objdump -p "$$($(CC) -print-file-name=lib$(1).so)" 2>/dev/null | \
               sed -n 's/^ *SONAME *//p')
 MATIO_SONAME     := $(call soname_of,matio)
 LAPACKE_SONAME   := $(call soname_of,lapacke)
 ARPACK_SONAME    := $(call soname_of,arpack)
 MOSQUITTO_SONAME := $(call soname_of,mosquitto)
-$(foreach v,MATIO LAPACKE ARPACK MOSQUITTO,$(if $($(v)_SONAME),,$(error the soname of \
+PQ_SONAME        := $(call soname_of,pq)
+$(foreach v,MATIO LAPACKE ARPACK MOSQUITTO PQ,$(if $($(v)_SONAME),,$(error the soname of \
     $(v) was not found: is its -dev package installed (and binutils' objdump)?)))
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) $(DLOPEN_PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
@@ -42,7 +44,8 @@ endif
 
 CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS) \
             -DTD_MATIO_SONAME='"$(MATIO_SONAME)"' -DTD_LAPACKE_SONAME='"$(LAPACKE_SONAME)"' \
-            -DTD_ARPACK_SONAME='"$(ARPACK_SONAME)"' -DTD_MOSQUITTO_SONAME='"$(MOSQUITTO_SONAME)"'
+            -DTD_ARPACK_SONAME='"$(ARPACK_SONAME)"' -DTD_MOSQUITTO_SONAME='"$(MOSQUITTO_SONAME)"' \
+            -DTD_PQ_SONAME='"$(PQ_SONAME)"'
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
