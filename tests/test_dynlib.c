@@ -73,11 +73,41 @@ static void destination_of_the_wrong_size_is_refused(void **state)
     assert_int_equal(small, 7);
 }
 
+/* td_dynlib_ensure: the first call loads and fills the table, the later
+ * ones do not load again (the table stays as filled), and a failure is
+ * the same failure on every call. */
+static struct {
+    unary_fn cos;
+} table;
+static const td_dynlib_symbol table_syms[] = {TD_DYNLIB_SYM(table, cos)};
+
+static void ensure_loads_once_and_keeps_its_outcome(void **state)
+{
+    (void)state;
+    static td_dynlib good = TD_DYNLIB_INIT("libm.so.6", "the test", NULL, table_syms);
+    static td_dynlib bad =
+        TD_DYNLIB_INIT("libtd-no-such-library.so.7", "reading X files", "libx7", table_syms);
+    td_error err;
+    td_error_clear(&err);
+    assert_int_equal(td_dynlib_ensure(&good, &err), TD_OK);
+    assert_true(table.cos(0.5) == cos(0.5));
+    table.cos = NULL; /* a second load would write it again */
+    assert_int_equal(td_dynlib_ensure(&good, &err), TD_OK);
+    assert_null(table.cos);
+    for (int i = 0; i < 2; i++) {
+        td_error_clear(&err);
+        assert_int_equal(td_dynlib_ensure(&bad, &err), TD_EIO);
+        assert_non_null(strstr(err.msg, "reading X files needs libtd-no-such-library.so.7"));
+    }
+    assert_null(table.cos);
+}
+
 static const struct CMUnitTest tests[] = {
     cmocka_unit_test(loads_symbols_of_a_library),
     cmocka_unit_test(missing_library_is_named_with_its_package),
     cmocka_unit_test(missing_required_symbol_writes_nothing),
     cmocka_unit_test(destination_of_the_wrong_size_is_refused),
+    cmocka_unit_test(ensure_loads_once_and_keeps_its_outcome),
 };
 
 TD_TEST_MAIN("dynlib", tests)

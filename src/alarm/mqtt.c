@@ -15,7 +15,6 @@
 #include "mqtt.h"
 
 #include <mosquitto.h>
-#include <pthread.h>
 #include <stdbool.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -32,8 +31,7 @@
 
 /* The functions of libmosquitto, with mosquitto.h's prototypes, by the
  * soname the build linked against (TD_MOSQUITTO_SONAME).  Written once by
- * mq_load under pthread_once and read only after; mq_status is the load's
- * outcome, a fact of the process. */
+ * td_dynlib_ensure under mq_lib's lock and read only after. */
 #ifndef TD_MOSQUITTO_SONAME
 #error "TD_MOSQUITTO_SONAME must name libmosquitto's soname (the Makefile passes it)"
 #endif
@@ -52,30 +50,22 @@ static struct {
     __typeof__(mosquitto_strerror) *mosquitto_strerror;
     __typeof__(mosquitto_username_pw_set) *mosquitto_username_pw_set;
 } mq;
-static pthread_once_t mq_once = PTHREAD_ONCE_INIT;
-static td_error mq_status;
-
-static void mq_load(void)
-{
-    const td_dynlib_symbol syms[] = {
-        {"mosquitto_connack_string", false, &mq.mosquitto_connack_string, sizeof mq.mosquitto_connack_string},
-        {"mosquitto_connect_async", false, &mq.mosquitto_connect_async, sizeof mq.mosquitto_connect_async},
-        {"mosquitto_connect_callback_set", false, &mq.mosquitto_connect_callback_set, sizeof mq.mosquitto_connect_callback_set},
-        {"mosquitto_destroy", false, &mq.mosquitto_destroy, sizeof mq.mosquitto_destroy},
-        {"mosquitto_disconnect", false, &mq.mosquitto_disconnect, sizeof mq.mosquitto_disconnect},
-        {"mosquitto_lib_cleanup", false, &mq.mosquitto_lib_cleanup, sizeof mq.mosquitto_lib_cleanup},
-        {"mosquitto_lib_init", false, &mq.mosquitto_lib_init, sizeof mq.mosquitto_lib_init},
-        {"mosquitto_loop", false, &mq.mosquitto_loop, sizeof mq.mosquitto_loop},
-        {"mosquitto_new", false, &mq.mosquitto_new, sizeof mq.mosquitto_new},
-        {"mosquitto_publish", false, &mq.mosquitto_publish, sizeof mq.mosquitto_publish},
-        {"mosquitto_publish_callback_set", false, &mq.mosquitto_publish_callback_set, sizeof mq.mosquitto_publish_callback_set},
-        {"mosquitto_strerror", false, &mq.mosquitto_strerror, sizeof mq.mosquitto_strerror},
-        {"mosquitto_username_pw_set", false, &mq.mosquitto_username_pw_set, sizeof mq.mosquitto_username_pw_set},
-    };
-    td_error_clear(&mq_status);
-    td_dynlib_load(TD_MOSQUITTO_SONAME, "MQTT alarms", "libmosquitto1", syms,
-                   sizeof syms / sizeof syms[0], &mq_status);
-}
+static const td_dynlib_symbol mq_syms[] = {
+    TD_DYNLIB_SYM(mq, mosquitto_connack_string),
+    TD_DYNLIB_SYM(mq, mosquitto_connect_async),
+    TD_DYNLIB_SYM(mq, mosquitto_connect_callback_set),
+    TD_DYNLIB_SYM(mq, mosquitto_destroy),
+    TD_DYNLIB_SYM(mq, mosquitto_disconnect),
+    TD_DYNLIB_SYM(mq, mosquitto_lib_cleanup),
+    TD_DYNLIB_SYM(mq, mosquitto_lib_init),
+    TD_DYNLIB_SYM(mq, mosquitto_loop),
+    TD_DYNLIB_SYM(mq, mosquitto_new),
+    TD_DYNLIB_SYM(mq, mosquitto_publish),
+    TD_DYNLIB_SYM(mq, mosquitto_publish_callback_set),
+    TD_DYNLIB_SYM(mq, mosquitto_strerror),
+    TD_DYNLIB_SYM(mq, mosquitto_username_pw_set),
+};
+static td_dynlib mq_lib = TD_DYNLIB_INIT(TD_MOSQUITTO_SONAME, "MQTT alarms", "libmosquitto1", mq_syms);
 
 struct td_alarm_mqtt {
     td_alarm_mqtt_url url;
@@ -156,11 +146,8 @@ static double now_s(void)
 
 td_alarm_mqtt *td_alarm_mqtt_alloc(const td_alarm_mqtt_url *u, double timeout_s, td_error *err)
 {
-    pthread_once(&mq_once, mq_load);
-    if (mq_status.code != TD_OK) {
-        td_error_set(err, mq_status.code, "%s", mq_status.msg);
+    if (td_dynlib_ensure(&mq_lib, err) != TD_OK)
         return NULL;
-    }
     td_alarm_mqtt *m = calloc(1, sizeof *m);
     if (m == NULL) {
         td_error_set(err, TD_ENOMEM, "out of memory for the MQTT client");

@@ -40,3 +40,19 @@ td_status td_dynlib_load(const char *soname, const char *what, const char *packa
         memcpy(syms[i].dest, &addr[i], sizeof addr[i]);
     return TD_OK;
 }
+
+td_status td_dynlib_ensure(td_dynlib *lib, td_error *err)
+{
+    pthread_mutex_lock(&lib->lock);
+    if (!lib->tried) {
+        td_error_clear(&lib->status);
+        td_dynlib_load(lib->soname, lib->what, lib->package, lib->syms, lib->nsyms,
+                       &lib->status);
+        lib->tried = true;
+    }
+    td_status st = lib->status.code;
+    if (st != TD_OK)
+        td_error_set(err, st, "%s", lib->status.msg);
+    pthread_mutex_unlock(&lib->lock);
+    return st;
+}

@@ -14,13 +14,17 @@
  *
  * Ownership: the loaded library stays loaded for the process (dlclose is
  * never called: function pointers into it may be held anywhere).  Nothing
- * here prints or keeps error state; td_dynlib_load() is safe to call from
- * several threads at once (dlopen and dlsym are), though callers resolve
- * their table once (pthread_once) so that it is written by one thread.
+ * here prints.  A user file declares one static td_dynlib (TD_DYNLIB_INIT)
+ * over its static table of pointers and calls td_dynlib_ensure() before
+ * the first call through the table: the first caller loads, under the
+ * td_dynlib's mutex, so that the table is written once and read only
+ * after; the outcome is kept in the td_dynlib (a fact of the process, the
+ * same for every later caller), not as error state of a call.
  */
 #ifndef TURBODIAG_DYNLIB_H
 #define TURBODIAG_DYNLIB_H
 
+#include <pthread.h>
 #include <stdbool.h>
 #include <stddef.h>
 #include "turbodiag/error.h"
@@ -38,6 +42,28 @@ typedef struct td_dynlib_symbol {
     void *dest;      /* address of the caller's pointer variable       */
     size_t dest_len; /* sizeof that variable                            */
 } td_dynlib_symbol;
+
+/* One symbol of a table: TD_DYNLIB_SYM(mio, Mat_Open) for the member
+ * Mat_Open of the static struct mio. */
+#define TD_DYNLIB_SYM(table, fn) {#fn, false, &(table).fn, sizeof (table).fn}
+
+/* A library loaded on first use, with its symbols (static storage). */
+typedef struct td_dynlib {
+    const char *soname, *what, *package;   /* as td_dynlib_load()          */
+    const td_dynlib_symbol *syms;
+    size_t nsyms;
+    pthread_mutex_t lock;
+    bool tried;                            /* the load was attempted       */
+    td_error status;                       /* its outcome                  */
+} td_dynlib;
+
+#define TD_DYNLIB_INIT(soname, what, package, syms)                                 \
+    {(soname), (what), (package), (syms), sizeof(syms) / sizeof((syms)[0]),         \
+     PTHREAD_MUTEX_INITIALIZER, false, {TD_OK, ""}}
+
+/* TD_OK once lib is loaded and its table filled (the first call loads);
+ * the load's failure, copied into err, on this and every later call. */
+td_status td_dynlib_ensure(td_dynlib *lib, td_error *err);
 
 /* Load soname and resolve syms[0..n-1] from it and the libraries it
  * depends on.  TD_EIO when the library cannot be loaded or a required

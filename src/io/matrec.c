@@ -30,7 +30,6 @@
 
 #include <hdf5.h>
 #include <math.h>
-#include <pthread.h>
 #include <matio.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -44,9 +43,8 @@
  * not (docs/benchmarks.md, issue 23 item 10).  The pointers have the
  * prototypes of matio.h and hdf5.h, and the soname is the one the build
  * linked against (the Makefile's TD_MATIO_SONAME), so the ABI is the one
- * these headers describe.  The table is written once, by mio_load under
- * pthread_once, and read only after; mio_status is that load's outcome, a
- * fact of the process rather than error state of a call. */
+ * these headers describe.  The table is written once, by
+ * td_dynlib_ensure under mio_lib's lock, and read only after. */
 #ifndef TD_MATIO_SONAME
 #error "TD_MATIO_SONAME must name libmatio's soname (the Makefile passes it)"
 #endif
@@ -62,36 +60,20 @@ static struct {
     __typeof__(Mat_VarReadNextInfo) *Mat_VarReadNextInfo;
     __typeof__(H5Eset_auto2) *H5Eset_auto2; /* optional: HDF5 may be absent */
 } mio;
-static pthread_once_t mio_once = PTHREAD_ONCE_INIT;
-static td_error mio_status;
+static const td_dynlib_symbol mio_syms[] = {
+    TD_DYNLIB_SYM(mio, Mat_Close),
+    TD_DYNLIB_SYM(mio, Mat_GetVersion),
+    TD_DYNLIB_SYM(mio, Mat_Open),
+    TD_DYNLIB_SYM(mio, Mat_Rewind),
+    TD_DYNLIB_SYM(mio, Mat_VarFree),
+    TD_DYNLIB_SYM(mio, Mat_VarRead),
+    TD_DYNLIB_SYM(mio, Mat_VarReadData),
+    TD_DYNLIB_SYM(mio, Mat_VarReadInfo),
+    TD_DYNLIB_SYM(mio, Mat_VarReadNextInfo),
+    {"H5Eset_auto2", true, &mio.H5Eset_auto2, sizeof mio.H5Eset_auto2},
+};
+static td_dynlib mio_lib = TD_DYNLIB_INIT(TD_MATIO_SONAME, "reading MAT files", "libmatio11", mio_syms);
 
-static void mio_load(void)
-{
-    const td_dynlib_symbol syms[] = {
-        {"Mat_Close", false, &mio.Mat_Close, sizeof mio.Mat_Close},
-        {"Mat_GetVersion", false, &mio.Mat_GetVersion, sizeof mio.Mat_GetVersion},
-        {"Mat_Open", false, &mio.Mat_Open, sizeof mio.Mat_Open},
-        {"Mat_Rewind", false, &mio.Mat_Rewind, sizeof mio.Mat_Rewind},
-        {"Mat_VarFree", false, &mio.Mat_VarFree, sizeof mio.Mat_VarFree},
-        {"Mat_VarRead", false, &mio.Mat_VarRead, sizeof mio.Mat_VarRead},
-        {"Mat_VarReadData", false, &mio.Mat_VarReadData, sizeof mio.Mat_VarReadData},
-        {"Mat_VarReadInfo", false, &mio.Mat_VarReadInfo, sizeof mio.Mat_VarReadInfo},
-        {"Mat_VarReadNextInfo", false, &mio.Mat_VarReadNextInfo, sizeof mio.Mat_VarReadNextInfo},
-        {"H5Eset_auto2", true, &mio.H5Eset_auto2, sizeof mio.H5Eset_auto2},
-    };
-    td_error_clear(&mio_status);
-    td_dynlib_load(TD_MATIO_SONAME, "reading MAT files", "libmatio11", syms,
-                   sizeof syms / sizeof syms[0], &mio_status);
-}
-
-/* TD_OK once libmatio is loaded; its failure, naming the file, otherwise. */
-static td_status mio_ready(const char *path, td_error *err)
-{
-    pthread_once(&mio_once, mio_load);
-    if (mio_status.code != TD_OK)
-        return td_error_set(err, mio_status.code, "%s: %s", path, mio_status.msg);
-    return TD_OK;
-}
 
 /* Samples read from the file per call. */
 #define MAT_BLOCK 8192
@@ -756,7 +738,7 @@ td_status td_io_mat_open(td_io_recording *r, const td_io_recording_opts *opts, t
                             "%s: a column only applies to CSV files; name a MAT variable with "
                             "--variable",
                             path);
-    td_status ls = mio_ready(path, err);
+    td_status ls = td_dynlib_ensure(&mio_lib, err);
     if (ls != TD_OK)
         return ls;
     /* HDF5 (under libmatio, for 7.3 files) prints its whole error stack

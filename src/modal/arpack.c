@@ -26,7 +26,6 @@
 #include <string.h>
 
 #include <arpack/arpack.h>
-#include <pthread.h>
 
 #include "dynlib/dynlib.h"
 
@@ -43,8 +42,8 @@
  * with LAPACK, OpenBLAS and libgfortran under it, it cost every run of
  * `diagnose` its start (docs/benchmarks.md, issue 23 item 10).  The
  * pointers have arpack.h's prototypes; the soname is the one the build
- * linked against (TD_ARPACK_SONAME).  Written once under pthread_once and
- * read only after; arpack_status is the load's outcome. */
+ * linked against (TD_ARPACK_SONAME).  Written once by td_dynlib_ensure
+ * under arpack_lib's lock and read only after. */
 #ifndef TD_ARPACK_SONAME
 #error "TD_ARPACK_SONAME must name libarpack's soname (the Makefile passes it)"
 #endif
@@ -52,19 +51,11 @@ static struct {
     __typeof__(dnaupd_c) *dnaupd_c;
     __typeof__(dneupd_c) *dneupd_c;
 } arpack;
-static pthread_once_t arpack_once = PTHREAD_ONCE_INIT;
-static td_error arpack_status;
-
-static void arpack_load(void)
-{
-    const td_dynlib_symbol syms[] = {
-        {"dnaupd_c", false, &arpack.dnaupd_c, sizeof arpack.dnaupd_c},
-        {"dneupd_c", false, &arpack.dneupd_c, sizeof arpack.dneupd_c},
-    };
-    td_error_clear(&arpack_status);
-    td_dynlib_load(TD_ARPACK_SONAME, "the sparse modal solver", "libarpack2", syms,
-                   sizeof syms / sizeof syms[0], &arpack_status);
-}
+static const td_dynlib_symbol arpack_syms[] = {
+    TD_DYNLIB_SYM(arpack, dnaupd_c),
+    TD_DYNLIB_SYM(arpack, dneupd_c),
+};
+static td_dynlib arpack_lib = TD_DYNLIB_INIT(TD_ARPACK_SONAME, "the sparse modal solver", "libarpack2", arpack_syms);
 
 struct td_modal_arpack {
     int n;                          /* DOFs; the state has 2n               */
@@ -101,11 +92,8 @@ void td_modal_arpack_free(td_modal_arpack *ar)
 td_modal_arpack *td_modal_arpack_alloc(const td_sparse_csc *M, const td_sparse_csc *K, const td_sparse_csc *C,
                                        const td_sparse_csc *G, td_error *err)
 {
-    pthread_once(&arpack_once, arpack_load);
-    if (arpack_status.code != TD_OK) {
-        td_error_set(err, arpack_status.code, "%s", arpack_status.msg);
+    if (td_dynlib_ensure(&arpack_lib, err) != TD_OK)
         return NULL;
-    }
     td_modal_arpack *ar = calloc(1, sizeof *ar);
     if (ar == NULL) {
         td_error_set(err, TD_ENOMEM, "modal (sparse): out of memory");
