@@ -127,9 +127,13 @@ static long count_lines(const char *path)
     return n;
 }
 
+/* The stderr log of the watcher started last, printed when a wait fails. */
+static char last_errlog[4400];
+
 /* Start `diagnose watch ARGS`, its stderr appended to errlog; its pid. */
 static pid_t start_watch(const char *args, const char *errlog)
 {
+    snprintf(last_errlog, sizeof last_errlog, "%s", errlog);
     char cmd[8000];
     snprintf(cmd, sizeof cmd, "exec %s watch %s >/dev/null 2>>%s", td_test_bin("diagnose"), args,
              errlog);
@@ -174,8 +178,17 @@ static void wait_for(const char *db, long want_rec, const char *log, long want_l
             return;
         pause_ms(20);
     }
-    fail_msg("waited %.0f s: %ld of %ld recordings in the history, %ld of %ld lines", WAIT_S,
-             history_count(db, NULL), want_rec, log != NULL ? count_lines(log) : 0L, want_lines);
+    static char errs[16384];
+    errs[0] = '\0';
+    FILE *ef = last_errlog[0] ? fopen(last_errlog, "r") : NULL;
+    if (ef != NULL) {
+        errs[fread(errs, 1, sizeof errs - 1, ef)] = '\0';
+        fclose(ef);
+    }
+    fail_msg("waited %.0f s: %ld of %ld recordings in the history, %ld of %ld lines; the "
+             "watcher said:\n%s",
+             WAIT_S, history_count(db, NULL), want_rec, log != NULL ? count_lines(log) : 0L,
+             want_lines, errs[0] ? errs : "(nothing)");
 }
 
 static void wait_for_text(const char *path, const char *text)
