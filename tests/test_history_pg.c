@@ -9,7 +9,12 @@
  * store exactly 1,000 entries, each machine's apart, and diagnose trend
  * prints byte for byte what it prints for the same scans into an SQLite
  * history; concurrent scans of the same recordings replace, never
- * duplicate; td_history_previous_levels answers as on SQLite; GNU
+ * duplicate; td_history_previous_levels answers as on SQLite; the stored
+ * spectra (schema version 2) read back field for field and line for line
+ * as SQLite's, and trend --at/--at-hz and --report print what they print
+ * on SQLite; a version-1 history is read as it is (no spectra) and
+ * migrated by a writer with its entries kept; a stored spectrum shorter
+ * than it declares is refused; GNU
  * parallel --sshlogin : (the fleet form of docs/fleet.md) writes to the
  * server as well; and the error paths: a malformed URI, a server that is
  * down, a role the server refuses, another program's database (and the
@@ -367,7 +372,7 @@ static void foreign_or_other_version_refused_unchanged(void **state)
     assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
     assert_int_equal(count_rows(own), 1);
     sql_on("otherapp", "DO $$ BEGIN IF (SELECT count(*) FROM public.users) <> 1 OR "
-                       "(SELECT count(*) FROM pg_tables WHERE schemaname = 'td') <> 5 "
+                       "(SELECT count(*) FROM pg_tables WHERE schemaname = 'td') <> 6 "
                        "THEN RAISE EXCEPTION 'not apart'; END IF; END $$");
 
     make_db("future");
@@ -412,6 +417,207 @@ static void has_content_knows_stored_recordings(void **state)
     char kv[4700];
     snprintf(kv, sizeof kv, "host=%s/pg user=td dbname=again", dir);
     assert_int_equal(count_rows(kv), 30);
+}
+
+/* Five recordings scanned one at a time (so that the ids agree) into a new
+ * PostgreSQL history and a new SQLite one; hist and lite get their names. */
+static void scan_five_into_both(char *hist, size_t nh, char *lite, size_t nl)
+{
+    char cmd[16000];
+    make_db("spectra");
+    db_uri(hist, nh, "td", "spectra");
+    snprintf(lite, nl, "%s/spectra.db", dir);
+    snprintf(cmd, sizeof cmd,
+             "cd '%s' && mkdir -p five && cp m1/r000[0-4].wav five/ && "
+             "%s scan " OPTS " -j 1 --history '%s' --machine-name M1 --sensor B1 five "
+             ">/dev/null && "
+             "%s scan " OPTS " -j 1 --history '%s' --machine-name M1 --sensor B1 five "
+             ">/dev/null",
+             dir, diag, hist, diag, lite);
+    char *errs = NULL;
+    int rc = td_test_run(cmd, NULL, &errs);
+    if (rc != 0)
+        fail_msg("scan exit %d: %s", rc, errs != NULL ? errs : "");
+    free(errs);
+}
+
+static td_history_spectra *spectra_of(const char *history)
+{
+    td_error err;
+    td_history *h = td_history_open_readonly(history, &err);
+    if (h == NULL)
+        fail_msg("%s", err.msg);
+    td_history_spectra *sp = NULL;
+    if (td_history_spectra_query(h, NULL, NULL, &sp, &err) != TD_OK)
+        fail_msg("%s", err.msg);
+    td_history_close(h);
+    return sp;
+}
+
+/* Bit for bit, NAN equal to NAN (a missing speed). */
+static bool same_double(double a, double b)
+{
+    return memcmp(&a, &b, sizeof a) == 0;
+}
+
+/* The same recordings give the same spectra back from both backends:
+ * every field, and every stored line exactly (the stored codes are
+ * integers, so the decoded levels are equal to the bit). */
+static void spectra_read_back_as_sqlite(void **state)
+{
+    (void)state;
+    char hist[4700], lite[4300];
+    scan_five_into_both(hist, sizeof hist, lite, sizeof lite);
+    td_history_spectra *a = spectra_of(hist), *b = spectra_of(lite);
+    assert_int_equal(a->n, 5);
+    assert_int_equal(b->n, 5);
+    for (size_t i = 0; i < a->n; i++) {
+        const td_history_spectrum *x = &a->s[i], *y = &b->s[i];
+        assert_int_equal(x->recording_id, y->recording_id);
+        assert_string_equal(x->path, y->path);
+        assert_string_equal(x->machine, "M1");
+        assert_string_equal(x->machine, y->machine);
+        assert_string_equal(x->sensor, y->sensor);
+        assert_true(same_double(x->recorded_t_s, y->recorded_t_s));
+        assert_true(same_double(x->df_hz, y->df_hz));
+        assert_int_equal(x->decimation, y->decimation);
+        assert_int_equal(x->analysis_bins, y->analysis_bins);
+        assert_string_equal(x->window, y->window);
+        assert_true(same_double(x->enbw_bins, y->enbw_bins));
+        assert_int_equal(x->averages, y->averages);
+        /* --speed-rpm 3000: the speed the orders were taken at, 50 Hz. */
+        assert_true(isfinite(x->shaft_hz));
+        assert_true(same_double(x->shaft_hz, y->shaft_hz));
+        /* 16384 Hz at 8 Hz resolution: 1025 lines, stored line for line. */
+        assert_int_equal(x->lines, 1025);
+        assert_int_equal(x->lines, y->lines);
+        for (size_t j = 0; j < x->lines; j++) {
+            if (!same_double(x->peak_rms_m_s2[j], y->peak_rms_m_s2[j]) ||
+                !same_double(x->band_rms_m_s2[j], y->band_rms_m_s2[j]))
+                fail_msg("recording %lld line %zu: PostgreSQL %.17g %.17g, SQLite %.17g %.17g",
+                         x->recording_id, j, x->peak_rms_m_s2[j], x->band_rms_m_s2[j],
+                         y->peak_rms_m_s2[j], y->band_rms_m_s2[j]);
+        }
+        /* The 4 kHz mesh tone (0.3 amplitude, 0.212 r.m.s.) is there. */
+        td_assert_rel(td_history_spectrum_band_rms(x, 4000.0, 16.0), 0.3 / sqrt(2.0), 0.01);
+    }
+    td_history_spectra_free(a);
+    td_history_spectra_free(b);
+}
+
+/* trend --at/--at-hz prints the same JSON on both backends, and --report
+ * writes the same page, waterfall data included. */
+static void spectrum_trend_and_report_as_sqlite(void **state)
+{
+    (void)state;
+    char hist[4700], lite[4300];
+    db_uri(hist, sizeof hist, "td", "spectra");
+    snprintf(lite, sizeof lite, "%s/spectra.db", dir);
+    static const char at[] = "--at 1X,80X --at-hz 4000,6250 --json -";
+    char *a = trend(hist, at), *b = trend(lite, at);
+    assert_non_null(strstr(a, "\"kind\": \"spectrum_order\""));
+    assert_non_null(strstr(a, "\"kind\": \"spectrum_frequency\""));
+    if (strcmp(a, b) != 0)
+        fail_msg("trend %s differs between PostgreSQL and SQLite", at);
+    free(a);
+    free(b);
+
+    char ra[4300], rb[4300], opt[4400];
+    snprintf(ra, sizeof ra, "%s/pg_report.html", dir);
+    snprintf(rb, sizeof rb, "%s/lite_report.html", dir);
+    snprintf(opt, sizeof opt, "--at 80X --report '%s'", ra);
+    free(trend(hist, opt));
+    snprintf(opt, sizeof opt, "--at 80X --report '%s'", rb);
+    free(trend(lite, opt));
+    size_t na = 0, nb = 0;
+    char *pa = td_test_slurp(ra, &na), *pb = td_test_slurp(rb, &nb);
+    assert_non_null(pa);
+    assert_non_null(pb);
+    assert_non_null(strstr(pa, "5 of the 5 recordings have a stored spectrum"));
+    assert_non_null(strstr(pa, "wf:[{machine:\"M1\",sensor:\"B1\",rows:[{t:"));
+    assert_true(na == nb && memcmp(pa, pb, na) == 0);
+    free(pa);
+    free(pb);
+}
+
+/* A history at schema version 1 (its spectra table dropped and meta set
+ * back, as a turbodiag before spectra left it): a reader takes it as it
+ * is, with no spectra and no change; the next writer migrates it to
+ * version 2 (the spectra table added, meta's version set) keeping the old
+ * entries, which have no spectrum, and stores the new entry's. */
+static void version_1_read_then_migrated_by_a_writer(void **state)
+{
+    (void)state;
+    char h[4700], cmd[12000], *errs = NULL;
+    make_db("old");
+    db_uri(h, sizeof h, "td", "old");
+    snprintf(cmd, sizeof cmd, "cd '%s' && %s scan " OPTS " -j 1 --history '%s' "
+             "--machine-name M1 --sensor B1 five/r0000.wav five/r0001.wav >/dev/null",
+             dir, diag, h);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    sql_on("old", "DROP TABLE spectra; UPDATE meta SET value = '1' WHERE key = "
+                  "'schema_version'");
+
+    td_history_spectra *sp = spectra_of(h);
+    assert_int_equal(sp->n, 0);
+    td_history_spectra_free(sp);
+    assert_int_equal(count_rows(h), 2);
+    snprintf(cmd, sizeof cmd, "%s trend --history '%s' --at 1X --json -", diag, h);
+    char *out = NULL;
+    assert_int_equal(td_test_run(cmd, &out, &errs), 0);
+    assert_non_null(strstr(errs, "no recording has a stored spectrum"));
+    free(out);
+    free(errs);
+    /* The reader changed nothing: still version 1, no spectra table. */
+    sql_on("old", "DO $$ BEGIN IF (SELECT value FROM meta WHERE key = 'schema_version') <> '1' "
+                  "OR to_regclass('spectra') IS NOT NULL THEN RAISE EXCEPTION 'changed'; "
+                  "END IF; END $$");
+
+    snprintf(cmd, sizeof cmd, "%s " OPTS " --history '%s' --machine-name M1 --sensor B1 "
+             "'%s/five/r0002.wav' >/dev/null", diag, h, dir);
+    assert_int_equal(td_test_run(cmd, NULL, NULL), 0);
+    sql_on("old", "DO $$ BEGIN IF (SELECT value FROM meta WHERE key = 'schema_version') <> '2' "
+                  "OR (SELECT count(*) FROM spectra) <> 1 THEN RAISE EXCEPTION 'not migrated'; "
+                  "END IF; END $$");
+    assert_int_equal(count_rows(h), 3);
+    sp = spectra_of(h);
+    assert_int_equal(sp->n, 1);
+    assert_non_null(strstr(sp->s[0].path, "/five/r0002.wav"));
+    td_history_spectra_free(sp);
+    /* The old entries' levels are whole: three points in each band. */
+    char *t = trend(h, "");
+    assert_non_null(strstr(t, "M1/B1 mesh (band): 3 points"));
+    free(t);
+}
+
+/* A stored spectrum whose bytes are not what its line count declares, and
+ * a version-1 history that holds a spectra table: refused, naming the
+ * history and the recording (or the version). */
+static void bad_spectrum_row_refused(void **state)
+{
+    (void)state;
+    char h[4700], *errs = NULL, cmd[12000];
+    db_uri(h, sizeof h, "td", "old");
+    sql_on("old", "UPDATE spectra SET band_rms_db = '\\x0100'::bytea");
+    td_error err;
+    td_history *hh = td_history_open_readonly(h, &err);
+    assert_non_null(hh);
+    td_history_spectra *sp = NULL;
+    assert_int_equal(td_history_spectra_query(hh, NULL, NULL, &sp, &err), TD_EFORMAT);
+    assert_null(sp);
+    assert_non_null(strstr(err.msg, "postgresql://td@"));
+    assert_non_null(strstr(err.msg, ": recording 3: spectrum of 1025 lines holds 2 bytes, "
+                                    "expected 2050"));
+    td_history_close(hh);
+    snprintf(cmd, sizeof cmd, "%s trend --history '%s' --at 1X", diag, h);
+    assert_int_equal(td_test_run(cmd, NULL, &errs), 4);
+    assert_non_null(strstr(errs, "holds 2 bytes"));
+    free(errs);
+
+    sql_on("old", "UPDATE meta SET value = '1' WHERE key = 'schema_version'");
+    assert_int_equal(diagnose_refused(h, &errs), 4);
+    assert_non_null(strstr(errs, "history schema version 1 with a spectra table"));
+    free(errs);
 }
 
 static void stop_server(void)
@@ -472,6 +678,10 @@ int main(void)
         cmocka_unit_test(concurrent_rescans_replace),
         cmocka_unit_test(has_content_knows_stored_recordings),
         cmocka_unit_test(gnu_parallel_sshlogin_writes_to_one_server),
+        cmocka_unit_test(spectra_read_back_as_sqlite),
+        cmocka_unit_test(spectrum_trend_and_report_as_sqlite),
+        cmocka_unit_test(version_1_read_then_migrated_by_a_writer),
+        cmocka_unit_test(bad_spectrum_row_refused),
         cmocka_unit_test(malformed_uri_is_a_usage_value_error),
         cmocka_unit_test(server_down_or_refusing_exits_3_before_analysing),
         cmocka_unit_test(foreign_or_other_version_refused_unchanged),

@@ -690,50 +690,40 @@ static td_status step_done(td_history *h, sqlite3_stmt *s, td_error *err, const 
     return rc == SQLITE_DONE ? TD_OK : db_error(h, err, what);
 }
 
-/* The recording's decimated spectrum (history.h), when its result has
- * one; a hand-made result without a spectrum stores none. */
-static td_status put_spectrum(td_history *h, sqlite3_int64 id, const td_analysis_result *r,
-                              td_error *err)
+/* The spectra row of an entry (td_history_spectrum_store, as the
+ * PostgreSQL backend stores it). */
+typedef struct sqlite_spectrum {
+    td_history *h;
+    sqlite3_int64 id;
+} sqlite_spectrum;
+
+static td_status sqlite_spectrum_row(void *ctx, const td_history_spectrum *sp,
+                                     const unsigned char *peak, const unsigned char *band,
+                                     td_error *err)
 {
-    if (r->bins < 2 || r->rms == NULL || r->psd == NULL)
-        return TD_OK;
-    td_history_spectrum sp;
-    td_status st = td_history_spectrum_decimate(r, &sp, err);
-    if (st != TD_OK)
-        return st;
-    unsigned char *blob = malloc(4 * sp.lines);
-    if (blob == NULL) {
-        td_history_spectrum_clear(&sp);
-        return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-    }
-    td_history_spectrum_pack(sp.peak_rms_m_s2, sp.lines, blob);
-    td_history_spectrum_pack(sp.band_rms_m_s2, sp.lines, blob + 2 * sp.lines);
+    const sqlite_spectrum *w = ctx;
     sqlite3_stmt *s = NULL;
-    if (sqlite3_prepare_v2(h->db,
+    if (sqlite3_prepare_v2(w->h->db,
                            "INSERT INTO spectra(recording_id, spectrum_format, df_hz, decimation, "
                            "lines, analysis_bins, window_name, enbw_bins, averages, shaft_hz, "
                            "peak_rms_db, band_rms_db) "
                            "VALUES(?1,?2,?3,?4,?5,?6,?7,?8,?9,?10,?11,?12)",
-                           -1, &s, NULL) != SQLITE_OK) {
-        st = db_error(h, err, "prepare spectrum insert");
-    } else {
-        sqlite3_bind_int64(s, 1, id);
-        bind_text(s, 2, TD_HISTORY_SPECTRUM_FORMAT);
-        sqlite3_bind_double(s, 3, sp.df_hz);
-        sqlite3_bind_int64(s, 4, (sqlite3_int64)sp.decimation);
-        sqlite3_bind_int64(s, 5, (sqlite3_int64)sp.lines);
-        sqlite3_bind_int64(s, 6, (sqlite3_int64)sp.analysis_bins);
-        bind_text(s, 7, sp.window);
-        bind_real(s, 8, sp.enbw_bins);
-        sqlite3_bind_int64(s, 9, (sqlite3_int64)sp.averages);
-        bind_real(s, 10, sp.shaft_hz);
-        sqlite3_bind_blob(s, 11, blob, (int)(2 * sp.lines), SQLITE_STATIC);
-        sqlite3_bind_blob(s, 12, blob + 2 * sp.lines, (int)(2 * sp.lines), SQLITE_STATIC);
-        st = step_done(h, s, err, "insert the spectrum");
-    }
+                           -1, &s, NULL) != SQLITE_OK)
+        return db_error(w->h, err, "prepare spectrum insert");
+    sqlite3_bind_int64(s, 1, w->id);
+    bind_text(s, 2, TD_HISTORY_SPECTRUM_FORMAT);
+    sqlite3_bind_double(s, 3, sp->df_hz);
+    sqlite3_bind_int64(s, 4, (sqlite3_int64)sp->decimation);
+    sqlite3_bind_int64(s, 5, (sqlite3_int64)sp->lines);
+    sqlite3_bind_int64(s, 6, (sqlite3_int64)sp->analysis_bins);
+    bind_text(s, 7, sp->window);
+    bind_real(s, 8, sp->enbw_bins);
+    sqlite3_bind_int64(s, 9, (sqlite3_int64)sp->averages);
+    bind_real(s, 10, sp->shaft_hz);
+    sqlite3_bind_blob(s, 11, peak, (int)(2 * sp->lines), SQLITE_STATIC);
+    sqlite3_bind_blob(s, 12, band, (int)(2 * sp->lines), SQLITE_STATIC);
+    td_status st = step_done(w->h, s, err, "insert the spectrum");
     sqlite3_finalize(s);
-    free(blob);
-    td_history_spectrum_clear(&sp);
     return st;
 }
 
@@ -845,7 +835,8 @@ td_status td_history_put(td_history *h, const td_history_entry *e, const char *c
     if (st != TD_OK)
         return st;
     sqlite3_int64 id = sqlite3_last_insert_rowid(h->db);
-    if ((st = put_spectrum(h, id, r, err)) != TD_OK)
+    sqlite_spectrum spw = {.h = h, .id = id};
+    if ((st = td_history_spectrum_store(r, sqlite_spectrum_row, &spw, err)) != TD_OK)
         return st;
 
     /* The band, order and verdict rows, as both backends store them. */
@@ -1461,55 +1452,62 @@ void td_history_spectra_free(td_history_spectra *sp)
 }
 
 /* One row of the spectra query into s: the columns as put_spectrum()
- * wrote them, the two arrays checked against the stated line count (a
- * declared size is checked against the bytes present). */
+ * wrote them, checked and decoded by td_history_spectrum_from_row (as the
+ * PostgreSQL backend's). */
 static td_status read_spectrum_row(td_history *h, sqlite3_stmt *q, td_history_spectrum *s,
                                    td_error *err)
 {
-    memset(s, 0, sizeof *s);
     s->recording_id = (long long)sqlite3_column_int64(q, 0);
     copy_col(s->path, sizeof s->path, q, 1);
     copy_col(s->machine, sizeof s->machine, q, 2);
     copy_col(s->sensor, sizeof s->sensor, q, 3);
     s->recorded_t_s = sqlite3_column_double(q, 4);
-    char format[64];
-    copy_col(format, sizeof format, q, 5);
-    s->df_hz = sqlite3_column_double(q, 6);
-    sqlite3_int64 dec = sqlite3_column_int64(q, 7), lines = sqlite3_column_int64(q, 8),
-                  bins = sqlite3_column_int64(q, 9);
-    copy_col(s->window, sizeof s->window, q, 10);
-    s->enbw_bins = sqlite3_column_type(q, 11) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 11);
-    s->averages = (size_t)sqlite3_column_int64(q, 12);
-    s->shaft_hz = sqlite3_column_type(q, 13) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 13);
-    if (strcmp(format, TD_HISTORY_SPECTRUM_FORMAT) != 0)
-        return td_error_set(err, TD_EFORMAT,
-                            "%s: recording %lld: spectrum format \"%s\", this turbodiag reads "
-                            "\"%s\"",
-                            h->path, s->recording_id, format, TD_HISTORY_SPECTRUM_FORMAT);
-    if (!(s->df_hz > 0.0) || dec < 1 || lines < 1 || bins < lines ||
-        lines > 16 * (sqlite3_int64)TD_HISTORY_SPECTRUM_LINES || (bins + dec - 1) / dec != lines)
-        return td_error_set(err, TD_EFORMAT,
-                            "%s: recording %lld: spectrum with df %g Hz, decimation %lld, %lld "
-                            "lines of %lld bins",
-                            h->path, s->recording_id, s->df_hz, (long long)dec,
-                            (long long)lines, (long long)bins);
-    s->decimation = (size_t)dec;
-    s->lines = (size_t)lines;
-    s->analysis_bins = (size_t)bins;
-    for (int c = 14; c <= 15; c++)
-        if (sqlite3_column_bytes(q, c) != 2 * (int)lines)
-            return td_error_set(err, TD_EFORMAT,
-                                "%s: recording %lld: spectrum of %lld lines holds %d bytes, "
-                                "expected %lld",
-                                h->path, s->recording_id, (long long)lines,
-                                sqlite3_column_bytes(q, c), 2 * (long long)lines);
-    s->peak_rms_m_s2 = malloc(s->lines * sizeof *s->peak_rms_m_s2);
-    s->band_rms_m_s2 = malloc(s->lines * sizeof *s->band_rms_m_s2);
-    if (s->peak_rms_m_s2 == NULL || s->band_rms_m_s2 == NULL)
-        return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-    td_history_spectrum_unpack(sqlite3_column_blob(q, 14), s->lines, s->peak_rms_m_s2);
-    td_history_spectrum_unpack(sqlite3_column_blob(q, 15), s->lines, s->band_rms_m_s2);
-    return TD_OK;
+    const td_history_spectrum_row row = {
+        .format = (const char *)sqlite3_column_text(q, 5),
+        .df_hz = sqlite3_column_double(q, 6),
+        .decimation = (long long)sqlite3_column_int64(q, 7),
+        .lines = (long long)sqlite3_column_int64(q, 8),
+        .analysis_bins = (long long)sqlite3_column_int64(q, 9),
+        .window = (const char *)sqlite3_column_text(q, 10),
+        .enbw_bins =
+            sqlite3_column_type(q, 11) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 11),
+        .averages = (long long)sqlite3_column_int64(q, 12),
+        .shaft_hz =
+            sqlite3_column_type(q, 13) == SQLITE_NULL ? NAN : sqlite3_column_double(q, 13),
+        .peak = sqlite3_column_blob(q, 14),
+        .peak_bytes = (size_t)sqlite3_column_bytes(q, 14),
+        .band = sqlite3_column_blob(q, 15),
+        .band_bytes = (size_t)sqlite3_column_bytes(q, 15)};
+    return td_history_spectrum_from_row(h->path, &row, s, err);
+}
+
+/* The spectra of an SQLite history into sp (td_history_spectra_query). */
+static td_status sqlite_spectra_query(td_history *h, const char *machine, const char *sensor,
+                                      td_history_spectra *sp, td_error *err)
+{
+    /* A version-1 history opened read-only has no spectra table. */
+    if (h->schema_version == 1)
+        return TD_OK;
+    sqlite3_stmt *q = NULL;
+    if (sqlite3_prepare_v2(h->db,
+                           TD_HISTORY_SQL_SPECTRA_SELECT
+                           "WHERE (?1 = '' OR r.machine = ?1) AND (?2 = '' OR "
+                           "r.sensor = ?2) ORDER BY r.machine, r.sensor, r.recorded_at_s, r.id",
+                           -1, &q, NULL) != SQLITE_OK)
+        return db_error(h, err, "prepare spectra query");
+    bind_text(q, 1, machine != NULL ? machine : "");
+    bind_text(q, 2, sensor != NULL ? sensor : "");
+    size_t cap = 0;
+    td_status st = TD_OK;
+    int rc;
+    while (st == TD_OK && (rc = sqlite3_step(q)) == SQLITE_ROW) {
+        td_history_spectrum *s = td_history_spectra_push(sp, &cap, h->path, err);
+        st = s != NULL ? read_spectrum_row(h, q, s, err) : TD_ENOMEM;
+    }
+    if (st == TD_OK && rc != SQLITE_DONE)
+        st = db_error(h, err, "spectra query");
+    sqlite3_finalize(q);
+    return st;
 }
 
 td_status td_history_spectra_query(td_history *h, const char *machine, const char *sensor,
@@ -1519,46 +1517,8 @@ td_status td_history_spectra_query(td_history *h, const char *machine, const cha
     td_history_spectra *sp = calloc(1, sizeof *sp);
     if (sp == NULL)
         return td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-    /* A version-1 history opened read-only has no spectra table. */
-    if (h->schema_version == 1) {
-        *out = sp;
-        return TD_OK;
-    }
-    sqlite3_stmt *q = NULL;
-    td_status st = TD_OK;
-    if (sqlite3_prepare_v2(h->db,
-                           "SELECT r.id, r.path, r.machine, r.sensor, r.recorded_at_s, "
-                           "s.spectrum_format, s.df_hz, s.decimation, s.lines, s.analysis_bins, "
-                           "s.window_name, s.enbw_bins, s.averages, s.shaft_hz, s.peak_rms_db, "
-                           "s.band_rms_db FROM spectra s JOIN recordings r ON r.id = "
-                           "s.recording_id WHERE (?1 = '' OR r.machine = ?1) AND (?2 = '' OR "
-                           "r.sensor = ?2) ORDER BY r.machine, r.sensor, r.recorded_at_s, r.id",
-                           -1, &q, NULL) != SQLITE_OK) {
-        td_history_spectra_free(sp);
-        return db_error(h, err, "prepare spectra query");
-    }
-    bind_text(q, 1, machine != NULL ? machine : "");
-    bind_text(q, 2, sensor != NULL ? sensor : "");
-    size_t cap = 0;
-    int rc;
-    while ((rc = sqlite3_step(q)) == SQLITE_ROW) {
-        if (sp->n == cap) {
-            cap = cap ? 2 * cap : 16;
-            td_history_spectrum *g = realloc(sp->s, cap * sizeof *g);
-            if (g == NULL) {
-                st = td_error_set(err, TD_ENOMEM, "%s: out of memory", h->path);
-                break;
-            }
-            sp->s = g;
-        }
-        /* Counted before it is read, so that a failure frees its arrays. */
-        st = read_spectrum_row(h, q, &sp->s[sp->n++], err);
-        if (st != TD_OK)
-            break;
-    }
-    if (st == TD_OK && rc != SQLITE_DONE)
-        st = db_error(h, err, "spectra query");
-    sqlite3_finalize(q);
+    td_status st = h->pg != NULL ? td_history_pg_spectra_query(h->pg, machine, sensor, sp, err)
+                                 : sqlite_spectra_query(h, machine, sensor, sp, err);
     if (st != TD_OK) {
         td_history_spectra_free(sp);
         return st;

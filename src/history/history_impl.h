@@ -18,6 +18,13 @@
  * (own_objects in history.c, own_tables in pg.c), which decide whether a
  * database is a history or another program's; rows an entry adds go
  * through td_history_entry_rows, so that both backends store the same.
+ * A table that comes with a new schema version also gets its migration in
+ * both (history.c's td_history_open, pg.c's create_or_check: under the
+ * write lock, in the opening transaction, meta's version set), and a
+ * reader of the older version must not expect it (spectra, version 2).
+ * What a row holds beyond SQL values is encoded and checked once for both
+ * (td_history_spectrum_encode, td_history_spectrum_from_row below); a
+ * backend only moves the columns.
  */
 #ifndef TD_HISTORY_IMPL_H
 #define TD_HISTORY_IMPL_H
@@ -64,6 +71,61 @@ void td_history_list_name(char *names, size_t cap, size_t *used, const char *nam
 #define TD_HISTORY_SQL_INCOMPLETE_VERDICTS                                              \
     "SELECT count(*) FROM recordings r WHERE (r.verdict = '') = "                       \
     "EXISTS (SELECT 1 FROM verdicts v WHERE v.recording_id = r.id)"
+
+/* ---- a stored spectrum (both backends store and read the same) -------- */
+
+/* Writes one spectra row: sp as td_history_spectrum_decimate() made it
+ * and its two arrays packed (td_history_spectrum_pack), 2 sp->lines bytes
+ * each; all of it owned by the caller, td_history_spectrum_store. */
+typedef td_status (*td_history_spectrum_writer)(void *ctx, const td_history_spectrum *sp,
+                                                const unsigned char *peak,
+                                                const unsigned char *band, td_error *err);
+
+/* The spectra row of a result (history.h, "spectra"), decimated and
+ * packed, handed to the backend's write(ctx, ...) and released after;
+ * TD_OK without a call for a result without a spectrum, which stores
+ * none.  write's status, or TD_EINVAL, TD_ENOMEM. */
+td_status td_history_spectrum_store(const td_analysis_result *r,
+                                    td_history_spectrum_writer write, void *ctx, td_error *err);
+
+/* The spectra columns of one row as a backend read them; the blobs are
+ * the backend's (not copied). */
+typedef struct td_history_spectrum_row {
+    const char *format;
+    double df_hz;
+    long long decimation, lines, analysis_bins;
+    const char *window;
+    double enbw_bins;                        /* NAN for NULL               */
+    long long averages;
+    double shaft_hz;                         /* NAN for NULL               */
+    const unsigned char *peak, *band;
+    size_t peak_bytes, band_bytes;
+} td_history_spectrum_row;
+
+/* Fill s (whose recording_id, path, machine, sensor and recorded_t_s the
+ * caller has set) from row: the format, the declared line count against
+ * the bins and decimation, and each array's bytes against the line count
+ * (a declared size is checked against the bytes present), then the arrays
+ * unpacked into s's own (allocated; td_history_spectrum_clear frees them).
+ * TD_EFORMAT naming the history (who) and the recording, TD_ENOMEM. */
+td_status td_history_spectrum_from_row(const char *who, const td_history_spectrum_row *row,
+                                       td_history_spectrum *s, td_error *err);
+
+/* A zeroed slot at the end of sp (*cap its capacity, 0 at first), counted
+ * at once so that td_history_spectra_free() frees what is read into it;
+ * NULL and err set (TD_ENOMEM, naming who) when memory runs out. */
+td_history_spectrum *td_history_spectra_push(td_history_spectra *sp, size_t *cap,
+                                             const char *who, td_error *err);
+
+/* The spectra query's columns and join, the same in both dialects (the
+ * order of the columns is the one both backends read them in); each
+ * backend adds its filter and ORDER BY r.machine, r.sensor,
+ * r.recorded_at_s, r.id with byte-wise text comparison. */
+#define TD_HISTORY_SQL_SPECTRA_SELECT                                                     \
+    "SELECT r.id, r.path, r.machine, r.sensor, r.recorded_at_s, s.spectrum_format, "       \
+    "s.df_hz, s.decimation, s.lines, s.analysis_bins, s.window_name, s.enbw_bins, "        \
+    "s.averages, s.shaft_hz, s.peak_rms_db, s.band_rms_db FROM spectra s "                \
+    "JOIN recordings r ON r.id = s.recording_id "
 
 /* ---- a trend from query rows (both backends read the same rows) ------- */
 
@@ -132,5 +194,8 @@ td_status td_history_pg_previous_levels(td_history_pg *p, const char *machine,
                                         td_error *err);
 td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char *sensor,
                               td_history_trend *t, td_error *err);
+td_status td_history_pg_spectra_query(td_history_pg *p, const char *machine,
+                                      const char *sensor, td_history_spectra *sp,
+                                      td_error *err);
 
 #endif

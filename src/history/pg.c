@@ -13,8 +13,11 @@
  * columns), so such a driver would hide two code paths behind one name.
  *
  * Schema: the same tables and columns as the SQLite history (meta,
- * recordings, band_levels, order_levels, verdicts), REAL as DOUBLE
- * PRECISION, the id an identity column, in the connection's current schema
+ * recordings, band_levels, order_levels, verdicts and, from schema version
+ * 2, spectra), REAL as DOUBLE PRECISION, BLOB as BYTEA (written as binary
+ * parameters, read as text and unescaped: the rest of the row is text,
+ * and PQunescapeBytea gives the length that is checked against the
+ * lines), the id an identity column, in the connection's current schema
  * (search_path; options=-csearch_path=NAME in the connection string puts a
  * history in a schema of its own).  meta holds the schema version and
  * application_id 0x54444849, which marks the tables as a history as the
@@ -87,6 +90,7 @@ static struct {
     __typeof__(PQresultStatus) *PQresultStatus;
     __typeof__(PQsetNoticeProcessor) *PQsetNoticeProcessor;
     __typeof__(PQstatus) *PQstatus;
+    __typeof__(PQunescapeBytea) *PQunescapeBytea;
 } pq;
 static pthread_once_t pq_once = PTHREAD_ONCE_INIT;
 static td_error pq_status;
@@ -112,6 +116,7 @@ static void pq_load(void)
         {"PQresultStatus", false, &pq.PQresultStatus, sizeof pq.PQresultStatus},
         {"PQsetNoticeProcessor", false, &pq.PQsetNoticeProcessor, sizeof pq.PQsetNoticeProcessor},
         {"PQstatus", false, &pq.PQstatus, sizeof pq.PQstatus},
+        {"PQunescapeBytea", false, &pq.PQunescapeBytea, sizeof pq.PQunescapeBytea},
     };
     td_error_clear(&pq_status);
     td_dynlib_load(TD_PQ_SONAME, "a PostgreSQL history", "libpq5", syms,
@@ -123,14 +128,17 @@ struct td_history_pg {
     char name[1024];  /* the connection string, password redacted */
     char secret[256]; /* the password as written in it, to mask   */
     bool in_tx;
+    int version;      /* meta's schema_version (check_version)    */
 };
 
 #define PG_PARAMS_MAX 14
 
-/* The tables of the history, which is all its schema holds. */
-static const char *const own_tables[] = {"band_levels", "meta", "order_levels", "recordings",
-                                         "verdicts"};
+/* The tables of the history, which is all its schema holds; spectra came
+ * with schema version 2, and a version-1 history has all but it. */
+static const char *const own_tables[] = {"band_levels", "meta",    "order_levels",
+                                         "recordings",  "spectra", "verdicts"};
 #define N_OWN_TABLES (sizeof own_tables / sizeof own_tables[0])
+#define SPECTRA_TABLE "spectra"
 
 static const char schema_sql[] =
     "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
@@ -162,6 +170,20 @@ static const char schema_sql[] =
     "  recording_id BIGINT NOT NULL REFERENCES recordings(id) ON DELETE CASCADE,"
     "  fault TEXT NOT NULL, level TEXT NOT NULL, evaluated INTEGER NOT NULL,"
     "  explanation TEXT NOT NULL, PRIMARY KEY(recording_id, fault));";
+
+/* Schema version 2 (issue 25): each recording's decimated spectrum, the
+ * columns of history.c's spectra table, the two 16-bit arrays as BYTEA and
+ * the integers BIGINT (SQLite's INTEGER is 64 bits).  Its own text, so that
+ * the migration from version 1 adds it alone. */
+static const char spectra_sql[] =
+    "CREATE TABLE spectra("
+    "  recording_id BIGINT PRIMARY KEY REFERENCES recordings(id) ON DELETE CASCADE,"
+    "  spectrum_format TEXT NOT NULL,"
+    "  df_hz DOUBLE PRECISION NOT NULL, decimation BIGINT NOT NULL, lines BIGINT NOT NULL,"
+    "  analysis_bins BIGINT NOT NULL,"
+    "  window_name TEXT NOT NULL, enbw_bins DOUBLE PRECISION NOT NULL,"
+    "  averages BIGINT NOT NULL, shaft_hz DOUBLE PRECISION,"
+    "  peak_rms_db BYTEA NOT NULL, band_rms_db BYTEA NOT NULL);";
 
 /* ---- the connection string --------------------------------------------- */
 
@@ -307,16 +329,20 @@ static td_status query_error(td_history_pg *p, PGresult *r, const char *what, td
     return td_error_set(err, TD_EIO, "%s: %s: %s", p->name, what, msg);
 }
 
-/* Run a statement with text parameters (NULL for SQL NULL); *out gets the
- * result of a query (caller pq.PQclear()s) or NULL to discard it. */
-static td_status run(td_history_pg *p, const char *sql, int n, const char *const *params,
-                     const char *what, PGresult **out, td_error *err)
+/* Run a statement with parameters, text unless formats[i] is 1 (binary,
+ * lengths[i] bytes; lengths and formats NULL: all text), NULL for SQL
+ * NULL; *out gets the result of a query (caller pq.PQclear()s) or NULL to
+ * discard it. */
+static td_status run_bin(td_history_pg *p, const char *sql, int n, const char *const *params,
+                         const int *lengths, const int *formats, const char *what,
+                         PGresult **out, td_error *err)
 {
     if (out != NULL)
         *out = NULL;
     /* Without parameters the simple protocol, which takes several
      * statements at once (the schema). */
-    PGresult *r = n == 0 ? pq.PQexec(p->c, sql) : pq.PQexecParams(p->c, sql, n, NULL, params, NULL, NULL, 0);
+    PGresult *r = n == 0 ? pq.PQexec(p->c, sql)
+                         : pq.PQexecParams(p->c, sql, n, NULL, params, lengths, formats, 0);
     ExecStatusType s = r != NULL ? pq.PQresultStatus(r) : PGRES_FATAL_ERROR;
     if (s != PGRES_COMMAND_OK && s != PGRES_TUPLES_OK) {
         td_status st = query_error(p, r, what, err);
@@ -328,6 +354,13 @@ static td_status run(td_history_pg *p, const char *sql, int n, const char *const
     else
         pq.PQclear(r);
     return TD_OK;
+}
+
+/* run_bin with text parameters only. */
+static td_status run(td_history_pg *p, const char *sql, int n, const char *const *params,
+                     const char *what, PGresult **out, td_error *err)
+{
+    return run_bin(p, sql, n, params, NULL, NULL, what, out, err);
 }
 
 /* A parameter for a double, exact to the bit (17 significant digits), or
@@ -357,12 +390,14 @@ static void silent_notice(void *arg, const char *message)
 /* ---- whose database ---------------------------------------------------- */
 
 /* The tables (ordinary, partitioned, views, foreign) of the current schema:
- * none (*empty), exactly the history's with its application id in meta, or
+ * none (*empty), exactly the history's (version 1's lack spectra, and
+ * *spectra tells whether it is there) with its application id in meta, or
  * another program's, refused with the tables named. */
-static td_status whose(td_history_pg *p, bool *empty, td_error *err)
+static td_status whose(td_history_pg *p, bool *empty, bool *spectra, td_error *err)
 {
     PGresult *r = NULL;
     *empty = false;
+    *spectra = false;
     td_status st = run(p,
                        "SELECT c.relname FROM pg_class c JOIN pg_namespace n "
                        "ON n.oid = c.relnamespace WHERE n.nspname = current_schema() "
@@ -377,6 +412,7 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
         const char *name = pq.PQgetvalue(r, i, 0);
         for (size_t k = 0; k < N_OWN_TABLES; k++)
             nown += strcmp(name, own_tables[k]) == 0;
+        *spectra = *spectra || strcmp(name, SPECTRA_TABLE) == 0;
         td_history_list_name(names, sizeof names, &used, name);
     }
     pq.PQclear(r);
@@ -385,7 +421,7 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
         return TD_OK;
     }
     char app[64] = "";
-    if ((size_t)n == N_OWN_TABLES && nown == N_OWN_TABLES) {
+    if ((size_t)n == nown && nown == N_OWN_TABLES - !*spectra) {
         if ((st = run(p, "SELECT value FROM meta WHERE key = 'application_id'", 0, NULL,
                       "cannot read the history's meta table", &r, err)) != TD_OK)
             return st;
@@ -404,7 +440,10 @@ static td_status whose(td_history_pg *p, bool *empty, td_error *err)
                         names);
 }
 
-static td_status check_version(td_history_pg *p, td_error *err)
+/* meta's schema version, one this turbodiag reads (p->version), and the
+ * tables of that version: version 2 with its spectra table, version 1
+ * without. */
+static td_status check_version(td_history_pg *p, bool spectra, td_error *err)
 {
     PGresult *r = NULL;
     td_status st = run(p, "SELECT value FROM meta WHERE key = 'schema_version'", 0, NULL,
@@ -415,14 +454,22 @@ static td_status check_version(td_history_pg *p, td_error *err)
     if (pq.PQntuples(r) == 1)
         snprintf(version, sizeof version, "%s", pq.PQgetvalue(r, 0, 0));
     pq.PQclear(r);
-    int number = 0;
-    return td_history_version_is_ours(p->name, version, &number, err);
+    if ((st = td_history_version_is_ours(p->name, version, &p->version, err)) != TD_OK)
+        return st;
+    if (spectra != (p->version >= 2))
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: history schema version %d %s a spectra table; left unchanged",
+                            p->name, p->version, spectra ? "with" : "without");
+    return TD_OK;
 }
 
 /* The tables of a new history, under the creation lock so that scans
  * started at once on an empty database create them once; or the check of
- * an existing one (a later schema version migrates here, under the same
- * lock, as the SQLite history does in td_history_open). */
+ * an existing one, which a writer migrates from version 1 to 2 under the
+ * same lock in the same transaction (the spectra table added and meta's
+ * version set, as the SQLite history does in td_history_open): writers
+ * started at once migrate it once, and a failure leaves version 1 whole.
+ * The older entries simply have no spectrum. */
 static td_status create_or_check(td_history_pg *p, td_error *err)
 {
     char lock[128];
@@ -432,20 +479,33 @@ static td_status create_or_check(td_history_pg *p, td_error *err)
                        "cannot write the history", NULL, err);
     if (st == TD_OK)
         st = run(p, lock, 0, NULL, "cannot lock the history", NULL, err);
-    bool empty = false;
+    bool empty = false, spectra = false;
     if (st == TD_OK)
-        st = whose(p, &empty, err);
+        st = whose(p, &empty, &spectra, err);
     if (st == TD_OK && empty) {
         st = run(p, schema_sql, 0, NULL, "cannot create the history tables", NULL, err);
+        if (st == TD_OK)
+            st = run(p, spectra_sql, 0, NULL, "cannot create the history tables", NULL, err);
         char sql[160];
         snprintf(sql, sizeof sql,
                  "INSERT INTO meta(key, value) VALUES('schema_version', '%d'), "
                  "('application_id', '0x%08lx')",
-                 1, (unsigned long)TD_HISTORY_APPLICATION_ID);
+                 TD_HISTORY_SCHEMA_VERSION, (unsigned long)TD_HISTORY_APPLICATION_ID);
         if (st == TD_OK)
             st = run(p, sql, 0, NULL, "cannot create the history tables", NULL, err);
+        p->version = TD_HISTORY_SCHEMA_VERSION;
     } else if (st == TD_OK) {
-        st = check_version(p, err);
+        st = check_version(p, spectra, err);
+        /* Version 1 to 2: the spectra table, in this transaction. */
+        if (st == TD_OK && p->version == 1) {
+            st = run(p, spectra_sql, 0, NULL, "cannot add the spectra table to the history",
+                     NULL, err);
+            if (st == TD_OK)
+                st = run(p, "UPDATE meta SET value = '2' WHERE key = 'schema_version'", 0, NULL,
+                         "cannot add the spectra table to the history", NULL, err);
+            if (st == TD_OK)
+                p->version = 2;
+        }
     }
     if (st == TD_OK)
         return run(p, "COMMIT", 0, NULL, "cannot write the history", NULL, err);
@@ -504,13 +564,14 @@ td_history_pg *td_history_pg_open(const char *conninfo, td_history_pg_mode mode,
                            ? "SET extra_float_digits = 3"
                            : "SET extra_float_digits = 3; SET default_transaction_read_only = on",
                        0, NULL, "cannot set up the session", NULL, err);
-    bool empty = false;
+    bool empty = false, spectra = false;
     if (st == TD_OK && mode == TD_HISTORY_PG_WRITE) {
         st = create_or_check(p, err);
     } else if (st == TD_OK) {
-        st = whose(p, &empty, err);
+        /* A reader takes a version-1 history as it is (no spectra). */
+        st = whose(p, &empty, &spectra, err);
         if (st == TD_OK && !empty)
-            st = check_version(p, err);
+            st = check_version(p, spectra, err);
         if (st == TD_OK && empty && mode == TD_HISTORY_PG_READ)
             st = td_error_set(err, TD_EFORMAT,
                               "%s: is an empty database, not a history (nothing has been "
@@ -627,6 +688,41 @@ static td_status pg_verdict(void *ctx, const char *fault, const char *level, int
 
 static const char *text_or_empty(const char *s) { return s != NULL ? s : ""; }
 
+/* The spectra row of an entry (td_history_spectrum_store, as the SQLite
+ * backend stores it): the two arrays as binary BYTEA parameters, the rest
+ * as text; ctx is the recording's id. */
+static td_status pg_spectrum_row(void *ctx, const td_history_spectrum *sp,
+                                 const unsigned char *peak, const unsigned char *band,
+                                 td_error *err)
+{
+    const pg_rows *w = ctx;
+    char dec[32], lines[32], bins[32], avg[32], b[3][32];
+    snprintf(dec, sizeof dec, "%zu", sp->decimation);
+    snprintf(lines, sizeof lines, "%zu", sp->lines);
+    snprintf(bins, sizeof bins, "%zu", sp->analysis_bins);
+    snprintf(avg, sizeof avg, "%zu", sp->averages);
+    const char *v[12] = {w->id,
+                         TD_HISTORY_SPECTRUM_FORMAT,
+                         real_param(b[0], sizeof b[0], sp->df_hz),
+                         dec,
+                         lines,
+                         bins,
+                         sp->window,
+                         real_param(b[1], sizeof b[1], sp->enbw_bins),
+                         avg,
+                         real_param(b[2], sizeof b[2], sp->shaft_hz),
+                         (const char *)peak,
+                         (const char *)band};
+    int len[12] = {0}, fmt[12] = {0};
+    len[10] = len[11] = (int)(2 * sp->lines);
+    fmt[10] = fmt[11] = 1;
+    return run_bin(w->p,
+                   "INSERT INTO spectra(recording_id, spectrum_format, df_hz, decimation, lines, "
+                   "analysis_bins, window_name, enbw_bins, averages, shaft_hz, peak_rms_db, "
+                   "band_rms_db) VALUES($1,$2,$3,$4,$5,$6,$7,$8,$9,$10,$11,$12)",
+                   12, v, len, fmt, "cannot insert the spectrum", NULL, err);
+}
+
 td_status td_history_pg_put(td_history_pg *p, const td_history_entry *e, const char *abspath,
                             const char *content_id, bool *replaced, td_error *err)
 {
@@ -674,6 +770,8 @@ td_status td_history_pg_put(td_history_pg *p, const td_history_entry *e, const c
     pg_rows rows = {.p = p};
     snprintf(rows.id, sizeof rows.id, "%s", pq.PQgetvalue(res, 0, 0));
     pq.PQclear(res);
+    if ((st = td_history_spectrum_store(r, pg_spectrum_row, &rows, err)) != TD_OK)
+        return st;
     const td_history_row_sink sink = {
         .ctx = &rows, .band = pg_band, .order = pg_order, .verdict = pg_verdict};
     return td_history_entry_rows(e, &sink, err);
@@ -810,6 +908,78 @@ td_status td_history_pg_trend(td_history_pg *p, const char *machine, const char 
         st = read_levels(p, &b, true, filter, err);
     td_history_build_free(&b);
     pq.PQclear(pq.PQexec(p->c, st == TD_OK ? "COMMIT" : "ROLLBACK"));
+    return st;
+}
+
+/* ---- spectra (schema version 2) --------------------------------------- */
+
+/* A BIGINT column. */
+static long long int_col(const PGresult *r, int row, int col)
+{
+    return strtoll(pq.PQgetvalue(r, row, col), NULL, 10);
+}
+
+/* One row of the spectra query into s, as history.c's read_spectrum_row:
+ * the two BYTEA columns come as text (hex) and are unescaped, and
+ * td_history_spectrum_from_row checks their lengths against the lines. */
+static td_status read_spectrum_row(td_history_pg *p, const PGresult *r, int i,
+                                   td_history_spectrum *s, td_error *err)
+{
+    s->recording_id = int_col(r, i, 0);
+    copy_text(s->path, sizeof s->path, r, i, 1);
+    copy_text(s->machine, sizeof s->machine, r, i, 2);
+    copy_text(s->sensor, sizeof s->sensor, r, i, 3);
+    s->recorded_t_s = real_col(r, i, 4);
+    size_t nb[2] = {0, 0};
+    unsigned char *bytes[2];
+    for (int c = 0; c < 2; c++)
+        bytes[c] = pq.PQunescapeBytea((const unsigned char *)pq.PQgetvalue(r, i, 14 + c),
+                                      &nb[c]);
+    td_status st = TD_OK;
+    if (bytes[0] == NULL || bytes[1] == NULL) {
+        st = td_error_set(err, TD_ENOMEM, "%s: out of memory", p->name);
+    } else {
+        const td_history_spectrum_row row = {.format = pq.PQgetvalue(r, i, 5),
+                                             .df_hz = real_col(r, i, 6),
+                                             .decimation = int_col(r, i, 7),
+                                             .lines = int_col(r, i, 8),
+                                             .analysis_bins = int_col(r, i, 9),
+                                             .window = pq.PQgetvalue(r, i, 10),
+                                             .enbw_bins = real_col(r, i, 11),
+                                             .averages = int_col(r, i, 12),
+                                             .shaft_hz = real_col(r, i, 13),
+                                             .peak = bytes[0],
+                                             .peak_bytes = nb[0],
+                                             .band = bytes[1],
+                                             .band_bytes = nb[1]};
+        st = td_history_spectrum_from_row(p->name, &row, s, err);
+    }
+    pq.PQfreemem(bytes[0]);
+    pq.PQfreemem(bytes[1]);
+    return st;
+}
+
+td_status td_history_pg_spectra_query(td_history_pg *p, const char *machine,
+                                      const char *sensor, td_history_spectra *sp,
+                                      td_error *err)
+{
+    /* A version-1 history opened read-only has no spectra table. */
+    if (p->version < 2)
+        return TD_OK;
+    const char *filter[2] = {machine != NULL ? machine : "", sensor != NULL ? sensor : ""};
+    PGresult *r = NULL;
+    td_status st = run(p,
+                       TD_HISTORY_SQL_SPECTRA_SELECT
+                       "WHERE ($1::text = '' OR r.machine = $1) AND ($2::text = '' OR "
+                       "r.sensor = $2) ORDER BY r.machine COLLATE \"C\", r.sensor COLLATE "
+                       "\"C\", r.recorded_at_s, r.id",
+                       2, filter, "spectra query", &r, err);
+    size_t cap = 0;
+    for (int i = 0; st == TD_OK && i < pq.PQntuples(r); i++) {
+        td_history_spectrum *s = td_history_spectra_push(sp, &cap, p->name, err);
+        st = s != NULL ? read_spectrum_row(p, r, i, s, err) : TD_ENOMEM;
+    }
+    pq.PQclear(r);
     return st;
 }
 

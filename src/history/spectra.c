@@ -1,9 +1,12 @@
 /* Spectra in the history (issue 25): the decimation of an analysis
  * result's spectrum to at most TD_HISTORY_SPECTRUM_LINES stored lines, its
  * 16-bit encoding, the level over a band of a stored spectrum and the
- * parsing of the points a spectrum trend is taken at (history.h).  The SQL
- * that stores and reads them is in history.c, the one user of SQLite. */
+ * parsing of the points a spectrum trend is taken at (history.h); and what
+ * both backends do alike with a spectra row (history_impl.h): its encoding
+ * for a write, the checks and decoding of a row read back.  The SQL that
+ * stores and reads them is in history.c (SQLite) and pg.c (PostgreSQL). */
 #include "turbodiag/history.h"
+#include "history/history_impl.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -121,6 +124,89 @@ void td_history_spectrum_unpack(const unsigned char *bytes, size_t n, double *v_
                                                (double)(code - 1) * TD_HISTORY_SPECTRUM_DB_STEP) /
                                                   20.0);
     }
+}
+
+/* ---- a spectra row, for both backends (history_impl.h) ---------------- */
+
+td_status td_history_spectrum_store(const td_analysis_result *r,
+                                    td_history_spectrum_writer write, void *ctx, td_error *err)
+{
+    /* A hand-made result without a spectrum stores none. */
+    if (r->bins < 2 || r->rms == NULL || r->psd == NULL)
+        return TD_OK;
+    td_history_spectrum sp;
+    td_status st = td_history_spectrum_decimate(r, &sp, err);
+    if (st != TD_OK)
+        return st;
+    unsigned char *blob = malloc(4 * sp.lines);
+    if (blob == NULL) {
+        st = td_error_set(err, TD_ENOMEM, "%s: out of memory", r->path);
+    } else {
+        td_history_spectrum_pack(sp.peak_rms_m_s2, sp.lines, blob);
+        td_history_spectrum_pack(sp.band_rms_m_s2, sp.lines, blob + 2 * sp.lines);
+        st = write(ctx, &sp, blob, blob + 2 * sp.lines, err);
+    }
+    free(blob);
+    td_history_spectrum_clear(&sp);
+    return st;
+}
+
+td_status td_history_spectrum_from_row(const char *who, const td_history_spectrum_row *row,
+                                       td_history_spectrum *s, td_error *err)
+{
+    s->df_hz = row->df_hz;
+    snprintf(s->window, sizeof s->window, "%s", row->window != NULL ? row->window : "");
+    s->enbw_bins = row->enbw_bins;
+    s->averages = row->averages > 0 ? (size_t)row->averages : 0;
+    s->shaft_hz = row->shaft_hz;
+    const char *format = row->format != NULL ? row->format : "";
+    if (strcmp(format, TD_HISTORY_SPECTRUM_FORMAT) != 0)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: recording %lld: spectrum format \"%s\", this turbodiag reads "
+                            "\"%s\"",
+                            who, s->recording_id, format, TD_HISTORY_SPECTRUM_FORMAT);
+    long long dec = row->decimation, lines = row->lines, bins = row->analysis_bins;
+    if (!(s->df_hz > 0.0) || dec < 1 || lines < 1 || bins < lines ||
+        lines > 16 * (long long)TD_HISTORY_SPECTRUM_LINES || (bins + dec - 1) / dec != lines)
+        return td_error_set(err, TD_EFORMAT,
+                            "%s: recording %lld: spectrum with df %g Hz, decimation %lld, %lld "
+                            "lines of %lld bins",
+                            who, s->recording_id, s->df_hz, dec, lines, bins);
+    const size_t got[2] = {row->peak_bytes, row->band_bytes};
+    for (int c = 0; c < 2; c++)
+        if (got[c] != 2 * (size_t)lines)
+            return td_error_set(err, TD_EFORMAT,
+                                "%s: recording %lld: spectrum of %lld lines holds %zu bytes, "
+                                "expected %lld",
+                                who, s->recording_id, lines, got[c], 2 * lines);
+    s->decimation = (size_t)dec;
+    s->lines = (size_t)lines;
+    s->analysis_bins = (size_t)bins;
+    s->peak_rms_m_s2 = malloc(s->lines * sizeof *s->peak_rms_m_s2);
+    s->band_rms_m_s2 = malloc(s->lines * sizeof *s->band_rms_m_s2);
+    if (s->peak_rms_m_s2 == NULL || s->band_rms_m_s2 == NULL)
+        return td_error_set(err, TD_ENOMEM, "%s: out of memory", who);
+    td_history_spectrum_unpack(row->peak, s->lines, s->peak_rms_m_s2);
+    td_history_spectrum_unpack(row->band, s->lines, s->band_rms_m_s2);
+    return TD_OK;
+}
+
+td_history_spectrum *td_history_spectra_push(td_history_spectra *sp, size_t *cap,
+                                             const char *who, td_error *err)
+{
+    if (sp->n == *cap) {
+        size_t c = *cap ? 2 * *cap : 16;
+        td_history_spectrum *g = realloc(sp->s, c * sizeof *g);
+        if (g == NULL) {
+            td_error_set(err, TD_ENOMEM, "%s: out of memory", who);
+            return NULL;
+        }
+        sp->s = g;
+        *cap = c;
+    }
+    td_history_spectrum *s = &sp->s[sp->n++];
+    memset(s, 0, sizeof *s);
+    return s;
 }
 
 double td_history_spectrum_band_rms(const td_history_spectrum *s, double f_hz, double half_hz)
