@@ -53,7 +53,6 @@
 
 #include <libpq-fe.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -65,9 +64,8 @@
 /* The functions of libpq, with libpq-fe.h's prototypes, loaded by the
  * first PostgreSQL history a process opens (src/dynlib): libpq brings
  * OpenSSL, GnuTLS, Kerberos and LDAP, some 20 shared objects that every
- * run of the programs would load otherwise.  pq_load runs under
- * pthread_once and pq is read only after; pq_status is the load's
- * outcome. */
+ * run of the programs would load otherwise.  td_dynlib_ensure fills pq
+ * once, under pq_lib's lock, and pq is read only after. */
 #ifndef TD_PQ_SONAME
 #error "TD_PQ_SONAME must name libpq's soname (the Makefile passes it)"
 #endif
@@ -92,36 +90,29 @@ static struct {
     __typeof__(PQstatus) *PQstatus;
     __typeof__(PQunescapeBytea) *PQunescapeBytea;
 } pq;
-static pthread_once_t pq_once = PTHREAD_ONCE_INIT;
-static td_error pq_status;
-
-static void pq_load(void)
-{
-    const td_dynlib_symbol syms[] = {
-        {"PQclear", false, &pq.PQclear, sizeof pq.PQclear},
-        {"PQcmdStatus", false, &pq.PQcmdStatus, sizeof pq.PQcmdStatus},
-        {"PQcmdTuples", false, &pq.PQcmdTuples, sizeof pq.PQcmdTuples},
-        {"PQconnectdbParams", false, &pq.PQconnectdbParams, sizeof pq.PQconnectdbParams},
-        {"PQconninfoFree", false, &pq.PQconninfoFree, sizeof pq.PQconninfoFree},
-        {"PQconninfoParse", false, &pq.PQconninfoParse, sizeof pq.PQconninfoParse},
-        {"PQerrorMessage", false, &pq.PQerrorMessage, sizeof pq.PQerrorMessage},
-        {"PQexec", false, &pq.PQexec, sizeof pq.PQexec},
-        {"PQexecParams", false, &pq.PQexecParams, sizeof pq.PQexecParams},
-        {"PQfinish", false, &pq.PQfinish, sizeof pq.PQfinish},
-        {"PQfreemem", false, &pq.PQfreemem, sizeof pq.PQfreemem},
-        {"PQgetisnull", false, &pq.PQgetisnull, sizeof pq.PQgetisnull},
-        {"PQgetvalue", false, &pq.PQgetvalue, sizeof pq.PQgetvalue},
-        {"PQntuples", false, &pq.PQntuples, sizeof pq.PQntuples},
-        {"PQresultErrorField", false, &pq.PQresultErrorField, sizeof pq.PQresultErrorField},
-        {"PQresultStatus", false, &pq.PQresultStatus, sizeof pq.PQresultStatus},
-        {"PQsetNoticeProcessor", false, &pq.PQsetNoticeProcessor, sizeof pq.PQsetNoticeProcessor},
-        {"PQstatus", false, &pq.PQstatus, sizeof pq.PQstatus},
-        {"PQunescapeBytea", false, &pq.PQunescapeBytea, sizeof pq.PQunescapeBytea},
-    };
-    td_error_clear(&pq_status);
-    td_dynlib_load(TD_PQ_SONAME, "a PostgreSQL history", "libpq5", syms,
-                   sizeof syms / sizeof syms[0], &pq_status);
-}
+static const td_dynlib_symbol pq_syms[] = {
+    TD_DYNLIB_SYM(pq, PQclear),
+    TD_DYNLIB_SYM(pq, PQcmdStatus),
+    TD_DYNLIB_SYM(pq, PQcmdTuples),
+    TD_DYNLIB_SYM(pq, PQconnectdbParams),
+    TD_DYNLIB_SYM(pq, PQconninfoFree),
+    TD_DYNLIB_SYM(pq, PQconninfoParse),
+    TD_DYNLIB_SYM(pq, PQerrorMessage),
+    TD_DYNLIB_SYM(pq, PQexec),
+    TD_DYNLIB_SYM(pq, PQexecParams),
+    TD_DYNLIB_SYM(pq, PQfinish),
+    TD_DYNLIB_SYM(pq, PQfreemem),
+    TD_DYNLIB_SYM(pq, PQgetisnull),
+    TD_DYNLIB_SYM(pq, PQgetvalue),
+    TD_DYNLIB_SYM(pq, PQntuples),
+    TD_DYNLIB_SYM(pq, PQresultErrorField),
+    TD_DYNLIB_SYM(pq, PQresultStatus),
+    TD_DYNLIB_SYM(pq, PQsetNoticeProcessor),
+    TD_DYNLIB_SYM(pq, PQstatus),
+    TD_DYNLIB_SYM(pq, PQunescapeBytea),
+};
+static td_dynlib pq_lib =
+    TD_DYNLIB_INIT(TD_PQ_SONAME, "a PostgreSQL history", "libpq5", pq_syms);
 
 struct td_history_pg {
     PGconn *c;
@@ -523,9 +514,10 @@ td_history_pg *td_history_pg_open(const char *conninfo, td_history_pg_mode mode,
         return NULL;
     }
     redact(conninfo, p->name, sizeof p->name, p->secret, sizeof p->secret);
-    pthread_once(&pq_once, pq_load);
-    if (pq_status.code != TD_OK) {
-        td_error_set(err, pq_status.code, "%s: %s", p->name, pq_status.msg);
+    td_error le;
+    td_error_clear(&le);
+    if (td_dynlib_ensure(&pq_lib, &le) != TD_OK) {
+        td_error_set(err, le.code, "%s: %s", p->name, le.msg);
         free(p);
         return NULL;
     }
