@@ -282,6 +282,11 @@ static td_status build_set(int argc, char **argv, const watch_args *a, const td_
                 st = td_error_set(err, TD_EINVAL, "%s and %s are the same folder, watched once",
                                   s->f[k].label, s->f[i].label);
         }
+    /* The array grew by realloc while the folders were added: each
+     * folder's finished pipeline config points at its own members, which
+     * have moved with it (td_pipeline_config_rebind). */
+    for (size_t i = 0; i < s->n && st == TD_OK; i++)
+        td_pipeline_config_rebind(&s->f[i].o.pcfg);
     if (st != TD_OK)
         wset_free(s);
     return st;

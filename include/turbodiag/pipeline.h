@@ -53,7 +53,8 @@ typedef struct td_pipeline_config {
     /* The detectors' settings and the analysis hooks that stream every
      * recording through them: td_pipeline_config_finish() points them at
      * this struct's own members, so that a finished config must not move
-     * (pass it by pointer). */
+     * (pass it by pointer), or is rebound where it now lies
+     * (td_pipeline_config_rebind) after a copy or a move. */
     td_detect_config detect;
     td_analysis_hooks hooks;
 } td_pipeline_config;
@@ -88,6 +89,12 @@ td_status td_pipeline_config_set_rule(td_pipeline_config *cfg, const char *key_v
  * rules and severity configs are checked.  Call once all settings are in.
  * TD_EINVAL for an unknown unit or a bad threshold. */
 td_status td_pipeline_config_finish(td_pipeline_config *cfg, td_error *err);
+
+/* Point a finished config's detector settings and analysis hooks at its
+ * own members again, after the struct was copied or moved (an array of
+ * configs that grew by realloc): td_pipeline_config_finish() does it for
+ * the struct where it lies then. */
+void td_pipeline_config_rebind(td_pipeline_config *cfg);
 
 typedef struct td_pipeline_result {
     td_analysis_result current;

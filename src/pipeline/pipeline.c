@@ -126,6 +126,15 @@ td_status td_pipeline_config_set_rule(td_pipeline_config *cfg, const char *text,
     return td_error_set(err, TD_EINVAL, "--rule: unknown key \"%.*s\"", (int)klen, text);
 }
 
+void td_pipeline_config_rebind(td_pipeline_config *cfg)
+{
+    cfg->detect.kin = &cfg->kin;
+    cfg->detect.rules = &cfg->rules;
+    cfg->detect.severity = &cfg->severity;
+    td_detect_hooks(&cfg->hooks, &cfg->detect);
+    cfg->analysis.hooks = &cfg->hooks;
+}
+
 td_status td_pipeline_config_finish(td_pipeline_config *cfg, td_error *err)
 {
     td_report_calibration *cal = &cfg->calibration;
@@ -147,15 +156,11 @@ td_status td_pipeline_config_finish(td_pipeline_config *cfg, td_error *err)
         cfg->kin.coupling_packets = cfg->analysis.packets;
     if (td_analysis_config_add_coupling_bands(&cfg->analysis, err) != TD_OK)
         return err != NULL ? err->code : TD_EINVAL;
-    cfg->detect.kin = &cfg->kin;
     /* The zone boundaries are the machine's when an ISO part or a class
      * names them (the front end applies them to cfg->severity). */
     cfg->detect.zone_source = td_kinematics_iso_part(&cfg->kin);
     cfg->detect.zone_known = cfg->detect.zone_known || cfg->detect.zone_source != NULL;
-    cfg->detect.rules = &cfg->rules;
-    cfg->detect.severity = &cfg->severity;
-    td_detect_hooks(&cfg->hooks, &cfg->detect);
-    cfg->analysis.hooks = &cfg->hooks;
+    td_pipeline_config_rebind(cfg);
     if (td_rules_config_check(&cfg->rules, err) != TD_OK)
         return err != NULL ? err->code : TD_EINVAL;
     return td_severity_config_check(&cfg->severity, err);
