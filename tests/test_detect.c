@@ -470,7 +470,35 @@ static void table_names_its_detectors(void **state)
     assert_null(td_detect_name(3));
 }
 
+/* A finished config moved elsewhere (an array grown by realloc) points at
+ * the old place until it is rebound; rebound, every inner pointer is its
+ * own again, and a copy's pointers are not its original's. */
+static void moved_config_is_rebound(void **state)
+{
+    (void)state;
+    td_pipeline_config *a = malloc(sizeof *a), *b = malloc(sizeof *b);
+    assert_non_null(a);
+    assert_non_null(b);
+    td_pipeline_config_init(a);
+    td_error err;
+    td_error_clear(&err);
+    assert_int_equal(td_pipeline_config_finish(a, &err), TD_OK);
+    assert_ptr_equal(a->analysis.hooks, &a->hooks);
+    memcpy(b, a, sizeof *b);
+    assert_ptr_equal(b->analysis.hooks, &a->hooks); /* the hazard */
+    td_pipeline_config_rebind(b);
+    assert_ptr_equal(b->analysis.hooks, &b->hooks);
+    assert_ptr_equal(b->hooks.arg, &b->detect);
+    assert_ptr_equal(b->detect.kin, &b->kin);
+    assert_ptr_equal(b->detect.rules, &b->rules);
+    assert_ptr_equal(b->detect.severity, &b->severity);
+    assert_ptr_equal(a->analysis.hooks, &a->hooks);
+    free(a);
+    free(b);
+}
+
 static const struct CMUnitTest tests[] = {
+    cmocka_unit_test(moved_config_is_rebound),
     cmocka_unit_test_setup_teardown(outer_race_found_at_bpfo, td_test_scratch_setup,
                                     td_test_scratch_teardown),
     cmocka_unit_test_setup_teardown(inner_race_found_with_sidebands, td_test_scratch_setup,
