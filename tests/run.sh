@@ -19,7 +19,8 @@ log=$(mktemp)
 for t in "$@"; do
     if [ "${TD_VALGRIND:-0}" = 1 ]; then
         valgrind --quiet --error-exitcode=99 --leak-check=full \
-            --errors-for-leak-kinds=definite,indirect "$t" >"$log" 2>&1
+            --errors-for-leak-kinds=definite,indirect \
+            --suppressions="$(dirname "$0")/valgrind.supp" "$t" >"$log" 2>&1
     else
         "$t" >"$log" 2>&1
     fi
