@@ -44,6 +44,19 @@ bool diag_alarm_wanted(const td_alarm_config *c)
     return c->mqtt_url != NULL || c->topic_prefix != NULL || c->on_alarm != NULL;
 }
 
+int diag_alarm_open(td_alarm_config *c, const char *history_path, td_alarm **out)
+{
+    *out = NULL;
+    if (!diag_alarm_wanted(c))
+        return 0;
+    c->history_path = history_path;
+    td_error err;
+    td_error_clear(&err);
+    if ((*out = td_alarm_alloc(c, &err)) == NULL)
+        return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
+    return 0;
+}
+
 /* Print text with its control characters escaped (names come from files). */
 static void print_escaped(const char *prefix, const char *text)
 {

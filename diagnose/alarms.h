@@ -31,6 +31,12 @@ int diag_alarm_option(td_alarm_config *c, int opt, const char *arg);
 /* Whether any alarm was asked for. */
 bool diag_alarm_wanted(const td_alarm_config *c);
 
+/* The alarm object for c over the history at history_path (NULL: none),
+ * or *out NULL when no alarm was asked for: 0, or the exit status with the
+ * refusal printed (a bad --mqtt URL or topic is a usage error).  Made once
+ * the history exists: its entries so far are the previous verdicts. */
+int diag_alarm_open(td_alarm_config *c, const char *history_path, td_alarm **out);
+
 /* Post one analysed recording's JSON line and print, on standard error,
  * each warning and, when the message reached neither the broker nor the
  * command, the message itself ("diagnose: alarm: not delivered: {...}"),

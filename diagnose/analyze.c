@@ -307,13 +307,11 @@ int diag_cmd_analyze(int argc, char **argv)
     /* The alarms (docs/diagnose.md "Alarms"), set up before the history is
      * appended to, so that only earlier entries are previous verdicts. */
     td_alarm *alarm = NULL;
-    if (diag_alarm_wanted(&acfg)) {
-        acfg.history_path = outs.history_path;
-        if ((alarm = td_alarm_alloc(&acfg, &err)) == NULL) {
-            td_pipeline_result_free(&run);
-            td_analysis_result_free(&bres);
-            return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
-        }
+    int arc = diag_alarm_open(&acfg, outs.history_path, &alarm);
+    if (arc != 0) {
+        td_pipeline_result_free(&run);
+        td_analysis_result_free(&bres);
+        return arc;
     }
     td_report rep = run.report;
     sigset_t old;

@@ -374,12 +374,12 @@ int diag_cmd_scan(int argc, char **argv)
     }
     /* The alarms, once the history exists: its entries so far are the
      * previous verdicts (turbodiag/alarm.h). */
-    if (diag_alarm_wanted(&sa.alarm) && rc == 0) {
-        sa.alarm.history_path = o.outs.history_path;
-        if ((alarm = td_alarm_alloc(&sa.alarm, &err)) == NULL) {
+    if (rc == 0) {
+        int arc = diag_alarm_open(&sa.alarm, o.outs.history_path, &alarm);
+        if (arc != 0) {
             list_free(&l);
             diag_baselines_free(&base);
-            return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
+            return arc;
         }
     }
     diag_running *run = NULL;

@@ -442,7 +442,7 @@ static td_status rewatch(int ino, wset *old, wset *nw, wqueue *q, wslot *slots,
 }
 
 /* The parent's account of one finished analysis. */
-static void handle_result(const wfolder *f, const diag_job *j, td_alarm *alarm)
+static void handle_result(const diag_job *j, td_alarm *alarm)
 {
     if (j->outcome == DIAG_JOB_KNOWN || j->outcome == DIAG_JOB_GONE)
         return; /* nothing was diagnosed, and nothing is to be said */
@@ -464,7 +464,6 @@ static void handle_result(const wfolder *f, const diag_job *j, td_alarm *alarm)
          * entry committed, its JSON line written): the alarm of a changed
          * verdict goes out now, its machine and sensor those of the line
          * (the folder's). */
-        (void)f;
         if (alarm != NULL && j->line != NULL)
             diag_alarm_post(alarm, j->line, "watch");
     }
@@ -604,15 +603,13 @@ int diag_cmd_watch(int argc, char **argv)
     /* The alarms, once the history exists: its entries are the previous
      * verdicts of the recordings that arrive (turbodiag/alarm.h). */
     td_alarm *alarm = NULL;
-    if (diag_alarm_wanted(&a.sa.alarm)) {
-        a.sa.alarm.history_path = top.outs.history_path;
-        if ((alarm = td_alarm_alloc(&a.sa.alarm, &err)) == NULL) {
-            wset_free(&s);
-            td_plant_free(plant);
-            if (line_fd != STDOUT_FILENO)
-                close(line_fd);
-            return err.code == TD_EUSAGE ? diag_usage_error("%s", err.msg) : diag_fail(&err);
-        }
+    int arc = diag_alarm_open(&a.sa.alarm, top.outs.history_path, &alarm);
+    if (arc != 0) {
+        wset_free(&s);
+        td_plant_free(plant);
+        if (line_fd != STDOUT_FILENO)
+            close(line_fd);
+        return arc;
     }
 
     /* The signals: blocked from here except inside ppoll. */
@@ -700,7 +697,7 @@ int diag_cmd_watch(int argc, char **argv)
                 char m[160];
                 snprintf(m, sizeof m, "no analysis process: %s", strerror(errno));
                 diag_job_fail(&slots[slot].job, TD_EINTERNAL, m);
-                handle_result(f, &slots[slot].job, alarm);
+                handle_result(&slots[slot].job, alarm);
             } else {
                 active++;
             }
@@ -733,7 +730,7 @@ int diag_cmd_watch(int argc, char **argv)
             diag_job_finish(&slots[i].job, &run[i], ws);
             active--;
             wfolder *f = folder_named(&s, slots[i].folder);
-            handle_result(f, &slots[i].job, alarm);
+            handle_result(&slots[i].job, alarm);
             if (slots[i].again && f != NULL) {
                 const char *slash = strrchr(slots[i].job.path, '/');
                 enqueue(&q, slots, run, nslots, f, slash != NULL ? slash + 1 : slots[i].job.path);
