@@ -787,7 +787,6 @@ static td_status sink_open(sink *k, const char *path, const td_analysis_config *
         k->state = k->hooks->start(k->hooks->arg, &si, &herr);
         out->hook_free = k->hooks->free;
         out->hook_state = k->state;
-        out->hook_free = k->hooks->free;
         if (k->state == NULL && herr.code != TD_OK) {
             if (err != NULL)
                 *err = herr;
@@ -821,8 +820,6 @@ static void sink_close(sink *k, const td_analysis_config *cfg, td_analysis_resul
     memset(k, 0, sizeof *k);
 }
 
-/* Stage read + condition + spectrum: stream the recording into the Welch
- * estimator, keeping only the running statistics. */
 /* The threads the streamed stage runs on: the configured number, or for
  * 0 (automatic) two when the process may run on two CPUs or more, else one.
  * The CPUs counted are those of the process's affinity mask (taskset, a
@@ -840,6 +837,8 @@ static int stage_threads(int configured)
     return CPU_COUNT(&set) >= 2 ? 2 : 1;
 }
 
+/* Stage read + condition + spectrum: stream the recording into the Welch
+ * estimator, keeping only the running statistics. */
 static td_status stream_recording(const char *path, const td_analysis_config *cfg,
                                   td_analysis_result *out, td_spectrum_welch **welch_out, td_error *err)
 {
