@@ -11,16 +11,17 @@ SAN     ?=
 
 PKGS     := fftw3 sndfile jansson inih sqlite3 samplerate zlib
 # Libraries loaded when first needed, not linked (src/dynlib/dynlib.h):
-# libmatio (src/io/matrec.c) brings HDF5, curl, GnuTLS and Kerberos, and
-# LAPACKE and ARPACK (src/modal) bring LAPACK, OpenBLAS and gfortran, and
-# libmosquitto (src/alarm/mqtt.c) OpenSSL, and libpq (src/history/pg.c,
-# a PostgreSQL history) OpenSSL, GnuTLS, Kerberos and LDAP; they cost every run of the
-# programs 20 ms of start whether or not it read a MAT file, solved a model
-# or sent an alarm (docs/benchmarks.md, issue 23 item 10).  Each soname is
-# read from the library the linker would take (the compiler's
-# -print-file-name: Debian 12's libmosquitto.pc names a wrong libdir), so
-# that the ABI loaded is the one its header describes.  The tests and benchmarks link them (some
-# write MAT files or call LAPACK themselves; linking is harmless there).
+# libmatio (src/io/matrec.c) brings HDF5, curl, GnuTLS and Kerberos;
+# LAPACKE and ARPACK (src/modal) bring LAPACK, OpenBLAS and gfortran;
+# libmosquitto (src/alarm/mqtt.c) brings OpenSSL; libpq (src/history/pg.c)
+# OpenSSL, GnuTLS, Kerberos and LDAP.  Linked, they cost every run of the
+# programs 20 ms of start whether or not it read a MAT file, solved a model,
+# sent an alarm or wrote to PostgreSQL (docs/benchmarks.md, issue 23 item
+# 10).  Each soname (TD_<NAME>_SONAME in the sources) is read from the
+# library the linker would take (the compiler's -print-file-name: Debian
+# 12's libmosquitto.pc names a wrong libdir), so that the ABI loaded is the
+# one its header describes.  The tests and benchmarks link them (some write
+# MAT files or call LAPACK themselves; linking is harmless there).
 DLOPEN_PKGS := matio lapacke arpack libmosquitto libpq
 soname_of = $(shell objdump -p "$$($(CC) -print-file-name=lib$(1).so)" 2>/dev/null | \
               sed -n 's/^ *SONAME *//p')
@@ -29,8 +30,10 @@ LAPACKE_SONAME   := $(call soname_of,lapacke)
 ARPACK_SONAME    := $(call soname_of,arpack)
 MOSQUITTO_SONAME := $(call soname_of,mosquitto)
 PQ_SONAME        := $(call soname_of,pq)
-$(foreach v,MATIO LAPACKE ARPACK MOSQUITTO PQ,$(if $($(v)_SONAME),,$(error the soname of \
+DLOPEN_NAMES     := MATIO LAPACKE ARPACK MOSQUITTO PQ
+$(foreach v,$(DLOPEN_NAMES),$(if $($(v)_SONAME),,$(error the soname of \
     $(v) was not found: is its -dev package installed (and binutils' objdump)?)))
+DLOPEN_DEFS := $(foreach v,$(DLOPEN_NAMES),-DTD_$(v)_SONAME='"$($(v)_SONAME)"')
 PKG_CFLAGS := $(shell pkg-config --cflags $(PKGS) $(DLOPEN_PKGS))
 PKG_LIBS   := $(shell pkg-config --libs $(PKGS))
 DLOPEN_LIBS := $(shell pkg-config --libs $(DLOPEN_PKGS)) -llapack -lblas
@@ -43,9 +46,7 @@ WARN += -Werror
 endif
 
 CPPFLAGS += -Iinclude -Isrc -Itests/support -I/usr/include/suitesparse $(PKG_CFLAGS) \
-            -DTD_MATIO_SONAME='"$(MATIO_SONAME)"' -DTD_LAPACKE_SONAME='"$(LAPACKE_SONAME)"' \
-            -DTD_ARPACK_SONAME='"$(ARPACK_SONAME)"' -DTD_MOSQUITTO_SONAME='"$(MOSQUITTO_SONAME)"' \
-            -DTD_PQ_SONAME='"$(PQ_SONAME)"'
+            $(DLOPEN_DEFS)
 CFLAGS   ?= $(OPT) -g
 CFLAGS   += -std=c11 $(WARN) $(SAN) -MMD -MP
 LDFLAGS  += $(SAN)
